@@ -1,0 +1,183 @@
+"""Typed settings: acquisition metadata and the settings of every stage.
+
+All settings live here, in frozen dataclasses, so that a run is described by
+one :class:`Settings` object (written to ``run.json``) and nothing is global.
+Presets (``fast``, ``balanced``, ``accurate``) are named sets of overrides; an
+experiment's TOML (``[settings.<stage>]`` tables) and the command line override
+them in turn.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from .errors import InputError
+
+
+@dataclass(frozen=True)
+class Acquisition:
+    """Acquisition metadata of one sequence.
+
+    Attributes
+    ----------
+    pixel_size_um : float
+        Side of one camera pixel in the sample plane (um).
+    frame_interval_s : float
+        Time between consecutive frames of a channel (s).
+    track_width_um : float
+        Width delta of the fibronectin track (um).
+    young_modulus_kpa : float
+        Young modulus E_s of the gel (kPa).
+    """
+
+    pixel_size_um: float
+    frame_interval_s: float
+    track_width_um: float
+    young_modulus_kpa: float
+
+
+@dataclass(frozen=True)
+class RegistrationSettings:
+    """Drift registration of the stacks (see :mod:`pipeline.registration`)."""
+
+    #: "far-field" registers on the beads away from the cell; "whole-frame"
+    #: correlates whole frames (biased by the displacement under the cell; kept
+    #: as the baseline the benchmark compares against).
+    method: str = "far-field"
+    #: Sub-pixel up-sampling of the phase correlation peak.
+    upsample_factor: int = 50
+    #: Margin around the cell mask excluded from the far field (um).
+    cell_margin_um: float = 15.0
+    #: Fewest far-field beads accepted to register a frame.
+    min_far_field_beads: int = 10
+
+
+@dataclass(frozen=True)
+class BeadSettings:
+    """Bead localisation and linking (see :mod:`pipeline.beads`)."""
+
+    #: trackpy feature diameter (px, odd); None: estimated from the PSF.
+    diameter_px: int | None = None
+    #: trackpy minmass; None: chosen from the image's noise.
+    minmass: float | None = None
+    #: Largest plausible bead displacement from rest (um): the search range.
+    max_displacement_um: float = 3.0
+    #: Iterative centroid refinement steps of trackpy (more: slower, finer).
+    max_iterations: int = 10
+    #: Reject displacements further than this many robust SDs from the
+    #: local median of their neighbours.
+    outlier_sigma: float = 5.0
+
+
+@dataclass(frozen=True)
+class MaskSettings:
+    """Cell segmentation on the actin channel (see :mod:`pipeline.mask`)."""
+
+    #: Gaussian smoothing before thresholding (um).
+    smoothing_um: float = 1.0
+    #: Thresholding method: "otsu", "li" or "triangle".
+    threshold: str = "otsu"
+    #: Smallest accepted cell area (um^2).
+    min_area_um2: float = 100.0
+
+
+@dataclass(frozen=True)
+class PIVSettings:
+    """Actin flow between consecutive frames (see :mod:`pipeline.piv`)."""
+
+    #: "openpiv" (multi-pass window deformation) or "farneback" (OpenCV
+    #: dense optical flow, faster).
+    method: str = "openpiv"
+    #: Interrogation window sizes of the passes (px); None: chosen from the
+    #: expected displacement and the cell size.
+    windows: tuple[int, ...] | None = None
+    #: Window overlap as a fraction of the window.
+    overlap: float = 0.5
+    #: Signal-to-noise threshold of the correlation peak.
+    sig2noise_threshold: float = 1.05
+    #: Normalised median test threshold for outliers.
+    median_threshold: float = 3.0
+    #: Expected largest actin displacement between frames (um), for the
+    #: window choice.
+    max_displacement_um: float = 1.0
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """Projection, binning and the fit of xi (see :mod:`pipeline.model`)."""
+
+    #: Bins along the normalised axis [-1, 1] for the boxplots.
+    n_bins: int = 40
+    #: Scene model: "auto" (chosen per sequence), "static" or "motile".
+    model: str = "auto"
+    #: In "auto", the motile model is used when |V| exceeds this fraction of
+    #: the tip flow speed |v1|.
+    motile_threshold: float = 0.1
+    #: Bootstrap resamples for the uncertainty of xi.
+    n_bootstrap: int = 200
+    #: Seed of the bootstrap.
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Settings:
+    """All stage settings of a run."""
+
+    registration: RegistrationSettings = field(default_factory=RegistrationSettings)
+    beads: BeadSettings = field(default_factory=BeadSettings)
+    mask: MaskSettings = field(default_factory=MaskSettings)
+    piv: PIVSettings = field(default_factory=PIVSettings)
+    fit: FitSettings = field(default_factory=FitSettings)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+#: Named presets: overrides of the defaults, stage by stage.
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    "fast": {},
+    "balanced": {},
+    "accurate": {},
+}
+
+
+def _replace_section(section: Any, overrides: Mapping[str, Any], where: str) -> Any:
+    known = {f.name: f for f in dataclasses.fields(section)}
+    values = {}
+    for key, value in overrides.items():
+        if key not in known:
+            raise InputError(f"{where}: unknown setting '{key}' (known: {', '.join(sorted(known))})")
+        current = getattr(section, key)
+        if isinstance(current, tuple) or (key == "windows" and value is not None):
+            value = tuple(value)
+        values[key] = value
+    return dataclasses.replace(section, **values)
+
+
+def apply_overrides(
+    settings: Settings, overrides: Mapping[str, Mapping[str, Any]], where: str = "settings"
+) -> Settings:
+    """Return ``settings`` with ``{stage: {key: value}}`` overrides applied.
+
+    Raises
+    ------
+    InputError
+        For an unknown stage or key; ``where`` names the source in the message.
+    """
+    sections = {}
+    for stage, values in overrides.items():
+        if not hasattr(settings, stage):
+            raise InputError(f"{where}: unknown settings section '{stage}'")
+        if not isinstance(values, Mapping):
+            raise InputError(f"{where}: [{stage}] must be a table of settings")
+        sections[stage] = _replace_section(getattr(settings, stage), values, f"{where} [{stage}]")
+    return dataclasses.replace(settings, **sections)
+
+
+def preset(name: str) -> Settings:
+    """The settings of a named preset."""
+    if name not in PRESETS:
+        raise InputError(f"unknown preset '{name}' (choose from {', '.join(PRESETS)})")
+    return apply_overrides(Settings(), PRESETS[name], where=f"preset {name}")

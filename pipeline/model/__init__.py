@@ -1,0 +1,1 @@
+"""Contact model (kernels, closed forms, fit of xi) and the crawling solver."""
