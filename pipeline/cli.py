@@ -1,0 +1,133 @@
+"""The ``pipeline`` command: ``run``, ``synth`` and ``predict``.
+
+Exit codes of ``pipeline run``: 0 every sequence ok, 1 some sequence failed,
+2 the experiment itself (or the command line) is invalid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import logging
+import os
+import sys
+import tomllib
+from pathlib import Path
+from typing import Any, Sequence
+
+from . import __version__
+from .config import PRESETS, apply_overrides, preset
+from .errors import PipelineError
+
+EXIT_OK, EXIT_SEQUENCE_FAILED, EXIT_INVALID = 0, 1, 2
+
+
+def _parse_set(items: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``["piv.windows=[64,32]", ...]`` -> ``{"piv": {"windows": [64, 32]}}`` (values read as TOML)."""
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        stage, dot, name = key.strip().partition(".")
+        if not sep or not dot or not name:
+            raise PipelineError(f"--set {item!r}: expected STAGE.KEY=VALUE, e.g. piv.method=\"farneback\"")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw  # a bare word is taken as a string
+        out.setdefault(stage, {})[name] = value
+    return out
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .io import load_experiment
+    from .run import run_experiment
+
+    try:
+        experiment = load_experiment(args.experiment)
+        settings = experiment.settings(preset(args.preset))
+        settings = apply_overrides(settings, _parse_set(args.set), where="--set")
+    except PipelineError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    out_dir = Path(args.out) if args.out else experiment.path / "results"
+    jobs = args.jobs or 1
+    with tqdm(total=len(experiment.sequences), desc="sequences", unit="seq", disable=args.quiet) as bar:
+        rows = run_experiment(experiment, settings, out_dir, jobs=jobs, preset=args.preset, progress=bar.update)
+    failed = [r for r in rows if r["status"] != "ok"]
+    for r in failed:
+        print(f"{r['condition']}/{r['sequence']}: {r['status']}", file=sys.stderr)
+    _print_summary(rows)
+    print(f"results in {out_dir}")
+    return EXIT_SEQUENCE_FAILED if failed else EXIT_OK
+
+
+def _print_summary(rows: list[dict[str, Any]]) -> None:
+    from .run import summarise
+
+    table = summarise(rows)
+    print(f"{'condition':<16}{'E (kPa)':>9}{'n ok':>6}{'median xi (Pa s/m)':>21}{'IQR xi':>24}")
+    for _, r in table.iterrows():
+        iqr = f"{r['xi_pa_s_per_m_q1']:.3g} - {r['xi_pa_s_per_m_q3']:.3g}" if r["n_ok"] else "-"
+        med = f"{r['xi_pa_s_per_m_median']:.3g}" if r["n_ok"] else "-"
+        print(f"{r['condition']:<16}{r['young_modulus_kpa']:>9.3g}{r['n_ok']:>3}/{r['n']:<2}{med:>21}{iqr:>24}")
+
+
+def _cmd_synth(args: argparse.Namespace) -> int:
+    from . import synth
+
+    try:
+        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset)
+    except PipelineError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    print(f"synthetic experiment in {path} (ground truth beside it)")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log messages (-vv: debug)")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="analyse every sequence of an experiment folder")
+    run.add_argument("experiment", help="experiment folder (with experiment.toml)")
+    run.add_argument("--out", help="output folder (default: EXPERIMENT/results)")
+    run.add_argument("--jobs", type=int, default=1, help="sequences analysed in parallel (default 1)")
+    run.add_argument("--preset", default="balanced", choices=list(PRESETS), help="speed/accuracy preset")
+    run.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE",
+                     help="override one setting, e.g. --set piv.method=farneback (repeatable)")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_cmd_run)
+
+    syn = sub.add_parser("synth", help="write a synthetic experiment with known xi (truth beside it)")
+    syn.add_argument("out", help="folder to create")
+    syn.add_argument("--seed", type=int, default=0)
+    syn.add_argument("--preset", default="default", help="scene preset (see docs/synthetic.md)")
+    syn.set_defaults(func=_cmd_synth)
+
+    if importlib.util.find_spec("pipeline.predict") is not None:
+        from . import predict
+
+        pre = sub.add_parser("predict", help="crawling speed and profiles of a motile cell (traveling waves)")
+        predict.add_arguments(pre)
+        pre.set_defaults(func=predict.main)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)]
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if args.command == "run" and args.jobs is not None and args.jobs < 1:
+        parser.error("--jobs must be at least 1")
+    if args.command == "run" and args.jobs > (os.cpu_count() or 1):
+        logging.getLogger(__name__).warning("--jobs %d exceeds the %d cores", args.jobs, os.cpu_count())
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

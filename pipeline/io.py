@@ -1,0 +1,266 @@
+"""The experiment on disk: discovery, validation, loading, and atomic writes.
+
+Layout read here (see the README's "Input contract")::
+
+    EXP/experiment.toml
+    EXP/<condition>/<sequence>/actin.tif        (T, Y, X)
+    EXP/<condition>/<sequence>/beads.tif        (T, Y, X)
+    EXP/<condition>/<sequence>/beads_rest.tif   (Y, X)
+    EXP/<condition>/<sequence>/actin_blank.tif  (Y, X), optional
+    EXP/<condition>/<sequence>/sequence.toml    optional overrides
+
+Every problem is raised as :class:`~pipeline.errors.InputError` with a message
+naming the file and what is wrong. Inputs are only ever opened for reading.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import tempfile
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+import numpy as np
+import tifffile
+
+from .config import Acquisition, Settings, apply_overrides
+from .errors import InputError
+
+EXPERIMENT_FILE = "experiment.toml"
+SEQUENCE_FILE = "sequence.toml"
+ACTIN, BEADS, REST, BLANK = "actin.tif", "beads.tif", "beads_rest.tif", "actin_blank.tif"
+#: Folders inside an experiment that are never conditions.
+IGNORED_FOLDERS = {"results"}
+ACQUISITION_KEYS = ("pixel_size_um", "frame_interval_s", "track_width_um", "young_modulus_kpa")
+
+
+@dataclass(frozen=True)
+class SequenceInfo:
+    """One sequence of an experiment, found on disk but not yet loaded."""
+
+    condition: str
+    name: str
+    path: Path
+    acquisition: Acquisition
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A validated experiment: its metadata and its sequences."""
+
+    path: Path
+    conditions: tuple[str, ...]
+    sequences: tuple[SequenceInfo, ...]
+    #: ``[settings.<stage>]`` tables of experiment.toml, applied over the preset.
+    settings_overrides: Mapping[str, Mapping[str, Any]]
+
+    def settings(self, base: Settings) -> Settings:
+        """``base`` with this experiment's settings overrides applied."""
+        return apply_overrides(base, self.settings_overrides, where=str(self.path / EXPERIMENT_FILE))
+
+
+@dataclass(frozen=True)
+class SequenceData:
+    """The images of one sequence, as float32 arrays indexed (t, y, x) or (y, x)."""
+
+    actin: np.ndarray
+    beads: np.ndarray
+    rest: np.ndarray
+    blank: np.ndarray | None
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot be read ({exc.strerror})") from None
+
+
+def _positive(value: Any, key: str, where: Path) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{where}: '{key}' must be a number, got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise InputError(f"{where}: '{key}' must be positive, got {value!r}")
+    return float(value)
+
+
+def _acquisition(values: Mapping[str, Any], where: Path) -> Acquisition:
+    missing = [k for k in ACQUISITION_KEYS if k not in values]
+    if missing:
+        raise InputError(f"{where}: missing required key(s) {', '.join(missing)}")
+    return Acquisition(**{k: _positive(values[k], k, where) for k in ACQUISITION_KEYS})
+
+
+def load_experiment(path: str | os.PathLike) -> Experiment:
+    """Find and validate the conditions and sequences of an experiment folder.
+
+    Raises
+    ------
+    InputError
+        Missing or invalid ``experiment.toml``, a missing or non-positive
+        metadata value, a condition folder not declared in it (or declared
+        but absent), or an experiment without any sequence.
+    """
+    root = Path(path)
+    if not root.is_dir():
+        raise InputError(f"{root}: not a folder")
+    toml_path = root / EXPERIMENT_FILE
+    meta = _read_toml(toml_path)
+    conditions = meta.get("conditions")
+    if not isinstance(conditions, dict) or not conditions:
+        raise InputError(f"{toml_path}: needs at least one [conditions.<folder>] table")
+    settings = meta.get("settings", {})
+    if not isinstance(settings, dict):
+        raise InputError(f"{toml_path}: [settings] must be a table of [settings.<stage>] tables")
+    top = {k: v for k, v in meta.items() if k in ACQUISITION_KEYS}
+    unknown_top = set(meta) - set(ACQUISITION_KEYS) - {"conditions", "settings", "name", "description"}
+    if unknown_top:
+        raise InputError(f"{toml_path}: unknown key(s) {', '.join(sorted(unknown_top))}")
+
+    folders = sorted(
+        p.name for p in root.iterdir() if p.is_dir() and not p.name.startswith(".") and p.name not in IGNORED_FOLDERS
+    )
+    undeclared = [f for f in folders if f not in conditions]
+    if undeclared:
+        raise InputError(
+            f"{root}: folder(s) {', '.join(undeclared)} not declared as [conditions.<folder>] in {toml_path}"
+        )
+    absent = [c for c in conditions if c not in folders]
+    if absent:
+        raise InputError(f"{toml_path}: condition(s) {', '.join(absent)} have no folder in {root}")
+
+    sequences = []
+    for condition in sorted(conditions):
+        cond_meta = conditions[condition]
+        if not isinstance(cond_meta, dict):
+            raise InputError(f"{toml_path}: [conditions.{condition}] must be a table")
+        unknown = set(cond_meta) - set(ACQUISITION_KEYS)
+        if unknown:
+            raise InputError(f"{toml_path}: [conditions.{condition}] has unknown key(s) {', '.join(sorted(unknown))}")
+        for seq_dir in sorted(p for p in (root / condition).iterdir() if p.is_dir() and not p.name.startswith(".")):
+            values = {**top, **cond_meta}
+            where = toml_path
+            if (seq_dir / SEQUENCE_FILE).exists():
+                where = seq_dir / SEQUENCE_FILE
+                override = _read_toml(where)
+                unknown = set(override) - set(ACQUISITION_KEYS)
+                if unknown:
+                    raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
+                values.update(override)
+            sequences.append(SequenceInfo(condition, seq_dir.name, seq_dir, _acquisition(values, where)))
+    if not sequences:
+        raise InputError(f"{root}: no sequence folders found under the condition folders")
+    return Experiment(root, tuple(sorted(conditions)), tuple(sequences), settings)
+
+
+def read_tiff(path: Path, ndim: int) -> np.ndarray:
+    """Read a TIFF as float32 with ``ndim`` dimensions (singleton axes dropped).
+
+    Raises
+    ------
+    InputError
+        Missing, unreadable or truncated file, or the wrong number of
+        dimensions.
+    """
+    if not path.exists():
+        raise InputError(f"{path}: file not found")
+    try:
+        data = tifffile.imread(path)
+    except Exception as exc:  # tifffile raises many types for corrupt files
+        raise InputError(f"{path}: unreadable or truncated TIFF ({exc})") from None
+    if data.dtype.kind not in "uif":
+        raise InputError(f"{path}: unsupported pixel type {data.dtype}")
+    squeezed = np.squeeze(data)
+    if ndim == 3 and squeezed.ndim == 2:
+        raise InputError(f"{path}: holds one frame; a sequence needs at least 2 frames (T, Y, X)")
+    if squeezed.ndim != ndim:
+        want = "(T, Y, X)" if ndim == 3 else "(Y, X)"
+        raise InputError(f"{path}: expected a {want} image, got shape {data.shape}")
+    if not np.all(np.isfinite(squeezed)):
+        raise InputError(f"{path}: contains NaN or infinite pixels")
+    return squeezed.astype(np.float32, copy=False)
+
+
+def load_sequence(info: SequenceInfo) -> SequenceData:
+    """Load and cross-check the images of one sequence.
+
+    Raises
+    ------
+    InputError
+        A file is missing or unreadable, or the shapes or frame counts of the
+        channels disagree.
+    """
+    actin = read_tiff(info.path / ACTIN, 3)
+    beads = read_tiff(info.path / BEADS, 3)
+    rest = read_tiff(info.path / REST, 2)
+    blank_path = info.path / BLANK
+    blank = read_tiff(blank_path, 2) if blank_path.exists() else None
+    if actin.shape != beads.shape:
+        raise InputError(
+            f"{info.path}: {ACTIN} {actin.shape} and {BEADS} {beads.shape} must have the same frames and size"
+        )
+    if rest.shape != beads.shape[1:]:
+        raise InputError(f"{info.path / REST}: size {rest.shape} differs from the frames of {BEADS} {beads.shape[1:]}")
+    if blank is not None and blank.shape != actin.shape[1:]:
+        raise InputError(f"{blank_path}: size {blank.shape} differs from the frames of {ACTIN} {actin.shape[1:]}")
+    return SequenceData(actin, beads, rest, blank)
+
+
+# --- atomic outputs -----------------------------------------------------------
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; move it onto ``path`` on success.
+
+    An exception (or an interrupted run) leaves any previous ``path`` intact.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix + ".tmp", dir=target.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, target)
+    finally:
+        tmp_path.unlink(missing_ok=True)
+
+
+def write_csv(frame, path: str | os.PathLike) -> None:
+    """Write a pandas DataFrame as CSV, atomically."""
+    with atomic_path(path) as tmp:
+        frame.to_csv(tmp, index=False)
+
+
+def write_json(obj: Any, path: str | os.PathLike) -> None:
+    """Write JSON, atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(obj, indent=2, default=_json_default) + "\n")
+
+
+def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> None:
+    """Save a matplotlib figure (format from the suffix), atomically."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

@@ -1,0 +1,359 @@
+"""Orchestration: every stage on every sequence of an experiment, and the reports.
+
+:func:`analyse_sequence` chains the stages on arrays (no I/O);
+:func:`process_sequence` loads one sequence, analyses it and writes its tables
+and figures; :func:`run_experiment` does that for all sequences (optionally in
+parallel) and writes the per-condition reports, ``summary.csv`` and
+``run.json``. One failing sequence never stops the others: it is reported with
+its reason.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import logging
+import platform
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+from .config import Acquisition, Settings
+from .errors import PipelineError
+from .io import Experiment, SequenceData, SequenceInfo, load_sequence, write_csv, write_json
+
+log = logging.getLogger(__name__)
+
+#: Columns of reports/<condition>.csv, in order.
+REPORT_COLUMNS = [
+    "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
+    "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "xi_pa_s_per_m", "xi_low_pa_s_per_m",
+    "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "r2", "n_beads", "n_points", "n_frames", "model",
+    "drift_max_px", "seconds",
+]
+DEPENDENCIES = ["numpy", "scipy", "pandas", "scikit-image", "opencv-python-headless", "trackpy", "openpiv",
+                "tifffile", "matplotlib", "tqdm"]
+
+
+class Timer:
+    """Wall-clock seconds spent in each named stage."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    @contextlib.contextmanager
+    def __call__(self, stage: str) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - start
+
+
+@dataclass
+class SequenceAnalysis:
+    """Everything computed for one sequence (arrays and tables, no files)."""
+
+    row: dict[str, Any]
+    cells: list
+    drift: Any
+    beads: pd.DataFrame
+    piv: pd.DataFrame
+    flow: pd.DataFrame
+    points: pd.DataFrame
+    profile: pd.DataFrame
+    fit: Any
+    slope: Any
+    actin0: np.ndarray
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _aligned_cells(cells: list) -> list:
+    """Cells whose axes all point the same way as the first frame's.
+
+    The major axis is a line: its sign is arbitrary per frame, and projections
+    of a moving cell must share one direction.
+    """
+    ref = np.asarray(cells[0].axis_xy, float)
+    out = []
+    for cell in cells:
+        axis = np.asarray(cell.axis_xy, float)
+        out.append(dataclasses.replace(cell, axis_xy=axis if axis @ ref >= 0 else -axis))
+    return out
+
+
+def _cell_speed(cells: list, frame_interval_s: float, pixel_size_um: float) -> float:
+    """Signed speed of the cell centre along the (aligned) axis (um/s), by a line fit."""
+    if len(cells) < 2:
+        return 0.0
+    axis = np.mean([c.axis_xy for c in cells], axis=0)
+    axis /= np.linalg.norm(axis)
+    s = np.array([np.asarray(c.centre_xy, float) @ axis for c in cells]) * pixel_size_um
+    t = np.arange(len(cells)) * frame_interval_s
+    return float(np.polyfit(t, s, 1)[0])
+
+
+def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
+                     timer: Timer | None = None) -> SequenceAnalysis:
+    """Run every stage on the images of one sequence.
+
+    Parameters
+    ----------
+    data : SequenceData
+        The loaded images.
+    acq : Acquisition
+        Pixel size (um), frame interval (s), track width (um), gel modulus (kPa).
+    settings : Settings
+        Stage settings.
+    timer : Timer, optional
+        Collects per-stage wall time.
+
+    Returns
+    -------
+    SequenceAnalysis
+
+    Raises
+    ------
+    AnalysisError
+        When a stage cannot analyse the data (no cell, too few beads, ...).
+    """
+    from . import beads as beads_mod
+    from . import mask as mask_mod
+    from . import piv as piv_mod
+    from . import projection, registration
+    from .model import friction
+
+    timer = timer or Timer()
+    px = acq.pixel_size_um
+    with timer("segment"):
+        raw_cells = mask_mod.segment_stack(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask)
+        exclude = np.logical_or.reduce([c.mask for c in raw_cells])
+    with timer("register"):
+        drift = registration.estimate_drift(data.beads, data.rest, exclude, pixel_size_um=px,
+                                            settings=settings.registration)
+        actin = np.stack([registration.shift_image(frame, shift) for frame, shift in zip(data.actin, drift.frames_xy)])
+        blank = None if data.blank is None else registration.shift_image(data.blank, drift.rest_xy)
+    with timer("segment"):
+        cells = _aligned_cells(mask_mod.segment_stack(actin, blank=blank, pixel_size_um=px, settings=settings.mask))
+    with timer("beads"):
+        bead_table = beads_mod.bead_displacements(data.rest, data.beads, drift, pixel_size_um=px,
+                                                  settings=settings.beads)
+    with timer("piv"):
+        flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
+                                  settings=settings.piv)
+    with timer("project"):
+        flow_parts, point_parts = [], []
+        for frame, cell in enumerate(cells):
+            vec = flow[flow["frame"] == frame]
+            if len(vec):
+                x, v = projection.project_on_axis(vec[["x_px", "y_px"]].to_numpy(),
+                                                  vec[["vx_um_per_s", "vy_um_per_s"]].to_numpy(), cell)
+                flow_parts.append(pd.DataFrame({"frame": frame, "x": x, "v_um_per_s": v}))
+            b = bead_table[bead_table["frame"] == frame]
+            if len(b):
+                pos = b[["x_px", "y_px"]].to_numpy()
+                row, col = np.rint(pos[:, 1]).astype(int), np.rint(pos[:, 0]).astype(int)
+                h, w = cell.mask.shape
+                ok = (row >= 0) & (row < h) & (col >= 0) & (col < w)
+                under = np.zeros(len(b), bool)
+                under[ok] = cell.mask[row[ok], col[ok]]
+                b = b[under]
+                x, u = projection.project_on_axis(b[["x_px", "y_px"]].to_numpy(),
+                                                  b[["dx_um", "dy_um"]].to_numpy(), cell)
+                point_parts.append(pd.DataFrame({"bead": b["bead"].to_numpy(), "frame": frame, "x": x,
+                                                 "u_um": u}))
+        flow_proj = pd.concat(flow_parts, ignore_index=True) if flow_parts else pd.DataFrame(
+            columns=["frame", "x", "v_um_per_s"])
+        points = pd.concat(point_parts, ignore_index=True) if point_parts else pd.DataFrame(
+            columns=["bead", "frame", "x", "u_um"])
+        slope = projection.flow_slope(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(),
+                                      flow_proj["frame"].to_numpy())
+        nb = settings.fit.n_bins
+        profile = pd.concat([
+            projection.bin_profile(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(), n_bins=nb)
+            .assign(quantity="flow_um_per_s"),
+            projection.bin_profile(points["x"].to_numpy(), points["u_um"].to_numpy(), n_bins=nb)
+            .assign(quantity="displacement_um"),
+        ], ignore_index=True)
+    length_um = float(np.median([c.length_px for c in cells])) * px
+    speed = _cell_speed(cells, acq.frame_interval_s, px)
+    with timer("fit"):
+        fit = friction.fit_friction(
+            points["x"].to_numpy(float), points["u_um"].to_numpy(float) * 1e-6, slope.v1 * 1e-6,
+            length_um * 1e-6, acq.track_width_um * 1e-6, acq.young_modulus_kpa * 1e3,
+            flow_x=flow_proj["x"].to_numpy(float), flow_v=flow_proj["v_um_per_s"].to_numpy(float) * 1e-6,
+            cell_speed=speed * 1e-6, groups=points["bead"].to_numpy(), settings=settings.fit,
+        )
+    row = {
+        "young_modulus_kpa": acq.young_modulus_kpa,
+        "cell_length_um": length_um,
+        "track_width_um": acq.track_width_um,
+        "epsilon": 2 * acq.track_width_um / length_um,
+        "v1_um_per_s": slope.v1,
+        "v1_std_um_per_s": slope.v1_std,
+        "cell_speed_um_per_s": speed,
+        "xi_pa_s_per_m": fit.xi,
+        "xi_low_pa_s_per_m": fit.xi_low,
+        "xi_high_pa_s_per_m": fit.xi_high,
+        "xi_m0_pa_s_per_m": fit.xi_m0,
+        "r2": fit.r2,
+        "n_beads": int(points["bead"].nunique()),
+        "n_points": int(len(points)),
+        "n_frames": int(data.actin.shape[0]),
+        "model": fit.model,
+        "drift_max_px": float(np.max(np.abs(np.vstack([drift.frames_xy, drift.rest_xy])))),
+    }
+    return SequenceAnalysis(row, cells, drift, bead_table, flow, flow_proj, points, profile, fit, slope,
+                            actin[0], dict(timer.seconds))
+
+
+def sequence_dir(out_dir: Path, info: SequenceInfo) -> Path:
+    return out_dir / "sequences" / info.condition / info.name
+
+
+def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path) -> None:
+    """Tables and QC figures of one analysed sequence, written atomically into ``out``."""
+    from . import figures
+
+    write_csv(analysis.profile, out / "profile.csv")
+    write_csv(analysis.beads, out / "beads.csv")
+    write_csv(analysis.points, out / "beads_under_cell.csv")
+    write_csv(analysis.flow, out / "flow.csv")
+    drift = pd.DataFrame(analysis.drift.frames_xy, columns=["dx_px", "dy_px"]).assign(
+        frame=np.arange(len(analysis.drift.frames_xy)))
+    write_csv(pd.concat([drift, pd.DataFrame({"frame": ["rest"], "dx_px": [analysis.drift.rest_xy[0]],
+                                              "dy_px": [analysis.drift.rest_xy[1]]})]), out / "drift.csv")
+    figures.write_sequence_figures(analysis, data, acq, out)
+
+
+def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path) -> dict[str, Any]:
+    """Load, analyse and write one sequence; never raises.
+
+    Returns
+    -------
+    dict
+        The report row (``status`` is ``ok`` or ``failed: <reason>``) with
+        ``timings`` (seconds per stage) and, for an unexpected error, its
+        ``traceback``.
+    """
+    timer = Timer()
+    row: dict[str, Any] = {"condition": info.condition, "sequence": info.name,
+                           "young_modulus_kpa": info.acquisition.young_modulus_kpa,
+                           "track_width_um": info.acquisition.track_width_um}
+    start = time.perf_counter()
+    try:
+        with timer("load"):
+            data = load_sequence(info)
+        analysis = analyse_sequence(data, info.acquisition, settings, timer)
+        with timer("write"):
+            write_sequence_outputs(analysis, data, info.acquisition, sequence_dir(out_dir, info))
+        row.update(analysis.row, status="ok")
+    except PipelineError as exc:
+        row["status"] = f"failed: {exc}"
+    except Exception as exc:  # a bug must not stop the other sequences; it is logged in full
+        row["status"] = f"failed: internal error ({type(exc).__name__}: {exc})"
+        row["traceback"] = traceback.format_exc()
+    row["seconds"] = time.perf_counter() - start
+    row["timings"] = dict(timer.seconds)
+    return row
+
+
+def summarise(rows: list[dict[str, Any]]) -> pd.DataFrame:
+    """One row per condition: counts, median and IQR of xi, v1 and L over the ok sequences."""
+    table = pd.DataFrame(rows)
+    out = []
+    for condition, group in table.groupby("condition", sort=True):
+        ok = group[group["status"] == "ok"]
+        entry: dict[str, Any] = {"condition": condition, "young_modulus_kpa": group["young_modulus_kpa"].iloc[0],
+                                 "n": len(group), "n_ok": len(ok), "n_failed": len(group) - len(ok)}
+        for col, name in [("xi_pa_s_per_m", "xi_pa_s_per_m"), ("xi_m0_pa_s_per_m", "xi_m0_pa_s_per_m"),
+                          ("v1_um_per_s", "v1_um_per_s"), ("cell_length_um", "cell_length_um")]:
+            values = pd.to_numeric(ok[col], errors="coerce").dropna() if col in ok else pd.Series(dtype=float)
+            q1, med, q3 = (values.quantile([0.25, 0.5, 0.75]).tolist() if len(values) else [np.nan] * 3)
+            entry.update({f"{name}_median": med, f"{name}_q1": q1, f"{name}_q3": q3})
+        out.append(entry)
+    return pd.DataFrame(out)
+
+
+def _versions() -> dict[str, str]:
+    versions = {"pipeline": __version__, "python": platform.python_version()}
+    for name in DEPENDENCIES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def run_experiment(experiment: Experiment, settings: Settings, out_dir: Path, *, jobs: int = 1,
+                   preset: str = "balanced",
+                   progress: Callable[[int], Any] | None = None) -> list[dict[str, Any]]:
+    """Analyse every sequence and write the reports.
+
+    Parameters
+    ----------
+    experiment : Experiment
+        A validated experiment (:func:`pipeline.io.load_experiment`).
+    settings : Settings
+        Stage settings (preset and overrides already applied).
+    out_dir : Path
+        Where ``reports/``, ``sequences/``, ``summary.csv`` and ``run.json`` go.
+    jobs : int
+        Sequences analysed in parallel (processes).
+    preset : str
+        Name recorded in ``run.json``.
+    progress : callable, optional
+        Called with 1 after each sequence (e.g. ``tqdm.update``).
+
+    Returns
+    -------
+    list of dict
+        The report rows, one per sequence.
+    """
+    started = datetime.now(timezone.utc)
+    rows: list[dict[str, Any]] = []
+    if jobs > 1 and len(experiment.sequences) > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(process_sequence, info, settings, out_dir) for info in experiment.sequences]
+            for future in as_completed(futures):
+                rows.append(future.result())
+                if progress:
+                    progress(1)
+    else:
+        for info in experiment.sequences:
+            rows.append(process_sequence(info, settings, out_dir))
+            if progress:
+                progress(1)
+    order = {(s.condition, s.name): i for i, s in enumerate(experiment.sequences)}
+    rows.sort(key=lambda r: order[(r["condition"], r["sequence"])])
+    for row in rows:
+        if "traceback" in row:
+            log.error("%s/%s: %s\n%s", row["condition"], row["sequence"], row["status"], row["traceback"])
+
+    table = pd.DataFrame(rows)
+    for condition in experiment.conditions:
+        part = table[table["condition"] == condition].reindex(columns=REPORT_COLUMNS)
+        write_csv(part, out_dir / "reports" / f"{condition}.csv")
+    write_csv(summarise(rows), out_dir / "summary.csv")
+    write_json({
+        "experiment": str(experiment.path.resolve()),
+        "started": started.isoformat(timespec="seconds"),
+        "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "preset": preset,
+        "jobs": jobs,
+        "versions": _versions(),
+        "settings": settings.to_dict(),
+        "sequences": [{"condition": r["condition"], "sequence": r["sequence"], "status": r["status"],
+                       "seconds": r["seconds"], "timings": r["timings"],
+                       **({"traceback": r["traceback"]} if "traceback" in r else {})} for r in rows],
+    }, out_dir / "run.json")
+    return rows

@@ -1,0 +1,173 @@
+"""The input contract: what a valid experiment is, and the message for each kind of bad input."""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import tifffile
+
+from pipeline.config import Settings
+from pipeline.errors import InputError
+from pipeline.io import load_experiment, load_sequence, read_tiff, write_csv
+
+TOML = """pixel_size_um = 0.2
+frame_interval_s = 5.0
+track_width_um = 10.0
+[conditions.soft]
+young_modulus_kpa = 5.0
+"""
+
+
+def make_experiment(root: Path, toml: str = TOML, frames: int = 3, shape=(32, 40)) -> Path:
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "experiment.toml").write_text(toml)
+    seq = root / "soft" / "cell1"
+    seq.mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    for name in ("actin.tif", "beads.tif"):
+        tifffile.imwrite(seq / name, rng.integers(0, 1000, (frames, *shape), dtype=np.uint16),
+                         photometric="minisblack")
+    tifffile.imwrite(seq / "beads_rest.tif", rng.integers(0, 1000, shape, dtype=np.uint16))
+    return root
+
+
+def test_valid_experiment_is_discovered_with_its_metadata(tmp_path):
+    exp = load_experiment(make_experiment(tmp_path / "exp"))
+    assert exp.conditions == ("soft",)
+    (seq,) = exp.sequences
+    assert (seq.condition, seq.name) == ("soft", "cell1")
+    assert seq.acquisition.young_modulus_kpa == 5.0 and seq.acquisition.pixel_size_um == 0.2
+    data = load_sequence(seq)
+    assert data.actin.shape == (3, 32, 40) and data.rest.shape == (32, 40) and data.blank is None
+    assert data.actin.dtype == np.float32
+
+
+def test_sequence_toml_overrides_acquisition_keys(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    (root / "soft" / "cell1" / "sequence.toml").write_text("track_width_um = 7.5\n")
+    (seq,) = load_experiment(root).sequences
+    assert seq.acquisition.track_width_um == 7.5 and seq.acquisition.frame_interval_s == 5.0
+
+
+def test_results_folder_is_not_a_condition(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    (root / "results").mkdir()
+    assert load_experiment(root).conditions == ("soft",)
+
+
+@pytest.mark.parametrize("toml, message", [
+    (TOML.replace("pixel_size_um = 0.2\n", ""), "missing required key(s) pixel_size_um"),
+    (TOML.replace("frame_interval_s = 5.0", "frame_interval_s = -5.0"), "'frame_interval_s' must be positive"),
+    (TOML.replace("young_modulus_kpa = 5.0", "young_modulus_kpa = 0"), "'young_modulus_kpa' must be positive"),
+    (TOML.replace("track_width_um = 10.0", 'track_width_um = "wide"'), "'track_width_um' must be a number"),
+    (TOML.replace("[conditions.soft]", "[conditions.hard]"), "folder(s) soft not declared"),
+    (TOML + "[conditions.stiff]\nyoung_modulus_kpa = 28.0\n", "condition(s) stiff have no folder"),
+    ("colour = 1\n" + TOML, "unknown key(s) colour"),
+    (TOML + "pixel_size = 3\n", "[conditions.soft] has unknown key(s) pixel_size"),
+    ("pixel_size_um = = 1", "not valid TOML"),
+])
+def test_bad_metadata_is_named_in_the_message(tmp_path, toml, message):
+    root = make_experiment(tmp_path / "exp", toml=toml)
+    with pytest.raises(InputError) as err:
+        load_experiment(root)
+    assert str(root) in str(err.value)  # the message names the file or folder at fault
+    assert message in str(err.value)
+
+
+def test_missing_experiment_toml(tmp_path):
+    (tmp_path / "exp").mkdir()
+    with pytest.raises(InputError, match="experiment.toml: file not found"):
+        load_experiment(tmp_path / "exp")
+
+
+def test_missing_image_names_the_file(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    (root / "soft" / "cell1" / "beads_rest.tif").unlink()
+    (seq,) = load_experiment(root).sequences
+    with pytest.raises(InputError, match=r"beads_rest\.tif: file not found"):
+        load_sequence(seq)
+
+
+def test_truncated_tiff_is_reported_as_such(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    path = root / "soft" / "cell1" / "actin.tif"
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 3])
+    (seq,) = load_experiment(root).sequences
+    with pytest.raises(InputError, match=r"actin\.tif: unreadable or truncated TIFF"):
+        load_sequence(seq)
+
+
+def test_not_a_tiff_is_reported(tmp_path):
+    path = tmp_path / "x.tif"
+    path.write_text("hello")
+    with pytest.raises(InputError, match="unreadable or truncated TIFF"):
+        read_tiff(path, 2)
+
+
+def test_single_frame_sequence_is_refused(tmp_path):
+    path = tmp_path / "actin.tif"
+    tifffile.imwrite(path, np.zeros((1, 8, 8), np.uint16))
+    with pytest.raises(InputError, match="at least 2 frames"):
+        read_tiff(path, 3)
+
+
+def test_disagreeing_frame_counts_are_refused(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    tifffile.imwrite(root / "soft" / "cell1" / "beads.tif", np.zeros((2, 32, 40), np.uint16))
+    (seq,) = load_experiment(root).sequences
+    with pytest.raises(InputError, match="must have the same frames and size"):
+        load_sequence(seq)
+
+
+def test_rest_image_of_another_size_is_refused(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    tifffile.imwrite(root / "soft" / "cell1" / "beads_rest.tif", np.zeros((30, 40), np.uint16))
+    (seq,) = load_experiment(root).sequences
+    with pytest.raises(InputError, match=r"beads_rest\.tif: size \(30, 40\) differs"):
+        load_sequence(seq)
+
+
+def test_float_and_uint8_images_are_accepted(tmp_path):
+    for dtype in (np.uint8, np.float32):
+        path = tmp_path / f"im_{np.dtype(dtype).name}.tif"
+        tifffile.imwrite(path, np.ones((2, 5, 6), dtype))
+        assert read_tiff(path, 3).shape == (2, 5, 6)
+
+
+def test_inputs_are_not_modified_by_loading(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    files = sorted(root.rglob("*"))
+    before = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in files if p.is_file()}
+    load_sequence(load_experiment(root).sequences[0])
+    assert {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in files if p.is_file()} == before
+
+
+def test_experiment_settings_tables_override_the_preset(tmp_path):
+    root = make_experiment(tmp_path / "exp", toml=TOML + '[settings.piv]\nmethod = "farneback"\n')
+    exp = load_experiment(root)
+    assert exp.settings(Settings()).piv.method == "farneback"
+
+
+def test_unknown_setting_is_refused_with_its_name(tmp_path):
+    root = make_experiment(tmp_path / "exp", toml=TOML + "[settings.piv]\nwindow = 3\n")
+    exp = load_experiment(root)
+    with pytest.raises(InputError, match="unknown setting 'window'"):
+        exp.settings(Settings())
+
+
+def test_interrupted_csv_write_leaves_the_previous_file_intact(tmp_path, monkeypatch):
+    path = tmp_path / "report.csv"
+    write_csv(pd.DataFrame({"a": [1, 2]}), path)
+    before = path.read_text()
+
+    def broken_to_csv(self, target, **kwargs):
+        Path(target).write_text("a\n1\n")  # half written, then the run dies
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", broken_to_csv)
+    with pytest.raises(KeyboardInterrupt):
+        write_csv(pd.DataFrame({"a": [3, 4, 5]}), path)
+    assert path.read_text() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["report.csv"]  # no temporary file left behind
