@@ -6,31 +6,11 @@ import numpy as np
 import pandas as pd
 import pytest
 import tifffile
+from conftest import TOML, make_experiment
 
 from pipeline.config import Settings
 from pipeline.errors import InputError
 from pipeline.io import load_experiment, load_sequence, read_tiff, write_csv
-
-TOML = """pixel_size_um = 0.2
-frame_interval_s = 5.0
-track_width_um = 10.0
-[conditions.soft]
-young_modulus_kpa = 5.0
-"""
-
-
-def make_experiment(root: Path, toml: str = TOML, frames: int = 3, shape=(32, 40)) -> Path:
-    root.mkdir(parents=True, exist_ok=True)
-    (root / "experiment.toml").write_text(toml)
-    seq = root / "soft" / "cell1"
-    seq.mkdir(parents=True)
-    rng = np.random.default_rng(0)
-    for name in ("actin.tif", "beads.tif"):
-        tifffile.imwrite(seq / name, rng.integers(0, 1000, (frames, *shape), dtype=np.uint16),
-                         photometric="minisblack")
-    tifffile.imwrite(seq / "beads_rest.tif", rng.integers(0, 1000, shape, dtype=np.uint16))
-    return root
-
 
 def test_valid_experiment_is_discovered_with_its_metadata(tmp_path):
     exp = load_experiment(make_experiment(tmp_path / "exp"))
