@@ -1,0 +1,1178 @@
+"""Synthetic experiments with a known friction coefficient.
+
+A cell of length ``L`` sits on a straight fibronectin track of width ``delta``
+(any angle, anywhere in the field) on an incompressible elastic half-space of
+Young modulus ``E``. Its actin flows along the axis with a known profile
+``v(x)`` (``x = 2 (s - c) / L``) and pulls on the gel with the traction
+``T_x = xi (v - v_substrate)`` spread uniformly over the strip under the cell.
+The gel surface displacement is the Boussinesq-Cerruti solution of that strip
+load, evaluated at every bead's own rest position (closed form across the
+strip, graded Gauss quadrature along the axis, which converges exponentially
+despite the logarithmic singularity under the load). The images are rendered
+from these exact positions (Gaussian spots integrated over each pixel, never
+rounded), with camera drift, photobleaching, Poisson and read noise.
+
+:func:`make_sequence` builds one sequence in memory; :func:`write_experiment`
+writes a whole experiment in the input contract of :mod:`pipeline.io` and the
+ground truth *beside* it (``<out>.truth/``), never inside.
+
+Units: the physics is in SI internally; names with ``_um``, ``_px``,
+``_kpa``... carry their unit. Points are (x, y) = (column, row) in pixels,
+pixel centres at integer coordinates; ``shift_xy`` of a frame means its
+content sits at ``p + shift`` compared with bead frame 0.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import logging
+import math
+import pathlib
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+from scipy import special
+from scipy.spatial import cKDTree
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "SceneParams",
+    "SyntheticSequence",
+    "PRESETS",
+    "flow_profile_um_per_s",
+    "phi_kernel",
+    "graded_rule",
+    "strip_kernel",
+    "strip_displacement",
+    "contact_displacement_1d",
+    "solve_traveling_wave_traction",
+    "render_spots",
+    "cell_mask",
+    "make_sequence",
+    "experiment_plan",
+    "write_experiment",
+]
+
+
+# ---------------------------------------------------------------------------
+# Scene parameters
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SceneParams:
+    """Everything that defines one synthetic sequence.
+
+    Geometry is given in the drift-free reference frame (bead frame 0). The
+    axis direction is ``(cos angle, sin angle)`` in (x, y) image coordinates
+    (image y points down, so a positive angle turns clockwise on screen).
+    """
+
+    # acquisition
+    pixel_size_um: float = 0.16
+    shape_yx: tuple[int, int] = (512, 512)
+    n_frames: int = 15
+    frame_interval_s: float = 5.0
+    # cell and track
+    cell_length_um: float = 50.0  #: L, axial extent of the cell (and of the traction)
+    track_width_um: float = 13.0  #: delta, width of the track (and of the traction strip)
+    angle_deg: float = 0.0
+    centre_xy_px: tuple[float, float] | None = None  #: cell centre at t = 0; None: image centre
+    # mechanics
+    young_modulus_kpa: float = 5.0
+    xi_pa_s_per_m: float = 1.0e10
+    #: Tip velocity v(x = 1) of the actin flow (um/s); negative: flow from the
+    #: tips toward the centre (retrograde flow of the paper).
+    v1_um_per_s: float = -0.05
+    #: "linear": v = v1 x (the paper's fit law); "sinh": the model's static
+    #: profile v0 = v1 sinh(x / alpha) / sinh(1 / alpha) (same tip velocity).
+    profile: str = "linear"
+    alpha: float = 0.3
+    #: V, translation speed of the whole cell along +axis (um/s); 0: static.
+    cell_speed_um_per_s: float = 0.0
+    # beads
+    bead_density_per_um2: float = 0.5
+    bead_min_distance_um: float = 0.3  #: hard-core distance between bead centres
+    bead_psf_sigma_um: float = 0.2
+    bead_photons: float = 2000.0  #: median integrated photons of a bead
+    bead_photons_spread: float = 0.3  #: log-normal sigma of the bead brightness
+    bead_background_photons: float = 30.0  #: per pixel
+    # actin
+    actin_psf_sigma_um: float = 0.25
+    actin_diffuse_photons: float = 120.0  #: per pixel inside the cell
+    speckle_density_per_um2: float = 1.5
+    speckle_photons: float = 400.0  #: integrated photons of a speckle at mid-life
+    speckle_lifetime_s: float = 60.0  #: mean lifetime (turnover) of a speckle
+    actin_background_photons: float = 40.0
+    cell_edge_um: float = 0.4  #: width of the smooth edge of the cell mask
+    cell_corner_radius_um: float = 3.0
+    # camera
+    read_noise_e: float = 2.0
+    gain_adu_per_e: float = 1.0
+    offset_adu: float = 100.0
+    vignetting: float = 0.15  #: relative illumination drop at the field corners
+    actin_bleach_time_s: float = 600.0
+    bead_bleach_time_s: float = 3000.0
+    rest_delay_s: float = 900.0  #: time from the last frame to the rest image (trypsin)
+    drift_step_px: float = 0.3  #: std of each axis of the drift step between frames
+    rest_drift_px: float = 4.0  #: typical magnitude of the rest image drift
+
+    def __post_init__(self) -> None:
+        if self.profile not in ("linear", "sinh"):
+            raise ValueError(f"profile must be 'linear' or 'sinh', not {self.profile!r}")
+        if self.n_frames < 2:
+            raise ValueError("n_frames must be >= 2")
+        for name in ("pixel_size_um", "cell_length_um", "track_width_um", "young_modulus_kpa",
+                     "xi_pa_s_per_m", "frame_interval_s", "bead_psf_sigma_um", "actin_psf_sigma_um"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0")
+
+    @property
+    def epsilon(self) -> float:
+        """Aspect ratio eps = 2 delta / L."""
+        return 2.0 * self.track_width_um / self.cell_length_um
+
+    @property
+    def centre0_xy_px(self) -> tuple[float, float]:
+        if self.centre_xy_px is not None:
+            return (float(self.centre_xy_px[0]), float(self.centre_xy_px[1]))
+        ny, nx = self.shape_yx
+        return ((nx - 1) / 2.0, (ny - 1) / 2.0)
+
+    @property
+    def v1_fit_um_per_s(self) -> float:
+        """Least-squares slope of v(x) over x in [-1, 1] (= v1 for "linear")."""
+        if self.profile == "linear":
+            return self.v1_um_per_s
+        a = self.alpha
+        # (3/2) int x sinh(x/a) dx / sinh(1/a) = 3 (a coth(1/a) - a^2)
+        return 3.0 * self.v1_um_per_s * (a / math.tanh(1.0 / a) - a * a)
+
+
+# ---------------------------------------------------------------------------
+# Flow and contact mechanics (pure functions, SI inside)
+# ---------------------------------------------------------------------------
+
+
+def flow_profile_um_per_s(x: np.ndarray, params: SceneParams) -> np.ndarray:
+    """Actin velocity v(x) along the axis (um/s, lab frame) at normalised ``x``.
+
+    Defined for all x (the traction is cut at |x| = 1 by the caller).
+    """
+    x = np.asarray(x, dtype=float)
+    if params.profile == "linear":
+        return params.v1_um_per_s * x
+    a = params.alpha
+    # sinh(x/a)/sinh(1/a) written with exponentials of non-positive arguments
+    # so that a small alpha does not overflow.
+    ax = np.abs(x)
+    ratio = np.exp((ax - 1.0) / a) * (1.0 - np.exp(-2.0 * ax / a)) / (1.0 - math.exp(-2.0 / a))
+    return params.v1_um_per_s * np.sign(x) * ratio
+
+
+def phi_kernel(t: np.ndarray, young_modulus_pa: float) -> np.ndarray:
+    """Paper's 1-D kernel phi(t) = 3 arcsch(|t|) / (2 pi E) (1/Pa)."""
+    t = np.abs(np.asarray(t, dtype=float))
+    with np.errstate(divide="ignore"):
+        return 3.0 * np.arcsinh(1.0 / t) / (2.0 * np.pi * young_modulus_pa)
+
+
+def graded_rule(
+    n_layers: int = 20, ratio: float = 0.25, n_gauss: int = 10, n_gauss_outer: int = 20
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss rule on [0, 1] geometrically graded toward 0.
+
+    Layers [r^(k+1), r^k] (k < n_layers) plus [0, r^n_layers], each with a
+    Gauss-Legendre rule: the hp-quadrature that integrates f(t) log(t) (and
+    near-singular features at any scale down to r^n_layers) with exponential
+    convergence. The two outer (largest) layers get ``n_gauss_outer`` points
+    for smooth but fast-varying loads (sinh profiles with small alpha).
+
+    Returns
+    -------
+    t, w : ndarray
+        Nodes in (0, 1) and weights, summing to 1.
+    """
+    edges = np.concatenate([[0.0], ratio ** np.arange(n_layers, -1, -1, dtype=float)])
+    nodes, weights = [], []
+    n_el = len(edges) - 1
+    for k, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
+        n = n_gauss_outer if k >= n_el - 2 else n_gauss
+        g, gw = np.polynomial.legendre.leggauss(n)
+        nodes.append(lo + 0.5 * (hi - lo) * (g + 1.0))
+        weights.append(0.5 * (hi - lo) * gw)
+    return np.concatenate(nodes), np.concatenate(weights)
+
+
+_DEFAULT_RULE = graded_rule()
+
+
+def _strip_primitive(eta: np.ndarray, X: np.ndarray) -> np.ndarray:
+    # Antiderivative in eta of (2 X^2 + eta^2) / (X^2 + eta^2)^(3/2).
+    r = np.sqrt(X * X + eta * eta)
+    return eta / r + np.arcsinh(eta / np.abs(X))
+
+
+def strip_kernel(X: np.ndarray, b: np.ndarray, track_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cerruti kernel of a line load across the strip, integrated over y'.
+
+    For a unit tangential (axial) force per unit area on the line segment
+    {x' = 0, |y'| <= delta/2}, the surface displacement at (X, b) of an
+    incompressible half-space is ``(3 / (4 pi E)) * (kx, ky)`` per unit
+    axial length, with (closed form of the y' integral of eq. boussinesq at
+    z = 0)::
+
+        kx = [eta/r + arcsinh(eta/|X|)] from eta = b - delta/2 to b + delta/2
+        ky = X [1/r(b - delta/2) - 1/r(b + delta/2)],  r(eta) = sqrt(X^2 + eta^2)
+
+    Parameters
+    ----------
+    X : ndarray
+        Axial distance from the load line to the point (m); must be non-zero.
+    b : ndarray
+        Transverse position of the point from the track centre line (m).
+    track_width : float
+        delta (m).
+
+    Returns
+    -------
+    kx, ky : ndarray
+        Dimensionless kernels (multiply by 3 / (4 pi E) and integrate the
+        traction along the axis to get metres).
+    """
+    h = 0.5 * track_width
+    e_hi = b + h
+    e_lo = b - h
+    kx = _strip_primitive(e_hi, X) - _strip_primitive(e_lo, X)
+    ky = X * (1.0 / np.sqrt(X * X + e_lo * e_lo) - 1.0 / np.sqrt(X * X + e_hi * e_hi))
+    return kx, ky
+
+
+def _axial_nodes(
+    p: np.ndarray, half_length: float, rule: tuple[np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    # Nodes s (N, 2M) and weights on [-h, h], graded toward p (one point per
+    # row) from both sides: the kernel is log-singular at s = p.
+    t, w = rule
+    right = half_length - p
+    left = p + half_length
+    s = np.concatenate([p[:, None] + right[:, None] * t, p[:, None] - left[:, None] * t], axis=1)
+    ws = np.concatenate([right[:, None] * w, left[:, None] * w], axis=1)
+    return s, ws
+
+
+def strip_displacement(
+    a: np.ndarray,
+    b: np.ndarray,
+    traction: Callable[[np.ndarray], np.ndarray],
+    cell_length: float,
+    track_width: float,
+    young_modulus_pa: float,
+    rule: tuple[np.ndarray, np.ndarray] | None = None,
+    chunk: int = 2048,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Surface displacement of the gel under an axial strip traction (m).
+
+    The traction ``T_x(s)`` acts on the rectangle |s| <= L/2, |y| <= delta/2
+    (axis frame, origin at the cell centre); the gel is an incompressible
+    elastic half-space (Boussinesq-Cerruti, paper eq. boussinesq at z = 0).
+
+    Parameters
+    ----------
+    a, b : ndarray
+        Axial and transverse coordinates of the points (m), same shape.
+    traction : callable
+        ``traction(s)`` -> T_x (Pa) for axial positions s (m), |s| <= L/2.
+    cell_length, track_width : float
+        L and delta (m).
+    young_modulus_pa : float
+        E (Pa).
+    rule : (t, w), optional
+        Graded rule on [0, 1] (:func:`graded_rule`).
+
+    Returns
+    -------
+    u_a, u_b : ndarray
+        Axial and transverse displacement (m), shape of ``a``.
+    """
+    rule = _DEFAULT_RULE if rule is None else rule
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    shape = np.broadcast_shapes(a.shape, b.shape)
+    a = np.broadcast_to(a, shape).ravel()
+    b = np.broadcast_to(b, shape).ravel()
+    h = 0.5 * cell_length
+    out_a = np.empty_like(a)
+    out_b = np.empty_like(a)
+    pref = 3.0 / (4.0 * np.pi * young_modulus_pa)
+    for i in range(0, a.size, chunk):
+        aa, bb = a[i:i + chunk], b[i:i + chunk]
+        p = np.clip(aa, -h, h)
+        s, ws = _axial_nodes(p, h, rule)
+        X = aa[:, None] - s
+        # A node can land exactly on the singular point only when p == a at an
+        # endpoint with a zero-length side (weight 0): keep it finite.
+        X = np.where(X == 0.0, 1e-300, X)
+        kx, ky = strip_kernel(X, bb[:, None], track_width)
+        tw = traction(s) * ws
+        out_a[i:i + chunk] = pref * np.sum(tw * kx, axis=1)
+        out_b[i:i + chunk] = pref * np.sum(tw * ky, axis=1)
+    return out_a.reshape(shape), out_b.reshape(shape)
+
+
+def contact_displacement_1d(
+    x: np.ndarray,
+    traction_norm: Callable[[np.ndarray], np.ndarray],
+    cell_length: float,
+    epsilon: float,
+    young_modulus_pa: float,
+    rule: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
+    """Width-averaged axial displacement, the paper's 1-D law (m).
+
+    ``u(x) = (L/2) int_{-1}^{1} phi((x' - x)/eps) T(x') dx'`` (eq. dispkernel)
+    with T(x') = ``traction_norm(x')`` (Pa) at normalised x'; for the static
+    cell T = xi v and this is eq. us_static.
+    """
+    rule = _DEFAULT_RULE if rule is None else rule
+    x = np.asarray(x, dtype=float)
+    flat = x.ravel()
+    p = np.clip(flat, -1.0, 1.0)
+    s, ws = _axial_nodes(p, 1.0, rule)
+    d = s - flat[:, None]
+    d = np.where(d == 0.0, 1e-300, d)
+    u = 0.5 * cell_length * np.sum(phi_kernel(d / epsilon, young_modulus_pa) * traction_norm(s) * ws, axis=1)
+    return u.reshape(x.shape)
+
+
+def _g_primitive(t: np.ndarray, eps: float) -> np.ndarray:
+    # Antiderivative of arcsinh(eps/|t|), odd, zero at 0.
+    at = np.abs(t)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        core = np.where(at > 0, at * np.arcsinh(eps / np.where(at > 0, at, 1.0)), 0.0)
+    return np.sign(t) * (core + eps * np.arcsinh(at / eps))
+
+
+@dataclass(frozen=True)
+class TravelingWaveTraction:
+    """Piecewise-constant traction of a cell translating at constant speed.
+
+    Attributes
+    ----------
+    edges : ndarray
+        Cell boundaries in normalised x (Chebyshev-Lobatto, clustered at the tips).
+    traction_pa : ndarray
+        T on each cell (Pa).
+    """
+
+    edges: np.ndarray
+    traction_pa: np.ndarray
+
+    @property
+    def midpoints(self) -> np.ndarray:
+        return 0.5 * (self.edges[1:] + self.edges[:-1])
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """T at normalised x (linear interpolation between cell midpoints)."""
+        return np.interp(x, self.midpoints, self.traction_pa)
+
+
+def solve_traveling_wave_traction(
+    v_norm: Callable[[np.ndarray], np.ndarray],
+    xi: float,
+    speed: float,
+    epsilon: float,
+    young_modulus_pa: float,
+    n_cells: int = 400,
+) -> TravelingWaveTraction:
+    """Traction of a traveling-wave (steadily translating) cell.
+
+    In the cell frame the substrate displacement is steady, Du/Dt = -V du/ds
+    = -(2V/L) du/dx, and with u = (L/2) K[T] (eq. dispkernel) the friction law
+    T = xi (v - Du/Dt) becomes ``T - xi V (K[T])' = xi v``, where
+    ``(K[T])'(x) = d/dx int phi((x'-x)/eps) T(x') dx'`` (the paper's
+    traveling-wave equation u + (xi L/2) int phi Du/Dt = (xi L/2) int phi v,
+    written for the traction). Solved by collocation at the midpoints of a
+    piecewise-constant T, for which (K[T])' is exact in closed form.
+
+    Parameters
+    ----------
+    v_norm : callable
+        Lab-frame actin velocity (m/s) at normalised x.
+    xi : float
+        Friction coefficient (Pa s/m).
+    speed : float
+        V (m/s), along +axis.
+    epsilon : float
+        2 delta / L.
+    young_modulus_pa : float
+        E (Pa).
+    """
+    j = np.arange(n_cells + 1)
+    edges = -np.cos(np.pi * j / n_cells)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    pref = 3.0 / (2.0 * np.pi * young_modulus_pa)
+    d = np.abs(edges[None, :] - mid[:, None])
+    a = np.arcsinh(epsilon / d)
+    B = pref * (a[:, :-1] - a[:, 1:])
+    A = np.eye(n_cells) - xi * speed * B
+    rhs = xi * v_norm(mid)
+    T = np.linalg.solve(A, rhs)
+    return TravelingWaveTraction(edges=edges, traction_pa=T)
+
+
+# ---------------------------------------------------------------------------
+# Rendering (pure functions)
+# ---------------------------------------------------------------------------
+
+
+def render_spots(
+    shape_yx: tuple[int, int],
+    xy: np.ndarray,
+    amplitude: np.ndarray,
+    sigma_px: float,
+    radius_sigma: float = 4.0,
+) -> np.ndarray:
+    """Image of Gaussian spots integrated over each pixel (photons).
+
+    Each spot of total ``amplitude`` is centred at its exact sub-pixel (x, y);
+    pixel (row, col) covers [col - 1/2, col + 1/2] x [row - 1/2, row + 1/2], so
+    its value is amplitude * dErf_x * dErf_y. Spots are truncated at
+    ``radius_sigma`` sigma (the lost fraction is < 1e-4 at 4 sigma).
+    """
+    ny, nx = shape_yx
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    amplitude = np.broadcast_to(np.asarray(amplitude, dtype=float), (len(xy),))
+    img = np.zeros(ny * nx)
+    if len(xy) == 0:
+        return img.reshape(shape_yx)
+    r = int(math.ceil(radius_sigma * sigma_px))
+    offs = np.arange(-r, r + 1)
+    ix0 = np.rint(xy[:, 0]).astype(np.int64)
+    iy0 = np.rint(xy[:, 1]).astype(np.int64)
+    cols = ix0[:, None] + offs  # (N, K)
+    rows = iy0[:, None] + offs
+    scale = 1.0 / (math.sqrt(2.0) * sigma_px)
+    ex = 0.5 * (special.erf((cols + 0.5 - xy[:, :1]) * scale) - special.erf((cols - 0.5 - xy[:, :1]) * scale))
+    ey = 0.5 * (special.erf((rows + 0.5 - xy[:, 1:]) * scale) - special.erf((rows - 0.5 - xy[:, 1:]) * scale))
+    vals = amplitude[:, None, None] * ey[:, :, None] * ex[:, None, :]
+    rr = np.broadcast_to(rows[:, :, None], vals.shape)
+    cc = np.broadcast_to(cols[:, None, :], vals.shape)
+    ok = (rr >= 0) & (rr < ny) & (cc >= 0) & (cc < nx)
+    img += np.bincount((rr[ok] * nx + cc[ok]), weights=vals[ok], minlength=ny * nx)
+    return img.reshape(shape_yx)
+
+
+def _axis_frame(angle_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    th = math.radians(angle_deg)
+    e = np.array([math.cos(th), math.sin(th)])
+    n = np.array([-math.sin(th), math.cos(th)])
+    return e, n
+
+
+def cell_mask(
+    shape_yx: tuple[int, int],
+    centre_xy: tuple[float, float],
+    angle_deg: float,
+    length_px: float,
+    width_px: float,
+    edge_px: float,
+    corner_px: float,
+) -> np.ndarray:
+    """Smooth cell-shaped mask in [0, 1] at pixel centres.
+
+    A rectangle L x delta along the axis with rounded corners; the 1/2 level
+    is exactly at its boundary (so the axial extent at half maximum is L);
+    the edge is a tanh of width ``edge_px``.
+    """
+    ny, nx = shape_yx
+    yy, xx = np.mgrid[0:ny, 0:nx].astype(float)
+    e, n = _axis_frame(angle_deg)
+    dx = xx - centre_xy[0]
+    dy = yy - centre_xy[1]
+    a = np.abs(dx * e[0] + dy * e[1])
+    b = np.abs(dx * n[0] + dy * n[1])
+    rc = min(corner_px, 0.5 * width_px, 0.5 * length_px)
+    qa = a - (0.5 * length_px - rc)
+    qb = b - (0.5 * width_px - rc)
+    # signed distance of a rounded rectangle
+    sd = np.hypot(np.maximum(qa, 0.0), np.maximum(qb, 0.0)) + np.minimum(np.maximum(qa, qb), 0.0) - rc
+    return 0.5 * (1.0 - np.tanh(sd / max(edge_px, 1e-6)))
+
+
+def _illumination(shape_yx: tuple[int, int], vignetting: float) -> np.ndarray:
+    # Camera-fixed illumination falloff (does not drift with the sample).
+    ny, nx = shape_yx
+    yy, xx = np.mgrid[0:ny, 0:nx].astype(float)
+    r2 = ((xx - (nx - 1) / 2) / max(nx / 2, 1)) ** 2 + ((yy - (ny - 1) / 2) / max(ny / 2, 1)) ** 2
+    return 1.0 - vignetting * r2 / 2.0
+
+
+def _camera(photons: np.ndarray, params: SceneParams, rng: np.random.Generator) -> np.ndarray:
+    # Shot noise, then read noise, gain and offset; uint16 like the camera.
+    electrons = rng.poisson(np.clip(photons, 0.0, None)).astype(float)
+    electrons += rng.normal(0.0, params.read_noise_e, photons.shape)
+    adu = np.rint(electrons * params.gain_adu_per_e + params.offset_adu)
+    return np.clip(adu, 0, 65535).astype(np.uint16)
+
+
+# ---------------------------------------------------------------------------
+# One sequence
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SyntheticSequence:
+    """Images of one synthetic sequence and their ground truth.
+
+    Positions are in pixels, (x, y), in the drift-free reference frame (bead
+    frame 0) unless the name says ``_img`` (as seen in that image, drift
+    included).
+
+    Attributes
+    ----------
+    params : SceneParams
+    actin, beads : ndarray (T, Y, X) uint16
+    rest, blank : ndarray (Y, X) uint16
+    times_s : ndarray (T,)
+    shift_xy : ndarray (T, 2)
+        Drift of each frame (both channels), shift_xy[0] = 0.
+    rest_shift_xy : ndarray (2,)
+        Drift of the rest image (and of the blank actin image).
+    bead_rest_xy : ndarray (N, 2)
+        Bead positions at rest.
+    bead_disp_um : ndarray (T, N, 2)
+        True bead displacement from rest, (dx, dy) in um, image axes.
+    bead_photons : ndarray (N,)
+    centre_xy_px : ndarray (T, 2)
+        Cell centre per frame.
+    axis_angle_deg : float
+    cell_length_um : ndarray (T,)
+    profile : dict of ndarray
+        Truth profiles in the cell frame: ``x`` (normalised), ``v_um_per_s``,
+        ``traction_pa``, ``u_mean_um`` (width-averaged axial displacement,
+        the 1-D law), ``u_centre_um`` (axial displacement on the centre line).
+    """
+
+    params: SceneParams
+    actin: np.ndarray
+    beads: np.ndarray
+    rest: np.ndarray
+    blank: np.ndarray
+    times_s: np.ndarray
+    shift_xy: np.ndarray
+    rest_shift_xy: np.ndarray
+    bead_rest_xy: np.ndarray
+    bead_disp_um: np.ndarray
+    bead_photons: np.ndarray
+    centre_xy_px: np.ndarray
+    axis_angle_deg: float
+    cell_length_um: np.ndarray
+    profile: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def _traction_fn(params: SceneParams) -> Callable[[np.ndarray], np.ndarray]:
+    """T(x) (Pa) at normalised x in [-1, 1] (static or traveling wave)."""
+    xi = params.xi_pa_s_per_m
+
+    def v_norm(x):
+        return flow_profile_um_per_s(x, params) * 1e-6
+
+    if params.cell_speed_um_per_s == 0.0:
+        return lambda x: xi * v_norm(x)
+    return solve_traveling_wave_traction(
+        v_norm, xi, params.cell_speed_um_per_s * 1e-6, params.epsilon, params.young_modulus_kpa * 1e3
+    )
+
+
+def _bead_positions(
+    params: SceneParams, margin_px: float, rng: np.random.Generator
+) -> np.ndarray:
+    # Poisson process with a hard core (random sequential addition) over the
+    # field plus a margin, so that drifting frames stay filled.
+    ny, nx = params.shape_yx
+    lo = np.array([-margin_px, -margin_px])
+    hi = np.array([nx - 1 + margin_px, ny - 1 + margin_px])
+    area_um2 = float(np.prod(hi - lo)) * params.pixel_size_um ** 2
+    target = rng.poisson(params.bead_density_per_um2 * area_um2)
+    dmin = params.bead_min_distance_um / params.pixel_size_um
+    pts = np.empty((0, 2))
+    for _ in range(20):
+        need = target - len(pts)
+        if need <= 0:
+            break
+        cand = lo + (hi - lo) * rng.random((int(need * 1.2) + 10, 2))
+        if dmin > 0:
+            if len(pts):
+                d, _ = cKDTree(pts).query(cand, k=1)
+                cand = cand[d >= dmin]
+            pairs = cKDTree(cand).query_pairs(dmin, output_type="ndarray")
+            keep = np.ones(len(cand), bool)
+            keep[pairs[:, 1]] = False
+            cand = cand[keep]
+        pts = np.vstack([pts, cand[:need]])
+    return pts
+
+
+def _drift(params: SceneParams, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    steps = rng.normal(0.0, params.drift_step_px, (params.n_frames, 2))
+    steps[0] = 0.0
+    shifts = np.cumsum(steps, axis=0)
+    ang = rng.uniform(0, 2 * np.pi)
+    mag = params.rest_drift_px * rng.uniform(0.5, 1.5)
+    rest = shifts[-1] + mag * np.array([math.cos(ang), math.sin(ang)])
+    return shifts, rest
+
+
+def _speckle_tracks(
+    params: SceneParams,
+    centres_px: np.ndarray,
+    times: np.ndarray,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Speckle positions (T, K, 2) px (reference frame) and amplitudes (T, K).
+
+    Speckles are born uniformly in the cell at a steady rate, live an
+    exponential lifetime (turnover keeps the density steady under a
+    converging flow), fade in and out as sin(pi age / life), and move with the
+    actin: ds/dt = v(2 (s - c(t)) / L) along the axis (RK4 on a fine clock).
+    Amplitude 0 and NaN position: not alive at that frame.
+    """
+    p = params.pixel_size_um
+    L = params.cell_length_um
+    tau = params.speckle_lifetime_s
+    area = L * params.track_width_um
+    t0 = times[0] - 5.0 * tau  # start early enough to reach the steady state
+    t1 = times[-1]
+    n = rng.poisson(params.speckle_density_per_um2 * area / tau * (t1 - t0))
+    birth = rng.uniform(t0, t1, n)
+    life = rng.exponential(tau, n)
+    keep = birth + life > times[0]
+    birth, life = birth[keep], life[keep]
+    n = len(birth)
+    death = birth + life
+    e, nrm = _axis_frame(params.angle_deg)
+    V = params.cell_speed_um_per_s
+    b = rng.uniform(-0.45, 0.45, n) * params.track_width_um
+    x_birth = rng.uniform(-1.0, 1.0, n)
+    amp0 = params.speckle_photons * rng.lognormal(0.0, 0.3, n)
+    s = np.zeros(n)  # axial position (um) from the t = 0 centre, lab frame
+    started = np.zeros(n, bool)
+    out_xy = np.full((len(times), n, 2), np.nan)
+    out_amp = np.zeros((len(times), n))
+    dt = min(0.5, params.frame_interval_s / 4)
+    clock = np.unique(np.concatenate([np.arange(t0, t1, dt), times]))
+    frame_of = {float(t): i for i, t in enumerate(times)}
+
+    def vel(s_, t_):
+        x = 2.0 * (s_ - V * t_) / L
+        return flow_profile_um_per_s(np.clip(x, -1.0, 1.0), params)
+
+    prev = clock[0]
+    for t in clock:
+        h = t - prev
+        move = started & (death > prev)
+        if h > 0 and move.any():
+            y = s[move]
+            k1 = vel(y, prev)
+            k2 = vel(y + 0.5 * h * k1, prev + 0.5 * h)
+            k3 = vel(y + 0.5 * h * k2, prev + 0.5 * h)
+            k4 = vel(y + h * k3, t)
+            s[move] = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        born = ~started & (birth <= t)
+        s[born] = V * t + 0.5 * L * x_birth[born]
+        started |= born
+        prev = t
+        i = frame_of.get(float(t))
+        if i is not None:
+            alive = started & (death > t)
+            pos = s[alive, None] * e + b[alive, None] * nrm
+            out_xy[i, alive] = centres_px[0] + pos / p
+            out_amp[i, alive] = amp0[alive] * np.sin(np.pi * (t - birth[alive]) / life[alive])
+    return out_xy, out_amp
+
+
+def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSequence:
+    """Render one synthetic sequence and its ground truth.
+
+    Parameters
+    ----------
+    params : SceneParams
+    rng : numpy.random.Generator
+        Source of all randomness (beads, speckles, drift, noise): the same
+        seed gives the same sequence.
+    """
+    p = params.pixel_size_um
+    ny, nx = params.shape_yx
+    T = params.n_frames
+    times = np.arange(T) * params.frame_interval_s
+    e, nrm = _axis_frame(params.angle_deg)
+    L_m = params.cell_length_um * 1e-6
+    d_m = params.track_width_um * 1e-6
+    E_pa = params.young_modulus_kpa * 1e3
+    c0 = np.array(params.centre0_xy_px)
+    centres = c0[None, :] + (params.cell_speed_um_per_s * times / p)[:, None] * e[None, :]
+
+    shifts, rest_shift = _drift(params, rng)
+    traction_x = _traction_fn(params)
+
+    def traction_s(s):  # s in m from the cell centre
+        return traction_x(2.0 * s / L_m)
+
+    max_shift = float(np.max(np.abs(np.vstack([shifts, rest_shift[None, :]]))))
+    sig_b = params.bead_psf_sigma_um / p
+    rest_xy = _bead_positions(params, margin_px=max_shift + 6 * sig_b + 4.0, rng=rng)
+    n_beads = len(rest_xy)
+    photons = params.bead_photons * rng.lognormal(0.0, params.bead_photons_spread, n_beads)
+
+    # displacement of each bead (static: once; motile: the wave follows the cell)
+    disp = np.empty((T, n_beads, 2))
+    static = params.cell_speed_um_per_s == 0.0
+    for i in range(T):
+        if i > 0 and static:
+            disp[i] = disp[0]
+            continue
+        rel = (rest_xy - centres[i]) * p * 1e-6  # m
+        a = rel @ e
+        b = rel @ nrm
+        ua, ub = strip_displacement(a, b, traction_s, L_m, d_m, E_pa)
+        disp[i] = (ua[:, None] * e + ub[:, None] * nrm) * 1e6  # um
+
+    illum = _illumination(params.shape_yx, params.vignetting)
+    bead_bleach = np.exp(-times / params.bead_bleach_time_s)
+    actin_bleach = np.exp(-times / params.actin_bleach_time_s)
+    rest_time = times[-1] + params.rest_delay_s
+
+    beads = np.empty((T, ny, nx), np.uint16)
+    for i in range(T):
+        xy = rest_xy + disp[i] / p + shifts[i]
+        ph = render_spots(params.shape_yx, xy, photons * bead_bleach[i], sig_b)
+        beads[i] = _camera(illum * (ph + params.bead_background_photons), params, rng)
+    ph = render_spots(params.shape_yx, rest_xy + rest_shift, photons * math.exp(-rest_time / params.bead_bleach_time_s), sig_b)
+    rest = _camera(illum * (ph + params.bead_background_photons), params, rng)
+
+    sp_xy, sp_amp = _speckle_tracks(params, centres, times, rng)
+    sig_a = params.actin_psf_sigma_um / p
+    actin = np.empty((T, ny, nx), np.uint16)
+    for i in range(T):
+        c_img = centres[i] + shifts[i]
+        m = cell_mask(params.shape_yx, tuple(c_img), params.angle_deg, params.cell_length_um / p,
+                      params.track_width_um / p, params.cell_edge_um / p, params.cell_corner_radius_um / p)
+        live = ~np.isnan(sp_xy[i, :, 0])
+        xy = sp_xy[i, live] + shifts[i]
+        # speckles fade with the mask at the cell edge
+        rel = (xy - c_img) * p
+        mval = _mask_at(rel @ e, rel @ nrm, params)
+        sp = render_spots(params.shape_yx, xy, sp_amp[i, live] * mval, sig_a)
+        signal = actin_bleach[i] * (params.actin_diffuse_photons * m + sp)
+        actin[i] = _camera(illum * (signal + params.actin_background_photons), params, rng)
+    blank = _camera(illum * params.actin_background_photons * np.ones(params.shape_yx), params, rng)
+
+    profile = _truth_profile(params, traction_x)
+    return SyntheticSequence(
+        params=params, actin=actin, beads=beads, rest=rest, blank=blank, times_s=times,
+        shift_xy=shifts, rest_shift_xy=rest_shift, bead_rest_xy=rest_xy, bead_disp_um=disp,
+        bead_photons=photons, centre_xy_px=centres, axis_angle_deg=params.angle_deg,
+        cell_length_um=np.full(T, params.cell_length_um), profile=profile,
+    )
+
+
+def _mask_at(a_um: np.ndarray, b_um: np.ndarray, params: SceneParams) -> np.ndarray:
+    # cell_mask evaluated at arbitrary points (axis frame, um)
+    rc = min(params.cell_corner_radius_um, 0.5 * params.track_width_um, 0.5 * params.cell_length_um)
+    qa = np.abs(a_um) - (0.5 * params.cell_length_um - rc)
+    qb = np.abs(b_um) - (0.5 * params.track_width_um - rc)
+    sd = np.hypot(np.maximum(qa, 0.0), np.maximum(qb, 0.0)) + np.minimum(np.maximum(qa, qb), 0.0) - rc
+    return 0.5 * (1.0 - np.tanh(sd / max(params.cell_edge_um, 1e-6)))
+
+
+def _truth_profile(params: SceneParams, traction_x: Callable) -> dict[str, np.ndarray]:
+    x = np.linspace(-1.5, 1.5, 301)
+    inside = np.abs(x) <= 1.0
+    L_m = params.cell_length_um * 1e-6
+    E_pa = params.young_modulus_kpa * 1e3
+    v = np.where(inside, flow_profile_um_per_s(x, params), np.nan)
+    tr = np.where(inside, traction_x(np.clip(x, -1, 1)), 0.0)
+    u_mean = contact_displacement_1d(x, traction_x, L_m, params.epsilon, E_pa) * 1e6
+    ua, _ = strip_displacement(x * L_m / 2, np.zeros_like(x), lambda s: traction_x(2 * s / L_m),
+                               L_m, params.track_width_um * 1e-6, E_pa)
+    return {"x": x, "v_um_per_s": v, "traction_pa": tr, "u_mean_um": u_mean, "u_centre_um": ua * 1e6}
+
+
+# ---------------------------------------------------------------------------
+# Experiments: presets, plan, writer
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named synthetic experiment.
+
+    ``base`` overrides :class:`SceneParams` defaults for every sequence; the
+    ranges are drawn per sequence (seeded) unless a field is overridden.
+    """
+
+    description: str
+    base: Mapping[str, Any]
+    conditions: Mapping[str, float]  #: condition folder -> E (kPa)
+    n_sequences: int = 2
+    length_um: tuple[float, float] = (40.0, 60.0)
+    #: track width of each sequence drawn from these (first = the experiment's value)
+    track_widths_um: tuple[float, ...] = (13.0,)
+    angle_deg: tuple[float, float] = (0.0, 180.0)
+    xi_pa_s_per_m: tuple[float, float] = (5e9, 3e10)  #: log-uniform
+    v1_um_per_s: tuple[float, float] = (-0.08, -0.03)
+    cell_speed_um_per_s: tuple[float, float] = (0.0, 0.0)
+    edge_margin_um: float = 5.0  #: smallest distance from the cell to the field edge
+
+
+_RIGIDITIES = {"5kPa": 5.0, "8kPa": 8.0, "28kPa": 28.0}
+
+PRESETS: dict[str, Preset] = {
+    "default": Preset(
+        "Realistic: 512x512 px at 0.16 um, 15 frames at 5 s, 3 rigidities x 2 sequences.",
+        base={}, conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+    ),
+    "sample": Preset(
+        "Committed sample_data: small frames (160x256 px at 0.3 um), 10 frames, 3 rigidities x 1 sequence.",
+        base=dict(pixel_size_um=0.3, shape_yx=(160, 256), n_frames=10, bead_density_per_um2=0.35,
+                  bead_psf_sigma_um=0.25, actin_psf_sigma_um=0.3),
+        conditions=_RIGIDITIES, n_sequences=1, length_um=(40.0, 46.0),
+        track_widths_um=(10.0,), angle_deg=(-12.0, 12.0),
+        xi_pa_s_per_m=(1e10, 3e10),
+    ),
+    "tiny": Preset(
+        "Fast end-to-end tests: 128x224 px at 0.3 um, 4 frames, 2 rigidities x 1 sequence.",
+        base=dict(pixel_size_um=0.3, shape_yx=(128, 224), n_frames=4, bead_density_per_um2=0.5,
+                  bead_psf_sigma_um=0.25, actin_psf_sigma_um=0.3, speckle_lifetime_s=30.0),
+        conditions={"5kPa": 5.0, "28kPa": 28.0}, n_sequences=1, length_um=(40.0, 44.0),
+        track_widths_um=(8.0,), angle_deg=(-8.0, 8.0), xi_pa_s_per_m=(1e10, 3e10),
+        edge_margin_um=3.0,
+    ),
+    "high-snr": Preset(
+        "As default with 10x the photons and little read noise.",
+        base=dict(bead_photons=20000.0, bead_background_photons=30.0, read_noise_e=1.0,
+                  actin_diffuse_photons=1000.0, speckle_photons=12000.0),
+        conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+    ),
+    "large-drift": Preset(
+        "As default with a 3 px drift step between frames and a ~40 px drift of the rest image.",
+        base=dict(drift_step_px=3.0, rest_drift_px=40.0),
+        conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+    ),
+    "sparse-beads": Preset(
+        "As default with 0.05 bead/um^2 (a few tens of beads under the cell).",
+        base=dict(bead_density_per_um2=0.05),
+        conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+    ),
+    "motile": Preset(
+        "As default with the cell translating at 0.01-0.03 um/s (traveling-wave substrate field).",
+        base={}, conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+        cell_speed_um_per_s=(0.01, 0.03),
+    ),
+}
+
+#: Field names a plan may override besides SceneParams fields.
+_EXPERIMENT_KEYS = ("conditions", "n_sequences")
+
+
+def _errors():
+    from .errors import InputError  # local import: synth is importable standalone
+
+    return InputError
+
+
+def experiment_plan(
+    seed: int = 0, preset: str = "default", **overrides: Any
+) -> dict[str, dict[str, SceneParams]]:
+    """Scene parameters of every sequence of a synthetic experiment.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the per-sequence draws (length, angle, position, xi, v1, V).
+    preset : str
+        A key of :data:`PRESETS`.
+    **overrides
+        :class:`SceneParams` fields fixed for every sequence (they replace
+        the preset's value and its per-sequence draw), ``conditions``
+        (mapping folder -> E in kPa) and ``n_sequences``.
+
+    Returns
+    -------
+    dict
+        ``{condition: {sequence: SceneParams}}``.
+    """
+    InputError = _errors()
+    if preset not in PRESETS:
+        raise InputError(f"unknown synthetic preset '{preset}' (choose from {', '.join(PRESETS)})")
+    spec = PRESETS[preset]
+    known = {f.name for f in dataclasses.fields(SceneParams)}
+    bad = set(overrides) - known - set(_EXPERIMENT_KEYS)
+    if bad:
+        raise InputError(f"unknown synthetic parameter(s) {', '.join(sorted(bad))}")
+    conditions = dict(overrides.pop("conditions", spec.conditions))
+    n_seq = int(overrides.pop("n_sequences", spec.n_sequences))
+    if "shape_yx" in overrides:
+        overrides["shape_yx"] = tuple(int(v) for v in overrides["shape_yx"])
+    if overrides.get("centre_xy_px") is not None:
+        overrides["centre_xy_px"] = tuple(float(v) for v in overrides["centre_xy_px"])
+    base = {**spec.base, **overrides}
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919]))
+    plan: dict[str, dict[str, SceneParams]] = {}
+    for cname, e_kpa in conditions.items():
+        plan[cname] = {}
+        for k in range(n_seq):
+            # draw everything every time so that an override does not shift the
+            # other draws of the same seed
+            draw = {
+                "cell_length_um": rng.uniform(*spec.length_um),
+                "track_width_um": spec.track_widths_um[k % len(spec.track_widths_um)],
+                "angle_deg": rng.uniform(*spec.angle_deg),
+                "xi_pa_s_per_m": float(np.exp(rng.uniform(*np.log(spec.xi_pa_s_per_m)))),
+                "v1_um_per_s": rng.uniform(*spec.v1_um_per_s),
+                "cell_speed_um_per_s": rng.uniform(*spec.cell_speed_um_per_s),
+                "young_modulus_kpa": float(e_kpa),
+            }
+            frac = rng.uniform(-1.0, 1.0, 2)
+            values = {**draw, **base}
+            if "young_modulus_kpa" in overrides:
+                values["young_modulus_kpa"] = overrides["young_modulus_kpa"]
+            if "centre_xy_px" not in base:
+                values["centre_xy_px"] = _random_centre(values, spec.edge_margin_um, frac)
+            plan[cname][f"seq{k + 1:02d}"] = SceneParams(**values)
+    return plan
+
+
+def _random_centre(values: Mapping[str, Any], margin_um: float, frac: np.ndarray) -> tuple[float, float]:
+    # Centre anywhere that keeps the whole cell (and its motion) a margin
+    # away from the field edges; the image centre when it does not fit.
+    p = values.get("pixel_size_um", SceneParams.pixel_size_um)
+    ny, nx = values.get("shape_yx", SceneParams.shape_yx)
+    th = math.radians(values["angle_deg"])
+    L, d = values["cell_length_um"], values["track_width_um"]
+    travel = abs(values.get("cell_speed_um_per_s", 0.0)) * values.get(
+        "n_frames", SceneParams.n_frames) * values.get("frame_interval_s", SceneParams.frame_interval_s)
+    hx = (0.5 * L + travel) * abs(math.cos(th)) + 0.5 * d * abs(math.sin(th)) + margin_um
+    hy = (0.5 * L + travel) * abs(math.sin(th)) + 0.5 * d * abs(math.cos(th)) + margin_um
+    cx, cy = (nx - 1) / 2.0, (ny - 1) / 2.0
+    room_x = max(0.0, 0.5 * nx * p - hx) / p
+    room_y = max(0.0, 0.5 * ny * p - hy) / p
+    return (cx + frac[0] * room_x, cy + frac[1] * room_y)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    return json.dumps(str(v))
+
+
+def _write_csv(path: pathlib.Path, columns: Mapping[str, np.ndarray], formats: Mapping[str, str] | None = None) -> None:
+    import pandas as pd
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    df = pd.DataFrame({k: np.asarray(v) for k, v in columns.items()})
+    for k, f in (formats or {}).items():
+        df[k] = df[k].map(lambda v, f=f: f % v)
+    df.to_csv(path, index=False, float_format="%.6g")
+
+
+def sequence_truth(seq: SyntheticSequence) -> dict[str, Any]:
+    """JSON-able ground truth of one sequence (parameters, drift, summary)."""
+    p = seq.params
+    rel = (seq.bead_rest_xy - seq.centre_xy_px[0]) * p.pixel_size_um
+    e, nrm = _axis_frame(p.angle_deg)
+    under = (np.abs(rel @ e) <= 0.5 * p.cell_length_um) & (np.abs(rel @ nrm) <= 0.5 * p.track_width_um)
+    dmag = np.linalg.norm(seq.bead_disp_um[0], axis=1)
+    truth = {
+        "xi_pa_s_per_m": p.xi_pa_s_per_m,
+        "v1_um_per_s": p.v1_um_per_s,
+        "v1_fit_um_per_s": p.v1_fit_um_per_s,
+        "profile": p.profile,
+        "alpha": p.alpha,
+        "cell_length_um": p.cell_length_um,
+        "track_width_um": p.track_width_um,
+        "epsilon": p.epsilon,
+        "young_modulus_kpa": p.young_modulus_kpa,
+        "angle_deg": p.angle_deg,
+        "centre_xy_px": list(map(float, seq.centre_xy_px[0])),
+        "centre_xy_px_per_frame": seq.centre_xy_px.tolist(),
+        "cell_length_um_per_frame": seq.cell_length_um.tolist(),
+        "cell_speed_um_per_s": p.cell_speed_um_per_s,
+        "times_s": seq.times_s.tolist(),
+        "drift_shift_xy_px": seq.shift_xy.tolist(),
+        "rest_shift_xy_px": list(map(float, seq.rest_shift_xy)),
+        "n_beads": int(len(seq.bead_rest_xy)),
+        "n_beads_under_cell": int(under.sum()),
+        "bead_displacement_under_cell_um": {
+            "median": float(np.median(dmag[under])) if under.any() else 0.0,
+            "p95": float(np.percentile(dmag[under], 95)) if under.any() else 0.0,
+            "max": float(dmag.max()) if len(dmag) else 0.0,
+        },
+        "max_profile_displacement_um": float(np.nanmax(np.abs(seq.profile["u_mean_um"]))),
+        "params": _jsonable(dataclasses.asdict(p)),
+        "conventions": (
+            "positions (x, y) px, pixel centres at integers, drift-free reference frame = bead frame 0; "
+            "shift_xy: frame(p + shift) = reference(p); displacements (dx, dy) um in image axes; "
+            "axis = (cos angle, sin angle) in (x, y); x_norm = 2 (s - c) / L"
+        ),
+    }
+    return truth
+
+
+def _jsonable(d: Any) -> Any:
+    if isinstance(d, dict):
+        return {k: _jsonable(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_jsonable(v) for v in d]
+    if isinstance(d, np.generic):
+        return d.item()
+    return d
+
+
+def _write_sequence_truth(seq: SyntheticSequence, folder: pathlib.Path) -> None:
+    p = seq.params
+    T, N = seq.bead_disp_um.shape[:2]
+    e, nrm = _axis_frame(p.angle_deg)
+    # only the beads whose rest position is in the field (the margin beads
+    # exist to fill drifted frames); they keep their index in the full list
+    ny, nx = p.shape_yx
+    r = seq.bead_rest_xy
+    idx = np.flatnonzero((r[:, 0] > -0.5) & (r[:, 0] < nx - 0.5) & (r[:, 1] > -0.5) & (r[:, 1] < ny - 0.5))
+    n = len(idx)
+    frame = np.repeat(np.arange(T), n)
+    rest = np.tile(r[idx], (T, 1))
+    disp = seq.bead_disp_um[:, idx].reshape(-1, 2)
+    img = rest + disp / p.pixel_size_um + np.repeat(seq.shift_xy, n, axis=0)
+    rel = (rest - np.repeat(seq.centre_xy_px, n, axis=0)) * p.pixel_size_um
+    under = (np.abs(rel @ e) <= 0.5 * p.cell_length_um) & (np.abs(rel @ nrm) <= 0.5 * p.track_width_um)
+    pos, um = "%.3f", "%.5f"  # 1e-3 px, 1e-5 um: far below any localisation error
+    _write_csv(
+        folder / "beads.csv",
+        {"bead": np.tile(idx, T), "frame": frame, "x_rest_px": rest[:, 0], "y_rest_px": rest[:, 1],
+         "dx_um": disp[:, 0], "dy_um": disp[:, 1], "u_axial_um": disp @ e, "u_transverse_um": disp @ nrm,
+         "x_img_px": img[:, 0], "y_img_px": img[:, 1], "under_cell": under.astype(int)},
+        {"x_rest_px": pos, "y_rest_px": pos, "x_img_px": pos, "y_img_px": pos,
+         "dx_um": um, "dy_um": um, "u_axial_um": um, "u_transverse_um": um},
+    )
+    pr = seq.profile
+    _write_csv(
+        folder / "profiles.csv",
+        {"x_norm": pr["x"], "s_um": pr["x"] * p.cell_length_um / 2, "v_um_per_s": pr["v_um_per_s"],
+         "traction_pa": pr["traction_pa"], "u_mean_um": pr["u_mean_um"], "u_centre_um": pr["u_centre_um"]},
+    )
+    _write_csv(
+        folder / "drift.csv",
+        {"image": ["frame"] * T + ["rest"], "frame": np.r_[np.arange(T), -1],
+         "t_s": np.r_[seq.times_s, seq.times_s[-1] + p.rest_delay_s],
+         "dx_px": np.r_[seq.shift_xy[:, 0], seq.rest_shift_xy[0]],
+         "dy_px": np.r_[seq.shift_xy[:, 1], seq.rest_shift_xy[1]]},
+    )
+
+
+def truth_dir(out_dir: str | pathlib.Path) -> pathlib.Path:
+    """Where :func:`write_experiment` puts the ground truth of ``out_dir``."""
+    out_dir = pathlib.Path(out_dir)
+    return out_dir.parent / (out_dir.name + ".truth")
+
+
+def write_experiment(
+    out_dir: str | pathlib.Path, *, seed: int = 0, preset: str = "default", **overrides: Any
+) -> pathlib.Path:
+    """Write a synthetic experiment in the input contract and its truth beside it.
+
+    Layout::
+
+        OUT/experiment.toml
+        OUT/<condition>/<sequence>/{actin,beads}.tif (T, Y, X), beads_rest.tif,
+            actin_blank.tif, [sequence.toml]
+        OUT.truth/truth.json
+        OUT.truth/<condition>/<sequence>/{beads,profiles,drift}.csv
+
+    Parameters
+    ----------
+    out_dir : path
+        Experiment folder (created; existing files are overwritten).
+    seed : int
+        Seed of everything (plan draws and images): same seed, same files.
+    preset : str
+        A key of :data:`PRESETS`.
+    **overrides
+        See :func:`experiment_plan`.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out_dir``.
+    """
+    import tifffile
+
+    out_dir = pathlib.Path(out_dir)
+    plan = experiment_plan(seed, preset, **overrides)
+    first = next(iter(next(iter(plan.values())).values()))
+    exp_keys = {
+        "pixel_size_um": first.pixel_size_um,
+        "frame_interval_s": first.frame_interval_s,
+        "track_width_um": PRESETS[preset].track_widths_um[0]
+        if "track_width_um" not in overrides else first.track_width_um,
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tdir = truth_dir(out_dir)
+    tdir.mkdir(parents=True, exist_ok=True)
+    lines = [f"# Synthetic experiment (pipeline.synth, preset '{preset}', seed {seed})."]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in exp_keys.items()]
+    truth: dict[str, Any] = {
+        "generator": "pipeline.synth",
+        "preset": preset,
+        "seed": int(seed),
+        "overrides": _jsonable(overrides),
+        "experiment": exp_keys,
+        "conditions": {},
+    }
+    for ci, (cname, seqs) in enumerate(plan.items()):
+        e_kpa = next(iter(seqs.values())).young_modulus_kpa
+        lines += ["", f"[conditions.{_toml_key(cname)}]", f"young_modulus_kpa = {_toml_value(float(e_kpa))}"]
+        truth["conditions"][cname] = {"young_modulus_kpa": e_kpa, "sequences": {}}
+        for si, (sname, params) in enumerate(seqs.items()):
+            rng = np.random.default_rng(np.random.SeedSequence([int(seed), ci, si]))
+            seq = make_sequence(params, rng)
+            folder = out_dir / cname / sname
+            folder.mkdir(parents=True, exist_ok=True)
+            opts = dict(compression="zlib", compressionargs={"level": 6})
+            tifffile.imwrite(folder / "actin.tif", seq.actin, **opts)
+            tifffile.imwrite(folder / "beads.tif", seq.beads, **opts)
+            tifffile.imwrite(folder / "beads_rest.tif", seq.rest, **opts)
+            tifffile.imwrite(folder / "actin_blank.tif", seq.blank, **opts)
+            own = {
+                "pixel_size_um": params.pixel_size_um,
+                "frame_interval_s": params.frame_interval_s,
+                "track_width_um": params.track_width_um,
+            }
+            diff = {k: v for k, v in own.items() if not math.isclose(v, exp_keys[k])}
+            seq_toml = folder / "sequence.toml"
+            if diff:
+                seq_toml.write_text("".join(f"{k} = {_toml_value(v)}\n" for k, v in diff.items()))
+            elif seq_toml.exists():
+                seq_toml.unlink()
+            _write_sequence_truth(seq, tdir / cname / sname)
+            t = sequence_truth(seq)
+            t["files"] = {k: f"{cname}/{sname}/{k}.csv" for k in ("beads", "profiles", "drift")}
+            truth["conditions"][cname]["sequences"][sname] = t
+            log.info("synthetic %s/%s: xi=%.3g Pa s/m, max |u| under cell %.3f um",
+                     cname, sname, params.xi_pa_s_per_m, t["bead_displacement_under_cell_um"]["max"])
+    (out_dir / "experiment.toml").write_text("\n".join(lines) + "\n")
+    (tdir / "truth.json").write_text(json.dumps(truth, indent=1) + "\n")
+    return out_dir
+
+
+def _toml_key(name: str) -> str:
+    # bare keys are A-Za-z0-9_-; anything else is quoted
+    import re
+
+    return name if re.fullmatch(r"[A-Za-z0-9_-]+", name) else json.dumps(name)
