@@ -112,13 +112,28 @@ class FitSettings:
     n_bins: int = 40
     #: Scene model: "auto" (chosen per sequence), "static" or "motile".
     model: str = "auto"
-    #: In "auto", the motile model is used when |V| exceeds this fraction of
-    #: the tip flow speed |v1|.
+    #: In "auto", the motile model is used when the cell speed |V| or the rms
+    #: substrate velocity under the cell exceeds this fraction of the flow
+    #: speed (the larger of |v1| and the rms PIV velocity), see
+    #: pipeline.model.friction.choose_model.
     motile_threshold: float = 0.1
     #: Bootstrap resamples for the uncertainty of xi.
     n_bootstrap: int = 200
     #: Seed of the bootstrap.
     seed: int = 0
+    #: Level of the bootstrap percentile interval of xi.
+    confidence: float = 0.95
+    #: Fewest finite bead displacements accepted for a fit.
+    min_points: int = 10
+    #: Degree of the polynomial fitted to the PIV flow for the motile model.
+    flow_degree: int = 1
+    #: Elements of the motile (traveling-wave) discretisation on the cell
+    #: (relative error ~2e-4 at 96 for a coupling w ~ 0.6).
+    motile_nodes: int = 96
+    #: Motile fit: xi is searched within this many decades either side of
+    #: the static estimate, first on a log grid of motile_scan points.
+    xi_search_decades: float = 2.0
+    motile_scan: int = 41
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,497 @@
+"""Fit of the friction coefficient xi from bead displacements and actin flow.
+
+Two scene models (docs/contact_model.md):
+
+``"static"``
+    The cell does not move and the substrate velocity is negligible, the
+    flow is linear, ``v = v1 x``: ``u(x) = xi * 3 L v1 N1(x) / (4 pi E_s)``
+    with ``N1 = x M0 + M1`` (:func:`pipeline.model.contact.first_moment`).
+    Linear in xi: closed-form least squares.  The paper's printed form
+    ``x M0`` is fitted beside it (``xi_m0``), biased low.
+``"motile"``
+    The cell crawls at speed ``V``: the traveling-wave displacement of
+    :class:`pipeline.model.contact.MotileProblem` with the measured flow
+    profile, non-linear in xi (scan + bounded Brent in ``log xi``).
+
+:func:`choose_model` states which model a sequence needs; :func:`fit_friction`
+fits it and bootstraps the uncertainty.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from ..config import FitSettings
+from ..errors import AnalysisError
+from . import contact
+
+__all__ = ["FrictionFit", "ModelChoice", "choose_model", "fit_friction", "substrate_speed_ratio"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ModelChoice:
+    """Which scene model a sequence needs, and why.
+
+    Attributes
+    ----------
+    model : str
+        ``"static"`` or ``"motile"``.
+    speed_ratio : float
+        ``|V| / v_scale``: cell speed over the flow speed scale.
+    substrate_ratio : float
+        rms substrate velocity under the cell over ``v_scale`` (predicted by
+        the static fit, or measured when given, whichever is larger).
+    threshold : float
+        The threshold both ratios were compared with.
+    reason : str
+        One sentence for the report.
+    """
+
+    model: str
+    speed_ratio: float
+    substrate_ratio: float
+    threshold: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class FrictionFit:
+    """Result of the fit of xi on one sequence (SI units).
+
+    Attributes
+    ----------
+    xi : float
+        Friction coefficient (Pa*s/m) of the chosen model: the exact static
+        form (``x M0 + M1``) or the motile traveling-wave model.
+    xi_m0 : float
+        xi fitted with the paper's printed static form ``x M0`` (biased low:
+        ~0.65 xi at ``eps = 0.2``); reported for comparison with the paper.
+    xi_static : float
+        xi of the exact static form (equal to ``xi`` when ``model`` is
+        ``"static"``).
+    xi_low, xi_high : float
+        Bootstrap percentile interval of ``xi`` (see ``interval``).
+    interval : str
+        What the interval is (level, resampled units, resamples).
+    r2 : float
+        ``1 - SS_res / SS_tot`` (``SS_tot`` about the mean displacement).
+    rms_residual : float
+        rms of the residual displacement (m).
+    n_points : int
+        Displacements fitted.
+    model : str
+        ``"static"`` or ``"motile"``.
+    choice : ModelChoice
+        The criterion's numbers (or "forced by settings").
+    eps : float
+        ``2 delta / L``.
+    coupling : float
+        ``w = 3 xi V / (2 pi E_s)`` at the fitted xi (0 for a static cell).
+    """
+
+    xi: float
+    xi_m0: float
+    xi_static: float
+    xi_low: float
+    xi_high: float
+    interval: str
+    r2: float
+    rms_residual: float
+    n_points: int
+    model: str
+    choice: ModelChoice
+    eps: float
+    coupling: float
+    length_m: float
+    track_width_m: float
+    young_modulus_pa: float
+    v1: float
+    cell_speed: float
+    #: Coefficients (m/s) of the flow polynomial ``sum c_k x^k`` the motile
+    #: model used (``(0, v1)`` for the linear static flow).
+    flow_coefficients: tuple[float, ...] = field(default=(0.0,))
+    motile_nodes: int = 96
+
+    def curve(self, x, form: str | None = None):
+        """Model displacement (m) at normalised positions ``x`` for the figure.
+
+        ``form``: None (the fitted model with ``xi``), ``"exact"`` (static
+        exact form with ``xi_static``), ``"m0"`` (paper's form with
+        ``xi_m0``) or ``"motile"`` (traveling wave with ``xi``).
+        """
+        form = form or ("motile" if self.model == "motile" else "exact")
+        args = (self.length_m, self.track_width_m, self.young_modulus_pa)
+        if form == "exact":
+            return contact.static_displacement(x, self.v1, self.xi_static, *args)
+        if form == "m0":
+            return contact.static_displacement(x, self.v1, self.xi_m0, *args, form="m0")
+        if form == "motile":
+            return contact.motile_displacement(
+                x, _polynomial(self.flow_coefficients), self.cell_speed, self.xi, *args, n_nodes=self.motile_nodes
+            )
+        raise ValueError(f"unknown form {form!r}")
+
+
+def _polynomial(coefficients):
+    c = np.asarray(coefficients, dtype=float)
+    return lambda t: np.polynomial.polynomial.polyval(t, c) * np.ones_like(np.asarray(t, dtype=float))
+
+
+def _rms_dn1(eps, n=400):
+    # rms over the cell of N1'(x) = M0(x) - g(1-x) - g(1+x): log-singular at
+    # the tips but square integrable; a midpoint rule is enough for a criterion.
+    x = -1.0 + (np.arange(n) + 0.5) * 2.0 / n
+    g = contact._asinh_ratio
+    d = contact.m0(x, eps) - g(eps, 1.0 - x) - g(eps, 1.0 + x)
+    return float(np.sqrt(np.mean(d * d)))
+
+
+def substrate_speed_ratio(xi, v1, cell_speed, eps, young_modulus_pa, flow_scale):
+    """rms substrate velocity under a static-model cell over ``flow_scale``.
+
+    ``v_s = -(2V/L) du/dx = -w v1 N1'(x)`` with ``w = 3 xi V / (2 pi E_s)``.
+
+    Parameters
+    ----------
+    xi : float
+        Friction (Pa*s/m), e.g. the static estimate.
+    v1, cell_speed, flow_scale : float
+        Flow slope, cell speed and flow speed scale (m/s).
+    eps : float
+        ``2 delta / L``.
+    young_modulus_pa : float
+        ``E_s`` (Pa).
+    """
+    w = 3.0 * xi * cell_speed / (2.0 * np.pi * young_modulus_pa)
+    return float(abs(w * v1) * _rms_dn1(eps) / flow_scale)
+
+
+def _flow_scale(v1, flow_v):
+    scale = abs(v1)
+    if flow_v is not None and len(flow_v):
+        scale = max(scale, float(np.sqrt(np.mean(np.square(flow_v)))))
+    return scale
+
+
+def choose_model(
+    v1,
+    cell_speed,
+    xi_static,
+    length_m,
+    track_width_m,
+    young_modulus_pa,
+    *,
+    flow_v=None,
+    substrate_speed=None,
+    settings: FitSettings = FitSettings(),
+) -> ModelChoice:
+    """Decide which scene model a sequence needs ("model only what a scene requires").
+
+    Criterion: with ``v_scale`` the larger of ``|v1|`` (tip speed of the
+    linear flow) and the rms of the PIV samples ``flow_v``, the scene is
+    ``"motile"`` when ``|V| / v_scale`` or the rms substrate velocity under
+    the cell over ``v_scale`` exceeds ``settings.motile_threshold``, and
+    ``"static"`` otherwise.  The substrate velocity is predicted from the
+    static fit (``w v1 N1'(x)``, see :func:`substrate_speed_ratio`) or taken
+    from ``substrate_speed`` (measured rms, m/s) if larger.  Either ratio
+    above the threshold means the static closed form misses a term of the
+    friction law (the substrate velocity) or of the flow (its uniform part).
+    ``settings.model`` other than ``"auto"`` forces the model.
+
+    Parameters
+    ----------
+    v1 : float
+        Flow slope (m/s).
+    cell_speed : float
+        Cell speed V (m/s, signed).
+    xi_static : float
+        Static (exact form) estimate of xi (Pa*s/m).
+    length_m, track_width_m, young_modulus_pa : float
+        ``L``, ``delta`` (m), ``E_s`` (Pa).
+    flow_v : array_like, optional
+        Axial PIV velocities under the cell (m/s).
+    substrate_speed : float, optional
+        Measured rms substrate velocity under the cell (m/s).
+    """
+    thr = float(settings.motile_threshold)
+    scale = _flow_scale(v1, flow_v)
+    eps = 2.0 * track_width_m / length_m
+    if scale > 0:
+        speed_ratio = abs(cell_speed) / scale
+        sub = substrate_speed_ratio(max(xi_static, 0.0), v1, cell_speed, eps, young_modulus_pa, scale)
+        if substrate_speed is not None:
+            sub = max(sub, abs(substrate_speed) / scale)
+    else:
+        speed_ratio = sub = float("inf") if cell_speed != 0 else 0.0
+    if settings.model in ("static", "motile"):
+        return ModelChoice(settings.model, speed_ratio, sub, thr, f"forced by settings (model = {settings.model})")
+    if settings.model != "auto":
+        raise ValueError(f"FitSettings.model must be 'auto', 'static' or 'motile', got {settings.model!r}")
+    if speed_ratio > thr or sub > thr:
+        what = []
+        if speed_ratio > thr:
+            what.append(f"|V|/v_flow = {speed_ratio:.3g}")
+        if sub > thr:
+            what.append(f"v_substrate/v_flow = {sub:.3g}")
+        return ModelChoice("motile", speed_ratio, sub, thr, f"{' and '.join(what)} > {thr:g}: motile model")
+    return ModelChoice(
+        "static",
+        speed_ratio,
+        sub,
+        thr,
+        f"|V|/v_flow = {speed_ratio:.3g} and v_substrate/v_flow = {sub:.3g} <= {thr:g}: static closed form",
+    )
+
+
+def _validate(x, u, length_m, track_width_m, young_modulus_pa, settings):
+    x = np.asarray(x, dtype=float).ravel()
+    u = np.asarray(u, dtype=float).ravel()
+    if x.shape != u.shape:
+        raise AnalysisError(f"fit of xi: {x.size} positions but {u.size} displacements")
+    ok = np.isfinite(x) & np.isfinite(u)
+    if ok.sum() < settings.min_points:
+        raise AnalysisError(
+            f"fit of xi: {int(ok.sum())} finite bead displacements under the cell, "
+            f"at least {settings.min_points} needed"
+        )
+    for name, value in (("cell length", length_m), ("track width", track_width_m), ("Young modulus", young_modulus_pa)):
+        if not (np.isfinite(value) and value > 0):
+            raise AnalysisError(f"fit of xi: the {name} must be positive and finite, got {value}")
+    return x, u, ok
+
+
+def _r2(u, model):
+    res = u - model
+    ss_tot = float(np.sum((u - u.mean()) ** 2))
+    ss_res = float(np.sum(res * res))
+    return (1.0 - ss_res / ss_tot if ss_tot > 0 else float("nan")), float(np.sqrt(np.mean(res * res)))
+
+
+def _group_index(groups, n, ok):
+    if groups is None:
+        return np.arange(n)[ok], "beads"
+    g = np.asarray(groups).ravel()
+    if g.size != n:
+        raise AnalysisError(f"fit of xi: {g.size} group labels for {n} displacements")
+    _, idx = np.unique(g[ok], return_inverse=True)
+    if idx.max() < 1:  # a single frame: resample the beads instead
+        return np.arange(n)[ok], "beads"
+    return idx, "frames"
+
+
+def _resample_counts(n_groups, settings):
+    rng = np.random.default_rng(settings.seed)
+    return rng.multinomial(n_groups, np.full(n_groups, 1.0 / n_groups), size=settings.n_bootstrap)
+
+
+def _interval(samples, settings, what, n_groups):
+    lo, hi = np.percentile(samples, [50 * (1 - settings.confidence), 50 * (1 + settings.confidence)])
+    text = (
+        f"{100 * settings.confidence:g}% percentile bootstrap over {n_groups} {what} "
+        f"({settings.n_bootstrap} resamples)"
+    )
+    return float(lo), float(hi), text
+
+
+def _static_ls(basis, u, gidx, settings):
+    bb, bu = float(basis @ basis), float(basis @ u)
+    if not bb > 0:
+        raise AnalysisError("fit of xi: the model displacement vanishes at every bead (v1 = 0?)")
+    return bu / bb
+
+
+def _flow_coefficients(v1, flow_x, flow_v, degree):
+    if flow_x is None or flow_v is None:
+        return (0.0, float(v1))
+    fx = np.asarray(flow_x, dtype=float).ravel()
+    fv = np.asarray(flow_v, dtype=float).ravel()
+    ok = np.isfinite(fx) & np.isfinite(fv) & (np.abs(fx) <= 1.0)
+    if ok.sum() <= degree:
+        raise AnalysisError(f"fit of xi: {int(ok.sum())} PIV samples under the cell, more than {degree} needed")
+    return tuple(float(c) for c in np.polynomial.polynomial.polyfit(fx[ok], fv[ok], degree))
+
+
+def fit_friction(
+    x,
+    u,
+    v1,
+    length_m,
+    track_width_m,
+    young_modulus_pa,
+    *,
+    flow_x=None,
+    flow_v=None,
+    cell_speed=0.0,
+    groups=None,
+    substrate_speed=None,
+    settings: FitSettings = FitSettings(),
+) -> FrictionFit:
+    """Fit the friction coefficient xi of one sequence.
+
+    Parameters
+    ----------
+    x : array_like
+        Normalised axial positions ``2 (s - c)/L`` of the beads.
+    u : array_like
+        Their axial displacement from rest (m), same axis as ``x``.
+    v1 : float
+        Slope of the linear flow ``v = v1 x`` (m/s, signed; negative: flow
+        from the tips towards the centre).
+    length_m, track_width_m : float
+        Cell length ``L`` and track width ``delta`` (m).
+    young_modulus_pa : float
+        Gel Young modulus (Pa).
+    flow_x, flow_v : array_like, optional
+        PIV samples under the cell (normalised x, axial velocity m/s): the
+        flow profile of the motile model (a polynomial of degree
+        ``settings.flow_degree``); default ``v1 x``.
+    cell_speed : float
+        Cell speed V (m/s, signed along ``x``).
+    groups : array_like, optional
+        Frame index of each displacement: the bootstrap resamples frames
+        (displacements within a frame are correlated); else beads.
+    substrate_speed : float, optional
+        Measured rms substrate velocity under the cell (m/s), for
+        :func:`choose_model`.
+    settings : FitSettings
+        Model choice, bootstrap and discretisation settings.
+
+    Returns
+    -------
+    FrictionFit
+
+    Raises
+    ------
+    AnalysisError
+        Too few finite points, non-positive geometry, a vanishing model
+        (``v1 = 0`` without a flow profile), a non-positive fitted xi, or a
+        motile xi that the data do not bound.
+    """
+    x_all = np.asarray(x, dtype=float).ravel()
+    x, u, ok = _validate(x_all, u, length_m, track_width_m, young_modulus_pa, settings)
+    gidx, what = _group_index(groups, x_all.size, ok)
+    x, u = x[ok], u[ok]
+    n_groups = int(gidx.max()) + 1
+    eps = 2.0 * track_width_m / length_m
+    pref = contact.prefactor(length_m, young_modulus_pa)
+    v1 = float(v1)
+
+    # static fits (exact and paper's form): u = xi * basis
+    basis = pref * v1 * contact.first_moment(x, eps)
+    basis_m0 = pref * v1 * x * contact.m0(x, eps)
+    if v1 != 0:
+        xi_static = _static_ls(basis, u, gidx, settings)
+        xi_m0 = _static_ls(basis_m0, u, gidx, settings)
+    elif flow_x is None:
+        raise AnalysisError("fit of xi: the flow slope v1 is 0 and no flow profile was given")
+    else:
+        xi_static = xi_m0 = float("nan")
+
+    flow_c = _flow_coefficients(v1, flow_x, flow_v, settings.flow_degree)
+    guess = xi_static
+    if not np.isfinite(guess) or guess <= 0:
+        # static model with the whole flow profile (w = 0), linear in xi
+        prof = pref * contact.flow_integral(x, _polynomial(flow_c), eps)
+        guess = float(prof @ u) / float(prof @ prof) if prof @ prof > 0 else float("nan")
+    choice = choose_model(
+        v1,
+        cell_speed,
+        guess if np.isfinite(guess) else 0.0,
+        length_m,
+        track_width_m,
+        young_modulus_pa,
+        flow_v=flow_v,
+        substrate_speed=substrate_speed,
+        settings=settings,
+    )
+    common = dict(
+        xi_m0=xi_m0,
+        xi_static=xi_static,
+        n_points=int(x.size),
+        choice=choice,
+        eps=eps,
+        length_m=float(length_m),
+        track_width_m=float(track_width_m),
+        young_modulus_pa=float(young_modulus_pa),
+        v1=v1,
+        cell_speed=float(cell_speed),
+        flow_coefficients=flow_c,
+        motile_nodes=int(settings.motile_nodes),
+    )
+
+    if choice.model == "static":
+        if v1 == 0:
+            raise AnalysisError("fit of xi: the static model needs a non-zero flow slope v1")
+        if not xi_static > 0:
+            raise AnalysisError(
+                f"fit of xi: the fitted xi = {xi_static:.3g} Pa*s/m is not positive: the bead displacement "
+                "is anti-correlated with the flow-predicted one (check the sign of v1 and of the axis)"
+            )
+        # bootstrap: xi_b = sum_g c_g (b.u)_g / sum_g c_g (b.b)_g
+        bu = np.bincount(gidx, basis * u, n_groups)
+        bb = np.bincount(gidx, basis * basis, n_groups)
+        counts = _resample_counts(n_groups, settings)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            boot = (counts @ bu) / (counts @ bb)
+        lo, hi, text = _interval(boot[np.isfinite(boot)], settings, what, n_groups)
+        r2, rms = _r2(u, xi_static * basis)
+        log.info("static fit: xi = %.3g Pa*s/m (paper's x M0 form: %.3g), r2 = %.3f", xi_static, xi_m0, r2)
+        return FrictionFit(
+            xi=xi_static, xi_low=lo, xi_high=hi, interval=text, r2=r2, rms_residual=rms,
+            model="static", coupling=0.0, **common,
+        )
+
+    # motile: non-linear in xi
+    if not (np.isfinite(guess) and guess > 0):
+        raise AnalysisError("fit of xi: the static estimate that starts the motile fit is not positive")
+    prob = contact.MotileProblem.build(
+        x, _polynomial(flow_c), cell_speed, length_m, track_width_m, young_modulus_pa, settings.motile_nodes
+    )
+    span = settings.xi_search_decades * np.log(10.0)
+    log_grid = np.log(guess) + np.linspace(-span, span, settings.motile_scan)
+    sse = np.array([np.sum((prob.displacement(np.exp(t)) - u) ** 2) for t in log_grid])
+    j = int(np.argmin(sse))
+    if j in (0, len(log_grid) - 1):
+        raise AnalysisError(
+            f"fit of xi: the motile model's best xi lies at the edge of the search range "
+            f"[{np.exp(log_grid[0]):.3g}, {np.exp(log_grid[-1]):.3g}] Pa*s/m: xi is not bounded by these data"
+        )
+    res = minimize_scalar(
+        lambda t: float(np.sum((prob.displacement(np.exp(t)) - u) ** 2)),
+        bounds=(log_grid[j - 1], log_grid[j + 1]),
+        method="bounded",
+        options={"xatol": 1e-7},
+    )
+    xi = float(np.exp(res.x))
+    model_u = prob.displacement(xi)
+    r2, rms = _r2(u, model_u)
+
+    # bootstrap: per-frame SSE on a fine log grid around xi, parabolic
+    # refinement of each resample's minimum (grid step 2.3 %)
+    fine = np.log(xi) + np.linspace(-np.log(10.0), np.log(10.0), 201)
+    sse_g = np.stack([np.bincount(gidx, (prob.displacement(np.exp(t)) - u) ** 2, n_groups) for t in fine])
+    counts = _resample_counts(n_groups, settings)
+    obj = counts @ sse_g.T  # (n_boot, n_grid)
+    k = np.clip(np.argmin(obj, axis=1), 1, len(fine) - 2)
+    rows = np.arange(len(k))
+    f0, f1, f2 = obj[rows, k - 1], obj[rows, k], obj[rows, k + 1]
+    den = f0 - 2 * f1 + f2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shift = np.where(den > 0, 0.5 * (f0 - f2) / den, 0.0)
+    step = fine[1] - fine[0]
+    boot = np.exp(fine[k] + np.clip(shift, -1, 1) * step)
+    lo, hi, text = _interval(boot, settings, what, n_groups)
+    log.info(
+        "motile fit: xi = %.3g Pa*s/m (static exact %.3g, paper's x M0 %.3g), w = %.3g, r2 = %.3f",
+        xi, xi_static, xi_m0, prob.coupling(xi), r2,
+    )
+    return FrictionFit(
+        xi=xi, xi_low=lo, xi_high=hi, interval=text, r2=r2, rms_residual=rms,
+        model="motile", coupling=float(prob.coupling(xi)), **common,
+    )
