@@ -1,0 +1,823 @@
+"""Bead localisation and bead displacements from the trypsin rest image.
+
+The substrate displacement under the cell is measured, as in the paper
+(appendix B, "Tracking Beads"), from the beads embedded in the gel: every bead
+is located in the rest image (taken after trypsin detached the cell) and in
+every frame of the sequence, and linked with the rest image as frame 0 so that
+every bead has a displacement from rest in every frame.
+
+Localisation is trackpy's Crocker-Grier ``locate`` (one call per frame: trackpy
+0.7's ``batch(..., meta=...)`` crashes with pandas >= 2), with the feature
+diameter taken from the measured PSF and ``minmass`` from the measured noise.
+An optional least-squares fit of pixel-integrated Gaussians (``refine=
+"gaussian"``) then brings the positions to the Cramer-Rao bound and removes the
+pull of close neighbours, which matters in the crowded fields of real gels.
+
+Linking is guided: a coarse correlation of the rest and frame images on a
+grid predicts the displacement field, every rest bead is matched to the
+mutual nearest bead around its predicted position, and the prediction is then
+replaced by the local median of the matched beads and the match repeated.
+Positions are corrected for drift (the images are never resampled).
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pandas as pd
+from scipy import ndimage, special
+from scipy.spatial import cKDTree
+
+from .config import BeadSettings
+from .errors import AnalysisError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .registration import Drift
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "render_spots",
+    "estimate_noise",
+    "estimate_psf_sigma",
+    "default_diameter",
+    "noise_minmass",
+    "fit_gaussians",
+    "locate_beads",
+    "localization_crlb",
+    "predict_displacement_field",
+    "link_to_rest",
+    "bead_displacements",
+]
+
+_SQRT2 = np.sqrt(2.0)
+
+
+# --------------------------------------------------------------------------
+# Image model: pixel-integrated Gaussian spots
+# --------------------------------------------------------------------------
+def _edges_1d(coords: np.ndarray, centre: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """Fraction of a 1-D Gaussian falling in the pixels ``coords`` (px centres).
+
+    ``coords`` (..., M) broadcast against ``centre``/``sigma`` (..., 1).
+    """
+    s = _SQRT2 * sigma
+    return 0.5 * (special.erf((coords + 0.5 - centre) / s) - special.erf((coords - 0.5 - centre) / s))
+
+
+def render_spots(
+    shape: tuple[int, int],
+    xy: np.ndarray,
+    amplitude: np.ndarray | float,
+    sigma: float,
+    background: float = 0.0,
+    radius: int | None = None,
+) -> np.ndarray:
+    """Expected image of Gaussian spots integrated over the pixels.
+
+    Parameters
+    ----------
+    shape : (int, int)
+        Image shape (rows, cols).
+    xy : (N, 2) array
+        Spot centres (x, y) in px; pixel centres are at integer coordinates.
+    amplitude : float or (N,) array
+        Integrated intensity of each spot (image units, e.g. photons).
+    sigma : float
+        PSF standard deviation (px).
+    background : float
+        Uniform background added to every pixel (image units).
+    radius : int, optional
+        Half-width of the rendered patch (px); default ``ceil(5 sigma)``
+        (misses < 1e-6 of the flux).
+
+    Returns
+    -------
+    (rows, cols) float array
+    """
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    amp = np.broadcast_to(np.asarray(amplitude, dtype=float), (len(xy),))
+    out = np.full(shape, float(background))
+    if len(xy) == 0:
+        return out
+    r = int(np.ceil(5 * sigma)) if radius is None else int(radius)
+    off = np.arange(-r, r + 1)
+    cx = np.rint(xy[:, 0]).astype(int)
+    cy = np.rint(xy[:, 1]).astype(int)
+    cols = cx[:, None] + off[None, :]
+    rows = cy[:, None] + off[None, :]
+    ex = _edges_1d(cols.astype(float), xy[:, :1], np.asarray(sigma))
+    ey = _edges_1d(rows.astype(float), xy[:, 1:], np.asarray(sigma))
+    patch = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
+    rr = np.broadcast_to(rows[:, :, None], patch.shape)
+    cc = np.broadcast_to(cols[:, None, :], patch.shape)
+    keep = (rr >= 0) & (rr < shape[0]) & (cc >= 0) & (cc < shape[1])
+    np.add.at(out, (rr[keep], cc[keep]), patch[keep])
+    return out
+
+
+def localization_crlb(
+    amplitude: float, sigma: float, background: float, read_noise: float = 0.0, gain: float = 1.0
+) -> float:
+    """Cramer-Rao bound on the x (or y) position of an isolated Gaussian spot.
+
+    Fisher information of the pixel-integrated Gaussian under Poisson noise
+    plus Gaussian read noise, in the usual approximation that the variance of
+    a pixel is its expectation plus the read-noise variance.
+
+    Parameters
+    ----------
+    amplitude : float
+        Integrated spot intensity (photons).
+    sigma : float
+        PSF standard deviation (px).
+    background : float
+        Background per pixel (photons).
+    read_noise : float
+        Read-noise SD (photons, i.e. ADU / gain).
+    gain : float
+        Unused in the bound (everything is in photons); kept for symmetry with
+        camera models.
+
+    Returns
+    -------
+    float
+        Standard deviation bound (px), averaged over sub-pixel positions.
+    """
+    r = int(np.ceil(6 * sigma))
+    pix = np.arange(-r, r + 1, dtype=float)
+    sds = []
+    # The bound depends slightly on the sub-pixel phase: average the variance.
+    for x0 in np.linspace(-0.5, 0.5, 9)[:-1]:
+        s = _SQRT2 * sigma
+        ex = 0.5 * (special.erf((pix + 0.5 - x0) / s) - special.erf((pix - 0.5 - x0) / s))
+        dex = (np.exp(-((pix - 0.5 - x0) ** 2) / (2 * sigma**2)) - np.exp(-((pix + 0.5 - x0) ** 2) / (2 * sigma**2))) / (
+            np.sqrt(2 * np.pi) * sigma
+        )
+        ey = 0.5 * (special.erf((pix + 0.5) / s) - special.erf((pix - 0.5) / s))
+        mu = background + amplitude * ey[:, None] * ex[None, :]
+        dmu = amplitude * ey[:, None] * dex[None, :]
+        info = np.sum(dmu**2 / (mu + read_noise**2))
+        sds.append(1.0 / info)
+    return float(np.sqrt(np.mean(sds)))
+
+
+# --------------------------------------------------------------------------
+# Measured image properties
+# --------------------------------------------------------------------------
+def estimate_noise(image: np.ndarray) -> float:
+    """Robust SD of the pixel noise of an image (image units).
+
+    The mixed second difference ``(I[i,j] - I[i,j+1] - I[i+1,j] + I[i+1,j+1]) / 2``
+    has the variance of white pixel noise and almost none of the smooth
+    content; its MAD ignores the bead peaks.
+    """
+    im = np.asarray(image, dtype=float)
+    d = (im[:-1, :-1] - im[:-1, 1:] - im[1:, :-1] + im[1:, 1:]) / 2.0
+    return float(1.4826 * np.median(np.abs(d - np.median(d))))
+
+
+def _local_maxima(image: np.ndarray, sigma: float, threshold: float, min_distance: int) -> np.ndarray:
+    """(y, x) integer positions of local maxima of the smoothed image."""
+    sm = ndimage.gaussian_filter(np.asarray(image, dtype=float), sigma)
+    mx = ndimage.maximum_filter(sm, size=2 * min_distance + 1, mode="nearest")
+    peaks = np.argwhere((sm == mx) & (sm > threshold))
+    return peaks
+
+
+def estimate_psf_sigma(image: np.ndarray, max_spots: int = 200) -> float:
+    """PSF standard deviation (px) from the bright, isolated spots of an image.
+
+    Gaussians (with free width) are fitted to up to ``max_spots`` of the
+    brightest local maxima that have no other maximum within 8 px; the median
+    width is returned.
+
+    Raises
+    ------
+    AnalysisError
+        If the image has no isolated spot clearly above the noise.
+    """
+    im = np.asarray(image, dtype=float)
+    noise = estimate_noise(im)
+    bg = float(np.median(im))
+    # Noise SD after the unit Gaussian smoothing of _local_maxima is noise / (2 sqrt(pi)).
+    peaks = _local_maxima(im, 1.0, bg + 8 * noise / (2 * np.sqrt(np.pi)), 2)
+    if len(peaks) == 0:
+        raise AnalysisError("bead image: no bright spot above the noise to measure the PSF (is the bead channel empty?)")
+    tree = cKDTree(peaks)
+    d, _ = tree.query(peaks, k=2)
+    iso = peaks[(d[:, 1] > 8) if d.ndim == 2 else np.ones(len(peaks), bool)]
+    margin = 6
+    ok = (iso[:, 0] >= margin) & (iso[:, 0] < im.shape[0] - margin) & (iso[:, 1] >= margin) & (iso[:, 1] < im.shape[1] - margin)
+    iso = iso[ok]
+    if len(iso) == 0:
+        raise AnalysisError("bead image: no isolated bead to measure the PSF; give BeadSettings.psf_sigma_px")
+    vals = im[iso[:, 0], iso[:, 1]]
+    iso = iso[np.argsort(vals)[::-1][:max_spots]]
+    fit = fit_gaussians(im, iso[:, ::-1].astype(float), sigma=1.5, fit_sigma=True, radius=5, n_iter=15)
+    s = fit["sigma"].to_numpy()
+    s = s[np.isfinite(s) & (s > 0.3) & (s < 5)]
+    if len(s) == 0:
+        raise AnalysisError("bead image: the PSF fit failed on every isolated bead; give BeadSettings.psf_sigma_px")
+    return float(np.median(s))
+
+
+def default_diameter(psf_sigma_px: float) -> int:
+    """trackpy feature diameter (odd, px) for a PSF of SD ``psf_sigma_px``.
+
+    About 6 sigma (the centroid then captures the spot's tails, within 1.05-1.2x
+    of the Cramer-Rao bound on isolated beads; smaller diameters are worse).
+    """
+    d = int(np.rint(6.0 * psf_sigma_px))
+    return max(5, d + 1 - d % 2)
+
+
+def noise_minmass(noise_sd: float, diameter: int, factor: float = 0.2) -> float:
+    """trackpy ``minmass`` that rejects pure-noise features.
+
+    On white noise of SD ``noise_sd`` the largest trackpy mass in a 512^2
+    frame is 0.15-0.18 ``noise_sd * diameter**2`` (measured for diameters
+    5-13); ``factor`` 0.2 stays above it, while a bead's mass does not grow
+    with the diameter (false positives left are removed by the linking).
+    """
+    return float(factor * noise_sd * diameter**2)
+
+
+# --------------------------------------------------------------------------
+# Gaussian least-squares refinement (batched Gauss-Newton)
+# --------------------------------------------------------------------------
+def fit_gaussians(
+    image: np.ndarray,
+    xy: np.ndarray,
+    sigma: float,
+    *,
+    fit_sigma: bool = False,
+    radius: int | None = None,
+    n_iter: int = 8,
+    deblend: bool = True,
+) -> pd.DataFrame:
+    """Least-squares fit of pixel-integrated Gaussians at given start positions.
+
+    Every spot has its own position, amplitude and background (and width if
+    ``fit_sigma``), fitted on a (2 radius + 1)^2 patch by damped Gauss-Newton,
+    all spots at once. With ``deblend``, the current model of the *other*
+    spots is subtracted from each patch before every iteration, so that close
+    neighbours do not pull the fit (a Jacobi iteration of the joint fit).
+
+    Parameters
+    ----------
+    image : (rows, cols) array
+    xy : (N, 2) array
+        Start positions (x, y) px, within ~1 px of the spots.
+    sigma : float
+        PSF SD (px): fixed, or the start value if ``fit_sigma``.
+    radius : int, optional
+        Patch half-width (px); default ``ceil(2.5 sigma)``.
+
+    Returns
+    -------
+    DataFrame with columns x, y, amplitude, background, sigma, converged.
+    Positions that left their patch are NaN with ``converged`` False.
+    """
+    im = np.asarray(image, dtype=float)
+    xy0 = np.asarray(xy, dtype=float).reshape(-1, 2)
+    n = len(xy0)
+    r = int(np.ceil(2.5 * sigma)) if radius is None else int(radius)
+    cols_none = pd.DataFrame(columns=["x", "y", "amplitude", "background", "sigma", "converged"])
+    if n == 0:
+        return cols_none
+    off = np.arange(-r, r + 1)
+    cx = np.rint(xy0[:, 0]).astype(int)
+    cy = np.rint(xy0[:, 1]).astype(int)
+    cols = (cx[:, None] + off).astype(float)  # (N, W)
+    rows = (cy[:, None] + off).astype(float)
+    ri = np.clip(rows.astype(int), 0, im.shape[0] - 1)
+    ci = np.clip(cols.astype(int), 0, im.shape[1] - 1)
+    data = im[ri[:, :, None], ci[:, None, :]]  # (N, W, W)
+    inside = ((rows >= 0) & (rows < im.shape[0]))[:, :, None] & ((cols >= 0) & (cols < im.shape[1]))[:, None, :]
+    w = inside.astype(float)
+
+    # Start values: background from the patch border, amplitude from the sum.
+    border = np.concatenate([data[:, 0, :], data[:, -1, :], data[:, :, 0], data[:, :, -1]], axis=1)
+    bg = np.median(border, axis=1)
+    amp = np.clip(np.sum((data - bg[:, None, None]) * w, axis=(1, 2)), 1e-6, None)
+    px = xy0[:, 0].copy()
+    py = xy0[:, 1].copy()
+    sg = np.full(n, float(sigma))
+    npar = 5 if fit_sigma else 4
+    lam = np.full(n, 1e-3)
+
+    def model(px, py, amp, bg, sg):
+        s = sg[:, None]
+        ex = _edges_1d(cols, px[:, None], s)
+        ey = _edges_1d(rows, py[:, None], s)
+        return ex, ey, bg[:, None, None] + amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
+
+    def others(px, py, amp, sg):
+        # Model of every spot rendered into the frame, then read back per patch.
+        full = np.zeros(im.shape)
+        ex = _edges_1d(cols, px[:, None], sg[:, None])
+        ey = _edges_1d(rows, py[:, None], sg[:, None])
+        spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
+        np.add.at(full, (np.broadcast_to(ri[:, :, None], spot.shape)[inside], np.broadcast_to(ci[:, None, :], spot.shape)[inside]), spot[inside])
+        return full[ri[:, :, None], ci[:, None, :]] - spot
+
+    for it in range(n_iter):
+        target = data - others(px, py, amp, sg) if (deblend and n > 1) else data
+        ex, ey, mu = model(px, py, amp, bg, sg)
+        res = (target - mu) * w
+        s = sg[:, None]
+        g = lambda c, p: np.exp(-((c - p[:, None]) ** 2) / (2 * s**2)) / (np.sqrt(2 * np.pi) * s)  # noqa: E731
+        dex = g(cols - 0.5, px) - g(cols + 0.5, px)  # d ex / d x0
+        dey = g(rows - 0.5, py) - g(rows + 0.5, py)
+        jac = [
+            amp[:, None, None] * ey[:, :, None] * dex[:, None, :],
+            amp[:, None, None] * dey[:, :, None] * ex[:, None, :],
+            ey[:, :, None] * ex[:, None, :],
+            np.ones_like(mu),
+        ]
+        if fit_sigma:
+            # d/ds of the pixel integral: -(u g(u)) evaluated at both pixel edges.
+            def dds(c, p):
+                a = c - 0.5 - p[:, None]
+                b = c + 0.5 - p[:, None]
+                return (a * np.exp(-(a**2) / (2 * s**2)) - b * np.exp(-(b**2) / (2 * s**2))) / (np.sqrt(2 * np.pi) * s**2)
+
+            jac.append(amp[:, None, None] * (dds(rows, py)[:, :, None] * ex[:, None, :] + ey[:, :, None] * dds(cols, px)[:, None, :]))
+        J = np.stack([j * w for j in jac], axis=-1).reshape(n, -1, npar)
+        JT = np.swapaxes(J, 1, 2)
+        A = JT @ J
+        b = (JT @ res.reshape(n, -1, 1))[..., 0]
+        A = A + lam[:, None, None] * np.eye(npar) * np.diagonal(A, axis1=1, axis2=2)[:, :, None]
+        try:
+            step = np.linalg.solve(A, b[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            step = np.zeros_like(b)
+            for i in range(n):
+                step[i] = np.linalg.lstsq(A[i], b[i], rcond=None)[0]
+        # Gauss-Newton steps larger than 1 px are clipped (start is within 1 px).
+        step[:, :2] = np.clip(step[:, :2], -1.0, 1.0)
+        px, py = px + step[:, 0], py + step[:, 1]
+        amp = np.clip(amp + step[:, 2], 1e-6, None)
+        bg = bg + step[:, 3]
+        if fit_sigma:
+            sg = np.clip(sg + np.clip(step[:, 4], -0.5, 0.5), 0.3, 10.0)
+        if np.max(np.abs(step[:, :2])) < 1e-4:
+            break
+    converged = (np.abs(px - cx) <= r - 1) & (np.abs(py - cy) <= r - 1) & np.isfinite(px) & np.isfinite(py)
+    px = np.where(converged, px, np.nan)
+    py = np.where(converged, py, np.nan)
+    return pd.DataFrame({"x": px, "y": py, "amplitude": amp, "background": bg, "sigma": sg, "converged": converged})
+
+
+# --------------------------------------------------------------------------
+# Localisation
+# --------------------------------------------------------------------------
+def locate_beads(
+    image: np.ndarray,
+    *,
+    settings: BeadSettings = BeadSettings(),
+    diameter: int | None = None,
+    psf_sigma_px: float | None = None,
+) -> pd.DataFrame:
+    """Locate the beads of one bead-channel image.
+
+    Parameters
+    ----------
+    image : (rows, cols) array
+        Raw camera frame (any offset; trackpy's band-pass removes it).
+    settings : BeadSettings
+        ``diameter_px``, ``minmass``, ``max_iterations``, ``refine``,
+        ``separation_px``, ``psf_sigma_px`` are used.
+    diameter : int, optional
+        Overrides ``settings.diameter_px``; default from the PSF (about 6 sigma).
+    psf_sigma_px : float, optional
+        PSF SD (px); default ``settings.psf_sigma_px`` or measured on the image.
+
+    Returns
+    -------
+    DataFrame
+        One row per bead: ``x, y`` (px), ``mass``, ``signal`` (trackpy) and,
+        with ``refine="gaussian"``, ``amplitude, background`` of the fit.
+        ``attrs`` records ``diameter``, ``minmass``, ``noise``, ``psf_sigma_px``.
+
+    Raises
+    ------
+    AnalysisError
+        If no bead is found.
+    """
+    import trackpy  # imported here: trackpy is slow to import and logs on import
+
+    im = np.asarray(image, dtype=float)
+    if im.ndim != 2:
+        raise AnalysisError(f"bead image must be 2-D, got shape {im.shape}")
+    noise = estimate_noise(im)
+    sigma = psf_sigma_px if psf_sigma_px is not None else settings.psf_sigma_px
+    if sigma is None:
+        sigma = estimate_psf_sigma(im)
+    d = diameter if diameter is not None else settings.diameter_px
+    if d is None:
+        d = default_diameter(sigma)
+    d = int(d) + 1 - int(d) % 2  # trackpy needs an odd diameter
+    minmass = settings.minmass if settings.minmass is not None else noise_minmass(noise, d)
+    separation = settings.separation_px
+    if separation is None and settings.refine == "gaussian":
+        # The Gaussian fit deblends neighbours, so let trackpy report maxima
+        # closer than its diameter (it would otherwise merge them).
+        separation = max(3.0, 2.0 * sigma)
+    tp_logger = logging.getLogger("trackpy")
+    old = tp_logger.level
+    tp_logger.setLevel(logging.WARNING)
+    try:
+        f = trackpy.locate(
+            im, d, minmass=minmass, separation=separation, max_iterations=settings.max_iterations,
+            characterize=False, engine="auto",
+        )
+    finally:
+        tp_logger.setLevel(old)
+    f = f[["x", "y", "mass"]].reset_index(drop=True)
+    if len(f) == 0:
+        raise AnalysisError(
+            f"bead image: no bead found (noise SD {noise:.3g}, minmass {minmass:.3g}, diameter {d} px); "
+            "is the bead channel empty or out of focus?"
+        )
+    if settings.refine == "gaussian":
+        fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+        ok = fit["converged"].to_numpy()
+        f.loc[ok, "x"] = fit.loc[ok, "x"].to_numpy()
+        f.loc[ok, "y"] = fit.loc[ok, "y"].to_numpy()
+        f["amplitude"] = fit["amplitude"].to_numpy()
+        f["background"] = fit["background"].to_numpy()
+        # Fits that ran away keep trackpy's centroid; fits that merged onto a
+        # neighbour are dropped (the duplicate keeps the brighter one).
+        f = _drop_duplicates(f, 0.5)
+    elif settings.refine not in ("centroid", "none"):
+        raise ValueError(f"BeadSettings.refine must be 'centroid' or 'gaussian', got {settings.refine!r}")
+    f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
+    return f
+
+
+def _drop_duplicates(f: pd.DataFrame, tol: float) -> pd.DataFrame:
+    xy = f[["x", "y"]].to_numpy()
+    pairs = cKDTree(xy).query_pairs(tol, output_type="ndarray")
+    if len(pairs) == 0:
+        return f
+    mass = f["mass"].to_numpy()
+    drop = np.where(mass[pairs[:, 0]] < mass[pairs[:, 1]], pairs[:, 0], pairs[:, 1])
+    return f.drop(index=f.index[np.unique(drop)]).reset_index(drop=True)
+
+
+# --------------------------------------------------------------------------
+# Linking against the rest image
+# --------------------------------------------------------------------------
+def predict_displacement_field(
+    rest: np.ndarray,
+    frame: np.ndarray,
+    shift_xy: tuple[float, float],
+    *,
+    window: int = 32,
+    step: int = 16,
+    max_displacement_px: float = 8.0,
+):
+    """Coarse displacement field from rest to frame by windowed correlation.
+
+    The frame is compared with the rest image in ``window``-px windows on a
+    ``step``-px grid (zero-mean cross-correlation by FFT, integer peak plus
+    parabolic sub-pixel fit), after removing the *integer* part of the relative
+    drift ``shift_xy`` (frame(p + shift) = rest(p)) by slicing (the
+    correlation peak contains the fractional remainder). The result predicts where each rest
+    bead went, to guide linking.
+
+    Returns
+    -------
+    callable
+        ``f(xy_rest) -> (N, 2)`` displacement (px) at rest positions, by
+        bilinear interpolation of the median-filtered grid.
+    """
+    a = np.asarray(rest, dtype=float)
+    b = np.asarray(frame, dtype=float)
+    ix, iy = int(np.rint(shift_xy[0])), int(np.rint(shift_xy[1]))
+    # Overlapping parts: rest(p) ~ frame(p + i).
+    H, W = a.shape
+    ya0, ya1 = max(0, -iy), min(H, H - iy)
+    xa0, xa1 = max(0, -ix), min(W, W - ix)
+    a_ov = a[ya0:ya1, xa0:xa1]
+    b_ov = b[ya0 + iy : ya1 + iy, xa0 + ix : xa1 + ix]
+    h, w_ = a_ov.shape
+    if h < window or w_ < window:
+        return lambda xy: np.tile([shift_xy[0], shift_xy[1]], (len(np.atleast_2d(xy)), 1))
+    ys = np.arange(0, h - window + 1, step)
+    xs = np.arange(0, w_ - window + 1, step)
+    wa = np.lib.stride_tricks.sliding_window_view(a_ov, (window, window))[ys][:, xs]
+    wb = np.lib.stride_tricks.sliding_window_view(b_ov, (window, window))[ys][:, xs]
+    wa = wa - wa.mean(axis=(-2, -1), keepdims=True)
+    wb = wb - wb.mean(axis=(-2, -1), keepdims=True)
+    # Hann taper so that beads crossing the window edge do not dominate.
+    han = np.outer(np.hanning(window), np.hanning(window))
+    Fa = np.fft.rfft2(wa * han)
+    Fb = np.fft.rfft2(wb * han)
+    cc = np.fft.irfft2(np.conj(Fa) * Fb, s=(window, window))  # peak at frame - rest
+    cc = np.fft.fftshift(cc, axes=(-2, -1))
+    lim = int(min(np.ceil(max_displacement_px) + 1, window // 2 - 2))
+    c0 = window // 2
+    sub = cc[..., c0 - lim : c0 + lim + 1, c0 - lim : c0 + lim + 1]
+    flat = sub.reshape(sub.shape[:2] + (-1,))
+    k = np.argmax(flat, axis=-1)
+    ky, kx = np.unravel_index(k, sub.shape[-2:])
+    gy, gx = np.meshgrid(np.arange(sub.shape[0]), np.arange(sub.shape[1]), indexing="ij")
+
+    def parab(c_m, c_0, c_p):
+        den = c_m - 2 * c_0 + c_p
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = np.where(den < 0, 0.5 * (c_m - c_p) / den, 0.0)
+        return np.clip(d, -0.5, 0.5)
+
+    kyc = np.clip(ky, 1, sub.shape[-2] - 2)
+    kxc = np.clip(kx, 1, sub.shape[-1] - 2)
+    dy = ky - lim + parab(sub[gy, gx, kyc - 1, kxc], sub[gy, gx, kyc, kxc], sub[gy, gx, kyc + 1, kxc])
+    dx = kx - lim + parab(sub[gy, gx, kyc, kxc - 1], sub[gy, gx, kyc, kxc], sub[gy, gx, kyc, kxc + 1])
+    # Windows without structure give random peaks: a 3x3 median removes them.
+    dx = ndimage.median_filter(dx, size=3, mode="nearest") + ix
+    dy = ndimage.median_filter(dy, size=3, mode="nearest") + iy
+    # Grid node positions in rest coordinates (window centres).
+    gx_c = xa0 + xs + (window - 1) / 2.0
+    gy_c = ya0 + ys + (window - 1) / 2.0
+
+    def field(xy_rest: np.ndarray) -> np.ndarray:
+        xy_rest = np.atleast_2d(xy_rest)
+        fi = np.interp(xy_rest[:, 0], gx_c, np.arange(len(gx_c)))
+        fj = np.interp(xy_rest[:, 1], gy_c, np.arange(len(gy_c)))
+        out = np.empty((len(xy_rest), 2))
+        out[:, 0] = ndimage.map_coordinates(dx, [fj, fi], order=1, mode="nearest")
+        out[:, 1] = ndimage.map_coordinates(dy, [fj, fi], order=1, mode="nearest")
+        return out
+
+    return field
+
+
+def _mutual_match(src: np.ndarray, dst: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (i, j) of src/dst points that are each other's nearest within radius."""
+    if len(src) == 0 or len(dst) == 0:
+        return np.empty(0, int), np.empty(0, int)
+    d1, j = cKDTree(dst).query(src, distance_upper_bound=radius)
+    d2, i = cKDTree(src).query(dst, distance_upper_bound=radius)
+    ok = np.isfinite(d1)
+    src_idx = np.nonzero(ok)[0]
+    dst_idx = j[ok]
+    mutual = i[dst_idx] == src_idx
+    return src_idx[mutual], dst_idx[mutual]
+
+
+def _local_field(xy: np.ndarray, values: np.ndarray, query: np.ndarray, k: int = 10) -> np.ndarray:
+    """Robust local linear estimate of a vector field at ``query`` points.
+
+    For each query point, the ``k`` nearest points of ``xy`` (the query point
+    itself excluded when it is one of them) are taken; those further than
+    3 robust SDs (floored at 0.3 px) from their median are dropped and a
+    plane ``v = a + B (p - q)`` is fitted to the rest by least squares. A plane,
+    not a median, because the displacement under a cell varies by pixels over
+    the bead spacing near the tips, and a median there is biased. With fewer
+    than 5 neighbours left, the median is returned.
+    """
+    xy = np.asarray(xy, float)
+    query = np.asarray(query, float)
+    nq, nv = len(query), values.shape[1]
+    out = np.full((nq, nv), np.nan)
+    if len(xy) == 0 or nq == 0:
+        return out
+    kk = min(len(xy), k + 1)
+    d, idx = cKDTree(xy).query(query, k=kk)
+    d = d.reshape(nq, kk)
+    idx = idx.reshape(nq, kk)
+    # Drop the self-match (distance 0), else the farthest of the k + 1.
+    self_hit = d < 1e-9
+    drop = np.where(self_hit.any(axis=1), np.argmax(self_hit, axis=1), kk - 1)
+    keep_cols = np.ones((nq, kk), bool)
+    if kk > k or self_hit.any():
+        keep_cols[np.arange(nq), drop] = False
+    idx = idx[keep_cols].reshape(nq, -1)
+    v = values[idx]  # (nq, k, nv)
+    med = np.median(v, axis=1, keepdims=True)
+    dev = np.linalg.norm(v - med, axis=2)
+    scale = np.maximum(np.median(dev, axis=1, keepdims=True) / 1.1774, 0.1)
+    use = dev <= np.maximum(3 * scale, 0.3)
+    rel = xy[idx] - query[:, None, :]
+    A = np.concatenate([np.ones(rel.shape[:2] + (1,)), rel], axis=2) * use[..., None]
+    b = v * use[..., None]
+    AtA = np.swapaxes(A, 1, 2) @ A
+    Atb = np.swapaxes(A, 1, 2) @ b
+    n_use = use.sum(axis=1)
+    ok = (n_use >= 5) & (np.linalg.cond(AtA) < 1e8)
+    out[:] = med[:, 0, :]
+    if ok.any():
+        sol = np.linalg.solve(AtA[ok], Atb[ok])  # (n_ok, 3, nv)
+        out[ok] = sol[:, 0, :]
+    return out
+
+
+def link_to_rest(
+    rest_xy: np.ndarray,
+    frame_xy: np.ndarray,
+    predicted: np.ndarray,
+    *,
+    search_radius_px: float,
+    n_neighbours: int = 10,
+    n_iter: int = 2,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Match rest beads to frame beads around predicted positions.
+
+    Every rest bead is matched to the mutual nearest frame bead of
+    ``rest_xy + predicted`` within ``search_radius_px``; the prediction is then
+    replaced by the robust local linear fit of the displacements of its
+    ``n_neighbours`` nearest matched beads (the bead itself excluded) and the
+    match repeated ``n_iter`` times. Both point sets are in the same
+    (reference) coordinates.
+
+    Returns
+    -------
+    (N,) int array of frame indices (-1: not linked), (N, 2) final prediction.
+    """
+    pred = np.asarray(predicted, dtype=float).copy()
+    link = np.full(len(rest_xy), -1)
+    for it in range(n_iter + 1):
+        i, j = _mutual_match(rest_xy + pred, frame_xy, search_radius_px)
+        link[:] = -1
+        link[i] = j
+        if it == n_iter or len(i) < 5:
+            break
+        disp = frame_xy[j] - rest_xy[i]
+        med = _local_field(rest_xy[i], disp, rest_xy, n_neighbours)
+        good = np.all(np.isfinite(med), axis=1)
+        pred[good] = med[good]
+    return link, pred
+
+
+def bead_displacements(
+    rest: np.ndarray,
+    beads: np.ndarray,
+    drift: "Drift",
+    *,
+    pixel_size_um: float,
+    settings: BeadSettings = BeadSettings(),
+    rest_beads: pd.DataFrame | None = None,
+    frame_beads: list[pd.DataFrame] | None = None,
+) -> pd.DataFrame:
+    """Displacement from rest of every bead in every frame.
+
+    Parameters
+    ----------
+    rest : (rows, cols) array
+        Bead image at rest (after trypsin).
+    beads : (T, rows, cols) array
+        Bead channel of the sequence.
+    drift : Drift
+        Drift of the frames and of the rest image relative to frame 0 of
+        ``beads`` (:func:`pipeline.registration.estimate_drift`).
+    pixel_size_um : float
+        Pixel size (um).
+    settings : BeadSettings
+    rest_beads, frame_beads : DataFrame, list of DataFrame, optional
+        Already located beads (e.g. from the registration), to save time.
+
+    Returns
+    -------
+    DataFrame
+        Tidy table, one row per bead and frame: ``bead, frame, x_px, y_px,
+        x_um, y_um, dx_px, dy_px, dx_um, dy_um, link_px``. ``x, y`` are the
+        bead's rest position in frame-0 coordinates, ``dx, dy`` its
+        displacement from rest in that frame (drift removed), ``link_px``
+        the distance of the displacement from the local fit of its
+        neighbours (px).
+        ``attrs`` holds the counts of the rejection steps.
+
+    Rejection rules
+    ---------------
+    1. Link: a rest bead is linked to the frame bead that is its mutual
+       nearest neighbour within ``max(3 px, 1.5 PSF sigma)`` of its predicted
+       position (first from a coarse windowed correlation of the rest image
+       and the frame, then twice from the robust local linear fit of the
+       displacements of its ``n_neighbours`` nearest linked beads); none:
+       not linked in that frame.
+    2. Outlier: a displacement further from the local linear fit of its
+       neighbours (itself excluded) than ``outlier_sigma`` times the frame's
+       robust per-axis SD of these residuals (median residual / 1.1774,
+       floored at 0.05 px) is unlinked in that frame.
+    3. Coherence: if that robust SD exceeds ``max_residual_sd_px`` the links
+       of the frame are random (misregistered rest image, or displacements
+       beyond ``max_displacement_um``): AnalysisError.
+    4. Beads linked in fewer than ``min_track_fraction`` of the frames are
+       dropped; a bead whose rest position falls outside a frame (drift)
+       counts as missing there.
+
+    Raises
+    ------
+    AnalysisError
+        If no bead is found in the rest image or none survives the rules.
+    """
+    beads = np.asarray(beads)
+    if beads.ndim == 2:
+        beads = beads[None]
+    T = beads.shape[0]
+    if len(drift.frames_xy) != T:
+        raise AnalysisError(f"drift has {len(drift.frames_xy)} frames, the bead stack {T}")
+    if rest_beads is None and frame_beads is None and getattr(drift, "located", ()):
+        # Reuse the beads located for the registration (same settings).
+        rest_beads, frame_beads = drift.rest_located, drift.frames_located
+    if rest_beads is None:
+        try:
+            rest_beads = locate_beads(rest, settings=settings)
+        except AnalysisError as e:
+            raise AnalysisError(f"rest bead image (after trypsin): {e}") from None
+    sigma = rest_beads.attrs.get("psf_sigma_px", settings.psf_sigma_px or 1.5)
+    s = BeadSettings(**{**settings.__dict__, "psf_sigma_px": sigma})
+    if frame_beads is None:
+        frame_beads = []
+        for t in range(T):
+            try:
+                frame_beads.append(locate_beads(beads[t], settings=s))
+            except AnalysisError as e:
+                raise AnalysisError(f"bead frame {t}: {e}") from None
+    rest_shift = np.asarray(drift.rest_xy, float)
+    # Rest positions in frame-0 coordinates (registering subtracts the shift).
+    rxy = rest_beads[["x", "y"]].to_numpy() - rest_shift
+    n_rest = len(rxy)
+    max_disp_px = settings.max_displacement_um / pixel_size_um
+    search = max(3.0, 1.5 * sigma)
+    H, W = beads.shape[1:]
+    disp = np.full((T, n_rest, 2), np.nan)
+    linkd = np.full((T, n_rest), np.nan)
+    counts = {"rest_beads": n_rest, "unlinked": 0, "outliers": 0, "outside": 0}
+    for t in range(T):
+        fshift = np.asarray(drift.frames_xy[t], float)
+        fxy = frame_beads[t][["x", "y"]].to_numpy() - fshift
+        # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
+        rel = fshift - rest_shift
+        field = predict_displacement_field(rest, beads[t], tuple(rel), max_displacement_px=max_disp_px + 1)
+        pred0 = field(rest_beads[["x", "y"]].to_numpy()) - rel
+        link, pred = link_to_rest(rxy, fxy, pred0, search_radius_px=search, n_neighbours=settings.n_neighbours)
+        ok = link >= 0
+        d = np.full((n_rest, 2), np.nan)
+        d[ok] = fxy[link[ok]] - rxy[ok]
+        # A rest bead whose position falls outside this frame cannot be seen.
+        inside = (rxy[:, 0] + fshift[0] >= 0) & (rxy[:, 0] + fshift[0] <= W - 1) & (rxy[:, 1] + fshift[1] >= 0) & (rxy[:, 1] + fshift[1] <= H - 1)
+        counts["outside"] += int(np.sum(~inside))
+        counts["unlinked"] += int(np.sum(~ok & inside))
+        ok &= inside
+        d[~ok] = np.nan
+        if ok.sum() >= 5:
+            fit = _local_field(rxy[ok], d[ok], rxy[ok], settings.n_neighbours)
+            r = np.linalg.norm(d[ok] - fit, axis=1)
+            # The median radius of a 2-D Gaussian of per-axis SD s is 1.1774 s.
+            scale = max(0.05, float(np.nanmedian(r)) / 1.1774)
+            if scale > settings.max_residual_sd_px:
+                raise AnalysisError(
+                    f"bead frame {t}: displacements from the rest image are incoherent (robust residual SD "
+                    f"{scale:.2f} px > {settings.max_residual_sd_px} px over {int(ok.sum())} links): is the rest "
+                    "image registered to the sequence, or do beads move more than "
+                    f"BeadSettings.max_displacement_um = {settings.max_displacement_um} um?"
+                )
+            bad = ~(r <= settings.outlier_sigma * scale)
+            idx = np.nonzero(ok)[0][bad]
+            counts["outliers"] += len(idx)
+            d[idx] = np.nan
+            linkd[t, ok] = r
+        disp[t] = d
+    n_frames_linked = np.sum(np.isfinite(disp[..., 0]), axis=0)
+    keep = n_frames_linked >= np.ceil(settings.min_track_fraction * T - 1e-9)
+    if not keep.any():
+        raise AnalysisError(
+            f"no bead could be followed from the rest image through {settings.min_track_fraction:.0%} of the "
+            f"{T} frames ({n_rest} rest beads; unlinked {counts['unlinked']}, outliers {counts['outliers']}); "
+            "is the rest image registered, or BeadSettings.max_displacement_um too small?"
+        )
+    ids = np.nonzero(keep)[0]
+    tt, bb = np.meshgrid(np.arange(T), ids, indexing="ij")
+    dd = disp[tt, bb]
+    fin = np.isfinite(dd[..., 0])
+    tt, bb, dd, ll = tt[fin], bb[fin], dd[fin], linkd[tt, bb][fin]
+    table = pd.DataFrame(
+        {
+            "bead": np.searchsorted(ids, bb),
+            "frame": tt,
+            "x_px": rxy[bb, 0],
+            "y_px": rxy[bb, 1],
+            "dx_px": dd[:, 0],
+            "dy_px": dd[:, 1],
+            "link_px": ll,
+        }
+    )
+    table["x_um"] = table["x_px"] * pixel_size_um
+    table["y_um"] = table["y_px"] * pixel_size_um
+    table["dx_um"] = table["dx_px"] * pixel_size_um
+    table["dy_um"] = table["dy_px"] * pixel_size_um
+    table = table[["bead", "frame", "x_px", "y_px", "x_um", "y_um", "dx_px", "dy_px", "dx_um", "dy_um", "link_px"]]
+    table = table.sort_values(["bead", "frame"]).reset_index(drop=True)
+    counts["kept_beads"] = int(keep.sum())
+    table.attrs.update(counts)
+    logger.info(
+        "beads: %d rest beads, %d kept in >= %.0f%% of %d frames (unlinked %d, outliers %d, outside %d)",
+        n_rest, counts["kept_beads"], 100 * settings.min_track_fraction, T, counts["unlinked"], counts["outliers"], counts["outside"],
+    )
+    return table

@@ -1,0 +1,366 @@
+"""Drift registration of the bead stack and of the rest image, on the far field.
+
+The camera drifts between frames by as much as the substrate displacement we
+want to measure under the cell, and far more between the sequence and the
+rest image taken after trypsin. A registration that looks at the whole frame
+is biased by the displacement under the cell (a patch displaced 3 px over 20 %
+of the frame biases it by ~0.26 px), so only the *far field* is used: the
+beads farther than ``cell_margin_um`` from every cell mask, where the gel is at
+rest relative to the camera.
+
+Method (every image against frame 0 of the bead stack, never chained, so
+errors do not accumulate):
+
+1. Coarse: the excluded region (cell + margin) of both images is filled with
+   the image median through a smooth taper, the image border is tapered, and
+   scikit-image's ``phase_cross_correlation`` with ``normalization=None``
+   (plain cross-correlation; the default phase normalisation is off by
+   0.05-0.1 px on sparse bead images) and up-sampling gives a sub-pixel shift.
+2. Refinement: beads are located in both images (:func:`pipeline.beads.
+   locate_beads`), the far-field beads of the reference are matched (mutual
+   nearest neighbour) to the beads of the image around the coarse shift, and
+   the shift becomes the robust mean (median, then mean of the matches within
+   3 robust SDs) of their displacements: a few 0.01 px with ~100 beads.
+
+Convention: ``shift_xy`` (dx, dy) px of an image means that its content sits at
+``p + shift`` compared with the reference, ``image(p + shift) = reference(p)``;
+registering subtracts it (:func:`shift_image`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy import ndimage
+from scipy.spatial import cKDTree
+from skimage.registration import phase_cross_correlation
+
+from .beads import locate_beads
+from .config import BeadSettings, RegistrationSettings
+from .errors import AnalysisError, InputError
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["Drift", "far_field_mask", "estimate_drift", "estimate_shift", "shift_image"]
+
+
+@dataclass(frozen=True)
+class Drift:
+    """Drift of a bead stack and of its rest image relative to frame 0.
+
+    Attributes
+    ----------
+    frames_xy : (T, 2) array
+        Shift (dx, dy) px of every frame of the bead stack; row 0 is (0, 0).
+    rest_xy : (2,) array
+        Shift (dx, dy) px of the rest image.
+    n_far_field : (T + 1,) int array
+        Far-field beads matched to register each frame, then the rest image
+        (row 0: far-field beads of the reference; 0 without bead refinement).
+    sem_px : (T + 1,) array
+        Standard error (px, per axis) of each shift from the scatter of the
+        matched beads (NaN without bead refinement).
+    method : str
+        "far-field" or "whole-frame".
+    far_field : (rows, cols) bool array
+        The far-field region used, in frame-0 coordinates.
+    located : tuple of DataFrame
+        Beads located in frames 0..T-1 then in the rest image (raw image
+        coordinates), reused by :func:`pipeline.beads.bead_displacements`.
+    """
+
+    frames_xy: np.ndarray
+    rest_xy: np.ndarray
+    n_far_field: np.ndarray
+    sem_px: np.ndarray
+    method: str
+    far_field: np.ndarray = field(repr=False, compare=False)
+    located: tuple = field(default=(), repr=False, compare=False)
+
+    @property
+    def rest_located(self) -> pd.DataFrame | None:
+        return self.located[-1] if self.located else None
+
+    @property
+    def frames_located(self) -> list[pd.DataFrame] | None:
+        return list(self.located[:-1]) if self.located else None
+
+
+def far_field_mask(shape: tuple[int, int], exclude: np.ndarray | None, margin_px: float) -> np.ndarray:
+    """Pixels farther than ``margin_px`` from every excluded pixel (bool array)."""
+    if exclude is None or not np.any(exclude):
+        return np.ones(shape, bool)
+    exclude = np.asarray(exclude, bool)
+    if exclude.shape != tuple(shape):
+        raise InputError(f"cell mask shape {exclude.shape} differs from the bead image shape {tuple(shape)}")
+    return ndimage.distance_transform_edt(~exclude) > margin_px
+
+
+def _weights(far: np.ndarray, taper_px: float, border_px: float) -> np.ndarray:
+    """Smooth weight: 0 in the excluded region, rising to 1 over ``taper_px``
+    into the far field, and tapered over ``border_px`` at the image border."""
+    w = np.clip(ndimage.distance_transform_edt(far) / max(taper_px, 1e-9), 0, 1) if not far.all() else np.ones(far.shape)
+    w = 0.5 - 0.5 * np.cos(np.pi * w)  # smooth start and end of the taper
+    for axis, n in enumerate(far.shape):
+        b = int(min(border_px, n // 4))
+        if b > 0:
+            ramp = 0.5 - 0.5 * np.cos(np.pi * (np.arange(b) + 0.5) / b)
+            prof = np.ones(n)
+            prof[:b] = ramp
+            prof[-b:] = ramp[::-1]
+            w = w * (prof[:, None] if axis == 0 else prof[None, :])
+    return w
+
+
+def _prepare(image: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    im = np.asarray(image, dtype=float)
+    med = np.median(im[weight > 0.5]) if np.any(weight > 0.5) else np.median(im)
+    # Filling with the median (not zero) so the excluded region adds no edge.
+    return weight * (im - med)
+
+
+def _shift_mask(mask: np.ndarray, shift_xy) -> np.ndarray:
+    """The bool mask moved by the integer-rounded shift (content at p + shift)."""
+    sx, sy = int(np.rint(shift_xy[0])), int(np.rint(shift_xy[1]))
+    out = np.ones_like(mask)  # outside of the reference counts as far field
+    H, W = mask.shape
+    ys, yd = (slice(0, H - sy), slice(sy, H)) if sy >= 0 else (slice(-sy, H), slice(0, H + sy))
+    xs, xd = (slice(0, W - sx), slice(sx, W)) if sx >= 0 else (slice(-sx, W), slice(0, W + sx))
+    out[yd, xd] = mask[ys, xs]
+    return out
+
+
+def _correlation_quality(ref: np.ndarray, mov: np.ndarray, shift_xy) -> tuple[float, float]:
+    """(overlap fraction, normalised correlation) of two prepared images at the
+    integer-rounded shift."""
+    sx, sy = int(np.rint(shift_xy[0])), int(np.rint(shift_xy[1]))
+    H, W = ref.shape
+    if abs(sx) >= W or abs(sy) >= H:
+        return 0.0, 0.0
+    overlap = (H - abs(sy)) * (W - abs(sx)) / (H * W)
+    a = ref[max(0, -sy) : H - max(0, sy), max(0, -sx) : W - max(0, sx)]
+    b = mov[max(0, sy) : H - max(0, -sy), max(0, sx) : W - max(0, -sx)]
+    # Smoothing by the PSF scale makes the score insensitive to pixel noise.
+    a = ndimage.gaussian_filter(a, 1.0)
+    b = ndimage.gaussian_filter(b, 1.0)
+    a = a - a.mean()
+    b = b - b.mean()
+    den = np.sqrt(np.sum(a * a) * np.sum(b * b))
+    return overlap, float(np.sum(a * b) / den) if den > 0 else 0.0
+
+
+def estimate_shift(
+    reference: np.ndarray,
+    moving: np.ndarray,
+    far: np.ndarray | None = None,
+    *,
+    upsample_factor: int = 50,
+    taper_px: float = 8.0,
+    moving_far: np.ndarray | None = None,
+) -> np.ndarray:
+    """Sub-pixel shift (dx, dy) px of ``moving`` relative to ``reference`` by
+    cross-correlation of their far fields (``far``: True where used).
+
+    ``moving(p + shift) = reference(p)``. The excluded region is filled with
+    the median through a smooth taper in both images (``moving_far``: the far
+    field in the moving image's coordinates; default ``far``).
+    """
+    shape = np.shape(reference)
+    far = np.ones(shape, bool) if far is None else far
+    moving_far = far if moving_far is None else moving_far
+    ref = _prepare(reference, _weights(far, taper_px, 16))
+    mov = _prepare(moving, _weights(moving_far, taper_px, 16))
+    # skimage returns the shift that registers moving onto reference, (row, col):
+    # minus the content displacement.
+    s, _, _ = phase_cross_correlation(ref, mov, upsample_factor=upsample_factor, normalization=None)
+    return np.array([-s[1], -s[0]], dtype=float)
+
+
+def _refine_with_beads(ref_far_xy, mov_xy, shift, radius):
+    """Robust mean displacement of matched beads: (shift, n, sem)."""
+    pred = ref_far_xy + shift
+    if len(mov_xy) == 0 or len(ref_far_xy) == 0:
+        return shift, 0, np.nan
+    for r in (radius, max(0.5, radius / 3)):
+        d1, j = cKDTree(mov_xy).query(pred, distance_upper_bound=r)
+        ok = np.isfinite(d1)
+        if ok.sum() == 0:
+            return shift, 0, np.nan
+        # Mutual nearest neighbours only: crowded pairs are ambiguous.
+        _, i_back = cKDTree(pred).query(mov_xy[j[ok]])
+        src = np.nonzero(ok)[0]
+        mutual = i_back == src
+        d = mov_xy[j[ok][mutual]] - ref_far_xy[src[mutual]]
+        if len(d) == 0:
+            return shift, 0, np.nan
+        med = np.median(d, axis=0)
+        mad = 1.4826 * np.median(np.abs(d - med), axis=0)
+        keep = np.all(np.abs(d - med) <= 3 * np.maximum(mad, 1e-3), axis=1)
+        shift = d[keep].mean(axis=0)
+        pred = ref_far_xy + shift
+    n = int(keep.sum())
+    sem = float(np.sqrt(np.mean(d[keep].var(axis=0, ddof=1))) / np.sqrt(n)) if n > 1 else np.nan
+    return shift, n, sem
+
+
+def estimate_drift(
+    beads: np.ndarray,
+    rest: np.ndarray,
+    exclude: np.ndarray | None = None,
+    *,
+    pixel_size_um: float | None = None,
+    settings: RegistrationSettings = RegistrationSettings(),
+    bead_settings: BeadSettings = BeadSettings(),
+) -> Drift:
+    """Drift of every bead frame and of the rest image relative to frame 0.
+
+    Parameters
+    ----------
+    beads : (T, rows, cols) array
+        Bead channel of the sequence.
+    rest : (rows, cols) array
+        Bead image at rest (after trypsin).
+    exclude : (rows, cols) bool array, optional
+        Region to ignore in frame-0 coordinates (the union of the cell masks of
+        all frames); it is dilated by ``settings.cell_margin_um``.
+    pixel_size_um : float
+        Pixel size (um); required with ``exclude``.
+    settings : RegistrationSettings
+    bead_settings : BeadSettings
+        Localisation settings of the far-field beads.
+
+    Returns
+    -------
+    Drift
+
+    Raises
+    ------
+    AnalysisError
+        Too few far-field beads to register a frame; a rest image (or frame)
+        that does not overlap frame 0 or shows other beads.
+    InputError
+        Images or mask of different shapes.
+    """
+    stack = np.asarray(beads)
+    if stack.ndim == 2:
+        stack = stack[None]
+    if stack.ndim != 3:
+        raise InputError(f"bead stack must be (T, rows, cols), got shape {stack.shape}")
+    rest = np.asarray(rest)
+    if rest.shape != stack.shape[1:]:
+        raise InputError(f"rest bead image shape {rest.shape} differs from the bead frames {stack.shape[1:]}")
+    if settings.method not in ("far-field", "whole-frame"):
+        raise ValueError(f"RegistrationSettings.method must be 'far-field' or 'whole-frame', got {settings.method!r}")
+    T = stack.shape[0]
+    shape = stack.shape[1:]
+    whole = settings.method == "whole-frame"
+    if exclude is not None and not whole:
+        if pixel_size_um is None:
+            raise ValueError("estimate_drift: pixel_size_um is needed to dilate the cell mask")
+        margin_px = settings.cell_margin_um / pixel_size_um
+        far = far_field_mask(shape, exclude, margin_px)
+    else:
+        far = np.ones(shape, bool)
+    if far.mean() < 0.05:
+        raise AnalysisError(
+            f"the cell mask plus its {settings.cell_margin_um} um margin covers {100 * (1 - far.mean()):.0f}% of the "
+            "frame: no far field left to register the drift (reduce RegistrationSettings.cell_margin_um)"
+        )
+    ref = stack[0]
+    refine = settings.refine_with_beads and not whole
+    ref_beads = None
+    located: list[pd.DataFrame] = []
+    if refine:
+        ref_beads = locate_beads(ref, settings=bead_settings)
+        bead_settings = _with_psf(bead_settings, ref_beads)
+        rxy = ref_beads[["x", "y"]].to_numpy()
+        ri = np.clip(np.rint(rxy).astype(int), 0, np.array(shape[::-1]) - 1)
+        ref_far_xy = rxy[far[ri[:, 1], ri[:, 0]]]
+        if len(ref_far_xy) < settings.min_far_field_beads:
+            raise AnalysisError(
+                f"too few beads far from the cell to register the drift: {len(ref_far_xy)} beads farther than "
+                f"{settings.cell_margin_um} um from the cell in bead frame 0 (need {settings.min_far_field_beads})"
+            )
+    ref_w = _prepare(ref, _weights(far, 8.0, 16))
+
+    def register(image, name):
+        # Pass 1: same far field in both images; pass 2: the moving image's far
+        # field moved by the coarse shift (matters for the rest image's large drift).
+        s = estimate_shift(ref, image, far, upsample_factor=settings.upsample_factor)
+        if not far.all():
+            s = estimate_shift(ref, image, far, upsample_factor=settings.upsample_factor, moving_far=_shift_mask(far, s))
+        overlap, corr = _correlation_quality(ref_w, _prepare(image, _weights(_shift_mask(far, s), 8.0, 16)), s)
+        if overlap < settings.min_overlap or corr < settings.min_correlation:
+            raise AnalysisError(
+                f"{name} does not overlap bead frame 0: best shift ({s[0]:.1f}, {s[1]:.1f}) px leaves "
+                f"{100 * overlap:.0f}% overlap (need {100 * settings.min_overlap:.0f}%) with correlation {corr:.2f} "
+                f"(need {settings.min_correlation}); is it the same field of view?"
+            )
+        n, sem = 0, np.nan
+        if refine:
+            found = locate_beads(image, settings=bead_settings)
+            located.append(found)
+            s, n, sem = _refine_with_beads(ref_far_xy, found[["x", "y"]].to_numpy(), s, settings.match_radius_px)
+            if n < settings.min_far_field_beads:
+                raise AnalysisError(
+                    f"too few beads far from the cell to register {name}: {n} far-field beads matched to bead "
+                    f"frame 0 (need {settings.min_far_field_beads})"
+                )
+        logger.debug("drift of %s: (%.3f, %.3f) px from %d beads", name, s[0], s[1], n)
+        return s, n, sem
+
+    frames = np.zeros((T, 2))
+    nff = np.zeros(T + 1, int)
+    sem = np.full(T + 1, np.nan)
+    if refine:
+        located.append(ref_beads)
+        nff[0] = len(ref_far_xy)
+        sem[0] = 0.0
+    for t in range(1, T):
+        frames[t], nff[t], sem[t] = register(stack[t], f"bead frame {t}")
+    rest_xy, nff[T], sem[T] = register(rest, "the rest image (after trypsin)")
+    logger.info(
+        "drift (%s): frames up to %.2f px, rest image (%.2f, %.2f) px", settings.method,
+        float(np.max(np.abs(frames))) if T else 0.0, rest_xy[0], rest_xy[1],
+    )
+    return Drift(
+        frames_xy=frames, rest_xy=np.asarray(rest_xy, float), n_far_field=nff, sem_px=sem,
+        method=settings.method, far_field=far, located=tuple(located),
+    )
+
+
+def _with_psf(bs: BeadSettings, found: pd.DataFrame) -> BeadSettings:
+    """Settings with the PSF measured on the reference, so every frame uses the same."""
+    import dataclasses
+
+    if bs.psf_sigma_px is None and "psf_sigma_px" in found.attrs:
+        return dataclasses.replace(bs, psf_sigma_px=found.attrs["psf_sigma_px"])
+    return bs
+
+
+def shift_image(image: np.ndarray, shift_xy, *, order: int = 3, mode: str = "nearest") -> np.ndarray:
+    """Register an image onto the reference: ``out(p) = image(p + shift)``.
+
+    Cubic-spline interpolation (``scipy.ndimage.shift``, ``order=3``) rather
+    than a Fourier shift: it is local (a Fourier shift wraps the opposite edge
+    into the frame and rings around bright, sharp structures such as the cell
+    edge), and its error on band-limited fluorescence images is ~1e-3 of the
+    intensity. Pixels brought in from outside take the nearest edge value
+    (``mode``).
+
+    Parameters
+    ----------
+    image : (rows, cols) array
+    shift_xy : (dx, dy) px
+        Shift of the image's content relative to the reference.
+
+    Returns
+    -------
+    float array of the same shape
+    """
+    sx, sy = float(shift_xy[0]), float(shift_xy[1])
+    # ndimage.shift(in, s)(p) = in(p - s), hence the minus sign.
+    return ndimage.shift(np.asarray(image, dtype=float), (-sy, -sx), order=order, mode=mode)

@@ -1,0 +1,213 @@
+"""Specification of bead localisation and displacements (pipeline.beads).
+
+Scenes (tests/_bead_scenes.py): pixel-integrated Gaussian beads (PSF SD
+1.5 px) with Poisson photon noise, 3 photons read noise and a 100 ADU camera
+offset; a known displacement under an elliptic cell (up to 3-4 px), known
+drift; pixel size 0.2 um.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy import integrate
+from scipy.spatial import cKDTree
+
+from _bead_scenes import make_scene, score_displacements
+from pipeline.beads import (
+    bead_displacements,
+    estimate_noise,
+    estimate_psf_sigma,
+    localization_crlb,
+    locate_beads,
+    render_spots,
+)
+from pipeline.config import BeadSettings, RegistrationSettings
+from pipeline.errors import AnalysisError
+from pipeline.registration import estimate_drift
+
+PX_UM = 0.2
+REG = RegistrationSettings(cell_margin_um=3.0)
+
+
+# ---------------------------------------------------------------- image model
+def test_render_spots_integrates_the_gaussian_over_each_pixel():
+    xy, sigma, amp = np.array([[5.3, 4.8]]), 1.2, 1000.0
+    img = render_spots((10, 10), xy, amp, sigma)
+    g = lambda y, x: amp * np.exp(-((x - xy[0, 0]) ** 2 + (y - xy[0, 1]) ** 2) / (2 * sigma**2)) / (2 * np.pi * sigma**2)  # noqa: E731
+    for r, c in [(5, 5), (4, 6), (7, 3), (0, 0)]:
+        ref, _ = integrate.dblquad(g, c - 0.5, c + 0.5, r - 0.5, r + 0.5, epsabs=1e-12, epsrel=1e-12)
+        # erf-based pixel integral vs adaptive quadrature: same to 1e-9 relative.
+        assert img[r, c] == pytest.approx(ref, rel=1e-9, abs=1e-12)
+
+
+def test_crlb_tends_to_the_photon_limit_without_background():
+    # Without background and with pixels small against the PSF, the bound is
+    # sqrt((sigma^2 + 1/12) / N) (Thompson et al. 2002, Mortensen et al. 2010).
+    n, sigma = 1e4, 6.0
+    assert localization_crlb(n, sigma, 0.0) == pytest.approx(np.sqrt((sigma**2 + 1 / 12) / n), rel=0.01)
+    # With background b per px: the approximation of Rieger & Stallinga (2014),
+    # var = sa^2 / N (1 + 4 tau + sqrt(2 tau / (1 + 4 tau))), tau = 2 pi sa^2 b / N,
+    # sa^2 = sigma^2 + 1/12, is within a few % of the exact bound.
+    sa2, b = 1.5**2 + 1 / 12, 100.0
+    tau = 2 * np.pi * sa2 * b / n
+    approx = np.sqrt(sa2 / n * (1 + 4 * tau + np.sqrt(2 * tau / (1 + 4 * tau))))
+    assert localization_crlb(n, 1.5, b) == pytest.approx(approx, rel=0.03)
+
+
+def _isolated_field(amplitude, background, seed, n=120, shape=(256, 256), sigma=1.5):
+    """Beads on a jittered grid (>= 20 px apart): localisation without crowding."""
+    rng = np.random.default_rng(seed)
+    g = np.arange(12, shape[0] - 12, 21.0)
+    gx, gy = np.meshgrid(g, g)
+    xy = np.column_stack([gx.ravel(), gy.ravel()]) + rng.uniform(-0.5, 0.5, (gx.size, 2))
+    mu = render_spots(shape, xy, amplitude, sigma, background)
+    img = rng.poisson(mu) + rng.normal(0, 3.0, shape) + 100.0
+    return img, xy
+
+
+def _rms_error(found, xy):
+    """Per-axis RMS error of the detected beads, and the detected fraction."""
+    d, j = cKDTree(found[["x", "y"]].to_numpy()).query(xy)
+    hit = d < 1.0
+    err = found[["x", "y"]].to_numpy()[j[hit]] - xy[hit]
+    return np.sqrt(np.mean(err**2)), np.mean(hit)
+
+
+@pytest.mark.parametrize("amplitude", [3000.0, 600.0], ids=["realistic", "poor"])
+def test_gaussian_refinement_reaches_the_cramer_rao_bound(amplitude):
+    img, xy = _isolated_field(amplitude, 100.0, seed=10)
+    found = locate_beads(img, settings=BeadSettings(refine="gaussian"))
+    rms, detected = _rms_error(found, xy)
+    crb = localization_crlb(amplitude, 1.5, 100.0, 3.0)
+    # 144 beads x 2 axes: the RMS is known to ~6 %; least squares on
+    # background-dominated pixels is within a few % of maximum likelihood.
+    assert rms <= 1.15 * crb
+    # At peak 4 noise SDs one bead in ~100 may be missed.
+    assert detected >= (1.0 if amplitude > 1000 else 0.97)
+
+
+@pytest.mark.parametrize("amplitude", [3000.0, 600.0], ids=["realistic", "poor"])
+def test_trackpy_centroid_is_close_to_the_bound_on_isolated_beads(amplitude):
+    img, xy = _isolated_field(amplitude, 100.0, seed=11)
+    found = locate_beads(img, settings=BeadSettings(refine="centroid"))
+    rms, detected = _rms_error(found, xy)
+    crb = localization_crlb(amplitude, 1.5, 100.0, 3.0)
+    # The issue measured 1.05-1.2x for a diameter of ~6 sigma; 1.3 with the
+    # ~6 % uncertainty of the RMS.
+    assert rms <= 1.3 * crb
+    assert detected >= (1.0 if amplitude > 1000 else 0.97)
+
+
+def test_noise_and_psf_are_measured_from_the_image():
+    img, _ = _isolated_field(3000.0, 100.0, seed=12)
+    # Background 100 photons + 3^2 read noise: SD sqrt(109). The photon noise
+    # and curvature of the beads (7 % of the pixels) raise the MAD of the
+    # mixed difference by ~5 %; it only sets the detection threshold.
+    assert estimate_noise(img) == pytest.approx(np.sqrt(109.0), rel=0.08)
+    # Median of ~100 free-width fits: within 3 % of 1.5 px.
+    assert estimate_psf_sigma(img) == pytest.approx(1.5, rel=0.03)
+
+
+def test_minmass_from_the_noise_keeps_pure_noise_almost_free_of_beads():
+    rng = np.random.default_rng(13)
+    noise = rng.poisson(100.0, (256, 256)) + rng.normal(0, 3.0, (256, 256)) + 100.0
+    spots, _ = _isolated_field(600.0, 100.0, seed=13)
+    n_false = 0
+    try:
+        n_false = len(locate_beads(noise, settings=BeadSettings(psf_sigma_px=1.5)))
+    except AnalysisError:
+        pass
+    # The threshold is set just above the largest noise mass (~0.16 sigma d^2).
+    assert n_false <= 3
+    assert len(locate_beads(spots, settings=BeadSettings(psf_sigma_px=1.5))) >= 140
+
+
+def test_an_empty_bead_image_raises_a_clear_error():
+    rng = np.random.default_rng(14)
+    empty = rng.normal(100.0, 5.0, (128, 128))
+    with pytest.raises(AnalysisError, match="no bright spot|no bead"):
+        locate_beads(empty)
+    flat = np.full((128, 128), 100.0)
+    with pytest.raises(AnalysisError, match="no bead"):
+        locate_beads(flat, settings=BeadSettings(psf_sigma_px=1.5))
+
+
+# ---------------------------------------------------------------- displacements
+def _run(scene, bead_settings=BeadSettings()):
+    drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG, bead_settings=bead_settings)
+    table = bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM, settings=bead_settings)
+    return table, score_displacements(scene, table)
+
+
+def _disp_crb(scene):
+    # A displacement is the difference of two positions: sqrt(2) x the bound.
+    return np.sqrt(2) * localization_crlb(scene.amplitude, scene.sigma, scene.background, scene.read_noise)
+
+
+@pytest.fixture(scope="module")
+def realistic():
+    scene = make_scene(density=0.006, half_axes=(70.0, 22.0), seed=20)
+    return (scene,) + _run(scene)
+
+
+def test_displacement_table_is_tidy_with_every_bead_in_every_frame(realistic):
+    scene, table, _ = realistic
+    for col in ["bead", "frame", "x_px", "y_px", "x_um", "y_um", "dx_um", "dy_um"]:
+        assert col in table.columns
+    T = len(scene.drift_xy)
+    # Default min_track_fraction 1: every kept bead has all frames.
+    assert (table.groupby("bead")["frame"].nunique() == T).all()
+    assert np.allclose(table["dx_um"], table["dx_px"] * PX_UM)
+    assert table.groupby("bead")[["x_px", "y_px"]].nunique().max().max() == 1
+
+
+def test_displacements_at_realistic_snr(realistic):
+    scene, _, s = realistic
+    # Wrong links (off by > 1 px) are rare; >= 85 % of the isolated beads are
+    # followed in every frame (the rest: drift takes them out of some frame's
+    # border margin, or a noise-limited miss).
+    assert s["mislinked"] <= 0.01
+    assert s["completeness"] >= 0.85
+    # Under the cell (displacement up to 3 px): near the bound of a difference
+    # of two localisations (merged close pairs add a little).
+    assert s["n_under"] >= 40  # ~29 beads under the cell x 4 frames expected, minus merged pairs
+    assert s["rms_under"] <= 1.3 * _disp_crb(scene)
+
+
+def test_displacements_at_poor_snr():
+    scene = make_scene(amplitude=600.0, seed=21)
+    _, s = _run(scene)
+    # At 4 noise SDs per peak, localisation tails of merged or faint beads
+    # give a few % of rows off by > 1 px.
+    assert s["mislinked"] <= 0.06
+    assert s["completeness"] >= 0.7
+    assert s["rms_under"] <= 1.3 * _disp_crb(scene)
+
+
+def test_displacements_in_a_crowded_field_near_the_bead_spacing():
+    # 0.015 beads/px^2 (0.37 beads/um^2 at 0.2 um/px): nearest-neighbour
+    # distance ~4 px, displacement at the tips 4 px.
+    scene = make_scene(density=0.015, peak_px=4.0, seed=22)
+    table, s = _run(scene)
+    assert s["mislinked"] <= 0.02
+    assert s["completeness"] >= 0.7
+    assert s["rms_under"] <= 0.25
+    # The largest displacements (near the tips) are measured too.
+    assert np.max(np.hypot(table["dx_px"], table["dy_px"])) >= 3.0
+
+
+def test_rejection_rules_are_reported(realistic):
+    _, table, _ = realistic
+    for key in ("rest_beads", "unlinked", "outliers", "outside", "kept_beads"):
+        assert key in table.attrs
+    assert table.attrs["kept_beads"] == table["bead"].nunique()
+
+
+def test_no_bead_followed_raises_a_clear_error():
+    scene = make_scene(seed=23, n_frames=2)
+    drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG)
+    # A drift 30 px off for the rest image: no rest bead finds its partner.
+    wrong = dataclasses.replace(drift, rest_xy=drift.rest_xy + 30.0, located=())
+    with pytest.raises(AnalysisError, match="incoherent|no bead could be followed"):
+        bead_displacements(scene.rest, scene.stack, wrong, pixel_size_um=PX_UM)
