@@ -52,23 +52,53 @@ class RegistrationSettings:
     cell_margin_um: float = 15.0
     #: Fewest far-field beads accepted to register a frame.
     min_far_field_beads: int = 10
+    #: Refine the correlation shift by the median displacement of matched
+    #: far-field beads (few 0.01 px instead of ~0.05 px).
+    refine_with_beads: bool = True
+    #: Matching radius of the far-field beads around the correlation shift (px).
+    match_radius_px: float = 1.5
+    #: Smallest fraction of the reference frame that a registered image must
+    #: overlap (below: the rest image "does not overlap the sequence").
+    min_overlap: float = 0.25
+    #: Smallest normalised correlation of the registered far field with the
+    #: reference (below: the images do not show the same beads).
+    min_correlation: float = 0.2
 
 
 @dataclass(frozen=True)
 class BeadSettings:
     """Bead localisation and linking (see :mod:`pipeline.beads`)."""
 
-    #: trackpy feature diameter (px, odd); None: estimated from the PSF.
+    #: trackpy feature diameter (px, odd); None: about 6x the PSF sigma.
     diameter_px: int | None = None
+    #: PSF standard deviation (px); None: measured on the image.
+    psf_sigma_px: float | None = None
     #: trackpy minmass; None: chosen from the image's noise.
     minmass: float | None = None
-    #: Largest plausible bead displacement from rest (um): the search range.
-    max_displacement_um: float = 3.0
+    #: trackpy minimum separation of features (px); None: trackpy's default
+    #: (diameter + 1) with "centroid", 2 PSF sigma with "gaussian".
+    separation_px: float | None = None
+    #: Sub-pixel refinement: "centroid" (trackpy's iterated centroid) or
+    #: "gaussian" (least-squares pixel-integrated Gaussians with neighbour
+    #: deblending: at the Cramer-Rao bound, ~2x slower).
+    refine: str = "gaussian"
     #: Iterative centroid refinement steps of trackpy (more: slower, finer).
     max_iterations: int = 10
+    #: Gauss-Newton iterations of the Gaussian refinement.
+    fit_iterations: int = 8
+    #: Largest plausible bead displacement from rest (um): the search range.
+    max_displacement_um: float = 3.0
+    #: Neighbours of the robust local linear fit of the displacement field
+    #: that guides linking and flags outliers.
+    n_neighbours: int = 10
     #: Reject displacements further than this many robust SDs from the
-    #: local median of their neighbours.
+    #: local fit of their neighbours.
     outlier_sigma: float = 5.0
+    #: Above this robust SD of the residuals (px) the links of a frame are
+    #: deemed random and the analysis stops.
+    max_residual_sd_px: float = 0.7
+    #: Keep beads linked in at least this fraction of the frames.
+    min_track_fraction: float = 1.0
 
 
 @dataclass(frozen=True)
