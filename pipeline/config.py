@@ -111,27 +111,53 @@ class MaskSettings:
     threshold: str = "otsu"
     #: Smallest accepted cell area (um^2).
     min_area_um2: float = 100.0
+    #: Another component at least this fraction of the largest one's area makes
+    #: the choice of the cell ambiguous (error); smaller ones are ignored.
+    max_second_fraction: float = 0.5
+    #: A neck along the axis narrower than this fraction of the widths on both
+    #: of its sides is read as two touching cells (error); None: no test.
+    min_neck_ratio: float | None = 0.7
+    #: Smallest separation between the mean of the bright (cell) and of the
+    #: background pixels of the smoothed image, in background SDs; below it
+    #: there is no cell (thresholded pure noise gives ~3).
+    min_contrast: float = 6.0
 
 
 @dataclass(frozen=True)
 class PIVSettings:
     """Actin flow between consecutive frames (see :mod:`pipeline.piv`)."""
 
-    #: "openpiv" (multi-pass window deformation) or "farneback" (OpenCV
-    #: dense optical flow, faster).
+    #: "openpiv" (multi-pass window deformation), "farneback" or "dis"
+    #: (OpenCV dense optical flow, faster).
     method: str = "openpiv"
     #: Interrogation window sizes of the passes (px); None: chosen from the
     #: expected displacement and the cell size.
     windows: tuple[int, ...] | None = None
-    #: Window overlap as a fraction of the window.
+    #: Window overlap as a fraction of the window (also sets the grid spacing
+    #: of the OpenCV methods).
     overlap: float = 0.5
-    #: Signal-to-noise threshold of the correlation peak.
-    sig2noise_threshold: float = 1.05
-    #: Normalised median test threshold for outliers.
+    #: Correlation peak signal-to-noise measure of OpenPIV ("peak2peak":
+    #: first / second peak, or "peak2mean").
+    sig2noise_method: str = "peak2peak"
+    #: Vectors whose signal-to-noise is below this are replaced (peak2peak on
+    #: pure noise: median 1.05, 95th percentile 1.2; on actin texture ~3).
+    sig2noise_threshold: float = 1.3
+    #: Normalised median test threshold for outliers (Westerweel & Scarano).
     median_threshold: float = 3.0
     #: Expected largest actin displacement between frames (um), for the
     #: window choice.
     max_displacement_um: float = 1.0
+    #: Passes at the final window size when the windows are chosen.
+    final_passes: int = 3
+    #: Vectors kept for frame pair (k, k+1): inside the mask of frame k
+    #: ("first") or of both frames ("intersection").
+    mask_mode: str = "intersection"
+    #: Averaging window of Farneback (px).
+    farneback_window: int = 31
+    #: High-pass before the PIV: subtract a Gaussian blur of this sigma (px)
+    #: so the static cell envelope does not pull the correlation towards zero
+    #: displacement; None: no filter.
+    highpass_px: float | None = 3.0
 
 
 @dataclass(frozen=True)

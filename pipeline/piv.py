@@ -1,0 +1,412 @@
+"""Actin flow between consecutive (registered) actin frames.
+
+Default method: multi-pass PIV with window deformation built from OpenPIV's
+pieces (``pyprocess.extended_search_area_piv`` for the correlation,
+``windef.create_deformation_field`` for the predictor, ``validation`` and
+``filters.replace_outliers`` for the validation with replacement).  The passes
+are driven here rather than by ``windef.simple_multipass`` because:
+
+* everything stays in image axes: ``u`` along +x (column), ``v`` along +y (row,
+  DOWN); ``simple_multipass`` flips ``v`` and ``y`` to "physical" axes on
+  return, and ``multipass_img_deform`` fills a masked predictor with zeros;
+* vectors outside the cell are treated as missing and in-painted from the
+  cell's own vectors at every pass, so the background's noise vectors do not
+  enter the deformation of the windows at the cell edge;
+* OpenPIV puts the window centre at ``start + w/2``; with pixel centres at
+  integer coordinates the centre is ``start + (w - 1)/2``: positions here are
+  corrected by -0.5 px.
+
+The symmetric deformation makes the displacement centred in time between the
+two frames.  Alternatives: OpenCV's Farneback (``method="farneback"``) and DIS
+(``method="dis"``) dense optical flow, sampled on the same kind of grid.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy import ndimage as ndi
+
+from .config import PIVSettings
+from .errors import AnalysisError, InputError
+
+log = logging.getLogger(__name__)
+
+_METHODS = ("openpiv", "farneback", "dis")
+
+
+@dataclass(frozen=True)
+class PIVField:
+    """A displacement field between two frames, on a regular grid.
+
+    Attributes
+    ----------
+    x, y : ndarray, shape (ny, nx)
+        Vector positions (px, image axes, pixel centres at integers): the
+        window centres on a regular grid, except that with a mask the position
+        of a window partly outside it is the centroid of its mask pixels (the
+        part of the window that carries the moving texture), which removes
+        most of the apparent under-estimate of the flow near the cell ends.
+    u, v : ndarray, shape (ny, nx)
+        Displacement from the first to the second frame (px per frame interval)
+        along +x (column) and +y (row, down).
+    valid : ndarray of bool, shape (ny, nx)
+        True where the vector passed validation (False: replaced/interpolated).
+    inside : ndarray of bool, shape (ny, nx)
+        True where the position is inside the mask given (all True without one).
+    windows : tuple of int
+        Window sizes of the passes (px) (OpenCV methods: the averaging window).
+    method : str
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    valid: np.ndarray
+    inside: np.ndarray
+    windows: tuple[int, ...]
+    method: str
+
+
+def _pow2_ceil(n: float) -> int:
+    return int(2 ** np.ceil(np.log2(max(n, 1.0))))
+
+
+def choose_windows(
+    max_displacement_px: float,
+    cell_width_px: float | None = None,
+    *,
+    final_passes: int = 3,
+) -> tuple[int, ...]:
+    """Interrogation windows of the passes, from the displacement and cell size.
+
+    The first window holds at least 4 times the largest displacement (the
+    one-quarter rule of Keane & Adrian, so the first correlation finds the
+    peak) and at least 64 px; windows then halve down to the final one, which
+    is 32 px (16 px for cells narrower than 32 px, so that the vectors sample
+    the cell and not the background), repeated ``final_passes`` times: repeated
+    passes at the final size converge the window deformation (a single pass
+    per size under-resolves a 64 px wave by half).
+
+    Parameters
+    ----------
+    max_displacement_px : float
+        Largest expected displacement between the two frames (px).
+    cell_width_px : float, optional
+        Width of the cell (px).
+    final_passes : int
+        Passes at the final window size.
+
+    Returns
+    -------
+    tuple of int
+        Window sizes (px), e.g. ``(64, 32, 32, 32)``.
+    """
+    final = 32 if cell_width_px is None or cell_width_px >= 32 else 16
+    first = max(64, _pow2_ceil(4 * max_displacement_px))
+    sizes = []
+    w = first
+    while w > final:
+        sizes.append(w)
+        w //= 2
+    sizes += [final] * max(1, final_passes)
+    return tuple(sizes)
+
+
+def _fill_nearest(a: np.ndarray) -> np.ndarray:
+    """Replace NaNs by the nearest finite value (zeros if none)."""
+    bad = ~np.isfinite(a)
+    if not bad.any():
+        return a
+    if bad.all():
+        return np.zeros_like(a)
+    idx = ndi.distance_transform_edt(bad, return_distances=False, return_indices=True)
+    return a[tuple(idx)]
+
+
+def _openpiv_pair(a, b, windows, settings, mask):
+    from openpiv import filters, pyprocess, validation, windef
+
+    overlaps = [int(round(w * settings.overlap)) for w in windows]
+    u = v = None
+    x_old = y_old = None
+    for k, (w, ov) in enumerate(zip(windows, overlaps)):
+        if min(a.shape) < w:
+            raise AnalysisError(f"the image ({a.shape[1]}x{a.shape[0]} px) is smaller than the {w} px PIV window")
+        x, y = pyprocess.get_rect_coordinates(a.shape, w, ov)  # OpenPIV centres (start + w/2)
+        if k == 0:
+            u_pre = np.zeros(x.shape)
+            v_pre = np.zeros(x.shape)
+            fa, fb = a, b
+        else:
+            # Predictor interpolated from the previous grid (spline, as OpenPIV).
+            from scipy.interpolate import RectBivariateSpline
+
+            # (first spline axis: rows; degree limited by the points per axis)
+            deg_r = min(3, len(y_old[:, 0]) - 1)
+            deg_c = min(3, len(x_old[0, :]) - 1)
+            u_pre = RectBivariateSpline(y_old[:, 0], x_old[0, :], u, kx=deg_r, ky=deg_c)(y[:, 0], x[0, :])
+            v_pre = RectBivariateSpline(y_old[:, 0], x_old[0, :], v, kx=deg_r, ky=deg_c)(y[:, 0], x[0, :])
+            # Symmetric deformation: sample a at p - d/2 and b at p + d/2, with
+            # d the dense predictor (OpenPIV's own 'symmetric' scheme).
+            xd, yd, ut, vt = windef.create_deformation_field(a, x, y, u_pre, v_pre)
+            fa = ndi.map_coordinates(a, (yd - vt / 2, xd - ut / 2), order=3, mode="nearest")
+            fb = ndi.map_coordinates(b, (yd + vt / 2, xd + ut / 2), order=3, mode="nearest")
+        with _quiet():
+            du, dv, s2n = pyprocess.extended_search_area_piv(
+                fa,
+                fb,
+                window_size=w,
+                overlap=ov,
+                search_area_size=w,
+                sig2noise_method=settings.sig2noise_method,
+                subpixel_method="gaussian",
+                correlation_method="circular",
+                # Without the high-pass the windows keep their mean, whose
+                # flat correlation swamps the texture's peak: normalise.
+                normalized_correlation=settings.highpass_px is None,
+                use_vectorized=True,
+            )
+        shape = x.shape
+        u = np.reshape(du, shape) + u_pre
+        v = np.reshape(dv, shape) + v_pre
+        s2n = np.reshape(s2n, shape)
+        if mask is not None:
+            inside = mask[np.clip(np.round(y - 0.5).astype(int), 0, a.shape[0] - 1),
+                          np.clip(np.round(x - 0.5).astype(int), 0, a.shape[1] - 1)]
+        else:
+            inside = np.ones(shape, bool)
+        u_in = np.where(inside, u, np.nan)
+        v_in = np.where(inside, v, np.nan)
+        # OpenPIV returns s2n = 0 when the first or the *second* peak lies on
+        # the correlation map's border, common for good vectors after the
+        # high-pass: 0 means "not measured", left to the median test.
+        flags = validation.sig2noise_val(s2n, threshold=settings.sig2noise_threshold) & (s2n > 0)
+        flags |= ~np.isfinite(u) | ~np.isfinite(v)
+        with _quiet():
+            if min(shape) >= 3:
+                flags |= validation.local_norm_median_val(
+                    u_in, v_in, 0.1, settings.median_threshold, size=1
+                ) & inside
+            invalid = flags | ~inside
+            uu, vv = filters.replace_outliers(
+                u_in, v_in, invalid, method="localmean", max_iter=10, kernel_size=2
+            )
+        u = _fill_nearest(np.asarray(np.ma.getdata(uu), dtype=float))
+        v = _fill_nearest(np.asarray(np.ma.getdata(vv), dtype=float))
+        valid = ~flags & inside
+        x_old, y_old = x, y
+        log.debug("pass %d (window %d): %d/%d vectors inside, %d replaced", k, w,
+                  inside.sum(), inside.size, (flags & inside).sum())
+    x, y = x - 0.5, y - 0.5
+    if mask is not None:
+        x, y = _mask_centroids(mask, x, y, windows[-1])
+    return x, y, u, v, valid, inside
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Silence OpenPIV's prints ("Found 0 bad peak(s)") and NaN-slice warnings."""
+    with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        yield
+
+
+def _mask_centroids(mask, x, y, w):
+    """Centroid of the mask pixels of each w x w window centred at (x, y)."""
+    m = mask.astype(float)
+    yy, xx = np.mgrid[: m.shape[0], : m.shape[1]]
+    frac = ndi.uniform_filter(m, w, mode="constant")
+    cx = ndi.uniform_filter(m * xx, w, mode="constant")
+    cy = ndi.uniform_filter(m * yy, w, mode="constant")
+    # Window centres sit at half-integers for even w; scipy's even-size box at
+    # output index i covers [i - w/2, i + w/2 - 1], centred at i - 1/2.
+    off = 0.5 if w % 2 == 0 else 0.0
+    r = np.clip(np.round(y + off).astype(int), 0, m.shape[0] - 1)
+    c = np.clip(np.round(x + off).astype(int), 0, m.shape[1] - 1)
+    f = frac[r, c]
+    ok = f > 1e-6
+    xc = np.where(ok, cx[r, c] / np.where(ok, f, 1), x)
+    yc = np.where(ok, cy[r, c] / np.where(ok, f, 1), y)
+    full = f > 1 - 1e-6  # windows wholly inside: keep the exact centre
+    return np.where(full, x, xc), np.where(full, y, yc)
+
+
+def _opencv_pair(a, b, settings, method, grid_step):
+    import cv2
+
+    # 0-255 floats: Farneback's thresholds assume that range (on [0, 1]
+    # images it silently returns ~zero flow); DIS wants 8-bit.
+    lo, hi = np.percentile(np.concatenate([a.ravel(), b.ravel()]), [0.1, 99.9])
+    scale = 255.0 / (hi - lo) if hi > lo else 1.0
+    fa = np.clip((a - lo) * scale, 0, 255).astype(np.float32)
+    fb = np.clip((b - lo) * scale, 0, 255).astype(np.float32)
+    if method == "farneback":
+        flow = cv2.calcOpticalFlowFarneback(
+            fa, fb, None, pyr_scale=0.5, levels=3, winsize=settings.farneback_window,
+            iterations=5, poly_n=7, poly_sigma=1.5, flags=cv2.OPTFLOW_FARNEBACK_GAUSSIAN,
+        )
+        window = settings.farneback_window
+    else:
+        dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
+        flow = dis.calc(np.round(fa).astype(np.uint8), np.round(fb).astype(np.uint8), None)
+        window = 8
+    # flow[..., 0] is dx (columns), flow[..., 1] dy (rows, down), a(p) ~ b(p + d).
+    half = grid_step // 2
+    ys = np.arange(half, a.shape[0] - half, grid_step)
+    xs = np.arange(half, a.shape[1] - half, grid_step)
+    x, y = np.meshgrid(xs, ys)
+    u = flow[y, x, 0].astype(float)
+    v = flow[y, x, 1].astype(float)
+    return x.astype(float), y.astype(float), u, v, np.ones(x.shape, bool), (window,)
+
+
+def piv_pair(
+    a: np.ndarray,
+    b: np.ndarray,
+    *,
+    settings: PIVSettings = PIVSettings(),
+    mask: np.ndarray | None = None,
+    max_displacement_px: float | None = None,
+) -> PIVField:
+    """Displacement field from frame ``a`` to frame ``b``.
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (Y, X)
+        Consecutive, registered actin frames.
+    settings : PIVSettings
+        Method, windows (None: :func:`choose_windows`), validation thresholds.
+    mask : ndarray of bool, shape (Y, X), optional
+        The cell: the images are cropped to it (plus one first window) and
+        vectors outside it are in-painted from the inside ones between passes;
+        ``inside`` flags the vectors in it.
+    max_displacement_px : float, optional
+        Largest expected displacement (px) for the window choice; default 4 px.
+
+    Returns
+    -------
+    PIVField
+        ``u, v`` in px per frame interval along image +x and +y (down).
+    """
+    if settings.method not in _METHODS:
+        raise InputError(f"unknown PIV method '{settings.method}' (choose from {', '.join(_METHODS)})")
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if a.shape != b.shape or a.ndim != 2:
+        raise InputError(f"PIV needs two 2-D frames of one shape, got {a.shape} and {b.shape}")
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != a.shape:
+            raise InputError(f"the PIV mask has shape {mask.shape}, the frames {a.shape}")
+        if not mask.any():
+            raise AnalysisError("the PIV mask is empty: no cell to measure the flow in")
+    if settings.windows is not None:
+        windows = tuple(int(w) for w in settings.windows)
+    else:
+        width = None
+        if mask is not None:
+            # Cell width: twice the largest distance to the mask edge.
+            width = 2 * float(ndi.distance_transform_edt(mask).max())
+        windows = choose_windows(
+            4.0 if max_displacement_px is None else max_displacement_px,
+            width,
+            final_passes=settings.final_passes,
+        )
+
+    # Crop to the cell plus one first window: the background far from the cell
+    # is never needed and costs most of the time.
+    y0, x0 = 0, 0
+    if mask is not None:
+        rows = np.flatnonzero(mask.any(axis=1))
+        cols = np.flatnonzero(mask.any(axis=0))
+        m = max(windows)
+        y0, y1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, a.shape[0])
+        x0, x1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, a.shape[1])
+        a, b, mask_c = a[y0:y1, x0:x1], b[y0:y1, x0:x1], mask[y0:y1, x0:x1]
+    else:
+        mask_c = None
+    if settings.highpass_px:
+        a = a - ndi.gaussian_filter(a, settings.highpass_px)
+        b = b - ndi.gaussian_filter(b, settings.highpass_px)
+
+    if settings.method == "openpiv":
+        x, y, u, v, valid, inside = _openpiv_pair(a, b, windows, settings, mask_c)
+    else:
+        step = max(1, int(round(windows[-1] * (1 - settings.overlap))))
+        x, y, u, v, valid, windows = _opencv_pair(a, b, settings, settings.method, step)
+        if mask_c is not None:
+            inside = mask_c[np.round(y).astype(int), np.round(x).astype(int)]
+        else:
+            inside = np.ones(x.shape, bool)
+    return PIVField(
+        x=x + x0, y=y + y0, u=u, v=v, valid=valid, inside=inside,
+        windows=tuple(windows), method=settings.method,
+    )
+
+
+def actin_flow(
+    stack: np.ndarray,
+    masks: list,
+    *,
+    frame_interval_s: float,
+    pixel_size_um: float,
+    settings: PIVSettings = PIVSettings(),
+) -> pd.DataFrame:
+    """Actin flow vectors inside the cell for every consecutive frame pair.
+
+    Parameters
+    ----------
+    stack : ndarray, shape (T, Y, X)
+        Registered actin frames.
+    masks : list of CellMask or of bool arrays (Y, X), length T
+        The cell in every frame.
+    frame_interval_s : float
+        Time between frames (s).
+    pixel_size_um : float
+        Pixel size (um).
+    settings : PIVSettings
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``frame`` (k for the pair k, k+1), ``x_px``, ``y_px`` (vector
+        position), ``vx_um_per_s``, ``vy_um_per_s`` (image axes, y down),
+        ``valid`` (passed validation); only vectors inside the mask of frame k
+        (``mask_mode="first"``) or of frames k and k+1 (``"intersection"``).
+    """
+    stack = np.asarray(stack)
+    if stack.ndim != 3 or len(stack) < 2:
+        raise InputError(f"actin flow needs a (T >= 2, Y, X) stack, got shape {stack.shape}")
+    if len(masks) != len(stack):
+        raise InputError(f"{len(masks)} masks for {len(stack)} actin frames")
+    if settings.mask_mode not in ("first", "intersection"):
+        raise InputError(f"unknown PIV mask_mode '{settings.mask_mode}' (first or intersection)")
+    arrays = [np.asarray(getattr(m, "mask", m), dtype=bool) for m in masks]
+    max_disp_px = settings.max_displacement_um / pixel_size_um
+    to_um_per_s = pixel_size_um / frame_interval_s
+    tables = []
+    for k in range(len(stack) - 1):
+        m = arrays[k] & arrays[k + 1] if settings.mask_mode == "intersection" else arrays[k]
+        if not m.any():
+            raise AnalysisError(f"actin frames {k} and {k + 1}: the cell masks do not overlap")
+        field = piv_pair(stack[k], stack[k + 1], settings=settings, mask=m, max_displacement_px=max_disp_px)
+        sel = field.inside
+        tables.append(pd.DataFrame({
+            "frame": k,
+            "x_px": field.x[sel],
+            "y_px": field.y[sel],
+            "vx_um_per_s": field.u[sel] * to_um_per_s,
+            "vy_um_per_s": field.v[sel] * to_um_per_s,
+            "valid": field.valid[sel],
+        }))
+        log.info("actin frames %d-%d: %d vectors in the cell (%d replaced), windows %s", k, k + 1,
+                 sel.sum(), (~field.valid[sel]).sum(), field.windows)
+    return pd.concat(tables, ignore_index=True)

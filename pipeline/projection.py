@@ -1,0 +1,207 @@
+"""Projection on the cell's major axis, boxplot profiles along it, and the flow slope v1.
+
+The paper projects the actin velocity and the bead displacement on the major
+axis of the cell, origin at the cell centre, summarises each as 40 boxplots
+along the normalised axis x in [-1, 1] ("each boxplot is computed considering
+all the data points in 1/40 of the cell", pooling the frames of a sequence),
+and fits v = v1 x to the flow of every frame, averaging v1 over the frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .errors import AnalysisError
+from .mask import CellMask, axial_coordinate
+
+#: Columns of :func:`bin_profile`'s table.
+PROFILE_COLUMNS = (
+    "bin", "x_lo", "x_hi", "x_mid", "n", "q1", "median", "q3",
+    "whisker_lo", "whisker_hi", "mean",
+)
+
+
+def project_on_axis(
+    points_xy: np.ndarray, vectors_xy: np.ndarray, cell: CellMask
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised position and axial component of vectors.
+
+    Parameters
+    ----------
+    points_xy : array_like, shape (N, 2)
+        Positions (x, y) in px.
+    vectors_xy : array_like, shape (N, 2)
+        Vectors (x, y) at those points, any unit (the result has the same).
+    cell : CellMask
+        Axis, centre and length.
+
+    Returns
+    -------
+    x_norm : ndarray, shape (N,)
+        ``2 (s - c) / L`` (dimensionless).
+    axial : ndarray, shape (N,)
+        Component along ``cell.axis_xy``.  Flipping the axis flips both
+        ``x_norm`` and ``axial``, so a fit ``axial = v1 x_norm`` does not
+        depend on the axis' sign.
+    """
+    vec = np.asarray(vectors_xy, dtype=float).reshape(-1, 2)
+    x = axial_coordinate(points_xy, cell)
+    if len(x) != len(vec):
+        raise ValueError(f"{len(x)} points but {len(vec)} vectors")
+    return x, vec @ cell.axis_xy
+
+
+def bin_profile(
+    x: np.ndarray,
+    values: np.ndarray,
+    n_bins: int = 40,
+    *,
+    whis: float = 1.5,
+) -> pd.DataFrame:
+    """Boxplot statistics of values in equal bins of x along [-1, 1].
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Normalised axial positions; points outside [-1, 1] or non-finite are
+        dropped; x = 1 falls in the last bin.
+    values : array_like, shape (N,)
+        Values at those positions (any unit).
+    n_bins : int
+        Number of bins (the paper: 40).
+    whis : float
+        Whisker reach in IQRs (Tukey's 1.5, matplotlib's default).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per bin: ``bin, x_lo, x_hi, x_mid, n, q1, median, q3,
+        whisker_lo, whisker_hi, mean``; statistics NaN in empty bins.
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    values = np.asarray(values, dtype=float).ravel()
+    if x.shape != values.shape:
+        raise ValueError(f"{x.size} positions but {values.size} values")
+    keep = np.isfinite(x) & np.isfinite(values) & (x >= -1.0) & (x <= 1.0)
+    x, values = x[keep], values[keep]
+    edges = np.linspace(-1.0, 1.0, n_bins + 1)
+    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, n_bins - 1)
+    rows = []
+    for k in range(n_bins):
+        v = values[idx == k]
+        if v.size:
+            # Quartiles by linear interpolation, whiskers at the furthest data
+            # within whis IQR of the box: matplotlib's boxplot_stats convention.
+            q1, med, q3 = np.percentile(v, [25, 50, 75])
+            iqr = q3 - q1
+            within_hi = v[v <= q3 + whis * iqr]
+            within_lo = v[v >= q1 - whis * iqr]
+            stats = (q1, med, q3, within_lo.min(), within_hi.max(), v.mean())
+        else:
+            stats = (np.nan,) * 6
+        rows.append((k, edges[k], edges[k + 1], 0.5 * (edges[k] + edges[k + 1]), v.size) + stats)
+    table = pd.DataFrame(rows, columns=list(PROFILE_COLUMNS))
+    table["n"] = table["n"].astype(int)
+    return table
+
+
+def bxp_stats(profile: pd.DataFrame) -> list[dict]:
+    """The non-empty bins of a :func:`bin_profile` table as the dicts
+    ``matplotlib.axes.Axes.bxp`` draws (positions: ``profile.x_mid``)."""
+    out = []
+    for row in profile.itertuples():
+        if row.n == 0:
+            continue
+        out.append({
+            "label": f"{row.x_mid:.3f}", "q1": row.q1, "med": row.median, "q3": row.q3,
+            "whislo": row.whisker_lo, "whishi": row.whisker_hi, "mean": row.mean, "fliers": [],
+        })
+    return out
+
+
+@dataclass(frozen=True)
+class FlowSlope:
+    """The flow slope v1 of ``v = v1 x``, fitted per frame and averaged.
+
+    Attributes
+    ----------
+    v1 : float
+        Mean over frames of the per-frame slopes (unit of v).
+    v1_std : float
+        Standard deviation of the per-frame slopes (ddof=1; 0 for one frame).
+    v1_sem : float
+        ``v1_std / sqrt(n_frames)``.
+    n_frames : int
+    per_frame : pandas.DataFrame
+        Columns ``frame, v1, v1_se, n``: slope, its least-squares standard
+        error and the number of points of every frame.
+    pooled_v1 : float
+        The slope of one fit through all frames' points (a check: close to
+        ``v1`` when the frames have similar numbers of points).
+    """
+
+    v1: float
+    v1_std: float
+    v1_sem: float
+    n_frames: int
+    per_frame: pd.DataFrame
+    pooled_v1: float
+
+
+def _slope_through_origin(x: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    sxx = np.dot(x, x)
+    k = np.dot(x, v) / sxx
+    dof = x.size - 1
+    se = np.sqrt(np.sum((v - k * x) ** 2) / dof / sxx) if dof > 0 else np.nan
+    return float(k), float(se)
+
+
+def flow_slope(x: np.ndarray, v: np.ndarray, frame: np.ndarray) -> FlowSlope:
+    """Fit ``v = v1 x`` (through the origin, as the paper) per frame and average.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Normalised axial positions (points with ``|x| > 1`` or NaN dropped).
+    v : array_like, shape (N,)
+        Axial velocity at those points (any unit; v1 has the same).
+    frame : array_like, shape (N,)
+        Frame label of every point.
+
+    Returns
+    -------
+    FlowSlope
+
+    Raises
+    ------
+    AnalysisError
+        When no frame has two points off the centre to fit.
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    v = np.asarray(v, dtype=float).ravel()
+    frame = np.asarray(frame).ravel()
+    keep = np.isfinite(x) & np.isfinite(v) & (np.abs(x) <= 1.0)
+    x, v, frame = x[keep], v[keep], frame[keep]
+    rows = []
+    for f in np.unique(frame):
+        sel = frame == f
+        if sel.sum() < 2 or np.dot(x[sel], x[sel]) == 0:
+            continue
+        k, se = _slope_through_origin(x[sel], v[sel])
+        rows.append((f, k, se, int(sel.sum())))
+    if not rows:
+        raise AnalysisError("no frame has enough actin flow vectors in the cell to fit v = v1 x")
+    per_frame = pd.DataFrame(rows, columns=["frame", "v1", "v1_se", "n"])
+    slopes = per_frame["v1"].to_numpy()
+    std = float(np.std(slopes, ddof=1)) if len(slopes) > 1 else 0.0
+    return FlowSlope(
+        v1=float(slopes.mean()),
+        v1_std=std,
+        v1_sem=std / np.sqrt(len(slopes)),
+        n_frames=len(slopes),
+        per_frame=per_frame,
+        pooled_v1=_slope_through_origin(x, v)[0],
+    )

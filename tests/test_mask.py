@@ -1,0 +1,151 @@
+"""Cell segmentation: mask, length, centre, axis and the clear errors."""
+
+import numpy as np
+import pytest
+from scipy.special import erfc
+
+from pipeline.config import MaskSettings
+from pipeline.errors import AnalysisError
+from pipeline.mask import axial_coordinate, segment_cell, segment_stack
+
+PIXEL_UM = 0.2
+
+
+def capsule(shape, centre, angle_deg, length, width, psf=1.5):
+    """Blurred capsule (rectangle with round ends) of true length ``length``
+    (end to end) and width ``width`` (px): values in [0, 1]."""
+    yy, xx = np.mgrid[: shape[0], : shape[1]].astype(float)
+    a = np.radians(angle_deg)
+    px, py = xx - centre[0], yy - centre[1]
+    s = px * np.cos(a) + py * np.sin(a)
+    t = -px * np.sin(a) + py * np.cos(a)
+    h, r = (length - width) / 2, width / 2
+    dist = np.hypot(s - np.clip(s, -h, h), t) - r
+    return 0.5 * erfc(dist / (np.sqrt(2) * psf))
+
+
+def actin_image(envelope, seed=0, photons=300.0, background=60.0, texture=0.3):
+    """Poisson image of a textured cell on a flat background."""
+    rng = np.random.default_rng(seed)
+    tex = 1 + texture * rng.standard_normal(envelope.shape)
+    return rng.poisson(background + photons * envelope * tex.clip(0)).astype(float)
+
+
+@pytest.mark.parametrize("angle", [0.0, 27.0, 90.0, 133.0])
+def test_length_centre_and_axis_of_an_elongated_cell_at_any_angle(angle):
+    centre, length, width = (131.3, 97.6), 150.0, 30.0
+    img = actin_image(capsule((200, 260), centre, angle, length, width))
+    cell = segment_cell(img, pixel_size_um=PIXEL_UM)
+    # L within 3% (the issue's requirement); pixelisation and the smoothing of
+    # a noisy edge move each end by ~1 px, i.e. ~1.3% of 150 px.
+    assert cell.length_px == pytest.approx(length, rel=0.03)
+    # Centre within 1.5 px: about one pixel of edge noise at each end.
+    assert np.hypot(*(cell.centre_xy - centre)) < 1.5
+    # Axis within 1 degree (modulo 180: the axis sign is a convention).
+    diff = (cell.angle_deg - angle + 90.0) % 180.0 - 90.0
+    assert abs(diff) < 1.0
+    # Width (largest extent across the axis) within 15%: it is the maximum
+    # over the rough, noisy edges, biased up by ~1-2 px on each side.
+    assert cell.width_px == pytest.approx(width, rel=0.15)
+    assert cell.mask[int(round(centre[1])), int(round(centre[0]))]
+
+
+def test_length_is_the_extent_along_the_axis_not_the_ellipse_estimate():
+    # A nearly rectangular cell: the ellipse-moment length 4 sqrt(var) is
+    # biased (+15% for a rectangle); the extent is not.
+    length, width = 200.0, 16.0
+    img = actin_image(capsule((120, 260), (130.0, 60.0), 10.0, length, width, psf=1.0))
+    cell = segment_cell(img, pixel_size_um=PIXEL_UM, settings=MaskSettings(smoothing_um=0.3))
+    yy, xx = np.nonzero(cell.mask)
+    s = np.column_stack([xx, yy]) @ cell.axis_xy
+    moment_length = 4 * np.std(s)
+    assert abs(moment_length / length - 1) > 0.05  # the bias the method avoids
+    assert cell.length_px == pytest.approx(length, rel=0.02)  # 2%: ~2 px of 200
+
+
+def test_centre_is_the_midpoint_of_the_ends_and_x_spans_minus_one_to_one():
+    # A tear drop (a wide disc joined to a thin tail) has its centroid near
+    # the wide end; the paper's centre is the midpoint of the two ends.
+    shape = (160, 300)
+    env = np.maximum(capsule(shape, (110.0, 80.0), 0.0, 180.0, 20.0),
+                     capsule(shape, (60.0, 80.0), 0.0, 80.0, 80.0))
+    cell = segment_cell(actin_image(env), pixel_size_um=PIXEL_UM)
+    ends = (20.0, 200.0)  # x of the ends: disc from 20, tail to 110 + 90
+    assert cell.length_px == pytest.approx(ends[1] - ends[0], rel=0.03)
+    assert cell.centre_xy[0] == pytest.approx(np.mean(ends), abs=2.0)  # 2 px: edge noise
+    assert cell.centroid_xy[0] < cell.centre_xy[0] - 10  # centroid pulled to the disc
+    x = axial_coordinate(cell.contour_xy, cell)
+    assert x.min() == pytest.approx(-1.0, abs=1e-9)  # exact by construction
+    assert x.max() == pytest.approx(1.0, abs=1e-9)
+
+
+def test_axial_coordinate_of_given_points():
+    img = actin_image(capsule((200, 260), (130.0, 100.0), 30.0, 150.0, 30.0))
+    cell = segment_cell(img, pixel_size_um=PIXEL_UM)
+    tip = cell.centre_xy + 0.5 * cell.length_px * cell.axis_xy
+    quarter = cell.centre_xy - 0.25 * cell.length_px * cell.axis_xy
+    side = cell.centre_xy + 10 * np.array([-cell.axis_xy[1], cell.axis_xy[0]])
+    np.testing.assert_allclose(axial_coordinate([tip, quarter, side], cell), [1.0, -0.5, 0.0], atol=1e-12)
+
+
+def test_blank_image_removes_an_uneven_background():
+    shape = (200, 260)
+    env = capsule(shape, (130.0, 100.0), 15.0, 150.0, 30.0)
+    rng = np.random.default_rng(3)
+    ramp = 40 + 400 * (np.arange(shape[1]) / shape[1]) ** 2 * np.ones((shape[0], 1))
+    blank = rng.poisson(ramp).astype(float)
+    img = rng.poisson(ramp + 250 * env).astype(float)
+    with pytest.raises(AnalysisError):
+        # Without the blank the bright right side is taken for a cell at the border.
+        segment_cell(img, pixel_size_um=PIXEL_UM)
+    cell = segment_cell(img, blank=blank, pixel_size_um=PIXEL_UM)
+    assert cell.length_px == pytest.approx(150.0, rel=0.03)  # as above
+
+
+def test_no_cell_is_a_clear_error():
+    img = np.random.default_rng(1).poisson(60.0, (200, 260)).astype(float)
+    with pytest.raises(AnalysisError, match="no cell"):
+        segment_cell(img, pixel_size_um=PIXEL_UM)
+    with pytest.raises(AnalysisError, match="no cell"):
+        segment_cell(np.zeros((50, 50)), pixel_size_um=PIXEL_UM)
+
+
+def test_two_separate_cells_of_similar_size_are_a_clear_error():
+    shape = (200, 300)
+    env = capsule(shape, (150.0, 50.0), 0.0, 150.0, 30.0) + capsule(shape, (150.0, 150.0), 0.0, 130.0, 30.0)
+    with pytest.raises(AnalysisError, match="several cells"):
+        segment_cell(actin_image(env), pixel_size_um=PIXEL_UM)
+
+
+def test_a_small_bright_speck_besides_the_cell_is_ignored():
+    shape = (200, 300)
+    env = capsule(shape, (150.0, 70.0), 0.0, 150.0, 30.0) + capsule(shape, (150.0, 160.0), 0.0, 30.0, 20.0)
+    cell = segment_cell(actin_image(env), pixel_size_um=PIXEL_UM)
+    assert cell.length_px == pytest.approx(150.0, rel=0.03)
+
+
+def test_two_touching_cells_are_a_clear_error():
+    shape = (160, 360)
+    # Two cells end to end on one track, their round tips touching: the
+    # smoothing merges them into one component with a neck.
+    env = np.maximum(capsule(shape, (105.0, 80.0), 0.0, 140.0, 40.0), capsule(shape, (245.0, 80.0), 0.0, 140.0, 40.0))
+    with pytest.raises(AnalysisError, match="touching"):
+        segment_cell(actin_image(env), pixel_size_um=PIXEL_UM)
+    # The same image passes when the neck test is off.
+    cell = segment_cell(actin_image(env), pixel_size_um=PIXEL_UM, settings=MaskSettings(min_neck_ratio=None))
+    assert cell.length_px > 250
+
+
+def test_a_cell_cut_by_the_image_border_is_a_clear_error():
+    img = actin_image(capsule((200, 260), (40.0, 100.0), 0.0, 150.0, 30.0))
+    with pytest.raises(AnalysisError, match="border"):
+        segment_cell(img, pixel_size_um=PIXEL_UM)
+
+
+def test_segment_stack_names_the_failing_frame():
+    good = actin_image(capsule((200, 260), (130.0, 100.0), 0.0, 150.0, 30.0))
+    empty = np.random.default_rng(2).poisson(60.0, good.shape).astype(float)
+    cells = segment_stack(np.stack([good, good]), pixel_size_um=PIXEL_UM)
+    assert len(cells) == 2 and cells[1].length_px == pytest.approx(150.0, rel=0.03)
+    with pytest.raises(AnalysisError, match="actin frame 1"):
+        segment_stack(np.stack([good, empty]), pixel_size_um=PIXEL_UM)

@@ -1,0 +1,130 @@
+"""Actin PIV: sign and axis order, accuracy against a known flow, the table."""
+
+import numpy as np
+import pytest
+from scipy import ndimage as ndi
+from scipy.special import erfc
+
+from pipeline.config import PIVSettings
+from pipeline.errors import AnalysisError, InputError
+from pipeline.piv import actin_flow, choose_windows, piv_pair
+from pipeline.projection import flow_slope
+
+PIXEL_UM = 0.2
+DT_S = 5.0
+
+
+def textured_frames(shape, displacement, seed=0, photons=1000.0, sigma=1.5, n_frames=2, envelope=None):
+    """Frames of a band-limited random texture advected by ``displacement``
+    (dx, dy) px per frame (arrays or scalars, Eulerian: frame k shows the
+    texture at p - k d(p), centred on the middle frame), times an optional
+    static envelope, with Poisson noise."""
+    rng = np.random.default_rng(seed)
+    pad = 24
+    tex = ndi.gaussian_filter(rng.standard_normal((shape[0] + 2 * pad, shape[1] + 2 * pad)), sigma)
+    tex /= tex.std()
+    yy, xx = np.mgrid[: shape[0], : shape[1]].astype(float)
+    dx, dy = (np.broadcast_to(np.asarray(d, float), shape) for d in displacement)
+    env = np.ones(shape) if envelope is None else envelope
+    frames = []
+    for k in range(n_frames):
+        t = k - (n_frames - 1) / 2
+        sample = ndi.map_coordinates(tex, (yy - t * dy + pad, xx - t * dx + pad), order=3, mode="reflect")
+        frames.append(rng.poisson(photons * (0.2 + env * (1 + 0.4 * sample).clip(0))).astype(float))
+    return np.stack(frames)
+
+
+def static_cell(shape, centre, angle_deg, length, width, v1_px):
+    """Envelope (blurred capsule), mask, axis and the retrograde-like flow
+    d = v1_px * x_norm along the axis (px per frame) of a static cell."""
+    yy, xx = np.mgrid[: shape[0], : shape[1]].astype(float)
+    axis = np.array([np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))])
+    s = (xx - centre[0]) * axis[0] + (yy - centre[1]) * axis[1]
+    t = -(xx - centre[0]) * axis[1] + (yy - centre[1]) * axis[0]
+    h, r = (length - width) / 2, width / 2
+    env = 0.5 * erfc((np.hypot(s - np.clip(s, -h, h), t) - r) / (np.sqrt(2) * 1.5))
+    d = v1_px * 2 * s / length
+    return env, env > 0.5, axis, (d * axis[0], d * axis[1])
+
+
+@pytest.mark.parametrize("method", ["openpiv", "farneback", "dis"])
+def test_uniform_shift_has_image_signs_and_axis_order_on_a_non_square_image(method):
+    shift = (1.3, -2.4)  # +x right (columns), -y: up in the image
+    a, b = textured_frames((128, 224), shift)
+    field = piv_pair(a, b, settings=PIVSettings(method=method))
+    assert field.u.shape == field.x.shape and field.x.shape[1] > field.x.shape[0]  # wide image
+    assert np.all(np.diff(field.x, axis=1) > 0) and np.all(np.diff(field.y, axis=0) > 0)
+    # Median error below 0.05 px: the noise floor of 32 px windows at 1000
+    # photons is ~0.01 px; DIS on 8-bit input has a ~0.03 px bias.
+    assert np.median(field.u) == pytest.approx(shift[0], abs=0.05)
+    assert np.median(field.v) == pytest.approx(shift[1], abs=0.05)
+
+
+def test_vector_positions_are_window_centres_in_pixel_centre_convention():
+    a, b = textured_frames((96, 96), (0.5, 0.5))
+    field = piv_pair(a, b, settings=PIVSettings(windows=(32,), overlap=0.5))
+    # 32 px windows from pixel 0 to 31 are centred at 15.5 (OpenPIV says 16).
+    assert field.x[0, 0] == pytest.approx(15.5) and field.y[0, 0] == pytest.approx(15.5)
+    assert field.x[0, 1] - field.x[0, 0] == pytest.approx(16.0)
+
+
+def test_multipass_recovers_a_known_flow_in_a_cell():
+    shape = (200, 320)
+    env, mask, axis, (dx, dy) = static_cell(shape, (161.2, 99.7), 20.0, 260.0, 56.0, v1_px=2.5)
+    a, b = textured_frames(shape, (dx, dy), envelope=env, photons=300.0)
+    field = piv_pair(a, b, mask=mask)
+    ins = field.inside
+    assert ins.sum() > 30
+    tu = ndi.map_coordinates(dx, (field.y[ins], field.x[ins]), order=1)
+    tv = ndi.map_coordinates(dy, (field.y[ins], field.x[ins]), order=1)
+    err = np.hypot(field.u[ins] - tu, field.v[ins] - tv)
+    # RMS error below 0.2 px: measured ~0.1 px here (noise, the static cell
+    # edge in windows and the field's curvature-free but steep gradient).
+    assert np.sqrt(np.mean(err**2)) < 0.2
+    # The axial gain (slope of measured vs true axial displacement) within 5%:
+    # this is what sets v1; measured ~0.97 (the static edge pulls towards 0).
+    axial = field.u[ins] * axis[0] + field.v[ins] * axis[1]
+    true = tu * axis[0] + tv * axis[1]
+    assert np.dot(axial, true) / np.dot(true, true) == pytest.approx(1.0, abs=0.05)
+
+
+def test_actin_flow_table_is_inside_the_masks_in_um_per_s_and_gives_v1():
+    shape = (200, 340)
+    v1_px = 2.0
+    env, mask, axis, (dx, dy) = static_cell(shape, (170.3, 100.6), -30.0, 260.0, 56.0, v1_px)
+    stack = textured_frames(shape, (dx, dy), envelope=env, photons=300.0, n_frames=3, seed=4)
+    table = actin_flow(stack, [mask] * 3, frame_interval_s=DT_S, pixel_size_um=PIXEL_UM)
+    assert list(table.columns[:5]) == ["frame", "x_px", "y_px", "vx_um_per_s", "vy_um_per_s"]
+    assert sorted(table["frame"].unique()) == [0, 1]
+    rows = np.round(table["y_px"]).astype(int)
+    cols = np.round(table["x_px"]).astype(int)
+    assert mask[rows, cols].all()
+    # v1 from the per-frame fits through the origin, with x from the true
+    # geometry: within 5% of the true v1 (the issue's requirement).
+    s = (table["x_px"] - 170.3) * axis[0] + (table["y_px"] - 100.6) * axis[1]
+    x = 2 * s / 260.0
+    v = table["vx_um_per_s"] * axis[0] + table["vy_um_per_s"] * axis[1]
+    slope = flow_slope(x, v, table["frame"])
+    v1_true = v1_px * PIXEL_UM / DT_S
+    assert slope.v1 == pytest.approx(v1_true, rel=0.05)
+    assert slope.n_frames == 2
+
+
+def test_choose_windows_follows_the_displacement_and_the_cell_width():
+    assert choose_windows(2.0, 60.0) == (64, 32, 32, 32)
+    # One-quarter rule: a 30 px displacement needs a first window >= 120 px.
+    assert choose_windows(30.0, 60.0)[0] >= 120
+    # A thin cell gets a smaller final window, repeated.
+    assert choose_windows(2.0, 24.0, final_passes=2)[-2:] == (16, 16)
+
+
+def test_clear_errors():
+    a, b = textured_frames((64, 64), (0.0, 0.0))
+    with pytest.raises(InputError, match="unknown PIV method"):
+        piv_pair(a, b, settings=PIVSettings(method="pivlab"))
+    with pytest.raises(AnalysisError, match="empty"):
+        piv_pair(a, b, mask=np.zeros(a.shape, bool))
+    with pytest.raises(AnalysisError, match="do not overlap"):
+        m0 = np.zeros(a.shape, bool)
+        m0[:20] = True
+        actin_flow(np.stack([a, b]), [m0, ~m0], frame_interval_s=DT_S, pixel_size_um=PIXEL_UM)

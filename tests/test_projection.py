@@ -1,0 +1,112 @@
+"""Projection on the cell axis, the boxplot profile and the flow slope v1."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib import cbook
+
+from pipeline.errors import AnalysisError
+from pipeline.mask import CellMask
+from pipeline.projection import PROFILE_COLUMNS, bin_profile, bxp_stats, flow_slope, project_on_axis
+
+
+def make_cell(centre=(100.0, 60.0), angle_deg=30.0, length=120.0, sign=1.0):
+    axis = sign * np.array([np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))])
+    return CellMask(
+        mask=np.zeros((1, 1), bool), contour_xy=np.zeros((0, 2)), centre_xy=np.asarray(centre),
+        centroid_xy=np.asarray(centre), axis_xy=axis, length_px=length, width_px=20.0,
+        area_px=0, threshold=0.0,
+    )
+
+
+def test_projection_gives_the_normalised_position_and_the_axial_component():
+    cell = make_cell()
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-60, 60, 50)
+    t = rng.uniform(-10, 10, 50)
+    normal = np.array([-cell.axis_xy[1], cell.axis_xy[0]])
+    pts = cell.centre_xy + s[:, None] * cell.axis_xy + t[:, None] * normal
+    along, across = rng.normal(size=50), rng.normal(size=50)
+    vec = along[:, None] * cell.axis_xy + across[:, None] * normal
+    x, axial = project_on_axis(pts, vec, cell)
+    np.testing.assert_allclose(x, 2 * s / 120.0, atol=1e-12)
+    np.testing.assert_allclose(axial, along, atol=1e-12)
+
+
+def test_flipping_the_axis_flips_x_and_the_component_but_not_v1():
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(40, 160, (200, 2))
+    vec = rng.normal(size=(200, 2))
+    frame = np.repeat([0, 1], 100)
+    x1, a1 = project_on_axis(pts, vec, make_cell(sign=1.0))
+    x2, a2 = project_on_axis(pts, vec, make_cell(sign=-1.0))
+    np.testing.assert_allclose(x2, -x1, atol=1e-12)
+    np.testing.assert_allclose(a2, -a1, atol=1e-12)
+    assert flow_slope(x1, a1, frame).v1 == pytest.approx(flow_slope(x2, a2, frame).v1, rel=1e-12)
+
+
+def test_bin_profile_matches_matplotlib_boxplot_statistics_bin_by_bin():
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-1.1, 1.1, 4000)
+    values = 0.3 * x + rng.standard_t(3, x.size) * 0.1  # heavy tails: whiskers matter
+    x[:3] = [1.0, -1.0, 0.0]  # the ends belong to the first and last bins
+    table = bin_profile(x, values, n_bins=40)
+    assert list(table.columns) == list(PROFILE_COLUMNS) and len(table) == 40
+    edges = np.linspace(-1, 1, 41)
+    np.testing.assert_allclose(table["x_lo"], edges[:-1])
+    np.testing.assert_allclose(table["x_hi"], edges[1:])
+    inside = (x >= -1) & (x <= 1)
+    assert table["n"].sum() == inside.sum()  # every point in [-1, 1] exactly once
+    for row in table.itertuples():
+        last = row.bin == 39
+        sel = (x >= row.x_lo) & ((x <= row.x_hi) if last else (x < row.x_hi))
+        ref = cbook.boxplot_stats(values[sel], whis=1.5)[0]
+        assert row.n == sel.sum()
+        # Exact up to rounding: the same order statistics.
+        for ours, theirs in [("q1", "q1"), ("median", "med"), ("q3", "q3"),
+                             ("whisker_lo", "whislo"), ("whisker_hi", "whishi"), ("mean", "mean")]:
+            assert getattr(row, ours) == pytest.approx(ref[theirs], rel=1e-12, abs=1e-15)
+
+
+def test_empty_bins_are_nan_and_bxp_skips_them():
+    table = bin_profile(np.array([-0.99, -0.98, 0.99]), np.array([1.0, 2.0, 3.0]), n_bins=4)
+    assert table["n"].tolist() == [2, 0, 0, 1]
+    assert table.loc[1, ["q1", "median", "q3", "mean"]].isna().all()
+    stats = bxp_stats(table)
+    assert len(stats) == 2 and stats[0]["med"] == pytest.approx(1.5)
+
+
+def test_flow_slope_averages_per_frame_fits_through_the_origin():
+    rng = np.random.default_rng(3)
+    true = np.array([0.08, 0.10, 0.07, 0.09, 0.11])
+    xs, vs, fs = [], [], []
+    for f, k in enumerate(true):
+        x = rng.uniform(-1, 1, 300)
+        xs.append(x)
+        vs.append(k * x + 0.01 * rng.normal(size=x.size))
+        fs.append(np.full(x.size, f))
+    x, v, frame = map(np.concatenate, (xs, vs, fs))
+    res = flow_slope(x, v, frame)
+    # Direct per-frame least squares through the origin.
+    direct = np.array([np.linalg.lstsq(xs[f][:, None], vs[f], rcond=None)[0][0] for f in range(5)])
+    np.testing.assert_allclose(res.per_frame["v1"], direct, rtol=1e-10)
+    assert res.v1 == pytest.approx(direct.mean(), rel=1e-12)
+    assert res.v1_std == pytest.approx(np.std(direct, ddof=1), rel=1e-10)
+    assert res.v1_sem == pytest.approx(np.std(direct, ddof=1) / np.sqrt(5), rel=1e-10)
+    assert res.n_frames == 5
+    # The noise (0.01 on 300 points) leaves each slope within ~0.002 of truth.
+    np.testing.assert_allclose(direct, true, atol=0.003)
+
+
+def test_flow_slope_ignores_points_beyond_the_ends_and_needs_data():
+    x = np.array([-0.5, 0.5, 3.0])
+    v = np.array([-1.0, 1.0, 100.0])
+    assert flow_slope(x, v, np.zeros(3)).v1 == pytest.approx(2.0)
+    with pytest.raises(AnalysisError, match="v = v1 x"):
+        flow_slope(np.array([0.0]), np.array([1.0]), np.array([0]))
+
+
+def test_flow_slope_accepts_pandas_columns():
+    df = pd.DataFrame({"x": [-1.0, 1.0, -0.5, 0.5], "v": [-2.0, 2.0, -1.0, 1.0], "frame": [0, 0, 1, 1]})
+    res = flow_slope(df["x"], df["v"], df["frame"])
+    assert res.v1 == pytest.approx(2.0) and res.v1_std == pytest.approx(0.0, abs=1e-15)
