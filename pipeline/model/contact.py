@@ -336,35 +336,49 @@ def static_displacement(x, v1, xi, length_m, track_width_m, young_modulus_pa, fo
     raise ValueError(f"form must be 'exact' or 'm0', got {form!r}")
 
 
-@lru_cache(maxsize=8)
-def _graded_gauss(n):
-    # x' = x_c -/+ l tau^2: the log singularity at tau = 0 times the
-    # subtracted difference (~ tau^2) becomes tau^3 log(tau), which
-    # Gauss-Legendre integrates with an error ~ n^-8.
+def _panels(ell, e0, n):
+    """Nodes ``s`` in ``[0, ell]`` (rows) and weights for distance integrals.
+
+    A first panel ``[0, min(e0, ell)]`` in the graded variable
+    ``s = b tau^3`` (the subtracted integrand ~ ``s log s`` becomes
+    ``tau^5 log tau``: error ~ n^-12), then panels growing by 4 up to ``ell``
+    that resolve the kernel's changes of regime at ``s ~ e0`` (``eps``, or
+    the distance of a point just outside the cell); each panel sees the
+    singularity at ``s = 0`` from a Bernstein ratio >= 3.
+    """
     t, w = _gauss01(n)
-    return t, w
+    n_geo = max(int(np.ceil(np.log(2.0 / e0.min()) / np.log(4.0))), 0) + 1
+    edges = np.minimum(ell[:, None], e0[:, None] * 4.0 ** np.arange(n_geo + 1)[None, :])
+    b0 = edges[:, :1]
+    s = [b0 * t**3]
+    ws = [3.0 * b0 * t**2 * w]
+    lo, hi = edges[:, :-1], edges[:, 1:]
+    s.append((lo[:, :, None] + (hi - lo)[:, :, None] * t).reshape(len(ell), -1))
+    ws.append(((hi - lo)[:, :, None] * w).reshape(len(ell), -1))
+    return np.concatenate(s, axis=1), np.concatenate(ws, axis=1)
 
 
-def flow_integral(x, flow: Callable[[np.ndarray], np.ndarray], eps, n_quad=48):
+def flow_integral(x, flow: Callable[[np.ndarray], np.ndarray], eps, n_quad=20):
     """``int_{-1}^{1} arcsch(|x' - x|/eps) v(x') dx'`` for a flow profile ``v``.
 
     Singularity subtraction at the point ``x_c`` of the cell nearest to ``x``
     (``v(x_c) M0(x)`` in closed form) and Gauss-Legendre quadrature of the
-    remainder on ``[-1, x_c]`` and ``[x_c, 1]`` in the graded variable
-    ``x' = x_c -/+ l tau^2``.  Relative error ~1e-12 for smooth ``v`` with
-    the default ``n_quad``.
+    remainder on ``[-1, x_c]`` and ``[x_c, 1]`` in the distance
+    ``s = |x' - x_c|``: a graded first panel ``[0, eps]`` then panels growing
+    geometrically (:func:`_panels`).  Relative error ~1e-13 for smooth ``v``
+    with the default ``n_quad``, for eps 1e-4..1e4.
 
     Parameters
     ----------
     x : array_like
-        Normalised positions (1-D after ravel; the shape is kept).
+        Normalised positions (any shape, kept).
     flow : callable
         Vectorised ``v(x')`` on normalised positions (any unit; the result has
         that unit).
     eps : float
         Aspect ratio ``2 delta / L``.
     n_quad : int
-        Gauss nodes per side.
+        Gauss nodes per panel.
     """
     eps = float(_check_eps(eps))
     x = np.asarray(x, dtype=float)
@@ -372,23 +386,25 @@ def flow_integral(x, flow: Callable[[np.ndarray], np.ndarray], eps, n_quad=48):
     x = x.ravel()
     xc = np.clip(x, -1.0, 1.0)
     dist0 = np.abs(x - xc)
-    vc = np.asarray(flow(xc), dtype=float) * np.ones_like(xc)
-    tau, w = _graded_gauss(n_quad)
+    # subtract v(x_c) only where the kernel is (nearly) singular: far away the
+    # integrand is smooth and v(x_c) M0 would cancel against the remainder
+    vc = np.where(dist0 < 0.5, np.asarray(flow(xc), dtype=float) * np.ones_like(xc), 0.0)
     total = vc * m0(x, eps)
-    for side, length in ((-1.0, xc + 1.0), (1.0, 1.0 - xc)):
-        ell = length[:, None]
-        xp = xc[:, None] + side * ell * tau**2
+    e0 = np.clip(np.where(dist0 > 0, np.minimum(eps, dist0), eps), 1e-10, None)
+    for side, ell in ((-1.0, xc + 1.0), (1.0, 1.0 - xc)):
+        s, ws = _panels(ell, e0, n_quad)
+        xp = xc[:, None] + side * s
         # |x' - x| without subtraction (x outside: only the branch towards
-        # the cell has l > 0, and |x' - x| = |x - x_c| + l tau^2 there too)
-        dist = dist0[:, None] + ell * tau**2
-        with np.errstate(invalid="ignore"):
+        # the cell has l > 0, and |x' - x| = |x - x_c| + s there)
+        dist = dist0[:, None] + s
+        with np.errstate(invalid="ignore", divide="ignore"):
             vals = (np.asarray(flow(xp), dtype=float) - vc[:, None]) * _asinh_ratio(eps, dist)
-        vals = np.where(ell > 0, vals, 0.0)  # empty side (x at or beyond a tip)
-        total = total + (vals * (2.0 * ell * tau)) @ w
+        vals = np.where(ws > 0, vals, 0.0)  # empty panels (x at or beyond a tip)
+        total = total + np.sum(vals * ws, axis=1)
     return total.reshape(shape)
 
 
-def flow_displacement(x, flow, xi, length_m, track_width_m, young_modulus_pa, n_quad=48):
+def flow_displacement(x, flow, xi, length_m, track_width_m, young_modulus_pa, n_quad=20):
     """Static displacement (m) of a cell with the flow profile ``flow(x)`` (m/s).
 
     ``u(x) = (xi L / 2) int phi((x'-x)/eps) v(x') dx'`` (paper eq. us_static),
@@ -443,7 +459,7 @@ class MotileProblem:
     source_points: np.ndarray
 
     @classmethod
-    def build(cls, x_eval, flow, cell_speed, length_m, track_width_m, young_modulus_pa, n_nodes=96, n_quad=48):
+    def build(cls, x_eval, flow, cell_speed, length_m, track_width_m, young_modulus_pa, n_nodes=96, n_quad=20):
         """Precompute the operators.
 
         Parameters

@@ -1,0 +1,303 @@
+"""Specification of the contact model: kernels, closed forms, static and motile displacement."""
+
+import mpmath as mp
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from pipeline.model import contact
+from pipeline.model.contact import (
+    MotileProblem,
+    first_moment,
+    flow_displacement,
+    flow_integral,
+    m0,
+    m1,
+    motile_displacement,
+    phi,
+    phi_0,
+    phi_inf,
+    segment_m0,
+    static_displacement,
+)
+
+E = 8e3  # Pa
+
+EPS_RANGE = [1e-4, 1e-3, 1e-2, 0.2, 1.0, 10.0, 1e2, 1e4]
+X_RANGE = [
+    0.0, 1e-12, 1e-6, 0.1, 0.5, 0.9, 1 - 1e-9, 1 - 1e-15, 1.0, 1 + 1e-15, 1 + 1e-9, 1.1, 1.5, 1.999,
+    2.0, 2.5, 5.0, 30.0, 1e3, 1e5, 1e8, -0.3, -1.0, -3.0,
+]
+
+
+def _mp_closed_forms(x, eps):
+    """The textbook closed forms, evaluated with 50 digits (cancellation is harmless there)."""
+    with mp.workdps(50):
+        x, eps = mp.mpf(x), mp.mpf(eps)
+
+        def H(a):  # odd antiderivative of asinh(eps/|s|)
+            return (a * mp.asinh(eps / abs(a)) if a != 0 else 0) + eps * mp.asinh(a / eps)
+
+        def F(a):  # even antiderivative of s asinh(eps/|s|)
+            return (a * a / 2 * mp.asinh(eps / abs(a)) if a != 0 else 0) + eps / 2 * (mp.sqrt(eps**2 + a * a) - eps)
+
+        M0 = H(1 - x) + H(1 + x)
+        M1 = F(abs(1 - x)) - F(abs(1 + x))
+        return M0, M1, x * M0 + M1
+
+
+def _rel(value, ref):
+    ref = mp.mpf(ref)
+    return float(abs(mp.mpf(float(value)) - ref) / abs(ref)) if ref != 0 else abs(float(value))
+
+
+# --------------------------------------------------------------------------- kernels
+
+def test_kernel_tends_to_plane_strain_near_zero_and_plane_stress_far_away():
+    s_small = np.array([1e-8, 1e-5, 1e-3])
+    # phi - phi_0 = 3/(2 pi E) [log((1+sqrt(1+s^2))/2)] ~ s^2/4 in units of 3/(2 pi E)
+    rel0 = np.abs(phi(s_small, E) - phi_0(s_small, E)) / phi(s_small, E)
+    assert np.all(rel0 < np.maximum(s_small**2, 1e-15))  # or rounding
+    s_big = np.array([1e3, 1e5, 1e8])
+    # arcsch(s) = 1/s - 1/(6 s^3) + ...: relative gap 1/(6 s^2)
+    rel_inf = np.abs(phi(s_big, E) - phi_inf(s_big, E)) / phi(s_big, E)
+    assert np.allclose(rel_inf, 1 / (6 * s_big**2), rtol=1e-3, atol=1e-15)  # atol: rounding
+    assert np.isinf(phi(0.0, E)) and phi(1e300, E) > 0 and np.isfinite(phi(1e-320, E))
+
+
+def test_kernel_is_the_track_width_average_of_the_boussinesq_cerruti_displacement():
+    """phi(s/delta) = (1/delta) int int G_xx(s, y - y', z=0) dy dy' (paper eq. boussinesqtrack).
+
+    G_xx = 3 (2 s^2 + t^2) / (4 pi E r^3) at the surface of the incompressible
+    half-space; the double integral is done by nested adaptive quadrature.
+    """
+    delta, h = 1.0, 0.5
+
+    for s in [0.02, 0.3, 1.0, 4.0, 50.0]:
+        def gxx(yp, y):
+            t2 = (y - yp) ** 2
+            return 3 / (4 * np.pi * E) * (2 * s * s + t2) / (s * s + t2) ** 1.5
+
+        def inner(y):
+            # peak of width ~ s at y' = y
+            return quad(gxx, -h, h, args=(y,), points=[y], epsabs=0, epsrel=1e-13, limit=200)[0]
+
+        avg = quad(inner, -h, h, epsabs=0, epsrel=1e-12, limit=200)[0] / delta
+        # the paper's kernel, no factor discrepancy: agreement to the quadrature tolerance
+        assert avg / phi(s / delta, E) == pytest.approx(1.0, abs=1e-10), s
+    # the centreline (y = 0, not width-averaged) displacement is a different kernel:
+    # (3/(2 pi E)) [arcsinh(1/(2s)) + 1/sqrt(1+4s^2)], log(1/s) + 1 instead of log(2/s)
+    s = 0.02
+    centre = quad(lambda yp: 3 / (4 * np.pi * E) * (2 * s * s + yp**2) / (s * s + yp**2) ** 1.5, -h, h, points=[0])[0]
+    assert centre / phi(s, E) == pytest.approx((np.log(1 / s) + 1) / np.log(2 / s), rel=1e-3)
+
+
+# --------------------------------------------------------------------------- closed forms
+
+def test_closed_forms_equal_adaptive_high_precision_quadrature():
+    """The closed forms themselves (50 digits) against mpmath tanh-sinh quadrature."""
+    with mp.workdps(40):
+        for eps in [1e-4, 0.2, 1e4]:
+            for x in [0.0, 0.3, 1 - 1e-9, 1.0, 1 + 1e-9, 3.0, 100.0]:
+                xm, em = mp.mpf(x), mp.mpf(eps)
+                pts = sorted({-1, 1, *[p for p in (x - eps, x, x + eps) if -1 < p < 1]})
+
+                def g(t):
+                    return mp.asinh(em / abs(t - xm)) if t != xm else 0
+
+                M0q = mp.quad(g, pts)
+                N1q = mp.quad(lambda t: t * g(t), pts)
+                M0, _, N1 = _mp_closed_forms(x, eps)
+                assert abs(M0q - M0) <= 1e-25 * abs(M0)
+                assert abs(N1q - N1) <= 1e-25 * abs(M0)  # N1 = 0 at x = 0: absolute scale M0
+
+
+@pytest.mark.parametrize("name", ["m0", "m1", "first_moment"])
+def test_stable_closed_forms_are_accurate_to_1e_13_over_the_whole_range(name):
+    """eps 1e-4..1e4, x at and near 0, +-1 and far away: no cancellation in float64."""
+    f = getattr(contact, name)
+    idx = {"m0": 0, "m1": 1, "first_moment": 2}[name]
+    worst = 0.0
+    for eps in EPS_RANGE:
+        for x in X_RANGE:
+            ref = _mp_closed_forms(x, eps)[idx]
+            worst = max(worst, _rel(f(x, eps), ref))
+    # a few ulp; the naive float64 formulas lose up to 8 digits here
+    assert worst < 1e-13
+
+
+def test_naive_float_formula_would_fail_far_from_the_cell():
+    """Why first_moment is needed: x M0 + M1 cancels to nothing far away."""
+    x, eps = 1e4, 0.2
+    ref = _mp_closed_forms(x, eps)[2]
+    naive = x * m0(x, eps) + m1(x, eps)
+    assert _rel(naive, ref) > 1e-9  # > 1e4 x worse than first_moment
+    assert _rel(first_moment(x, eps), ref) < 1e-14
+
+
+def test_far_field_asymptotics():
+    x, eps = 1e6, 0.2
+    assert m0(x, eps) == pytest.approx(2 * eps / x, rel=1e-10)  # M0 ~ 2 eps / x
+    assert first_moment(x, eps) == pytest.approx(2 * eps / (3 * x**2), rel=1e-10)  # dipole ~ 2 eps/(3 x^2)
+
+
+def test_symmetries_and_continuity_at_the_tips():
+    x = np.array([0.2, 0.7, 1.0, 3.0])
+    for eps in [1e-3, 0.2, 50.0]:
+        assert np.array_equal(m0(-x, eps), m0(x, eps))
+        assert np.array_equal(first_moment(-x, eps), -first_moment(x, eps))
+        assert np.array_equal(m1(-x, eps), -m1(x, eps))
+        for f in (m0, m1, first_moment):
+            # continuous across the tips (log-singular slope: |gap| ~ h log h)
+            assert abs(f(1 + 1e-12, eps) - f(1 - 1e-12, eps)) < 1e-10
+
+
+def test_paper_printed_m0_agrees_inside_and_is_undefined_outside():
+    def printed(x, eps):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return (
+                eps * np.arcsinh((1 - x) / eps) + eps * np.arcsinh((1 + x) / eps)
+                + (1 - x) * np.log((eps + np.sqrt((1 - x) ** 2 + eps**2)) / (1 - x))
+                + (1 + x) * np.log((eps + np.sqrt((1 + x) ** 2 + eps**2)) / (1 + x))
+            )
+
+    x = np.linspace(-0.99, 0.99, 41)
+    assert np.allclose(printed(x, 0.2), m0(x, 0.2), rtol=1e-13, atol=0)  # same formula inside
+    assert np.isnan(printed(1.5, 0.2)) and np.isfinite(m0(1.5, 0.2))  # log of a negative number
+
+
+def test_no_nan_or_overflow_at_the_extremes():
+    x = np.concatenate([np.linspace(-3, 3, 61), [1.0, -1.0, 1e-300, 1e12, -1e12, 1 + 2**-52, 1 - 2**-53]])
+    for eps in np.logspace(-4, 4, 9):
+        for f in (m0, m1, first_moment):
+            val = f(x, eps)
+            assert np.all(np.isfinite(val)), (f.__name__, eps)
+        assert np.all(m0(x, eps) > 0)
+        # N1 has the sign of x (a contracting linear flow pulls each half outwards)
+        assert np.all(np.sign(first_moment(x, eps)) == np.sign(x))
+
+
+def test_segment_integrals_add_up_to_m0():
+    edges = -np.cos(np.pi * np.arange(65) / 64)
+    for eps in [1e-4, 0.2, 1e4]:
+        for x in [-1.0, -0.3, 0.0, edges[10], 1.0, 1.7, -40.0]:
+            parts = segment_m0(edges[:-1], edges[1:], x, eps)
+            assert np.all(parts >= 0)
+            # sum of 64 positive parts: rounding only
+            assert parts.sum() == pytest.approx(m0(x, eps), rel=1e-12)
+
+
+# --------------------------------------------------------------------------- static displacement
+
+def test_exact_static_displacement_is_x_m0_plus_m1_and_the_printed_form_overpredicts():
+    L, delta, xi, v1 = 50e-6, 5e-6, 1e10, -0.05e-6  # eps = 0.2
+    x = np.linspace(-1, 1, 2001)
+    u = static_displacement(x, v1, xi, L, delta, E)
+    u_m0 = static_displacement(x, v1, xi, L, delta, E, form="m0")
+    k = 3 * L * xi * v1 / (4 * np.pi * E)
+    assert np.allclose(u, k * (x * m0(x, 0.2) + m1(x, 0.2)), rtol=1e-12, atol=1e-12 * np.abs(u).max())
+    inner = np.abs(x) < 0.95
+    ratio = u_m0[inner & (x != 0)] / u[inner & (x != 0)]
+    # Measured: the printed form over-predicts by 43 % (centre) to 60 % (|x| = 0.95), 46 % at
+    # |x| = 0.5; the issue's "about 45 %" is the mid-cell value.
+    assert ratio.min() == pytest.approx(1.43, abs=0.01)
+    assert ratio[np.argmin(np.abs(x[inner & (x != 0)] - 0.5))] == pytest.approx(1.456, abs=0.002)
+    # least squares on uniformly spread beads: xi from the printed form = 0.652 xi (35 % low)
+    xi_ratio = (u_m0 @ u) / (u_m0 @ u_m0)
+    assert xi_ratio == pytest.approx(0.652, abs=0.002)
+
+
+def test_static_displacement_sign_follows_the_flow():
+    # contracting flow (v1 < 0, towards the centre): the gel is pulled towards the centre
+    u = static_displacement(np.array([-0.5, 0.5]), -1e-7, 1e10, 50e-6, 5e-6, E)
+    assert u[0] > 0 > u[1]
+
+
+def test_flow_integral_handles_the_log_singularity():
+    x = np.array([0.0, 0.3, -0.7, 1 - 1e-9, 1.0, 1 + 1e-9, 1.5, -3.0, 50.0])
+    for eps in [1e-4, 0.2, 1e4]:
+        got = flow_integral(x, lambda t: t, eps)
+        ref = first_moment(x, eps)
+        # graded Gauss-Legendre panels against the closed form
+        # (x = 50 at eps = 1e4: the integrand changes sign, 3e-12 lost to cancellation)
+        assert np.allclose(got, ref, rtol=1e-11, atol=0)
+    # cubic flow against mpmath
+    f = lambda t: 1 + 0.5 * t - 2 * t**3  # noqa: E731
+    with mp.workdps(25):
+        for x0 in [0.3, 0.999, 1.0001, 2.0]:
+            xm = mp.mpf(x0)
+            pts = sorted({-1, 1, *([x0] if -1 < x0 < 1 else [])})
+            ref = mp.quad(lambda t: f(t) * mp.asinh(mp.mpf(0.2) / abs(t - xm)) if t != xm else 0, pts)
+            assert _rel(flow_integral(np.array([x0]), f, 0.2)[0], ref) < 1e-10
+
+
+def test_flow_displacement_equals_the_closed_form_for_a_linear_flow():
+    x = np.linspace(-2, 2, 41)
+    args = (1e10, 40e-6, 8e-6, E)
+    u = flow_displacement(x, lambda t: -0.1e-6 * t, *args)
+    assert np.allclose(u, static_displacement(x, -0.1e-6, *args), rtol=1e-11, atol=1e-20)
+
+
+# --------------------------------------------------------------------------- motile
+
+L_M, D_M, E_M = 40e-6, 8e-6, 5e3
+
+
+def _flow(t):
+    return -0.1e-6 - 0.05e-6 * t
+
+
+def test_motile_displacement_at_zero_speed_is_the_static_one():
+    x = np.linspace(-1.5, 1.5, 13)
+    u = motile_displacement(x, _flow, 0.0, 2e10, L_M, D_M, E_M)
+    assert np.allclose(u, flow_displacement(x, _flow, 2e10, L_M, D_M, E_M), rtol=1e-13, atol=0)
+
+
+def test_motile_first_order_in_the_coupling_matches_adaptive_quadrature():
+    """u = u0 + w K[u0'] + O(w^2), with K[u0'] from scipy quad (independent of the solver)."""
+    eps, xi, V = 2 * D_M / L_M, 2e10, 1e-11  # w ~ 2e-5
+    v1 = -0.05e-6
+    flow = lambda t: v1 * t  # noqa: E731
+    k = contact.prefactor(L_M, E_M) * xi
+    xe_all = np.array([-0.6, 0.0, 0.4, 0.9, 1.3])
+    prob = MotileProblem.build(xe_all, flow, V, L_M, D_M, E_M, n_nodes=192)
+    w = prob.coupling(xi)
+    du_dw = (prob.displacement(xi) - k * v1 * first_moment(xe_all, eps)) / w
+
+    def dn1(t):  # N1'(t) = M0(t) - g(1-t) - g(1+t), by parts
+        return m0(t, eps) - np.arcsinh(eps / (1 - t)) - np.arcsinh(eps / (1 + t))
+
+    for xe, got in zip(xe_all, du_dw):
+        pts = [xe] if -1 < xe < 1 else None
+        ref, err = quad(lambda t: np.arcsinh(eps / abs(t - xe)) * dn1(t), -1, 1, points=pts, limit=400, epsabs=0, epsrel=1e-10)
+        # discretisation error of the solver at 192 elements (~1e-4) dominates
+        assert got / (k * v1) == pytest.approx(ref, rel=2e-3, abs=2e-3 * abs(dn1(0.5)))
+
+
+def test_motile_solution_converges_with_the_number_of_elements():
+    x = np.linspace(-1.5, 1.5, 31)
+    V = 0.3e-6  # w = 0.57
+    ref = motile_displacement(x, _flow, V, 2e10, L_M, D_M, E_M, n_nodes=600)
+    errs = [np.abs(motile_displacement(x, _flow, V, 2e10, L_M, D_M, E_M, n_nodes=n) - ref).max() for n in (24, 48, 96)]
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < 5e-4 * np.abs(ref).max()  # default resolution: < 0.05 % of the peak
+    static = flow_displacement(x, _flow, 2e10, L_M, D_M, E_M)
+    assert np.abs(static - ref).max() > 0.2 * np.abs(ref).max()  # the motion matters at w = 0.57
+
+
+def test_motile_displacement_is_continuous_and_decays_outside_the_cell():
+    x = np.array([1 - 1e-9, 1 + 1e-9, -1 - 1e-9, -1 + 1e-9, 30.0, -30.0, 3000.0])
+    u = motile_displacement(x, _flow, 0.3e-6, 2e10, L_M, D_M, E_M)
+    peak = np.abs(motile_displacement(np.linspace(-1, 1, 41), _flow, 0.3e-6, 2e10, L_M, D_M, E_M)).max()
+    assert abs(u[0] - u[1]) < 1e-6 * peak and abs(u[2] - u[3]) < 1e-6 * peak
+    assert abs(u[4]) < 0.05 * peak and abs(u[6]) < 1e-3 * peak  # ~ net force / distance
+
+
+@pytest.mark.parametrize("xi", [1e3, 1e8, 1e12, 1e15])
+def test_motile_solve_stays_finite_for_extreme_friction(xi):
+    # w from 6e-10 to 3e2 (xi L / E_s from 8e-6 to 8e6 s)
+    x = np.linspace(-1.2, 1.2, 25)
+    u = motile_displacement(x, _flow, 0.3e-6, xi, L_M, D_M, E_M)
+    assert np.all(np.isfinite(u))
+    # the gel can at most follow the actin (no slip): |u'| <= L |v| / (2 |V|) roughly
+    assert np.abs(u).max() < 10 * L_M * 0.15e-6 / 0.3e-6
