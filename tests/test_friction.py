@@ -1,0 +1,187 @@
+"""Specification of the fit of xi: static closed form, paper's form, motile model, model choice."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipeline.config import FitSettings
+from pipeline.errors import AnalysisError
+from pipeline.model.contact import motile_displacement, static_displacement
+from pipeline.model.friction import choose_model, fit_friction
+
+# a static cell like the paper's 8 kPa example: L = 50 um, delta = 5 um (eps = 0.2)
+L, DELTA, E, XI, V1 = 50e-6, 5e-6, 8e3, 1e10, -0.05e-6
+N_FRAMES, N_BEADS = 15, 60
+
+
+def _static_scene(rng, noise_frac=0.05, xi=XI, e_pa=E):
+    x = rng.uniform(-1, 1, (N_FRAMES, N_BEADS))
+    u = static_displacement(x, V1, xi, L, DELTA, e_pa)
+    u = u + rng.normal(0, noise_frac * np.abs(u).max(), u.shape)
+    groups = np.repeat(np.arange(N_FRAMES), N_BEADS)
+    return x.ravel(), u.ravel(), groups
+
+
+def test_static_fit_recovers_xi_exactly_without_noise():
+    x = np.linspace(-0.98, 0.98, 50)
+    u = static_displacement(x, V1, XI, L, DELTA, E)
+    fit = fit_friction(x, u, V1, L, DELTA, E)
+    assert fit.model == "static"
+    assert fit.xi == pytest.approx(XI, rel=1e-12)  # linear least squares on exact data
+    assert fit.r2 == pytest.approx(1.0, abs=1e-12)
+    assert fit.rms_residual < 1e-12 * np.abs(u).max()
+
+
+def test_static_fit_with_noise_is_within_its_bootstrap_interval_and_2_percent():
+    fit = fit_friction(*_static_scene(np.random.default_rng(3))[:2], V1, L, DELTA, E,
+                       groups=_static_scene(np.random.default_rng(3))[2])
+    # 900 points with 5 % noise: the standard error of xi is ~0.3 %
+    assert fit.xi == pytest.approx(XI, rel=0.02)
+    assert fit.xi_low < XI < fit.xi_high
+    assert fit.xi_high / fit.xi_low < 1.05  # a tight, non-degenerate interval
+    assert "15 frames" in fit.interval and "95%" in fit.interval
+    assert fit.n_points == N_FRAMES * N_BEADS
+    assert 0.9 < fit.r2 < 1.0
+
+
+def test_paper_m0_form_underestimates_xi_by_a_third_at_eps_0p2():
+    x, u, g = _static_scene(np.random.default_rng(4), noise_frac=0.0)
+    fit = fit_friction(x, u, V1, L, DELTA, E, groups=g)
+    # the printed x M0 form over-predicts the displacement (x1.46 mid-cell), so the
+    # least-squares xi is 0.652 xi on uniformly spread beads (the issue said ~30 % low)
+    assert fit.xi_m0 / fit.xi == pytest.approx(0.652, abs=0.01)
+    # and its curve is what the figure should not show as "the model"
+    xs = np.array([0.5])
+    assert fit.curve(xs, "m0")[0] == pytest.approx(fit.curve(xs)[0] * 1.456 * 0.652, rel=0.02)
+
+
+def test_bootstrap_over_beads_when_no_frames_are_given():
+    x, u, _ = _static_scene(np.random.default_rng(5))
+    fit = fit_friction(x, u, V1, L, DELTA, E)
+    assert "beads" in fit.interval and fit.xi_low < fit.xi < fit.xi_high
+
+
+@pytest.mark.parametrize("xi, e_pa", [(1e3, 1e5), (1e8, 5e3), (1e14, 1e3), (1e16, 1e2)])
+def test_static_fit_at_extreme_xi_l_over_e(xi, e_pa):
+    # xi L / E_s from 5e-10 s to 5e9 s: the fit is scale-free
+    x, u, g = _static_scene(np.random.default_rng(6), noise_frac=0.01, xi=xi, e_pa=e_pa)
+    fit = fit_friction(x, u, V1, L, DELTA, e_pa, groups=g)
+    assert fit.xi == pytest.approx(xi, rel=0.01)
+    assert all(np.isfinite([fit.xi, fit.xi_m0, fit.xi_low, fit.xi_high, fit.r2, fit.rms_residual]))
+
+
+# --------------------------------------------------------------------------- motile
+
+LM, DM, EM, XIM, VM = 40e-6, 8e-6, 5e3, 2e10, 0.3e-6  # w = 3 xi V / (2 pi E) = 0.57
+
+
+def _flow(t):
+    # lab-frame actin flow of a cell crawling towards +x: retrograde mean and contraction
+    return -0.1e-6 - 0.05e-6 * t
+
+
+def _motile_scene(rng):
+    x = rng.uniform(-1, 1, (N_FRAMES, N_BEADS))
+    # truth from a finer discretisation than the fit's (600 vs 96 elements)
+    u = motile_displacement(x.ravel(), _flow, VM, XIM, LM, DM, EM, n_nodes=600)
+    u = u + rng.normal(0, 0.03 * np.abs(u).max(), u.shape)
+    fx = rng.uniform(-1, 1, 600)
+    fv = _flow(fx) + rng.normal(0, 0.03e-6, fx.shape)
+    return x.ravel(), u, fx, fv, np.repeat(np.arange(N_FRAMES), N_BEADS)
+
+
+def test_motile_cell_is_fitted_by_the_motile_model_and_not_by_the_static_formula():
+    x, u, fx, fv, g = _motile_scene(np.random.default_rng(7))
+    v1 = np.polyfit(fx, fv, 1)[0]
+    fit = fit_friction(x, u, v1, LM, DM, EM, flow_x=fx, flow_v=fv, cell_speed=VM, groups=g)
+    assert fit.model == "motile"
+    assert fit.choice.speed_ratio > 1  # |V| = 0.3 um/s against a ~0.1 um/s flow
+    assert fit.xi == pytest.approx(XIM, rel=0.15)  # the issue's tolerance (measured: ~1 %)
+    assert fit.xi_low < XIM < fit.xi_high
+    assert fit.r2 > 0.9  # 3 % of peak noise on a ~0.5-peak-rms signal leaves r2 ~ 0.94
+    assert fit.coupling == pytest.approx(3 * fit.xi * VM / (2 * np.pi * EM))
+    # the static closed form on the same data fails visibly: wrong sign here
+    assert not abs(fit.xi_static / XIM - 1) < 0.5
+    with pytest.raises(AnalysisError, match="not positive"):
+        fit_friction(x, u, v1, LM, DM, EM, flow_x=fx, flow_v=fv, cell_speed=VM,
+                     settings=FitSettings(model="static"))
+    # the fitted curve is the motile model
+    assert np.allclose(fit.curve(x[:5]), motile_displacement(x[:5], _flow, VM, fit.xi, LM, DM, EM), rtol=0.05)
+
+
+def test_symmetric_motile_cell_biases_the_static_fit():
+    # pure contraction (no mean flow) but a crawling cell: static xi is biased, motile is not
+    rng = np.random.default_rng(8)
+    x = rng.uniform(-1, 1, 400)
+    flow = lambda t: -0.1e-6 * t  # noqa: E731
+    u = motile_displacement(x, flow, VM, XIM, LM, DM, EM, n_nodes=600)
+    fit = fit_friction(x, u, -0.1e-6, LM, DM, EM, cell_speed=VM)
+    assert fit.model == "motile"
+    assert fit.xi == pytest.approx(XIM, rel=0.01)
+    assert abs(fit.xi_static / XIM - 1) > 0.15
+
+
+def test_motile_fit_of_a_cell_at_rest_agrees_with_the_static_fit():
+    x = np.linspace(-0.95, 0.95, 40)
+    u = static_displacement(x, V1, XI, L, DELTA, E)
+    fit = fit_friction(x, u, V1, L, DELTA, E, cell_speed=0.0, settings=FitSettings(model="motile"))
+    assert fit.model == "motile" and fit.choice.reason.startswith("forced")
+    assert fit.xi == pytest.approx(XI, rel=1e-6)  # Brent tolerance in log xi
+
+
+# --------------------------------------------------------------------------- model choice
+
+def test_model_choice_is_static_for_a_still_cell_and_motile_for_a_fast_one():
+    args = (XI, L, DELTA, E)
+    assert choose_model(V1, 0.0, *args).model == "static"
+    assert choose_model(V1, 0.09 * abs(V1), *args).model == "static"  # below 0.1 |v1|
+    moving = choose_model(V1, 0.2 * abs(V1), *args)
+    assert moving.model == "motile" and moving.speed_ratio == pytest.approx(0.2)
+    assert "0.2" in moving.reason
+    # a large uniform component of the flow raises the flow scale
+    assert choose_model(V1, 0.2 * abs(V1), *args, flow_v=np.full(10, 4 * V1)).model == "static"
+
+
+def test_model_choice_is_motile_when_the_substrate_velocity_is_not_negligible():
+    # slow cell (5 % of the flow) but stiff coupling: w = 3 xi V/(2 pi E) ~ 6
+    V = 0.05 * abs(V1)
+    xi = 6 * 2 * np.pi * E / (3 * V)
+    c = choose_model(V1, V, xi, L, DELTA, E)
+    assert c.speed_ratio < 0.1 < c.substrate_ratio and c.model == "motile"
+    # a measured substrate velocity counts too
+    c2 = choose_model(V1, 0.0, XI, L, DELTA, E, substrate_speed=0.5 * abs(V1))
+    assert c2.model == "motile" and c2.substrate_ratio == pytest.approx(0.5)
+
+
+def test_model_choice_can_be_forced_and_rejects_unknown_models():
+    assert choose_model(V1, 1.0, XI, L, DELTA, E, settings=FitSettings(model="static")).model == "static"
+    with pytest.raises(ValueError, match="auto"):
+        choose_model(V1, 0.0, XI, L, DELTA, E, settings=FitSettings(model="dynamic"))
+
+
+# --------------------------------------------------------------------------- degenerate input
+
+def test_degenerate_inputs_raise_analysis_errors_that_name_the_problem():
+    x = np.linspace(-0.9, 0.9, 30)
+    u = static_displacement(x, V1, XI, L, DELTA, E)
+    with pytest.raises(AnalysisError, match="at least 10"):
+        fit_friction(x[:5], u[:5], V1, L, DELTA, E)
+    with pytest.raises(AnalysisError, match="v1 is 0"):
+        fit_friction(x, u, 0.0, L, DELTA, E)
+    with pytest.raises(AnalysisError, match="not positive"):
+        fit_friction(x, -u, V1, L, DELTA, E)
+    with pytest.raises(AnalysisError, match="Young modulus"):
+        fit_friction(x, u, V1, L, DELTA, 0.0)
+    with pytest.raises(AnalysisError, match="30 positions but 29"):
+        fit_friction(x, u[:-1], V1, L, DELTA, E)
+    nan_u = u.copy()
+    nan_u[:25] = np.nan  # NaNs are dropped, then too few remain
+    with pytest.raises(AnalysisError, match="5 finite"):
+        fit_friction(x, nan_u, V1, L, DELTA, E)
+
+
+def test_settings_dataclass_carries_the_fit_fields():
+    s = FitSettings()
+    fields = {f.name for f in dataclasses.fields(s)}
+    assert {"model", "motile_threshold", "n_bootstrap", "confidence", "motile_nodes", "flow_degree"} <= fields
