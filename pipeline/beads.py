@@ -187,41 +187,47 @@ def _local_maxima(image: np.ndarray, sigma: float, threshold: float, min_distanc
     return peaks
 
 
-def estimate_psf_sigma(image: np.ndarray, max_spots: int = 200) -> float:
-    """PSF standard deviation (px) from the bright, isolated spots of an image.
+def estimate_psf_sigma(image: np.ndarray, max_lag: int = 8) -> float:
+    """PSF standard deviation (px) from the autocorrelation of a bead image.
 
-    Gaussians (with free width) are fitted to up to ``max_spots`` of the
-    brightest local maxima that have no other maximum within 8 px; the median
-    width is returned.
+    For beads at random positions the autocorrelation of the image is, away
+    from lag 0 (where the white pixel noise sits), the autocorrelation of the
+    pixel-integrated PSF: a Gaussian of variance ``2 (sigma^2 + 1/12)``. It is
+    fitted along rows and columns at lags 1..``max_lag`` with a constant for
+    the smooth background. Unlike fits to "isolated" spots, this is not biased
+    by blended neighbours in crowded fields, nor by noise.
 
     Raises
     ------
     AnalysisError
-        If the image has no isolated spot clearly above the noise.
+        If the image has no spot-like structure (empty bead channel).
     """
+    from scipy.optimize import curve_fit
+
     im = np.asarray(image, dtype=float)
+    im = im - im.mean()
+    H, W = im.shape
+    F = np.fft.rfft2(im, s=(2 * H, 2 * W))  # zero-padded: linear correlation
+    ac = np.fft.irfft2(np.abs(F) ** 2, s=(2 * H, 2 * W))
+    lags = np.arange(0, max_lag + 1)
+    # Normalise by the number of overlapping pixels at each lag.
+    along_x = ac[0, lags] / (H * (W - lags))
+    along_y = ac[lags, 0] / ((H - lags) * W)
+    prof = 0.5 * (along_x + along_y)
     noise = estimate_noise(im)
-    bg = float(np.median(im))
-    # Noise SD after the unit Gaussian smoothing of _local_maxima is noise / (2 sqrt(pi)).
-    peaks = _local_maxima(im, 1.0, bg + 8 * noise / (2 * np.sqrt(np.pi)), 2)
-    if len(peaks) == 0:
-        raise AnalysisError("bead image: no bright spot above the noise to measure the PSF (is the bead channel empty?)")
-    tree = cKDTree(peaks)
-    d, _ = tree.query(peaks, k=2)
-    iso = peaks[(d[:, 1] > 8) if d.ndim == 2 else np.ones(len(peaks), bool)]
-    margin = 6
-    ok = (iso[:, 0] >= margin) & (iso[:, 0] < im.shape[0] - margin) & (iso[:, 1] >= margin) & (iso[:, 1] < im.shape[1] - margin)
-    iso = iso[ok]
-    if len(iso) == 0:
-        raise AnalysisError("bead image: no isolated bead to measure the PSF; give BeadSettings.psf_sigma_px")
-    vals = im[iso[:, 0], iso[:, 1]]
-    iso = iso[np.argsort(vals)[::-1][:max_spots]]
-    fit = fit_gaussians(im, iso[:, ::-1].astype(float), sigma=1.5, fit_sigma=True, radius=5, n_iter=15)
-    s = fit["sigma"].to_numpy()
-    s = s[np.isfinite(s) & (s > 0.3) & (s < 5)]
-    if len(s) == 0:
-        raise AnalysisError("bead image: the PSF fit failed on every isolated bead; give BeadSettings.psf_sigma_px")
-    return float(np.median(s))
+    lag = lags[1:].astype(float)
+    y = prof[1:]
+    if not np.isfinite(y).all() or y[0] - y[-1] < 0.05 * noise**2:
+        raise AnalysisError("bead image: no bead found (no spot-like structure to measure the PSF; is the bead channel empty?)")
+    model = lambda l, a, v, c: a * np.exp(-(l**2) / (2 * v)) + c  # noqa: E731
+    try:
+        (a, v, c), _ = curve_fit(model, lag, y, p0=(y[0] - y[-1], 4.0, y[-1]), bounds=([0, 0.2, -np.inf], [np.inf, 50, np.inf]))
+    except (RuntimeError, ValueError):
+        raise AnalysisError("bead image: the PSF could not be measured; give BeadSettings.psf_sigma_px") from None
+    sigma2 = v / 2.0 - 1.0 / 12.0
+    if not sigma2 > 0.05:
+        raise AnalysisError(f"bead image: measured PSF too narrow (autocorrelation variance {v:.2f} px^2); give BeadSettings.psf_sigma_px")
+    return float(np.sqrt(sigma2))
 
 
 def default_diameter(psf_sigma_px: float) -> int:
