@@ -157,7 +157,11 @@ class PIVSettings:
     #: High-pass before the PIV: subtract a Gaussian blur of this sigma (px)
     #: so the static cell envelope does not pull the correlation towards zero
     #: displacement; None: no filter.
-    highpass_px: float | None = 3.0
+    highpass_px: float | None = 2.0
+    #: With a mask and the high-pass, taper the images to zero over this band
+    #: inside the cell edge (px), so the static edge does not correlate (it
+    #: pulls the flow at the cell ends ~6% towards zero); 0: no taper.
+    edge_margin_px: float = 4.0
 
 
 @dataclass(frozen=True)

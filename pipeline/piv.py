@@ -131,7 +131,7 @@ def _fill_nearest(a: np.ndarray) -> np.ndarray:
     return a[tuple(idx)]
 
 
-def _openpiv_pair(a, b, windows, settings, mask):
+def _openpiv_pair(a, b, windows, settings, mask, weight):
     from openpiv import filters, pyprocess, validation, windef
 
     overlaps = [int(round(w * settings.overlap)) for w in windows]
@@ -159,21 +159,26 @@ def _openpiv_pair(a, b, windows, settings, mask):
             xd, yd, ut, vt = windef.create_deformation_field(a, x, y, u_pre, v_pre)
             fa = ndi.map_coordinates(a, (yd - vt / 2, xd - ut / 2), order=3, mode="nearest")
             fb = ndi.map_coordinates(b, (yd + vt / 2, xd + ut / 2), order=3, mode="nearest")
+        kwargs = dict(
+            window_size=w,
+            overlap=ov,
+            search_area_size=w,
+            sig2noise_method=settings.sig2noise_method,
+            subpixel_method="gaussian",
+            correlation_method="circular",
+            # Without the high-pass the windows keep their mean, whose
+            # flat correlation swamps the texture's peak: normalise.
+            normalized_correlation=settings.highpass_px is None,
+        )
         with _quiet():
-            du, dv, s2n = pyprocess.extended_search_area_piv(
-                fa,
-                fb,
-                window_size=w,
-                overlap=ov,
-                search_area_size=w,
-                sig2noise_method=settings.sig2noise_method,
-                subpixel_method="gaussian",
-                correlation_method="circular",
-                # Without the high-pass the windows keep their mean, whose
-                # flat correlation swamps the texture's peak: normalise.
-                normalized_correlation=settings.highpass_px is None,
-                use_vectorized=True,
-            )
+            try:
+                du, dv, s2n = pyprocess.extended_search_area_piv(fa, fb, use_vectorized=True, **kwargs)
+            except ValueError:
+                # OpenPIV 0.26's vectorised peak finder counts a corner peak
+                # twice and, when the count reaches the number of windows
+                # (many blank windows outside the tapered cell), returns an
+                # array of the wrong shape; the scalar path is robust.
+                du, dv, s2n = pyprocess.extended_search_area_piv(fa, fb, use_vectorized=False, **kwargs)
         shape = x.shape
         u = np.reshape(du, shape) + u_pre
         v = np.reshape(dv, shape) + v_pre
@@ -206,8 +211,8 @@ def _openpiv_pair(a, b, windows, settings, mask):
         log.debug("pass %d (window %d): %d/%d vectors inside, %d replaced", k, w,
                   inside.sum(), inside.size, (flags & inside).sum())
     x, y = x - 0.5, y - 0.5
-    if mask is not None:
-        x, y = _mask_centroids(mask, x, y, windows[-1])
+    if weight is not None:
+        x, y = _mask_centroids(weight, x, y, windows[-1])
     return x, y, u, v, valid, inside
 
 
@@ -219,9 +224,10 @@ def _quiet():
         yield
 
 
-def _mask_centroids(mask, x, y, w):
-    """Centroid of the mask pixels of each w x w window centred at (x, y)."""
-    m = mask.astype(float)
+def _mask_centroids(weight, x, y, w):
+    """Weighted centroid (weight: the mask or the edge taper) of each w x w
+    window centred at (x, y)."""
+    m = np.asarray(weight, dtype=float)
     yy, xx = np.mgrid[: m.shape[0], : m.shape[1]]
     frac = ndi.uniform_filter(m, w, mode="constant")
     cx = ndi.uniform_filter(m * xx, w, mode="constant")
@@ -336,9 +342,22 @@ def piv_pair(
     if settings.highpass_px:
         a = a - ndi.gaussian_filter(a, settings.highpass_px)
         b = b - ndi.gaussian_filter(b, settings.highpass_px)
+    weight = mask_c
+    # (Only on high-passed images: tapering an image that keeps its mean
+    # would draw a new static edge.)
+    if mask_c is not None and settings.edge_margin_px and settings.highpass_px:
+        # The cell's edge is static while its texture moves: in a window that
+        # holds both, the edge pulls the correlation peak towards zero (-6% at
+        # the cell ends).  Taper the images to zero over a band inside the
+        # edge so only the texture correlates.
+        inner = ndi.binary_erosion(mask_c, iterations=int(round(settings.edge_margin_px)))
+        if inner.any():
+            weight = ndi.gaussian_filter(inner.astype(float), 1.0)
+            a = a * weight
+            b = b * weight
 
     if settings.method == "openpiv":
-        x, y, u, v, valid, inside = _openpiv_pair(a, b, windows, settings, mask_c)
+        x, y, u, v, valid, inside = _openpiv_pair(a, b, windows, settings, mask_c, weight)
     else:
         step = max(1, int(round(windows[-1] * (1 - settings.overlap))))
         x, y, u, v, valid, windows = _opencv_pair(a, b, settings, settings.method, step)

@@ -47,17 +47,18 @@ def static_cell(shape, centre, angle_deg, length, width, v1_px):
     return env, env > 0.5, axis, (d * axis[0], d * axis[1])
 
 
-@pytest.mark.parametrize("method", ["openpiv", "farneback", "dis"])
-def test_uniform_shift_has_image_signs_and_axis_order_on_a_non_square_image(method):
+# Tolerance on the median (px): the noise floor of 32 px windows at 1000
+# photons is ~0.01 px; Farneback shows a ~0.01 px bias; DIS works on 8-bit
+# images and its patch search leaves a 0.03-0.06 px bias here.
+@pytest.mark.parametrize("method, tol", [("openpiv", 0.03), ("farneback", 0.03), ("dis", 0.08)])
+def test_uniform_shift_has_image_signs_and_axis_order_on_a_non_square_image(method, tol):
     shift = (1.3, -2.4)  # +x right (columns), -y: up in the image
     a, b = textured_frames((128, 224), shift)
     field = piv_pair(a, b, settings=PIVSettings(method=method))
     assert field.u.shape == field.x.shape and field.x.shape[1] > field.x.shape[0]  # wide image
     assert np.all(np.diff(field.x, axis=1) > 0) and np.all(np.diff(field.y, axis=0) > 0)
-    # Median error below 0.05 px: the noise floor of 32 px windows at 1000
-    # photons is ~0.01 px; DIS on 8-bit input has a ~0.03 px bias.
-    assert np.median(field.u) == pytest.approx(shift[0], abs=0.05)
-    assert np.median(field.v) == pytest.approx(shift[1], abs=0.05)
+    assert np.median(field.u) == pytest.approx(shift[0], abs=tol)
+    assert np.median(field.v) == pytest.approx(shift[1], abs=tol)
 
 
 def test_vector_positions_are_window_centres_in_pixel_centre_convention():
@@ -78,14 +79,33 @@ def test_multipass_recovers_a_known_flow_in_a_cell():
     tu = ndi.map_coordinates(dx, (field.y[ins], field.x[ins]), order=1)
     tv = ndi.map_coordinates(dy, (field.y[ins], field.x[ins]), order=1)
     err = np.hypot(field.u[ins] - tu, field.v[ins] - tv)
-    # RMS error below 0.2 px: measured ~0.1 px here (noise, the static cell
-    # edge in windows and the field's curvature-free but steep gradient).
-    assert np.sqrt(np.mean(err**2)) < 0.2
+    # RMS error below 0.15 px: measured ~0.08 px here (photon noise at 300
+    # photons/px and the static cell edge inside the edge windows).
+    assert np.sqrt(np.mean(err**2)) < 0.15
     # The axial gain (slope of measured vs true axial displacement) within 5%:
-    # this is what sets v1; measured ~0.97 (the static edge pulls towards 0).
+    # this is what sets v1; measured 0.98-0.99.
     axial = field.u[ins] * axis[0] + field.v[ins] * axis[1]
     true = tu * axis[0] + tv * axis[1]
     assert np.dot(axial, true) / np.dot(true, true) == pytest.approx(1.0, abs=0.05)
+
+
+def _tip_gain(field, centre, axis, length):
+    ins = field.inside
+    x = 2 * ((field.x[ins] - centre[0]) * axis[0] + (field.y[ins] - centre[1]) * axis[1]) / length
+    v = field.u[ins] * axis[0] + field.v[ins] * axis[1]
+    tip = np.abs(x) > 0.75
+    return np.dot(x[tip], v[tip]) / np.dot(x[tip], x[tip])
+
+
+def test_edge_taper_removes_the_static_edge_bias_at_the_cell_ends():
+    shape, centre, length, v1_px = (200, 340), (170.3, 100.6), 220.0, 2.0
+    env, mask, axis, (dx, dy) = static_cell(shape, centre, -30.0, length, 50.0, v1_px)
+    a, b = textured_frames(shape, (dx, dy), envelope=env, photons=300.0, seed=1)
+    plain = _tip_gain(piv_pair(a, b, mask=mask, settings=PIVSettings(edge_margin_px=0)), centre, axis, length)
+    taper = _tip_gain(piv_pair(a, b, mask=mask), centre, axis, length)
+    # Measured over 3 seeds: 0.92 without the taper, 0.97 with it (+-0.01).
+    assert plain / v1_px < 0.95
+    assert abs(taper / v1_px - 1) < abs(plain / v1_px - 1) - 0.02
 
 
 def test_actin_flow_table_is_inside_the_masks_in_um_per_s_and_gives_v1():
