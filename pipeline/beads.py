@@ -728,7 +728,7 @@ def bead_displacements(
     T = beads.shape[0]
     if len(drift.frames_xy) != T:
         raise AnalysisError(f"drift has {len(drift.frames_xy)} frames, the bead stack {T}")
-    if rest_beads is None and frame_beads is None and getattr(drift, "located", ()):
+    if rest_beads is None and frame_beads is None and getattr(drift, "located", ()) and drift.located_with == settings:
         # Reuse the beads located for the registration (same settings).
         rest_beads, frame_beads = drift.rest_located, drift.frames_located
     if rest_beads is None:

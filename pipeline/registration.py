@@ -69,7 +69,10 @@ class Drift:
         The far-field region used, in frame-0 coordinates.
     located : tuple of DataFrame
         Beads located in frames 0..T-1 then in the rest image (raw image
-        coordinates), reused by :func:`pipeline.beads.bead_displacements`.
+        coordinates), reused by :func:`pipeline.beads.bead_displacements`
+        when it is called with the same ``located_with`` settings.
+    located_with : BeadSettings or None
+        The bead settings ``located`` was made with.
     """
 
     frames_xy: np.ndarray
@@ -79,6 +82,7 @@ class Drift:
     method: str
     far_field: np.ndarray = field(repr=False, compare=False)
     located: tuple = field(default=(), repr=False, compare=False)
+    located_with: BeadSettings | None = field(default=None, repr=False, compare=False)
 
     @property
     def rest_located(self) -> pd.DataFrame | None:
@@ -257,6 +261,7 @@ def estimate_drift(
     T = stack.shape[0]
     shape = stack.shape[1:]
     whole = settings.method == "whole-frame"
+    located_with = bead_settings
     if exclude is not None and not whole:
         if pixel_size_um is None:
             raise ValueError("estimate_drift: pixel_size_um is needed to dilate the cell mask")
@@ -290,7 +295,8 @@ def estimate_drift(
         # Pass 1: same far field in both images; pass 2: the moving image's far
         # field moved by the coarse shift (matters for the rest image's large drift).
         s = estimate_shift(ref, image, far, upsample_factor=settings.upsample_factor)
-        if not far.all():
+        # A mask misplaced by < 2 px changes a 15-um margin negligibly.
+        if not far.all() and np.max(np.abs(s)) >= 2.0:
             s = estimate_shift(ref, image, far, upsample_factor=settings.upsample_factor, moving_far=_shift_mask(far, s))
         overlap, corr = _correlation_quality(ref_w, _prepare(image, _weights(_shift_mask(far, s), 8.0, 16)), s)
         if overlap < settings.min_overlap or corr < settings.min_correlation:
@@ -329,6 +335,7 @@ def estimate_drift(
     return Drift(
         frames_xy=frames, rest_xy=np.asarray(rest_xy, float), n_far_field=nff, sem_px=sem,
         method=settings.method, far_field=far, located=tuple(located),
+        located_with=located_with if located else None,
     )
 
 

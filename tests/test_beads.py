@@ -211,3 +211,17 @@ def test_no_bead_followed_raises_a_clear_error():
     wrong = dataclasses.replace(drift, rest_xy=drift.rest_xy + 30.0, located=())
     with pytest.raises(AnalysisError, match="incoherent|no bead could be followed"):
         bead_displacements(scene.rest, scene.stack, wrong, pixel_size_um=PX_UM)
+
+
+def test_beads_located_for_the_registration_are_reused_only_with_the_same_settings(monkeypatch):
+    import pipeline.beads as beads_mod
+
+    scene = make_scene(shape=(128, 128), n_frames=2, half_axes=(30.0, 10.0), seed=24)
+    drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG)
+    calls = []
+    real = beads_mod.locate_beads
+    monkeypatch.setattr(beads_mod, "locate_beads", lambda *a, **k: calls.append(1) or real(*a, **k))
+    bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM)
+    assert calls == []  # same (default) settings: no second localisation
+    bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM, settings=BeadSettings(refine="centroid"))
+    assert len(calls) == 3  # other settings: rest image + 2 frames located again

@@ -30,13 +30,18 @@ def patch_scene():
 
 
 @pytest.fixture(scope="module")
+def patch_drift(patch_scene):
+    return estimate_drift(patch_scene.stack, patch_scene.rest, patch_scene.cell, pixel_size_um=PX_UM, settings=SETTINGS)
+
+
+@pytest.fixture(scope="module")
 def poor_scene():
     # Peak 4 noise SDs above the background (600 photons on 100 / px).
     return make_scene(patch_px=(3.0, 0.0), half_axes=(80.0, 40.0), amplitude=600.0, seed=2)
 
 
-def test_far_field_drift_is_within_0p05_px_rms_at_realistic_snr(patch_scene):
-    d = estimate_drift(patch_scene.stack, patch_scene.rest, patch_scene.cell, pixel_size_um=PX_UM, settings=SETTINGS)
+def test_far_field_drift_is_within_0p05_px_rms_at_realistic_snr(patch_scene, patch_drift):
+    d = patch_drift
     ef, er = drift_errors(patch_scene, d)
     rms = np.sqrt(np.mean(np.vstack([ef, er]) ** 2))
     # The target: 0.05 px RMS over frames and rest image.
@@ -53,8 +58,8 @@ def test_far_field_drift_is_within_0p05_px_rms_at_poor_snr(poor_scene):
     assert np.sqrt(np.mean(np.vstack([ef, er]) ** 2)) <= 0.05
 
 
-def test_reported_standard_error_matches_the_actual_error(patch_scene):
-    d = estimate_drift(patch_scene.stack, patch_scene.rest, patch_scene.cell, pixel_size_um=PX_UM, settings=SETTINGS)
+def test_reported_standard_error_matches_the_actual_error(patch_scene, patch_drift):
+    d = patch_drift
     ef, er = drift_errors(patch_scene, d)
     err = np.vstack([ef, er])
     sem = d.sem_px[1:]
@@ -63,12 +68,12 @@ def test_reported_standard_error_matches_the_actual_error(patch_scene):
     assert np.all(sem < 0.05)
 
 
-def test_whole_frame_registration_of_the_rest_image_is_biased_by_the_cell(patch_scene):
+def test_whole_frame_registration_of_the_rest_image_is_biased_by_the_cell(patch_scene, patch_drift):
     whole = estimate_drift(
         patch_scene.stack, patch_scene.rest, patch_scene.cell, pixel_size_um=PX_UM,
         settings=RegistrationSettings(method="whole-frame"),
     )
-    far = estimate_drift(patch_scene.stack, patch_scene.rest, patch_scene.cell, pixel_size_um=PX_UM, settings=SETTINGS)
+    far = patch_drift
     bias_whole = whole.rest_xy[0] - patch_scene.rest_xy[0]
     bias_far = far.rest_xy[0] - patch_scene.rest_xy[0]
     # The patch (3 px over 15 % of the frame) pulls the whole-frame estimate
