@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .io import save_figure  # noqa: E402
+from .registration import shift_image  # noqa: E402
 
 
 def _boxplots(ax, bins: pd.DataFrame, color: str) -> None:
@@ -44,7 +45,7 @@ def profile_figure(profile: pd.DataFrame, v1_um_per_s: float, fit, title: str = 
     v1_um_per_s : float
         Mean flow slope (um/s).
     fit : FrictionFit
-        The fit of xi; ``fit.predict(x)`` gives the model displacement (m).
+        The fit of xi; ``fit.curve(x)`` gives the model displacement (m).
     """
     fig, ax_v = plt.subplots(figsize=(7, 4.2))
     x = np.linspace(-1, 1, 201)
@@ -54,7 +55,7 @@ def profile_figure(profile: pd.DataFrame, v1_um_per_s: float, fit, title: str = 
     ax_v.set_ylabel("actin velocity (um/s)", color="tab:blue")
     ax_u = ax_v.twinx()
     _boxplots(ax_u, profile[profile["quantity"] == "displacement_um"], "tab:red")
-    ax_u.plot(x, np.asarray(fit.predict(x)) * 1e6, color="tab:red", lw=2,
+    ax_u.plot(x, np.asarray(fit.curve(x)) * 1e6, color="tab:red", lw=2,
               label=f"model ({fit.model}), xi = {fit.xi:.3g} Pa s/m")
     ax_u.set_ylabel("bead displacement (um)", color="tab:red")
     # Share the zero of both axes so the two profiles read against one baseline.
@@ -86,7 +87,7 @@ def overlay_figure(image: np.ndarray, cell, vectors: pd.DataFrame, title: str = 
 
 
 def beads_figure(rest: np.ndarray, beads: pd.DataFrame, cell, pixel_size_um: float, title: str = ""):
-    """Mean displacement of every bead from rest, as arrows over the rest image."""
+    """Mean displacement of every bead from rest, as arrows over the (registered) rest image."""
     mean = beads.groupby("bead")[["x_px", "y_px", "dx_um", "dy_um"]].mean()
     fig, ax = plt.subplots(figsize=(6, 6 * rest.shape[0] / rest.shape[1] + 0.4))
     ax.imshow(rest, cmap="gray", interpolation="nearest")
@@ -113,7 +114,7 @@ def write_sequence_figures(analysis, data, acq, out: Path) -> None:
         "profile.png": profile_figure(analysis.profile, analysis.slope.v1, analysis.fit, title),
         "overlay.png": overlay_figure(analysis.actin0, analysis.cells[0], analysis.piv[analysis.piv["frame"] == 0],
                                       "actin frame 0 (registered), PIV 0 -> 1"),
-        "beads.png": beads_figure(data.rest, analysis.beads, analysis.cells[0], acq.pixel_size_um,
+        "beads.png": beads_figure(shift_image(data.rest, analysis.drift.rest_xy), analysis.beads, analysis.cells[0], acq.pixel_size_um,
                                   "bead displacement from rest (mean over frames)"),
     }
     for name, fig in figs.items():

@@ -25,6 +25,7 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from . import __version__
 from .config import Acquisition, Settings
@@ -36,10 +37,12 @@ log = logging.getLogger(__name__)
 #: Columns of reports/<condition>.csv, in order.
 REPORT_COLUMNS = [
     "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
-    "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "xi_pa_s_per_m", "xi_low_pa_s_per_m",
-    "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "r2", "n_beads", "n_points", "n_frames", "model",
-    "drift_max_px", "seconds",
+    "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "cell_speed_err_um_per_s", "xi_pa_s_per_m",
+    "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "r2", "n_beads", "n_points", "n_frames",
+    "model", "drift_max_px", "seconds",
 ]
+#: A cell is taken as moving when its fitted speed exceeds this many standard errors.
+SPEED_SIGNIFICANCE = 3.0
 DEPENDENCIES = ["numpy", "scipy", "pandas", "scikit-image", "opencv-python-headless", "trackpy", "openpiv",
                 "tifffile", "matplotlib", "tqdm"]
 
@@ -91,15 +94,22 @@ def _aligned_cells(cells: list) -> list:
     return out
 
 
-def _cell_speed(cells: list, frame_interval_s: float, pixel_size_um: float) -> float:
-    """Signed speed of the cell centre along the (aligned) axis (um/s), by a line fit."""
+def _cell_speed(cells: list, frame_interval_s: float, pixel_size_um: float) -> tuple[float, float]:
+    """Speed of the cell centre along the (aligned) axis by a line fit.
+
+    Returns
+    -------
+    speed, stderr : float
+        Signed speed (um/s) and its standard error (um/s; inf with two frames).
+    """
     if len(cells) < 2:
-        return 0.0
+        return 0.0, float("inf")
     axis = np.mean([c.axis_xy for c in cells], axis=0)
     axis /= np.linalg.norm(axis)
     s = np.array([np.asarray(c.centre_xy, float) @ axis for c in cells]) * pixel_size_um
     t = np.arange(len(cells)) * frame_interval_s
-    return float(np.polyfit(t, s, 1)[0])
+    fit = stats.linregress(t, s)
+    return float(fit.slope), float(fit.stderr) if len(cells) > 2 else float("inf")
 
 
 def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
@@ -185,13 +195,16 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             .assign(quantity="displacement_um"),
         ], ignore_index=True)
     length_um = float(np.median([c.length_px for c in cells])) * px
-    speed = _cell_speed(cells, acq.frame_interval_s, px)
+    speed, speed_err = _cell_speed(cells, acq.frame_interval_s, px)
+    # A speed the centre track cannot tell from zero (segmentation jitter) is
+    # not motion: the scene model must not be chosen on noise.
+    moving = abs(speed) > SPEED_SIGNIFICANCE * speed_err
     with timer("fit"):
         fit = friction.fit_friction(
             points["x"].to_numpy(float), points["u_um"].to_numpy(float) * 1e-6, slope.v1 * 1e-6,
             length_um * 1e-6, acq.track_width_um * 1e-6, acq.young_modulus_kpa * 1e3,
             flow_x=flow_proj["x"].to_numpy(float), flow_v=flow_proj["v_um_per_s"].to_numpy(float) * 1e-6,
-            cell_speed=speed * 1e-6, groups=points["bead"].to_numpy(), settings=settings.fit,
+            cell_speed=speed * 1e-6 if moving else 0.0, groups=points["bead"].to_numpy(), settings=settings.fit,
         )
     row = {
         "young_modulus_kpa": acq.young_modulus_kpa,
@@ -201,6 +214,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         "v1_um_per_s": slope.v1,
         "v1_std_um_per_s": slope.v1_std,
         "cell_speed_um_per_s": speed,
+        "cell_speed_err_um_per_s": speed_err,
         "xi_pa_s_per_m": fit.xi,
         "xi_low_pa_s_per_m": fit.xi_low,
         "xi_high_pa_s_per_m": fit.xi_high,

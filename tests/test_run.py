@@ -1,0 +1,154 @@
+"""End to end: `pipeline run` on synthetic experiments with a known answer, as users run it."""
+
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline import synth
+from pipeline.cli import EXIT_OK, EXIT_SEQUENCE_FAILED, main
+
+
+def truth_of(exp):
+    return json.loads((synth.truth_dir(exp) / "truth.json").read_text())
+
+
+def reports(out):
+    return pd.concat([pd.read_csv(p).assign(condition=p.stem) for p in sorted((out / "reports").glob("*.csv"))],
+                     ignore_index=True)
+
+
+def joined(exp, out):
+    """Report rows beside their true values."""
+    truth = truth_of(exp)
+    rows = []
+    for _, r in reports(out).iterrows():
+        t = truth["conditions"][r["condition"]]["sequences"][r["sequence"]]
+        rows.append({**r.to_dict(), **{f"true_{k}": t[k] for k in (
+            "xi_pa_s_per_m", "v1_fit_um_per_s", "cell_length_um", "epsilon")}})
+    return pd.DataFrame(rows)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """Two rigidities, one static cell each, small frames: the default settings."""
+    exp = synth.write_experiment(tmp_path_factory.mktemp("tiny") / "exp", seed=3, preset="tiny")
+    code = main(["run", str(exp), "-q"])
+    return exp, exp / "results", code
+
+
+@pytest.fixture(scope="module")
+def oblique(tmp_path_factory):
+    """A cell at 40 degrees off the image axes, off-centre, wide track (large eps), 8 kPa."""
+    exp = synth.write_experiment(
+        tmp_path_factory.mktemp("oblique") / "exp", seed=5, preset="tiny", angle_deg=40.0,
+        shape_yx=(176, 176), track_width_um=13.0, conditions={"8kPa": 8.0})
+    out = exp.parent / "out"
+    code = main(["run", str(exp), "--out", str(out), "-q"])
+    return exp, out, code
+
+
+def test_run_writes_every_output(tiny):
+    exp, out, code = tiny
+    assert code == EXIT_OK
+    assert sorted(p.name for p in (out / "reports").iterdir()) == ["28kPa.csv", "5kPa.csv"]
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["n_ok"]) == [1, 1]
+    run = json.loads((out / "run.json").read_text())
+    assert run["versions"]["pipeline"] and {"register", "piv", "fit"} <= set(run["sequences"][0]["timings"])
+    seq = out / "sequences" / "5kPa" / "seq01"
+    for name in ("profile.csv", "beads.csv", "flow.csv", "drift.csv", "profile.png", "overlay.png", "beads.png"):
+        assert (seq / name).stat().st_size > 0, name
+    profile = pd.read_csv(seq / "profile.csv")
+    assert set(profile["quantity"]) == {"flow_um_per_s", "displacement_um"}
+    assert (profile.groupby("quantity").size() == 40).all()  # the paper's 40 bins
+
+
+@pytest.mark.parametrize("scene", ["tiny", "oblique"])
+def test_run_recovers_xi_v1_and_length(scene, request):
+    exp, out, code = request.getfixturevalue(scene)
+    assert code == EXIT_OK
+    table = joined(exp, out)
+    for _, r in table.iterrows():
+        # Tolerances of the synthetic-data issue at the default noise.
+        assert r["xi_pa_s_per_m"] == pytest.approx(r["true_xi_pa_s_per_m"], rel=0.10)
+        assert r["v1_um_per_s"] == pytest.approx(r["true_v1_fit_um_per_s"], rel=0.05)
+        assert r["cell_length_um"] == pytest.approx(r["true_cell_length_um"], rel=0.03)
+        assert r["model"] == "static"  # the synthetic cells do not move
+
+
+def test_paper_m0_form_underestimates_xi_by_the_predicted_factor(tiny):
+    """The printed form x*M0 drops M1: it over-predicts |u|, so its xi is low.
+
+    The ratio xi_M0 / xi is a property of eps and of where the beads are; for
+    eps ~ 0.4 it is ~0.6 (docs/contact_model.md). On the data it must be
+    clearly below 1 and equal the ratio of the two least-squares slopes.
+    """
+    exp, out, _ = tiny
+    table = joined(exp, out)
+    ratio = table["xi_m0_pa_s_per_m"] / table["xi_pa_s_per_m"]
+    assert ((ratio > 0.4) & (ratio < 0.8)).all(), ratio.tolist()
+    # and the M0 estimate misses the truth by more than the exact one does
+    err_m0 = abs(table["xi_m0_pa_s_per_m"] / table["true_xi_pa_s_per_m"] - 1)
+    err = abs(table["xi_pa_s_per_m"] / table["true_xi_pa_s_per_m"] - 1)
+    assert (err_m0 > 2 * err).all()
+
+
+def test_a_bad_sequence_does_not_stop_the_good_ones(tiny, tmp_path):
+    exp, _, _ = tiny
+    copy = tmp_path / "exp"
+    shutil.copytree(exp, copy, ignore=shutil.ignore_patterns("results"))
+    bad = copy / "5kPa" / "seq02"
+    shutil.copytree(copy / "5kPa" / "seq01", bad)
+    data = (bad / "actin.tif").read_bytes()
+    (bad / "actin.tif").write_bytes(data[: len(data) // 2])
+    code = main(["run", str(copy), "-q"])
+    assert code == EXIT_SEQUENCE_FAILED
+    table = reports(copy / "results").set_index(["condition", "sequence"])
+    assert table.loc[("5kPa", "seq01"), "status"] == "ok"
+    assert table.loc[("28kPa", "seq01"), "status"] == "ok"
+    status = table.loc[("5kPa", "seq02"), "status"]
+    assert status.startswith("failed:") and "actin.tif" in status and "truncated" in status
+
+
+def test_no_cell_is_a_clear_failure(tiny, tmp_path):
+    exp, _, _ = tiny
+    copy = tmp_path / "exp"
+    shutil.copytree(exp, copy, ignore=shutil.ignore_patterns("results"))
+    import tifffile
+
+    seq = copy / "28kPa" / "seq01"
+    actin = tifffile.imread(seq / "actin.tif")
+    flat = np.random.default_rng(0).poisson(100, actin.shape).astype(np.uint16)
+    tifffile.imwrite(seq / "actin.tif", flat, photometric="minisblack")
+    assert main(["run", str(copy), "-q"]) == EXIT_SEQUENCE_FAILED
+    table = reports(copy / "results").set_index(["condition", "sequence"])
+    status = table.loc[("28kPa", "seq01"), "status"]
+    assert status.startswith("failed:") and "cell" in status and "internal error" not in status
+    assert table.loc[("5kPa", "seq01"), "status"] == "ok"
+
+
+def test_parallel_jobs_give_the_same_reports(tiny, tmp_path):
+    exp, out, _ = tiny
+    assert main(["run", str(exp), "--out", str(tmp_path / "par"), "--jobs", "2", "-q"]) == EXIT_OK
+    cols = ["sequence", "xi_pa_s_per_m", "v1_um_per_s", "cell_length_um", "n_points"]
+    pd.testing.assert_frame_equal(reports(out)[cols], reports(tmp_path / "par")[cols])
+
+
+@pytest.mark.parametrize("overrides, what", [
+    (dict(rest_drift_px=25.0, drift_step_px=2.0), "large drift"),
+    (dict(bead_density_per_um2=0.03), "sparse beads"),
+])
+def test_hard_scenes_give_a_sensible_answer_or_a_clear_refusal(tmp_path, overrides, what):
+    exp = synth.write_experiment(tmp_path / "exp", seed=11, preset="tiny", conditions={"8kPa": 8.0}, **overrides)
+    main(["run", str(exp), "-q"])
+    (row,) = joined(exp, exp / "results").to_dict("records")
+    if row["status"] == "ok":
+        # sensible: within a factor that the bootstrap interval admits
+        assert row["xi_low_pa_s_per_m"] <= row["true_xi_pa_s_per_m"] * 1.1
+        assert row["xi_high_pa_s_per_m"] >= row["true_xi_pa_s_per_m"] * 0.9
+        assert row["xi_pa_s_per_m"] == pytest.approx(row["true_xi_pa_s_per_m"], rel=0.5), what
+    else:
+        assert "internal error" not in row["status"], row["status"]
