@@ -33,6 +33,7 @@ Everything takes arrays and broadcasts; lengths are in m, speeds in m/s,
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Callable
@@ -450,6 +451,8 @@ class MotileProblem:
     young_modulus_pa: float
     cell_speed: float
     nodes: np.ndarray
+    #: Normalised evaluation points.
+    points: np.ndarray
     #: (n+1, n+1): int g u' at the nodes as a matrix on the nodal u.
     advect_nodes: np.ndarray
     #: (m, n+1): the same at the evaluation points.
@@ -494,10 +497,19 @@ class MotileProblem:
             young_modulus_pa=float(young_modulus_pa),
             cell_speed=float(cell_speed),
             nodes=nodes,
+            points=x_eval,
             advect_nodes=advect(nodes),
             advect_points=advect(x_eval),
             source_nodes=flow_integral(nodes, flow, eps, n_quad),
             source_points=flow_integral(x_eval, flow, eps, n_quad),
+        )
+
+    def with_flow(self, flow, n_quad=20):
+        """The same discretisation with another flow profile (sources only recomputed)."""
+        return dataclasses.replace(
+            self,
+            source_nodes=flow_integral(self.nodes, flow, self.eps, n_quad),
+            source_points=flow_integral(self.points, flow, self.eps, n_quad),
         )
 
     def coupling(self, xi):

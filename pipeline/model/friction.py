@@ -274,29 +274,32 @@ def _r2(u, model):
 
 
 def _group_index(groups, n, ok):
+    """Compact group index (0..G-1) of the kept points, and what a group is."""
     if groups is None:
-        return np.arange(n)[ok], "beads"
+        return np.arange(int(ok.sum())), "beads"
     g = np.asarray(groups).ravel()
     if g.size != n:
         raise AnalysisError(f"fit of xi: {g.size} group labels for {n} displacements")
     _, idx = np.unique(g[ok], return_inverse=True)
     if idx.max() < 1:  # a single frame: resample the beads instead
-        return np.arange(n)[ok], "beads"
-    return idx, "frames"
+        return np.arange(int(ok.sum())), "beads"
+    return idx.ravel(), "frames"
 
 
-def _resample_counts(n_groups, settings):
-    rng = np.random.default_rng(settings.seed)
+def _resample_counts(n_groups, settings, stream=0):
+    # stream 0: beads/frames, 1: PIV samples (independent measurement noises)
+    rng = np.random.default_rng([settings.seed, stream])
     return rng.multinomial(n_groups, np.full(n_groups, 1.0 / n_groups), size=settings.n_bootstrap)
 
 
-def _interval(samples, settings, what, n_groups):
+def _interval(samples, settings, what, n_groups, flow=None):
     lo, hi = np.percentile(samples, [50 * (1 - settings.confidence), 50 * (1 + settings.confidence)])
-    text = (
-        f"{100 * settings.confidence:g}% percentile bootstrap over {n_groups} {what} "
-        f"({settings.n_bootstrap} resamples)"
-    )
-    return float(lo), float(hi), text
+    text = f"{100 * settings.confidence:g}% percentile bootstrap over {n_groups} {what}"
+    if flow is not None:
+        text += f" and {flow.n_groups} PIV {flow.what}"
+    else:
+        text += " (flow taken as exact)"
+    return float(lo), float(hi), text + f", {settings.n_bootstrap} resamples"
 
 
 def _static_ls(basis, u, gidx, settings):
@@ -306,15 +309,46 @@ def _static_ls(basis, u, gidx, settings):
     return bu / bb
 
 
-def _flow_coefficients(v1, flow_x, flow_v, degree):
-    if flow_x is None or flow_v is None:
-        return (0.0, float(v1))
+@dataclass(frozen=True)
+class _FlowFit:
+    """Polynomial fit of the PIV samples and its per-group normal equations."""
+
+    coefficients: tuple[float, ...]
+    gram: np.ndarray  # (groups, P, P)
+    moment: np.ndarray  # (groups, P)
+    n_groups: int
+    what: str
+
+    def resample(self, counts):
+        """Coefficients (n_boot, P) refitted on resampled groups."""
+        a = np.einsum("bg,gpq->bpq", counts, self.gram)
+        y = np.einsum("bg,gp->bp", counts, self.moment)
+        try:
+            return np.linalg.solve(a, y[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # a degenerate resample: least-norm solution
+            return np.einsum("bpq,bq->bp", np.linalg.pinv(a), y)
+
+
+def _fit_flow(flow_x, flow_v, flow_groups, degree):
     fx = np.asarray(flow_x, dtype=float).ravel()
     fv = np.asarray(flow_v, dtype=float).ravel()
+    if fx.shape != fv.shape:
+        raise AnalysisError(f"fit of xi: {fx.size} PIV positions but {fv.size} velocities")
     ok = np.isfinite(fx) & np.isfinite(fv) & (np.abs(fx) <= 1.0)
     if ok.sum() <= degree:
         raise AnalysisError(f"fit of xi: {int(ok.sum())} PIV samples under the cell, more than {degree} needed")
-    return tuple(float(c) for c in np.polynomial.polynomial.polyfit(fx[ok], fv[ok], degree))
+    if flow_groups is not None and np.asarray(flow_groups).size != fx.size:
+        raise AnalysisError(f"fit of xi: {np.asarray(flow_groups).size} PIV group labels for {fx.size} samples")
+    gidx, what = _group_index(flow_groups, fx.size, ok)
+    what = "frame pairs" if what == "frames" else "vectors"
+    coeffs = np.polynomial.polynomial.polyfit(fx[ok], fv[ok], degree)
+    design = np.vander(fx[ok], degree + 1, increasing=True)
+    n_g = int(gidx.max()) + 1
+    gram = np.zeros((n_g, degree + 1, degree + 1))
+    np.add.at(gram, gidx, design[:, :, None] * design[:, None, :])
+    moment = np.zeros((n_g, degree + 1))
+    np.add.at(moment, gidx, design * fv[ok][:, None])
+    return _FlowFit(tuple(float(c) for c in coeffs), gram, moment, n_g, what)
 
 
 def fit_friction(
@@ -329,6 +363,7 @@ def fit_friction(
     flow_v=None,
     cell_speed=0.0,
     groups=None,
+    flow_groups=None,
     substrate_speed=None,
     settings: FitSettings = FitSettings(),
 ) -> FrictionFit:
@@ -356,6 +391,10 @@ def fit_friction(
     groups : array_like, optional
         Frame index of each displacement: the bootstrap resamples frames
         (displacements within a frame are correlated); else beads.
+    flow_groups : array_like, optional
+        Frame-pair index of each PIV sample: the bootstrap resamples the PIV
+        samples too (by frame pair if given, else one by one), so that the
+        interval includes the uncertainty of the flow.
     substrate_speed : float, optional
         Measured rms substrate velocity under the cell (m/s), for
         :func:`choose_model`.
@@ -393,7 +432,11 @@ def fit_friction(
     else:
         xi_static = xi_m0 = float("nan")
 
-    flow_c = _flow_coefficients(v1, flow_x, flow_v, settings.flow_degree)
+    if flow_x is not None and flow_v is not None:
+        flow_fit = _fit_flow(flow_x, flow_v, flow_groups, settings.flow_degree)
+        flow_c = flow_fit.coefficients
+    else:
+        flow_fit, flow_c = None, (0.0, v1)
     guess = xi_static
     if not np.isfinite(guess) or guess <= 0:
         # static model with the whole flow profile (w = 0), linear in xi
@@ -424,6 +467,8 @@ def fit_friction(
         flow_coefficients=flow_c,
         motile_nodes=int(settings.motile_nodes),
     )
+    counts = _resample_counts(n_groups, settings)
+    flow_counts = None if flow_fit is None else _resample_counts(flow_fit.n_groups, settings, stream=1)
 
     if choice.model == "static":
         if v1 == 0:
@@ -433,13 +478,16 @@ def fit_friction(
                 f"fit of xi: the fitted xi = {xi_static:.3g} Pa*s/m is not positive: the bead displacement "
                 "is anti-correlated with the flow-predicted one (check the sign of v1 and of the axis)"
             )
-        # bootstrap: xi_b = sum_g c_g (b.u)_g / sum_g c_g (b.b)_g
+        # bootstrap: xi_b = sum_g c_g (b.u)_g / sum_g c_g (b.b)_g, and xi ~ 1/v1:
+        # a resampled PIV slope scales it by slope / slope_b
         bu = np.bincount(gidx, basis * u, n_groups)
         bb = np.bincount(gidx, basis * basis, n_groups)
-        counts = _resample_counts(n_groups, settings)
         with np.errstate(invalid="ignore", divide="ignore"):
             boot = (counts @ bu) / (counts @ bb)
-        lo, hi, text = _interval(boot[np.isfinite(boot)], settings, what, n_groups)
+            use_flow = flow_fit is not None and len(flow_c) > 1 and flow_c[1] != 0
+            if use_flow:
+                boot = boot * flow_c[1] / flow_fit.resample(flow_counts)[:, 1]
+        lo, hi, text = _interval(boot[np.isfinite(boot)], settings, what, n_groups, flow_fit if use_flow else None)
         r2, rms = _r2(u, xi_static * basis)
         log.info("static fit: xi = %.3g Pa*s/m (paper's x M0 form: %.3g), r2 = %.3f", xi_static, xi_m0, r2)
         return FrictionFit(
@@ -471,22 +519,8 @@ def fit_friction(
     xi = float(np.exp(res.x))
     model_u = prob.displacement(xi)
     r2, rms = _r2(u, model_u)
-
-    # bootstrap: per-frame SSE on a fine log grid around xi, parabolic
-    # refinement of each resample's minimum (grid step 2.3 %)
-    fine = np.log(xi) + np.linspace(-np.log(10.0), np.log(10.0), 201)
-    sse_g = np.stack([np.bincount(gidx, (prob.displacement(np.exp(t)) - u) ** 2, n_groups) for t in fine])
-    counts = _resample_counts(n_groups, settings)
-    obj = counts @ sse_g.T  # (n_boot, n_grid)
-    k = np.clip(np.argmin(obj, axis=1), 1, len(fine) - 2)
-    rows = np.arange(len(k))
-    f0, f1, f2 = obj[rows, k - 1], obj[rows, k], obj[rows, k + 1]
-    den = f0 - 2 * f1 + f2
-    with np.errstate(invalid="ignore", divide="ignore"):
-        shift = np.where(den > 0, 0.5 * (f0 - f2) / den, 0.0)
-    step = fine[1] - fine[0]
-    boot = np.exp(fine[k] + np.clip(shift, -1, 1) * step)
-    lo, hi, text = _interval(boot, settings, what, n_groups)
+    boot = _motile_bootstrap(prob, xi, u, gidx, n_groups, counts, flow_fit, flow_counts)
+    lo, hi, text = _interval(boot, settings, what, n_groups, flow_fit)
     log.info(
         "motile fit: xi = %.3g Pa*s/m (static exact %.3g, paper's x M0 %.3g), w = %.3g, r2 = %.3f",
         xi, xi_static, xi_m0, prob.coupling(xi), r2,
@@ -495,3 +529,46 @@ def fit_friction(
         xi=xi, xi_low=lo, xi_high=hi, interval=text, r2=r2, rms_residual=rms,
         model="motile", coupling=float(prob.coupling(xi)), **common,
     )
+
+
+def _motile_bootstrap(prob, xi, u, gidx, n_groups, counts, flow_fit, flow_counts, n_grid=201):
+    """xi of each resample, minimised on a log grid (+-1 decade, step 2.3 %) with
+    parabolic refinement.
+
+    The model is linear in the flow coefficients c: u(xi) = sum_p c_p U_p(xi),
+    so each resample's objective is c^T Q(xi) c - 2 c^T q(xi) + s with Q, q, s
+    sums over the resampled bead groups of per-group moments computed once.
+    """
+    if flow_fit is None:
+        probs, c_b = [prob], np.ones((counts.shape[0], 1))
+    else:
+        probs = [prob.with_flow(_polynomial(np.eye(len(flow_fit.coefficients))[p]))
+                 for p in range(len(flow_fit.coefficients))]
+        c_b = flow_fit.resample(flow_counts)
+    fine = np.log(xi) + np.linspace(-np.log(10.0), np.log(10.0), n_grid)
+    n_p = len(probs)
+    quad_g = np.empty((n_grid, n_groups, n_p, n_p))
+    lin_g = np.empty((n_grid, n_groups, n_p))
+    for j, t in enumerate(fine):
+        basis = np.stack([p.displacement(np.exp(t)) for p in probs])  # (P, n)
+        for p in range(n_p):
+            lin_g[j, :, p] = np.bincount(gidx, basis[p] * u, n_groups)
+            for q in range(p, n_p):
+                quad_g[j, :, p, q] = quad_g[j, :, q, p] = np.bincount(gidx, basis[p] * basis[q], n_groups)
+    const = counts @ np.bincount(gidx, u * u, n_groups)
+    obj = (
+        np.einsum("bp,bg,jgpq,bq->bj", c_b, counts, quad_g, c_b, optimize=True)
+        - 2.0 * np.einsum("bp,bg,jgp->bj", c_b, counts, lin_g, optimize=True)
+        + const[:, None]
+    )
+    k_min = np.argmin(obj, axis=1)
+    at_edge = int(np.sum((k_min == 0) | (k_min == n_grid - 1)))
+    if at_edge:
+        log.warning("motile bootstrap: %d resamples at the edge of the +-1 decade grid", at_edge)
+    k = np.clip(k_min, 1, n_grid - 2)
+    rows = np.arange(len(k))
+    f0, f1, f2 = obj[rows, k - 1], obj[rows, k], obj[rows, k + 1]
+    den = f0 - 2 * f1 + f2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shift = np.where(den > 0, 0.5 * (f0 - f2) / den, 0.0)
+    return np.exp(fine[k] + np.clip(shift, -1, 1) * (fine[1] - fine[0]))
