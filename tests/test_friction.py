@@ -185,3 +185,18 @@ def test_settings_dataclass_carries_the_fit_fields():
     s = FitSettings()
     fields = {f.name for f in dataclasses.fields(s)}
     assert {"model", "motile_threshold", "n_bootstrap", "confidence", "motile_nodes", "flow_degree"} <= fields
+
+
+def test_bootstrap_includes_the_flow_uncertainty_when_piv_samples_are_given():
+    rng = np.random.default_rng(9)
+    x, u, g = _static_scene(rng, noise_frac=0.02)
+    fx = rng.uniform(-1, 1, 300)
+    fv = V1 * fx + rng.normal(0, 0.5 * abs(V1), fx.shape)  # noisy PIV: slope known to ~5 %
+    fg = np.repeat(np.arange(15), 20)
+    beads_only = fit_friction(x, u, V1, L, DELTA, E, groups=g)
+    both = fit_friction(x, u, V1, L, DELTA, E, groups=g, flow_x=fx, flow_v=fv, flow_groups=fg)
+    assert "flow taken as exact" in beads_only.interval and "15 PIV frame pairs" in both.interval
+    assert both.xi == beads_only.xi  # the static estimate uses the given v1
+    # the slope's ~5 % standard error now dominates the width of the interval
+    assert (both.xi_high - both.xi_low) > 5 * (beads_only.xi_high - beads_only.xi_low)
+    assert both.xi_low < XI < both.xi_high
