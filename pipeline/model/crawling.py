@@ -240,10 +240,15 @@ def _jacobi_table(n: int, a: float, b: float, x: np.ndarray) -> np.ndarray:
     P[0] = 1.0
     if n > 1:
         P[1] = (a + 1) + (a + b + 2) * (x - 1) / 2
-    for k in range(2, n):
+    if n > 2:
+        k = np.arange(2, n, dtype=float)
         c = 2 * k + a + b
-        P[k] = ((c - 1) * (c * (c - 2) * x + a * a - b * b) * P[k - 1]
-                - 2 * (k + a - 1) * (k + b - 1) * c * P[k - 2]) / (2 * k * (k + a + b) * (c - 2))
+        den = 2 * k * (k + a + b) * (c - 2)
+        A1 = (c - 1) * c * (c - 2) / den
+        B1 = (c - 1) * (a * a - b * b) / den
+        C1 = 2 * (k + a - 1) * (k + b - 1) * c / den
+        for j in range(2, n):
+            P[j] = (A1[j - 2] * x + B1[j - 2]) * P[j - 1] - C1[j - 2] * P[j - 2]
     return P
 
 
@@ -314,8 +319,9 @@ def _auto_modes(p: CrawlingParameters) -> int:
 
 
 def _auto_quad(p: CrawlingParameters, n_modes: int) -> int:
-    # R1(x, .) has branch points at x +- i eps: Gauss error ~ exp(-2 M asinh(eps)).
-    return int(n_modes + math.ceil(17.0 / math.asinh(p.epsilon)) + 8)
+    # R1(x, .) has branch points at x +- i eps; the rule must integrate R1 times
+    # a degree-(N-1) polynomial: error ~ exp(-(2M - N) asinh(eps)) < 1e-14.
+    return int(n_modes + math.ceil(10.0 / math.asinh(p.epsilon)) + 8)
 
 
 def _make_grid(p: CrawlingParameters, n_modes: int | None, n_quad: int | None) -> _Grid:
@@ -327,7 +333,7 @@ def _make_grid(p: CrawlingParameters, n_modes: int | None, n_quad: int | None) -
     if m > max_quad:
         raise AnalysisError(
             f"epsilon={p.epsilon:g} is too small for the Gauss-Jacobi quadrature of the elastic kernel "
-            f"(needs {m} > {max_quad} nodes); use epsilon >= {17.0 / (max_quad - n):.1e}")
+            f"(needs {m} > {max_quad} nodes); use epsilon >= {10.0 / (max_quad - n):.1e}")
     k = np.arange(n)
     x = -np.cos(np.pi * (k + 0.5) / n)
     return _Grid(n, m, x)
@@ -392,21 +398,27 @@ def _assemble(p: CrawlingParameters, grid: _Grid, V: float, theta: float | None 
     a2 = 0.0 if gam_inf else p.alpha**2
     r2_scale = 0.0 if gam_inf else 1.0
 
+    need_quad = g_v != 0.0
+    if need_quad:
+        t, wq = special.roots_jacobi(grid.n_quad, th, -th)
+        P_all = _jacobi_table(n, th, -th, np.concatenate((t, x)))
+        Pt, Px = P_all[:, :t.size], P_all[:, t.size:]
+    else:
+        Px = _jacobi_table(n, th, -th, x)
     if abs(th) < 1e-300:
-        dom = a2 * _jacobi_table(n, 0.0, 0.0, x)  # Legendre, no Cauchy term (g_v = 0)
+        dom = a2 * Px  # Legendre, no Cauchy term (g_v = 0)
     else:
         s = math.sin(math.pi * th)
-        Pm = _jacobi_table(n, -th, th, x)
+        # P_k^(-t, t)(x) = (-1)^k P_k^(t, -t)(-x), and the nodes are symmetric
+        Pm = Px[:, ::-1] * ((-1.0) ** np.arange(n))[:, None]
         dom = (math.pi * g_v / s) * Pm
         if theta is not None:
             mism = a2 - math.pi * g_v * math.cos(math.pi * th) / s
             if mism != 0.0:
                 wx = (1 - x) ** th * (1 + x) ** (-th)
-                dom = dom + mism * wx * _jacobi_table(n, th, -th, x)
+                dom = dom + mism * wx * Px
     A = dom.T.copy()
-    if g_v != 0.0:
-        t, wq = special.roots_jacobi(grid.n_quad, th, -th)
-        Pt = _jacobi_table(n, th, -th, t)
+    if need_quad:
         K = _r1(x[:, None] - t[None, :], p.epsilon) * wq[None, :]
         A -= g_v * (K @ Pt.T)
     if r2_scale:
@@ -584,13 +596,26 @@ def _log_potential(traction: Callable[[np.ndarray], np.ndarray], x: np.ndarray, 
 def _abs_integral(theta: float, coef: np.ndarray) -> float:
     """I = int |f| exactly: antiderivative between the sign changes of f."""
     n = len(coef)
-    xs = -np.cos(np.linspace(0, np.pi, 8 * n + 41))[1:-1]
-    pvals = _jacobi_sum(coef, theta, -theta, xs)
-    roots = []
-    poly = lambda s: float(_jacobi_sum(coef, theta, -theta, np.array([s]))[0])
-    for i in np.nonzero(np.sign(pvals[:-1]) * np.sign(pvals[1:]) < 0)[0]:
-        roots.append(optimize.brentq(poly, xs[i], xs[i + 1], xtol=1e-15))
-    pts = np.array([-1.0] + roots + [1.0])
+    xs = -np.cos(np.linspace(0, np.pi, 2 * n + 41))[1:-1]
+    pv = _jacobi_sum(coef, theta, -theta, xs)
+    idx = np.nonzero(np.sign(pv[:-1]) * np.sign(pv[1:]) < 0)[0]
+    roots = np.empty(0)
+    if idx.size:
+        # vectorised Illinois iterations on all brackets at once; b is the
+        # newest iterate, [a, b] always brackets the root
+        a, b = xs[idx], xs[idx + 1]
+        fa, fb = pv[idx], pv[idx + 1]
+        for _ in range(100):
+            c = (a * fb - b * fa) / (fb - fa)
+            fc = _jacobi_sum(coef, theta, -theta, c)
+            flip = np.sign(fc) != np.sign(fb)
+            a, fa = np.where(flip, b, a), np.where(flip, fb, fa / 2)
+            step = np.abs(c - b)
+            b, fb = c, fc
+            if np.all((step < 1e-15) | (fc == 0)):
+                break
+        roots = b
+    pts = np.concatenate(([-1.0], np.sort(roots), [1.0]))
     F = coef @ _antiderivatives1(n, theta, pts)
     return float(np.sum(np.abs(np.diff(F))))
 
@@ -687,11 +712,58 @@ def _scale(p: CrawlingParameters) -> float:
     return max(abs(p.vm), abs(p.delta_v), 1e-3)
 
 
+def _secant_bracket(prob: _Problem, v0: float, g0: float, xtol: float) -> float | None:
+    """Fast path: secant on int f, then a pole-free bracket check.
+
+    The secant runs on int f(V) (smooth and linear near a root); the result is
+    accepted only if the pole-free constraint (sign ``g0`` at v0) changes
+    sign across it within +-4 xtol, so a pole of int f is never returned.
+    """
+    scale = _scale(prob.p)
+    try:
+        a = v0
+        fa = prob.constraint(a)[0]
+        b = v0 + 1e-3 * scale
+        fb = prob.constraint(b)[0]
+        for _ in range(30):
+            if fb == fa:
+                return None
+            c = b - fb * (b - a) / (fb - fa)
+            if not np.isfinite(c) or abs(c - v0) > 50 * scale:
+                return None
+            if math.isinf(prob.p.gamma) and c * v0 <= 0:
+                return None
+            a, fa, b = b, fb, c
+            # below ~1e-12 the steps are round-off noise of int f
+            if abs(b - a) <= max(xtol, 1e-12 * scale):
+                break
+            fb = prob.constraint(b)[0]
+        else:
+            return None
+    except AnalysisError:
+        return None
+    # the bracket is wider than the round-off noise of the root (~1e-12 scale)
+    d = max(4 * xtol, 1e-10 * scale)
+    lo, hi = prob.pole_free(b - d), prob.pole_free(b + d)
+    if lo * hi > 0:
+        return None  # converged onto a pole (or no sign change): not a root
+    if lo * hi < 0:
+        return b
+    return b - d if lo == 0 else b + d
+
+
 def _bracket_and_solve(prob: _Problem, v0: float, v_max: float, xtol: float) -> float:
-    """Root of the pole-free constraint nearest to v0 (bracket expansion + Brent)."""
+    """Root of the pole-free constraint nearest to v0.
+
+    Secant with a bracket check first; otherwise bracket expansion from v0
+    (alternating sides, doubling steps) and Brent's method.
+    """
     g0 = prob.pole_free(v0)
     if g0 == 0.0:
         return v0
+    fast = _secant_bracket(prob, v0, g0, xtol)
+    if fast is not None:
+        return fast
     h = 1e-3 * _scale(prob.p)
     lo_v, lo_g = v0, g0
     hi_v, hi_g = v0, g0
@@ -820,7 +892,7 @@ class VelocityCurve:
 
 def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
                    n_modes: int | None = None, n_quad: int | None = None, work: bool = False,
-                   weight: str = "matched", xtol: float = 1e-13) -> VelocityCurve:
+                   weight: str = "matched", xtol: float = 1e-12) -> VelocityCurve:
     """V along ``values`` of parameter ``name`` by continuation.
 
     Each point starts from the extrapolation of the previous ones and is
@@ -839,6 +911,7 @@ def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
         n_quad = max(_auto_quad(q, n_modes) for q in ps)
     Vs, Is, Ws, ths = [], [], [], []
     evals = 0
+    slope = None
     for k, q in enumerate(ps):
         prob = _Problem(q, n_modes, n_quad, weight)
         if k == 0:
@@ -847,13 +920,16 @@ def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
             guess = Vs[-1]
         else:
             guess = 2 * Vs[-1] - Vs[-2]
-        V = None
-        if guess is not None:
-            V = _secant(prob, guess, Vs[-1], xtol)
-        if V is None:
+            if k > 2:  # quadratic extrapolation in the index
+                guess = 3 * Vs[-1] - 3 * Vs[-2] + Vs[-3]
+        res = _secant(prob, guess, slope, xtol) if guess is not None else None
+        if res is None:
             v0 = (q.vm if not math.isinf(q.gamma) else q.vm + q.delta_v / 4) if guess is None else guess
             V = _bracket_and_solve(prob, v0, 50 * _scale(q) + abs(v0), xtol)
-        _, c, s = prob.constraint(V)
+            _, c, s = prob.constraint(V)
+            slope = None
+        else:
+            V, c, s, slope = res
         evals += prob.evaluations
         Vs.append(V)
         Is.append(_abs_integral(s.theta, c))
@@ -866,26 +942,37 @@ def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
     return VelocityCurve(name, values, np.array(Vs), np.array(Is), np.array(Ws), np.array(ths), evals)
 
 
-def _secant(prob: _Problem, v0: float, v1: float, xtol: float, maxiter: int = 12) -> float | None:
-    """Secant iteration on int f from v0 (predictor) and v1 (previous point)."""
-    if v1 == v0:
-        v1 = v0 + 1e-4 * _scale(prob.p)
+def _secant(prob: _Problem, v0: float, slope: float | None, xtol: float, maxiter: int = 12):
+    """Secant iteration on int f from the predictor v0.
+
+    The first step uses ``slope`` (d int f / dV of the previous point) when
+    given. Returns ``(V, c, system, slope)`` of the last evaluated point once
+    the next step is below ``xtol`` (the error of a superlinear iteration is
+    about its next step), or None.
+    """
+    scale = _scale(prob.p)
     try:
-        g0 = prob.constraint(v0)[0]
+        g0, c0, s0 = prob.constraint(v0)
         if g0 == 0.0:
-            return v0
-        g1 = prob.constraint(v1)[0]
+            return v0, c0, s0, slope
+        if slope is None or slope == 0 or not np.isfinite(slope):
+            v1 = v0 + 1e-6 * scale
+        else:
+            v1 = v0 - g0 / slope
+            if abs(v1 - v0) <= xtol:
+                return v0, c0, s0, slope
         for _ in range(maxiter):
+            g1, c1, s1 = prob.constraint(v1)
             if g1 == g0:
-                return v1 if g1 == 0 else None
-            v2 = v1 - g1 * (v1 - v0) / (g1 - g0)
-            if not np.isfinite(v2) or abs(v2 - v1) > 0.5 * _scale(prob.p):
+                return (v1, c1, s1, slope) if g1 == 0 else None
+            slope = (g1 - g0) / (v1 - v0)
+            v2 = v1 - g1 / slope
+            if not np.isfinite(v2) or abs(v2 - v1) > 0.5 * scale:
                 return None
+            if abs(v2 - v1) <= xtol:
+                return v1, c1, s1, slope
             v0, g0 = v1, g1
             v1 = v2
-            g1 = prob.constraint(v1)[0]
-            if abs(v1 - v0) <= xtol * max(1.0, abs(v1)):
-                return v1
     except AnalysisError:
         return None
     return None
@@ -1020,53 +1107,52 @@ def _exp_wave(p: CrawlingParameters, sol, n_profile: int) -> TravelingWave:
                          _eval_u=disp, _eval_f=traction)
 
 
+def _exp_continuation(p: CrawlingParameters, steps: int, tol: float):
+    """solve_bvp from the rigid-substrate wave, gamma raised geometrically."""
+    x, y = _exp_static_guess(p)
+    V = p.vm
+    gams = p.gamma * np.logspace(-4, 0, steps) if p.gamma > 1e-4 else [p.gamma]
+    sol = None
+    for g in gams:
+        sol = _exp_bvp(p.replace(gamma=float(g)), x, y, V, tol)
+        x, y, V = sol.x, sol.y, float(sol.p[0])
+    return sol
+
+
 def solve_exponential_kernel(p: CrawlingParameters, *, steps: int = 12, tol: float = 1e-8,
                              n_profile: int = 201) -> TravelingWave:
     """Traveling wave with Phi_exp = A exp(-|x|): the 4th-order BVP of appendix A.
 
     Solved with ``scipy.integrate.solve_bvp`` (V a free parameter), by
     continuation in gamma from the rigid substrate (V = Vm, u = 0) in
-    geometrically growing steps.
+    geometrically growing steps. The Robin condition at x = 1 is
+    eps u'(1) + u(1) = 0 (the paper's "u(-1)" there is a typo: outside the cell
+    u = u(1) exp(-(x - 1)/eps)).
     """
     if math.isinf(p.gamma):
         raise InputError("the exponential kernel has no gamma = inf limit implemented")
-    x, y = _exp_static_guess(p)
-    V = p.vm
-    if p.gamma == 0:
-        sol = _exp_bvp(p, x, y, V, tol)
-        return _exp_wave(p, sol, n_profile)
-    gams = p.gamma * np.logspace(-4, 0, steps) if p.gamma > 1e-4 else [p.gamma]
-    sol = None
-    for g in gams:
-        sol = _exp_bvp(p.replace(gamma=float(g)), x, y, V, tol)
-        x, y, V = sol.x, sol.y, float(sol.p[0])
-    return _exp_wave(p, sol, n_profile)
+    return _exp_wave(p, _exp_continuation(p, steps, tol), n_profile)
 
 
 def exponential_velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
                                tol: float = 1e-8) -> VelocityCurve:
-    """V, I, W of the exponential kernel along ``values`` of ``name`` (continuation)."""
+    """V, I, W of the exponential kernel along ``values`` of ``name``.
+
+    Natural continuation: each BVP starts from the previous solution (and
+    falls back to the continuation in gamma if that fails).
+    """
     values = np.asarray(values, dtype=float)
     Vs, Is, Ws = [], [], []
     sol = None
-    for k, val in enumerate(values):
+    for val in values:
         q = p.replace(**{name: float(val)})
+        if sol is not None:
+            try:
+                sol = _exp_bvp(q, sol.x, sol.y, float(sol.p[0]), tol)
+            except AnalysisError:
+                sol = None
         if sol is None:
-            w = solve_exponential_kernel(q, tol=tol)
-            fun_x = np.linspace(-1, 1, 401)
-            y = np.vstack((w.v * 0,))  # placeholder, replaced below
-            # restart the BVP from the converged wave for the next point
-            x0 = np.linspace(-1, 1, 401)
-            sol = _exp_bvp(q, *_exp_static_guess(q), q.vm, tol) if q.gamma == 0 else None
-            if sol is None:
-                # rebuild from the continuation result
-                xs, ys = _exp_static_guess(q)
-                Vg = q.vm
-                for g in (q.gamma * np.logspace(-4, 0, 12) if q.gamma > 1e-4 else [q.gamma]):
-                    sol = _exp_bvp(q.replace(gamma=float(g)), xs, ys, Vg, tol)
-                    xs, ys, Vg = sol.x, sol.y, float(sol.p[0])
-        else:
-            sol = _exp_bvp(q, sol.x, sol.y, float(sol.p[0]), tol)
+            sol = _exp_continuation(q, 12, tol)
         w = _exp_wave(q, sol, 21)
         Vs.append(w.V)
         Is.append(w.I)

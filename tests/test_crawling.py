@@ -1,0 +1,387 @@
+"""Specification of the crawling solver (pipeline.model.crawling).
+
+Analytic checks of the paper's special cases, convergence of the spectral
+method, agreement with an independent brute-force discretisation, the
+exponential-kernel BVP, the dimensional front end, and behaviour at the
+extremes of the parameter ranges.
+"""
+
+import math
+import time
+
+import numpy as np
+import pytest
+from scipy import integrate, optimize, special
+
+from pipeline.errors import InputError, PipelineError
+from pipeline.model import crawling as cr
+from pipeline.model.crawling import CrawlingParameters
+
+PAPER = CrawlingParameters(epsilon=0.2, alpha=0.1, gamma=0.02, delta_v=1.0, vm=1.5)
+
+
+# ---------------------------------------------------------------------------
+# an independent discretisation: piecewise-constant traction on a graded mesh,
+# midpoint collocation, every panel integral in closed form
+# ---------------------------------------------------------------------------
+
+
+def brute_force_velocity(p: CrawlingParameters, n: int) -> float:
+    s = np.linspace(0, 1, n // 2 + 1)
+    half = s**2  # mesh graded quadratically toward both edges
+    edges = np.concatenate((-1 + half, 1 - half[::-1][1:]))
+    a, b = edges[:-1], edges[1:]
+    x = (a + b) / 2
+    X, A, B = x[:, None], a[None, :], b[None, :]
+    eps = p.epsilon
+    cauchy = np.log(np.abs((B - X) / (A - X)))  # PV int_a^b dt / (t - x)
+    r1 = np.log(eps + np.sqrt(eps**2 + (X - A) ** 2)) - np.log(eps + np.sqrt(eps**2 + (X - B) ** 2))
+    top = np.minimum(B, X)
+    heav = np.where(A < X, ((X - A) ** 2 - (X - top) ** 2) / 2, 0.0)
+    r2 = heav + (X + 1) / 2 * (B**2 - A**2) / 2
+    widths = b - a
+
+    def total_force(V: float) -> float:
+        M = p.alpha**2 * np.eye(n) - p.gamma * V * (cauchy + r1) - r2
+        f = np.linalg.solve(M, -p.delta_v * x / 2 + V - p.vm)
+        return float(widths @ f)
+
+    return optimize.brentq(total_force, p.vm - 0.2, p.vm + 0.2, xtol=1e-14)
+
+
+@pytest.mark.parametrize("params", [
+    PAPER,
+    PAPER.replace(gamma=0.2, alpha=0.3, epsilon=0.5),
+])
+def test_spectral_velocity_agrees_with_brute_force_discretisation(params):
+    v_spec = cr.solve_traveling_wave(params, profiles=False, n_modes=120).V
+    v1 = brute_force_velocity(params, 200)
+    v2 = brute_force_velocity(params, 400)
+    v_rich = 2 * v2 - v1  # the brute force converges at first order (measured)
+    # extrapolation moves the brute force toward the spectral value by > 10x ...
+    assert abs(v_spec - v_rich) < abs(v_spec - v2) / 10
+    # ... and agrees with it on V - Vm to 1 % (second-order remainder)
+    assert abs(v_spec - v_rich) < 0.01 * abs(v_spec - params.vm)
+
+
+# ---------------------------------------------------------------------------
+# special cases of the paper
+# ---------------------------------------------------------------------------
+
+
+def test_static_case_vm_zero_gives_v_zero_and_f0():
+    p = PAPER.replace(vm=0.0)
+    w = cr.solve_traveling_wave(p)
+    assert w.V == 0.0
+    f0 = cr.static_traction(w.x, p.alpha, p.delta_v)
+    # spectral representation of sinh(x/alpha) with the auto resolution
+    np.testing.assert_allclose(w.f, f0, rtol=0, atol=1e-9 * np.max(np.abs(f0)))
+    # the paper's v = v_x - v0 vanishes: v_x is the lift v0 = alpha^2 f0
+    np.testing.assert_allclose(w.v, p.alpha**2 * f0, atol=1e-10)
+
+
+def test_static_displacement_is_gamma_u0_and_odd():
+    p = PAPER.replace(vm=0.0)
+    w = cr.solve_traveling_wave(p)
+    # even traction symmetry: f0 odd -> u odd
+    np.testing.assert_allclose(w.u, -w.u[::-1], atol=1e-12)
+    x = np.array([-0.5, 0.8])
+    f0 = lambda t: cr.static_traction(t, p.alpha, p.delta_v)
+    u0 = [integrate.quad(lambda t: cr.phi((xx - t) / p.epsilon) * f0(t), -1, 1, points=[xx],
+                         limit=400, epsabs=1e-13, epsrel=1e-12)[0] for xx in x]
+    np.testing.assert_allclose(w.displacement(x), p.gamma * np.array(u0), rtol=1e-8)
+
+
+def test_pure_treadmilling_gives_v_equal_vm_and_no_traction():
+    p = PAPER.replace(delta_v=0.0)
+    w = cr.solve_traveling_wave(p)
+    assert w.V == pytest.approx(p.vm, abs=1e-14)
+    assert np.max(np.abs(w.f)) < 1e-12
+    assert np.max(np.abs(w.u)) < 1e-12 and w.I < 1e-12
+
+
+def test_rigid_substrate_gives_v_equal_vm_and_f0():
+    p = PAPER.replace(gamma=0.0)
+    w = cr.solve_traveling_wave(p)
+    assert w.V == pytest.approx(p.vm, abs=1e-13)
+    f0 = cr.static_traction(w.x, p.alpha, p.delta_v)
+    np.testing.assert_allclose(w.f, f0, atol=1e-9 * np.max(np.abs(f0)))
+
+
+@pytest.mark.parametrize("alpha", [0.1, 0.5, 2.0])
+def test_small_gamma_slope_matches_the_paper_formula(alpha):
+    p = PAPER.replace(alpha=alpha)
+    v1 = cr.small_gamma_slope(p.epsilon, alpha, p.delta_v)
+    err = []
+    for g in (1e-4, 1e-6):
+        V = cr.solve_traveling_wave(p.replace(gamma=g), profiles=False, n_modes=120).V
+        err.append(abs((V - p.vm) / (g * p.vm) - v1))
+    # V = Vm + gamma V1 + O(gamma log gamma) (the edge exponent grows like gamma);
+    # at gamma = 1e-6 round-off on V - Vm (~1e-12 / 5e-7) dominates: 3e-5 relative
+    assert err[1] < 3e-5 * abs(v1)
+    assert err[1] < err[0]
+
+
+def test_small_gamma_slope_formula_is_the_quad_of_the_paper_integral():
+    eps, a = 0.2, 0.7
+    integrand = lambda x: np.arcsinh(eps / x) * (a * np.sinh(x / a) + (x - 2) * np.cosh(x / a))
+    ref = -1 / (4 * a**4 * np.sinh(1 / a) ** 2) * integrate.quad(integrand, 0, 2, epsrel=1e-13, limit=200)[0]
+    assert cr.small_gamma_slope(eps, a) == pytest.approx(ref, rel=1e-9)  # quad tolerance
+
+
+def test_small_gamma_slope_asymptotes():
+    eps = 0.2
+    small_a, large_a = 1e-3, 1e3
+    lo = cr.small_gamma_slope_asymptotes(eps, small_a)[0]
+    hi = cr.small_gamma_slope_asymptotes(eps, large_a)[1]
+    # next terms are O(alpha) and O(1/alpha^2) relative
+    assert cr.small_gamma_slope(eps, small_a) == pytest.approx(lo, rel=5e-3)
+    assert cr.small_gamma_slope(eps, large_a) == pytest.approx(hi, rel=1e-4)
+
+
+def test_gamma_infinity_tends_to_vm_plus_dv_over_4_for_large_eps():
+    for eps in (1e2, 1e3):
+        w = cr.solve_gamma_infinity(eps, delta_v=1.0, vm=1.5, profiles=False)
+        # R1 = O(1/eps^2) is what separates the limit from V = Vm + dV/4
+        assert abs(w.V - 1.75) < 1.0 / eps**2
+
+
+def test_gamma_infinity_traction_is_the_closed_form_jacobi_solution():
+    # -V PV int f~/(x'-x) = -dV x/2 + V - Vm solved by
+    # f~ = (1/(pi V)) [(V - Vm - dV/4) P0 - (dV/2) P1^(1/2,-1/2)] sqrt((1-x)/(1+x));
+    # the paper writes the coefficients without the 1/(pi V) factor.
+    w = cr.solve_gamma_infinity(1e4, delta_v=1.0, vm=1.5, profiles=False)
+    x = w.x
+    ref = -(1.0 / 2) / (math.pi * w.V) * (x + 0.5) * np.sqrt((1 - x) / (1 + x))
+    np.testing.assert_allclose(w.f, ref, rtol=1e-6, atol=1e-8)
+
+
+def test_large_gamma_approaches_the_gamma_infinity_limit():
+    v_inf = cr.solve_gamma_infinity(PAPER.epsilon, PAPER.delta_v, PAPER.vm, profiles=False).V
+    v_big = cr.solve_traveling_wave(PAPER.replace(gamma=1e4), profiles=False).V
+    # corrections are O(alpha^2/gamma) and O(1/gamma)
+    assert abs(v_big - v_inf) < 1e-3
+    assert abs(v_big - v_inf) < abs(cr.solve_traveling_wave(PAPER.replace(gamma=1e2), profiles=False).V - v_inf)
+
+
+def test_trailing_edge_exponent():
+    assert cr.trailing_edge_exponent(0.0, 1.0, 0.1) == 0.0
+    assert cr.trailing_edge_exponent(1e6, 1.0, 0.1) == pytest.approx(0.5, abs=1e-6)
+    th = cr.trailing_edge_exponent(0.02, 1.5, 0.1)
+    assert math.tan(math.pi * th) == pytest.approx(math.pi * 0.02 * 1.5 / 0.01, rel=1e-13)
+    assert cr.trailing_edge_exponent(0.02, -1.5, 0.1) == -th
+
+
+def test_traction_has_the_matched_edge_singularity():
+    w = cr.solve_traveling_wave(PAPER, profiles=False)
+    x = -1 + np.array([1e-6, 1e-8])
+    f = w.traction(x)
+    slope = np.log(f[1] / f[0]) / np.log(1e-8 / 1e-6)
+    assert slope == pytest.approx(-w.theta, abs=1e-3)  # (1+x)^-theta up to O(1+x) corrections
+
+
+# ---------------------------------------------------------------------------
+# the Jacobi identities the method rests on
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("theta", [0.1, 0.4663, -0.3])
+def test_cauchy_transform_of_weighted_jacobi_polynomials(theta):
+    # (1/pi) PV int w P_n^(t,-t)(s)/(s-x) ds = cot(pi t) w P_n(x) - P_n^(-t,t)(x)/sin(pi t)
+    x = 0.37
+    w = lambda s: (1 - s) ** theta * (1 + s) ** (-theta)
+    for n in (0, 1, 4):
+        g = lambda s: special.eval_jacobi(n, theta, -theta, s)
+        # PV by subtraction of the singular value
+        val = integrate.quad(lambda s: (w(s) * g(s) - w(x) * g(x)) / (s - x), -1, 1, points=[x],
+                             limit=400, epsabs=1e-12, epsrel=1e-12)[0]
+        val += w(x) * g(x) * math.log((1 - x) / (1 + x))
+        ref = (math.cos(math.pi * theta) * w(x) * g(x) - special.eval_jacobi(n, -theta, theta, x)) \
+            / math.sin(math.pi * theta)
+        assert val / math.pi == pytest.approx(ref, rel=1e-8, abs=1e-10)
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.3, -0.45])
+def test_exact_double_antiderivatives_of_the_kinked_r2_part(theta):
+    x = np.array([-0.9, 0.1, 0.95])
+    D = cr._antiderivatives2(5, theta, x)
+    for n in range(5):
+        for i, xx in enumerate(x):
+            ref = integrate.quad(lambda t: (xx - t) * (1 - t) ** theta * (1 + t) ** (-theta)
+                                 * special.eval_jacobi(n, theta, -theta, t), -1, xx,
+                                 limit=200, epsabs=1e-14, epsrel=1e-12)[0]
+            assert D[n, i] == pytest.approx(ref, rel=1e-10, abs=1e-13)
+
+
+# ---------------------------------------------------------------------------
+# accuracy and convergence
+# ---------------------------------------------------------------------------
+
+
+def test_matched_weight_converges_faster_than_the_fixed_square_root_weight():
+    ref = cr.solve_traveling_wave(PAPER, profiles=False, n_modes=260).V - PAPER.vm
+    err = {}
+    for weight in ("matched", "sqrt"):
+        err[weight] = [abs(cr.solve_traveling_wave(PAPER, profiles=False, n_modes=n, weight=weight).V
+                           - PAPER.vm - ref) for n in (20, 40, 80)]
+    m, s = err["matched"], err["sqrt"]
+    # measured rates: about N^-6 (matched) and N^-3.5 (sqrt); require N^-5 and
+    # at least a factor 20 at 80 modes
+    assert m[1] < m[0] / 2**5 and m[2] < m[1] / 2**5
+    assert m[2] < s[2] / 20
+    # the paper's point at 160 modes: 2e-9 relative on V - Vm (the floor is
+    # round-off, ~1e-12 on V, from the O(1/alpha^2) static traction)
+    v160 = cr.solve_traveling_wave(PAPER, profiles=False, n_modes=160).V - PAPER.vm
+    assert abs(v160 - ref) < 2e-9 * abs(ref)
+
+
+def test_displacement_satisfies_the_traveling_wave_relation_on_the_cell():
+    # alpha^2 f = v_x + V u' inside the cell; u from the independent quadrature
+    p = PAPER
+    w = cr.solve_traveling_wave(p, n_modes=120)
+    x = np.linspace(-0.9, 0.9, 7)
+    h = 1e-4
+    du = (-w.displacement(x + 2 * h) + 8 * w.displacement(x + h) - 8 * w.displacement(x - h)
+          + w.displacement(x - 2 * h)) / (12 * h)
+    vx = cr._actin_flow(p, w.V, w.theta, w.coefficients, x)
+    # 4th-order difference error ~ h^4 u^(5) and spectral error
+    np.testing.assert_allclose(w.V * du, p.alpha**2 * w.traction(x) - vx, atol=1e-8)
+
+
+def test_displacement_off_the_cell_is_continuous_and_decays():
+    w = cr.solve_traveling_wave(PAPER)
+    for edge in (-1.0, 1.0):
+        jumps = []
+        for d in (1e-6, 1e-12):
+            inner, outer = w.displacement(np.array([edge * (1 - d), edge * (1 + d)]))
+            jumps.append(abs(inner - outer))
+        # u is Holder continuous with exponent 1 -+ theta at the edges: the
+        # difference across the edge shrinks like d^(1/2) or faster
+        assert jumps[1] < jumps[0] * 1e-2 and jumps[1] < 1e-6
+    far = w.displacement(np.array([50.0, 100.0]))
+    # int f = 0: u ~ 1/x^2 far away
+    assert abs(far[1]) < abs(far[0]) / 3 and abs(far[0]) < 1e-4
+
+
+def test_traction_magnitude_and_work_match_quadrature():
+    w = cr.solve_traveling_wave(PAPER)
+    fx = lambda t: float(w.traction(np.array([t]))[0])
+    I_ref = integrate.quad(lambda t: abs(fx(t)), -1, 1, limit=400, epsabs=1e-11)[0]
+    assert w.I == pytest.approx(I_ref, rel=1e-7)
+    # W = int f u = -int F u' with F = int_-1^x f and V u' = alpha^2 f - v_x
+    x, wt = cr._graded_rule(-1.0, 1.0)
+    F = w.coefficients @ cr._antiderivatives1(len(w.coefficients), w.theta, x)
+    du = (PAPER.alpha**2 * w.traction(x) - cr._actin_flow(PAPER, w.V, w.theta, w.coefficients, x)) / w.V
+    assert w.W == pytest.approx(-np.sum(wt * F * du), rel=1e-8)
+
+
+def test_velocity_curve_matches_independent_solves_and_is_fast():
+    g = np.logspace(-3, 1, 60)
+    t0 = time.perf_counter()
+    c = cr.velocity_curve(PAPER, "gamma", g, n_modes=40)
+    elapsed = time.perf_counter() - t0
+    for k in (0, 27, 59):
+        v = cr.solve_traveling_wave(PAPER.replace(gamma=float(g[k])), profiles=False, n_modes=40).V
+        assert c.V[k] == pytest.approx(v, abs=1e-11)  # same discretisation, same root (xtol 1e-12)
+    assert elapsed < 5.0  # generous on a shared machine; the benchmark measures it
+
+
+def test_velocity_is_biphasic_in_gamma_at_the_paper_point():
+    g = np.logspace(-3, np.log10(0.05), 40)
+    V = cr.velocity_curve(PAPER, "gamma", g, n_modes=40).V
+    inner = np.arange(1, len(g) - 1)
+    maxima = inner[(V[inner] > V[inner - 1]) & (V[inner] > V[inner + 1])]
+    minima = inner[(V[inner] < V[inner - 1]) & (V[inner] < V[inner + 1])]
+    # the paper: a local maximum near gamma ~ 0.01-0.02, then a dip, then growth
+    assert len(maxima) == 1 and 0.005 < g[maxima[0]] < 0.03
+    assert len(minima) == 1 and g[minima[0]] > g[maxima[0]]
+    assert V[minima[0]] < V[maxima[0]] - 1e-4 and V[-1] > V[maxima[0]]
+
+
+def test_pole_of_the_constraint_is_not_taken_for_a_root():
+    # at gamma=2, alpha=0.5 the collocation operator is singular near V = 0.58:
+    # int f changes sign there through a pole; bisection on int f is fooled
+    p = PAPER.replace(gamma=2.0, alpha=0.5, vm=0.5)
+    prob = cr._Problem(p, 40, None)
+    pole = optimize.brentq(lambda V: np.linalg.slogdet(prob.system(V).A)[0], 0.5, 0.65)
+    g = lambda V: prob.constraint(V)[0]
+    assert g(pole - 1e-3) * g(pole + 1e-3) < 0
+    w = cr.solve_traveling_wave(p, profiles=False, n_modes=40)
+    assert abs(w.V - pole) > 0.05
+    assert abs(w.coefficients[0]) < 1e-10 and np.max(np.abs(w.coefficients)) < 1e3
+
+
+# ---------------------------------------------------------------------------
+# exponential kernel (appendix A)
+# ---------------------------------------------------------------------------
+
+
+def test_exponential_kernel_amplitude_matches_the_elastic_integral():
+    for eps in (0.05, 0.2, 3.0):
+        ref = integrate.quad(lambda x: cr.phi(x / eps), -1, 1, points=[0], limit=200)[0]
+        A = cr.exponential_kernel_amplitude(eps)
+        assert 2 * eps * A * (1 - math.exp(-1 / eps)) == pytest.approx(ref, rel=1e-10)
+
+
+def test_exponential_bvp_solves_the_integral_form_and_balances_forces():
+    p = PAPER.replace(gamma=0.05)
+    w = cr.solve_exponential_kernel(p, tol=1e-9)
+    A = cr.exponential_kernel_amplitude(p.epsilon)
+    for x in (-0.7, 0.3, 1.5):
+        val = p.gamma * integrate.quad(lambda t: A * math.exp(-abs(x - t) / p.epsilon) * w.traction(np.array(t)),
+                                       -1, 1, points=[x] if abs(x) < 1 else None, limit=400)[0]
+        # solve_bvp tolerance 1e-9 on the residual
+        assert w.displacement(np.array(x)) == pytest.approx(val, abs=1e-7)
+    assert abs(integrate.quad(lambda t: w.traction(np.array(t)), -1, 1, limit=400)[0]) < 1e-8
+
+
+def test_exponential_kernel_special_cases():
+    assert cr.solve_exponential_kernel(PAPER.replace(gamma=0.0)).V == pytest.approx(PAPER.vm, abs=1e-10)
+    assert cr.solve_exponential_kernel(PAPER.replace(delta_v=0.0)).V == pytest.approx(PAPER.vm, abs=1e-10)
+
+
+# ---------------------------------------------------------------------------
+# dimensional front end
+# ---------------------------------------------------------------------------
+
+
+def test_table1_inputs_give_their_dimensionless_numbers():
+    d = cr.DimensionalParameters()
+    q = d.to_dimensionless()
+    assert q.epsilon == pytest.approx(0.2)
+    assert q.alpha == pytest.approx(math.sqrt(0.016))  # 0.126, the table rounds to 0.1
+    assert q.gamma == pytest.approx(3 / (math.pi * 500))  # 0.0019, the table says 0.02
+    assert q.delta_v == 0.0 and q.vm == pytest.approx(0.8)  # v+ = v- = 0.2 um/s
+    assert d.velocity_scale_um_per_s == pytest.approx(0.25)
+    assert d.time_scale_s == pytest.approx(100.0)
+
+
+def test_invalid_parameters_are_rejected_with_their_name():
+    with pytest.raises(InputError, match="alpha"):
+        CrawlingParameters(alpha=0.0)
+    with pytest.raises(InputError, match="gamma"):
+        CrawlingParameters(gamma=-1.0)
+    with pytest.raises(InputError, match="young_modulus"):
+        cr.DimensionalParameters(young_modulus_kpa=-2.0)
+
+
+# ---------------------------------------------------------------------------
+# extremes: a finite result or a clear error, never NaN or a hang
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("change", [
+    dict(gamma=1e-8), dict(gamma=1e4), dict(alpha=1e-3), dict(alpha=1e3),
+    dict(epsilon=1e-3), dict(epsilon=1e3), dict(alpha=1e-3, gamma=1e4), dict(alpha=1e3, gamma=1e-8),
+])
+def test_extreme_parameters_give_a_finite_wave_or_a_clear_error(change):
+    p = PAPER.replace(**change)
+    t0 = time.perf_counter()
+    try:
+        w = cr.solve_traveling_wave(p, profiles=False)
+    except PipelineError as exc:
+        assert str(exc)  # names what is wrong
+    else:
+        assert np.isfinite(w.V) and np.all(np.isfinite(w.f)) and np.isfinite(w.I)
+        assert abs(w.V - p.vm) < 1.0
+    assert time.perf_counter() - t0 < 10.0
