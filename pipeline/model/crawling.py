@@ -836,7 +836,10 @@ def solve_traveling_wave(p: CrawlingParameters, *, v_guess: float | None = None,
     else:
         v0 = p.vm if v_guess is None else v_guess
     v_max = 50 * _scale(p) + abs(v0)
-    V = _bracket_and_solve(prob, float(v0), v_max, xtol)
+    if v0 == 0 and p.vm == 0:
+        V = 0.0  # exact: the static wave (f = f0, odd; int f = 0 by symmetry)
+    else:
+        V = _bracket_and_solve(prob, float(v0), v_max, xtol)
     _, c, s = prob.constraint(V)
     _check_resolution(p, c)
     logger.debug("V=%.15g in %d evaluations (N=%d, M=%d)", V, prob.evaluations,
