@@ -103,9 +103,9 @@ class SceneParams:
     bead_background_photons: float = 30.0  #: per pixel
     # actin
     actin_psf_sigma_um: float = 0.25
-    actin_diffuse_photons: float = 120.0  #: per pixel inside the cell
+    actin_diffuse_photons: float = 100.0  #: per pixel inside the cell
     speckle_density_per_um2: float = 1.5
-    speckle_photons: float = 400.0  #: integrated photons of a speckle at mid-life
+    speckle_photons: float = 1200.0  #: integrated photons of a speckle at mid-life
     speckle_lifetime_s: float = 60.0  #: mean lifetime (turnover) of a speckle
     actin_background_photons: float = 40.0
     cell_edge_um: float = 0.4  #: width of the smooth edge of the cell mask
@@ -254,15 +254,17 @@ def strip_kernel(X: np.ndarray, b: np.ndarray, track_width: float) -> tuple[np.n
 
 def _axial_nodes(
     p: np.ndarray, half_length: float, rule: tuple[np.ndarray, np.ndarray]
-) -> tuple[np.ndarray, np.ndarray]:
-    # Nodes s (N, 2M) and weights on [-h, h], graded toward p (one point per
-    # row) from both sides: the kernel is log-singular at s = p.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # Nodes s (N, 2M) on [-h, h] graded toward p (one point per row) from both
+    # sides (the kernel is log-singular at s = p), their offsets d = s - p
+    # computed directly (s - p in floating point collapses to 0 near p), and
+    # the weights.
     t, w = rule
     right = half_length - p
     left = p + half_length
-    s = np.concatenate([p[:, None] + right[:, None] * t, p[:, None] - left[:, None] * t], axis=1)
+    d = np.concatenate([right[:, None] * t, -left[:, None] * t], axis=1)
     ws = np.concatenate([right[:, None] * w, left[:, None] * w], axis=1)
-    return s, ws
+    return p[:, None] + d, d, ws
 
 
 def strip_displacement(
@@ -312,11 +314,11 @@ def strip_displacement(
     for i in range(0, a.size, chunk):
         aa, bb = a[i:i + chunk], b[i:i + chunk]
         p = np.clip(aa, -h, h)
-        s, ws = _axial_nodes(p, h, rule)
-        X = aa[:, None] - s
-        # A node can land exactly on the singular point only when p == a at an
-        # endpoint with a zero-length side (weight 0): keep it finite.
-        X = np.where(X == 0.0, 1e-300, X)
+        s, d, ws = _axial_nodes(p, h, rule)
+        X = (aa - p)[:, None] - d
+        # X is 0 only on a zero-length side (weight 0, a bead at a tip): keep
+        # the kernel finite there.
+        X = np.where(X == 0.0, h, X)
         kx, ky = strip_kernel(X, bb[:, None], track_width)
         tw = traction(s) * ws
         out_a[i:i + chunk] = pref * np.sum(tw * kx, axis=1)
@@ -342,19 +344,11 @@ def contact_displacement_1d(
     x = np.asarray(x, dtype=float)
     flat = x.ravel()
     p = np.clip(flat, -1.0, 1.0)
-    s, ws = _axial_nodes(p, 1.0, rule)
-    d = s - flat[:, None]
-    d = np.where(d == 0.0, 1e-300, d)
-    u = 0.5 * cell_length * np.sum(phi_kernel(d / epsilon, young_modulus_pa) * traction_norm(s) * ws, axis=1)
+    s, d, ws = _axial_nodes(p, 1.0, rule)
+    t = (p - flat)[:, None] + d  # x' - x
+    t = np.where(t == 0.0, 1.0, t)  # only on a zero-length side (weight 0)
+    u = 0.5 * cell_length * np.sum(phi_kernel(t / epsilon, young_modulus_pa) * traction_norm(s) * ws, axis=1)
     return u.reshape(x.shape)
-
-
-def _g_primitive(t: np.ndarray, eps: float) -> np.ndarray:
-    # Antiderivative of arcsinh(eps/|t|), odd, zero at 0.
-    at = np.abs(t)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        core = np.where(at > 0, at * np.arcsinh(eps / np.where(at > 0, at, 1.0)), 0.0)
-    return np.sign(t) * (core + eps * np.arcsinh(at / eps))
 
 
 @dataclass(frozen=True)
@@ -636,24 +630,27 @@ def _speckle_tracks(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Speckle positions (T, K, 2) px (reference frame) and amplitudes (T, K).
 
-    Speckles are born uniformly in the cell at a steady rate, live an
-    exponential lifetime (turnover keeps the density steady under a
-    converging flow), fade in and out as sin(pi age / life), and move with the
-    actin: ds/dt = v(2 (s - c(t)) / L) along the axis (RK4 on a fine clock).
+    Speckles appear uniformly in the cell at a steady rate (``density``
+    alive on average), live an exponential lifetime (turnover keeps the
+    density steady under a converging flow), fade in and out as
+    sin(pi age / life), and move with the actin: ds/dt = v(2 (s - c(t)) / L)
+    along the axis (RK4 on a fine clock starting at the first frame).
     Amplitude 0 and NaN position: not alive at that frame.
     """
     p = params.pixel_size_um
     L = params.cell_length_um
     tau = params.speckle_lifetime_s
     area = L * params.track_width_um
-    t0 = times[0] - 5.0 * tau  # start early enough to reach the steady state
-    t1 = times[-1]
-    n = rng.poisson(params.speckle_density_per_um2 * area / tau * (t1 - t0))
-    birth = rng.uniform(t0, t1, n)
-    life = rng.exponential(tau, n)
-    keep = birth + life > times[0]
-    birth, life = birth[keep], life[keep]
-    n = len(birth)
+    t0, t1 = times[0], times[-1]
+    # steady state without a pre-roll: the speckles alive at t0 (ages and
+    # remaining lives both exponential, lifetimes being memoryless) plus the
+    # births during the sequence
+    n0 = rng.poisson(params.speckle_density_per_um2 * area)
+    n1 = rng.poisson(params.speckle_density_per_um2 * area / tau * (t1 - t0))
+    age0 = rng.exponential(tau, n0)
+    birth = np.concatenate([t0 - age0, rng.uniform(t0, t1, n1)])
+    life = np.concatenate([age0 + rng.exponential(tau, n0), rng.exponential(tau, n1)])
+    n = n0 + n1
     death = birth + life
     e, nrm = _axis_frame(params.angle_deg)
     V = params.cell_speed_um_per_s
@@ -666,6 +663,7 @@ def _speckle_tracks(
     out_amp = np.zeros((len(times), n))
     dt = min(0.5, params.frame_interval_s / 4)
     clock = np.unique(np.concatenate([np.arange(t0, t1, dt), times]))
+    # the initial population starts at t0 (uniform in the cell)
     frame_of = {float(t): i for i, t in enumerate(times)}
 
     def vel(s_, t_):
@@ -684,7 +682,7 @@ def _speckle_tracks(
             k4 = vel(y + h * k3, t)
             s[move] = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         born = ~started & (birth <= t)
-        s[born] = V * t + 0.5 * L * x_birth[born]
+        s[born] = V * t + 0.5 * L * x_birth[born]  # t: the clock time of appearance
         started |= born
         prev = t
         i = frame_of.get(float(t))
@@ -850,7 +848,7 @@ PRESETS: dict[str, Preset] = {
         base=dict(pixel_size_um=0.3, shape_yx=(128, 224), n_frames=4, bead_density_per_um2=0.5,
                   bead_psf_sigma_um=0.25, actin_psf_sigma_um=0.3, speckle_lifetime_s=30.0),
         conditions={"5kPa": 5.0, "28kPa": 28.0}, n_sequences=1, length_um=(40.0, 44.0),
-        track_widths_um=(8.0,), angle_deg=(-8.0, 8.0), xi_pa_s_per_m=(1e10, 3e10),
+        track_widths_um=(8.0, 10.0), angle_deg=(-8.0, 8.0), xi_pa_s_per_m=(1e10, 3e10),
         edge_margin_um=3.0,
     ),
     "high-snr": Preset(
@@ -1144,7 +1142,8 @@ def write_experiment(
             seq = make_sequence(params, rng)
             folder = out_dir / cname / sname
             folder.mkdir(parents=True, exist_ok=True)
-            opts = dict(compression="zlib", compressionargs={"level": 6})
+            # minisblack: a (3, Y, X) stack is 3 frames, not an RGB image
+            opts = dict(compression="zlib", compressionargs={"level": 6}, photometric="minisblack")
             tifffile.imwrite(folder / "actin.tif", seq.actin, **opts)
             tifffile.imwrite(folder / "beads.tif", seq.beads, **opts)
             tifffile.imwrite(folder / "beads_rest.tif", seq.rest, **opts)
