@@ -1,0 +1,339 @@
+"""Speed against accuracy of the whole pipeline, per preset, on data with a known answer.
+
+Run from the repository root (not part of the test suite)::
+
+    python workflows/benchmark.py                 # the grid, all presets; rewrites the README table
+    python workflows/benchmark.py --quick         # a smaller grid, for a look
+    python workflows/benchmark.py --scaling       # time and memory against frame size, frames, sequences
+
+What it does:
+
+1. writes synthetic experiments (``pipeline.synth``) over a grid of noise
+   (photons), displacement size (xi) and eps (track width), several seeds each;
+2. analyses every sequence with each preset *and* a plain baseline (whole-frame
+   registration, single-pass OpenPIV, trackpy's centroid defaults), all in this
+   one process, so that time ratios against the baseline hold on a noisy
+   machine;
+3. compares with the truth: relative error of xi and of v1, rms error of the
+   bead displacements under the cell (um) and of the axial flow (um/s);
+4. writes ``workflows/benchmark/results.csv``, ``summary.md`` and
+   ``front.png`` (time against xi error), and rewrites the table of the
+   README's "Speed and accuracy" section between its markers.
+
+Time is the wall time of :func:`pipeline.run.analyse_sequence` (loading and
+figures excluded: they cost the same for every preset), median over repeats;
+peak memory is the traced peak of numpy allocations (tracemalloc) of one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import logging
+import os
+import resource
+import subprocess
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.spatial import cKDTree
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from pipeline import synth  # noqa: E402
+from pipeline.config import PRESETS, apply_overrides, preset  # noqa: E402
+from pipeline.errors import PipelineError  # noqa: E402
+from pipeline.io import load_experiment, load_sequence  # noqa: E402
+from pipeline.run import Timer, analyse_sequence  # noqa: E402
+
+log = logging.getLogger("benchmark")
+
+#: The plain baseline every preset is compared with: what a user gets from
+#: the libraries' defaults.
+BASELINE = {
+    "registration": {"method": "whole-frame", "refine_with_beads": False},
+    "beads": {"refine": "centroid"},
+    "piv": {"method": "openpiv", "windows": (32,), "highpass_px": None, "edge_margin_px": 0.0},
+    "fit": {"n_bootstrap": 50},
+}
+#: Size of the benchmark scenes: a realistic pixel size on a field that
+#: holds a 40-60 um cell with room around it.
+SCENE = dict(pixel_size_um=0.2, shape_yx=(320, 384), n_frames=15)
+GRID = {
+    "noise": {"default": {}, "low-light": dict(bead_photons=600.0, actin_diffuse_photons=40.0,
+                                               speckle_photons=130.0, read_noise_e=4.0)},
+    "displacement": {"small": dict(xi_pa_s_per_m=4e9), "large": dict(xi_pa_s_per_m=2.5e10)},
+    "eps": {"0.2": dict(track_width_um=5.0), "0.5": dict(track_width_um=12.5)},
+}
+QUICK_GRID = {k: dict(itertools.islice(v.items(), 1)) for k, v in GRID.items()} | {
+    "displacement": GRID["displacement"]}
+
+
+def make_scenes(folder: Path, grid: dict, seeds: list[int]) -> list[dict]:
+    """Write one single-sequence experiment per grid point and seed."""
+    scenes = []
+    for combo in itertools.product(*[list(v.items()) for v in grid.values()]):
+        labels = dict(zip(grid, [name for name, _ in combo]))
+        overrides = {**SCENE}
+        for _, values in combo:
+            overrides.update(values)
+        for seed in seeds:
+            name = "_".join(f"{k}-{v}" for k, v in labels.items()) + f"_s{seed}"
+            exp = folder / name
+            if not (exp / "experiment.toml").exists():
+                synth.write_experiment(exp, seed=seed, preset="default", conditions={"E8kPa": 8.0},
+                                       n_sequences=1, cell_length_um=50.0, angle_deg=15.0 + 40 * seed,
+                                       **overrides)
+            scenes.append({"path": exp, "seed": seed, **labels})
+    return scenes
+
+
+def truth_of(exp: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
+    truth = json.loads((synth.truth_dir(exp) / "truth.json").read_text())
+    (cond,) = truth["conditions"]
+    (seq,) = truth["conditions"][cond]["sequences"]
+    t = truth["conditions"][cond]["sequences"][seq]
+    folder = synth.truth_dir(exp) / cond / seq
+    return t, pd.read_csv(folder / "beads.csv"), pd.read_csv(folder / "profiles.csv")
+
+
+def errors(analysis, truth: dict, true_beads: pd.DataFrame, profile: pd.DataFrame) -> dict:
+    """Errors of one analysis against the truth."""
+    row = analysis.row
+    out = {
+        "xi_rel_err": row["xi_pa_s_per_m"] / truth["xi_pa_s_per_m"] - 1,
+        "xi_m0_rel_err": row["xi_m0_pa_s_per_m"] / truth["xi_pa_s_per_m"] - 1,
+        "v1_rel_err": row["v1_um_per_s"] / truth["v1_fit_um_per_s"] - 1,
+        "length_rel_err": row["cell_length_um"] / truth["cell_length_um"] - 1,
+        "model": row["model"],
+    }
+    # bead displacements: measured beads matched to true beads by rest position
+    meas = analysis.beads
+    under = set(analysis.points["bead"].unique())
+    meas = meas[meas["bead"].isin(under)]
+    t0 = true_beads[true_beads["frame"] == 0]
+    tree = cKDTree(t0[["x_rest_px", "y_rest_px"]].to_numpy())
+    dist, idx = tree.query(meas[["x_px", "y_px"]].to_numpy())
+    ok = dist < 0.5
+    true_id = t0["bead"].to_numpy()[idx[ok]]
+    m = meas[ok].assign(true_bead=true_id)
+    joined = m.merge(true_beads, left_on=["true_bead", "frame"], right_on=["bead", "frame"], suffixes=("", "_t"))
+    out["bead_rms_err_um"] = float(np.sqrt(np.mean((joined["dx_um"] - joined["dx_um_t"]) ** 2
+                                                   + (joined["dy_um"] - joined["dy_um_t"]) ** 2)))
+    out["bead_median_um"] = float(np.median(np.hypot(joined["dx_um_t"], joined["dy_um_t"]))) if len(joined) else np.nan
+    # flow: measured axial samples against the true profile at the same x
+    prof = profile.dropna(subset=["v_um_per_s"])
+    v_true = np.interp(analysis.flow["x"], prof["x_norm"], prof["v_um_per_s"])
+    out["flow_rms_err_um_per_s"] = float(np.sqrt(np.mean((analysis.flow["v_um_per_s"] - v_true) ** 2)))
+    return out
+
+
+def settings_for(name: str):
+    if name == "baseline":
+        return apply_overrides(preset("balanced"), BASELINE, where="baseline")
+    return preset(name)
+
+
+def bench(scenes: list[dict], presets: list[str], repeats: int) -> pd.DataFrame:
+    rows = []
+    for scene in scenes:
+        exp = load_experiment(scene["path"])
+        (info,) = exp.sequences
+        data = load_sequence(info)
+        truth, true_beads, profile = truth_of(scene["path"])
+        for name in presets:
+            settings = settings_for(name)
+            times, analysis, failure = [], None, None
+            for rep in range(repeats):
+                timer = Timer()
+                if rep == 0:
+                    tracemalloc.start()
+                start = time.perf_counter()
+                try:
+                    analysis = analyse_sequence(data, info.acquisition, settings, timer)
+                except PipelineError as exc:
+                    failure = str(exc)
+                times.append(time.perf_counter() - start)
+                if rep == 0:
+                    peak = tracemalloc.get_traced_memory()[1]
+                    tracemalloc.stop()
+                    stages = dict(timer.seconds)
+                if failure:
+                    break
+            row = {**{k: v for k, v in scene.items() if k != "path"}, "preset": name,
+                   "seconds": float(np.median(times)), "peak_mb": peak / 2**20,
+                   **{f"t_{k}": v for k, v in stages.items()}}
+            if failure:
+                row["failure"] = failure
+            else:
+                row.update(errors(analysis, truth, true_beads, profile))
+            log.info("%s %s: %.2f s, xi err %s", scene["path"].name, name, row["seconds"],
+                     f"{row.get('xi_rel_err', float('nan')):+.3f}")
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def summarise(results: pd.DataFrame) -> pd.DataFrame:
+    """Per preset: medians over scenes and repeats, and ratios to the baseline."""
+    df = results.copy()
+    for col in ("xi_rel_err", "v1_rel_err", "xi_m0_rel_err"):
+        df[f"abs_{col}"] = df[col].abs()
+    base = df[df["preset"] == "baseline"].set_index(["path_name"])
+    out = []
+    for name, g in df.groupby("preset", sort=False):
+        gi = g.set_index("path_name")
+        ratio = (gi["seconds"] / base["seconds"].reindex(gi.index)).median()
+        out.append({
+            "preset": name,
+            "seconds_per_sequence": g["seconds"].median(),
+            "time_vs_baseline": ratio,
+            "peak_mb": g["peak_mb"].median(),
+            "xi_abs_rel_err_median": g["abs_xi_rel_err"].median(),
+            "xi_abs_rel_err_p90": g["abs_xi_rel_err"].quantile(0.9),
+            "v1_abs_rel_err_median": g["abs_v1_rel_err"].median(),
+            "bead_rms_err_um": g["bead_rms_err_um"].median(),
+            "flow_rms_err_um_per_s": g["flow_rms_err_um_per_s"].median(),
+            "failed": int(g["failure"].notna().sum()) if "failure" in g else 0,
+            "n": len(g),
+        })
+    return pd.DataFrame(out)
+
+
+def by_scene(results: pd.DataFrame) -> pd.DataFrame:
+    """|xi error| of each preset per grid cell: where the data, not the method, limit accuracy."""
+    df = results.assign(abs_xi=results["xi_rel_err"].abs())
+    return df.pivot_table(index=["noise", "displacement", "eps"], columns="preset", values="abs_xi",
+                          aggfunc="median")
+
+
+def markdown(table: pd.DataFrame, floatfmt: dict | None = None) -> str:
+    cols = list(table.columns)
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, r in table.iterrows():
+        cells = []
+        for c in cols:
+            v = r[c]
+            cells.append(f"{v:.3g}" if isinstance(v, float) else str(v))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def plot_front(summary: pd.DataFrame, results: pd.DataFrame, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, g in results.groupby("preset", sort=False):
+        ax.scatter(g["seconds"], g["xi_rel_err"].abs() * 100, alpha=0.35, s=14)
+        s = summary[summary["preset"] == name].iloc[0]
+        ax.scatter(s["seconds_per_sequence"], s["xi_abs_rel_err_median"] * 100, s=90, marker="D",
+                   edgecolor="k", label=name)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("time per sequence (s)")
+    ax.set_ylabel("|xi error| (%)")
+    ax.legend(title="preset (median: diamond)", fontsize=8)
+    ax.set_title("speed against accuracy on the synthetic grid", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def rewrite_readme(text: str) -> None:
+    readme = ROOT / "README.md"
+    content = readme.read_text()
+    start, end = "<!-- benchmark-table:start -->", "<!-- benchmark-table:end -->"
+    if start not in content or end not in content:
+        log.warning("README has no benchmark markers; table not written there")
+        return
+    head, rest = content.split(start, 1)
+    _, tail = rest.split(end, 1)
+    readme.write_text(head + start + "\n" + text + "\n" + end + tail)
+
+
+# --- scaling ------------------------------------------------------------------------------------------
+
+def _child_run(exp: Path, jobs: int) -> tuple[float, float]:
+    """Wall time and peak RSS (MB) of one `pipeline run` in a child process."""
+    start = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(exp), "-q", "--jobs", str(jobs),
+                             "--out", str(exp.parent / (exp.name + ".results"))],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    return wall, usage.ru_maxrss / 1024  # ru_maxrss is in kB on Linux
+
+
+def scaling(folder: Path) -> pd.DataFrame:
+    rows = []
+    # the same 77 um field (a 50 um cell with room) sampled on more pixels
+    cases = [("frame size", dict(shape_yx=(n, n), pixel_size_um=round(76.8 / n, 5)), 1, 1)
+             for n in (256, 512, 1024, 2048)]
+    cases += [("frames", dict(shape_yx=(320, 384), n_frames=t), 1, 1) for t in (5, 10, 15)]
+    cases += [("sequences", dict(shape_yx=(320, 384)), n, j) for n in (1, 2, 4) for j in (1, 2)]
+    for what, overrides, n_seq, jobs in cases:
+        name = f"{what.replace(' ', '_')}_" + "_".join(f"{k}{v}" for k, v in overrides.items()) + f"_n{n_seq}"
+        exp = folder / name.replace("(", "").replace(")", "").replace(", ", "x")
+        if not (exp / "experiment.toml").exists():
+            synth.write_experiment(exp, seed=1, preset="default", conditions={"E8kPa": 8.0},
+                                   n_sequences=n_seq, cell_length_um=50.0, angle_deg=20.0, **overrides)
+        wall, rss = _child_run(exp, jobs)
+        rows.append({"what": what, **{k: str(v) for k, v in overrides.items()}, "sequences": n_seq, "jobs": jobs,
+                     "wall_s": wall, "peak_rss_mb": rss})
+        log.info("%s: %.1f s, %.0f MB", exp.name, wall, rss)
+    return pd.DataFrame(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller grid, 1 seed, 1 repeat")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--presets", default="baseline," + ",".join(PRESETS))
+    parser.add_argument("--data", type=Path, default=Path("/tmp/pipeline-benchmark"),
+                        help="where the synthetic scenes are written (reused if present)")
+    parser.add_argument("--out", type=Path, default=ROOT / "workflows" / "benchmark")
+    parser.add_argument("--scaling", action="store_true", help="run the scaling study instead")
+    parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    logging.getLogger("pipeline").setLevel(logging.WARNING)
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.scaling:
+        table = scaling(args.data / "scaling")
+        table.to_csv(args.out / "scaling.csv", index=False)
+        print(markdown(table))
+        return
+    grid = QUICK_GRID if args.quick else GRID
+    seeds = list(range(1 if args.quick else args.seeds))
+    repeats = 1 if args.quick else args.repeats
+    scenes = make_scenes(args.data / "grid", grid, seeds)
+    results = bench(scenes, args.presets.split(","), repeats)
+    results.insert(0, "path_name", [f"{r.noise}_{r.displacement}_{r.eps}_{r.seed}" for r in results.itertuples()])
+    results.to_csv(args.out / "results.csv", index=False)
+    summary = summarise(results)
+    table = markdown(summary)
+    cells = by_scene(results)
+    cell_table = markdown(cells.reset_index())
+    (args.out / "summary.md").write_text(f"{table}\n\n|xi error| per grid cell (median over seeds):\n\n{cell_table}\n")
+    plot_front(summary, results, args.out / "front.png")
+    print(table)
+    print()
+    print(cell_table)
+    if not args.no_readme:
+        machine = f"{os.cpu_count()} cores, {resource.getpagesize()} B pages"
+        rewrite_readme(f"{table}\n\n*{len(scenes)} scenes x {repeats} repeats; medians; measured "
+                       f"{time.strftime('%Y-%m-%d')} on {machine}. Per grid cell: "
+                       f"`workflows/benchmark/summary.md`.*")
+
+
+if __name__ == "__main__":
+    main()
