@@ -19,6 +19,7 @@ from pipeline.model.contact import (
     phi_inf,
     segment_m0,
     static_displacement,
+    static_displacement_at,
 )
 
 E = 8e3  # Pa
@@ -205,6 +206,37 @@ def test_exact_static_displacement_is_x_m0_plus_m1_and_the_printed_form_overpred
     # least squares on uniformly spread beads: xi from the printed form = 0.652 xi (35 % low)
     xi_ratio = (u_m0 @ u) / (u_m0 @ u_m0)
     assert xi_ratio == pytest.approx(0.652, abs=0.002)
+
+
+def test_pointwise_displacement_is_the_boussinesq_cerruti_strip_field():
+    """u(x, y) against nested adaptive quadrature of G_xx over the loaded strip."""
+    L, delta, xi, v1 = 50e-6, 5e-6, 1e10, -0.05e-6
+
+    for x0, y0 in [(0.3, 0.0), (0.8, 2.0e-6), (-0.5, 4e-6), (1.3, -1e-6), (0.2, 20e-6)]:
+        s0 = x0 * L / 2
+
+        def inner(sp):  # int over y' of G_xx, times the traction at s'
+            X = s0 - sp
+            f = lambda yp: (2 * X * X + (y0 - yp) ** 2) / (X * X + (y0 - yp) ** 2) ** 1.5  # noqa: E731
+            pts = [y0] if abs(y0) < delta / 2 else None
+            return quad(f, -delta / 2, delta / 2, points=pts, epsabs=0, epsrel=1e-12, limit=200)[0] * xi * v1 * 2 * sp / L
+
+        pts = [s0] if abs(s0) < L / 2 else None
+        ref = 3 / (4 * np.pi * E) * quad(inner, -L / 2, L / 2, points=pts, epsabs=0, epsrel=1e-10, limit=400)[0]
+        got = static_displacement_at(x0, y0, v1, xi, L, delta, E)
+        assert got == pytest.approx(ref, rel=1e-7), (x0, y0)  # nested quad of a log-singular field
+
+
+def test_pointwise_displacement_averages_to_the_width_averaged_model():
+    L, delta, xi, v1 = 50e-6, 5e-6, 1e10, -0.05e-6
+    for x0 in [0.3, 0.9, 1 - 1e-6, 1.2]:
+        avg = quad(lambda y: static_displacement_at(x0, y, v1, xi, L, delta, E), -delta / 2, delta / 2,
+                   epsabs=0, epsrel=1e-13, limit=400)[0] / delta
+        assert avg == pytest.approx(static_displacement(x0, v1, xi, L, delta, E), rel=1e-12)
+    # beads on the centreline move more than the width average (eps = 0.2)
+    x = np.linspace(0.01, 0.9, 90)
+    ratio = static_displacement_at(x, 0.0, v1, xi, L, delta, E) / static_displacement(x, v1, xi, L, delta, E)
+    assert 1.05 < np.median(ratio) < 1.12
 
 
 def test_static_displacement_sign_follows_the_flow():

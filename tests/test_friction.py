@@ -200,3 +200,16 @@ def test_bootstrap_includes_the_flow_uncertainty_when_piv_samples_are_given():
     # the slope's ~5 % standard error now dominates the width of the interval
     assert (both.xi_high - both.xi_low) > 5 * (beads_only.xi_high - beads_only.xi_low)
     assert both.xi_low < XI < both.xi_high
+
+
+def test_beads_at_known_transverse_positions_are_fitted_without_bias():
+    from pipeline.model.contact import static_displacement_at
+
+    rng = np.random.default_rng(10)
+    x = rng.uniform(-1, 1, 600)
+    y = rng.uniform(-0.2, 0.2, 600) * DELTA  # near the centreline only
+    u = static_displacement_at(x, y, V1, XI, L, DELTA, E)
+    averaged = fit_friction(x, u, V1, L, DELTA, E)
+    pointwise = fit_friction(x, u, V1, L, DELTA, E, y=y)
+    assert averaged.xi / XI > 1.05  # the width-averaged kernel over-estimates xi here
+    assert pointwise.xi == pytest.approx(XI, rel=1e-10)

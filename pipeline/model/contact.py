@@ -52,6 +52,7 @@ __all__ = [
     "segment_m0",
     "prefactor",
     "static_displacement",
+    "static_displacement_at",
     "flow_integral",
     "flow_displacement",
     "MotileProblem",
@@ -335,6 +336,54 @@ def static_displacement(x, v1, xi, length_m, track_width_m, young_modulus_pa, fo
         x = np.asarray(x, dtype=float)
         return k * x * m0(x, eps)
     raise ValueError(f"form must be 'exact' or 'm0', got {form!r}")
+
+
+def _lateral_moment(x, t):
+    """``P(x, t) = int_{-1}^{1} x' A(x - x', t) dx'`` with
+    ``A(X, t) = sign(t) arcsinh(|t|/|X|) + t / sqrt(X^2 + t^2)``, the
+    ``t``-antiderivative of the surface ``G_xx`` integrated over the loaded
+    width (normalised lengths)."""
+    x, t = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(t, dtype=float))
+    at = np.where(t != 0, np.abs(t), 1.0)
+    ax = np.abs(x)
+    inside = ax <= 1.0
+    a = np.where(inside, 1.0 - ax, ax - 1.0)
+    b = 1.0 + ax
+    ra, rb = np.hypot(a, at), np.hypot(b, at)
+    # int x'/sqrt((x'-x)^2 + t^2) dx' = [R(s)]_{-1-x}^{1-x} + x [arcsinh(s/t)]_{-1-x}^{1-x}
+    asum = np.where(inside, _asinh_ratio(a, at) + _asinh_ratio(b, at), _asinh_ratio(4.0 * ax, b * ra + a * rb))
+    q = np.sign(x) * (ax * asum - 4.0 * ax / (ra + rb))
+    out = np.sign(t) * first_moment(x, at) + t * q
+    return np.where(t != 0, out, 0.0)
+
+
+def static_displacement_at(x, y_m, v1, xi, length_m, track_width_m, young_modulus_pa):
+    """Axial surface displacement (m) at a point ``(x, y)``, not width-averaged.
+
+    Boussinesq-Cerruti field of the strip traction ``T = xi v1 x'`` over
+    ``|x'| <= 1``, ``|y'| <= delta/2``: integrating ``G_xx`` over the width in
+    closed form leaves moments of ``arcsch`` with ``eps`` replaced by
+    ``tau_pm = (2 y +- delta) / L``::
+
+        u(x, y) = 3 L xi v1 / (8 pi E_s) [P(x, tau_+) - P(x, tau_-)]
+
+    whose average over ``|y| <= delta/2`` is :func:`static_displacement`.  Use
+    it for beads off the track or at known transverse positions (beads on the
+    centreline move ~9 % more than the width average at ``eps = 0.2``).
+
+    Parameters
+    ----------
+    x : array_like
+        Normalised axial position.
+    y_m : array_like
+        Transverse offset from the track axis (m).
+    v1, xi, length_m, track_width_m, young_modulus_pa : float
+        As in :func:`static_displacement`.
+    """
+    tau_p = (2.0 * np.asarray(y_m, dtype=float) + track_width_m) / length_m
+    tau_m = (2.0 * np.asarray(y_m, dtype=float) - track_width_m) / length_m
+    k = 3.0 * length_m * xi * v1 / (8.0 * np.pi * young_modulus_pa)
+    return k * (_lateral_moment(x, tau_p) - _lateral_moment(x, tau_m))
 
 
 def _panels(ell, e0, n):

@@ -364,6 +364,7 @@ def fit_friction(
     cell_speed=0.0,
     groups=None,
     flow_groups=None,
+    y=None,
     substrate_speed=None,
     settings: FitSettings = FitSettings(),
 ) -> FrictionFit:
@@ -395,6 +396,12 @@ def fit_friction(
         Frame-pair index of each PIV sample: the bootstrap resamples the PIV
         samples too (by frame pair if given, else one by one), so that the
         interval includes the uncertainty of the flow.
+    y : array_like, optional
+        Transverse offset of each bead from the track axis (m).  Given, the
+        static model is the point-wise Boussinesq-Cerruti field of the strip
+        (:func:`pipeline.model.contact.static_displacement_at`) instead of
+        its width average, so beads off the track or unevenly spread across
+        it are modelled without bias (the motile model stays width-averaged).
     substrate_speed : float, optional
         Measured rms substrate velocity under the cell (m/s), for
         :func:`choose_model`.
@@ -422,7 +429,15 @@ def fit_friction(
     v1 = float(v1)
 
     # static fits (exact and paper's form): u = xi * basis
-    basis = pref * v1 * contact.first_moment(x, eps)
+    if y is None:
+        basis = pref * v1 * contact.first_moment(x, eps)
+    else:
+        y = np.asarray(y, dtype=float).ravel()
+        if y.size != x_all.size:
+            raise AnalysisError(f"fit of xi: {y.size} transverse offsets for {x_all.size} displacements")
+        if not np.all(np.isfinite(y[ok])):
+            raise AnalysisError("fit of xi: non-finite transverse offsets y")
+        basis = contact.static_displacement_at(x, y[ok], v1, 1.0, length_m, track_width_m, young_modulus_pa)
     basis_m0 = pref * v1 * x * contact.m0(x, eps)
     if v1 != 0:
         xi_static = _static_ls(basis, u, gidx, settings)
