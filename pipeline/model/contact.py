@@ -67,6 +67,8 @@ _FAR = 2.0
 #: is at least 1 away from [0, 1] (Bernstein ellipse rho >= 5.8), so the error
 #: is below rho**(-2n) ~ 1e-30.
 _N_FAR = 20
+#: Points per block in the quadratures (bounds memory to ~10 MB per array).
+_CHUNK = 4096
 
 
 # --------------------------------------------------------------------------
@@ -434,6 +436,10 @@ def flow_integral(x, flow: Callable[[np.ndarray], np.ndarray], eps, n_quad=20):
     x = np.asarray(x, dtype=float)
     shape = x.shape
     x = x.ravel()
+    if x.size > _CHUNK:  # bound the (points x nodes) temporaries
+        return np.concatenate(
+            [flow_integral(x[i:i + _CHUNK], flow, eps, n_quad) for i in range(0, x.size, _CHUNK)]
+        ).reshape(shape)
     xc = np.clip(x, -1.0, 1.0)
     dist0 = np.abs(x - xc)
     # subtract v(x_c) only where the kernel is (nearly) singular: far away the
@@ -538,7 +544,10 @@ class MotileProblem:
         diff = (np.eye(len(nodes), k=1) - np.eye(len(nodes)))[:-1] / h[:, None]
 
         def advect(xs):
-            return segment_m0(left[None, :], right[None, :], xs[:, None], eps) @ diff
+            return np.concatenate(
+                [segment_m0(left[None, :], right[None, :], xs[i:i + _CHUNK, None], eps) @ diff
+                 for i in range(0, max(xs.size, 1), _CHUNK)]
+            )
 
         return cls(
             eps=eps,
