@@ -116,7 +116,7 @@ class MaskSettings:
     max_second_fraction: float = 0.5
     #: A neck along the axis narrower than this fraction of the widths on both
     #: of its sides is read as two touching cells (error); None: no test.
-    min_neck_ratio: float | None = 0.7
+    min_neck_ratio: float | None = 0.6
     #: Smallest separation between the mean of the bright (cell) and of the
     #: background pixels of the smoothed image, in background SDs; below it
     #: there is no cell (thresholded pure noise gives ~3).

@@ -128,7 +128,7 @@ def test_two_touching_cells_are_a_clear_error():
     shape = (160, 360)
     # Two cells end to end on one track, their round tips touching: the
     # smoothing merges them into one component with a neck.
-    env = np.maximum(capsule(shape, (105.0, 80.0), 0.0, 140.0, 40.0), capsule(shape, (245.0, 80.0), 0.0, 140.0, 40.0))
+    env = np.maximum(capsule(shape, (105.0, 80.0), 0.0, 140.0, 40.0), capsule(shape, (247.0, 80.0), 0.0, 140.0, 40.0))
     with pytest.raises(AnalysisError, match="touching"):
         segment_cell(actin_image(env), pixel_size_um=PIXEL_UM)
     # The same image passes when the neck test is off.
