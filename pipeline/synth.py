@@ -381,7 +381,7 @@ def solve_traveling_wave_traction(
     speed: float,
     epsilon: float,
     young_modulus_pa: float,
-    n_cells: int = 400,
+    n_cells: int = 800,
 ) -> TravelingWaveTraction:
     """Traction of a traveling-wave (steadily translating) cell.
 
@@ -392,6 +392,9 @@ def solve_traveling_wave_traction(
     traveling-wave equation u + (xi L/2) int phi Du/Dt = (xi L/2) int phi v,
     written for the traction). Solved by collocation at the midpoints of a
     piecewise-constant T, for which (K[T])' is exact in closed form.
+    Independent of :mod:`pipeline.model.contact` on purpose (the truth must
+    not share code with the estimator it tests); the two agree to ~3e-4 at
+    800 cells (tests/test_synth.py).
 
     Parameters
     ----------
@@ -868,9 +871,10 @@ PRESETS: dict[str, Preset] = {
         conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
     ),
     "motile": Preset(
-        "As default with the cell translating at 0.01-0.03 um/s (traveling-wave substrate field).",
+        "As default with the cell translating at 0.02-0.05 um/s (traveling-wave substrate field) and "
+        "xi 1e10-3e10 Pa s/m, so that xi V / E (the size of the motile correction) reaches 0.1-0.3 at 5 kPa.",
         base={}, conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
-        cell_speed_um_per_s=(0.01, 0.03),
+        cell_speed_um_per_s=(0.02, 0.05), xi_pa_s_per_m=(1e10, 3e10),
     ),
 }
 

@@ -203,6 +203,22 @@ def test_traveling_wave_traction_satisfies_friction_law_with_substrate_velocity(
     assert abs(tw.traction_pa[0]) > 1.3 * abs(static[0]) and abs(tw.traction_pa[-1]) < 0.8 * abs(static[-1])
 
 
+def test_traveling_wave_agrees_with_the_pipeline_s_independent_motile_solver():
+    contact = pytest.importorskip("pipeline.model.contact")
+    L, delta, V = L_M, 13e-6, 0.03e-6
+    v = _linear(-0.05e-6)
+    x = np.array([-1.5, -1.0, -0.95, -0.5, 0.0, 0.5, 0.95, 1.0, 1.5])
+    tw = synth.solve_traveling_wave_traction(v, XI, V, 2 * delta / L, E_PA)
+    mine = synth.contact_displacement_1d(x, tw, L, 2 * delta / L, E_PA)
+    theirs = contact.motile_displacement(x, v, V, XI, L, delta, E_PA, n_nodes=192)
+    static = contact.flow_displacement(x, v, XI, L, delta, E_PA)
+    scale = np.abs(theirs).max()
+    # two discretisations (piecewise-constant T at 800 cells vs piecewise-
+    # linear u at 192 nodes), both converging: measured gap 3e-4 of the peak
+    np.testing.assert_allclose(mine, theirs, rtol=0, atol=1.5e-3 * scale)
+    assert np.abs(theirs - static).max() > 0.05 * scale  # the motion matters at this V
+
+
 def test_traveling_wave_reduces_to_static_at_zero_speed():
     v = _linear(-0.05e-6)
     tw = synth.solve_traveling_wave_traction(v, XI, 0.0, 0.52, E_PA, n_cells=50)
@@ -399,7 +415,7 @@ def test_every_preset_gives_realistic_displacements_under_the_cell(name):
             u = synth.contact_displacement_1d(x, tr, p.cell_length_um * 1e-6, p.epsilon,
                                               p.young_modulus_kpa * 1e3)
             umax_px = np.abs(u).max() * 1e6 / p.pixel_size_um
-            assert 0.2 < umax_px < 15, (name, p.young_modulus_kpa, umax_px)
+            assert 0.2 < umax_px < 20, (name, p.young_modulus_kpa, umax_px)  # <= ~3 um at 0.16 um/px
             assert 40 <= p.cell_length_um <= 60 and 0.1 <= p.pixel_size_um <= 0.3
             assert 1e9 <= p.xi_pa_s_per_m <= 1e11 and 0.02 <= abs(p.v1_um_per_s) <= 0.1
 
