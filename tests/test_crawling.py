@@ -268,11 +268,9 @@ def test_traction_magnitude_and_work_match_quadrature():
     fx = lambda t: float(w.traction(np.array([t]))[0])
     I_ref = integrate.quad(lambda t: abs(fx(t)), -1, 1, limit=400, epsabs=1e-11)[0]
     assert w.I == pytest.approx(I_ref, rel=1e-7)
-    # W = int f u = -int F u' with F = int_-1^x f and V u' = alpha^2 f - v_x
-    x, wt = cr._graded_rule(-1.0, 1.0)
-    F = w.coefficients @ cr._antiderivatives1(len(w.coefficients), w.theta, x)
-    du = (PAPER.alpha**2 * w.traction(x) - cr._actin_flow(PAPER, w.V, w.theta, w.coefficients, x)) / w.V
-    assert w.W == pytest.approx(-np.sum(wt * F * du), rel=1e-8)
+    # the wave's W is computed by parts (-int F u', V u' = alpha^2 f - v_x)
+    direct = cr._work(w.traction, w.theta, PAPER.epsilon, PAPER.gamma)  # double quadrature of f Phi f
+    assert w.W == pytest.approx(direct, rel=1e-8)
 
 
 def test_velocity_curve_matches_independent_solves_and_is_fast():

@@ -63,6 +63,8 @@ __all__ = [
     "solve_exponential_kernel",
     "exponential_velocity_curve",
     "exponential_kernel_amplitude",
+    "BranchSearch",
+    "find_motile_branches",
 ]
 
 
@@ -653,7 +655,7 @@ def _build_wave(p: CrawlingParameters, V: float, theta: float, coef: np.ndarray,
         u = disp(x)
         x_out = np.concatenate((np.linspace(-3.0, -1.0 - 1e-6, 40), np.linspace(1.0 + 1e-6, 3.0, 40)))
         u_out = disp(x_out)
-        W = _work(traction, theta, eps, gam)
+        W = _work_auto(p, V, theta, coef)
     else:
         u = np.full_like(x, np.nan)
         x_out = np.empty(0)
@@ -662,6 +664,29 @@ def _build_wave(p: CrawlingParameters, V: float, theta: float, coef: np.ndarray,
     return TravelingWave(V=float(V), params=p, x=x, f=f, u=u, v=v, x_out=x_out, u_out=u_out,
                          I=I, W=W, theta=float(theta), coefficients=coef, kernel="elastic",
                          _eval_u=disp, _eval_f=traction)
+
+
+def _work_by_parts(p: CrawlingParameters, V: float, theta: float, coef: np.ndarray) -> float:
+    """W = int f u = -int F u' with F = int_-1^x f and V u' = alpha^2 f - v_x.
+
+    Closed-form integrand (no inner quadrature): fast, and accurate while
+    |gamma V| is not tiny (the difference alpha^2 f - v_x is O(gamma V)).
+    """
+    x, wt = _graded_rule(-1.0, 1.0)
+    F = coef @ _antiderivatives1(len(coef), theta, x)
+    f = _make_traction(theta, coef)(x)
+    if math.isinf(p.gamma):
+        du = -(V - p.vm - p.delta_v * x / 2) / V  # alpha^2 f = alpha^2 f~/gamma -> 0
+    else:
+        du = (p.alpha**2 * f - _actin_flow(p, V, theta, coef, x)) / V
+    return float(-np.sum(wt * F * du))
+
+
+def _work_auto(p: CrawlingParameters, V: float, theta: float, coef: np.ndarray) -> float:
+    gam = 1.0 if math.isinf(p.gamma) else p.gamma
+    if V != 0 and (math.isinf(p.gamma) or abs(p.gamma * V) > 1e-6):
+        return _work_by_parts(p, V, theta, coef)
+    return _work(_make_traction(theta, coef), theta, p.epsilon, gam)
 
 
 def _work(traction: Callable[[np.ndarray], np.ndarray], theta: float, eps: float, gam: float) -> float:
@@ -789,12 +814,14 @@ def _bracket_and_solve(prob: _Problem, v0: float, v_max: float, xtol: float) -> 
         f"no traveling wave found for {prob.p} with |V - {v0:.4g}| < {4 * v_max:.3g}")
 
 
-def _check_resolution(p: CrawlingParameters, c: np.ndarray, tol: float = 1e-8) -> None:
+def _check_resolution(p: CrawlingParameters, c: np.ndarray, tol: float = 1e-5) -> None:
     scale = np.max(np.abs(c))
     if not np.all(np.isfinite(c)):
         raise AnalysisError(f"traveling-wave solution is not finite for {p}")
     tail = np.max(np.abs(c[-3:])) / scale if scale > 0 else 0.0
     if tail > tol:
+        # the coefficients decay algebraically (log terms at the edges, see the
+        # module notes): a tail of 1e-6 means V to ~1e-10
         logger.warning("spectral tail %.1e > %.0e for %s: increase n_modes", tail, tol, p)
 
 
@@ -938,8 +965,7 @@ def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
         Is.append(_abs_integral(s.theta, c))
         ths.append(s.theta)
         if work:
-            gam = 1.0 if math.isinf(q.gamma) else q.gamma
-            Ws.append(_work(_make_traction(s.theta, c), s.theta, q.epsilon, gam))
+            Ws.append(_work_auto(q, V, s.theta, c))
         else:
             Ws.append(np.nan)
     return VelocityCurve(name, values, np.array(Vs), np.array(Is), np.array(Ws), np.array(ths), evals)
@@ -1162,3 +1188,71 @@ def exponential_velocity_curve(p: CrawlingParameters, name: str, values: Sequenc
         Ws.append(w.W)
     n = len(values)
     return VelocityCurve(name, values, np.array(Vs), np.array(Is), np.array(Ws), np.zeros(n), 0)
+
+
+# ---------------------------------------------------------------------------
+# Spontaneous motility: branches leaving V = 0 when Vm = 0
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BranchSearch:
+    """Traveling waves with V > 0 when Vm = 0 (mirror waves have -V).
+
+    Attributes
+    ----------
+    params : CrawlingParameters
+        Parameters (``gamma`` and ``vm`` are ignored: vm = 0, gamma scanned).
+    gamma : ndarray
+        Scanned substrate softness.
+    slope_at_rest : ndarray
+        d(int f)/dV at V = 0 for each gamma: where it changes sign the static
+        wave loses uniqueness (pitchfork bifurcation).
+    bifurcations : tuple of float
+        gamma at the sign changes of ``slope_at_rest``.
+    roots : tuple of ndarray
+        Positive speeds V of the motile waves found at each gamma.
+    """
+
+    params: CrawlingParameters
+    gamma: np.ndarray
+    slope_at_rest: np.ndarray
+    bifurcations: tuple
+    roots: tuple
+
+
+def find_motile_branches(p: CrawlingParameters, gammas: Sequence[float], *, v_max: float | None = None,
+                         n_v: int = 60, n_modes: int | None = 40) -> BranchSearch:
+    """Search motile waves of a cell with symmetric turnover (Vm = 0).
+
+    With Vm = 0 the problem is symmetric under x -> -x, V -> -V, so V = 0
+    (the static wave f0) is always a solution and int f(V) is odd in V. For
+    each gamma the positive roots of the pole-free constraint are bracketed on
+    a grid of ``n_v`` speeds up to ``v_max`` (default dV) and refined;
+    the bifurcation points are the zeros of d(int f)/dV at V = 0.
+    """
+    gammas = np.asarray(gammas, dtype=float)
+    v_max = abs(p.delta_v) if v_max is None else v_max
+    if v_max <= 0:
+        raise InputError("v_max must be positive (dV = 0 has no motile branch)")
+    base = p.replace(vm=0.0)
+    vs = v_max * np.linspace(0.0, 1.0, n_v + 1)[1:]
+    slopes, roots = [], []
+    for g in gammas:
+        prob = _Problem(base.replace(gamma=float(g)), n_modes, None)
+        d = 1e-7 * _scale(base)
+        slopes.append((prob.constraint(d)[0] - prob.constraint(-d)[0]) / (2 * d))
+        G = np.array([prob.pole_free(v) for v in vs])
+        found = []
+        for i in np.nonzero(np.sign(G[:-1]) * np.sign(G[1:]) < 0)[0]:
+            found.append(optimize.brentq(prob.pole_free, vs[i], vs[i + 1], xtol=1e-12))
+        roots.append(np.array(found))
+    slopes = np.array(slopes)
+    bif = []
+    for i in np.nonzero(np.sign(slopes[:-1]) * np.sign(slopes[1:]) < 0)[0]:
+        def s_of(g: float) -> float:
+            prob = _Problem(base.replace(gamma=g), n_modes, None)
+            d = 1e-7 * _scale(base)
+            return (prob.constraint(d)[0] - prob.constraint(-d)[0]) / (2 * d)
+        bif.append(optimize.brentq(s_of, gammas[i], gammas[i + 1], xtol=1e-10, rtol=1e-10))
+    return BranchSearch(base, gammas, slopes, tuple(bif), tuple(roots))
