@@ -195,11 +195,8 @@ def _openpiv_pair(a, b, windows, settings, mask, weight):
         # high-pass: 0 means "not measured", left to the median test.
         flags = validation.sig2noise_val(s2n, threshold=settings.sig2noise_threshold) & (s2n > 0)
         flags |= ~np.isfinite(u) | ~np.isfinite(v)
+        flags |= normalized_median_outliers(u_in, v_in, settings.median_threshold) & inside
         with _quiet():
-            if min(shape) >= 3:
-                flags |= validation.local_norm_median_val(
-                    u_in, v_in, 0.1, settings.median_threshold, size=1
-                ) & inside
             invalid = flags | ~inside
             uu, vv = filters.replace_outliers(
                 u_in, v_in, invalid, method="localmean", max_iter=10, kernel_size=2
@@ -214,6 +211,46 @@ def _openpiv_pair(a, b, windows, settings, mask, weight):
     if weight is not None:
         x, y = _mask_centroids(weight, x, y, windows[-1])
     return x, y, u, v, valid, inside
+
+
+def normalized_median_outliers(
+    u: np.ndarray, v: np.ndarray, threshold: float, eps: float = 0.1
+) -> np.ndarray:
+    """Universal outlier detection (Westerweel & Scarano 2005, eq. 2).
+
+    ``r = |u0 - um| / (rm + eps)`` with ``um`` the median of the 8 neighbours
+    and ``rm`` the median of their residuals ``|ui - um|``, per component;
+    outlier where ``sqrt(r_u^2 + r_v^2) > threshold``.  NaN (missing)
+    neighbours are ignored; NaN vectors are not flagged.  Vectorised: OpenPIV
+    0.26's ``local_norm_median_val`` calls Python once per vector (40% of
+    the PIV time here) and includes the centre in ``um``.
+
+    Parameters
+    ----------
+    u, v : ndarray, shape (ny, nx)
+        Displacements (px), NaN where missing.
+    threshold : float
+        Typically 2-3.
+    eps : float
+        Noise level of the displacement (px), 0.1 as recommended.
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    r2 = np.zeros(u.shape)
+    for comp in (u, v):
+        padded = np.pad(np.asarray(comp, dtype=float), 1, constant_values=np.nan)
+        nb = sliding_window_view(padded, (3, 3)).reshape(*comp.shape, 9)
+        nb = np.delete(nb, 4, axis=-1)  # the 8 neighbours, not the centre
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN neighbourhoods
+            um = np.nanmedian(nb, axis=-1)
+            rm = np.nanmedian(np.abs(nb - um[..., None]), axis=-1)
+        r2 += ((comp - um) / (rm + eps)) ** 2
+    return np.nan_to_num(np.sqrt(r2), nan=0.0) > threshold
 
 
 @contextlib.contextmanager

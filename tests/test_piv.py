@@ -7,7 +7,7 @@ from scipy.special import erfc
 
 from pipeline.config import PIVSettings
 from pipeline.errors import AnalysisError, InputError
-from pipeline.piv import actin_flow, choose_windows, piv_pair
+from pipeline.piv import actin_flow, choose_windows, normalized_median_outliers, piv_pair
 from pipeline.projection import flow_slope
 
 PIXEL_UM = 0.2
@@ -148,3 +148,12 @@ def test_clear_errors():
         m0 = np.zeros(a.shape, bool)
         m0[:20] = True
         actin_flow(np.stack([a, b]), [m0, ~m0], frame_interval_s=DT_S, pixel_size_um=PIXEL_UM)
+
+
+def test_normalized_median_test_flags_a_planted_outlier_only():
+    yy, xx = np.mgrid[:9, :12].astype(float)
+    u, v = 0.1 * xx, -0.05 * yy  # smooth field
+    u[4, 6] += 3.0  # one bad vector
+    v[1, 1] = np.nan  # a missing one is neither flagged nor spreads
+    flags = normalized_median_outliers(u, v, threshold=3.0)
+    assert flags[4, 6] and flags.sum() == 1
