@@ -19,15 +19,15 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .io import save_figure  # noqa: E402
+from .projection import bxp_stats  # noqa: E402
 from .registration import shift_image  # noqa: E402
 
 
 def _boxplots(ax, bins: pd.DataFrame, color: str) -> None:
-    bins = bins[bins["n"] > 0]
-    stats = [{"med": r.median, "q1": r.q1, "q3": r.q3, "whislo": r.whisker_lo, "whishi": r.whisker_hi,
-              "fliers": []} for r in bins.itertuples()]
+    stats = bxp_stats(bins)
     if not stats:
         return
+    bins = bins[bins["n"] > 0]
     width = 0.8 * float(np.median(bins["x_hi"] - bins["x_lo"]))
     ax.bxp(stats, positions=bins["x_mid"].to_numpy(), widths=width, manage_ticks=False, patch_artist=True,
            boxprops={"facecolor": color, "alpha": 0.35, "edgecolor": color},

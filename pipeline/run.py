@@ -39,7 +39,7 @@ REPORT_COLUMNS = [
     "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
     "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "cell_speed_err_um_per_s", "xi_pa_s_per_m",
     "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "r2", "n_beads", "n_points", "n_frames",
-    "model", "drift_max_px", "seconds",
+    "model", "model_reason", "xi_interval", "drift_max_px", "seconds",
 ]
 #: A cell is taken as moving when its fitted speed exceeds this many standard errors.
 SPEED_SIGNIFICANCE = 3.0
@@ -177,14 +177,16 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
                 under = np.zeros(len(b), bool)
                 under[ok] = cell.mask[row[ok], col[ok]]
                 b = b[under]
-                x, u = projection.project_on_axis(b[["x_px", "y_px"]].to_numpy(),
-                                                  b[["dx_um", "dy_um"]].to_numpy(), cell)
+                pos = b[["x_px", "y_px"]].to_numpy()
+                x, u = projection.project_on_axis(pos, b[["dx_um", "dy_um"]].to_numpy(), cell)
+                normal = np.array([-cell.axis_xy[1], cell.axis_xy[0]])
+                y_um = (pos - np.asarray(cell.centre_xy)) @ normal * px  # offset across the track
                 point_parts.append(pd.DataFrame({"bead": b["bead"].to_numpy(), "frame": frame, "x": x,
-                                                 "u_um": u}))
+                                                 "y_um": y_um, "u_um": u}))
         flow_proj = pd.concat(flow_parts, ignore_index=True) if flow_parts else pd.DataFrame(
             columns=["frame", "x", "v_um_per_s"])
         points = pd.concat(point_parts, ignore_index=True) if point_parts else pd.DataFrame(
-            columns=["bead", "frame", "x", "u_um"])
+            columns=["bead", "frame", "x", "y_um", "u_um"])
         slope = projection.flow_slope(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(),
                                       flow_proj["frame"].to_numpy())
         nb = settings.fit.n_bins
@@ -204,7 +206,10 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             points["x"].to_numpy(float), points["u_um"].to_numpy(float) * 1e-6, slope.v1 * 1e-6,
             length_um * 1e-6, acq.track_width_um * 1e-6, acq.young_modulus_kpa * 1e3,
             flow_x=flow_proj["x"].to_numpy(float), flow_v=flow_proj["v_um_per_s"].to_numpy(float) * 1e-6,
-            cell_speed=speed * 1e-6 if moving else 0.0, groups=points["bead"].to_numpy(), settings=settings.fit,
+            flow_groups=flow_proj["frame"].to_numpy(), y=points["y_um"].to_numpy(float) * 1e-6,
+            cell_speed=speed * 1e-6 if moving else 0.0,
+            # a bead's rest-image localisation error is shared by all its frames: resample beads
+            groups=points["bead"].to_numpy(), group_name="beads", settings=settings.fit,
         )
     row = {
         "young_modulus_kpa": acq.young_modulus_kpa,
@@ -224,6 +229,8 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         "n_points": int(len(points)),
         "n_frames": int(data.actin.shape[0]),
         "model": fit.model,
+        "model_reason": fit.choice.reason,
+        "xi_interval": fit.interval,
         "drift_max_px": float(np.max(np.abs(np.vstack([drift.frames_xy, drift.rest_xy])))),
     }
     return SequenceAnalysis(row, cells, drift, bead_table, flow, flow_proj, points, profile, fit, slope,

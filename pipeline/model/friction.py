@@ -273,7 +273,7 @@ def _r2(u, model):
     return (1.0 - ss_res / ss_tot if ss_tot > 0 else float("nan")), float(np.sqrt(np.mean(res * res)))
 
 
-def _group_index(groups, n, ok):
+def _group_index(groups, n, ok, name="frames"):
     """Compact group index (0..G-1) of the kept points, and what a group is."""
     if groups is None:
         return np.arange(int(ok.sum())), "beads"
@@ -283,7 +283,7 @@ def _group_index(groups, n, ok):
     _, idx = np.unique(g[ok], return_inverse=True)
     if idx.max() < 1:  # a single frame: resample the beads instead
         return np.arange(int(ok.sum())), "beads"
-    return idx.ravel(), "frames"
+    return idx.ravel(), name
 
 
 def _resample_counts(n_groups, settings, stream=0):
@@ -363,6 +363,7 @@ def fit_friction(
     flow_v=None,
     cell_speed=0.0,
     groups=None,
+    group_name: str = "frames",
     flow_groups=None,
     y=None,
     substrate_speed=None,
@@ -390,8 +391,12 @@ def fit_friction(
     cell_speed : float
         Cell speed V (m/s, signed along ``x``).
     groups : array_like, optional
-        Frame index of each displacement: the bootstrap resamples frames
-        (displacements within a frame are correlated); else beads.
+        Cluster label of each displacement, resampled together by the
+        bootstrap: the frame index (displacements within a frame share its
+        drift error) or the bead id (a bead's rest-image localisation error is
+        shared by all its frames); else single displacements.
+    group_name : str
+        What a group is, for the interval's description.
     flow_groups : array_like, optional
         Frame-pair index of each PIV sample: the bootstrap resamples the PIV
         samples too (by frame pair if given, else one by one), so that the
@@ -421,7 +426,7 @@ def fit_friction(
     """
     x_all = np.asarray(x, dtype=float).ravel()
     x, u, ok = _validate(x_all, u, length_m, track_width_m, young_modulus_pa, settings)
-    gidx, what = _group_index(groups, x_all.size, ok)
+    gidx, what = _group_index(groups, x_all.size, ok, group_name)
     x, u = x[ok], u[ok]
     n_groups = int(gidx.max()) + 1
     eps = 2.0 * track_width_m / length_m
