@@ -77,9 +77,14 @@ def overlay_figure(image: np.ndarray, cell, vectors: pd.DataFrame, title: str = 
     contour = np.asarray(cell.contour_xy)
     ax.plot(contour[:, 0], contour[:, 1], color="yellow", lw=1)
     if len(vectors):
+        speed = np.hypot(vectors["vx_um_per_s"], vectors["vy_um_per_s"])
+        ref = float(np.percentile(speed, 95)) or 1.0
+        # the fastest vectors span ~4% of the field, so neighbours do not overlap
+        scale = ref / (0.04 * image.shape[1])
         q = ax.quiver(vectors["x_px"], vectors["y_px"], vectors["vx_um_per_s"], vectors["vy_um_per_s"],
-                      color="cyan", angles="xy", pivot="mid")
-        ax.quiverkey(q, 0.8, 1.02, 0.05, "0.05 um/s", labelpos="E", color="cyan")
+                      color="cyan", angles="xy", scale_units="xy", scale=scale, pivot="mid", width=0.003)
+        ax.quiverkey(q, 0.75, 0.04, ref, f"{ref:.2g} um/s", labelpos="E", color="cyan", labelcolor="cyan",
+                     coordinates="axes")
     ax.set_axis_off()
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
