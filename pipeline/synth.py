@@ -106,7 +106,7 @@ class SceneParams:
     actin_diffuse_photons: float = 100.0  #: per pixel inside the cell
     speckle_density_per_um2: float = 1.5
     speckle_photons: float = 1200.0  #: integrated photons of a speckle at mid-life
-    speckle_lifetime_s: float = 60.0  #: mean lifetime (turnover) of a speckle
+    speckle_lifetime_s: float = 40.0  #: mean lifetime (turnover) of a speckle
     actin_background_photons: float = 40.0
     cell_edge_um: float = 0.4  #: width of the smooth edge of the cell mask
     cell_corner_radius_um: float = 3.0
@@ -625,6 +625,19 @@ def _drift(params: SceneParams, rng: np.random.Generator) -> tuple[np.ndarray, n
     return shifts, rest
 
 
+def _flow_gradient_per_s(x: np.ndarray, params: SceneParams) -> np.ndarray:
+    # dv/ds (1/s) at normalised x
+    x = np.asarray(x, dtype=float)
+    L = params.cell_length_um
+    if params.profile == "linear":
+        return np.full_like(x, 2.0 * params.v1_um_per_s / L)
+    a = params.alpha
+    ax = np.abs(x)
+    # cosh(x/a) / sinh(1/a) without overflow
+    ratio = np.exp((ax - 1.0) / a) * (1.0 + np.exp(-2.0 * ax / a)) / (1.0 - math.exp(-2.0 / a))
+    return 2.0 * params.v1_um_per_s / (L * a) * ratio
+
+
 def _speckle_tracks(
     params: SceneParams,
     centres_px: np.ndarray,
@@ -633,40 +646,59 @@ def _speckle_tracks(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Speckle positions (T, K, 2) px (reference frame) and amplitudes (T, K).
 
-    Speckles appear uniformly in the cell at a steady rate (``density``
-    alive on average), live an exponential lifetime (turnover keeps the
-    density steady under a converging flow), fade in and out as
-    sin(pi age / life), and move with the actin: ds/dt = v(2 (s - c(t)) / L)
-    along the axis (RK4 on a fine clock starting at the first frame).
+    The speckles move with the actin, ds/dt = v(2 (s - c(t)) / L) along the
+    axis (RK4 on a fine clock), and live an exponential lifetime tau. Their
+    density stays uniform and steady (``speckle_density_per_um2``) so that the
+    texture does not change the cell's apparent length: they appear in the
+    cell at the rate rho0 (1/tau + dv/ds) per unit area (compensating the
+    compression of a converging flow; clipped at 0) plus, at a tip where the
+    flow enters the cell, at the inflow rate rho0 |v - V| per unit width.
+    Each fades in and out over ``min(frame interval, life/2)``.
     Amplitude 0 and NaN position: not alive at that frame.
     """
     p = params.pixel_size_um
     L = params.cell_length_um
+    W = params.track_width_um
     tau = params.speckle_lifetime_s
-    area = L * params.track_width_um
+    rho0 = params.speckle_density_per_um2
+    V = params.cell_speed_um_per_s
     t0, t1 = times[0], times[-1]
-    # steady state without a pre-roll: the speckles alive at t0 (ages and
-    # remaining lives both exponential, lifetimes being memoryless) plus the
-    # births during the sequence
-    n0 = rng.poisson(params.speckle_density_per_um2 * area)
-    n1 = rng.poisson(params.speckle_density_per_um2 * area / tau * (t1 - t0))
+    duration = t1 - t0
+    # volumetric births, by rejection against the largest rate
+    xs = np.linspace(-1, 1, 201)
+    rate = np.clip(1.0 / tau + _flow_gradient_per_s(xs, params), 0.0, None)
+    rmax = float(rate.max())
+    n_try = rng.poisson(rho0 * L * W * rmax * duration)
+    x_try = rng.uniform(-1.0, 1.0, n_try)
+    ok = rng.random(n_try) * rmax < np.clip(1.0 / tau + _flow_gradient_per_s(x_try, params), 0.0, None)
+    x_vol = x_try[ok]
+    t_vol = rng.uniform(t0, t1, len(x_vol))
+    # tip births where the flow (relative to the moving cell) enters
+    x_tip, t_tip = [], []
+    for side in (-1.0, 1.0):
+        inflow = -side * (float(flow_profile_um_per_s(np.array(side), params)) - V)
+        if inflow > 0:
+            k = rng.poisson(rho0 * W * inflow * duration)
+            x_tip.append(np.full(k, side * (1.0 - 1e-9)))
+            t_tip.append(rng.uniform(t0, t1, k))
+    # the population alive at t0: uniform, ages and remaining lives exponential
+    n0 = rng.poisson(rho0 * L * W)
     age0 = rng.exponential(tau, n0)
-    birth = np.concatenate([t0 - age0, rng.uniform(t0, t1, n1)])
-    life = np.concatenate([age0 + rng.exponential(tau, n0), rng.exponential(tau, n1)])
-    n = n0 + n1
+    x_birth = np.concatenate([rng.uniform(-1.0, 1.0, n0), x_vol, *x_tip])
+    birth = np.concatenate([t0 - age0, t_vol, *t_tip])
+    life = np.concatenate([age0 + rng.exponential(tau, n0), rng.exponential(tau, len(birth) - n0)])
+    n = len(birth)
     death = birth + life
     e, nrm = _axis_frame(params.angle_deg)
-    V = params.cell_speed_um_per_s
-    b = rng.uniform(-0.45, 0.45, n) * params.track_width_um
-    x_birth = rng.uniform(-1.0, 1.0, n)
+    b = rng.uniform(-0.5, 0.5, n) * W
     amp0 = params.speckle_photons * rng.lognormal(0.0, 0.3, n)
+    fade = np.minimum(params.frame_interval_s, 0.5 * life)
     s = np.zeros(n)  # axial position (um) from the t = 0 centre, lab frame
     started = np.zeros(n, bool)
     out_xy = np.full((len(times), n, 2), np.nan)
     out_amp = np.zeros((len(times), n))
     dt = min(0.5, params.frame_interval_s / 4)
     clock = np.unique(np.concatenate([np.arange(t0, t1, dt), times]))
-    # the initial population starts at t0 (uniform in the cell)
     frame_of = {float(t): i for i, t in enumerate(times)}
 
     def vel(s_, t_):
@@ -684,8 +716,10 @@ def _speckle_tracks(
             k3 = vel(y + 0.5 * h * k2, prev + 0.5 * h)
             k4 = vel(y + h * k3, t)
             s[move] = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        # appear at the clock step of their birth (within dt of it); the
+        # initial population starts at t0
         born = ~started & (birth <= t)
-        s[born] = V * t + 0.5 * L * x_birth[born]  # t: the clock time of appearance
+        s[born] = V * t + 0.5 * L * x_birth[born]
         started |= born
         prev = t
         i = frame_of.get(float(t))
@@ -693,7 +727,9 @@ def _speckle_tracks(
             alive = started & (death > t)
             pos = s[alive, None] * e + b[alive, None] * nrm
             out_xy[i, alive] = centres_px[0] + pos / p
-            out_amp[i, alive] = amp0[alive] * np.sin(np.pi * (t - birth[alive]) / life[alive])
+            age = t - birth[alive]
+            env = np.clip(np.minimum(age, life[alive] - age) / fade[alive], 0.0, 1.0)
+            out_amp[i, alive] = amp0[alive] * env
     return out_xy, out_amp
 
 
@@ -765,9 +801,11 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
                       params.track_width_um / p, params.cell_edge_um / p, params.cell_corner_radius_um / p)
         live = ~np.isnan(sp_xy[i, :, 0])
         xy = sp_xy[i, live] + shifts[i]
-        # speckles fade with the mask at the cell edge
+        # speckles that leave the cell (outward flow) fade out beyond its
+        # half-maximum boundary; inside they keep their brightness so that
+        # the texture's edge coincides with the diffuse mask's
         rel = (xy - c_img) * p
-        mval = _mask_at(rel @ e, rel @ nrm, params)
+        mval = np.minimum(1.0, 2.0 * _mask_at(rel @ e, rel @ nrm, params))
         sp = render_spots(params.shape_yx, xy, sp_amp[i, live] * mval, sig_a)
         signal = actin_bleach[i] * (params.actin_diffuse_photons * m + sp)
         actin[i] = _camera(illum * (signal + params.actin_background_photons), params, rng)
