@@ -317,6 +317,25 @@ def test_actin_speckles_move_with_the_flow_and_the_cell_is_where_stated():
     assert hi - lo == pytest.approx(150.0, abs=0.05)  # tanh edge: interpolation error ~0.01 px
 
 
+@pytest.mark.parametrize("v1", [-0.08, 0.08])
+def test_actin_texture_stays_uniform_under_converging_or_diverging_flow(v1):
+    # A texture emptied at the tips (or piled up) would shift the apparent
+    # cell ends; the births compensate the compression and the tip inflow.
+    p = synth.SceneParams(cell_length_um=40.0, track_width_um=10.0, v1_um_per_s=v1, speckle_lifetime_s=40.0,
+                          speckle_density_per_um2=4.0, n_frames=13, frame_interval_s=10.0)
+    xy, amp = synth._speckle_tracks(p, np.array([p.centre0_xy_px] * p.n_frames),
+                                    np.arange(p.n_frames) * p.frame_interval_s, np.random.default_rng(2))
+    last = ~np.isnan(xy[-1, :, 0])  # 120 s = 3 lifetimes after the start
+    x = 2 * (xy[-1, last, 0] - p.centre0_xy_px[0]) * p.pixel_size_um / p.cell_length_um
+    inside = np.abs(x) <= 1
+    counts, _ = np.histogram(x[inside], bins=8, range=(-1, 1))
+    expected = p.speckle_density_per_um2 * p.cell_length_um * p.track_width_um / 8  # 200 per bin
+    # Poisson: sd ~14 per bin; 5 sd bounds on every bin (the tip bins would
+    # hold ~half as many without the compensation at v1 = -0.08)
+    assert np.all(np.abs(counts - expected) < 5 * np.sqrt(expected)), counts
+    assert abs(counts.sum() - 8 * expected) < 5 * np.sqrt(8 * expected)
+
+
 def _files(root: pathlib.Path) -> dict[str, bytes]:
     return {str(f.relative_to(root)): f.read_bytes() for f in sorted(root.rglob("*")) if f.is_file()}
 
