@@ -338,6 +338,39 @@ def test_exponential_kernel_special_cases():
     assert cr.solve_exponential_kernel(PAPER.replace(delta_v=0.0)).V == pytest.approx(PAPER.vm, abs=1e-10)
 
 
+def brute_force_exponential_velocity(p: CrawlingParameters, n: int) -> float:
+    """Piecewise-constant traction for the exponential kernel (independent of the BVP)."""
+    s = np.linspace(0, 1, n // 2 + 1)
+    edges = np.concatenate((-1 + s**2, 1 - (s**2)[::-1][1:]))
+    a, b = edges[:-1], edges[1:]
+    x = (a + b) / 2
+    X, A, B = x[:, None], a[None, :], b[None, :]
+    e = p.epsilon
+    # int_a^b d/dx exp(-|x - t|/e) dt, split at t = x
+    K = (np.exp(-(X - np.minimum(A, X)) / e) - np.exp(-(X - np.minimum(B, X)) / e)
+         + np.exp(-(np.maximum(A, X) - X) / e) - np.exp(-(np.maximum(B, X) - X) / e))
+    top = np.minimum(B, X)
+    r2 = np.where(A < X, ((X - A) ** 2 - (X - top) ** 2) / 2, 0.0) + (X + 1) / 2 * (B**2 - A**2) / 2
+    amp = cr.exponential_kernel_amplitude(e)
+
+    def total_force(V: float) -> float:
+        M = p.alpha**2 * np.eye(n) - r2 - p.gamma * V * amp * K
+        return float((b - a) @ np.linalg.solve(M, -p.delta_v * x / 2 + V - p.vm))
+
+    return optimize.brentq(total_force, p.vm - 0.2, p.vm + 0.2, xtol=1e-14)
+
+
+def test_exponential_bvp_agrees_with_brute_force_and_dips_below_vm():
+    # gamma = 0.02, alpha = 0.1: the paper says V(gamma) is monotone for this
+    # kernel; both discretisations give V < Vm here, below V(gamma -> 0) = Vm+
+    p = PAPER.replace(gamma=0.02)
+    v_bvp = cr.solve_exponential_kernel(p, tol=1e-10).V
+    v1, v2 = brute_force_exponential_velocity(p, 200), brute_force_exponential_velocity(p, 400)
+    v_rich = 2 * v2 - v1
+    assert abs(v_bvp - v_rich) < 0.01 * abs(v_bvp - p.vm)  # second-order remainder of the brute force
+    assert v_bvp < p.vm - 5e-3
+
+
 # ---------------------------------------------------------------------------
 # dimensional front end
 # ---------------------------------------------------------------------------

@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -585,8 +586,11 @@ def _log_potential(traction: Callable[[np.ndarray], np.ndarray], x: np.ndarray, 
         xs = xi[s:s + chunk, None]
         T = np.concatenate((-1 + (xs + 1) * ref_t, xs + (1 - xs) * ref_t), axis=1)
         Wt = np.concatenate(((xs + 1) * ref_w, (1 - xs) * ref_w), axis=1)
+        # offsets x - t from the rule itself: forming x - T would round the
+        # nodes closest to x onto x (log singularity evaluated at 0)
+        S = np.concatenate(((xs + 1) * (1 - ref_t), -(1 - xs) * ref_t), axis=1)
         vals = traction(T.ravel()).reshape(T.shape)
-        res[s:s + chunk] = np.sum(Wt * _phi_scaled(xs - T, eps) * vals, axis=1)
+        res[s:s + chunk] = np.sum(Wt * _phi_scaled(S, eps) * vals, axis=1)
     out[inside] = res
     xo = x[~inside]
     if xo.size:
@@ -1033,10 +1037,14 @@ def small_gamma_slope(epsilon: float, alpha: float, delta_v: float = 1.0) -> flo
         ch = e * (1 + math.exp(-2 * x / a)) / 2
         return math.asinh(epsilon / x) * (a * sh + (x - 2) * ch) if x > 0 else 0.0
 
-    # the integrand is concentrated within a few alpha of x = 2 when alpha is small
+    # the integrand is concentrated within a few alpha of x = 2 when alpha is
+    # small; quad warns about round-off there (cancellation between the two
+    # hyperbolic terms), the tests check the result against the asymptotes
     pts = sorted({max(2 - k * a, 1e-12) for k in (1, 3, 10, 30)} | {min(epsilon, 1.0)})
     pts = [q for q in pts if 0 < q < 2]
-    val = integrate.quad(g, 0, 2, points=pts, limit=400, epsabs=0, epsrel=1e-12)[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", integrate.IntegrationWarning)
+        val = integrate.quad(g, 0, 2, points=pts, limit=400, epsabs=0, epsrel=1e-12)[0]
     return -delta_v * c * val / (4 * a**4)
 
 
