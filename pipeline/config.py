@@ -94,6 +94,8 @@ class BeadSettings:
     #: Reject displacements further than this many robust SDs from the
     #: local fit of their neighbours.
     outlier_sigma: float = 5.0
+    #: ... and further than this (px): a wrong link jumps to another bead.
+    outlier_floor_px: float = 1.0
     #: Above this robust SD of the residuals (px) the links of a frame are
     #: deemed random and the analysis stops.
     max_residual_sd_px: float = 0.7
@@ -121,6 +123,10 @@ class MaskSettings:
     #: background pixels of the smoothed image, in background SDs; below it
     #: there is no cell (thresholded pure noise gives ~3).
     min_contrast: float = 6.0
+    #: Re-cut the cell found by the threshold at the half level between its
+    #: interior and the background around it (the edge position a symmetric
+    #: blur preserves), so that L does not depend on the threshold method.
+    half_level: bool = True
 
 
 @dataclass(frozen=True)

@@ -144,6 +144,36 @@ def _min_neck_ratio(width: np.ndarray, smooth_px: float) -> float:
     return float(np.min(w[ok] / ref[ok]))
 
 
+def _refine_half_level(smooth, mask, sigma, threshold):
+    """Re-cut the cell at the half level between its interior and the
+    surrounding background.
+
+    A data-driven threshold (Otsu's) can fall anywhere between the two
+    classes, moving the blurred edge, and hence L, by up to about one blur
+    width per end (+1-2% of L measured); the half level is where a symmetric
+    blur leaves a straight edge, i.e. the boundary ``l-, l+`` itself.
+    """
+    band = max(2.0, 2.0 * sigma)  # beyond the blur of the edge
+    d_in = ndi.distance_transform_edt(mask)
+    d_out = ndi.distance_transform_edt(~mask)
+    inner = d_in > band
+    ring = (d_out > band) & (d_out <= 3 * band)
+    if not inner.any() or not ring.any():
+        return mask, threshold
+    level = 0.5 * (np.median(smooth[inner]) + np.median(smooth[ring]))
+    labels, n = ndi.label(smooth > level)
+    ids = labels[mask & (labels > 0)]
+    if not ids.size:
+        return mask, threshold
+    refined = ndi.binary_fill_holes(labels == np.bincount(ids).argmax())
+    # A much lower level can merge a neighbour into the cell: keep Otsu's cut
+    # if the refined mask grew beyond a blur-wide band around it.
+    if (refined & (d_out > 2 * band)).any():
+        log.debug("half-level refinement merged a neighbour; keeping the %s threshold", "first")
+        return mask, threshold
+    return refined, float(level)
+
+
 def segment_cell(
     image: np.ndarray,
     *,
@@ -219,6 +249,8 @@ def segment_cell(
             )
         log.debug("ignoring %d smaller bright components", n - 1)
     mask = ndi.binary_fill_holes(labels == order[0] + 1)
+    if settings.half_level:
+        mask, threshold = _refine_half_level(smooth, mask, sigma, threshold)
 
     if mask[0, :].any() or mask[-1, :].any() or mask[:, 0].any() or mask[:, -1].any():
         raise AnalysisError("the cell is cut by the image border: its mask touches the edge of the frame")

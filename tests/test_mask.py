@@ -149,3 +149,16 @@ def test_segment_stack_names_the_failing_frame():
     assert len(cells) == 2 and cells[1].length_px == pytest.approx(150.0, rel=0.03)
     with pytest.raises(AnalysisError, match="actin frame 1"):
         segment_stack(np.stack([good, empty]), pixel_size_um=PIXEL_UM)
+
+
+@pytest.mark.parametrize("method", ["otsu", "li", "triangle"])
+def test_length_does_not_depend_on_the_threshold_method(method):
+    img = actin_image(capsule((200, 260), (131.3, 97.6), 27.0, 150.0, 30.0))
+    cut = segment_cell(img, pixel_size_um=PIXEL_UM, settings=MaskSettings(threshold=method, half_level=False))
+    cell = segment_cell(img, pixel_size_um=PIXEL_UM, settings=MaskSettings(threshold=method))
+    # Re-cut at the half level between interior and surroundings: within 1.5%
+    # for every method (measured -0.7 to +0.5%), while the raw cut moves the
+    # blurred edge by +0.5% (Otsu), +6.5% (Li), +16% (triangle).
+    assert cell.length_px == pytest.approx(150.0, rel=0.015)
+    if method != "otsu":
+        assert abs(cut.length_px / 150.0 - 1) > 0.03
