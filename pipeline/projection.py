@@ -10,6 +10,7 @@ and fits v = v1 x to the flow of every frame, averaging v1 over the frames.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import pandas as pd
@@ -52,6 +53,46 @@ def project_on_axis(
     if len(x) != len(vec):
         raise ValueError(f"{len(x)} points but {len(vec)} vectors")
     return x, vec @ cell.axis_xy
+
+
+def project_table(
+    table: pd.DataFrame,
+    cells: Sequence[CellMask],
+    *,
+    position: tuple[str, str] = ("x_px", "y_px"),
+    vector: tuple[str, str] = ("vx_um_per_s", "vy_um_per_s"),
+    frame: str = "frame",
+) -> pd.DataFrame:
+    """Project a per-frame table of vectors on the axis of each frame's cell.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        One row per vector, with a frame index column and the position (px)
+        and vector columns named below; e.g. :func:`pipeline.piv.actin_flow`'s
+        table, or bead displacements.
+    cells : sequence of CellMask
+        ``cells[k]`` is the cell of frame k.
+    position, vector, frame : column names
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``frame, x`` (normalised axial position) and ``axial`` (the
+        vector's component along the axis, unit of the vector columns), in
+        the table's row order.
+    """
+    frames = table[frame].to_numpy()
+    x = np.full(len(table), np.nan)
+    axial = np.full(len(table), np.nan)
+    pts = table[list(position)].to_numpy(dtype=float)
+    vec = table[list(vector)].to_numpy(dtype=float)
+    for k in np.unique(frames):
+        if not 0 <= int(k) < len(cells):
+            raise ValueError(f"frame {k} of the table has no cell (only {len(cells)} cells)")
+        sel = frames == k
+        x[sel], axial[sel] = project_on_axis(pts[sel], vec[sel], cells[int(k)])
+    return pd.DataFrame({"frame": frames, "x": x, "axial": axial})
 
 
 def bin_profile(

@@ -7,7 +7,7 @@ from matplotlib import cbook
 
 from pipeline.errors import AnalysisError
 from pipeline.mask import CellMask
-from pipeline.projection import PROFILE_COLUMNS, bin_profile, bxp_stats, flow_slope, project_on_axis
+from pipeline.projection import PROFILE_COLUMNS, bin_profile, bxp_stats, flow_slope, project_on_axis, project_table
 
 
 def make_cell(centre=(100.0, 60.0), angle_deg=30.0, length=120.0, sign=1.0):
@@ -110,3 +110,14 @@ def test_flow_slope_accepts_pandas_columns():
     df = pd.DataFrame({"x": [-1.0, 1.0, -0.5, 0.5], "v": [-2.0, 2.0, -1.0, 1.0], "frame": [0, 0, 1, 1]})
     res = flow_slope(df["x"], df["v"], df["frame"])
     assert res.v1 == pytest.approx(2.0) and res.v1_std == pytest.approx(0.0, abs=1e-15)
+
+
+def test_project_table_uses_each_frames_own_cell():
+    cells = [make_cell(centre=(100.0, 60.0)), make_cell(centre=(110.0, 60.0), angle_deg=0.0)]
+    table = pd.DataFrame({"frame": [0, 1, 1], "x_px": [100.0, 110.0, 170.0], "y_px": [60.0, 60.0, 60.0],
+                          "vx_um_per_s": [1.0, 1.0, 2.0], "vy_um_per_s": [0.0, 0.0, 0.0]})
+    out = project_table(table, cells)
+    np.testing.assert_allclose(out["x"], [0.0, 0.0, 1.0], atol=1e-12)  # frame 1: centre 110, L 120
+    np.testing.assert_allclose(out["axial"], [np.cos(np.radians(30.0)), 1.0, 2.0], atol=1e-12)
+    with pytest.raises(ValueError, match="no cell"):
+        project_table(table.assign(frame=[0, 1, 2]), cells)
