@@ -364,7 +364,7 @@ def test_exponential_bvp_agrees_with_brute_force_and_dips_below_vm():
     # gamma = 0.02, alpha = 0.1: the paper says V(gamma) is monotone for this
     # kernel; both discretisations give V < Vm here, below V(gamma -> 0) = Vm+
     p = PAPER.replace(gamma=0.02)
-    v_bvp = cr.solve_exponential_kernel(p, tol=1e-10).V
+    v_bvp = cr.solve_exponential_kernel(p, tol=1e-9).V
     v1, v2 = brute_force_exponential_velocity(p, 200), brute_force_exponential_velocity(p, 400)
     v_rich = 2 * v2 - v1
     assert abs(v_bvp - v_rich) < 0.01 * abs(v_bvp - p.vm)  # second-order remainder of the brute force

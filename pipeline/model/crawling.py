@@ -607,20 +607,18 @@ def _abs_integral(theta: float, coef: np.ndarray) -> float:
     idx = np.nonzero(np.sign(pv[:-1]) * np.sign(pv[1:]) < 0)[0]
     roots = np.empty(0)
     if idx.size:
-        # vectorised Illinois iterations on all brackets at once; b is the
-        # newest iterate, [a, b] always brackets the root
+        # I is stationary in the zero locations (|f| vanishes there): linear
+        # interpolation (error ~h^2) plus two secant steps is ample
         a, b = xs[idx], xs[idx + 1]
         fa, fb = pv[idx], pv[idx + 1]
-        for _ in range(100):
-            c = (a * fb - b * fa) / (fb - fa)
-            fc = _jacobi_sum(coef, theta, -theta, c)
-            flip = np.sign(fc) != np.sign(fb)
-            a, fa = np.where(flip, b, a), np.where(flip, fb, fa / 2)
-            step = np.abs(c - b)
-            b, fb = c, fc
-            if np.all((step < 1e-15) | (fc == 0)):
-                break
-        roots = b
+        z = (a * fb - b * fa) / (fb - fa)
+        for _ in range(2):
+            fz = _jacobi_sum(coef, theta, -theta, z)
+            left = np.sign(fz) == np.sign(fa)
+            a, fa = np.where(left, z, a), np.where(left, fz, fa)
+            b, fb = np.where(left, b, z), np.where(left, fb, fz)
+            z = np.where(fz == 0, z, (a * fb - b * fa) / (fb - fa))
+        roots = z
     pts = np.concatenate(([-1.0], np.sort(roots), [1.0]))
     F = coef @ _antiderivatives1(n, theta, pts)
     return float(np.sum(np.abs(np.diff(F))))
