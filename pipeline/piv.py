@@ -120,6 +120,20 @@ def choose_windows(
     return tuple(sizes)
 
 
+def _grid_interp(yg, xg, f, yq, xq):
+    """Spline of a field on a grid (rows yg, columns xg) at the grid yq x xq;
+    the degree drops with the nodes available (constant along a 1-node axis)."""
+    from scipy.interpolate import RectBivariateSpline
+
+    f = np.asarray(f, dtype=float)
+    if len(yg) == 1:
+        f, yg = np.vstack([f, f]), np.array([yg[0] - 1.0, yg[0] + 1.0])
+    if len(xg) == 1:
+        f, xg = np.hstack([f, f]), np.array([xg[0] - 1.0, xg[0] + 1.0])
+    spline = RectBivariateSpline(yg, xg, f, kx=min(3, len(yg) - 1), ky=min(3, len(xg) - 1))
+    return spline(yq, xq)
+
+
 def _fill_nearest(a: np.ndarray) -> np.ndarray:
     """Replace NaNs by the nearest finite value (zeros if none)."""
     bad = ~np.isfinite(a)
@@ -147,16 +161,17 @@ def _openpiv_pair(a, b, windows, settings, mask, weight):
             fa, fb = a, b
         else:
             # Predictor interpolated from the previous grid (spline, as OpenPIV).
-            from scipy.interpolate import RectBivariateSpline
-
-            # (first spline axis: rows; degree limited by the points per axis)
-            deg_r = min(3, len(y_old[:, 0]) - 1)
-            deg_c = min(3, len(x_old[0, :]) - 1)
-            u_pre = RectBivariateSpline(y_old[:, 0], x_old[0, :], u, kx=deg_r, ky=deg_c)(y[:, 0], x[0, :])
-            v_pre = RectBivariateSpline(y_old[:, 0], x_old[0, :], v, kx=deg_r, ky=deg_c)(y[:, 0], x[0, :])
+            u_pre = _grid_interp(y_old[:, 0], x_old[0, :], u, y[:, 0], x[0, :])
+            v_pre = _grid_interp(y_old[:, 0], x_old[0, :], v, y[:, 0], x[0, :])
             # Symmetric deformation: sample a at p - d/2 and b at p + d/2, with
-            # d the dense predictor (OpenPIV's own 'symmetric' scheme).
-            xd, yd, ut, vt = windef.create_deformation_field(a, x, y, u_pre, v_pre)
+            # d the dense predictor (OpenPIV's own 'symmetric' scheme, its
+            # create_deformation_field, whose cubic spline needs 4 nodes a side).
+            if min(x.shape) >= 4:
+                xd, yd, ut, vt = windef.create_deformation_field(a, x, y, u_pre, v_pre)
+            else:
+                yd, xd = np.mgrid[: a.shape[0], : a.shape[1]].astype(float)
+                ut = _grid_interp(y[:, 0], x[0, :], u_pre, yd[:, 0], xd[0, :])
+                vt = _grid_interp(y[:, 0], x[0, :], v_pre, yd[:, 0], xd[0, :])
             fa = ndi.map_coordinates(a, (yd - vt / 2, xd - ut / 2), order=3, mode="nearest")
             fb = ndi.map_coordinates(b, (yd + vt / 2, xd + ut / 2), order=3, mode="nearest")
         kwargs = dict(
@@ -363,6 +378,12 @@ def piv_pair(
             width,
             final_passes=settings.final_passes,
         )
+        # A small frame cannot hold the large first windows: drop them (the
+        # displacement must then be small enough for the remaining ones).
+        fitting = tuple(w for w in windows if w <= min(a.shape))
+        if fitting and fitting != windows:
+            log.warning("frames of %dx%d px: PIV windows %s reduced to %s", a.shape[1], a.shape[0], windows, fitting)
+            windows = fitting
 
     # Crop to the cell plus one first window: the background far from the cell
     # is never needed and costs most of the time.

@@ -138,8 +138,19 @@ def test_choose_windows_follows_the_displacement_and_the_cell_width():
     assert choose_windows(2.0, 24.0, final_passes=2)[-2:] == (16, 16)
 
 
+def test_small_frames_drop_the_windows_they_cannot_hold():
+    a, b = textured_frames((48, 80), (0.8, -0.4))
+    field = piv_pair(a, b)
+    assert max(field.windows) <= 48
+    # 0.05 px: the 32 px noise floor here is ~0.01 px.
+    assert np.median(field.u) == pytest.approx(0.8, abs=0.05)
+    assert np.median(field.v) == pytest.approx(-0.4, abs=0.05)
+
+
 def test_clear_errors():
     a, b = textured_frames((64, 64), (0.0, 0.0))
+    with pytest.raises(AnalysisError, match="smaller than"):
+        piv_pair(a, b, settings=PIVSettings(windows=(128, 32)))
     with pytest.raises(InputError, match="unknown PIV method"):
         piv_pair(a, b, settings=PIVSettings(method="pivlab"))
     with pytest.raises(AnalysisError, match="empty"):
