@@ -199,8 +199,10 @@ def _openpiv_pair(a, b, windows, settings, mask, weight):
         v = np.reshape(dv, shape) + v_pre
         s2n = np.reshape(s2n, shape)
         if mask is not None:
-            inside = mask[np.clip(np.round(y - 0.5).astype(int), 0, a.shape[0] - 1),
-                          np.clip(np.round(x - 0.5).astype(int), 0, a.shape[1] - 1)]
+            # The centre (y - 0.5) is a half-integer for even windows: take
+            # the pixel below/right of it, consistently (floor(y)).
+            inside = mask[np.clip(np.floor(y).astype(int), 0, a.shape[0] - 1),
+                          np.clip(np.floor(x).astype(int), 0, a.shape[1] - 1)]
         else:
             inside = np.ones(shape, bool)
         u_in = np.where(inside, u, np.nan)
