@@ -8,6 +8,7 @@ extremes of the parameter ranges.
 
 import math
 import time
+import warnings
 
 import numpy as np
 import pytest
@@ -62,6 +63,46 @@ def test_spectral_velocity_agrees_with_brute_force_discretisation(params):
     assert abs(v_spec - v_rich) < abs(v_spec - v2) / 10
     # ... and agrees with it on V - Vm to 1 % (second-order remainder)
     assert abs(v_spec - v_rich) < 0.01 * abs(v_spec - params.vm)
+
+
+def integral_equation_residual(w: cr.TravelingWave, x: float) -> tuple[float, float]:
+    """Residual of the paper's integral equation at x by adaptive quadrature.
+
+    Independent of the collocation: the Cauchy PV by subtraction of f(x), R1
+    and the kinked R2 by quad with a break point at x. Returns (residual,
+    size of the terms).
+    """
+    p = w.params
+    f = lambda t: float(w.traction(np.array([t]))[0])
+    fx = f(x)
+    q = lambda g: integrate.quad(g, -1, 1, points=[x], limit=200, epsabs=1e-11, epsrel=1e-11)[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", integrate.IntegrationWarning)
+        pv = q(lambda t: (f(t) - fx) / (t - x)) + fx * math.log((1 - x) / (1 + x))
+        r1 = q(lambda t: cr._r1(np.array(x - t), p.epsilon) * f(t))
+        r2 = q(lambda t: ((x - t) if t < x else 0.0) * f(t) + (x + 1) / 2 * t * f(t))
+    if math.isinf(p.gamma):
+        lhs = -w.V * (pv + r1)
+    else:
+        lhs = p.alpha**2 * fx - p.gamma * w.V * (pv + r1) - r2
+    rhs = -p.delta_v * x / 2 + w.V - p.vm
+    return lhs - rhs, abs(rhs) + p.alpha**2 * abs(fx)
+
+
+@pytest.mark.parametrize("case", ["motile branch Vm=0", "gamma=inf"])
+def test_solution_satisfies_the_integral_equation_off_the_collocation_points(case):
+    # the strongly singular regime (gamma V >> alpha^2), where the
+    # piecewise-constant brute force fails (it finds no root at gamma = 10, nor the closed form
+    # V = Vm + dV/4 at gamma = inf, eps = 1e3)
+    if case == "gamma=inf":
+        w = cr.solve_gamma_infinity(0.2, profiles=False)
+    else:
+        w = cr.solve_traveling_wave(PAPER.replace(gamma=10.0, vm=0.0), v_guess=0.18, profiles=False)
+        assert w.V > 0.1  # a genuinely motile wave
+    for x in (-0.77, 0.9):
+        res, size = integral_equation_residual(w, x)
+        # quad's tolerance and the spectral error of f at the automatic resolution
+        assert abs(res) < 1e-7 * max(size, 1.0)
 
 
 # ---------------------------------------------------------------------------
@@ -416,3 +457,20 @@ def test_extreme_parameters_give_a_finite_wave_or_a_clear_error(change):
         assert np.isfinite(w.V) and np.all(np.isfinite(w.f)) and np.isfinite(w.I)
         assert abs(w.V - p.vm) < 1.0
     assert time.perf_counter() - t0 < 10.0
+
+
+# ---------------------------------------------------------------------------
+# beyond the paper: spontaneous motility of a symmetric cell
+# ---------------------------------------------------------------------------
+
+
+def test_motile_branch_appears_on_soft_substrates_and_tends_to_the_gamma_inf_wave():
+    p = PAPER.replace(vm=0.0)
+    res = cr.find_motile_branches(p, [1.0, 10.0, 100.0], n_v=30)
+    assert res.roots[0].size == 0  # stiff: only the static wave
+    v10, v100 = res.roots[1].max(), res.roots[2].max()
+    v_inf = cr.solve_gamma_infinity(p.epsilon, p.delta_v, 0.0, profiles=False).V
+    assert v10 < v100 < v_inf and v_inf - v100 < 0.01  # O(1/gamma) approach to the limit
+    # the static wave's d(int f)/dV changes sign between gamma = 1 and 10
+    assert res.slope_at_rest[0] * res.slope_at_rest[1] < 0
+    assert len(res.bifurcations) == 1 and 1.0 < res.bifurcations[0] < 10.0
