@@ -192,3 +192,20 @@ def test_end_to_end_on_a_pipeline_synth_sequence_recovers_v1_and_L():
     # v1 within 5% (the requirement): measured 0.998 +- 0.013 (SEM
     # over the 4 frame pairs).
     assert slope.v1 == pytest.approx(p.v1_fit_um_per_s, rel=0.05)
+
+
+def test_actin_flow_keeps_vectors_in_the_intersection_or_in_the_first_mask():
+    stack = textured_frames((128, 192), (0.5, 0.0), n_frames=2)
+    m0 = np.zeros(stack.shape[1:], bool)
+    m0[20:108, 20:140] = True
+    m1 = np.zeros_like(m0)
+    m1[20:108, 60:172] = True  # the cell moved right
+    both = actin_flow(stack, [m0, m1], frame_interval_s=DT_S, pixel_size_um=PIXEL_UM)
+    first = actin_flow(stack, [m0, m1], frame_interval_s=DT_S, pixel_size_um=PIXEL_UM,
+                       settings=PIVSettings(mask_mode="first"))
+    cols_b = np.floor(both["x_px"] + 0.5).astype(int)
+    cols_f = np.floor(first["x_px"] + 0.5).astype(int)
+    assert cols_b.min() >= 60 and cols_b.max() < 140
+    assert cols_f.min() < 60 and cols_f.max() < 140
+    # 0.5 px per 5 s at 0.2 um/px = 0.02 um/s; within 0.003 um/s (0.08 px).
+    assert np.median(both["vx_um_per_s"]) == pytest.approx(0.02, abs=0.003)
