@@ -478,61 +478,34 @@ def _drop_duplicates(f: pd.DataFrame, tol: float) -> pd.DataFrame:
 # --------------------------------------------------------------------------
 # Linking against the rest image
 # --------------------------------------------------------------------------
-def predict_displacement_field(
-    rest: np.ndarray,
-    frame: np.ndarray,
-    shift_xy: tuple[float, float],
-    *,
-    window: int = 32,
-    step: int = 16,
-    max_displacement_px: float = 8.0,
-):
-    """Coarse displacement field from rest to frame by windowed correlation.
-
-    The frame is compared with the rest image in ``window``-px windows on a
-    ``step``-px grid (zero-mean cross-correlation by FFT, integer peak plus
-    parabolic sub-pixel fit), after removing the *integer* part of the relative
-    drift ``shift_xy`` (frame(p + shift) = rest(p)) by slicing (the
-    correlation peak contains the fractional remainder). The result predicts where each rest
-    bead went, to guide linking.
-
-    Returns
-    -------
-    callable
-        ``f(xy_rest) -> (N, 2)`` displacement (px) at rest positions, by
-        bilinear interpolation of the median-filtered grid.
-    """
-    a = np.asarray(rest, dtype=float)
-    b = np.asarray(frame, dtype=float)
-    ix, iy = int(np.rint(shift_xy[0])), int(np.rint(shift_xy[1]))
-    # Overlapping parts: rest(p) ~ frame(p + i).
-    H, W = a.shape
-    ya0, ya1 = max(0, -iy), min(H, H - iy)
-    xa0, xa1 = max(0, -ix), min(W, W - ix)
-    a_ov = a[ya0:ya1, xa0:xa1]
-    b_ov = b[ya0 + iy : ya1 + iy, xa0 + ix : xa1 + ix]
-    h, w_ = a_ov.shape
-    if h < window or w_ < window:
-        return lambda xy: np.tile([shift_xy[0], shift_xy[1]], (len(np.atleast_2d(xy)), 1))
-    ys = np.arange(0, h - window + 1, step)
-    xs = np.arange(0, w_ - window + 1, step)
-    wa = np.lib.stride_tricks.sliding_window_view(a_ov, (window, window))[ys][:, xs]
-    wb = np.lib.stride_tricks.sliding_window_view(b_ov, (window, window))[ys][:, xs]
-    wa = wa - wa.mean(axis=(-2, -1), keepdims=True)
-    wb = wb - wb.mean(axis=(-2, -1), keepdims=True)
-    # Hann taper so that beads crossing the window edge do not dominate.
+def _window_displacements(a, b, centres, offsets, window, lim):
+    """Displacement (dx, dy) of the content of ``b`` relative to ``a`` in
+    windows centred at ``centres`` (n, 2) int (x, y) of ``a``, the window of
+    ``b`` being taken at ``centres + offsets``: zero-mean, Hann-tapered
+    cross-correlation by FFT, integer peak within ``lim`` px of the offset,
+    parabolic sub-pixel fit. Returns (n, 2) floats (offset included)."""
+    h = window // 2
+    pad = h + int(np.max(np.abs(offsets))) + 1 if len(offsets) else h + 1
+    ap = np.pad(a, pad, mode="constant", constant_values=float(np.median(a)))
+    bp = np.pad(b, pad, mode="constant", constant_values=float(np.median(b)))
+    k = np.arange(window) - h
+    ya = centres[:, 1, None] + pad + k
+    xa = centres[:, 0, None] + pad + k
+    yb = ya + offsets[:, 1, None]
+    xb = xa + offsets[:, 0, None]
+    wa = ap[ya[:, :, None], xa[:, None, :]]
+    wb = bp[yb[:, :, None], xb[:, None, :]]
+    wa = wa - wa.mean(axis=(1, 2), keepdims=True)
+    wb = wb - wb.mean(axis=(1, 2), keepdims=True)
     han = np.outer(np.hanning(window), np.hanning(window))
-    Fa = np.fft.rfft2(wa * han)
-    Fb = np.fft.rfft2(wb * han)
-    cc = np.fft.irfft2(np.conj(Fa) * Fb, s=(window, window))  # peak at frame - rest
-    cc = np.fft.fftshift(cc, axes=(-2, -1))
-    lim = int(min(np.ceil(max_displacement_px) + 1, window // 2 - 2))
-    c0 = window // 2
-    sub = cc[..., c0 - lim : c0 + lim + 1, c0 - lim : c0 + lim + 1]
-    flat = sub.reshape(sub.shape[:2] + (-1,))
-    k = np.argmax(flat, axis=-1)
-    ky, kx = np.unravel_index(k, sub.shape[-2:])
-    gy, gx = np.meshgrid(np.arange(sub.shape[0]), np.arange(sub.shape[1]), indexing="ij")
+    cc = np.fft.irfft2(np.conj(np.fft.rfft2(wa * han)) * np.fft.rfft2(wb * han), s=(window, window))
+    cc = np.fft.fftshift(cc, axes=(1, 2))  # zero lag at (h, h); peak at b - a
+    sub = cc[:, h - lim : h + lim + 1, h - lim : h + lim + 1]
+    n = len(sub)
+    ky, kx = np.unravel_index(np.argmax(sub.reshape(n, -1), axis=1), sub.shape[1:])
+    kyc = np.clip(ky, 1, 2 * lim - 1)
+    kxc = np.clip(kx, 1, 2 * lim - 1)
+    i = np.arange(n)
 
     def parab(c_m, c_0, c_p):
         den = c_m - 2 * c_0 + c_p
@@ -540,26 +513,78 @@ def predict_displacement_field(
             d = np.where(den < 0, 0.5 * (c_m - c_p) / den, 0.0)
         return np.clip(d, -0.5, 0.5)
 
-    kyc = np.clip(ky, 1, sub.shape[-2] - 2)
-    kxc = np.clip(kx, 1, sub.shape[-1] - 2)
-    dy = ky - lim + parab(sub[gy, gx, kyc - 1, kxc], sub[gy, gx, kyc, kxc], sub[gy, gx, kyc + 1, kxc])
-    dx = kx - lim + parab(sub[gy, gx, kyc, kxc - 1], sub[gy, gx, kyc, kxc], sub[gy, gx, kyc, kxc + 1])
-    # Windows without structure give random peaks: a 3x3 median removes them.
-    dx = ndimage.median_filter(dx, size=3, mode="nearest") + ix
-    dy = ndimage.median_filter(dy, size=3, mode="nearest") + iy
-    # Grid node positions in rest coordinates (window centres).
-    gx_c = xa0 + xs + (window - 1) / 2.0
-    gy_c = ya0 + ys + (window - 1) / 2.0
+    dy = ky - lim + parab(sub[i, kyc - 1, kxc], sub[i, kyc, kxc], sub[i, kyc + 1, kxc])
+    dx = kx - lim + parab(sub[i, kyc, kxc - 1], sub[i, kyc, kxc], sub[i, kyc, kxc + 1])
+    return np.column_stack([dx, dy]) + offsets
 
-    def field(xy_rest: np.ndarray) -> np.ndarray:
-        xy_rest = np.atleast_2d(xy_rest)
-        fi = np.interp(xy_rest[:, 0], gx_c, np.arange(len(gx_c)))
-        fj = np.interp(xy_rest[:, 1], gy_c, np.arange(len(gy_c)))
-        out = np.empty((len(xy_rest), 2))
-        out[:, 0] = ndimage.map_coordinates(dx, [fj, fi], order=1, mode="nearest")
-        out[:, 1] = ndimage.map_coordinates(dy, [fj, fi], order=1, mode="nearest")
-        return out
 
+class _GridField:
+    """Bilinear interpolation of a vector field known on a regular grid."""
+
+    def __init__(self, gx, gy, field):  # field (ny, nx, 2)
+        self.gx, self.gy, self.field = gx, gy, field
+
+    def __call__(self, xy):
+        xy = np.atleast_2d(np.asarray(xy, float))
+        fi = np.interp(xy[:, 0], self.gx, np.arange(len(self.gx)))
+        fj = np.interp(xy[:, 1], self.gy, np.arange(len(self.gy)))
+        return np.column_stack(
+            [ndimage.map_coordinates(self.field[..., c], [fj, fi], order=1, mode="nearest") for c in range(2)]
+        )
+
+
+def predict_displacement_field(
+    rest: np.ndarray,
+    frame: np.ndarray,
+    shift_xy: tuple[float, float],
+    *,
+    window: int = 32,
+    max_displacement_px: float = 8.0,
+):
+    """Coarse displacement field from rest to frame by multi-pass windowed
+    correlation (a small PIV of the bead channel).
+
+    ``shift_xy`` is the drift of the frame relative to the rest image
+    (frame(p + shift) = rest(p)). The first pass uses windows large enough to
+    see ``max_displacement_px`` on top of the drift (peak within a quarter
+    window of the drift), the next passes halve the window down to
+    ``window`` px, each searching +-window/4 around the previous pass's field
+    (window offset), every grid median-filtered (3x3) against spurious peaks.
+    The result predicts where each rest bead went, to guide linking.
+
+    Returns
+    -------
+    callable
+        ``f(xy_rest) -> (N, 2)``: position in the frame minus position in the
+        rest image (px, drift included) at rest-image positions.
+    """
+    a = np.asarray(rest, dtype=float)
+    b = np.asarray(frame, dtype=float)
+    H, W = a.shape
+    size = int(window)
+    while size // 4 < max_displacement_px + 1 and size < min(H, W):
+        size *= 2
+    sizes = [size]
+    while sizes[-1] > window:
+        sizes.append(sizes[-1] // 2)
+    base = np.rint(np.asarray(shift_xy, float)).astype(int)
+    field = None
+    for k, w in enumerate(sizes):
+        step = w // 2
+        gx = np.arange(step // 2, W, step)
+        gy = np.arange(step // 2, H, step)
+        cx, cy = np.meshgrid(gx, gy)
+        centres = np.column_stack([cx.ravel(), cy.ravel()])
+        if field is None:
+            offsets = np.tile(base, (len(centres), 1))
+            lim = w // 4 + int(np.ceil(abs(np.asarray(shift_xy) - base).max()))
+        else:
+            offsets = np.rint(field(centres)).astype(int)
+            lim = max(3, w // 4)
+        lim = int(min(lim, w // 2 - 2))
+        d = _window_displacements(a, b, centres, offsets, w, lim).reshape(len(gy), len(gx), 2)
+        d = np.stack([ndimage.median_filter(d[..., c], size=3, mode="nearest") for c in range(2)], axis=-1)
+        field = _GridField(gx.astype(float), gy.astype(float), d)
     return field
 
 
@@ -631,6 +656,7 @@ def link_to_rest(
     search_radius_px: float,
     n_neighbours: int = 10,
     n_iter: int = 2,
+    fixed: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Match rest beads to frame beads around predicted positions.
 
@@ -638,8 +664,9 @@ def link_to_rest(
     ``rest_xy + predicted`` within ``search_radius_px``; the prediction is then
     replaced by the robust local linear fit of the displacements of its
     ``n_neighbours`` nearest matched beads (the bead itself excluded) and the
-    match repeated ``n_iter`` times. Both point sets are in the same
-    (reference) coordinates.
+    match repeated ``n_iter`` times; beads flagged ``fixed`` keep their
+    prediction (e.g. their displacement in the neighbouring frame). Both point
+    sets are in the same (reference) coordinates.
 
     Returns
     -------
@@ -656,6 +683,8 @@ def link_to_rest(
         disp = frame_xy[j] - rest_xy[i]
         med = _local_field(rest_xy[i], disp, rest_xy, n_neighbours)
         good = np.all(np.isfinite(med), axis=1)
+        if fixed is not None:
+            good &= ~fixed
         pred[good] = med[good]
     return link, pred
 
@@ -705,11 +734,17 @@ def bead_displacements(
        position (first from a coarse windowed correlation of the rest image
        and the frame, then twice from the robust local linear fit of the
        displacements of its ``n_neighbours`` nearest linked beads); none:
-       not linked in that frame.
+       not linked in that frame; nor if the displacement exceeds
+       ``max_displacement_um``. Frames are linked in a forward then a
+       backward sweep, a bead's displacement in the neighbouring frame
+       predicting it where known (follows steep fields near the tips).
     2. Outlier: a displacement further from the local linear fit of its
        neighbours (itself excluded) than ``outlier_sigma`` times the frame's
        robust per-axis SD of these residuals (median residual / 1.1774,
-       floored at 0.05 px) is unlinked in that frame.
+       floored at 0.05 px), and than ``outlier_floor_px``, is unlinked in that
+       frame (the floor spares correct links where the field has more
+       structure than a plane: tips and edges of the traction; a wrong link
+       jumps to another bead, >= ~2 PSF sigma away).
     3. Coherence: if that robust SD exceeds ``max_residual_sd_px`` the links
        of the frame are random (misregistered rest image, or displacements
        beyond ``max_displacement_um``): AnalysisError.
@@ -755,23 +790,46 @@ def bead_displacements(
     disp = np.full((T, n_rest, 2), np.nan)
     linkd = np.full((T, n_rest), np.nan)
     counts = {"rest_beads": n_rest, "unlinked": 0, "outliers": 0, "outside": 0}
+    frames_xy = [frame_beads[t][["x", "y"]].to_numpy() - np.asarray(drift.frames_xy[t], float) for t in range(T)]
+    inside = np.empty((T, n_rest), bool)
+    piv = []
     for t in range(T):
         fshift = np.asarray(drift.frames_xy[t], float)
-        fxy = frame_beads[t][["x", "y"]].to_numpy() - fshift
+        # A rest bead whose position falls outside this frame cannot be seen.
+        q = rxy + fshift
+        inside[t] = (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
         # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
         rel = fshift - rest_shift
         field = predict_displacement_field(rest, beads[t], tuple(rel), max_displacement_px=max_disp_px + 1)
-        pred0 = field(rest_beads[["x", "y"]].to_numpy()) - rel
-        link, pred = link_to_rest(rxy, fxy, pred0, search_radius_px=search, n_neighbours=settings.n_neighbours)
-        ok = link >= 0
+        piv.append(field(rest_beads[["x", "y"]].to_numpy()) - rel)
+
+    def link_frame(t, prior):
+        """Link frame t; beads with a finite prior (their displacement in a
+        neighbouring frame, small incremental change) are predicted by it."""
+        has = np.all(np.isfinite(prior), axis=1)
+        pred0 = np.where(has[:, None], prior, piv[t])
+        link, _ = link_to_rest(rxy, frames_xy[t], pred0, search_radius_px=search,
+                               n_neighbours=settings.n_neighbours, fixed=has)
         d = np.full((n_rest, 2), np.nan)
-        d[ok] = fxy[link[ok]] - rxy[ok]
-        # A rest bead whose position falls outside this frame cannot be seen.
-        inside = (rxy[:, 0] + fshift[0] >= 0) & (rxy[:, 0] + fshift[0] <= W - 1) & (rxy[:, 1] + fshift[1] >= 0) & (rxy[:, 1] + fshift[1] <= H - 1)
-        counts["outside"] += int(np.sum(~inside))
-        counts["unlinked"] += int(np.sum(~ok & inside))
-        ok &= inside
-        d[~ok] = np.nan
+        ok = (link >= 0) & inside[t]
+        d[ok] = frames_xy[t][link[ok]] - rxy[ok]
+        # Rule 1b: a displacement beyond the largest plausible one is a wrong link.
+        d[np.hypot(d[:, 0], d[:, 1]) > max_disp_px] = np.nan
+        return d
+
+    # Forward then backward sweep: a frame's links seed the prediction of the
+    # next (static or slow cells), which follows the steep displacement near
+    # the tips better than the correlation field.
+    for t in range(T):
+        disp[t] = link_frame(t, disp[t - 1] if t > 0 else np.full((n_rest, 2), np.nan))
+    for t in range(T - 2, -1, -1):
+        prior = np.where(np.isfinite(disp[t]), disp[t], disp[t + 1])
+        disp[t] = link_frame(t, prior)
+    for t in range(T):
+        d = disp[t]
+        ok = np.isfinite(d[:, 0])
+        counts["outside"] += int(np.sum(~inside[t]))
+        counts["unlinked"] += int(np.sum(~ok & inside[t]))
         if ok.sum() >= 5:
             fit = _local_field(rxy[ok], d[ok], rxy[ok], settings.n_neighbours)
             r = np.linalg.norm(d[ok] - fit, axis=1)
@@ -784,7 +842,10 @@ def bead_displacements(
                     "image registered to the sequence, or do beads move more than "
                     f"BeadSettings.max_displacement_um = {settings.max_displacement_um} um?"
                 )
-            bad = ~(r <= settings.outlier_sigma * scale)
+            # The floor keeps correct links where the field has more structure
+            # than a local plane (tips and edges of the traction strip); wrong
+            # links jump to another bead, >= ~2 PSF sigma away.
+            bad = ~(r <= max(settings.outlier_sigma * scale, settings.outlier_floor_px))
             idx = np.nonzero(ok)[0][bad]
             counts["outliers"] += len(idx)
             d[idx] = np.nan
