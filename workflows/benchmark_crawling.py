@@ -9,6 +9,13 @@ paper's point (eps 0.2, alpha 0.1, gamma 0.02, dV 1, Vm 1.5).
 
 from __future__ import annotations
 
+import os
+
+# small dense matrices: multi-threaded BLAS only adds contention on a shared
+# machine (measured: 5-15x slower solves at 120-200 modes under load)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import logging
 import statistics
 import sys

@@ -8,6 +8,13 @@ them. Runs in about a minute.
 
 from __future__ import annotations
 
+import os
+
+# small dense matrices: multi-threaded BLAS only adds contention on a shared
+# machine (measured: 5-15x slower solves at 120-200 modes under load)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import logging
 import sys
 from pathlib import Path

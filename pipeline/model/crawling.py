@@ -327,16 +327,56 @@ def _auto_quad(p: CrawlingParameters, n_modes: int) -> int:
     return int(n_modes + math.ceil(10.0 / math.asinh(p.epsilon)) + 8)
 
 
+_MAX_GAUSS_JACOBI = 1500
+
+
+def _graded_breaks(a: float, b: float, levels_a: int, levels_b: int, sigma: float = 0.3) -> np.ndarray:
+    h = (b - a) / 2
+    left = a + h * sigma ** np.arange(levels_a, 0, -1)
+    right = b - h * sigma ** np.arange(1, levels_b + 1)
+    return np.concatenate(([a], left, [a + h], right, [b]))
+
+
+def _r1_matrix_composite(p: CrawlingParameters, grid: "_Grid", th: float) -> np.ndarray:
+    """int R1(x_i, t) w(t) P_n(t) dt with a composite rule per collocation row.
+
+    For small eps the Gauss-Jacobi rule would need ~10/eps nodes; here each
+    row uses panels graded toward the edges (weight singularity, 30 levels)
+    and toward x_i (down to ~eps/20), 12 Gauss points each.
+    """
+    n, x, eps = grid.n_modes, grid.x, p.epsilon
+    near = int(min(30, max(4, math.ceil(math.log(eps / 20) / math.log(0.3)) + 2)))
+    g, gw = _gauss_legendre(12)
+
+    def ref(levels_a: int, levels_b: int) -> tuple[np.ndarray, np.ndarray]:
+        br = _graded_breaks(0.0, 1.0, levels_a, levels_b)
+        lo, hi = br[:-1], br[1:]
+        half = (hi - lo)[:, None] / 2
+        return (lo[:, None] + half * (g + 1)).ravel(), (half * gw).ravel()
+
+    tl, wl = ref(30, near)   # [-1, x]: edge at 0, x at 1
+    tr, wr = ref(near, 30)   # [x, 1]: x at 0, edge at 1
+    Q = np.empty((n, n))
+    for i, xi in enumerate(x):
+        a, b = xi + 1, 1 - xi
+        onep = np.concatenate((a * tl, a + b * tr))          # 1 + t, from exact offsets
+        onem = np.concatenate((2 - a * tl, b * (1 - tr)))    # 1 - t
+        t = onep - 1
+        wts = np.concatenate((a * wl, b * wr))
+        s_off = np.concatenate((a * (1 - tl), -b * tr))      # x - t
+        wfun = onem**th * onep ** (-th)
+        P = _jacobi_table(n, th, -th, t)
+        Q[i] = P @ (wts * wfun * _r1(s_off, eps))
+    return Q
+
+
 def _make_grid(p: CrawlingParameters, n_modes: int | None, n_quad: int | None) -> _Grid:
     n = _auto_modes(p) if n_modes is None else int(n_modes)
     if n < 2:
         raise InputError(f"n_modes must be >= 2, got {n}")
     m = _auto_quad(p, n) if n_quad is None else int(n_quad)
-    max_quad = 6000
-    if m > max_quad:
-        raise AnalysisError(
-            f"epsilon={p.epsilon:g} is too small for the Gauss-Jacobi quadrature of the elastic kernel "
-            f"(needs {m} > {max_quad} nodes); use epsilon >= {10.0 / (max_quad - n):.1e}")
+    if m > _MAX_GAUSS_JACOBI:
+        m = 0  # small eps: per-row composite rule graded toward x_i (see _r1_matrix_composite)
     k = np.arange(n)
     x = -np.cos(np.pi * (k + 0.5) / n)
     return _Grid(n, m, x)
@@ -402,7 +442,8 @@ def _assemble(p: CrawlingParameters, grid: _Grid, V: float, theta: float | None 
     r2_scale = 0.0 if gam_inf else 1.0
 
     need_quad = g_v != 0.0
-    if need_quad:
+    composite = need_quad and grid.n_quad == 0
+    if need_quad and not composite:
         t, wq = special.roots_jacobi(grid.n_quad, th, -th)
         P_all = _jacobi_table(n, th, -th, np.concatenate((t, x)))
         Pt, Px = P_all[:, :t.size], P_all[:, t.size:]
@@ -421,7 +462,9 @@ def _assemble(p: CrawlingParameters, grid: _Grid, V: float, theta: float | None 
                 wx = (1 - x) ** th * (1 + x) ** (-th)
                 dom = dom + mism * wx * Px
     A = dom.T.copy()
-    if need_quad:
+    if composite:
+        A -= g_v * _r1_matrix_composite(p, grid, th)
+    elif need_quad:
         K = _r1(x[:, None] - t[None, :], p.epsilon) * wq[None, :]
         A -= g_v * (K @ Pt.T)
     if r2_scale:
