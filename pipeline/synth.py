@@ -1041,6 +1041,10 @@ def sequence_truth(seq: SyntheticSequence) -> dict[str, Any]:
         "epsilon": p.epsilon,
         "young_modulus_kpa": p.young_modulus_kpa,
         "angle_deg": p.angle_deg,
+        # +axis (x grows, V > 0 moves along it); a pipeline that fixes its own
+        # axis sign sees V sign-flipped when its axis is -axis_xy (v1 = slope
+        # of v against x is sign-invariant)
+        "axis_xy": [math.cos(math.radians(p.angle_deg)), math.sin(math.radians(p.angle_deg))],
         "centre_xy_px": list(map(float, seq.centre_xy_px[0])),
         "centre_xy_px_per_frame": seq.centre_xy_px.tolist(),
         "cell_length_um_per_frame": seq.cell_length_um.tolist(),

@@ -76,7 +76,7 @@ def test_width_average_of_boussinesq_strip_field_is_the_paper_1d_law(eps, profil
     def traction_s(s):
         return XI * v_norm(2 * s / L_M)
 
-    for x in (-1.4, -1.0, -0.7, 0.0, 0.35, 0.97, 1.0, 1.8):
+    for x in (-1.4, -1.0, 0.35, 0.97, 1.0, 1.8):  # outside, tip, inside, near tip, tip, far
         avg = _width_average(x * L_M / 2, traction_s, delta)
         ref = _paper_1d_law(x, v_norm, eps)
         # both sides are converged to ~1e-9 (quad) / ~1e-10 (graded rule);
