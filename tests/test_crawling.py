@@ -205,6 +205,18 @@ def test_large_gamma_approaches_the_gamma_infinity_limit():
     assert abs(v_big - v_inf) < abs(cr.solve_traveling_wave(PAPER.replace(gamma=1e2), profiles=False).V - v_inf)
 
 
+def test_mirror_image_moves_backward_with_the_front_singularity():
+    # x -> -x maps (Vm, dV) to (-Vm, dV): V -> -V, f(x) -> -f(-x), u(x) -> -u(-x);
+    # exercises theta < 0 (singular front)
+    w1 = cr.solve_traveling_wave(PAPER)
+    w2 = cr.solve_traveling_wave(PAPER.replace(vm=-PAPER.vm))
+    assert w2.V == pytest.approx(-w1.V, abs=1e-12) and w2.theta == pytest.approx(-w1.theta, abs=1e-12)
+    x = np.array([-0.5, 0.2, 0.9, 1.7])
+    np.testing.assert_allclose(w2.traction(-x), -w1.traction(x), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(w2.displacement(-x), -w1.displacement(x), rtol=1e-9, atol=1e-12)
+    assert w2.I == pytest.approx(w1.I, rel=1e-10) and w2.W == pytest.approx(w1.W, rel=1e-9)
+
+
 def test_trailing_edge_exponent():
     assert cr.trailing_edge_exponent(0.0, 1.0, 0.1) == 0.0
     assert cr.trailing_edge_exponent(1e6, 1.0, 0.1) == pytest.approx(0.5, abs=1e-6)

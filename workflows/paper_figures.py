@@ -110,8 +110,8 @@ def fig_v_gamma(out: Path) -> dict:
     c = cr.velocity_curve(FIG, "gamma", g, work=True)
     slope = cr.small_gamma_slope(FIG.epsilon, FIG.alpha, FIG.delta_v) * FIG.vm
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.5))
-    ax[0].semilogx(g, c.V - FIG.vm)
-    ax[0].semilogx(g[g < 0.02], slope * g[g < 0.02], "--", label=r"$\gamma V_1$")
+    ax[0].loglog(g, c.V - FIG.vm)  # V > Vm here: log axes show the biphasic bump
+    ax[0].loglog(g[g < 0.02], slope * g[g < 0.02], "--", label=r"$\gamma V_1$")
     ax[0].set(xlabel=r"$\gamma$", ylabel=r"$V - V_m$")
     ax[0].legend()
     for gg in (0.005, 0.01, 0.015, 0.02, 0.05):
