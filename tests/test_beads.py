@@ -197,6 +197,20 @@ def test_displacements_in_a_crowded_field_near_the_bead_spacing():
     assert np.max(np.hypot(table["dx_px"], table["dy_px"])) >= 3.0
 
 
+def test_displacements_twice_the_bead_spacing_are_followed_in_a_smooth_field():
+    # Crowded (nearest neighbour ~4.5 px) with 8 px at the tips of a large
+    # cell (half axes 100 x 40 px): nearest-neighbour linking from the rest
+    # position would fail; the multi-pass correlation prediction and the
+    # temporal sweep follow it.
+    scene = make_scene(half_axes=(100.0, 40.0), peak_px=8.0, density=0.012, seed=26)
+    table, s = _run(scene)
+    assert s["mislinked"] <= 0.01
+    assert s["completeness"] >= 0.7
+    assert s["rms_under"] <= 0.2
+    # The largest displacements are measured (within ~0.5 px of the peak).
+    assert np.max(np.hypot(table["dx_px"], table["dy_px"])) >= 7.5
+
+
 def test_rejection_rules_are_reported(realistic):
     _, table, _ = realistic
     for key in ("rest_beads", "unlinked", "outliers", "outside", "kept_beads"):
