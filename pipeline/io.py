@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import math
 import os
 import tempfile
@@ -174,10 +175,28 @@ def read_tiff(path: Path, ndim: int) -> np.ndarray:
     """
     if not path.exists():
         raise InputError(f"{path}: file not found")
+    # tifffile reads what it can of a damaged file and only logs the rest
+    # (a page offset past the end, a series that does not reshape): collect
+    # those messages so that a truncated stack is not taken for a short one.
+    problems = _LogCollector()
+    tiff_log = logging.getLogger("tifffile")
+    tiff_log.addHandler(problems)
     try:
-        data = tifffile.imread(path)
+        with tifffile.TiffFile(path) as tif:
+            size = tif.filehandle.size
+            for page in tif.pages:
+                ends = np.add(page.dataoffsets, page.databytecounts)
+                if len(ends) and int(ends.max()) > size:
+                    raise InputError(f"{path}: unreadable or truncated TIFF (image data end past the end of the file)")
+            data = tif.asarray()
+    except InputError:
+        raise
     except Exception as exc:  # tifffile raises many types for corrupt files
         raise InputError(f"{path}: unreadable or truncated TIFF ({exc})") from None
+    finally:
+        tiff_log.removeHandler(problems)
+    if problems.messages:
+        raise InputError(f"{path}: unreadable or truncated TIFF ({problems.messages[0]})")
     if data.dtype.kind not in "uif":
         raise InputError(f"{path}: unsupported pixel type {data.dtype}")
     squeezed = np.squeeze(data)
@@ -189,6 +208,15 @@ def read_tiff(path: Path, ndim: int) -> np.ndarray:
     if not np.all(np.isfinite(squeezed)):
         raise InputError(f"{path}: contains NaN or infinite pixels")
     return squeezed.astype(np.float32, copy=False)
+
+
+class _LogCollector(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(level=logging.ERROR)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
 
 
 def load_sequence(info: SequenceInfo) -> SequenceData:

@@ -37,11 +37,11 @@ log = logging.getLogger(__name__)
 #: Columns of reports/<condition>.csv, in order.
 REPORT_COLUMNS = [
     "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
-    "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "cell_speed_err_um_per_s", "xi_pa_s_per_m",
-    "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "r2", "n_beads", "n_points", "n_frames",
-    "model", "model_reason", "xi_interval", "drift_max_px", "seconds",
+    "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "rear_speed_um_per_s", "front_speed_um_per_s",
+    "translating", "xi_pa_s_per_m", "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "xi_static_pa_s_per_m", "r2",
+    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px", "seconds",
 ]
-#: A cell is taken as moving when its fitted speed exceeds this many standard errors.
+#: A cell translates when both its ends move the same way by more than this many standard errors.
 SPEED_SIGNIFICANCE = 3.0
 DEPENDENCIES = ["numpy", "scipy", "pandas", "scikit-image", "opencv-python-headless", "trackpy", "openpiv",
                 "tifffile", "matplotlib", "tqdm"]
@@ -94,22 +94,53 @@ def _aligned_cells(cells: list) -> list:
     return out
 
 
-def _cell_speed(cells: list, frame_interval_s: float, pixel_size_um: float) -> tuple[float, float]:
-    """Speed of the cell centre along the (aligned) axis by a line fit.
+@dataclass(frozen=True)
+class CellMotion:
+    """How the cell moves along its (aligned) axis, from its two ends.
 
-    Returns
-    -------
-    speed, stderr : float
-        Signed speed (um/s) and its standard error (um/s; inf with two frames).
+    Attributes
+    ----------
+    speed : float
+        Speed of the centre, the mean of the two ends' speeds (um/s, signed).
+    rear, front : float
+        Speeds of the ends at -L/2 and +L/2 (um/s).
+    rear_err, front_err : float
+        Their standard errors (um/s; inf with two frames).
+    translating : bool
+        Both ends move the same way, each by more than
+        ``SPEED_SIGNIFICANCE`` standard errors: the cell crawls. One end
+        alone moving (a tip retracting, a segmentation that drifts as the
+        texture bleaches) is not translation.
     """
-    if len(cells) < 2:
-        return 0.0, float("inf")
+
+    speed: float
+    rear: float
+    front: float
+    rear_err: float
+    front_err: float
+    translating: bool
+
+
+def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float) -> CellMotion:
+    """Fit the positions of both ends of the cell against time (line fits)."""
     axis = np.mean([c.axis_xy for c in cells], axis=0)
     axis /= np.linalg.norm(axis)
-    s = np.array([np.asarray(c.centre_xy, float) @ axis for c in cells]) * pixel_size_um
+    centre = np.array([np.asarray(c.centre_xy, float) @ axis for c in cells])
+    half = np.array([c.length_px for c in cells]) / 2
     t = np.arange(len(cells)) * frame_interval_s
-    fit = stats.linregress(t, s)
-    return float(fit.slope), float(fit.stderr) if len(cells) > 2 else float("inf")
+    speeds, errs = [], []
+    for end in (centre - half, centre + half):
+        if len(cells) > 2:
+            fit = stats.linregress(t, end * pixel_size_um)
+            speeds.append(float(fit.slope))
+            errs.append(float(fit.stderr))
+        else:
+            speeds.append(float(np.polyfit(t, end * pixel_size_um, 1)[0]) if len(cells) == 2 else 0.0)
+            errs.append(float("inf"))
+    rear, front = speeds
+    translating = bool(np.sign(rear) == np.sign(front)
+                       and all(abs(v) > SPEED_SIGNIFICANCE * e for v, e in zip(speeds, errs)))
+    return CellMotion((rear + front) / 2, rear, front, errs[0], errs[1], translating)
 
 
 def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
@@ -197,17 +228,15 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             .assign(quantity="displacement_um"),
         ], ignore_index=True)
     length_um = float(np.median([c.length_px for c in cells])) * px
-    speed, speed_err = _cell_speed(cells, acq.frame_interval_s, px)
-    # A speed the centre track cannot tell from zero (segmentation jitter) is
-    # not motion: the scene model must not be chosen on noise.
-    moving = abs(speed) > SPEED_SIGNIFICANCE * speed_err
+    motion = cell_motion(cells, acq.frame_interval_s, px)
     with timer("fit"):
         fit = friction.fit_friction(
             points["x"].to_numpy(float), points["u_um"].to_numpy(float) * 1e-6, slope.v1 * 1e-6,
             length_um * 1e-6, acq.track_width_um * 1e-6, acq.young_modulus_kpa * 1e3,
             flow_x=flow_proj["x"].to_numpy(float), flow_v=flow_proj["v_um_per_s"].to_numpy(float) * 1e-6,
             flow_groups=flow_proj["frame"].to_numpy(), y=points["y_um"].to_numpy(float) * 1e-6,
-            cell_speed=speed * 1e-6 if moving else 0.0,
+            # the scene model must not be chosen on segmentation noise: only a translating cell moves
+            cell_speed=motion.speed * 1e-6 if motion.translating else 0.0,
             # a bead's rest-image localisation error is shared by all its frames: resample beads
             groups=points["bead"].to_numpy(), group_name="beads", settings=settings.fit,
         )
@@ -218,12 +247,15 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         "epsilon": 2 * acq.track_width_um / length_um,
         "v1_um_per_s": slope.v1,
         "v1_std_um_per_s": slope.v1_std,
-        "cell_speed_um_per_s": speed,
-        "cell_speed_err_um_per_s": speed_err,
+        "cell_speed_um_per_s": motion.speed,
+        "rear_speed_um_per_s": motion.rear,
+        "front_speed_um_per_s": motion.front,
+        "translating": motion.translating,
         "xi_pa_s_per_m": fit.xi,
         "xi_low_pa_s_per_m": fit.xi_low,
         "xi_high_pa_s_per_m": fit.xi_high,
         "xi_m0_pa_s_per_m": fit.xi_m0,
+        "xi_static_pa_s_per_m": fit.xi_static,
         "r2": fit.r2,
         "n_beads": int(points["bead"].nunique()),
         "n_points": int(len(points)),

@@ -151,3 +151,15 @@ def test_interrupted_csv_write_leaves_the_previous_file_intact(tmp_path, monkeyp
         write_csv(pd.DataFrame({"a": [3, 4, 5]}), path)
     assert path.read_text() == before
     assert [p.name for p in tmp_path.iterdir()] == ["report.csv"]  # no temporary file left behind
+
+
+@pytest.mark.parametrize("compression", [None, "zlib"])
+@pytest.mark.parametrize("keep", [0.3, 0.6, 0.9])
+def test_a_stack_cut_anywhere_is_reported_truncated_not_short(tmp_path, compression, keep):
+    path = tmp_path / "actin.tif"
+    tifffile.imwrite(path, np.arange(4 * 64 * 64, dtype=np.uint16).reshape(4, 64, 64), photometric="minisblack",
+                     compression=compression)
+    data = path.read_bytes()
+    path.write_bytes(data[: int(len(data) * keep)])
+    with pytest.raises(InputError, match="unreadable or truncated TIFF"):
+        read_tiff(path, 3)

@@ -152,3 +152,20 @@ def test_hard_scenes_give_a_sensible_answer_or_a_clear_refusal(tmp_path, overrid
         assert row["xi_pa_s_per_m"] == pytest.approx(row["true_xi_pa_s_per_m"], rel=0.5), what
     else:
         assert "internal error" not in row["status"], row["status"]
+
+
+def test_a_crawling_cell_is_fitted_by_the_motile_model(tmp_path):
+    """A cell translating at V: the run detects it and the traveling-wave model recovers xi."""
+    exp = synth.write_experiment(tmp_path / "exp", seed=2, preset="motile", pixel_size_um=0.2,
+                                 shape_yx=(208, 400), n_frames=8, conditions={"5kPa": 5.0}, n_sequences=1,
+                                 cell_length_um=42.0, angle_deg=5.0, cell_speed_um_per_s=0.15)
+    assert main(["run", str(exp), "-q"]) == EXIT_OK
+    (row,) = joined(exp, exp / "results").to_dict("records")
+    truth = truth_of(exp)["conditions"]["5kPa"]["sequences"]["seq01"]
+    assert row["model"] == "motile" and row["translating"]
+    # the axis sign is the pipeline's own choice: compare speeds
+    assert abs(row["cell_speed_um_per_s"]) == pytest.approx(truth["cell_speed_um_per_s"], rel=0.15)
+    # the issue's tolerance for a motile cell
+    assert row["xi_pa_s_per_m"] == pytest.approx(row["true_xi_pa_s_per_m"], rel=0.15)
+    # the exact static closed form, blind to the substrate velocity, is visibly off (-32% here)
+    assert abs(row["xi_static_pa_s_per_m"] / row["true_xi_pa_s_per_m"] - 1) > 0.2
