@@ -260,8 +260,10 @@ def test_exact_double_antiderivatives_of_the_kinked_r2_part(theta):
     D = cr._antiderivatives2(5, theta, x)
     for n in range(5):
         for i, xx in enumerate(x):
-            ref = integrate.quad(lambda t: (xx - t) * (1 - t) ** theta * (1 + t) ** (-theta)
+            # QAWS: the (1 + t)^-theta end-point weight is integrated exactly
+            ref = integrate.quad(lambda t: (xx - t) * (1 - t) ** theta
                                  * special.eval_jacobi(n, theta, -theta, t), -1, xx,
+                                 weight="alg", wvar=(-theta, 0.0),
                                  limit=200, epsabs=1e-14, epsrel=1e-12)[0]
             assert D[n, i] == pytest.approx(ref, rel=1e-10, abs=1e-13)
 
@@ -314,6 +316,13 @@ def test_displacement_off_the_cell_is_continuous_and_decays():
     far = w.displacement(np.array([50.0, 100.0]))
     # int f = 0: u ~ 1/x^2 far away
     assert abs(far[1]) < abs(far[0]) / 3 and abs(far[0]) < 1e-4
+
+
+@pytest.mark.parametrize("eps", [1e-2, 1e3])
+def test_profiles_are_finite_at_extreme_aspect_ratios(eps):
+    w = cr.solve_traveling_wave(PAPER.replace(epsilon=eps, gamma=1.0))
+    assert np.all(np.isfinite(w.u)) and np.all(np.isfinite(w.u_out)) and np.isfinite(w.W)
+    assert np.max(np.abs(w.u_out)) < np.max(np.abs(w.u)) * 1.01  # largest on or at the cell
 
 
 def test_traction_magnitude_and_work_match_quadrature():

@@ -218,9 +218,16 @@ def phi_plane_stress(x: np.ndarray) -> np.ndarray:
 
 
 def _phi_scaled(s: np.ndarray, eps: float) -> np.ndarray:
-    """Phi(s / eps) = log(eps + sqrt(eps^2 + s^2)) - log|s| without overflow."""
+    """Phi(s / eps) = arcsinh(eps / |s|), 0 at s = 0.
+
+    Zero at s = 0: only quadrature nodes that round onto the (integrable) log
+    singularity reach it, and their weights are below 1e-16.
+    """
     s = np.abs(s)
-    return np.arcsinh(eps / np.where(s > 0, s, np.finfo(float).tiny))
+    pos = s > 0
+    with np.errstate(over="ignore"):
+        val = np.arcsinh(eps / np.where(pos, s, 1.0))
+    return np.where(pos, val, 0.0)
 
 
 def _r1(s: np.ndarray, eps: float) -> np.ndarray:
