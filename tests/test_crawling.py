@@ -290,6 +290,15 @@ def test_matched_weight_converges_faster_than_the_fixed_square_root_weight():
     assert abs(v160 - ref) < 2e-9 * abs(ref)
 
 
+def test_without_the_r2_resonance_convergence_is_exponential():
+    # gamma = inf drops R2, the source of the (1+x)^(2-theta) log(1+x) edge
+    # terms: the matched weight then converges exponentially (measured:
+    # 4e-6, 3e-9, 2e-12 at 8, 16, 24 modes)
+    ref = cr.solve_gamma_infinity(0.2, profiles=False, n_modes=120).V
+    err = [abs(cr.solve_gamma_infinity(0.2, profiles=False, n_modes=n).V - ref) for n in (8, 16, 24)]
+    assert err[1] < err[0] / 300 and err[2] < 1e-10
+
+
 def test_displacement_satisfies_the_traveling_wave_relation_on_the_cell():
     # alpha^2 f = v_x + V u' inside the cell; u from the independent quadrature
     p = PAPER

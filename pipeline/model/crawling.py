@@ -27,6 +27,12 @@ of ``c_0(V)`` (``int f = c_0 h_0``), found through the pole-free function
 ``det A_0(V)`` (Cramer: ``c_0 = det A_0 / det A``, so the poles of ``c_0`` where
 ``A`` is singular are not sign changes of ``det A_0``), bracketed then polished.
 
+The convergence is algebraic (about N^-6 for V, against N^-3.5 with the
+paper's fixed square-root weight): the R2 term produces resonant
+``(1+x)^(2-theta) log(1+x)`` terms at the edges that no Jacobi weight absorbs.
+Round-off limits V to about 1e-12. Details, checks and measurements:
+``docs/crawling.md``.
+
 All functions are pure; results are small frozen dataclasses.
 """
 
