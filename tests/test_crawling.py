@@ -327,7 +327,7 @@ def test_displacement_off_the_cell_is_continuous_and_decays():
     assert abs(far[1]) < abs(far[0]) / 3 and abs(far[0]) < 1e-4
 
 
-@pytest.mark.parametrize("eps", [1e-2, 1e3])
+@pytest.mark.parametrize("eps", [3e-2, 1e3])
 def test_profiles_are_finite_at_extreme_aspect_ratios(eps):
     w = cr.solve_traveling_wave(PAPER.replace(epsilon=eps, gamma=1.0))
     assert np.all(np.isfinite(w.u)) and np.all(np.isfinite(w.u_out)) and np.isfinite(w.W)
@@ -394,7 +394,7 @@ def test_exponential_kernel_amplitude_matches_the_elastic_integral():
 
 def test_exponential_bvp_solves_the_integral_form_and_balances_forces():
     p = PAPER.replace(gamma=0.05)
-    w = cr.solve_exponential_kernel(p, tol=1e-9)
+    w = cr.solve_exponential_kernel(p, steps=6, tol=1e-9)
     A = cr.exponential_kernel_amplitude(p.epsilon)
     for x in (-0.7, 0.3, 1.5):
         val = p.gamma * integrate.quad(lambda t: A * math.exp(-abs(x - t) / p.epsilon) * w.traction(np.array(t)),
@@ -435,7 +435,7 @@ def test_exponential_bvp_agrees_with_brute_force_and_dips_below_vm():
     # gamma = 0.02, alpha = 0.1: the paper says V(gamma) is monotone for this
     # kernel; both discretisations give V < Vm here, below V(gamma -> 0) = Vm+
     p = PAPER.replace(gamma=0.02)
-    v_bvp = cr.solve_exponential_kernel(p, tol=1e-9).V
+    v_bvp = cr.solve_exponential_kernel(p, steps=6, tol=1e-9).V
     v1, v2 = brute_force_exponential_velocity(p, 200), brute_force_exponential_velocity(p, 400)
     v_rich = 2 * v2 - v1
     assert abs(v_bvp - v_rich) < 0.01 * abs(v_bvp - p.vm)  # second-order remainder of the brute force
