@@ -87,7 +87,7 @@ class BeadSettings:
     #: Gauss-Newton iterations of the Gaussian refinement.
     fit_iterations: int = 8
     #: Largest plausible bead displacement from rest (um): the search range.
-    max_displacement_um: float = 3.0
+    max_displacement_um: float = 5.0
     #: Neighbours of the robust local linear fit of the displacement field
     #: that guides linking and flags outliers.
     n_neighbours: int = 10
