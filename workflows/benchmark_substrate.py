@@ -202,6 +202,60 @@ def bench_beads(seeds):
     return med
 
 
+# ------------------------------------------------------------------ pipeline.synth
+SYNTH_CASES = {
+    "synth default (xi 1e10, E 5 kPa, 0.5 beads/um^2)": dict(),
+    "synth large displacement (xi 3e10, 0.3 beads/um^2)": dict(bead_density_per_um2=0.3, xi_pa_s_per_m=3e10),
+}
+
+
+def bench_synth(seed=1):
+    """One pipeline.synth sequence per case (Boussinesq-Cerruti strip field,
+    512^2 px at 0.16 um, 15 frames): drift and displacements under the cell."""
+    from scipy.spatial import cKDTree
+
+    from pipeline import synth
+
+    rows = []
+    for name, kw in SYNTH_CASES.items():
+        P = synth.SceneParams(**kw)
+        seq = synth.make_sequence(P, np.random.default_rng(seed))
+        p = P.pixel_size_um
+        masks = [synth.cell_mask(P.shape_yx, tuple(c), seq.axis_angle_deg, seq.cell_length_um[i] / p,
+                                 P.track_width_um / p, P.cell_edge_um / p, P.cell_corner_radius_um / p) > 0.5
+                 for i, c in enumerate(seq.centre_xy_px)]
+        exclude = np.logical_or.reduce(masks)
+        for reg_name, reg in (("whole-frame", RegistrationSettings(method="whole-frame")),
+                              ("far-field", RegistrationSettings())):
+            d = estimate_drift(seq.beads, seq.rest, exclude, pixel_size_um=p, settings=reg)
+            err = np.vstack([d.frames_xy - seq.shift_xy, (d.rest_xy - seq.rest_shift_xy)[None]])
+            rows.append(dict(case=name, setting=f"registration {reg_name}", drift_rms_px=float(np.sqrt(np.mean(err**2)))))
+        for bname, bs in (("beads default", BeadSettings()), ("beads outlier_floor_px=2", BeadSettings(outlier_floor_px=2.0))):
+            t0 = time.perf_counter()
+            tab = bead_displacements(seq.rest, seq.beads, d, pixel_size_um=p, settings=bs)
+            dt = time.perf_counter() - t0
+            first = tab.groupby("bead")[["x_px", "y_px"]].first()
+            dist, j = cKDTree(seq.bead_rest_xy).query(first.to_numpy())
+            jj = j[tab["bead"].to_numpy()]
+            e = (tab[["dx_um", "dy_um"]].to_numpy() - seq.bead_disp_um[tab["frame"].to_numpy(), jj]) / p
+            en = np.hypot(e[:, 0], e[:, 1])
+            H, W = P.shape_yx
+            yi = np.clip(np.rint(tab["y_px"]).astype(int), 0, H - 1)
+            xi = np.clip(np.rint(tab["x_px"]).astype(int), 0, W - 1)
+            under = exclude[yi, xi]
+            q = seq.bead_rest_xy
+            qi = np.all((q >= 5) & (q <= np.array([W, H]) - 6), axis=1)
+            true_under = qi & exclude[np.clip(np.rint(q[:, 1]).astype(int), 0, H - 1), np.clip(np.rint(q[:, 0]).astype(int), 0, W - 1)]
+            found = np.zeros(len(q), bool)
+            found[j[dist < 1]] = True
+            rows.append(dict(case=name, setting=bname, time_per_frame_s=dt / P.n_frames,
+                             max_true_disp_px=float(np.abs(seq.bead_disp_um).max() / p),
+                             disp_rms_under_px=float(np.sqrt(np.mean(e[under & (en < 1)] ** 2))),
+                             mislinked_under=float(np.mean(en[under] > 1)),
+                             beads_under_found=float(np.mean(found[true_under]))))
+    return pd.DataFrame(rows).set_index(["case", "setting"])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="repeats (different scenes) per condition")
@@ -222,6 +276,8 @@ def main(argv=None):
     print(bench_registration(seeds).round(4).to_string())
     print("\n## Bead localisation and displacements (times in s per image)\n")
     print(bench_beads(seeds).round(3).to_string())
+    print("\n## pipeline.synth sequences (one seed; drift over all frames and the rest image)\n")
+    print(bench_synth().round(4).to_string())
     print(f"\n(total {time.perf_counter() - t:.0f} s)")
 
 
