@@ -7,7 +7,6 @@ Exit codes of ``pipeline run``: 0 every sequence ok, 1 some sequence failed,
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import logging
 import os
 import sys
@@ -15,7 +14,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Sequence
 
-from . import __version__
+from . import __version__, predict
 from .config import PRESETS, apply_overrides, preset
 from .errors import PipelineError
 
@@ -86,6 +85,12 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def synth_presets():
+    from .synth import PRESETS as SYNTH_PRESETS
+
+    return SYNTH_PRESETS
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -105,15 +110,13 @@ def build_parser() -> argparse.ArgumentParser:
     syn = sub.add_parser("synth", help="write a synthetic experiment with known xi (truth beside it)")
     syn.add_argument("out", help="folder to create")
     syn.add_argument("--seed", type=int, default=0)
-    syn.add_argument("--preset", default="default", help="scene preset (see docs/synthetic.md)")
+    syn.add_argument("--preset", default="default", choices=list(synth_presets()),
+                     help="scene preset (see docs/synthetic.md)")
     syn.set_defaults(func=_cmd_synth)
 
-    if importlib.util.find_spec("pipeline.predict") is not None:
-        from . import predict
-
-        pre = sub.add_parser("predict", help="crawling speed and profiles of a motile cell (traveling waves)")
-        predict.add_arguments(pre)
-        pre.set_defaults(func=predict.main)
+    pre = sub.add_parser("predict", help="crawling speed and profiles of a motile cell (traveling waves)")
+    predict.add_arguments(pre)
+    pre.set_defaults(func=predict.main)
     return parser
 
 

@@ -216,11 +216,28 @@ class Settings:
         return dataclasses.asdict(self)
 
 
-#: Named presets: overrides of the defaults, stage by stage.
+#: Named presets: overrides of the defaults, stage by stage. "balanced" is the
+#: defaults. The choices rest on the measurements of workflows/benchmark.py
+#: (README, "Speed and accuracy") and of the per-stage benchmarks.
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    "fast": {},
+    # A quick look at the microscope: OpenCV Farneback flow (v1 within ~1-2%
+    # at a fraction of the multi-pass PIV cost), trackpy centroids, coarser
+    # registration peak, a small bootstrap.
+    "fast": {
+        "registration": {"upsample_factor": 10},
+        "beads": {"refine": "centroid"},
+        "piv": {"method": "farneback"},
+        "fit": {"n_bootstrap": 50},
+    },
     "balanced": {},
-    "accurate": {},
+    # For the paper: denser PIV grid (75% overlap), finer registration peak,
+    # more Gauss-Newton steps, a larger bootstrap, a finer motile solve.
+    "accurate": {
+        "registration": {"upsample_factor": 100},
+        "beads": {"fit_iterations": 12},
+        "piv": {"overlap": 0.75},
+        "fit": {"n_bootstrap": 1000, "motile_nodes": 192},
+    },
 }
 
 

@@ -1,9 +1,16 @@
 """Shared test helpers: a minimal experiment folder in the input contract."""
 
-from pathlib import Path
+import os
 
-import numpy as np
-import tifffile
+# Threaded BLAS on a shared 2-core machine slows the spectral solves 5-15x;
+# set before numpy is first imported.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import tifffile  # noqa: E402
 
 TOML = """pixel_size_um = 0.2
 frame_interval_s = 5.0
