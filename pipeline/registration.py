@@ -44,7 +44,7 @@ from .errors import AnalysisError, InputError
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["Drift", "far_field_mask", "estimate_drift", "estimate_shift", "shift_image"]
+__all__ = ["Drift", "far_field_mask", "symmetric_far_field", "estimate_drift", "estimate_shift", "shift_image"]
 
 
 @dataclass(frozen=True)
@@ -101,6 +101,28 @@ def far_field_mask(shape: tuple[int, int], exclude: np.ndarray | None, margin_px
     if exclude.shape != tuple(shape):
         raise InputError(f"cell mask shape {exclude.shape} differs from the bead image shape {tuple(shape)}")
     return ndimage.distance_transform_edt(~exclude) > margin_px
+
+
+def symmetric_far_field(far: np.ndarray, centre_xy) -> np.ndarray:
+    """The part of the far field whose point reflection about ``centre_xy``
+    (x, y px) is also far field (and inside the frame).
+
+    A cell exerts no net force on the gel, so at a distance its displacement
+    field is that of a force dipole, odd under point reflection about the cell:
+    ``u(c + r) = -u(c - r)``. Averaged over a point-symmetric region it
+    cancels, so the registration of the rest image (where the gel is at rest
+    everywhere) is not biased by the residual far-field displacement of the
+    frames, which in a small field of view reaches a few tenths of a pixel
+    15 um beyond the cell tips.
+    """
+    H, W = far.shape
+    yy, xx = np.mgrid[:H, :W]
+    ry = np.rint(2 * centre_xy[1] - yy).astype(int)
+    rx = np.rint(2 * centre_xy[0] - xx).astype(int)
+    inside = (ry >= 0) & (ry < H) & (rx >= 0) & (rx < W)
+    out = np.zeros_like(far)
+    out[inside] = far[inside] & far[ry[inside], rx[inside]]
+    return out
 
 
 def _weights(far: np.ndarray, taper_px: float, border_px: float) -> np.ndarray:
@@ -188,7 +210,8 @@ def _refine_with_beads(ref_far_xy, mov_xy, shift, radius):
     pred = ref_far_xy + shift
     if len(mov_xy) == 0 or len(ref_far_xy) == 0:
         return shift, 0, np.nan
-    for r in (radius, max(0.5, radius / 3)):
+    r = radius
+    for it in range(2):
         d1, j = cKDTree(mov_xy).query(pred, distance_upper_bound=r)
         ok = np.isfinite(d1)
         if ok.sum() == 0:
@@ -205,6 +228,10 @@ def _refine_with_beads(ref_far_xy, mov_xy, shift, radius):
         keep = np.all(np.abs(d - med) <= 3 * np.maximum(mad, 1e-3), axis=1)
         shift = d[keep].mean(axis=0)
         pred = ref_far_xy + shift
+        # Second pass: a radius of 4 robust SDs of the matched displacements
+        # (>= 0.5 px), so that a genuine spread (the residual far-field
+        # displacement between a frame and the rest image) is not truncated.
+        r = float(np.clip(4 * np.max(mad), 0.5, radius))
     n = int(keep.sum())
     sem = float(np.sqrt(np.mean(d[keep].var(axis=0, ddof=1))) / np.sqrt(n)) if n > 1 else np.nan
     return shift, n, sem
@@ -269,6 +296,12 @@ def estimate_drift(
         far = far_field_mask(shape, exclude, margin_px)
     else:
         far = np.ones(shape, bool)
+    far_full = far
+    if settings.symmetric_far_field and exclude is not None and np.any(exclude) and not whole:
+        yc, xc = np.argwhere(np.asarray(exclude, bool)).mean(axis=0)
+        sym = symmetric_far_field(far, (xc, yc))
+        if sym.mean() >= 0.02:
+            far = sym
     if far.mean() < 0.05:
         raise AnalysisError(
             f"the cell mask plus its {settings.cell_margin_um} um margin covers {100 * (1 - far.mean()):.0f}% of the "
@@ -284,6 +317,13 @@ def estimate_drift(
         rxy = ref_beads[["x", "y"]].to_numpy()
         ri = np.clip(np.rint(rxy).astype(int), 0, np.array(shape[::-1]) - 1)
         ref_far_xy = rxy[far[ri[:, 1], ri[:, 0]]]
+        if len(ref_far_xy) < settings.min_far_field_beads and far is not far_full:
+            logger.warning(
+                "only %d beads in the point-symmetric far field: registering on the whole far field "
+                "(the rest image drift may be biased by the residual far-field displacement)", len(ref_far_xy),
+            )
+            far = far_full
+            ref_far_xy = rxy[far[ri[:, 1], ri[:, 0]]]
         if len(ref_far_xy) < settings.min_far_field_beads:
             raise AnalysisError(
                 f"too few beads far from the cell to register the drift: {len(ref_far_xy)} beads farther than "

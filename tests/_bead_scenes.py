@@ -61,6 +61,8 @@ def make_scene(
     drift_sd=1.5,
     rest_xy=(13.4, -9.7),
     patch_px=(0.0, 0.0),
+    dipole_px=0.0,
+    centre_xy=None,
     seed=0,
 ):
     rng = np.random.default_rng(seed)
@@ -68,8 +70,14 @@ def make_scene(
     pad = 40
     n = rng.poisson(density * (H + 2 * pad) * (W + 2 * pad))
     q = rng.uniform([-pad, -pad], [W + pad, H + pad], size=(n, 2))
-    centre = np.array([W / 2.0, H / 2.0])
+    centre = np.array([W / 2.0, H / 2.0]) if centre_xy is None else np.asarray(centre_xy, float)
     disp = cell_field(q, centre, np.array(half_axes), peak_px, patch_px=patch_px)
+    if dipole_px:
+        # Long-range contraction towards the centre, decaying as 1/r^2 (the
+        # far field of a force dipole): odd under point reflection.
+        rel = q - centre
+        R = half_axes[0]
+        disp = disp - dipole_px * rel * R**2 / (np.sum(rel**2, axis=1, keepdims=True) + R**2) ** 1.5
     drift = np.vstack([[0.0, 0.0], rng.normal(0, drift_sd, (n_frames - 1, 2))])
     rest_xy = np.asarray(rest_xy, float)
 

@@ -151,3 +151,22 @@ def test_shift_image_registers_a_frame_onto_the_reference():
     assert np.max(np.abs(registered[inner] - ref[inner])) < 2e-3
     # Registering by the opposite shift is far off (the convention is tested).
     assert np.max(np.abs(shift_image(moved, (-shift[0], -shift[1]))[inner] - ref[inner])) > 0.2
+
+
+def test_point_symmetric_far_field_cancels_the_residual_dipole_field_of_an_off_centre_cell():
+    # Off-centre cell with a long-range (1/r^2, odd) contraction field of
+    # ~0.7 px at 15 um from the cell: the far field is not at rest in the
+    # frames, and the one-sided far field of an off-centre cell biases the
+    # rest image's registration towards the cell.
+    scene = make_scene(half_axes=(40.0, 12.0), centre_xy=(80.0, 100.0), dipole_px=3.0, density=0.012, n_frames=2, seed=31)
+    one_sided = estimate_drift(
+        scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM,
+        settings=RegistrationSettings(cell_margin_um=3.0, symmetric_far_field=False),
+    )
+    sym = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=SETTINGS)
+    bias_one_sided = np.hypot(*(one_sided.rest_xy - scene.rest_xy))
+    err_sym = sym.rest_xy - scene.rest_xy
+    # Measured: 0.13 px one-sided, 0.02 px symmetric (half the beads: SEM 0.04).
+    assert bias_one_sided >= 0.09
+    assert np.hypot(*err_sym) <= 0.5 * bias_one_sided
+    assert np.all(np.abs(err_sym) <= 3 * sym.sem_px[-1])
