@@ -52,6 +52,10 @@ class RegistrationSettings:
     cell_margin_um: float = 15.0
     #: Fewest far-field beads accepted to register a frame.
     min_far_field_beads: int = 10
+    #: Use only the point-symmetric part of the far field about the cell
+    #: centre, where the residual (dipolar, odd) displacement of the gel
+    #: averages out (matters for the rest image in small fields of view).
+    symmetric_far_field: bool = True
     #: Refine the correlation shift by the median displacement of matched
     #: far-field beads (few 0.01 px instead of ~0.05 px).
     refine_with_beads: bool = True
