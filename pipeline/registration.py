@@ -289,19 +289,32 @@ def estimate_drift(
     shape = stack.shape[1:]
     whole = settings.method == "whole-frame"
     located_with = bead_settings
+    dist = None
     if exclude is not None and not whole:
         if pixel_size_um is None:
             raise ValueError("estimate_drift: pixel_size_um is needed to dilate the cell mask")
+        exclude = np.asarray(exclude, bool)
+        if exclude.shape != tuple(shape):
+            raise InputError(f"cell mask shape {exclude.shape} differs from the bead image shape {tuple(shape)}")
         margin_px = settings.cell_margin_um / pixel_size_um
-        far = far_field_mask(shape, exclude, margin_px)
+        if np.any(exclude):
+            dist = ndimage.distance_transform_edt(~exclude)
+            far = dist > margin_px
+        else:
+            far = np.ones(shape, bool)
     else:
         far = np.ones(shape, bool)
     far_full = far
-    if settings.symmetric_far_field and exclude is not None and np.any(exclude) and not whole:
-        yc, xc = np.argwhere(np.asarray(exclude, bool)).mean(axis=0)
-        sym = symmetric_far_field(far, (xc, yc))
-        if sym.mean() >= 0.02:
-            far = sym
+    # Point-symmetric far fields, from the requested margin down to a third
+    # of it: in a small field of view the symmetric part vanishes at a large
+    # margin, and cancelling the dipolar residual matters more than distance.
+    symmetric = []
+    if settings.symmetric_far_field and dist is not None:
+        yc, xc = np.argwhere(exclude).mean(axis=0)
+        for f in (1.0, 2 / 3, 1 / 2, 1 / 3):
+            sym = symmetric_far_field(dist > f * margin_px, (xc, yc))
+            if sym.mean() >= 0.02:
+                symmetric.append((f * settings.cell_margin_um, sym))
     if far.mean() < 0.05:
         raise AnalysisError(
             f"the cell mask plus its {settings.cell_margin_um} um margin covers {100 * (1 - far.mean()):.0f}% of the "
@@ -311,23 +324,33 @@ def estimate_drift(
     refine = settings.refine_with_beads and not whole
     ref_beads = None
     located: list[pd.DataFrame] = []
+    used_margin = settings.cell_margin_um
+    if not refine and symmetric:
+        used_margin, far = symmetric[0]
     if refine:
         ref_beads = locate_beads(ref, settings=bead_settings)
         bead_settings = _with_psf(bead_settings, ref_beads)
         rxy = ref_beads[["x", "y"]].to_numpy()
         ri = np.clip(np.rint(rxy).astype(int), 0, np.array(shape[::-1]) - 1)
+        # The largest margin whose symmetric far field holds enough beads
+        # (3x the minimum, for a precise mean); else the one-sided far field.
+        for m_um, sym in symmetric:
+            if np.count_nonzero(sym[ri[:, 1], ri[:, 0]]) >= 3 * settings.min_far_field_beads:
+                used_margin, far = m_um, sym
+                break
+        else:
+            if settings.symmetric_far_field and dist is not None:
+                logger.warning(
+                    "no point-symmetric far field with enough beads around the cell: registering on the one-sided "
+                    "far field (the rest image drift may be biased by the residual far-field displacement)"
+                )
+        if used_margin < settings.cell_margin_um:
+            logger.info("far field: symmetric about the cell with a %.1f um margin", used_margin)
         ref_far_xy = rxy[far[ri[:, 1], ri[:, 0]]]
-        if len(ref_far_xy) < settings.min_far_field_beads and far is not far_full:
-            logger.warning(
-                "only %d beads in the point-symmetric far field: registering on the whole far field "
-                "(the rest image drift may be biased by the residual far-field displacement)", len(ref_far_xy),
-            )
-            far = far_full
-            ref_far_xy = rxy[far[ri[:, 1], ri[:, 0]]]
         if len(ref_far_xy) < settings.min_far_field_beads:
             raise AnalysisError(
                 f"too few beads far from the cell to register the drift: {len(ref_far_xy)} beads farther than "
-                f"{settings.cell_margin_um} um from the cell in bead frame 0 (need {settings.min_far_field_beads})"
+                f"{used_margin:.3g} um from the cell in bead frame 0 (need {settings.min_far_field_beads})"
             )
     ref_w = _prepare(ref, _weights(far, 8.0, 16))
 
