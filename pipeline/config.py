@@ -48,7 +48,9 @@ class RegistrationSettings:
     method: str = "far-field"
     #: Sub-pixel up-sampling of the phase correlation peak.
     upsample_factor: int = 50
-    #: Margin around the cell mask excluded from the far field (um).
+    #: Margin around the cell mask excluded from the far field (um); reduced
+    #: down to a third of it when needed to keep a point-symmetric far field
+    #: (see ``symmetric_far_field``).
     cell_margin_um: float = 15.0
     #: Fewest far-field beads accepted to register a frame.
     min_far_field_beads: int = 10
