@@ -11,7 +11,7 @@ import pytest
 from _bead_scenes import make_scene
 from pipeline.config import RegistrationSettings
 from pipeline.errors import AnalysisError
-from pipeline.registration import estimate_drift, far_field_mask, shift_image
+from pipeline.registration import estimate_drift, far_field_mask, shift_image, symmetric_far_field
 
 PX_UM = 0.2
 SETTINGS = RegistrationSettings(cell_margin_um=3.0)
@@ -129,6 +129,19 @@ def test_far_field_excludes_the_cell_and_its_margin():
     # 5 px around the cell are excluded, 6 px away is far field.
     assert not far[31, 38] and not far[31, 30 - 5]
     assert far[31, 40] and far[31, 30 - 7]
+
+
+def test_symmetric_far_field_is_its_own_point_reflection_about_the_cell():
+    cell = np.zeros((60, 80), bool)
+    cell[25:35, 10:30] = True  # off-centre cell, centre (19.5, 29.5)
+    far = far_field_mask(cell.shape, cell, 4.0)
+    sym = symmetric_far_field(far, (19.5, 29.5))
+    ys, xs = np.nonzero(sym)
+    # Every kept pixel's mirror (2c - p) is kept and is far field.
+    assert np.all(sym[59 - ys, 39 - xs])
+    assert np.all(far[sym]) and sym.sum() < far.sum()
+    # Nothing beyond x = 39 (the mirror would leave the frame).
+    assert not sym[:, 40:].any()
 
 
 def _smooth_image(shape, shift_xy):
