@@ -119,7 +119,7 @@ def render_spots(
 
 
 def localization_crlb(
-    amplitude: float, sigma: float, background: float, read_noise: float = 0.0, gain: float = 1.0
+    amplitude: float, sigma: float, background: float, read_noise: float = 0.0
 ) -> float:
     """Cramer-Rao bound on the x (or y) position of an isolated Gaussian spot.
 
@@ -137,9 +137,6 @@ def localization_crlb(
         Background per pixel (photons).
     read_noise : float
         Read-noise SD (photons, i.e. ADU / gain).
-    gain : float
-        Unused in the bound (everything is in photons); kept for symmetry with
-        camera models.
 
     Returns
     -------
@@ -177,14 +174,6 @@ def estimate_noise(image: np.ndarray) -> float:
     im = np.asarray(image, dtype=float)
     d = (im[:-1, :-1] - im[:-1, 1:] - im[1:, :-1] + im[1:, 1:]) / 2.0
     return float(1.4826 * np.median(np.abs(d - np.median(d))))
-
-
-def _local_maxima(image: np.ndarray, sigma: float, threshold: float, min_distance: int) -> np.ndarray:
-    """(y, x) integer positions of local maxima of the smoothed image."""
-    sm = ndimage.gaussian_filter(np.asarray(image, dtype=float), sigma)
-    mx = ndimage.maximum_filter(sm, size=2 * min_distance + 1, mode="nearest")
-    peaks = np.argwhere((sm == mx) & (sm > threshold))
-    return peaks
 
 
 def estimate_psf_sigma(image: np.ndarray, max_lag: int = 8) -> float:
