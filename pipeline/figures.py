@@ -70,12 +70,20 @@ def profile_figure(profile: pd.DataFrame, v1_um_per_s: float, fit, title: str = 
     return fig
 
 
-def overlay_figure(image: np.ndarray, cell, vectors: pd.DataFrame, title: str = ""):
-    """Actin frame with the mask contour and the PIV vectors (um/s) of that frame."""
+def _image_with_contour(image: np.ndarray, cell, title: str):
+    """Figure of a grey image with the cell contour; the caller adds the arrows."""
     fig, ax = plt.subplots(figsize=(6, 6 * image.shape[0] / image.shape[1] + 0.4))
     ax.imshow(image, cmap="gray", interpolation="nearest")
     contour = np.asarray(cell.contour_xy)
     ax.plot(contour[:, 0], contour[:, 1], color="yellow", lw=1)
+    ax.set_axis_off()
+    ax.set_title(title, fontsize=10)
+    return fig, ax
+
+
+def overlay_figure(image: np.ndarray, cell, vectors: pd.DataFrame, title: str = ""):
+    """Actin frame with the mask contour and the PIV vectors (um/s) of that frame."""
+    fig, ax = _image_with_contour(image, cell, title)
     if len(vectors):
         speed = np.hypot(vectors["vx_um_per_s"], vectors["vy_um_per_s"])
         ref = float(np.percentile(speed, 95)) or 1.0
@@ -94,10 +102,7 @@ def overlay_figure(image: np.ndarray, cell, vectors: pd.DataFrame, title: str = 
 def beads_figure(rest: np.ndarray, beads: pd.DataFrame, cell, pixel_size_um: float, title: str = ""):
     """Mean displacement of every bead from rest, as arrows over the (registered) rest image."""
     mean = beads.groupby("bead")[["x_px", "y_px", "dx_um", "dy_um"]].mean()
-    fig, ax = plt.subplots(figsize=(6, 6 * rest.shape[0] / rest.shape[1] + 0.4))
-    ax.imshow(rest, cmap="gray", interpolation="nearest")
-    contour = np.asarray(cell.contour_xy)
-    ax.plot(contour[:, 0], contour[:, 1], color="yellow", lw=1)
+    fig, ax = _image_with_contour(rest, cell, title)
     if len(mean):
         size = np.hypot(mean["dx_um"], mean["dy_um"])
         scale = 10.0 / max(float(np.percentile(size, 99)) / pixel_size_um, 1e-9)  # longest arrows ~10 px
@@ -105,8 +110,6 @@ def beads_figure(rest: np.ndarray, beads: pd.DataFrame, cell, pixel_size_um: flo
                   mean["dy_um"] / pixel_size_um * scale, color="red", angles="xy", scale_units="xy", scale=1,
                   pivot="tail", width=0.003)
         ax.text(0.01, 0.99, f"arrows x{scale:.3g}", transform=ax.transAxes, va="top", color="red", fontsize=8)
-    ax.set_axis_off()
-    ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -117,9 +120,11 @@ def write_sequence_figures(analysis, data, acq, out: Path) -> None:
              f"xi = {analysis.fit.xi:.3g} Pa s/m (M0 form {analysis.fit.xi_m0:.3g})")
     figs = {
         "profile.png": profile_figure(analysis.profile, analysis.slope.v1, analysis.fit, title),
-        "overlay.png": overlay_figure(analysis.actin0, analysis.cells[0], analysis.piv[analysis.piv["frame"] == 0],
+        "overlay.png": overlay_figure(analysis.actin0, analysis.cells[0],
+                                      analysis.piv[analysis.piv["frame"] == 0],
                                       "actin frame 0 (registered), PIV 0 -> 1"),
-        "beads.png": beads_figure(shift_image(data.rest, analysis.drift.rest_xy), analysis.beads, analysis.cells[0], acq.pixel_size_um,
+        "beads.png": beads_figure(shift_image(data.rest, analysis.drift.rest_xy), analysis.beads,
+                                  analysis.cells[0], acq.pixel_size_um,
                                   "bead displacement from rest (mean over frames)"),
     }
     for name, fig in figs.items():
