@@ -781,22 +781,33 @@ def bead_displacements(
     counts = {"rest_beads": n_rest, "unlinked": 0, "outliers": 0, "outside": 0}
     frames_xy = [frame_beads[t][["x", "y"]].to_numpy() - np.asarray(drift.frames_xy[t], float) for t in range(T)]
     inside = np.empty((T, n_rest), bool)
-    piv = []
     for t in range(T):
-        fshift = np.asarray(drift.frames_xy[t], float)
         # A rest bead whose position falls outside this frame cannot be seen.
-        q = rxy + fshift
+        q = rxy + np.asarray(drift.frames_xy[t], float)
         inside[t] = (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
-        # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
-        rel = fshift - rest_shift
-        field = predict_displacement_field(rest, beads[t], tuple(rel), max_displacement_px=max_disp_px + 1)
-        piv.append(field(rest_beads[["x", "y"]].to_numpy()) - rel)
+    piv: dict[int, np.ndarray] = {}
+
+    def piv_for(t):
+        """Correlation prediction of frame t (drift-free displacement at the rest beads)."""
+        if t not in piv:
+            # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
+            rel = np.asarray(drift.frames_xy[t], float) - rest_shift
+            field = predict_displacement_field(rest, beads[t], tuple(rel), max_displacement_px=max_disp_px + 1)
+            piv[t] = field(rest_beads[["x", "y"]].to_numpy()) - rel
+        return piv[t]
 
     def link_frame(t, prior):
         """Link frame t; beads with a finite prior (their displacement in a
         neighbouring frame, small incremental change) are predicted by it."""
         has = np.all(np.isfinite(prior), axis=1)
-        pred0 = np.where(has[:, None], prior, piv[t])
+        # The correlation field (the costly part) is computed for the frames
+        # where most beads lack a prior; the others borrow the nearest one for
+        # their few unlinked beads (the local fit then corrects them).
+        if has.mean() < 0.5 or t in piv:
+            base = piv_for(t)
+        else:
+            base = piv[min(piv, key=lambda k: abs(k - t))]
+        pred0 = np.where(has[:, None], prior, base)
         link, _ = link_to_rest(rxy, frames_xy[t], pred0, search_radius_px=search,
                                n_neighbours=settings.n_neighbours, fixed=has)
         d = np.full((n_rest, 2), np.nan)
