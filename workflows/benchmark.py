@@ -292,17 +292,41 @@ def scaling(folder: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def profile_one(scene: Path, out: Path) -> str:
+    """cProfile of one balanced analysis: where the time goes."""
+    import cProfile
+    import io
+    import pstats
+
+    exp = load_experiment(scene)
+    (info,) = exp.sequences
+    data = load_sequence(info)
+    timer = Timer()
+    prof = cProfile.Profile()
+    prof.enable()
+    analyse_sequence(data, info.acquisition, preset("balanced"), timer)
+    prof.disable()
+    text = io.StringIO()
+    total = sum(timer.seconds.values())
+    text.write("stage seconds (balanced): " + ", ".join(f"{k} {v:.2f} ({100 * v / total:.0f}%)"
+                                                         for k, v in timer.seconds.items()) + "\n\n")
+    pstats.Stats(prof, stream=text).sort_stats("cumulative").print_stats(30)
+    out.write_text(text.getvalue())
+    return text.getvalue().splitlines()[0]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller grid, 1 seed, 1 repeat")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument("--presets", default="baseline," + ",".join(PRESETS))
     parser.add_argument("--data", type=Path, default=Path("/tmp/pipeline-benchmark"),
                         help="where the synthetic scenes are written (reused if present)")
     parser.add_argument("--out", type=Path, default=ROOT / "workflows" / "benchmark")
     parser.add_argument("--scaling", action="store_true", help="run the scaling study instead")
     parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
+    parser.add_argument("--profile", action="store_true", help="profile one balanced run instead")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     logging.getLogger("pipeline").setLevel(logging.WARNING)
@@ -316,6 +340,9 @@ def main() -> None:
     seeds = list(range(1 if args.quick else args.seeds))
     repeats = 1 if args.quick else args.repeats
     scenes = make_scenes(args.data / "grid", grid, seeds)
+    if args.profile:
+        print(profile_one(scenes[0]["path"], args.out / "profile.txt"))
+        return
     results = bench(scenes, args.presets.split(","), repeats)
     results.insert(0, "path_name", [f"{r.noise}_{r.displacement}_{r.eps}_{r.seed}" for r in results.itertuples()])
     results.to_csv(args.out / "results.csv", index=False)
