@@ -227,11 +227,12 @@ class Settings:
 #: (README, "Speed and accuracy") and of the per-stage benchmarks.
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     # A quick look at the microscope: OpenCV Farneback flow (v1 within ~1-2%
-    # at a fraction of the multi-pass PIV cost), trackpy centroids, coarser
-    # registration peak, a small bootstrap.
+    # at a fraction of the multi-pass PIV cost), fewer Gauss-Newton steps on
+    # the beads (trackpy's centroids alone merge close beads and lose most of
+    # them), coarser registration peak, a small bootstrap.
     "fast": {
         "registration": {"upsample_factor": 10},
-        "beads": {"refine": "centroid"},
+        "beads": {"fit_iterations": 3},
         "piv": {"method": "farneback"},
         "fit": {"n_bootstrap": 50},
     },

@@ -180,7 +180,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         exclude = np.logical_or.reduce([c.mask for c in raw_cells])
     with timer("register"):
         drift = registration.estimate_drift(data.beads, data.rest, exclude, pixel_size_um=px,
-                                            settings=settings.registration)
+                                            settings=settings.registration, bead_settings=settings.beads)
         actin = np.stack([registration.shift_image(frame, shift) for frame, shift in zip(data.actin, drift.frames_xy)])
         blank = None if data.blank is None else registration.shift_image(data.blank, drift.rest_xy)
     with timer("segment"):
