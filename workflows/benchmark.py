@@ -32,7 +32,6 @@ import itertools
 import json
 import logging
 import os
-import resource
 import subprocess
 import sys
 import time
@@ -261,15 +260,27 @@ def rewrite_readme(text: str) -> None:
 
 # --- scaling ------------------------------------------------------------------------------------------
 
+_CHILD = """
+import sys
+from pipeline.cli import main
+code = main(sys.argv[1:])
+# VmHWM is the peak RSS of this process's own address space (ru_maxrss would
+# inherit the parent's high-water mark across fork and exec)
+hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]
+print('VmHWM_kB', hwm, file=sys.stderr)
+sys.exit(code)
+"""
+
+
 def _child_run(exp: Path, jobs: int) -> tuple[float, float]:
-    """Wall time and peak RSS (MB) of one `pipeline run` in a child process."""
+    """Wall time and peak RSS (MB, the largest process) of one `pipeline run` in a child process."""
     start = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(exp), "-q", "--jobs", str(jobs),
-                             "--out", str(exp.parent / (exp.name + ".results"))],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(proc.pid, 0)
+    out = subprocess.run([sys.executable, "-c", _CHILD, "run", str(exp), "-q", "--jobs", str(jobs),
+                          "--out", str(exp.parent / (exp.name + ".results"))],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - start
-    return wall, usage.ru_maxrss / 1024  # ru_maxrss is in kB on Linux
+    hwm = [line.split()[1] for line in out.stderr.splitlines() if line.startswith("VmHWM_kB")]
+    return wall, float(hwm[0]) / 1024 if hwm else float("nan")
 
 
 def scaling(folder: Path) -> pd.DataFrame:
@@ -356,7 +367,7 @@ def main() -> None:
     print()
     print(cell_table)
     if not args.no_readme:
-        machine = f"{os.cpu_count()} cores, {resource.getpagesize()} B pages"
+        machine = f"{os.cpu_count()} cores (shared)"
         rewrite_readme(f"{table}\n\n*{len(scenes)} scenes x {repeats} repeats; medians; measured "
                        f"{time.strftime('%Y-%m-%d')} on {machine}. Per grid cell: "
                        f"`workflows/benchmark/summary.md`.*")
