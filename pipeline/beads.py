@@ -590,16 +590,22 @@ def _mutual_match(src: np.ndarray, dst: np.ndarray, radius: float) -> tuple[np.n
     return src_idx[mutual], dst_idx[mutual]
 
 
-def _local_field(xy: np.ndarray, values: np.ndarray, query: np.ndarray, k: int = 10) -> np.ndarray:
-    """Robust local linear estimate of a vector field at ``query`` points.
+def _local_field(
+    xy: np.ndarray, values: np.ndarray, query: np.ndarray, k: int = 10, order: int = 1
+) -> np.ndarray:
+    """Robust local polynomial estimate of a vector field at ``query`` points.
 
     For each query point, the ``k`` nearest points of ``xy`` (the query point
     itself excluded when it is one of them) are taken; those further than
     3 robust SDs (floored at 0.3 px) from their median are dropped and a
-    plane ``v = a + B (p - q)`` is fitted to the rest by least squares. A plane,
-    not a median, because the displacement under a cell varies by pixels over
-    the bead spacing near the tips, and a median there is biased. With fewer
-    than 5 neighbours left, the median is returned.
+    plane (``order`` 1) or a quadratic (``order`` 2) in ``p - q`` is fitted to
+    the rest by least squares. Not a median: the displacement under a cell
+    varies by pixels over the bead spacing near the tips, and a median there is
+    biased; on soft gels (strain ~1 at the tips, a kink across the track
+    edges) even a plane misses correct displacements by up to ~2 px, a
+    quadratic on 12-16 neighbours by ~1 px. With too few neighbours left for
+    the polynomial (or an ill-conditioned fit), the next lower order is used,
+    down to the median.
     """
     xy = np.asarray(xy, float)
     query = np.asarray(query, float)
@@ -623,17 +629,30 @@ def _local_field(xy: np.ndarray, values: np.ndarray, query: np.ndarray, k: int =
     dev = np.linalg.norm(v - med, axis=2)
     scale = np.maximum(np.median(dev, axis=1, keepdims=True) / 1.1774, 0.1)
     use = dev <= np.maximum(3 * scale, 0.3)
-    rel = xy[idx] - query[:, None, :]
-    A = np.concatenate([np.ones(rel.shape[:2] + (1,)), rel], axis=2) * use[..., None]
-    b = v * use[..., None]
-    AtA = np.swapaxes(A, 1, 2) @ A
-    Atb = np.swapaxes(A, 1, 2) @ b
     n_use = use.sum(axis=1)
-    ok = (n_use >= 5) & (np.linalg.cond(AtA) < 1e8)
+    rel = xy[idx] - query[:, None, :]
+    # Scale the coordinates (conditioning of the quadratic terms).
+    L = np.maximum(np.sqrt(np.mean(np.sum(rel**2, axis=2), axis=1)), 1e-6)[:, None, None]
+    r = rel / L
+    cols = [np.ones(r.shape[:2]), r[..., 0], r[..., 1]]
+    if order >= 2:
+        cols += [r[..., 0] ** 2, r[..., 0] * r[..., 1], r[..., 1] ** 2]
     out[:] = med[:, 0, :]
-    if ok.any():
-        sol = np.linalg.solve(AtA[ok], Atb[ok])  # (n_ok, 3, nv)
-        out[ok] = sol[:, 0, :]
+    done = np.zeros(nq, bool)
+    for npar in ([6, 3] if order >= 2 else [3]):
+        A = np.stack(cols[:npar], axis=2) * use[..., None]
+        b = v * use[..., None]
+        AtA = np.swapaxes(A, 1, 2) @ A
+        Atb = np.swapaxes(A, 1, 2) @ b
+        # Two more points than parameters: a plane through 3 points (or a
+        # quadratic through 6) says nothing about their scatter.
+        ok = ~done & (n_use >= npar + 2)
+        if ok.any():
+            ok[ok] = np.linalg.cond(AtA[ok]) < 1e8
+        if ok.any():
+            sol = np.linalg.solve(AtA[ok], Atb[ok])  # (n_ok, npar, nv)
+            out[ok] = sol[:, 0, :]
+            done |= ok
     return out
 
 
@@ -643,17 +662,24 @@ def link_to_rest(
     predicted: np.ndarray,
     *,
     search_radius_px: float,
-    n_neighbours: int = 10,
-    n_iter: int = 2,
+    n_neighbours: int = 12,
+    n_iter: int = 6,
+    order: int = 2,
     fixed: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Match rest beads to frame beads around predicted positions.
 
     Every rest bead is matched to the mutual nearest frame bead of
     ``rest_xy + predicted`` within ``search_radius_px``; the prediction is then
-    replaced by the robust local linear fit of the displacements of its
+    replaced by the robust local fit of the displacements of its
     ``n_neighbours`` nearest matched beads (the bead itself excluded) and the
-    match repeated ``n_iter`` times; beads flagged ``fixed`` keep their
+    match repeated ``n_iter`` times (iterative warping: each pass links more
+    beads, whose displacements refine the prediction of their neighbours).
+    The first two refits are planes (robust to the sparse, partly wrong first
+    links), the next ones of degree ``order`` (2: a local quadratic, which
+    follows the curvature at the cell tips and the kink across the track
+    edges that a plane misses by up to ~2 px on soft gels). Beads flagged
+    ``fixed`` keep their
     prediction (e.g. their displacement in the neighbouring frame). Both point
     sets are in the same (reference) coordinates.
 
@@ -670,7 +696,7 @@ def link_to_rest(
         if it == n_iter or len(i) < 5:
             break
         disp = frame_xy[j] - rest_xy[i]
-        med = _local_field(rest_xy[i], disp, rest_xy, n_neighbours)
+        med = _local_field(rest_xy[i], disp, rest_xy, n_neighbours, order=order if it >= 2 else 1)
         good = np.all(np.isfinite(med), axis=1)
         if fixed is not None:
             good &= ~fixed
@@ -792,7 +818,8 @@ def bead_displacements(
         if t not in piv:
             # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
             rel = np.asarray(drift.frames_xy[t], float) - rest_shift
-            field = predict_displacement_field(rest, beads[t], tuple(rel), max_displacement_px=max_disp_px + 1)
+            field = predict_displacement_field(rest, beads[t], tuple(rel), window=settings.prediction_window_px,
+                                               max_displacement_px=max_disp_px + 1)
             piv[t] = field(rest_beads[["x", "y"]].to_numpy()) - rel
         return piv[t]
 
@@ -809,7 +836,8 @@ def bead_displacements(
             base = piv[min(piv, key=lambda k: abs(k - t))]
         pred0 = np.where(has[:, None], prior, base)
         link, _ = link_to_rest(rxy, frames_xy[t], pred0, search_radius_px=search,
-                               n_neighbours=settings.n_neighbours, fixed=has)
+                               n_neighbours=settings.n_neighbours, n_iter=settings.link_iterations,
+                               order=settings.field_order, fixed=has)
         d = np.full((n_rest, 2), np.nan)
         ok = (link >= 0) & inside[t]
         d[ok] = frames_xy[t][link[ok]] - rxy[ok]
@@ -831,7 +859,7 @@ def bead_displacements(
         counts["outside"] += int(np.sum(~inside[t]))
         counts["unlinked"] += int(np.sum(~ok & inside[t]))
         if ok.sum() >= 5:
-            fit = _local_field(rxy[ok], d[ok], rxy[ok], settings.n_neighbours)
+            fit = _local_field(rxy[ok], d[ok], rxy[ok], settings.n_neighbours, order=settings.field_order)
             r = np.linalg.norm(d[ok] - fit, axis=1)
             # The median radius of a 2-D Gaussian of per-axis SD s is 1.1774 s.
             scale = max(0.05, float(np.nanmedian(r)) / 1.1774)

@@ -94,9 +94,18 @@ class BeadSettings:
     fit_iterations: int = 8
     #: Largest plausible bead displacement from rest (um): the search range.
     max_displacement_um: float = 5.0
-    #: Neighbours of the robust local linear fit of the displacement field
-    #: that guides linking and flags outliers.
-    n_neighbours: int = 10
+    #: Finest window of the correlation that predicts the displacement field
+    #: for linking (px; coarser passes first). Small enough to follow the
+    #: peaks at the cell tips (a 32 px window flattens them by pixels).
+    prediction_window_px: int = 16
+    #: Neighbours of the robust local fit of the displacement field that
+    #: guides linking and flags outliers.
+    n_neighbours: int = 12
+    #: Degree of that local fit: 1 (plane) or 2 (quadratic: follows the
+    #: curvature at the tips and across the track edges on soft gels).
+    field_order: int = 2
+    #: Link / refit passes of the iterative linking to the rest image.
+    link_iterations: int = 6
     #: Reject displacements further than this many robust SDs from the
     #: local fit of their neighbours.
     outlier_sigma: float = 5.0
