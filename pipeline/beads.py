@@ -421,7 +421,7 @@ def locate_beads(
     if separation is None and settings.refine == "gaussian":
         # The Gaussian fit deblends neighbours, so let trackpy report maxima
         # closer than its diameter (it would otherwise merge them).
-        separation = max(3.0, 2.0 * sigma)
+        separation = max(1.5, 2.0 * sigma)
     tp_logger = logging.getLogger("trackpy")
     old = tp_logger.level
     tp_logger.setLevel(logging.WARNING)
@@ -507,6 +507,35 @@ def _window_displacements(a, b, centres, offsets, window, lim):
     return np.column_stack([dx, dy]) + offsets
 
 
+def _replace_outlier_vectors(d: np.ndarray, validation: str = "median_test", threshold: float = 2.0,
+                             eps_px: float = 0.3) -> np.ndarray:
+    """Validate a (ny, nx, 2) grid of correlation vectors.
+
+    ``"median_test"``: the normalised median test of Westerweel & Scarano
+    (2005, Exp. Fluids 39:1096): a vector is spurious when its distance to
+    the median of its 8 neighbours exceeds ``threshold`` times the median
+    distance of those neighbours to the same median plus ``eps_px``; only
+    spurious vectors are replaced by that median. ``"median"``: every vector
+    replaced by the 3x3 median (flattens peaks: the displacement at a cell tip
+    spans about one window).
+    """
+    if validation == "median":
+        return np.stack([ndimage.median_filter(d[..., c], size=3, mode="nearest") for c in range(2)], axis=-1)
+    if validation != "median_test":
+        raise ValueError(f"validation must be 'median_test' or 'median', got {validation!r}")
+    ny, nx, _ = d.shape
+    pad = np.pad(d, ((1, 1), (1, 1), (0, 0)), mode="constant", constant_values=np.nan)
+    nb = np.stack([pad[1 + dy : 1 + dy + ny, 1 + dx : 1 + dx + nx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)
+                   if (dy, dx) != (0, 0)], axis=2)  # (ny, nx, 8, 2)
+    med = np.nanmedian(nb, axis=2)
+    res_nb = np.nanmedian(np.abs(nb - med[:, :, None, :]), axis=2)
+    norm = np.abs(d - med) / (res_nb + eps_px)
+    bad = np.any(norm > threshold, axis=2)
+    out = d.copy()
+    out[bad] = med[bad]
+    return out
+
+
 class _GridField:
     """Bilinear interpolation of a vector field known on a regular grid."""
 
@@ -529,6 +558,8 @@ def predict_displacement_field(
     *,
     window: int = 32,
     max_displacement_px: float = 8.0,
+    validation: str = "median_test",
+    final_passes: int = 3,
 ):
     """Coarse displacement field from rest to frame by multi-pass windowed
     correlation (a small PIV of the bead channel).
@@ -555,7 +586,11 @@ def predict_displacement_field(
         size *= 2
     sizes = [size]
     while sizes[-1] > window:
-        sizes.append(sizes[-1] // 2)
+        sizes.append(max(window, sizes[-1] // 2))
+    # Repeat the finest window: each pass re-centres its search on the
+    # previous field, so that a peak flattened by the coarser windows (cell
+    # tips, a few windows wide) is reached in steps of a quarter window.
+    sizes += [sizes[-1]] * int(final_passes)
     base = np.rint(np.asarray(shift_xy, float)).astype(int)
     field = None
     for k, w in enumerate(sizes):
@@ -572,7 +607,7 @@ def predict_displacement_field(
             lim = max(3, w // 4)
         lim = int(min(lim, w // 2 - 2))
         d = _window_displacements(a, b, centres, offsets, w, lim).reshape(len(gy), len(gx), 2)
-        d = np.stack([ndimage.median_filter(d[..., c], size=3, mode="nearest") for c in range(2)], axis=-1)
+        d = _replace_outlier_vectors(d, validation)
         field = _GridField(gx.astype(float), gy.astype(float), d)
     return field
 
