@@ -683,7 +683,10 @@ def _local_field(
         # quadratic through 6) says nothing about their scatter.
         ok = ~done & (n_use >= npar + 2)
         if ok.any():
-            ok[ok] = np.linalg.cond(AtA[ok]) < 1e8
+            # Degenerate neighbourhoods (e.g. collinear beads): the smallest
+            # eigenvalue of the (scaled) normal matrix vanishes.
+            ev = np.linalg.eigvalsh(AtA[ok])
+            ok[ok] = ev[:, 0] > 1e-8 * ev[:, -1]
         if ok.any():
             sol = np.linalg.solve(AtA[ok], Atb[ok])  # (n_ok, npar, nv)
             out[ok] = sol[:, 0, :]
@@ -724,18 +727,20 @@ def link_to_rest(
     """
     pred = np.asarray(predicted, dtype=float).copy()
     link = np.full(len(rest_xy), -1)
+    free = np.ones(len(rest_xy), bool) if fixed is None else ~np.asarray(fixed, bool)
     for it in range(n_iter + 1):
         i, j = _mutual_match(rest_xy + pred, frame_xy, search_radius_px)
+        previous = link.copy()
         link[:] = -1
         link[i] = j
-        if it == n_iter or len(i) < 5:
+        # Same links as the previous pass with the same model: a fixed point.
+        if it == n_iter or len(i) < 5 or not free.any() or (it >= 3 and np.array_equal(link, previous)):
             break
         disp = frame_xy[j] - rest_xy[i]
-        med = _local_field(rest_xy[i], disp, rest_xy, n_neighbours, order=order if it >= 2 else 1)
+        med = _local_field(rest_xy[i], disp, rest_xy[free], n_neighbours, order=order if it >= 2 else 1)
         good = np.all(np.isfinite(med), axis=1)
-        if fixed is not None:
-            good &= ~fixed
-        pred[good] = med[good]
+        sel = np.nonzero(free)[0][good]
+        pred[sel] = med[good]
     return link, pred
 
 
