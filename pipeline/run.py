@@ -43,7 +43,7 @@ REPORT_COLUMNS = [
 ]
 #: A cell translates when both its ends move the same way by more than this many standard errors.
 SPEED_SIGNIFICANCE = 3.0
-DEPENDENCIES = ["numpy", "scipy", "pandas", "scikit-image", "opencv-python-headless", "trackpy", "openpiv",
+DEPENDENCIES = ["numpy", "scipy", "pandas", "scikit-image", "opencv-python-headless", "trackpy", "numba", "openpiv",
                 "tifffile", "matplotlib", "tqdm"]
 
 
