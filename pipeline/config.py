@@ -111,6 +111,11 @@ class BeadSettings:
     outlier_sigma: float = 5.0
     #: ... and further than this (px): a wrong link jumps to another bead.
     outlier_floor_px: float = 1.0
+    #: "local": the robust SD above is the larger of the frame's and that of
+    #: the residuals of the bead's neighbours (follows the steep parts of the
+    #: field), the threshold capped at 2 PSF sigma (a jump to another bead);
+    #: "global": the frame's robust SD only.
+    outlier_rule: str = "local"
     #: Above this robust SD of the residuals (px) the links of a frame are
     #: deemed random and the analysis stops.
     max_residual_sd_px: float = 0.7
@@ -173,6 +178,9 @@ class PIVSettings:
     #: Vectors kept for frame pair (k, k+1): inside the mask of frame k
     #: ("first") or of both frames ("intersection").
     mask_mode: str = "intersection"
+    #: Analyse every n-th frame pair only (1: all): v1 is averaged over fewer
+    #: pairs, for speed.
+    pair_step: int = 1
     #: Averaging window of Farneback (px).
     farneback_window: int = 31
     #: High-pass before the PIV: subtract a Gaussian blur of this sigma (px)
@@ -236,13 +244,14 @@ class Settings:
 #: (README, "Speed and accuracy") and of the per-stage benchmarks.
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     # A quick look at the microscope: OpenCV Farneback flow (v1 within ~1-2%
-    # at a fraction of the multi-pass PIV cost), fewer Gauss-Newton steps on
-    # the beads (trackpy's centroids alone merge close beads and lose most of
-    # them), coarser registration peak, a small bootstrap.
+    # at a fraction of the multi-pass PIV cost) on every other frame pair,
+    # fewer Gauss-Newton steps on the beads (trackpy's centroids alone merge
+    # close beads and lose most of them), coarser registration peak, a small
+    # bootstrap.
     "fast": {
         "registration": {"upsample_factor": 10},
         "beads": {"fit_iterations": 3},
-        "piv": {"method": "farneback"},
+        "piv": {"method": "farneback", "pair_step": 2},
         "fit": {"n_bootstrap": 50},
     },
     "balanced": {},

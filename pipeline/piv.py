@@ -439,7 +439,10 @@ def actin_flow(
     pixel_size_um: float,
     settings: PIVSettings = PIVSettings(),
 ) -> pd.DataFrame:
-    """Actin flow vectors inside the cell for every consecutive frame pair.
+    """Actin flow vectors inside the cell for consecutive frame pairs.
+
+    Every pair (k, k+1), or every ``settings.pair_step``-th one (fewer pairs
+    to average v1 over, for speed).
 
     Parameters
     ----------
@@ -472,7 +475,9 @@ def actin_flow(
     max_disp_px = settings.max_displacement_um / pixel_size_um
     to_um_per_s = pixel_size_um / frame_interval_s
     tables = []
-    for k in range(len(stack) - 1):
+    if settings.pair_step < 1:
+        raise InputError(f"PIV pair_step must be >= 1, got {settings.pair_step}")
+    for k in range(0, len(stack) - 1, settings.pair_step):
         m = arrays[k] & arrays[k + 1] if settings.mask_mode == "intersection" else arrays[k]
         if not m.any():
             raise AnalysisError(f"actin frames {k} and {k + 1}: the cell masks do not overlap")

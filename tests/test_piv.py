@@ -1,5 +1,7 @@
 """Actin PIV: sign and axis order, accuracy against a known flow, the table."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy import ndimage as ndi
@@ -128,6 +130,18 @@ def test_actin_flow_table_is_inside_the_masks_in_um_per_s_and_gives_v1():
     v1_true = v1_px * PIXEL_UM / DT_S
     assert slope.v1 == pytest.approx(v1_true, rel=0.05)
     assert slope.n_frames == 2
+
+
+def test_pair_step_analyses_every_nth_pair_only():
+    shape = (120, 200)
+    env, mask, _, (dx, dy) = static_cell(shape, (100.0, 60.0), 0.0, 150.0, 40.0, 1.0)
+    stack = textured_frames(shape, (dx, dy), envelope=env, photons=300.0, n_frames=5, seed=2)
+    settings = dataclasses.replace(PIVSettings(), pair_step=2)
+    table = actin_flow(stack, [mask] * 5, frame_interval_s=DT_S, pixel_size_um=PIXEL_UM, settings=settings)
+    assert sorted(table["frame"].unique()) == [0, 2]
+    with pytest.raises(InputError, match="pair_step"):
+        actin_flow(stack, [mask] * 5, frame_interval_s=DT_S, pixel_size_um=PIXEL_UM,
+                   settings=dataclasses.replace(PIVSettings(), pair_step=0))
 
 
 def test_choose_windows_follows_the_displacement_and_the_cell_width():
