@@ -560,6 +560,7 @@ def predict_displacement_field(
     max_displacement_px: float = 8.0,
     validation: str = "median_test",
     final_passes: int = 3,
+    deform: bool = True,
 ):
     """Coarse displacement field from rest to frame by multi-pass windowed
     correlation (a small PIV of the bead channel).
@@ -591,22 +592,40 @@ def predict_displacement_field(
     # previous field, so that a peak flattened by the coarser windows (cell
     # tips, a few windows wide) is reached in steps of a quarter window.
     sizes += [sizes[-1]] * int(final_passes)
+    n_offset_passes = len(sizes) - (int(final_passes) if deform else 0)
     base = np.rint(np.asarray(shift_xy, float)).astype(int)
     field = None
+    yy, xx = np.mgrid[:H, :W].astype(float)
     for k, w in enumerate(sizes):
-        step = w // 2
+        warp = k >= n_offset_passes and field is not None
+        # Deformed windows are sampled more densely (the field they follow
+        # changes over a window: track edges, tips).
+        step = max(2, w // 4) if warp else w // 2
         gx = np.arange(step // 2, W, step)
         gy = np.arange(step // 2, H, step)
         cx, cy = np.meshgrid(gx, gy)
         centres = np.column_stack([cx.ravel(), cy.ravel()])
-        if field is None:
-            offsets = np.tile(base, (len(centres), 1))
-            lim = w // 4 + int(np.ceil(abs(np.asarray(shift_xy) - base).max()))
+        if warp:
+            # Window deformation (Scarano 2002, Meas. Sci. Technol. 13:R1):
+            # the frame is resampled at p + field(p), so that it matches the
+            # rest image where the field is right, and the correlation
+            # measures the residual. Offsetting rigid windows instead cannot
+            # follow a gradient of ~1 px/px (the pattern inside the window
+            # is sheared by as much as the window is wide).
+            u = field(np.column_stack([xx.ravel(), yy.ravel()]))
+            bw = ndimage.map_coordinates(b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1,
+                                         mode="constant", cval=float(np.median(b))).reshape(H, W)
+            r = _window_displacements(a, bw, centres, np.zeros_like(centres), w, int(min(max(2, w // 4), w // 2 - 2)))
+            d = (field(centres) + r).reshape(len(gy), len(gx), 2)
         else:
-            offsets = np.rint(field(centres)).astype(int)
-            lim = max(3, w // 4)
-        lim = int(min(lim, w // 2 - 2))
-        d = _window_displacements(a, b, centres, offsets, w, lim).reshape(len(gy), len(gx), 2)
+            if field is None:
+                offsets = np.tile(base, (len(centres), 1))
+                lim = w // 4 + int(np.ceil(abs(np.asarray(shift_xy) - base).max()))
+            else:
+                offsets = np.rint(field(centres)).astype(int)
+                lim = max(3, w // 4)
+            lim = int(min(lim, w // 2 - 2))
+            d = _window_displacements(a, b, centres, offsets, w, lim).reshape(len(gy), len(gx), 2)
         d = _replace_outlier_vectors(d, validation)
         field = _GridField(gx.astype(float), gy.astype(float), d)
     return field
@@ -694,6 +713,51 @@ def _local_field(
     return out
 
 
+def _local_outliers(xy: np.ndarray, d: np.ndarray, r: np.ndarray, scale: float, settings: BeadSettings,
+                    cap_px: float, n_rounds: int = 2) -> np.ndarray:
+    """Outlier flags of linked displacements, with a threshold that follows
+    the local misfit of the field model.
+
+    ``r`` are the residuals (px) of the displacements ``d`` (N, 2) at ``xy``
+    from the local fit of their neighbours (leave-one-out). A link is an
+    outlier if its residual exceeds ``outlier_sigma`` times the *local*
+    robust SD: the larger of the frame's (``scale``) and that of the
+    residuals of its ``n_neighbours`` nearest links (their median / 1.1774).
+    Where the field is steep or kinked (cell tips, track edges) correct links
+    miss the local fit by up to ~1.5 px, ten times more than in the smooth
+    far field, where a global threshold (or floor) either rejects the former
+    or keeps wrong links in the latter. The threshold is clipped to
+    [``outlier_floor_px``, ``cap_px``]: a wrong link jumps to another
+    located bead, at least ~2 PSF sigma (trackpy's separation) away, so
+    residuals beyond that are rejected wherever they are. In the second round
+    the fit is redone from the links kept by the first (a wrong link biases
+    the fit of its neighbours and inflates their residuals), and every link,
+    the rejected ones included, is judged again.
+    """
+    n = len(xy)
+    keep = np.ones(n, bool)
+    res = r
+    k = min(settings.n_neighbours, n - 1)
+    for rnd in range(n_rounds):
+        if rnd > 0:
+            if keep.sum() < 5:
+                break
+            fit = _local_field(xy[keep], d[keep], xy, settings.n_neighbours, order=settings.field_order)
+            res = np.linalg.norm(d - fit, axis=1)
+        kk = min(k, int(keep.sum()) - 1)
+        if kk < 3:
+            break
+        src = np.nonzero(keep)[0]
+        _, nb = cKDTree(xy[src]).query(xy, k=kk + 1)
+        nb_res = res[src][nb]  # (n, kk + 1) including the bead itself when kept
+        # Drop the bead itself (first neighbour when it is in the set).
+        local = np.where(keep, np.median(nb_res[:, 1:], axis=1), np.median(nb_res[:, :-1], axis=1)) / 1.1774
+        s_local = np.maximum(scale, local)
+        thr = np.clip(settings.outlier_sigma * s_local, settings.outlier_floor_px, max(cap_px, settings.outlier_floor_px))
+        keep = ~(res > thr)
+    return ~keep
+
+
 def link_to_rest(
     rest_xy: np.ndarray,
     frame_xy: np.ndarray,
@@ -704,6 +768,7 @@ def link_to_rest(
     n_iter: int = 6,
     order: int = 2,
     fixed: np.ndarray | None = None,
+    base: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Match rest beads to frame beads around predicted positions.
 
@@ -737,7 +802,13 @@ def link_to_rest(
         if it == n_iter or len(i) < 5 or not free.any() or (it >= 3 and np.array_equal(link, previous)):
             break
         disp = frame_xy[j] - rest_xy[i]
+        if base is not None:
+            # Fit the correction to the base field (smooth and small where
+            # the base follows the steep parts), not the field itself.
+            disp = disp - base[i]
         med = _local_field(rest_xy[i], disp, rest_xy[free], n_neighbours, order=order if it >= 2 else 1)
+        if base is not None:
+            med = med + base[free]
         good = np.all(np.isfinite(med), axis=1)
         sel = np.nonzero(free)[0][good]
         pred[sel] = med[good]
@@ -852,6 +923,7 @@ def bead_displacements(
         q = rxy + np.asarray(drift.frames_xy[t], float)
         inside[t] = (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
     piv: dict[int, np.ndarray] = {}
+    bases: dict[int, np.ndarray] = {}
 
     def piv_for(t):
         """Correlation prediction of frame t (drift-free displacement at the rest beads)."""
@@ -874,10 +946,11 @@ def bead_displacements(
             base = piv_for(t)
         else:
             base = piv[min(piv, key=lambda k: abs(k - t))]
+        bases[t] = base
         pred0 = np.where(has[:, None], prior, base)
         link, _ = link_to_rest(rxy, frames_xy[t], pred0, search_radius_px=search,
                                n_neighbours=settings.n_neighbours, n_iter=settings.link_iterations,
-                               order=settings.field_order, fixed=has)
+                               order=settings.field_order, fixed=has, base=base)
         d = np.full((n_rest, 2), np.nan)
         ok = (link >= 0) & inside[t]
         d[ok] = frames_xy[t][link[ok]] - rxy[ok]
@@ -899,7 +972,8 @@ def bead_displacements(
         counts["outside"] += int(np.sum(~inside[t]))
         counts["unlinked"] += int(np.sum(~ok & inside[t]))
         if ok.sum() >= 5:
-            fit = _local_field(rxy[ok], d[ok], rxy[ok], settings.n_neighbours, order=settings.field_order)
+            b0 = bases[t][ok]
+            fit = b0 + _local_field(rxy[ok], d[ok] - b0, rxy[ok], settings.n_neighbours, order=settings.field_order)
             r = np.linalg.norm(d[ok] - fit, axis=1)
             # The median radius of a 2-D Gaussian of per-axis SD s is 1.1774 s.
             scale = max(0.05, float(np.nanmedian(r)) / 1.1774)
@@ -910,10 +984,14 @@ def bead_displacements(
                     "image registered to the sequence, or do beads move more than "
                     f"BeadSettings.max_displacement_um = {settings.max_displacement_um} um?"
                 )
-            # The floor keeps correct links where the field has more structure
-            # than a local plane (tips and edges of the traction strip); wrong
-            # links jump to another bead, >= ~2 PSF sigma away.
-            bad = ~(r <= max(settings.outlier_sigma * scale, settings.outlier_floor_px))
+            if settings.outlier_rule == "local":
+                bad = _local_outliers(rxy[ok], d[ok] - b0, r, scale, settings,
+                                      cap_px=max(settings.outlier_floor_px, 2.0 * sigma))
+            else:
+                # The floor keeps correct links where the field has more
+                # structure than the local fit; wrong links jump to another
+                # bead, >= ~2 PSF sigma away.
+                bad = ~(r <= max(settings.outlier_sigma * scale, settings.outlier_floor_px))
             idx = np.nonzero(ok)[0][bad]
             counts["outliers"] += len(idx)
             d[idx] = np.nan

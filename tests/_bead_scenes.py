@@ -48,6 +48,21 @@ def cell_field(xy, centre, half_axes, peak_px, angle=0.0, patch_px=(0.0, 0.0)):
     return np.stack([along * c + patch_px[0] * flat, along * s + patch_px[1] * flat], axis=1)
 
 
+def steep_field(xy, centre, half_axes, peak_px, decay_px=8.0):
+    """Displacement (px) of a soft gel under a cell on a narrow track: pulled
+    towards the centre along x, growing linearly to ``peak_px`` at the tips
+    (|x| = half length) and decaying over ``decay_px`` beyond them (a kink at
+    the tips), flat across the track and dropping over ~a quarter of its
+    half width at its edges (steep: ~``peak_px`` / (half width / 2) px/px).
+    The gradient reaches ~1 px/px, as on a 5 kPa gel under a crawling cell."""
+    rel = np.asarray(xy, float) - centre
+    s = rel[:, 0] / half_axes[0]
+    a = np.abs(s)
+    along = np.where(a <= 1, -peak_px * s, -peak_px * np.sign(s) * np.exp(-(a - 1) * half_axes[0] / decay_px))
+    across = 1.0 / (1.0 + (rel[:, 1] / half_axes[1]) ** 6)
+    return np.stack([along * across, np.zeros(len(s))], axis=1)
+
+
 def make_scene(
     shape=(256, 256),
     n_frames=4,
@@ -63,6 +78,7 @@ def make_scene(
     patch_px=(0.0, 0.0),
     dipole_px=0.0,
     centre_xy=None,
+    field="smooth",
     seed=0,
 ):
     rng = np.random.default_rng(seed)
@@ -71,7 +87,10 @@ def make_scene(
     n = rng.poisson(density * (H + 2 * pad) * (W + 2 * pad))
     q = rng.uniform([-pad, -pad], [W + pad, H + pad], size=(n, 2))
     centre = np.array([W / 2.0, H / 2.0]) if centre_xy is None else np.asarray(centre_xy, float)
-    disp = cell_field(q, centre, np.array(half_axes), peak_px, patch_px=patch_px)
+    if field == "steep":
+        disp = steep_field(q, centre, np.array(half_axes), peak_px)
+    else:
+        disp = cell_field(q, centre, np.array(half_axes), peak_px, patch_px=patch_px)
     if dipole_px:
         # Long-range contraction towards the centre, decaying as 1/r^2 (the
         # far field of a force dipole): odd under point reflection.

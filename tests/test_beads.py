@@ -211,6 +211,42 @@ def test_displacements_twice_the_bead_spacing_are_followed_in_a_smooth_field():
     assert np.max(np.hypot(table["dx_px"], table["dy_px"])) >= 7.5
 
 
+def _kept_under_cell(scene, drift, table):
+    """(located, kept): true beads under the cell located in the rest image
+    (within 1 px) and kept in the table (a row within 1 px of their rest
+    position)."""
+    H, W = scene.cell.shape
+    q = scene.beads_xy
+    under = scene.cell[np.clip(np.rint(q[:, 1]).astype(int), 0, H - 1), np.clip(np.rint(q[:, 0]).astype(int), 0, W - 1)]
+    located = drift.rest_located[["x", "y"]].to_numpy() - drift.rest_xy
+    is_located = cKDTree(located).query(q[under])[0] < 1.0
+    kept_xy = table.groupby("bead")[["x_px", "y_px"]].first().to_numpy()
+    is_kept = cKDTree(kept_xy).query(q[under])[0] < 1.0
+    return int(is_located.sum()), int(np.sum(is_kept & is_located))
+
+
+def test_a_steep_field_of_2_to_3_bead_spacings_is_followed_without_wrong_links():
+    # Soft gel under a cell on a narrow track: 10 px (2.4x the nearest-
+    # neighbour distance of ~4.2 px) at the tips, a kink at the tips and a
+    # drop across the track edges, gradients up to ~0.9 px/px. The previous
+    # linking (32 px median-filtered correlation, local plane, fixed 1 px
+    # outlier floor) kept 5 of the 36 located beads under the cell and nothing
+    # beyond 4.4 px; the lost beads are the largest displacements.
+    scene = make_scene(shape=(256, 320), field="steep", half_axes=(90.0, 16.0), peak_px=10.0, density=0.012, seed=27)
+    drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG)
+    table = bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM)
+    s = score_displacements(scene, table)
+    located, kept = _kept_under_cell(scene, drift, table)
+    # Measured 26 of 36 (0.72); the rest are blends whose position jumps
+    # between frames and beads the outlier rule cannot tell from a wrong link.
+    assert located >= 30 and kept >= 0.6 * located
+    # Wrong links stay rare (measured 0.6 % of the rows off by > 1 px).
+    assert s["mislinked"] <= 0.015
+    assert s["rms_under"] <= 0.2  # measured 0.15 px (blends included)
+    # The peak displacement is measured (true 9.6 px; measured 9.1).
+    assert np.max(np.hypot(table["dx_px"], table["dy_px"])) >= 8.5
+
+
 def test_rejection_rules_are_reported(realistic):
     _, table, _ = realistic
     for key in ("rest_beads", "unlinked", "outliers", "outside", "kept_beads"):
