@@ -237,11 +237,13 @@ def test_a_steep_field_of_2_to_3_bead_spacings_is_followed_without_wrong_links()
     table = bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM)
     s = score_displacements(scene, table)
     located, kept = _kept_under_cell(scene, drift, table)
-    # Measured 26 of 36 (0.72); the rest are blends whose position jumps
-    # between frames and beads the outlier rule cannot tell from a wrong link.
-    assert located >= 30 and kept >= 0.6 * located
-    # Wrong links stay rare (measured 0.6 % of the rows off by > 1 px).
-    assert s["mislinked"] <= 0.015
+    # Measured 29 of 36 (0.81; 0.80-0.92 over seeds 27-30); most of the rest
+    # are close pairs located as one blend, whose position jumps between
+    # frames or whose partner is lost in one frame.
+    assert located >= 30 and kept >= 0.7 * located
+    # Wrong links stay rare (measured 0.1 % of the rows off by > 1 px,
+    # 0.1-0.3 % over seeds 27-30).
+    assert s["mislinked"] <= 0.01
     assert s["rms_under"] <= 0.2  # measured 0.15 px (blends included)
     # The peak displacement is measured (true 9.6 px; measured 9.1).
     assert np.max(np.hypot(table["dx_px"], table["dy_px"])) >= 8.5
