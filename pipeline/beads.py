@@ -13,11 +13,14 @@ An optional least-squares fit of pixel-integrated Gaussians (``refine=
 "gaussian"``) then brings the positions to the Cramer-Rao bound and removes the
 pull of close neighbours, which matters in the crowded fields of real gels.
 
-Linking is guided: a coarse correlation of the rest and frame images on a
-grid predicts the displacement field, every rest bead is matched to the
-mutual nearest bead around its predicted position, and the prediction is then
-replaced by the local median of the matched beads and the match repeated.
-Positions are corrected for drift (the images are never resampled).
+Linking is guided: a multi-pass correlation of the rest and frame images
+(coarse-to-fine windows, then window-deformation passes that follow
+gradients of ~1 px/px) predicts the displacement field, every rest bead is
+matched to the mutual nearest bead around its predicted position, and the
+prediction is then corrected by a robust local quadratic fit of the matched
+beads' departures from the correlation field and the match repeated
+(iterative warping). Positions are corrected for drift (the images are never
+resampled; only the correlation resamples the frame internally).
 """
 
 from __future__ import annotations
@@ -570,8 +573,18 @@ def predict_displacement_field(
     see ``max_displacement_px`` on top of the drift (peak within a quarter
     window of the drift), the next passes halve the window down to
     ``window`` px, each searching +-window/4 around the previous pass's field
-    (window offset), every grid median-filtered (3x3) against spurious peaks.
-    The result predicts where each rest bead went, to guide linking.
+    (window offset). Then ``final_passes`` passes at ``window`` px: with
+    ``deform`` (default) the frame is resampled along the current field
+    (window deformation, grid step window/4) and the correlation measures the
+    residual; otherwise the windows are only offset again. Every grid is
+    validated (``validation``): the normalised median test replaces only
+    spurious vectors; ``"median"`` (the former behaviour) replaces every
+    vector by the 3x3 median, which flattens the peaks at the cell tips.
+    On a 5 kPa ``pipeline.synth`` scene (10 px at the tips, gradients up to
+    1 px/px) the error at the located beads under the cell is median 0.14,
+    99th percentile 1.0, max 2.0 px with the defaults; median 3.2, max 6.5 px
+    with 32 px median-filtered windows (the former default). The result
+    predicts where each rest bead went, to guide linking.
 
     Returns
     -------
@@ -857,20 +870,24 @@ def bead_displacements(
     ---------------
     1. Link: a rest bead is linked to the frame bead that is its mutual
        nearest neighbour within ``max(3 px, 1.5 PSF sigma)`` of its predicted
-       position (first from a coarse windowed correlation of the rest image
-       and the frame, then twice from the robust local linear fit of the
-       displacements of its ``n_neighbours`` nearest linked beads); none:
-       not linked in that frame; nor if the displacement exceeds
-       ``max_displacement_um``. Frames are linked in a forward then a
-       backward sweep, a bead's displacement in the neighbouring frame
-       predicting it where known (follows steep fields near the tips).
-    2. Outlier: a displacement further from the local linear fit of its
-       neighbours (itself excluded) than ``outlier_sigma`` times the frame's
-       robust per-axis SD of these residuals (median residual / 1.1774,
-       floored at 0.05 px), and than ``outlier_floor_px``, is unlinked in that
-       frame (the floor spares correct links where the field has more
-       structure than a plane: tips and edges of the traction; a wrong link
-       jumps to another bead, >= ~2 PSF sigma away).
+       position (first from the windowed correlation of the rest image and
+       the frame, :func:`predict_displacement_field`, then
+       ``link_iterations`` times from that field corrected by the robust
+       local fit, degree ``field_order``, of the departures of its
+       ``n_neighbours`` nearest linked beads from it); none: not linked in
+       that frame; nor if the displacement exceeds ``max_displacement_um``.
+       Frames are linked in a forward then a backward sweep, a bead's
+       displacement in the neighbouring frame predicting it where known.
+    2. Outlier: a displacement further from that local fit of its neighbours
+       (itself excluded) than ``outlier_sigma`` robust per-axis SDs of these
+       residuals (median residual / 1.1774) is unlinked in that frame. With
+       ``outlier_rule="local"`` (default) the SD is the larger of the frame's
+       and that of the bead's neighbours (steep parts of the field are fitted
+       less well), the threshold clipped to [``outlier_floor_px``, 2 PSF
+       sigma] (a wrong link jumps to another bead, >= ~2 PSF sigma away),
+       and judged twice, the second time against the fit of the links kept
+       by the first; ``"global"``: the frame's SD (floored at 0.05 px), and
+       at least ``outlier_floor_px``.
     3. Coherence: if that robust SD exceeds ``max_residual_sd_px`` the links
        of the frame are random (misregistered rest image, or displacements
        beyond ``max_displacement_um``): AnalysisError.
