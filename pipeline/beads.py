@@ -443,6 +443,34 @@ def locate_beads(
         )
     if settings.refine == "gaussian":
         fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+        for _ in range(settings.detection_passes - 1):
+            # Beads hidden in a brighter neighbour's spot (closer than ~3
+            # sigma: no local maximum of their own) stand out in the residual
+            # of the fitted model; they are added and everything refitted.
+            xy_fit = np.where(fit[["converged"]].to_numpy(), fit[["x", "y"]].to_numpy(), f[["x", "y"]].to_numpy())
+            model = render_spots(im.shape, xy_fit, fit["amplitude"].to_numpy(), sigma, 0.0)
+            tp_logger.setLevel(logging.WARNING)
+            try:
+                extra = trackpy.locate(im - model, d, minmass=minmass, separation=separation,
+                                       max_iterations=settings.max_iterations, characterize=False, engine="auto")
+            finally:
+                tp_logger.setLevel(old)
+            if len(extra) == 0:
+                break
+            dist, _ = cKDTree(xy_fit).query(extra[["x", "y"]].to_numpy())
+            extra = extra[["x", "y", "mass"]][dist > 1.0]
+            if len(extra) == 0:
+                break
+            n_first = len(f)
+            f = pd.concat([f, extra], ignore_index=True)
+            fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+            # Residual detections fainter than half the typical bead are
+            # mostly the misfit of a blend, not a bead: dropped.
+            amp = fit["amplitude"].to_numpy()
+            faint = (np.arange(len(f)) >= n_first) & (amp < 0.5 * np.median(amp[:n_first]))
+            if faint.any():
+                f = f[~faint].reset_index(drop=True)
+                fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
         ok = fit["converged"].to_numpy()
         f.loc[ok, "x"] = fit.loc[ok, "x"].to_numpy()
         f.loc[ok, "y"] = fit.loc[ok, "y"].to_numpy()
