@@ -234,9 +234,20 @@ class FitSettings:
 
 
 @dataclass(frozen=True)
+class SequenceSettings:
+    """Which part of each sequence is analysed."""
+
+    #: Analyse only the first n frames (None: all). Every stage's cost is
+    #: proportional to the frames; v1 and the displacement are averaged over
+    #: fewer of them.
+    max_frames: int | None = None
+
+
+@dataclass(frozen=True)
 class Settings:
     """All stage settings of a run."""
 
+    sequence: SequenceSettings = field(default_factory=SequenceSettings)
     registration: RegistrationSettings = field(default_factory=RegistrationSettings)
     beads: BeadSettings = field(default_factory=BeadSettings)
     mask: MaskSettings = field(default_factory=MaskSettings)
@@ -251,15 +262,16 @@ class Settings:
 #: defaults. The choices rest on the measurements of workflows/benchmark.py
 #: (README, "Speed and accuracy") and of the per-stage benchmarks.
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    # A quick look at the microscope: OpenCV Farneback flow (v1 within ~1-2%
-    # at a fraction of the multi-pass PIV cost) on every other frame pair,
-    # fewer Gauss-Newton steps on the beads (trackpy's centroids alone merge
-    # close beads and lose most of them), coarser registration peak, a small
-    # bootstrap.
+    # A quick look at the microscope: the first 8 frames only (every stage
+    # costs per frame), OpenCV Farneback flow (v1 within ~1-2% at a fraction
+    # of the multi-pass PIV cost), fewer Gauss-Newton steps on the beads
+    # (trackpy's centroids alone merge close beads and lose most of them),
+    # coarser registration peak, a small bootstrap.
     "fast": {
+        "sequence": {"max_frames": 8},
         "registration": {"upsample_factor": 10},
         "beads": {"fit_iterations": 3},
-        "piv": {"method": "farneback", "pair_step": 2},
+        "piv": {"method": "farneback"},
         "fit": {"n_bootstrap": 50},
     },
     "balanced": {},

@@ -29,7 +29,7 @@ from scipy import stats
 
 from . import __version__
 from .config import Acquisition, Settings
-from .errors import PipelineError
+from .errors import InputError, PipelineError
 from .io import Experiment, SequenceData, SequenceInfo, load_sequence, write_csv, write_json
 
 log = logging.getLogger(__name__)
@@ -175,6 +175,11 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
 
     timer = timer or Timer()
     px = acq.pixel_size_um
+    n = settings.sequence.max_frames
+    if n is not None:
+        if n < 2:
+            raise InputError(f"sequence.max_frames must be at least 2, got {n}")
+        data = dataclasses.replace(data, actin=data.actin[:n], beads=data.beads[:n])
     with timer("segment"):
         raw_cells = mask_mod.segment_stack(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask)
         exclude = np.logical_or.reduce([c.mask for c in raw_cells])

@@ -169,3 +169,12 @@ def test_a_crawling_cell_is_fitted_by_the_motile_model(tmp_path):
     assert row["xi_pa_s_per_m"] == pytest.approx(row["true_xi_pa_s_per_m"], rel=0.15)
     # the exact static closed form, blind to the substrate velocity, is visibly off (-32% here)
     assert abs(row["xi_static_pa_s_per_m"] / row["true_xi_pa_s_per_m"] - 1) > 0.2
+
+
+def test_max_frames_limits_every_stage_to_the_first_frames(tiny, tmp_path):
+    exp, _, _ = tiny
+    out = tmp_path / "out"
+    assert main(["run", str(exp), "--out", str(out), "-q", "--set", "sequence.max_frames=3"]) == EXIT_OK
+    table = reports(out)
+    assert (table["n_frames"] == 3).all()
+    assert pd.read_csv(out / "sequences" / "5kPa" / "seq01" / "flow.csv")["frame"].max() == 1
