@@ -97,8 +97,8 @@ class BeadSettings:
     #: neighbour closer than ~3 PSF sigma) and refits all; 1: trackpy only.
     #: Experimental: 2 locates 85 % instead of 63 % of the beads of a crowded
     #: gel (0.045 beads/px^2, PSF sigma 0.83 px), but the close pairs it
-    #: resolves are mislinked more often (2-3 % of the rows in the crowded
-    #: test scenes instead of < 1 %).
+    #: resolves are mislinked more often (1.1-1.9 % of the rows in the
+    #: crowded test scenes instead of < 1 %; docs/substrate.md).
     detection_passes: int = 1
     #: Largest plausible bead displacement from rest (um): the search range.
     max_displacement_um: float = 5.0
