@@ -656,8 +656,17 @@ def predict_displacement_field(
             u = field(np.column_stack([xx.ravel(), yy.ravel()]))
             bw = ndimage.map_coordinates(b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1,
                                          mode="constant", cval=float(np.median(b))).reshape(H, W)
-            r = _window_displacements(a, bw, centres, np.zeros_like(centres), w, int(min(max(2, w // 4), w // 2 - 2)))
-            d = (field(centres) + r).reshape(len(gy), len(gx), 2)
+            prior = field(centres)
+            # Only where the field departs from uniform (under and around the
+            # cell; the far field is a drift the coarse passes have): the
+            # cost of these dense passes then scales with the cell's area.
+            dev = np.linalg.norm(prior - np.median(prior, axis=0), axis=1).reshape(len(gy), len(gx))
+            active = ndimage.binary_dilation(dev > 0.5, iterations=max(1, w // step)).ravel()
+            r = np.zeros_like(prior)
+            if active.any():
+                r[active] = _window_displacements(a, bw, centres[active], np.zeros_like(centres[active]), w,
+                                                  int(min(max(2, w // 4), w // 2 - 2)))
+            d = (prior + r).reshape(len(gy), len(gx), 2)
         else:
             if field is None:
                 offsets = np.tile(base, (len(centres), 1))
