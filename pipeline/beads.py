@@ -636,6 +636,7 @@ def predict_displacement_field(
     n_offset_passes = len(sizes) - (int(final_passes) if deform else 0)
     base = np.rint(np.asarray(shift_xy, float)).astype(int)
     field = None
+    last_residual = None
     yy, xx = np.mgrid[:H, :W].astype(float)
     for k, w in enumerate(sizes):
         warp = k >= n_offset_passes and field is not None
@@ -661,11 +662,17 @@ def predict_displacement_field(
             # cell; the far field is a drift the coarse passes have): the
             # cost of these dense passes then scales with the cell's area.
             dev = np.linalg.norm(prior - np.median(prior, axis=0), axis=1).reshape(len(gy), len(gx))
-            active = ndimage.binary_dilation(dev > 0.5, iterations=max(1, w // step)).ravel()
+            active = ndimage.binary_dilation(dev > 1.0, iterations=max(1, w // step)).ravel()
+            if last_residual is not None and len(last_residual) == len(active):
+                # Later passes only where the previous one still moved the
+                # field (converged elsewhere).
+                moved = (np.linalg.norm(last_residual, axis=1) > 0.25).reshape(len(gy), len(gx))
+                active &= ndimage.binary_dilation(moved, iterations=max(1, w // step)).ravel()
             r = np.zeros_like(prior)
             if active.any():
                 r[active] = _window_displacements(a, bw, centres[active], np.zeros_like(centres[active]), w,
                                                   int(min(max(2, w // 4), w // 2 - 2)))
+            last_residual = r
             d = (prior + r).reshape(len(gy), len(gx), 2)
         else:
             if field is None:
@@ -978,13 +985,20 @@ def bead_displacements(
         inside[t] = (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
     piv: dict[int, np.ndarray] = {}
     bases: dict[int, np.ndarray] = {}
+    # Finest correlation window: prediction_window_px, or larger where beads
+    # are sparse (a window needs several beads, else its peak is noise).
+    density = n_rest / float(H * W)
+    window = int(settings.prediction_window_px)
+    if settings.beads_per_window:
+        window = max(window, int(4 * np.ceil(np.sqrt(settings.beads_per_window / max(density, 1e-9)) / 4)))
+    window = int(min(window, max(16, min(H, W) // 4)))
 
     def piv_for(t):
         """Correlation prediction of frame t (drift-free displacement at the rest beads)."""
         if t not in piv:
             # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
             rel = np.asarray(drift.frames_xy[t], float) - rest_shift
-            field = predict_displacement_field(rest, beads[t], tuple(rel), window=settings.prediction_window_px,
+            field = predict_displacement_field(rest, beads[t], tuple(rel), window=window,
                                                max_displacement_px=max_disp_px + 1)
             piv[t] = field(rest_beads[["x", "y"]].to_numpy()) - rel
         return piv[t]

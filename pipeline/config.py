@@ -106,6 +106,9 @@ class BeadSettings:
     #: for linking (px; coarser passes first). Small enough to follow the
     #: peaks at the cell tips (a 32 px window flattens them by pixels).
     prediction_window_px: int = 16
+    #: ... enlarged so that it holds about this many located beads (sparse
+    #: gels; 0: fixed window).
+    beads_per_window: float = 6.0
     #: Neighbours of the robust local fit of the displacement field that
     #: guides linking and flags outliers.
     n_neighbours: int = 12
