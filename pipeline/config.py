@@ -261,9 +261,10 @@ class Settings:
         return dataclasses.asdict(self)
 
 
-#: Named presets: overrides of the defaults, stage by stage. "balanced" is the
-#: defaults. The choices rest on the measurements of workflows/benchmark.py
-#: (README, "Speed and accuracy") and of the per-stage benchmarks.
+#: Named presets: overrides of the defaults, stage by stage ("balanced" is the
+#: preset `pipeline run` uses). The choices rest on the measurements of
+#: workflows/benchmark.py (README, "Speed and accuracy") and of the per-stage
+#: benchmarks.
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     # A quick look at the microscope: the first 8 frames only (every stage
     # costs per frame), OpenCV Farneback flow (v1 within ~1-2% at a fraction
@@ -277,13 +278,19 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "piv": {"method": "farneback"},
         "fit": {"n_bootstrap": 50},
     },
+    # The default: the stage defaults (multi-pass OpenPIV with window
+    # deformation, 64-32-32-32 at 50% overlap). Farneback (fast) read v1
+    # ~2% closer on the 0.2 um/px benchmark grid, but ~10% high on coarse
+    # 0.3 um/px oblique cells (tests/test_run.py), where OpenPIV stays within
+    # ~3%: the default keeps the field's standard method.
     "balanced": {},
-    # For the paper: denser PIV grid (75% overlap), finer registration peak,
-    # more Gauss-Newton steps, a larger bootstrap, a finer motile solve.
+    # For the paper: multi-pass OpenPIV with window deformation on a dense
+    # grid (75% overlap: v1 within ~1%), finer registration peak, more
+    # Gauss-Newton steps, a larger bootstrap, a finer motile solve.
     "accurate": {
         "registration": {"upsample_factor": 100},
         "beads": {"fit_iterations": 12},
-        "piv": {"overlap": 0.75},
+        "piv": {"method": "openpiv", "overlap": 0.75},
         "fit": {"n_bootstrap": 1000, "motile_nodes": 192},
     },
 }
