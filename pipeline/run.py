@@ -143,6 +143,35 @@ def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float) -> C
     return CellMotion((rear + front) / 2, rear, front, errs[0], errs[1], translating)
 
 
+def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float) -> pd.DataFrame:
+    """Beads whose rest position lies inside the cell of each frame, on that cell's axis.
+
+    Returns
+    -------
+    DataFrame
+        ``bead, frame, x`` (normalised axial position), ``y_um`` (offset
+        across the track from the cell axis, um) and ``u_um`` (axial
+        displacement from rest, um).
+    """
+    from . import projection
+
+    pos = beads[["x_px", "y_px"]].to_numpy()
+    col, row = np.rint(pos[:, 0]).astype(int), np.rint(pos[:, 1]).astype(int)
+    frames = beads["frame"].to_numpy()
+    under = np.zeros(len(beads), bool)
+    for k, cell in enumerate(cells):
+        h, w = cell.mask.shape
+        sel = (frames == k) & (row >= 0) & (row < h) & (col >= 0) & (col < w)
+        under[sel] = cell.mask[row[sel], col[sel]]
+    b = beads[under]
+    proj = projection.project_table(b, cells, vector=("dx_um", "dy_um"))
+    centre = np.array([cells[k].centre_xy for k in b["frame"]]).reshape(-1, 2)
+    normal = np.array([[-cells[k].axis_xy[1], cells[k].axis_xy[0]] for k in b["frame"]]).reshape(-1, 2)
+    y_um = np.sum((b[["x_px", "y_px"]].to_numpy() - centre) * normal, axis=1) * pixel_size_um
+    return pd.DataFrame({"bead": b["bead"].to_numpy(), "frame": proj["frame"].to_numpy(), "x": proj["x"].to_numpy(),
+                         "y_um": y_um, "u_um": proj["axial"].to_numpy()})
+
+
 def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
                      timer: Timer | None = None) -> SequenceAnalysis:
     """Run every stage on the images of one sequence.
@@ -197,32 +226,8 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
                                   settings=settings.piv)
     with timer("project"):
-        flow_parts, point_parts = [], []
-        for frame, cell in enumerate(cells):
-            vec = flow[flow["frame"] == frame]
-            if len(vec):
-                x, v = projection.project_on_axis(vec[["x_px", "y_px"]].to_numpy(),
-                                                  vec[["vx_um_per_s", "vy_um_per_s"]].to_numpy(), cell)
-                flow_parts.append(pd.DataFrame({"frame": frame, "x": x, "v_um_per_s": v}))
-            b = bead_table[bead_table["frame"] == frame]
-            if len(b):
-                pos = b[["x_px", "y_px"]].to_numpy()
-                row, col = np.rint(pos[:, 1]).astype(int), np.rint(pos[:, 0]).astype(int)
-                h, w = cell.mask.shape
-                ok = (row >= 0) & (row < h) & (col >= 0) & (col < w)
-                under = np.zeros(len(b), bool)
-                under[ok] = cell.mask[row[ok], col[ok]]
-                b = b[under]
-                pos = b[["x_px", "y_px"]].to_numpy()
-                x, u = projection.project_on_axis(pos, b[["dx_um", "dy_um"]].to_numpy(), cell)
-                normal = np.array([-cell.axis_xy[1], cell.axis_xy[0]])
-                y_um = (pos - np.asarray(cell.centre_xy)) @ normal * px  # offset across the track
-                point_parts.append(pd.DataFrame({"bead": b["bead"].to_numpy(), "frame": frame, "x": x,
-                                                 "y_um": y_um, "u_um": u}))
-        flow_proj = pd.concat(flow_parts, ignore_index=True) if flow_parts else pd.DataFrame(
-            columns=["frame", "x", "v_um_per_s"])
-        points = pd.concat(point_parts, ignore_index=True) if point_parts else pd.DataFrame(
-            columns=["bead", "frame", "x", "y_um", "u_um"])
+        flow_proj = projection.project_table(flow, cells).rename(columns={"axial": "v_um_per_s"})
+        points = beads_under_cell(bead_table, cells, px)
         slope = projection.flow_slope(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(),
                                       flow_proj["frame"].to_numpy())
         nb = settings.fit.n_bins
