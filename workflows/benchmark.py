@@ -231,10 +231,10 @@ def plot_front(summary: pd.DataFrame, results: pd.DataFrame, path: Path) -> None
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, g in results.groupby("preset", sort=False):
-        ax.scatter(g["seconds"], g["xi_rel_err"].abs() * 100, alpha=0.35, s=14)
+        dots = ax.scatter(g["seconds"], g["xi_rel_err"].abs() * 100, alpha=0.35, s=14)
         s = summary[summary["preset"] == name].iloc[0]
         ax.scatter(s["seconds_per_sequence"], s["xi_abs_rel_err_median"] * 100, s=90, marker="D",
-                   edgecolor="k", label=name)
+                   color=dots.get_facecolor()[0][:3], edgecolor="k", label=name)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("time per sequence (s)")
