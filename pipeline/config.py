@@ -245,6 +245,10 @@ class SequenceSettings:
     #: fewer of them.
     max_frames: int | None = None
 
+    def __post_init__(self) -> None:
+        if self.max_frames is not None and self.max_frames < 2:
+            raise InputError(f"sequence.max_frames must be at least 2, got {self.max_frames}")
+
 
 @dataclass(frozen=True)
 class Settings:

@@ -29,7 +29,7 @@ from scipy import stats
 
 from . import __version__
 from .config import Acquisition, Settings
-from .errors import InputError, PipelineError
+from .errors import PipelineError
 from .io import Experiment, SequenceData, SequenceInfo, load_sequence, write_csv, write_json
 
 log = logging.getLogger(__name__)
@@ -130,13 +130,9 @@ def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float) -> C
     t = np.arange(len(cells)) * frame_interval_s
     speeds, errs = [], []
     for end in (centre - half, centre + half):
-        if len(cells) > 2:
-            fit = stats.linregress(t, end * pixel_size_um)
-            speeds.append(float(fit.slope))
-            errs.append(float(fit.stderr))
-        else:
-            speeds.append(float(np.polyfit(t, end * pixel_size_um, 1)[0]) if len(cells) == 2 else 0.0)
-            errs.append(float("inf"))
+        fit = stats.linregress(t, end * pixel_size_um)
+        speeds.append(float(fit.slope))
+        errs.append(float(fit.stderr) if len(cells) > 2 else float("inf"))  # two points: no scatter
     rear, front = speeds
     translating = bool(np.sign(rear) == np.sign(front)
                        and all(abs(v) > SPEED_SIGNIFICANCE * e for v, e in zip(speeds, errs)))
@@ -206,8 +202,6 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     px = acq.pixel_size_um
     n = settings.sequence.max_frames
     if n is not None:
-        if n < 2:
-            raise InputError(f"sequence.max_frames must be at least 2, got {n}")
         data = dataclasses.replace(data, actin=data.actin[:n], beads=data.beads[:n])
     with timer("segment"):
         raw_cells = mask_mod.segment_stack(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask)

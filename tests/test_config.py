@@ -52,3 +52,8 @@ def test_set_values_are_read_as_toml_with_bare_words_as_strings():
 def test_malformed_set_is_refused():
     with pytest.raises(PipelineError, match="expected STAGE.KEY=VALUE"):
         _parse_set(["windows=3"])
+
+
+def test_max_frames_below_two_is_refused_when_the_settings_are_built():
+    with pytest.raises(InputError, match="max_frames must be at least 2"):
+        apply_overrides(Settings(), {"sequence": {"max_frames": 1}})
