@@ -203,6 +203,10 @@ class PIVSettings:
     #: pulls the flow at the cell ends ~6% towards zero); 0: no taper.
     edge_margin_px: float = 4.0
 
+    def __post_init__(self) -> None:
+        if self.pair_step < 1:
+            raise InputError(f"PIV pair_step must be >= 1, got {self.pair_step}")
+
 
 @dataclass(frozen=True)
 class FitSettings:

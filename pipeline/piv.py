@@ -475,8 +475,6 @@ def actin_flow(
     max_disp_px = settings.max_displacement_um / pixel_size_um
     to_um_per_s = pixel_size_um / frame_interval_s
     tables = []
-    if settings.pair_step < 1:
-        raise InputError(f"PIV pair_step must be >= 1, got {settings.pair_step}")
     for k in range(0, len(stack) - 1, settings.pair_step):
         m = arrays[k] & arrays[k + 1] if settings.mask_mode == "intersection" else arrays[k]
         if not m.any():
