@@ -414,7 +414,8 @@ def test_committed_sample_data_is_this_generator_s_sample_preset(tmp_path):
         pytest.skip("sample_data/demo not generated")
     # the committed files only: `pipeline run sample_data/demo` (the README's
     # first command) writes its (git-ignored) outputs into demo/results/
-    size = sum(f.stat().st_size for f in root.rglob("*") if f.is_file() and "results" not in f.relative_to(root).parts)
+    committed = [f for f in root.rglob("*") if f.is_file() and "results" not in f.relative_to(root).parts]
+    size = sum(f.stat().st_size for f in committed)
     assert size < 8e6  # "a few MB": ~5.5 MB
     committed = json.loads((root / "demo.truth" / "truth.json").read_text())
     fresh_dir = synth.write_experiment(tmp_path / "demo", seed=committed["seed"], preset="sample")
