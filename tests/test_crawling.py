@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize, special
 
-from pipeline.errors import InputError, PipelineError
+from pipeline.crawling import collocation, profiles, solver
+from pipeline.crawling.galerkin import r1_kernel
 from pipeline.model import crawling as cr
 from pipeline.model.crawling import CrawlingParameters
 
@@ -79,7 +80,7 @@ def integral_equation_residual(w: cr.TravelingWave, x: float) -> tuple[float, fl
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", integrate.IntegrationWarning)
         pv = q(lambda t: (f(t) - fx) / (t - x)) + fx * math.log((1 - x) / (1 + x))
-        r1 = q(lambda t: cr._r1(np.array(x - t), p.epsilon) * f(t))
+        r1 = q(lambda t: r1_kernel(np.array(x - t), p.epsilon) * f(t))
         r2 = q(lambda t: ((x - t) if t < x else 0.0) * f(t) + (x + 1) / 2 * t * f(t))
     if math.isinf(p.gamma):
         lhs = -w.V * (pv + r1)
@@ -257,7 +258,7 @@ def test_cauchy_transform_of_weighted_jacobi_polynomials(theta):
 @pytest.mark.parametrize("theta", [0.0, 0.3, -0.45])
 def test_exact_double_antiderivatives_of_the_kinked_r2_part(theta):
     x = np.array([-0.9, 0.1, 0.95])
-    D = cr._antiderivatives2(5, theta, x)
+    D = profiles._antiderivatives2(5, theta, x)
     for n in range(5):
         for i, xx in enumerate(x):
             # QAWS: the (1 + t)^-theta end-point weight is integrated exactly
@@ -273,21 +274,28 @@ def test_exact_double_antiderivatives_of_the_kinked_r2_part(theta):
 # ---------------------------------------------------------------------------
 
 
-def test_matched_weight_converges_faster_than_the_fixed_square_root_weight():
-    ref = cr.solve_traveling_wave(PAPER, profiles=False, n_modes=260).V - PAPER.vm
-    err = {}
-    for weight in ("matched", "sqrt"):
-        err[weight] = [abs(cr.solve_traveling_wave(PAPER, profiles=False, n_modes=n, weight=weight).V
-                           - PAPER.vm - ref) for n in (20, 40, 80)]
-    m, s = err["matched"], err["sqrt"]
-    # measured rates: about N^-6 (matched) and N^-3.5 (sqrt); require N^-5 and
-    # at least a factor 20 at 80 modes
-    assert m[1] < m[0] / 2**5 and m[2] < m[1] / 2**5
-    assert m[2] < s[2] / 20
-    # the paper's point at 160 modes: 2e-9 relative on V - Vm (the floor is
-    # round-off, ~1e-12 on V, from the O(1/alpha^2) static traction)
-    v160 = cr.solve_traveling_wave(PAPER, profiles=False, n_modes=160).V - PAPER.vm
-    assert abs(v160 - ref) < 2e-9 * abs(ref)
+def galerkin_departure(p, n):
+    """V - Vm of the Galerkin solution at exactly n modes."""
+    return solver._solve_at(p, n, 0.0, None, 1e-13)[0]
+
+
+def test_galerkin_converges_much_faster_than_collocation():
+    ref = galerkin_departure(PAPER, 96)
+    ns = (16, 32, 48)
+    pg = [abs(galerkin_departure(PAPER, n) - ref) / ref for n in ns]
+    col = [abs(collocation.solve_traveling_wave(PAPER, profiles=False, n_modes=n).V - PAPER.vm - ref) / ref
+           for n in ns]
+    # measured: PG 3.5e-8, 8.8e-11, 2.5e-12 (adjoint consistency: the functional
+    # converges about twice as fast in digits as f); collocation 3.5e-4, 5.2e-6, 4.6e-7
+    assert pg[0] > pg[1] > pg[2] and pg[1] < 2e-10 and pg[2] < 1e-11
+    assert all(c > 1e3 * g for c, g in zip(col, pg))
+
+
+def test_paper_fixed_square_root_weight_is_still_available_and_slower():
+    sq = cr.solve_traveling_wave(PAPER, profiles=False, n_modes=40, weight="sqrt").V - PAPER.vm
+    ref = cr.crawling_speed(PAPER).departure
+    # the sqrt weight converges like N^-3.5 (2.5e-5 relative at 40 modes, docs/crawling.md)
+    assert 1e-6 < abs(sq - ref) / ref < 1e-4
 
 
 def test_without_the_r2_resonance_convergence_is_exponential():
@@ -307,7 +315,7 @@ def test_displacement_satisfies_the_traveling_wave_relation_on_the_cell():
     h = 1e-4
     du = (-w.displacement(x + 2 * h) + 8 * w.displacement(x + h) - 8 * w.displacement(x - h)
           + w.displacement(x - 2 * h)) / (12 * h)
-    vx = cr._actin_flow(p, w.V, w.theta, w.coefficients, x)
+    vx = profiles._actin_flow(p, w.V, w.theta, w.coefficients, x)
     # 4th-order difference error ~ h^4 u^(5) and spectral error
     np.testing.assert_allclose(w.V * du, p.alpha**2 * w.traction(x) - vx, atol=1e-8)
 
@@ -340,7 +348,7 @@ def test_traction_magnitude_and_work_match_quadrature():
     I_ref = integrate.quad(lambda t: abs(fx(t)), -1, 1, limit=400, epsabs=1e-11)[0]
     assert w.I == pytest.approx(I_ref, rel=1e-7)
     # the wave's W is computed by parts (-int F u', V u' = alpha^2 f - v_x)
-    direct = cr._work(w.traction, w.theta, PAPER.epsilon, PAPER.gamma)  # double quadrature of f Phi f
+    direct = profiles._work(w.traction, w.theta, PAPER.epsilon, PAPER.gamma)  # double quadrature of f Phi f
     assert w.W == pytest.approx(direct, rel=1e-8)
 
 
@@ -352,7 +360,10 @@ def test_velocity_curve_matches_independent_solves_and_is_fast():
     for k in (0, 27, 59):
         v = cr.solve_traveling_wave(PAPER.replace(gamma=float(g[k])), profiles=False, n_modes=40).V
         assert c.V[k] == pytest.approx(v, abs=1e-11)  # same discretisation, same root (xtol 1e-12)
-    assert elapsed < 5.0  # generous on a shared machine; the benchmark measures it
+    # cost measure (the machine is shared; the benchmark measures time): continuation
+    # needs a few Galerkin assemblies per point
+    assert c.evaluations / len(g) < 8
+    assert elapsed < 60.0  # a hang, not a timing
 
 
 def test_velocity_is_biphasic_in_gamma_at_the_paper_point():
@@ -371,7 +382,7 @@ def test_pole_of_the_constraint_is_not_taken_for_a_root():
     # at gamma=2, alpha=0.5 the collocation operator is singular near V = 0.58:
     # int f changes sign there through a pole; bisection on int f is fooled
     p = PAPER.replace(gamma=2.0, alpha=0.5, vm=0.5)
-    prob = cr._Problem(p, 40, None)
+    prob = collocation._Problem(p, 40, None)
     pole = optimize.brentq(lambda V: np.linalg.slogdet(prob.system(V).A)[0], 0.5, 0.65)
     g = lambda V: prob.constraint(V)[0]
     assert g(pole - 1e-3) * g(pole + 1e-3) < 0
@@ -459,11 +470,11 @@ def test_table1_inputs_give_their_dimensionless_numbers():
 
 
 def test_invalid_parameters_are_rejected_with_their_name():
-    with pytest.raises(InputError, match="alpha"):
+    with pytest.raises(ValueError, match="alpha"):
         CrawlingParameters(alpha=0.0)
-    with pytest.raises(InputError, match="gamma"):
+    with pytest.raises(ValueError, match="gamma"):
         CrawlingParameters(gamma=-1.0)
-    with pytest.raises(InputError, match="young_modulus"):
+    with pytest.raises(ValueError, match="young_modulus"):
         cr.DimensionalParameters(young_modulus_kpa=-2.0)
 
 
@@ -481,12 +492,12 @@ def test_extreme_parameters_give_a_finite_wave_or_a_clear_error(change):
     t0 = time.perf_counter()
     try:
         w = cr.solve_traveling_wave(p, profiles=False)
-    except PipelineError as exc:
+    except (ValueError, cr.NoTravelingWave) as exc:
         assert str(exc)  # names what is wrong
     else:
         assert np.isfinite(w.V) and np.all(np.isfinite(w.f)) and np.isfinite(w.I)
         assert abs(w.V - p.vm) < 1.0
-    assert time.perf_counter() - t0 < 10.0
+    assert time.perf_counter() - t0 < 60.0  # a hang, not a timing (shared machine; small eps ~ seconds)
 
 
 # ---------------------------------------------------------------------------

@@ -1,0 +1,253 @@
+"""Petrov-Galerkin discretisation of the traveling-wave equation at fixed V.
+
+Trial functions ``w(x) P_n^(theta,-theta)(x)`` with ``w = (1-x)^theta
+(1+x)^-theta`` (the edge exponent, ``tan(pi theta) = pi gamma V / alpha^2``);
+test functions ``P_m^(-theta,theta)`` integrated against the mirrored weight
+``w* = (1-x)^-theta (1+x)^theta``. The dominant operator ``alpha^2 - gamma V
+PV int`` maps each trial function onto ``rho P_n^(-theta,theta)`` (Tricomi),
+so its Galerkin matrix is diagonal, ``rho h_m``. The scheme is
+adjoint-consistent: the functional ``int f = c_0 h_0`` converges about twice
+as fast (in digits) as ``f`` itself.
+
+* R2 (kinked Heaviside part) exactly: for n >= 2 the double antiderivative of
+  a trial function is ``(1-x)^(theta+2) (1+x)^(2-theta) P_(n-2)^(theta+2,2-theta)
+  / (4n(n-1))`` and ``w*`` times it is a polynomial (Gauss-Legendre, exact);
+  for n < 2 the same identity on the test side (Fubini) gives polynomials
+  for m >= 2; the four entries m, n < 2 use a graded composite rule on the
+  incomplete-beta antiderivatives.
+* R1 (analytic, branch points at ``x - x' = +-i eps``): tensor Gauss-Jacobi
+  rule in both variables when eps is not small, otherwise a composite rule
+  per outer node graded toward the near-singularity (see ``_r1_composite``).
+
+Everything here is pure; errors are ``ValueError``/``ArithmeticError``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import special
+
+from .quadrature import end_weighted_rule, gauss_jacobi, leggauss, jacobi_norms, jacobi_table
+
+__all__ = ["Discretisation", "PGSystem", "discretisation", "edge_exponent", "r1_kernel"]
+
+
+def edge_exponent(g_v: float, a2: float) -> float:
+    """theta with tan(pi theta) = pi g_v / a2 (g_v = gamma V; a2 = alpha^2, 0 at gamma = inf)."""
+    return math.atan2(math.pi * g_v, a2) / math.pi
+
+
+def r1_kernel(s: np.ndarray, eps: float) -> np.ndarray:
+    """R1(s) = d/ds log(eps + sqrt(eps^2 + s^2)), written without cancellation."""
+    q2 = (s / eps) ** 2
+    return (s / eps**2) / (1.0 + q2 + np.sqrt(1.0 + q2))
+
+
+def _incomplete_beta(z: np.ndarray, p: float, q: float) -> np.ndarray:
+    return special.betainc(p, q, z) * special.beta(p, q)
+
+
+def double_antiderivative_low(theta: float, onep: np.ndarray) -> np.ndarray:
+    """D_n(x) = int_-1^x (x - t) w(t) P_n^(theta,-theta)(t) dt for n = 0, 1, shape (2, x.size).
+
+    ``onep`` is 1 + x (exact distances from the edge).
+    """
+    z = onep / 2
+    x = onep - 1
+    A0 = 2 * _incomplete_beta(z, 1 - theta, 1 + theta)
+    B0 = 4 * _incomplete_beta(z, 2 - theta, 1 + theta) - A0  # int_-1^x t w
+    return np.vstack((x * A0 - B0, -4 * _incomplete_beta(z, 2 - theta, 2 + theta)))
+
+
+@dataclass(frozen=True)
+class PGSystem:
+    """Galerkin system at one V: ``A c = rhs_x * delta_v + (V - Vm) * e0``.
+
+    Attributes
+    ----------
+    V, theta : float
+        Speed and edge exponent of the basis.
+    A : ndarray (N, N)
+        Galerkin matrix (rows: test functions, columns: trial functions).
+    rhs_x : ndarray (N,)
+        Projection of ``-x/2`` (multiplied by dV by the caller).
+    h0 : float
+        ``int w`` = ``<w*, 1>``: the projection of 1 is ``h0 e_0`` and
+        ``int f = c_0 h0``.
+    """
+
+    V: float
+    theta: float
+    A: np.ndarray
+    rhs_x: np.ndarray
+    h0: float
+
+
+class Discretisation:
+    """V-independent data of one parameter set at N modes.
+
+    Parameters
+    ----------
+    epsilon, alpha : float
+        Non-dimensional parameters (gamma is an argument of :meth:`system`).
+    n_modes : int
+        Number of trial (and test) functions, >= 2.
+    """
+
+    #: above this many Gauss-Jacobi nodes the R1 term uses the composite rule
+    max_tensor_nodes = 360
+
+    def __init__(self, epsilon: float, alpha: float, n_modes: int):
+        if n_modes < 2:
+            raise ValueError(f"n_modes must be >= 2, got {n_modes}")
+        self.eps, self.alpha, self.n = float(epsilon), float(alpha), int(n_modes)
+        # R1 (branch points at distance eps) times polynomials of degree < N on
+        # both sides: Gauss error ~ exp(-(2M - N) asinh(eps)) < 1e-16
+        self.n_quad = int(math.ceil(self.n / 2 + 19.0 / math.asinh(self.eps))) + 4
+        self._last_nodes: np.ndarray | None = None
+        self._warm: dict = {}
+        self.composite = self.n_quad > self.max_tensor_nodes
+        g, gw = leggauss(self.n + 3)
+        self._gl = (g, gw * ((1 - g) * (1 + g)) ** 2)  # weight (1-x^2)^2 folded in
+        self._composite_cache: dict = {}
+
+    # -- pieces --------------------------------------------------------
+    def _r2_matrix(self, th: float) -> np.ndarray:
+        """K2[m, n] = <w* P_m^(-th,th), R2 (w P_n^(th,-th))>."""
+        n = self.n
+        K = np.zeros((n, n))
+        g, gw = self._gl
+        # Gauss-Legendre nodes are symmetric: P(-g) is P(g) reversed
+        Pm = jacobi_table(n, -th, th, g)               # test polynomials
+        if n > 2:
+            k = np.arange(2, n)[:, None]
+            Q = jacobi_table(n - 2, th + 2, 2 - th, g) / (4 * k * (k - 1))   # D_n / ((1-x^2)^2 w*^-1)
+            K[:, 2:] = (Pm * gw) @ Q.T
+            # n < 2, m >= 2 by Fubini: <w* P_m, D_n> = <W2*_m, w P_n>, W2*_m(x) = (-1)^m D_m(-x)
+            Pn = np.vstack((np.ones_like(g), th + g))  # P_0, P_1^(th,-th)
+            sgn = ((-1.0) ** np.arange(2, n))[:, None]
+            K[2:, :2] = (sgn * Q[:, ::-1] * gw) @ Pn.T
+        x, wq, onep, onem = end_weighted_rule(-th, th, warm=self._warm)   # weights include w*
+        D = double_antiderivative_low(th, onep)
+        Pm2 = np.vstack((np.ones_like(x), x - th))     # P_0, P_1^(-th,th)
+        K[:2, :2] = (Pm2 * wq) @ D.T
+        # the (x + 1)/2 * int t f part: <w* P_m, (x+1)/2> and int t w P_n (t = P_1 - th P_0)
+        h = jacobi_norms(2, th)
+        left = np.zeros(n)
+        left[0], left[1] = (1 + th) * h[0] / 2, h[1] / 2
+        right = np.zeros(n)
+        right[0], right[1] = -th * h[0], h[1]
+        K[:2, :2] += np.outer(left[:2], right[:2])
+        return K
+
+    def _r1_tensor(self, th: float) -> np.ndarray:
+        y, wy = gauss_jacobi(self.n_quad, th, -th, self._last_nodes)   # trial side, weight w
+        self._last_nodes = y
+        # test side: weight w*, nodes -y; P_m^(-th,th)(-y) = (-1)^m P_m^(th,-th)(y)
+        Tn = jacobi_table(self.n, th, -th, y) * wy
+        Tm = Tn * ((-1.0) ** np.arange(self.n))[:, None]
+        R = r1_kernel(-y[:, None] - y[None, :], self.eps)
+        return Tm @ R @ Tn.T
+
+    def _r1_composite(self, th: float) -> np.ndarray:
+        """Small eps: R1 varies on the scale eps along the diagonal x = t.
+
+        Outer rule: Gauss-Jacobi with weight w*, with enough nodes that its
+        spacing at the edges (~1/M^2) resolves eps. Inner rule per outer node
+        x_i (:func:`_inner_rule`): panels widening geometrically away from x_i
+        (first width eps/2) and graded toward both edges, the end panels
+        carrying the weight's algebraic singularity exactly.
+        """
+        # inner integrals are analytic within ~eps of [-1, 1]: Gauss error ~ (1 + sqrt(2 eps))^(-2M)
+        m_out = int(self.n + math.ceil(18.5 / math.log1p(math.sqrt(2 * self.eps))))
+        y, wy = gauss_jacobi(m_out, th, -th)
+        x, wx = -y[::-1], wy[::-1]
+        onep_x, onem_x = 1 + x, 1 - x
+        edge_rules = {e: gauss_jacobi(10, 0.0, e) for e in (-th, th)}
+        inner = np.empty((m_out, self.n))
+        for i0 in range(0, m_out, 16):
+            sl = slice(i0, min(i0 + 16, m_out))
+            s, ws, onep = _inner_rules(onep_x[sl], onem_x[sl], self.eps, th, edge_rules)
+            # ws includes the trial weight w(t); s = x_i - t from the rule itself
+            vals = ws * r1_kernel(s, self.eps)
+            P = jacobi_table(self.n, th, -th, (onep - 1).ravel()).reshape(self.n, *s.shape)
+            inner[sl] = np.einsum("nij,ij->in", P, vals)
+        Pm = jacobi_table(self.n, -th, th, x) * wx
+        return Pm @ inner
+
+    # -- system ---------------------------------------------------------
+    def system(self, V: float, gamma: float) -> PGSystem:
+        """Galerkin matrix and right-hand side at speed V and softness gamma (``math.inf``: the limit).
+
+        At gamma = inf the equation divided by gamma is used (unknown gamma f;
+        the alpha^2 and R2 terms drop out).
+        """
+        inf = math.isinf(gamma)
+        g_v = V if inf else gamma * V
+        a2 = 0.0 if inf else self.alpha**2
+        th = edge_exponent(g_v, a2)
+        n = self.n
+        h = jacobi_norms(n, th)
+        rho = math.hypot(a2, math.pi * g_v)           # = pi g_v / sin(pi theta)
+        A = np.diag(rho * h)
+        if g_v != 0.0:
+            K1 = self._r1_composite(th) if self.composite else self._r1_tensor(th)
+            A -= g_v * K1
+        if not inf:
+            A -= self._r2_matrix(th)
+        rhs = np.zeros(n)
+        rhs[0], rhs[1] = -th * h[0] / 2, -h[1] / 2     # <w* P_m, -x/2>, x = P_1 + th P_0
+        return PGSystem(V, th, A, rhs, float(h[0]))
+
+
+@functools.lru_cache(maxsize=16)
+def discretisation(epsilon: float, alpha: float, n_modes: int) -> Discretisation:
+    """Shared :class:`Discretisation` (its V-independent data are reused across solves and curves)."""
+    return Discretisation(epsilon, alpha, n_modes)
+
+
+def _inner_rules(a: np.ndarray, b: np.ndarray, eps: float, th: float, edge_rules: dict) -> tuple[np.ndarray, ...]:
+    """Rules for int_-1^1 R1(x - t) w(t) g(t) dt at the points x = a - 1 = 1 - b (one row each).
+
+    Returns offsets s = x - t, weights times w(t), and the exact 1 + t, each
+    of shape (rows, nodes). Each side of x is cut at h/2 * 2^k,
+    h = min(eps, 1 + x, 1 - x) (the near-singularity of R1 at distance eps,
+    the weight's at the nearer edge), up to half its length (panels beyond
+    it have zero width), then graded toward the edge by factors 0.3; the edge
+    panel carries (distance)^(-+theta) exactly (Gauss-Jacobi).
+    """
+    g, gw = leggauss(10)
+    gf, gfw = leggauss(16)     # panels graded toward an edge: the weight's d^-+theta needs more points
+    h = np.minimum(np.minimum(a, b), eps)[:, None]
+    k_near = int(math.ceil(math.log2(4.0 / max(float(h.min()), 1e-300)))) + 1
+    out_s, out_w, out_p = [], [], []
+    for length, sign, expo in ((a[:, None], 1.0, -th), (b[:, None], -1.0, th)):
+        near = np.minimum(h / 2 * 2.0 ** np.arange(k_near), length / 2)
+        br = np.concatenate((np.zeros_like(length), near, length / 2), axis=1)
+        lo, hi = br[:, :-1, None], br[:, 1:, None]
+        half = (hi - lo) / 2
+        s_near = (lo + half * (g + 1)).reshape(len(a), -1)
+        w_near = (half * gw).reshape(len(a), -1)
+        fb = np.concatenate((length / 2, length - length / 2 * 0.3 ** np.arange(1, 12)), axis=1)
+        flo, fhi = fb[:, :-1, None], fb[:, 1:, None]
+        fhalf = (fhi - flo) / 2
+        s_far = (flo + fhalf * (gf + 1)).reshape(len(a), -1)
+        w_far = (fhalf * gfw).reshape(len(a), -1)
+        e = length / 2 * 0.3**11                               # edge panel width
+        tj, wj = edge_rules[expo]                              # weight (1 + tau)^expo, tau -> distance to the edge
+        d_edge = e * (1 + tj) / 2
+        s = np.concatenate((s_near, s_far), axis=1)
+        d = np.concatenate((length - s, d_edge), axis=1)       # distance from the edge
+        s = np.concatenate((s, length - d_edge), axis=1)
+        ws = np.concatenate((w_near, w_far), axis=1)
+        nn = ws.shape[1]
+        # w(t) = (1-t)^th (1+t)^-th: the edge factor is d^expo, the other factor is smooth here
+        wfun = np.concatenate((ws * d[:, :nn] ** expo, wj * (e / 2) ** (1 + expo)), axis=1) * (2 - d) ** (-expo)
+        out_s.append(sign * s)
+        out_w.append(wfun)
+        out_p.append(d if sign > 0 else 2 - d)   # left side: 1 + t = d; right side: 1 - t = d
+    return np.concatenate(out_s, axis=1), np.concatenate(out_w, axis=1), np.concatenate(out_p, axis=1)
