@@ -77,12 +77,31 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     from . import synth
 
     try:
-        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset)
+        knobs = _synth_knobs(args.set)
+        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset, **knobs)
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
     print(f"synthetic experiment in {path} (ground truth beside it)")
     return EXIT_OK
+
+
+def _synth_knobs(items: Sequence[str]) -> dict[str, Any]:
+    # KEY=VALUE scene knobs; VALUE is JSON (numbers, lists) or else a string
+    import json
+
+    from .errors import InputError
+
+    knobs: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"--set expects KEY=VALUE, not '{item}'")
+        try:
+            knobs[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            knobs[key.strip()] = value
+    return knobs
 
 
 def synth_presets():
@@ -112,6 +131,9 @@ def build_parser() -> argparse.ArgumentParser:
     syn.add_argument("--seed", type=int, default=0)
     syn.add_argument("--preset", default="default", choices=list(synth_presets()),
                      help="scene preset (see docs/synthetic.md)")
+    syn.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="fix one scene parameter for every sequence, e.g. --set hot_pixel_fraction=0.001 "
+                          "(repeatable; names in docs/synthetic.md)")
     syn.set_defaults(func=_cmd_synth)
 
     pre = sub.add_parser("predict", help="crawling speed and profiles of a motile cell (traveling waves)")

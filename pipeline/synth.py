@@ -120,6 +120,31 @@ class SceneParams:
     rest_delay_s: float = 900.0  #: time from the last frame to the rest image (trypsin)
     drift_step_px: float = 0.3  #: std of each axis of the drift step between frames
     rest_drift_px: float = 4.0  #: typical magnitude of the rest image drift
+    # realistic nuisances (issue 11): all off by default; see docs/synthetic.md
+    #: seed of the camera's fixed pattern and of the illumination geometry: one
+    #: microscope per experiment (experiment_plan sets it to the experiment seed)
+    camera_seed: int = 0
+    hot_pixel_fraction: float = 0.0  #: fraction of the sensor's pixels that are hot
+    hot_pixel_adu: tuple[float, float] = (300.0, 20000.0)  #: log-uniform range of a hot pixel's excess
+    fixed_pattern_adu: float = 0.0  #: std of the per-pixel and of the per-column offset (ADU)
+    #: distance of each channel's vignetting centre from the image centre (in half-widths)
+    illumination_offcentre: float = 0.0
+    illumination_tilt: float = 0.0  #: relative illumination change from one field edge to the other
+    illumination_hotspot: float = 0.0  #: relative excess at the centre of a broad hot spot
+    illumination_hotspot_sigma: float = 0.2  #: hot spot sigma / largest field side
+    actin_haze_photons: float = 0.0  #: out-of-focus glow of the cell body (per pixel, peak)
+    actin_haze_sigma_um: float = 4.0  #: blur of that glow
+    edge_wave_um: float = 0.0  #: largest excursion of the wavy cell edges
+    tail_taper: float = 0.0  #: 0: square rear; 0.8: rear narrowed to 20% of the track width
+    tail_length_frac: float = 0.3  #: fraction of L over which the tail tapers
+    fan_width_um: float = 0.0  #: how far the front lamellipodium reaches beyond each track edge
+    fan_length_frac: float = 0.3  #: fraction of L over which the fan widens
+    distractor: str = "none"  #: "none", "cell" (a neighbour off the track) or "debris"
+    distractor_brightness: float = 1.5  #: its diffuse actin relative to the cell's
+    bead_depth_fraction: float = 0.0  #: fraction of the beads below the surface layer
+    bead_surface_layer_um: float = 0.0  #: thickness of the surface layer (uniform depth in it)
+    bead_depth_max_um: float = 4.0  #: deepest bead of the fraction below (uniform depth)
+    bead_defocus_um: float = 0.8  #: depth at which a bead's PSF sigma is sqrt(2) times in-focus
 
     def __post_init__(self) -> None:
         if self.profile not in ("linear", "sinh"):
@@ -130,6 +155,13 @@ class SceneParams:
                      "xi_pa_s_per_m", "frame_interval_s", "bead_psf_sigma_um", "actin_psf_sigma_um"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
+        if self.distractor not in ("none", "cell", "debris"):
+            raise ValueError(f"distractor must be 'none', 'cell' or 'debris', not {self.distractor!r}")
+        if not 0.0 <= self.tail_taper <= 0.9:
+            raise ValueError("tail_taper must be in [0, 0.9]")
+        for name in ("hot_pixel_fraction", "bead_depth_fraction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1]")
 
     @property
     def epsilon(self) -> float:
@@ -217,7 +249,18 @@ def _strip_primitive(eta: np.ndarray, X: np.ndarray) -> np.ndarray:
     return eta / r + np.arcsinh(eta / np.abs(X))
 
 
-def strip_kernel(X: np.ndarray, b: np.ndarray, track_width: float) -> tuple[np.ndarray, np.ndarray]:
+def _strip_primitive_depth(eta: np.ndarray, X: np.ndarray, z: np.ndarray) -> np.ndarray:
+    # Antiderivative in eta of (2 X^2 + eta^2 + z^2) / (A^2 + eta^2)^(3/2),
+    # A^2 = X^2 + z^2: = 1/sqrt(A^2 + eta^2) + X^2 / (A^2 + eta^2)^(3/2),
+    # whose primitives are arcsinh(eta / A) and X^2 eta / (A^2 r).
+    A2 = X * X + z * z
+    r = np.sqrt(A2 + eta * eta)
+    return (X * X / A2) * eta / r + np.arcsinh(eta / np.sqrt(A2))
+
+
+def strip_kernel(
+    X: np.ndarray, b: np.ndarray, track_width: float, depth: np.ndarray | float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Cerruti kernel of a line load across the strip, integrated over y'.
 
     For a unit tangential (axial) force per unit area on the line segment
@@ -238,6 +281,21 @@ def strip_kernel(X: np.ndarray, b: np.ndarray, track_width: float) -> tuple[np.n
     track_width : float
         delta (m).
 
+    depth : ndarray or float, optional
+        Depth z >= 0 of the point below the surface (m). At depth the Green
+        tensor of the incompressible half-space (Landau & Lifshitz, Theory of
+        Elasticity, section 8, Poisson ratio 1/2; the paper's matrix G) is
+        ``G_xx = 3 (2X^2 + Y^2 + z^2) / (4 pi E R^3)``,
+        ``G_yx = 3 X Y / (4 pi E R^3)``, ``R^2 = X^2 + Y^2 + z^2``, and with
+        ``A^2 = X^2 + z^2`` the y' integrals are::
+
+            kx = [X^2 eta / (A^2 r) + arcsinh(eta / A)],   r = sqrt(A^2 + eta^2)
+            ky = X [1/r(b - delta/2) - 1/r(b + delta/2)]
+
+        (z = 0 gives the surface forms above). The vertical displacement
+        (``G_zx = 3 X z / (4 pi E R^3)``) is not computed: it moves a bead
+        along the optical axis by far less than its depth of field.
+
     Returns
     -------
     kx, ky : ndarray
@@ -247,8 +305,14 @@ def strip_kernel(X: np.ndarray, b: np.ndarray, track_width: float) -> tuple[np.n
     h = 0.5 * track_width
     e_hi = b + h
     e_lo = b - h
-    kx = _strip_primitive(e_hi, X) - _strip_primitive(e_lo, X)
-    ky = X * (1.0 / np.sqrt(X * X + e_lo * e_lo) - 1.0 / np.sqrt(X * X + e_hi * e_hi))
+    depth = np.asarray(depth, dtype=float)
+    if not np.any(depth):
+        kx = _strip_primitive(e_hi, X) - _strip_primitive(e_lo, X)
+        ky = X * (1.0 / np.sqrt(X * X + e_lo * e_lo) - 1.0 / np.sqrt(X * X + e_hi * e_hi))
+        return kx, ky
+    kx = _strip_primitive_depth(e_hi, X, depth) - _strip_primitive_depth(e_lo, X, depth)
+    z2 = depth * depth
+    ky = X * (1.0 / np.sqrt(X * X + z2 + e_lo * e_lo) - 1.0 / np.sqrt(X * X + z2 + e_hi * e_hi))
     return kx, ky
 
 
@@ -276,8 +340,9 @@ def strip_displacement(
     young_modulus_pa: float,
     rule: tuple[np.ndarray, np.ndarray] | None = None,
     chunk: int = 2048,
+    depth: np.ndarray | float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Surface displacement of the gel under an axial strip traction (m).
+    """Displacement of the gel under an axial strip traction (m), at the surface or at depth.
 
     The traction ``T_x(s)`` acts on the rectangle |s| <= L/2, |y| <= delta/2
     (axis frame, origin at the cell centre); the gel is an incompressible
@@ -295,6 +360,10 @@ def strip_displacement(
         E (Pa).
     rule : (t, w), optional
         Graded rule on [0, 1] (:func:`graded_rule`).
+    depth : ndarray or float, optional
+        Depth of each point below the surface (m, >= 0; see
+        :func:`strip_kernel`). Below the surface the integrand is smooth but
+        peaks over an axial width ~depth, which the graded rule resolves.
 
     Returns
     -------
@@ -304,9 +373,11 @@ def strip_displacement(
     rule = _DEFAULT_RULE if rule is None else rule
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    shape = np.broadcast_shapes(a.shape, b.shape)
+    z = np.asarray(depth, dtype=float)
+    shape = np.broadcast_shapes(a.shape, b.shape, z.shape)
     a = np.broadcast_to(a, shape).ravel()
     b = np.broadcast_to(b, shape).ravel()
+    z = np.broadcast_to(z, shape).ravel()
     h = 0.5 * cell_length
     out_a = np.empty_like(a)
     out_b = np.empty_like(a)
@@ -319,7 +390,7 @@ def strip_displacement(
         # X is 0 only on a zero-length side (weight 0, a bead at a tip): keep
         # the kernel finite there.
         X = np.where(X == 0.0, h, X)
-        kx, ky = strip_kernel(X, bb[:, None], track_width)
+        kx, ky = strip_kernel(X, bb[:, None], track_width, z[i:i + chunk, None])
         tw = traction(s) * ws
         out_a[i:i + chunk] = pref * np.sum(tw * kx, axis=1)
         out_b[i:i + chunk] = pref * np.sum(tw * ky, axis=1)
@@ -431,7 +502,7 @@ def render_spots(
     shape_yx: tuple[int, int],
     xy: np.ndarray,
     amplitude: np.ndarray,
-    sigma_px: float,
+    sigma_px: float | np.ndarray,
     radius_sigma: float = 4.0,
 ) -> np.ndarray:
     """Image of Gaussian spots integrated over each pixel (photons).
@@ -440,6 +511,9 @@ def render_spots(
     pixel (row, col) covers [col - 1/2, col + 1/2] x [row - 1/2, row + 1/2], so
     its value is amplitude * dErf_x * dErf_y. Spots are truncated at
     ``radius_sigma`` sigma (the lost fraction is < 1e-4 at 4 sigma).
+    ``sigma_px`` is one value or one per spot (defocused beads); the
+    footprint is that of the widest, so group spots of similar width
+    (:func:`render_spots_grouped`).
     """
     ny, nx = shape_yx
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
@@ -447,13 +521,16 @@ def render_spots(
     img = np.zeros(ny * nx)
     if len(xy) == 0:
         return img.reshape(shape_yx)
-    r = int(math.ceil(radius_sigma * sigma_px))
+    r = int(math.ceil(radius_sigma * np.max(sigma_px)))
     offs = np.arange(-r, r + 1)
     ix0 = np.rint(xy[:, 0]).astype(np.int64)
     iy0 = np.rint(xy[:, 1]).astype(np.int64)
     cols = ix0[:, None] + offs  # (N, K)
     rows = iy0[:, None] + offs
-    scale = 1.0 / (math.sqrt(2.0) * sigma_px)
+    if np.ndim(sigma_px) == 0:
+        scale = 1.0 / (math.sqrt(2.0) * sigma_px)
+    else:
+        scale = 1.0 / (math.sqrt(2.0) * np.broadcast_to(np.asarray(sigma_px, float), (len(xy),))[:, None])
     ex = 0.5 * (special.erf((cols + 0.5 - xy[:, :1]) * scale) - special.erf((cols - 0.5 - xy[:, :1]) * scale))
     ey = 0.5 * (special.erf((rows + 0.5 - xy[:, 1:]) * scale) - special.erf((rows - 0.5 - xy[:, 1:]) * scale))
     vals = amplitude[:, None, None] * ey[:, :, None] * ex[:, None, :]
@@ -509,12 +586,459 @@ def _illumination(shape_yx: tuple[int, int], vignetting: float) -> np.ndarray:
     return 1.0 - vignetting * r2 / 2.0
 
 
-def _camera(photons: np.ndarray, params: SceneParams, rng: np.random.Generator) -> np.ndarray:
+def _camera(
+    photons: np.ndarray, params: SceneParams, rng: np.random.Generator, defects: CameraDefects | None = None
+) -> np.ndarray:
     # Shot noise, then read noise, gain and offset; uint16 like the camera.
-    electrons = rng.poisson(np.clip(photons, 0.0, None)).astype(float)
+    # A sensor's defects: hot pixels add dark electrons (with their shot
+    # noise), the fixed pattern adds ADU, in every image alike.
+    mean = np.clip(photons, 0.0, None)
+    if defects is not None:
+        mean = mean + defects.dark_electrons
+    electrons = rng.poisson(mean).astype(float)
     electrons += rng.normal(0.0, params.read_noise_e, photons.shape)
-    adu = np.rint(electrons * params.gain_adu_per_e + params.offset_adu)
+    adu = electrons * params.gain_adu_per_e + params.offset_adu
+    if defects is not None:
+        adu = adu + defects.fixed_pattern_adu
+    adu = np.rint(adu)
     return np.clip(adu, 0, 65535).astype(np.uint16)
+
+
+# ---------------------------------------------------------------------------
+# Realistic nuisances (issue 11): camera defects, uneven illumination, cell
+# outlines that are not capsules, a distractor off the track, beads at depth.
+# Each is off at its default; their draws come from their own streams so
+# that a clean scene keeps its exact images.
+# ---------------------------------------------------------------------------
+
+#: SceneParams fields of the nuisances: in the truth's "nuisances" block
+#: (present when one is on), not in its "params".
+NUISANCE_FIELDS = (
+    "camera_seed", "hot_pixel_fraction", "hot_pixel_adu", "fixed_pattern_adu",
+    "illumination_offcentre", "illumination_tilt", "illumination_hotspot", "illumination_hotspot_sigma",
+    "actin_haze_photons", "actin_haze_sigma_um", "edge_wave_um", "tail_taper", "tail_length_frac",
+    "fan_width_um", "fan_length_frac", "distractor", "distractor_brightness",
+    "bead_depth_fraction", "bead_surface_layer_um", "bead_depth_max_um", "bead_defocus_um",
+)
+
+
+def nuisances_on(params: SceneParams) -> dict[str, bool]:
+    """Which of the nuisance families a scene renders."""
+    return {
+        "camera": params.hot_pixel_fraction > 0 or params.fixed_pattern_adu > 0,
+        "illumination": bool(params.illumination_offcentre or params.illumination_tilt
+                             or params.illumination_hotspot),
+        "haze": params.actin_haze_photons > 0,
+        "outline": bool(params.edge_wave_um or params.tail_taper or params.fan_width_um),
+        "distractor": params.distractor != "none",
+        "depth": params.bead_depth_fraction > 0 or params.bead_surface_layer_um > 0,
+    }
+
+
+@dataclass(frozen=True)
+class CameraDefects:
+    """Fixed defects of one sensor, the same in every image it takes.
+
+    Attributes
+    ----------
+    hot_xy : ndarray (K, 2) int
+        (x, y) of the hot pixels.
+    hot_excess_adu : ndarray (K,)
+        Mean excess of each (dark current, ADU; it has its own shot noise).
+    fixed_pattern_adu : ndarray (Y, X) int16
+        Per-pixel plus per-column offset (ADU), added to the camera offset.
+    dark_electrons : ndarray (Y, X)
+        Mean dark electrons per image (hot pixels; 0 elsewhere).
+    """
+
+    hot_xy: np.ndarray
+    hot_excess_adu: np.ndarray
+    fixed_pattern_adu: np.ndarray
+    dark_electrons: np.ndarray
+
+
+def camera_defects(params: SceneParams) -> CameraDefects | None:
+    """The sensor's hot pixels and fixed pattern (seeded by ``camera_seed``); None when off."""
+    if not nuisances_on(params)["camera"]:
+        return None
+    ny, nx = params.shape_yx
+    rng = np.random.default_rng(np.random.SeedSequence([int(params.camera_seed), 0xCA3E]))
+    n_hot = int(rng.binomial(ny * nx, params.hot_pixel_fraction))
+    flat = rng.choice(ny * nx, n_hot, replace=False)
+    lo, hi = params.hot_pixel_adu
+    excess = np.exp(rng.uniform(math.log(lo), math.log(hi), n_hot))
+    sd = params.fixed_pattern_adu
+    pattern = np.rint(rng.normal(0.0, sd, (ny, nx)) + rng.normal(0.0, sd, nx)[None, :]).astype(np.int16)
+    dark = np.zeros(ny * nx)
+    dark[flat] = excess / params.gain_adu_per_e
+    hot_xy = np.stack([flat % nx, flat // nx], axis=1)
+    return CameraDefects(hot_xy=hot_xy, hot_excess_adu=excess, fixed_pattern_adu=pattern,
+                         dark_electrons=dark.reshape(ny, nx))
+
+
+@dataclass(frozen=True)
+class IlluminationGeometry:
+    """Illumination of one channel (camera-fixed, relative to 1 at the centre).
+
+    ``(1 - vignetting r^2 / 2) (1 + tilt u) (1 + hotspot exp(-d^2 / 2 sigma^2))``
+    with ``r`` the distance to ``centre_xy_px`` in half-widths, ``u`` in
+    [-1/2, 1/2] the position along ``tilt_angle_deg`` across the field and
+    ``d`` the distance to ``hotspot_xy_px``.
+    """
+
+    vignetting: float
+    centre_xy_px: tuple[float, float]
+    tilt: float
+    tilt_angle_deg: float
+    hotspot: float
+    hotspot_xy_px: tuple[float, float]
+    hotspot_sigma_px: float
+
+
+def illumination_geometry(params: SceneParams, channel: str) -> IlluminationGeometry:
+    """Seeded (``camera_seed``) illumination geometry of ``channel`` ("actin" or "beads")."""
+    ny, nx = params.shape_yx
+    k = {"actin": 1, "beads": 2}[channel]
+    rng = np.random.default_rng(np.random.SeedSequence([int(params.camera_seed), 0x111, k]))
+    phi, psi = rng.uniform(0.0, 2 * math.pi, 2)
+    hx, hy = rng.uniform(0.2, 0.8, 2)
+    cx, cy = (nx - 1) / 2.0, (ny - 1) / 2.0
+    off = params.illumination_offcentre
+    return IlluminationGeometry(
+        vignetting=params.vignetting,
+        centre_xy_px=(cx + off * nx / 2 * math.cos(phi), cy + off * ny / 2 * math.sin(phi)),
+        tilt=params.illumination_tilt, tilt_angle_deg=math.degrees(psi),
+        hotspot=params.illumination_hotspot, hotspot_xy_px=(hx * (nx - 1), hy * (ny - 1)),
+        hotspot_sigma_px=params.illumination_hotspot_sigma * max(nx, ny),
+    )
+
+
+def illumination_field(shape_yx: tuple[int, int], geom: IlluminationGeometry) -> np.ndarray:
+    """Relative illumination (Y, X) of :class:`IlluminationGeometry` ``geom``."""
+    ny, nx = shape_yx
+    yy, xx = np.mgrid[0:ny, 0:nx].astype(float)
+    cx, cy = geom.centre_xy_px
+    r2 = ((xx - cx) / max(nx / 2, 1)) ** 2 + ((yy - cy) / max(ny / 2, 1)) ** 2
+    c, s = math.cos(math.radians(geom.tilt_angle_deg)), math.sin(math.radians(geom.tilt_angle_deg))
+    u = ((xx - (nx - 1) / 2) * c + (yy - (ny - 1) / 2) * s) / (nx * abs(c) + ny * abs(s))
+    hx, hy = geom.hotspot_xy_px
+    spot = np.exp(-((xx - hx) ** 2 + (yy - hy) ** 2) / (2 * geom.hotspot_sigma_px ** 2))
+    return (1.0 - geom.vignetting * r2 / 2.0) * (1.0 + geom.tilt * u) * (1.0 + geom.hotspot * spot)
+
+
+def _channel_illumination(params: SceneParams) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    # (actin, beads) illumination and their geometry for the truth
+    if not nuisances_on(params)["illumination"]:
+        illum = _illumination(params.shape_yx, params.vignetting)
+        return illum, illum, {}
+    geoms = {ch: illumination_geometry(params, ch) for ch in ("actin", "beads")}
+    fields = {ch: illumination_field(params.shape_yx, g) for ch, g in geoms.items()}
+    return fields["actin"], fields["beads"], {ch: dataclasses.asdict(g) for ch, g in geoms.items()}
+
+
+def cell_outline_um(params: SceneParams, front_sign: float, rng: np.random.Generator) -> np.ndarray:
+    """Outline of a cell that is not a capsule, (M, 2) (a, b) um in the axis frame.
+
+    Half-width profile along ``u = (a + L/2) / L`` (rear u = 0 when
+    ``front_sign`` = +1): the track's delta/2, narrowed toward the rear by
+    ``tail_taper`` over ``tail_length_frac`` of L, widened toward the front by
+    ``fan_width_um`` over ``fan_length_frac`` of L (a lamellipodium wider than
+    the track), elliptic caps at both ends, and on each side a sum of three
+    sinusoids (wavelengths 4-15 um) of largest excursion ``edge_wave_um``
+    that vanishes at the tips. The axial extent is exactly [-L/2, L/2].
+    """
+    L, h = params.cell_length_um, 0.5 * params.track_width_um
+    u = 0.5 * (1.0 - np.cos(np.linspace(0.0, math.pi, 401)))  # dense at the tips
+
+    def smooth(t):
+        t = np.clip(t, 0.0, 1.0)
+        return t * t * (3.0 - 2.0 * t)
+
+    tl, fl = max(params.tail_length_frac, 1e-6), max(params.fan_length_frac, 1e-6)
+    body = h * (1.0 - params.tail_taper * (1.0 - smooth(u / tl)))
+    body = body + params.fan_width_um * smooth((u - (1.0 - fl)) / fl)
+    rear = min(params.cell_corner_radius_um, body[0]) / L
+    front = max(params.cell_corner_radius_um, 0.5 * (h + params.fan_width_um)) / L
+    env = np.ones_like(u)
+    env = np.where(u < rear, np.sqrt(np.clip(1.0 - (1.0 - u / rear) ** 2, 0.0, 1.0)), env)
+    env = np.where(u > 1 - front, np.sqrt(np.clip(1.0 - (1.0 - (1.0 - u) / front) ** 2, 0.0, 1.0)), env)
+    half = body * env
+    sides = []
+    for _ in range(2):
+        lam = rng.uniform(4.0, 15.0, 3)
+        amp = rng.uniform(0.3, 1.0, 3)
+        ph = rng.uniform(0.0, 2 * math.pi, 3)
+        w = np.sum(amp[:, None] * np.sin(2 * math.pi * u[None, :] * L / lam[:, None] + ph[:, None]), axis=0)
+        w *= params.edge_wave_um / amp.sum() * np.sqrt(np.sin(math.pi * u))
+        sides.append(np.maximum(half + w, 0.2 * half))
+    a = front_sign * (u - 0.5) * L
+    upper = np.stack([a, sides[0]], axis=1)
+    lower = np.stack([a[::-1], -sides[1][::-1]], axis=1)
+    return np.vstack([upper, lower[1:-1]])
+
+
+def _polygon_signed_distance(pts: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    # Signed distance (negative inside) of points to a closed polygon: the
+    # nearest vertex of the outline resampled every 0.05 um (k-d tree), then
+    # the exact distance to that vertex's two segments.
+    from matplotlib.path import Path
+
+    poly = np.asarray(polygon, float)
+    nxt = np.roll(poly, -1, axis=0)
+    n_sub = np.maximum(1, np.ceil(np.hypot(*(nxt - poly).T) / 0.05).astype(int))
+    seg = np.repeat(np.arange(len(poly)), n_sub)
+    frac = np.arange(len(seg)) - np.repeat(np.cumsum(n_sub) - n_sub, n_sub)
+    dense = poly[seg] + (nxt - poly)[seg] * (frac / n_sub[seg])[:, None]
+    _, j = cKDTree(dense).query(pts)
+    m = len(dense)
+    best = np.full(len(pts), np.inf)
+    for k in (-1, 0):
+        p0, p1 = dense[(j + k) % m], dense[(j + k + 1) % m]
+        d = p1 - p0
+        t = np.clip(np.einsum("ij,ij->i", pts - p0, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0, 1)
+        best = np.minimum(best, np.hypot(*(pts - p0 - t[:, None] * d).T))
+    inside = Path(poly).contains_points(pts)
+    return np.where(inside, -best, best)
+
+
+class OutlineSDF:
+    """Signed distance (um, negative inside) to an outline, tabulated once.
+
+    Exact on a grid of ``spacing_um`` in the outline's frame, bilinear in
+    between (error ~ spacing^2 / (8 R) for an edge of curvature radius R:
+    ~1e-3 um at 0.08 um), +``pad_um`` beyond the tabulated box: rendering a
+    frame costs an interpolation, not a distance computation.
+    """
+
+    def __init__(self, outline_um: np.ndarray, spacing_um: float = 0.08, pad_um: float = 4.0):
+        self.outline_um = np.asarray(outline_um, float)
+        self.lo = self.outline_um.min(axis=0) - pad_um
+        hi = self.outline_um.max(axis=0) + pad_um
+        self.h = spacing_um
+        self.pad = pad_um
+        na, nb = np.ceil((hi - self.lo) / spacing_um).astype(int) + 1
+        ga, gb = np.meshgrid(self.lo[0] + spacing_um * np.arange(na), self.lo[1] + spacing_um * np.arange(nb),
+                             indexing="ij")
+        pts = np.stack([ga.ravel(), gb.ravel()], axis=1)
+        self.grid = _polygon_signed_distance(pts, self.outline_um).reshape(na, nb)
+
+    def __call__(self, a_um: np.ndarray, b_um: np.ndarray) -> np.ndarray:
+        from scipy import ndimage
+
+        ia = (np.asarray(a_um, float) - self.lo[0]) / self.h
+        ib = (np.asarray(b_um, float) - self.lo[1]) / self.h
+        return ndimage.map_coordinates(self.grid, [np.ravel(ia), np.ravel(ib)], order=1, mode="constant",
+                                       cval=self.pad).reshape(np.shape(a_um))
+
+
+def outline_mask_at(a_um: np.ndarray, b_um: np.ndarray, sdf: OutlineSDF, edge_um: float) -> np.ndarray:
+    """Smooth mask in [0, 1] of an outline at points (a, b) um of its frame; 1/2 on the outline."""
+    return 0.5 * (1.0 - np.tanh(sdf(a_um, b_um) / max(edge_um, 1e-6)))
+
+
+def outline_mask(
+    shape_yx: tuple[int, int], centre_xy: np.ndarray, angle_deg: float, sdf: OutlineSDF,
+    pixel_size_um: float, edge_um: float,
+) -> np.ndarray:
+    """:func:`outline_mask_at` at the pixel centres (outline frame centred at ``centre_xy`` px)."""
+    ny, nx = shape_yx
+    e, n = _axis_frame(angle_deg)
+    ol = sdf.outline_um
+    img_xy = centre_xy + (ol[:, :1] * e + ol[:, 1:] * n) / pixel_size_um
+    pad = 8.0 * edge_um / pixel_size_um + 2.0
+    x0, y0 = np.maximum(np.floor(img_xy.min(axis=0) - pad), 0).astype(int)
+    x1, y1 = np.minimum(np.ceil(img_xy.max(axis=0) + pad), [nx - 1, ny - 1]).astype(int)
+    out = np.zeros(shape_yx)
+    if x1 < x0 or y1 < y0:
+        return out
+    yy, xx = np.mgrid[y0:y1 + 1, x0:x1 + 1].astype(float)
+    dx, dy = (xx - centre_xy[0]) * pixel_size_um, (yy - centre_xy[1]) * pixel_size_um
+    out[y0:y1 + 1, x0:x1 + 1] = outline_mask_at(dx * e[0] + dy * e[1], dx * n[0] + dy * n[1], sdf, edge_um)
+    return out
+
+
+@dataclass(frozen=True)
+class Distractor:
+    """A second object in the actin channel, off the track (no traction, not in the blank).
+
+    Attributes
+    ----------
+    kind : str
+        "cell" (a neighbour with its own texture) or "debris" (small, bright).
+    centre_xy_px : ndarray (2,)
+        Centre in the reference frame (it drifts with the sample).
+    angle_deg : float
+        Orientation of its outline's first axis.
+    outline_um : ndarray (M, 2)
+        Outline in its own frame (um).
+    sdf : OutlineSDF
+        Its tabulated signed distance.
+    photons : float
+        Diffuse photons per pixel inside it.
+    speckle_xy_px : ndarray (K, 2)
+        Its (static) texture, reference frame.
+    speckle_photons : ndarray (T, K)
+        Per frame (the texture flickers with turnover).
+    """
+
+    kind: str
+    centre_xy_px: np.ndarray
+    angle_deg: float
+    outline_um: np.ndarray
+    sdf: OutlineSDF
+    photons: float
+    speckle_xy_px: np.ndarray
+    speckle_photons: np.ndarray
+
+    def truth(self) -> dict[str, Any]:
+        r = np.hypot(*self.outline_um.T)
+        return {"kind": self.kind, "centre_xy_px": self.centre_xy_px.tolist(), "angle_deg": self.angle_deg,
+                "radius_um": [float(r.min()), float(r.max())], "photons_per_px": self.photons,
+                "n_speckles": int(len(self.speckle_xy_px))}
+
+
+def place_distractor(params: SceneParams, rng: np.random.Generator) -> Distractor | None:
+    """A neighbour cell or debris off the track and inside the field; None if it does not fit.
+
+    Its bounding circle keeps 3 um from the track strip (and from a fan
+    beyond it) and 1 um from the field edges.
+    """
+    p = params.pixel_size_um
+    ny, nx = params.shape_yx
+    if params.distractor == "cell":
+        ax = np.array([rng.uniform(6.0, 10.0), rng.uniform(4.0, 7.0)])
+        photons = params.distractor_brightness * params.actin_diffuse_photons
+    else:
+        ax = rng.uniform(1.0, 2.5) * np.array([1.0, rng.uniform(0.6, 1.0)])
+        photons = 8.0 * params.distractor_brightness * params.actin_diffuse_photons
+    t = np.linspace(0.0, 2 * math.pi, 121)[:-1]
+    wobble = 1.0 + 0.08 * np.sin(3 * t + rng.uniform(0, 2 * math.pi))
+    outline = np.stack([ax[0] * np.cos(t), ax[1] * np.sin(t)], axis=1) * wobble[:, None]
+    angle = rng.uniform(0.0, 180.0)
+    R = float(ax.max() * 1.08)
+    e, n = _axis_frame(params.angle_deg)
+    c0 = np.array(params.centre0_xy_px)
+    clear = 0.5 * params.track_width_um + params.edge_wave_um + params.fan_width_um + R + 3.0
+    cand = rng.uniform([R + 1.0, R + 1.0], [nx * p - R - 1.0, ny * p - R - 1.0], (2000, 2)) / p
+    off = np.abs((cand - c0) @ n) * p
+    ok = np.flatnonzero(off >= clear)
+    if len(ok) == 0:
+        log.warning("synthetic distractor does not fit beside the track: none rendered")
+        return None
+    centre = cand[ok[0]]
+    k = rng.poisson(params.speckle_density_per_um2 * math.pi * ax[0] * ax[1]) if params.distractor == "cell" else 0
+    rr, th = np.sqrt(rng.random(k)), rng.uniform(0, 2 * math.pi, k)
+    ed, nd = _axis_frame(angle)
+    loc = (rr * ax[0] * np.cos(th))[:, None] * ed + (rr * ax[1] * np.sin(th))[:, None] * nd
+    amp = params.speckle_photons * rng.lognormal(0.0, 0.3, k)[None, :] * rng.lognormal(0.0, 0.3, (params.n_frames, k))
+    return Distractor(kind=params.distractor, centre_xy_px=centre, angle_deg=float(angle), outline_um=outline,
+                      sdf=OutlineSDF(outline, spacing_um=0.05, pad_um=2.0),
+                      photons=float(photons), speckle_xy_px=centre + loc / p, speckle_photons=amp)
+
+
+def render_distractor(params: SceneParams, d: Distractor, frame: int, shift_xy: np.ndarray) -> np.ndarray:
+    """Photons (Y, X) of the distractor in one actin frame (before bleaching and illumination)."""
+    c = d.centre_xy_px + shift_xy
+    m = outline_mask(params.shape_yx, c, d.angle_deg, d.sdf, params.pixel_size_um, params.cell_edge_um)
+    sp = render_spots(params.shape_yx, d.speckle_xy_px + shift_xy, d.speckle_photons[frame],
+                      params.actin_psf_sigma_um / params.pixel_size_um)
+    return d.photons * m + sp * np.minimum(1.0, 2.0 * m)
+
+
+def bead_depths_um(n: int, params: SceneParams, rng: np.random.Generator) -> np.ndarray:
+    """Depth of each bead below the surface (um): uniform in the surface layer, a fraction deeper."""
+    z = rng.uniform(0.0, params.bead_surface_layer_um, n)
+    deep = rng.random(n) < params.bead_depth_fraction
+    z[deep] = rng.uniform(params.bead_surface_layer_um, max(params.bead_depth_max_um, params.bead_surface_layer_um),
+                          int(deep.sum()))
+    return z
+
+
+def defocused_sigma_um(depth_um: np.ndarray, params: SceneParams) -> np.ndarray:
+    """PSF sigma of a bead at depth (focus on the surface): ``sigma0 sqrt(1 + (z / z_d)^2)``.
+
+    The Gaussian-beam widening with ``z_d = bead_defocus_um``; the spot keeps
+    its photons, so its peak drops as 1 / (1 + (z / z_d)^2).
+    """
+    return params.bead_psf_sigma_um * np.sqrt(1.0 + (np.asarray(depth_um) / params.bead_defocus_um) ** 2)
+
+
+def render_spots_grouped(
+    shape_yx: tuple[int, int], xy: np.ndarray, amplitude: np.ndarray, sigma_px: np.ndarray
+) -> np.ndarray:
+    """:func:`render_spots` with one sigma per spot, spots grouped by footprint (cost ~ sum of footprints)."""
+    sigma_px = np.asarray(sigma_px, float)
+    radius = np.ceil(4.0 * sigma_px).astype(int)
+    img = np.zeros(shape_yx)
+    for r in np.unique(radius):
+        k = radius == r
+        img += render_spots(shape_yx, xy[k], np.asarray(amplitude)[k], sigma_px[k])
+    return img
+
+
+def _cell_shape(params: SceneParams, rng: np.random.Generator | None) -> tuple[OutlineSDF | None, dict[str, Any]]:
+    # outline's distance table (None: the capsule of cell_mask) and its truth
+    if rng is None or not nuisances_on(params)["outline"]:
+        return None, {}
+    V = params.cell_speed_um_per_s
+    front = math.copysign(1.0, V) if V else float(rng.choice([-1.0, 1.0]))
+    outline = cell_outline_um(params, front, rng)
+    keep = np.unique(np.linspace(0, len(outline) - 1, 200).astype(int))
+    return OutlineSDF(outline), {
+        "front_sign": front,
+        "cell_length_um": float(np.ptp(outline[:, 0])),
+        "half_width_um": [float(-outline[:, 1].min()), float(outline[:, 1].max())],
+        "outline_axis_frame_um": np.round(outline[keep], 4).tolist(),
+    }
+
+
+def _blur(img: np.ndarray, sigma_px: float) -> np.ndarray:
+    # Gaussian blur by FFT on a zero-padded copy (a 4 um glow is a 50-tap
+    # kernel at 0.16 um/px: direct convolution costs ~10x more)
+    from scipy import fft, ndimage
+
+    pad = int(math.ceil(4 * sigma_px))
+    big = np.pad(img, pad)
+    out = fft.irfft2(ndimage.fourier_gaussian(fft.rfft2(big), sigma_px, n=big.shape[1]), s=big.shape)
+    return out[pad:pad + img.shape[0], pad:pad + img.shape[1]]
+
+
+def _actin_extras(
+    params: SceneParams, mask: np.ndarray, distractor: Distractor | None, frame: int, shift_xy: np.ndarray
+) -> np.ndarray:
+    # Out-of-focus glow of the cell (its mask blurred) and the distractor,
+    # in photons before bleaching; neither is in the blank.
+    out = np.zeros(params.shape_yx)
+    if params.actin_haze_photons > 0:
+        out += params.actin_haze_photons * _blur(mask, params.actin_haze_sigma_um / params.pixel_size_um)
+    if distractor is not None:
+        out += render_distractor(params, distractor, frame, shift_xy)
+    return out
+
+
+def _nuisance_truth(
+    params: SceneParams, on: Mapping[str, bool], illum: Mapping[str, Any], shape: Mapping[str, Any],
+    distractor: Distractor | None, defects: CameraDefects | None, depth_um: np.ndarray,
+) -> dict[str, Any]:
+    # JSON-able record of every nuisance of a scene ({} for a clean one)
+    if not any(on.values()):
+        return {}
+    out: dict[str, Any] = {"on": dict(on), "knobs": _jsonable({k: getattr(params, k) for k in NUISANCE_FIELDS})}
+    if defects is not None:
+        out["camera"] = {"n_hot_pixels": int(len(defects.hot_xy)), "hot_pixels_file": "hot_pixels.csv",
+                         "fixed_pattern_file": "fixed_pattern_adu.tif",
+                         "fixed_pattern_std_adu": float(defects.fixed_pattern_adu.std())}
+    if illum:
+        out["illumination"] = _jsonable(illum)
+    if shape:
+        out["cell_shape"] = shape
+    if on["distractor"]:
+        out["distractor"] = None if distractor is None else distractor.truth()
+    if on["depth"]:
+        deep = depth_um > params.bead_surface_layer_um
+        out["beads_at_depth"] = {"n_below_surface_layer": int(deep.sum()), "fraction_below": float(deep.mean()),
+                                 "max_depth_um": float(depth_um.max()) if len(depth_um) else 0.0}
+    return out
 
 
 # ---------------------------------------------------------------------------
@@ -570,6 +1094,12 @@ class SyntheticSequence:
     axis_angle_deg: float
     cell_length_um: np.ndarray
     profile: dict[str, np.ndarray] = field(default_factory=dict)
+    #: depth (um) and PSF sigma (um) of each bead; None: all in focus on the surface
+    bead_depth_um: np.ndarray | None = None
+    bead_sigma_um: np.ndarray | None = None
+    camera: CameraDefects | None = None
+    #: realised draws of the nuisances (JSON-able), empty for a clean scene
+    nuisances: dict[str, Any] = field(default_factory=dict)
 
 
 def _traction_fn(params: SceneParams) -> Callable[[np.ndarray], np.ndarray]:
@@ -643,8 +1173,13 @@ def _speckle_tracks(
     centres_px: np.ndarray,
     times: np.ndarray,
     rng: np.random.Generator,
+    band_width_um: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Speckle positions (T, K, 2) px (reference frame) and amplitudes (T, K).
+
+    Speckles are born across a band of ``band_width_um`` (default: the track
+    width) centred on the axis; an outline wider than the track (a fan) is
+    given its full width, and the caller masks them by the outline.
 
     The speckles move with the actin, ds/dt = v(2 (s - c(t)) / L) along the
     axis (RK4 on a fine clock), and live an exponential lifetime tau. Their
@@ -658,7 +1193,7 @@ def _speckle_tracks(
     """
     p = params.pixel_size_um
     L = params.cell_length_um
-    W = params.track_width_um
+    W = params.track_width_um if band_width_um is None else band_width_um
     tau = params.speckle_lifetime_s
     rho0 = params.speckle_density_per_um2
     V = params.cell_speed_um_per_s
@@ -756,6 +1291,9 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
 
     shifts, rest_shift = _drift(params, rng)
     traction_x = _traction_fn(params)
+    on = nuisances_on(params)
+    # the nuisances' own stream (spawning leaves rng's stream untouched)
+    nrng = rng.spawn(1)[0] if any(on.values()) else None
 
     def traction_s(s):  # s in m from the cell centre
         return traction_x(2.0 * s / L_m)
@@ -765,6 +1303,8 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
     rest_xy = _bead_positions(params, margin_px=max_shift + 6 * sig_b + 4.0, rng=rng)
     n_beads = len(rest_xy)
     photons = params.bead_photons * rng.lognormal(0.0, params.bead_photons_spread, n_beads)
+    depth_um = bead_depths_um(n_beads, params, nrng) if on["depth"] else np.zeros(n_beads)
+    sig_bead_px = defocused_sigma_um(depth_um, params) / p if on["depth"] else sig_b
 
     # displacement of each bead (static: once; motile: the wave follows the cell)
     disp = np.empty((T, n_beads, 2))
@@ -776,10 +1316,12 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
         rel = (rest_xy - centres[i]) * p * 1e-6  # m
         a = rel @ e
         b = rel @ nrm
-        ua, ub = strip_displacement(a, b, traction_s, L_m, d_m, E_pa)
+        ua, ub = strip_displacement(a, b, traction_s, L_m, d_m, E_pa, depth=depth_um * 1e-6)
         disp[i] = (ua[:, None] * e + ub[:, None] * nrm) * 1e6  # um
 
-    illum = _illumination(params.shape_yx, params.vignetting)
+    illum_actin, illum, illum_truth = _channel_illumination(params)
+    defects = camera_defects(params)
+    render_beads = render_spots_grouped if on["depth"] else render_spots
     bead_bleach = np.exp(-times / params.bead_bleach_time_s)
     actin_bleach = np.exp(-times / params.actin_bleach_time_s)
     rest_time = times[-1] + params.rest_delay_s
@@ -787,29 +1329,39 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
     beads = np.empty((T, ny, nx), np.uint16)
     for i in range(T):
         xy = rest_xy + disp[i] / p + shifts[i]
-        ph = render_spots(params.shape_yx, xy, photons * bead_bleach[i], sig_b)
-        beads[i] = _camera(illum * (ph + params.bead_background_photons), params, rng)
-    ph = render_spots(params.shape_yx, rest_xy + rest_shift, photons * math.exp(-rest_time / params.bead_bleach_time_s), sig_b)
-    rest = _camera(illum * (ph + params.bead_background_photons), params, rng)
+        ph = render_beads(params.shape_yx, xy, photons * bead_bleach[i], sig_bead_px)
+        beads[i] = _camera(illum * (ph + params.bead_background_photons), params, rng, defects)
+    ph = render_beads(params.shape_yx, rest_xy + rest_shift,
+                      photons * math.exp(-rest_time / params.bead_bleach_time_s), sig_bead_px)
+    rest = _camera(illum * (ph + params.bead_background_photons), params, rng, defects)
 
-    sp_xy, sp_amp = _speckle_tracks(params, centres, times, rng)
+    outline, shape_truth = _cell_shape(params, nrng)
+    band = None if outline is None else 2.0 * float(np.abs(outline.outline_um[:, 1]).max())
+    sp_xy, sp_amp = _speckle_tracks(params, centres, times, rng, band_width_um=band)
+    distractor = place_distractor(params, nrng) if on["distractor"] else None
     sig_a = params.actin_psf_sigma_um / p
     actin = np.empty((T, ny, nx), np.uint16)
     for i in range(T):
         c_img = centres[i] + shifts[i]
-        m = cell_mask(params.shape_yx, tuple(c_img), params.angle_deg, params.cell_length_um / p,
-                      params.track_width_um / p, params.cell_edge_um / p, params.cell_corner_radius_um / p)
+        if outline is None:
+            m = cell_mask(params.shape_yx, tuple(c_img), params.angle_deg, params.cell_length_um / p,
+                          params.track_width_um / p, params.cell_edge_um / p, params.cell_corner_radius_um / p)
+        else:
+            m = outline_mask(params.shape_yx, c_img, params.angle_deg, outline, p, params.cell_edge_um)
         live = ~np.isnan(sp_xy[i, :, 0])
         xy = sp_xy[i, live] + shifts[i]
         # speckles that leave the cell (outward flow) fade out beyond its
         # half-maximum boundary; inside they keep their brightness so that
         # the texture's edge coincides with the diffuse mask's
         rel = (xy - c_img) * p
-        mval = np.minimum(1.0, 2.0 * _mask_at(rel @ e, rel @ nrm, params))
+        mval = np.minimum(1.0, 2.0 * (_mask_at(rel @ e, rel @ nrm, params) if outline is None
+                                      else outline_mask_at(rel @ e, rel @ nrm, outline, params.cell_edge_um)))
         sp = render_spots(params.shape_yx, xy, sp_amp[i, live] * mval, sig_a)
         signal = actin_bleach[i] * (params.actin_diffuse_photons * m + sp)
-        actin[i] = _camera(illum * (signal + params.actin_background_photons), params, rng)
-    blank = _camera(illum * params.actin_background_photons * np.ones(params.shape_yx), params, rng)
+        if on["haze"] or distractor is not None:
+            signal = signal + actin_bleach[i] * _actin_extras(params, m, distractor, i, shifts[i])
+        actin[i] = _camera(illum_actin * (signal + params.actin_background_photons), params, rng, defects)
+    blank = _camera(illum_actin * params.actin_background_photons * np.ones(params.shape_yx), params, rng, defects)
 
     profile = _truth_profile(params, traction_x)
     return SyntheticSequence(
@@ -817,6 +1369,9 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
         shift_xy=shifts, rest_shift_xy=rest_shift, bead_rest_xy=rest_xy, bead_disp_um=disp,
         bead_photons=photons, centre_xy_px=centres, axis_angle_deg=params.angle_deg,
         cell_length_um=np.full(T, params.cell_length_um), profile=profile,
+        bead_depth_um=depth_um if on["depth"] else None,
+        bead_sigma_um=sig_bead_px * p if on["depth"] else None, camera=defects,
+        nuisances=_nuisance_truth(params, on, illum_truth, shape_truth, distractor, defects, depth_um),
     )
 
 
@@ -867,6 +1422,10 @@ class Preset:
     v1_um_per_s: tuple[float, float] = (-0.08, -0.03)
     cell_speed_um_per_s: tuple[float, float] = (0.0, 0.0)
     edge_margin_um: float = 5.0  #: smallest distance from the cell to the field edge
+    #: SceneParams fields cycled over the sequences (like the track widths)
+    cycle: Mapping[str, tuple] = field(default_factory=dict)
+    #: SceneParams fields drawn log-uniform per sequence (own seeded stream)
+    log_uniform: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
 
 _RIGIDITIES = {"5kPa": 5.0, "8kPa": 8.0, "28kPa": 28.0}
@@ -916,6 +1475,51 @@ PRESETS: dict[str, Preset] = {
     ),
 }
 
+#: The nuisances of a lab's acquisitions (issue 11), one family each: the
+#: knobs (SceneParams fields) a ``realistic-<name>`` preset sets, all of which
+#: the ``realistic`` preset sets together. Values: docs/synthetic.md.
+REALISTIC_NUISANCES: dict[str, dict[str, Any]] = {
+    "camera": dict(hot_pixel_fraction=5e-4, fixed_pattern_adu=3.0),
+    "illumination": dict(vignetting=0.3, illumination_offcentre=0.35, illumination_tilt=0.3,
+                         illumination_hotspot=0.4),
+    "bleaching": dict(actin_bleach_time_s=150.0, bead_bleach_time_s=1500.0),
+    "dim-actin": dict(actin_background_photons=250.0, actin_diffuse_photons=300.0, speckle_photons=500.0,
+                      actin_haze_photons=150.0),
+    "shape": dict(edge_wave_um=1.0, tail_taper=0.7, fan_width_um=3.0),
+    "distractor": dict(distractor="cell"),
+    "depth": dict(bead_depth_fraction=0.25, bead_surface_layer_um=0.3),
+    "crowded": dict(bead_density_per_um2=2.0),
+    "sparse": dict(bead_density_per_um2=0.08),
+}
+#: per-family preset options beyond the knobs: barely elongated cells (eps up
+#: to ~0.8 with the 13 um track), neighbour cells and debris in turn
+_REALISTIC_OPTIONS: dict[str, dict[str, Any]] = {
+    "shape": dict(length_um=(32.0, 55.0)),
+    "distractor": dict(cycle={"distractor": ("cell", "debris")}),
+}
+
+
+def _realistic_presets() -> dict[str, Preset]:
+    out = {}
+    for name, knobs in REALISTIC_NUISANCES.items():
+        out[f"realistic-{name}"] = Preset(
+            f"As default with one realistic nuisance, {name}: " + ", ".join(f"{k}={v}" for k, v in knobs.items())
+            + ".", base=dict(knobs), conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+            **_REALISTIC_OPTIONS.get(name, {}))
+    every = {k: v for name, knobs in REALISTIC_NUISANCES.items() if name not in ("crowded", "sparse")
+             for k, v in knobs.items()}
+    out["realistic"] = Preset(
+        "Every realistic nuisance at once: hot pixels and fixed pattern, uneven illumination per channel, fast "
+        "bleaching, dim actin with haze, irregular cells (eps up to ~0.8), a neighbour cell or debris, beads at "
+        "depth, bead density log-uniform 0.08-2 /um^2 (sparse to crowded).",
+        base=every, conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+        length_um=(32.0, 55.0), cycle={"distractor": ("cell", "debris")},
+        log_uniform={"bead_density_per_um2": (0.08, 2.0)})
+    return out
+
+
+PRESETS.update(_realistic_presets())
+
 #: Field names a plan may override besides SceneParams fields.
 _EXPERIMENT_KEYS = ("conditions", "n_sequences")
 
@@ -963,6 +1567,7 @@ def experiment_plan(
         overrides["centre_xy_px"] = tuple(float(v) for v in overrides["centre_xy_px"])
     base = {**spec.base, **overrides}
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919]))
+    nrng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, 11]))  # realistic draws
     plan: dict[str, dict[str, SceneParams]] = {}
     for cname, e_kpa in conditions.items():
         plan[cname] = {}
@@ -979,13 +1584,29 @@ def experiment_plan(
                 "young_modulus_kpa": float(e_kpa),
             }
             frac = rng.uniform(-1.0, 1.0, 2)
-            values = {**draw, **base}
+            values = {**draw, **base, **_nuisance_draws(spec, k, nrng, overrides, seed)}
             if "young_modulus_kpa" in overrides:
                 values["young_modulus_kpa"] = overrides["young_modulus_kpa"]
             if "centre_xy_px" not in base:
                 values["centre_xy_px"] = _random_centre(values, spec.edge_margin_um, frac)
-            plan[cname][f"seq{k + 1:02d}"] = SceneParams(**values)
+            try:
+                plan[cname][f"seq{k + 1:02d}"] = SceneParams(**values)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"synthetic scene parameters: {exc}") from None
     return plan
+
+
+def _nuisance_draws(
+    spec: Preset, k: int, rng: np.random.Generator, overrides: Mapping[str, Any], seed: int
+) -> dict[str, Any]:
+    # A preset's per-sequence nuisance values (drawn every time, so that an
+    # override does not shift the others) and the microscope's camera seed.
+    out: dict[str, Any] = {"camera_seed": int(seed)}
+    for name, options in spec.cycle.items():
+        out[name] = options[k % len(options)]
+    for name, (lo, hi) in spec.log_uniform.items():
+        out[name] = float(np.exp(rng.uniform(math.log(lo), math.log(hi))))
+    return {k_: v for k_, v in out.items() if k_ not in overrides}
 
 
 def _random_centre(values: Mapping[str, Any], margin_um: float, frac: np.ndarray) -> tuple[float, float]:
@@ -1060,13 +1681,16 @@ def sequence_truth(seq: SyntheticSequence) -> dict[str, Any]:
             "max": float(dmag.max()) if len(dmag) else 0.0,
         },
         "max_profile_displacement_um": float(np.nanmax(np.abs(seq.profile["u_mean_um"]))),
-        "params": _jsonable(dataclasses.asdict(p)),
+        # the nuisance knobs are in "nuisances" (present when one is on)
+        "params": _jsonable({k: v for k, v in dataclasses.asdict(p).items() if k not in NUISANCE_FIELDS}),
         "conventions": (
             "positions (x, y) px, pixel centres at integers, drift-free reference frame = bead frame 0; "
             "shift_xy: frame(p + shift) = reference(p); displacements (dx, dy) um in image axes; "
             "axis = (cos angle, sin angle) in (x, y); x_norm = 2 (s - c) / L"
         ),
     }
+    if seq.nuisances:
+        truth["nuisances"] = seq.nuisances
     return truth
 
 
@@ -1097,14 +1721,17 @@ def _write_sequence_truth(seq: SyntheticSequence, folder: pathlib.Path) -> None:
     rel = (rest - np.repeat(seq.centre_xy_px, n, axis=0)) * p.pixel_size_um
     under = (np.abs(rel @ e) <= 0.5 * p.cell_length_um) & (np.abs(rel @ nrm) <= 0.5 * p.track_width_um)
     pos, um = "%.3f", "%.5f"  # 1e-3 px, 1e-5 um: far below any localisation error
-    _write_csv(
-        folder / "beads.csv",
-        {"bead": np.tile(idx, T), "frame": frame, "x_rest_px": rest[:, 0], "y_rest_px": rest[:, 1],
-         "dx_um": disp[:, 0], "dy_um": disp[:, 1], "u_axial_um": disp @ e, "u_transverse_um": disp @ nrm,
-         "x_img_px": img[:, 0], "y_img_px": img[:, 1], "under_cell": under.astype(int)},
-        {"x_rest_px": pos, "y_rest_px": pos, "x_img_px": pos, "y_img_px": pos,
-         "dx_um": um, "dy_um": um, "u_axial_um": um, "u_transverse_um": um},
-    )
+    cols = {"bead": np.tile(idx, T), "frame": frame, "x_rest_px": rest[:, 0], "y_rest_px": rest[:, 1],
+            "dx_um": disp[:, 0], "dy_um": disp[:, 1], "u_axial_um": disp @ e, "u_transverse_um": disp @ nrm,
+            "x_img_px": img[:, 0], "y_img_px": img[:, 1], "under_cell": under.astype(int)}
+    fmts = {"x_rest_px": pos, "y_rest_px": pos, "x_img_px": pos, "y_img_px": pos,
+            "dx_um": um, "dy_um": um, "u_axial_um": um, "u_transverse_um": um}
+    if seq.bead_depth_um is not None:
+        cols |= {"z_um": np.tile(seq.bead_depth_um[idx], T), "psf_sigma_um": np.tile(seq.bead_sigma_um[idx], T)}
+        fmts |= {"z_um": "%.4f", "psf_sigma_um": "%.4f"}
+    _write_csv(folder / "beads.csv", cols, fmts)
+    if seq.camera is not None:
+        _write_camera_truth(seq.camera, folder)
     pr = seq.profile
     _write_csv(
         folder / "profiles.csv",
@@ -1118,6 +1745,15 @@ def _write_sequence_truth(seq: SyntheticSequence, folder: pathlib.Path) -> None:
          "dx_px": np.r_[seq.shift_xy[:, 0], seq.rest_shift_xy[0]],
          "dy_px": np.r_[seq.shift_xy[:, 1], seq.rest_shift_xy[1]]},
     )
+
+
+def _write_camera_truth(cam: CameraDefects, folder: pathlib.Path) -> None:
+    import tifffile
+
+    _write_csv(folder / "hot_pixels.csv", {"x_px": cam.hot_xy[:, 0], "y_px": cam.hot_xy[:, 1],
+                                           "excess_adu": cam.hot_excess_adu}, {"excess_adu": "%.1f"})
+    tifffile.imwrite(folder / "fixed_pattern_adu.tif", cam.fixed_pattern_adu, compression="zlib",
+                     photometric="minisblack")
 
 
 def truth_dir(out_dir: str | pathlib.Path) -> pathlib.Path:

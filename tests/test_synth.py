@@ -438,7 +438,8 @@ def test_every_preset_gives_realistic_displacements_under_the_cell(name):
                                               p.young_modulus_kpa * 1e3)
             umax_px = np.abs(u).max() * 1e6 / p.pixel_size_um
             assert 0.2 < umax_px < 20, (name, p.young_modulus_kpa, umax_px)  # <= ~3 um at 0.16 um/px
-            assert 40 <= p.cell_length_um <= 60 and 0.1 <= p.pixel_size_um <= 0.3
+            # 32 um: the realistic presets' barely elongated cells (eps up to ~0.8)
+            assert 32 <= p.cell_length_um <= 60 and p.epsilon <= 0.82 and 0.1 <= p.pixel_size_um <= 0.3
             assert 1e9 <= p.xi_pa_s_per_m <= 1e11 and 0.02 <= abs(p.v1_um_per_s) <= 0.1
 
 
@@ -459,3 +460,331 @@ def test_overrides_fix_a_parameter_without_changing_the_other_draws():
             assert b[c][s].xi_pa_s_per_m == 2e10
             assert b[c][s].cell_length_um == a[c][s].cell_length_um
             assert b[c][s].angle_deg == a[c][s].angle_deg
+
+
+# ---------------------------------------------------------------------------
+# Realistic nuisances (issue 11): each rendered as specified, all in the truth
+# ---------------------------------------------------------------------------
+
+#: a small scene for the nuisance checks: 0.3 um pixels, 4 frames
+SMALL = dict(pixel_size_um=0.3, shape_yx=(128, 224), n_frames=4, cell_length_um=40.0, track_width_um=10.0,
+             bead_psf_sigma_um=0.25, actin_psf_sigma_um=0.3)
+
+
+def _green_at_depth(a, b, z, traction, delta, half_length, epsrel=1e-11):
+    """(u_x, u_y) at depth z: nested scipy quad of the paper's G (eq. boussinesq, T_y = 0), split at the peak."""
+    pref = 3 / (4 * np.pi * E_PA)
+
+    def inner(xp, comp):
+        def f(yp):
+            X, Y = a - xp, b - yp
+            R3 = (X * X + Y * Y + z * z) ** 1.5
+            return (2 * X * X + Y * Y + z * z) / R3 if comp == 0 else X * Y / R3
+        pts = [b] if -delta / 2 < b < delta / 2 else None
+        return integrate.quad(f, -delta / 2, delta / 2, points=pts, limit=400, epsabs=0, epsrel=epsrel)[0]
+
+    out = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", integrate.IntegrationWarning)
+        for comp in (0, 1):
+            pts = [a] if -half_length < a < half_length else None
+            out.append(pref * integrate.quad(lambda xp: traction(xp) * inner(xp, comp), -half_length, half_length,
+                                             points=pts, limit=400, epsabs=0, epsrel=epsrel)[0])
+    return out
+
+
+@pytest.mark.parametrize("z_um", [0.3, 1.0, 4.0])
+def test_field_at_depth_matches_independent_quadrature_of_the_half_space_green_tensor(z_um):
+    delta, z = 13e-6, z_um * 1e-6
+    traction = lambda s: XI * -0.05e-6 * (2 * np.asarray(s) / L_M)  # noqa: E731
+    # on the centre line, under the track edge, near a tip, beside the track, beyond a tip
+    for a, b in [(10e-6, 0.0), (-5e-6, 6.5e-6), (24e-6, 2e-6), (10e-6, 9e-6), (30e-6, -3e-6)]:
+        ux, uy = synth.strip_displacement(np.array([a]), np.array([b]), traction, L_M, delta, E_PA, depth=z)
+        rx, ry = _green_at_depth(a, b, z, traction, delta, L_M / 2)
+        scale = abs(_green_at_depth(20e-6, 0.0, z, traction, delta, L_M / 2)[0])
+        # both quadratures converge to ~1e-10; 1e-7 of the peak leaves room for quad's estimate
+        assert ux[0] == pytest.approx(rx, abs=1e-7 * scale), (a, b, ux[0], rx)
+        assert uy[0] == pytest.approx(ry, abs=1e-7 * scale), (a, b, uy[0], ry)
+
+
+def test_field_at_depth_joins_the_surface_field_and_the_paper_s_far_field():
+    delta = 13e-6
+    traction = lambda s: XI * -0.05e-6 * (2 * np.asarray(s) / L_M)  # noqa: E731
+    a = np.array([0.0, 10e-6, 24.9e-6, 10e-6, 40e-6])
+    b = np.array([0.0, 6.5e-6, 0.0, 9e-6, 0.0])
+    surf = synth.strip_displacement(a, b, traction, L_M, delta, E_PA)
+    near = synth.strip_displacement(a, b, traction, L_M, delta, E_PA, depth=1e-12)
+    # 1 pm below the surface: the log singularity at the surface is resolved
+    # by the graded rule, the two agree to 1e-6 of the peak
+    scale = np.abs(surf[0]).max()
+    np.testing.assert_allclose(near[0], surf[0], rtol=0, atol=1e-6 * scale)
+    np.testing.assert_allclose(near[1], surf[1], rtol=0, atol=1e-6 * scale)
+    # far below a uniform load, the paper's appendix (section semi_inf_approx):
+    # u_x -> 3 L delta T0 / (4 pi E |z|) at leading order; the next term is
+    # O((L/z)^2) = 2.5e-3 at z = 20 L
+    T0 = 100.0
+    z = 20 * L_M
+    ux, _ = synth.strip_displacement(np.array([0.0]), np.array([0.0]), lambda s: np.full_like(s, T0),
+                                     L_M, delta, E_PA, depth=z)
+    assert ux[0] == pytest.approx(3 * L_M * delta * T0 / (4 * np.pi * E_PA * z), rel=5e-3)
+
+
+def test_strip_kernel_at_depth_matches_mpmath_at_extreme_ratios():
+    import mpmath
+
+    mpmath.mp.dps = 30
+    delta = 13e-6
+    # X far smaller / larger than z, points on, at and beyond the strip edge
+    for X, b, z in [(1e-12, 0.0, 1e-6), (1e-6, 6.5e-6, 1e-12), (5e-5, 2e-6, 3e-8), (2e-8, 1e-5, 4e-6)]:
+        kx, ky = synth.strip_kernel(np.array([X]), np.array([b]), delta, np.array([z]))
+
+        def fx(yp):
+            Y = b - yp
+            return (2 * X * X + Y * Y + z * z) / (X * X + Y * Y + z * z) ** mpmath.mpf(1.5)
+
+        def fy(yp):
+            Y = b - yp
+            return X * Y / (X * X + Y * Y + z * z) ** mpmath.mpf(1.5)
+
+        pts = sorted({-delta / 2, min(max(b, -delta / 2), delta / 2), delta / 2})
+        rx = float(mpmath.quad(fx, pts))
+        ry = float(mpmath.quad(fy, pts))
+        # double precision closed form: relative 1e-9 even where it cancels
+        assert kx[0] == pytest.approx(rx, rel=1e-9), (X, b, z)
+        assert ky[0] == pytest.approx(ry, rel=1e-9, abs=1e-12 * abs(rx)), (X, b, z)
+
+
+def _seq(seed=0, **kw):
+    return synth.make_sequence(synth.SceneParams(**(SMALL | kw)), np.random.default_rng(seed))
+
+
+def _local_excess(img):
+    from scipy import ndimage
+
+    img = img.astype(float)
+    return img - ndimage.median_filter(img, size=3, mode="reflect")
+
+
+def test_hot_pixels_and_fixed_pattern_are_the_same_in_every_image_of_both_channels():
+    knobs = dict(hot_pixel_fraction=2e-3, hot_pixel_adu=(1500.0, 20000.0), fixed_pattern_adu=4.0, camera_seed=3)
+    seq = _seq(**knobs)
+    cam = seq.camera
+    hx, hy = cam.hot_xy.T
+    assert len(hx) == pytest.approx(2e-3 * 128 * 224, abs=4 * np.sqrt(2e-3 * 128 * 224))  # binomial, 4 sigma
+    images = [*seq.actin, *seq.beads, seq.rest, seq.blank]
+    for img in images:
+        exc = _local_excess(img)
+        # every listed pixel stands out by most of its excess (its shot noise
+        # is ~sqrt(1500) = 40 ADU; a bright bead under it can only add)
+        assert np.all(exc[hy, hx] > 0.5 * cam.hot_excess_adu)
+    # and nothing else in the blank does: the list is the whole map
+    exc = _local_excess(seq.blank)
+    found = np.argwhere(exc > 500)
+    assert {tuple(v) for v in found} == {(y, x) for x, y in zip(hx, hy)}
+    # the fixed pattern: per-column offsets (std 4 ADU) show in the blank's
+    # column medians (noise ~0.9 ADU) once the smooth vignetting is removed
+    cols = np.median(seq.blank.astype(float), axis=0)
+    xs = np.arange(len(cols))
+    cols = cols - np.polyval(np.polyfit(xs, cols, 2), xs)
+    truth = np.median(cam.fixed_pattern_adu.astype(float), axis=0)
+    assert np.corrcoef(cols, truth - truth.mean())[0, 1] > 0.9
+    # one camera per experiment: another sequence of the same camera seed has
+    # the same defects, another seed other ones
+    other = _seq(seed=5, **knobs).camera
+    np.testing.assert_array_equal(other.hot_xy, cam.hot_xy)
+    np.testing.assert_array_equal(other.fixed_pattern_adu, cam.fixed_pattern_adu)
+    assert not np.array_equal(_seq(seed=5, **(knobs | dict(camera_seed=4))).camera.hot_xy, cam.hot_xy)
+
+
+def _block_means(img, k=16):
+    ny, nx = img.shape
+    return img[: ny // k * k, : nx // k * k].reshape(ny // k, k, nx // k, k).mean(axis=(1, 3))
+
+
+def test_each_channel_has_its_own_uneven_illumination_as_stated():
+    knobs = dict(vignetting=0.3, illumination_offcentre=0.4, illumination_tilt=0.4, illumination_hotspot=0.5,
+                 bead_density_per_um2=1e-4, actin_background_photons=400.0, bead_background_photons=400.0)
+    seq = _seq(**knobs)
+    geo = seq.nuisances["illumination"]
+    assert geo["actin"] != geo["beads"]
+    for img, ch in ((seq.blank, "actin"), (seq.rest, "beads")):
+        g = synth.IlluminationGeometry(**{k: tuple(v) if isinstance(v, list) else v for k, v in geo[ch].items()})
+        expected = 400.0 * synth.illumination_field(seq.params.shape_yx, g) + seq.params.offset_adu
+        got = _block_means(img.astype(float))
+        # 16x16 blocks of Poisson(400): noise 20/16 = 1.3 ADU; the field spans
+        # ~200 ADU; 1.5% covers the noise and a bead or two in the rest image
+        np.testing.assert_allclose(got, _block_means(expected), rtol=0.015)
+        assert np.ptp(_block_means(expected)) > 100  # the unevenness is there to be seen
+
+
+def test_bleaching_dims_each_channel_with_its_time_constant():
+    # diffuse actin only (no texture): the cell's mean is exactly bleach x 400
+    seq = _seq(actin_bleach_time_s=40.0, bead_bleach_time_s=100.0, n_frames=6, drift_step_px=0.0,
+               speckle_photons=0.0, actin_diffuse_photons=400.0)
+    inside = synth.cell_mask(seq.params.shape_yx, tuple(seq.centre_xy_px[0]), 0.0, 40 / 0.3, 10 / 0.3,
+                             0.4 / 0.3, 1.0) > 0.99
+    bg = seq.blank[inside].astype(float).mean()  # same camera, background and illumination
+    sig = [(f[inside].astype(float).mean() - bg) for f in seq.actin]
+    t = seq.times_s
+    # ~4000 px of Poisson(440): 0.1% noise on each mean
+    np.testing.assert_allclose(np.array(sig) / sig[0], np.exp(-t / 40.0), rtol=0.01)
+    bead = [f.astype(float).sum() - f.size * (seq.params.offset_adu + 30.0 * 0.99) for f in seq.beads]
+    np.testing.assert_allclose(np.array(bead) / bead[0], np.exp(-t / 100.0), rtol=0.02)
+
+
+def test_haze_glows_beyond_the_cell_edge_and_not_in_the_blank():
+    H, sig = 300.0, 3.0
+    seq = _seq(actin_haze_photons=H, actin_haze_sigma_um=sig, drift_step_px=0.0, vignetting=0.0, rest_drift_px=0.0)
+    c = seq.centre_xy_px[0]
+    from scipy.special import erf
+
+    for d_um in (1.5, 3.0, 5.0):  # beside the cell, at mid-length
+        y = int(round(c[1] + (5.0 + d_um) / 0.3))
+        x0 = int(round(c[0]))
+        got = seq.actin[0, y, x0 - 10:x0 + 11].astype(float).mean() - seq.blank[y, x0 - 10:x0 + 11].mean()
+        # blur of a 10 um wide strip (the cell's middle), long axially: the
+        # half-plane differences of the Gaussian; 10% covers the cell's
+        # finite length, its soft edge and the noise of 21 px
+        expected = H * 0.5 * (erf((d_um + 10.0) / (np.sqrt(2) * sig)) - erf(d_um / (np.sqrt(2) * sig)))
+        assert got == pytest.approx(expected, rel=0.1), d_um
+
+
+def test_irregular_cell_outline_spans_l_with_a_fan_a_tail_and_wavy_edges():
+    knobs = dict(edge_wave_um=1.0, tail_taper=0.7, fan_width_um=3.0, cell_length_um=36.0, track_width_um=13.0)
+    params = synth.SceneParams(**knobs)
+    ol = synth.cell_outline_um(params, 1.0, np.random.default_rng(0))
+    assert np.ptp(ol[:, 0]) == pytest.approx(36.0, abs=1e-9)  # L is the axial extent
+    a, b = ol[:, 0], np.abs(ol[:, 1])
+    front = b[(a > 18 - 5) & (a < 18 - 2)].max()
+    tail = b[(a > -18 + 1) & (a < -18 + 3)].max()
+    assert front > 6.5 + 3.0 - 1.0  # the fan reaches beyond the track (wave up to 1 um)
+    assert tail < 6.5 * (1 - 0.7 * 0.5)  # the tail is narrower than the track
+    mid = ol[np.abs(a) < 5]
+    assert np.std(mid[mid[:, 1] > 0, 1]) > 0.1  # the edges wave
+    # rendered: the half-maximum of the mask spans L along the axis, at any angle
+    for angle in (0.0, 37.0):
+        seq = _seq(**(knobs | dict(angle_deg=angle, drift_step_px=0.0, shape_yx=(160, 224), fan_width_um=1.0)))
+        sdf = synth.OutlineSDF(np.array(seq.nuisances["cell_shape"]["outline_axis_frame_um"]))
+        m = synth.outline_mask(seq.params.shape_yx, seq.centre_xy_px[0], angle, sdf, 0.3, 0.4)
+        yy, xx = np.nonzero(m >= 0.5)
+        e = np.array([np.cos(np.radians(angle)), np.sin(np.radians(angle))])
+        s = (np.stack([xx, yy], 1) - seq.centre_xy_px[0]) @ e * 0.3
+        assert np.ptp(s) == pytest.approx(36.0, abs=2 * 0.3)  # within a pixel at each end
+        assert seq.nuisances["cell_shape"]["cell_length_um"] == pytest.approx(36.0)
+
+
+def test_traction_stays_on_the_track_strip_whatever_the_outline_or_the_distractor():
+    clean = _seq(seed=2)
+    odd = _seq(seed=2, edge_wave_um=1.0, tail_taper=0.7, fan_width_um=3.0, distractor="cell")
+    # same beads, same displacements: the traction is the strip's, L x delta
+    np.testing.assert_array_equal(odd.bead_rest_xy, clean.bead_rest_xy)
+    np.testing.assert_array_equal(odd.bead_disp_um, clean.bead_disp_um)
+    np.testing.assert_array_equal(odd.beads[0], clean.beads[0])
+
+
+@pytest.mark.parametrize("kind", ["cell", "debris"])
+def test_distractor_is_off_the_track_in_the_actin_frames_and_not_in_the_blank(kind):
+    seq = _seq(seed=1, distractor=kind, shape_yx=(200, 224))
+    d = seq.nuisances["distractor"]
+    assert d is not None and d["kind"] == kind
+    c = np.array(d["centre_xy_px"])
+    n = np.array([0.0, 1.0])
+    off = abs((c - seq.centre_xy_px[0]) @ n) * 0.3
+    assert off >= 5.0 + d["radius_um"][1] + 3.0  # clear of the track strip by 3 um
+    for i, f in enumerate(seq.actin):
+        x, y = np.rint(c + seq.shift_xy[i]).astype(int)
+        patch = f[y - 1:y + 2, x - 1:x + 2].astype(float).mean()
+        assert patch - seq.blank[y - 1:y + 2, x - 1:x + 2].mean() > 0.5 * d["photons_per_px"] * 0.95
+    x, y = np.rint(c + seq.rest_shift_xy).astype(int)
+    assert abs(seq.blank[y - 1:y + 2, x - 1:x + 2].astype(float).mean()
+               - seq.blank.astype(float).mean()) < 5 * np.sqrt(40 / 9)  # just background there
+
+
+def test_beads_at_depth_are_defocused_and_displaced_by_the_field_at_their_depth():
+    seq = _seq(bead_depth_fraction=0.6, bead_surface_layer_um=0.3, bead_depth_max_um=4.0, bead_defocus_um=0.8,
+               bead_density_per_um2=0.004, bead_photons=20000.0, bead_photons_spread=0.0, shape_yx=(300, 300))
+    z, sig = seq.bead_depth_um, seq.bead_sigma_um
+    deep = z > 0.3
+    assert deep.mean() == pytest.approx(0.6, abs=4 * np.sqrt(0.6 * 0.4 / len(z)))  # binomial, 4 sigma
+    many = synth.bead_depths_um(20000, seq.params, np.random.default_rng(1))
+    assert np.mean(many > 0.3) == pytest.approx(0.6, abs=4 * np.sqrt(0.24 / 20000))
+    assert z[~deep].max() <= 0.3 and z.max() <= 4.0
+    np.testing.assert_allclose(sig, 0.25 * np.sqrt(1 + (z / 0.8) ** 2))
+    # every bead's displacement is the half-space field at its own depth
+    p = seq.params
+    rel = (seq.bead_rest_xy - seq.centre_xy_px[0]) * p.pixel_size_um * 1e-6
+    tr = synth._traction_fn(p)
+    ua, ub = synth.strip_displacement(rel[:, 0], rel[:, 1], lambda s: tr(2 * s / (p.cell_length_um * 1e-6)),
+                                      p.cell_length_um * 1e-6, p.track_width_um * 1e-6, p.young_modulus_kpa * 1e3,
+                                      depth=z * 1e-6)
+    np.testing.assert_allclose(seq.bead_disp_um[0], np.stack([ua, ub], 1) * 1e6, rtol=1e-12, atol=1e-15)
+    # rendered wider: second moment of isolated deep beads in the (still) rest image
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(seq.bead_rest_xy).query(seq.bead_rest_xy, k=2)
+    img = seq.rest.astype(float) - np.median(seq.rest)
+    checked = 0
+    for k in np.flatnonzero(deep & (z > 1.2)):
+        x, y = seq.bead_rest_xy[k] + seq.rest_shift_xy
+        r = int(np.ceil(3 * sig[k] / 0.3))
+        if not (r <= x < 300 - r - 1 and r <= y < 300 - r - 1) or d[k, 1] < 2 * r + 4:
+            continue
+        yy, xx = np.mgrid[int(y) - r:int(y) + r + 1, int(x) - r:int(x) + r + 1]
+        w = img[yy, xx]
+        var = (w * ((xx - x) ** 2 + (yy - y) ** 2)).sum() / w.sum() / 2
+        # moments inside 3 sigma of a pixelated Gaussian: sigma^2 ~ 0.92 s^2 +
+        # 1/12 px^2; 20% covers that truncation and the shot noise
+        assert np.sqrt(var) * 0.3 == pytest.approx(sig[k], rel=0.2)
+        checked += 1
+    assert checked >= 2
+
+
+@pytest.mark.parametrize("name", sorted(synth.REALISTIC_NUISANCES))
+def test_each_realistic_preset_sets_its_nuisance_alone(name):
+    base = synth.experiment_plan(seed=1, preset="default")
+    one = synth.experiment_plan(seed=1, preset=f"realistic-{name}")
+    knobs = synth.REALISTIC_NUISANCES[name]
+    for c in base:
+        for s in base[c]:
+            a, b = dataclasses.asdict(base[c][s]), dataclasses.asdict(one[c][s])
+            differ = {k for k in a if a[k] != b[k]}
+            # the knobs, and for the shape the (drawn) length of its shorter cells
+            allowed = set(knobs) | {"cell_length_um", "centre_xy_px"} if name == "shape" else set(knobs)
+            assert differ <= allowed and differ & set(knobs), (name, differ)
+    every = synth.experiment_plan(seed=1, preset="realistic")
+    seqs = [p for c in every.values() for p in c.values()]
+    assert {p.distractor for p in seqs} == {"cell", "debris"}
+    dens = [p.bead_density_per_um2 for p in seqs]
+    assert min(dens) >= 0.08 and max(dens) <= 2.0 and max(dens) / min(dens) > 2
+
+
+def test_realistic_experiment_writes_every_nuisance_into_the_truth(tmp_path):
+    out = synth.write_experiment(tmp_path / "r", seed=0, preset="realistic", n_sequences=1,
+                                 conditions={"5kPa": 5.0}, **SMALL)
+    t = json.loads((tmp_path / "r.truth" / "truth.json").read_text())
+    seq = t["conditions"]["5kPa"]["sequences"]["seq01"]
+    nz = seq["nuisances"]
+    assert all(nz["on"].values())
+    assert set(nz) >= {"knobs", "camera", "illumination", "cell_shape", "distractor", "beads_at_depth"}
+    assert nz["knobs"]["camera_seed"] == 0 and "hot_pixel_fraction" not in seq["params"]
+    folder = tmp_path / "r.truth" / "5kPa" / "seq01"
+    hot = np.loadtxt(folder / "hot_pixels.csv", delimiter=",", skiprows=1)
+    assert len(hot) == nz["camera"]["n_hot_pixels"]
+    assert tifffile.imread(folder / "fixed_pattern_adu.tif").shape == (128, 224)
+    header = (folder / "beads.csv").read_text().splitlines()[0].split(",")
+    assert {"z_um", "psf_sigma_um"} <= set(header)
+    blank = tifffile.imread(out / "5kPa" / "seq01" / "actin_blank.tif")
+    assert blank.shape == (128, 224)
+
+
+def test_cli_synth_sets_a_knob(tmp_path):
+    from pipeline.cli import main
+
+    rc = main(["synth", str(tmp_path / "e"), "--preset", "tiny", "--set", "hot_pixel_fraction=0.001",
+               "--set", "distractor=debris"])
+    assert rc == 0
+    t = json.loads((tmp_path / "e.truth" / "truth.json").read_text())
+    seq = next(iter(t["conditions"].values()))["sequences"]["seq01"]
+    assert seq["nuisances"]["knobs"]["hot_pixel_fraction"] == 0.001
+    assert seq["nuisances"]["distractor"]["kind"] == "debris"
+    assert main(["synth", str(tmp_path / "f"), "--preset", "tiny", "--set", "nope=1"]) == 2
