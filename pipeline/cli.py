@@ -1,7 +1,8 @@
-"""The ``pipeline`` command: ``run``, ``synth`` and ``predict``.
+"""The ``pipeline`` command: ``run``, ``check``, ``synth`` and ``predict``.
 
 Exit codes of ``pipeline run``: 0 every sequence ok, 1 some sequence failed,
-2 the experiment itself (or the command line) is invalid.
+2 the experiment itself (or the command line) is invalid. ``pipeline check``:
+0 no problem found, 2 some problem (all of them are listed).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any, Sequence
 from . import __version__, predict
 from .config import PRESETS, apply_overrides, preset
 from .errors import PipelineError
+from .logs import configure as configure_logging
 
 EXIT_OK, EXIT_SEQUENCE_FAILED, EXIT_INVALID = 0, 1, 2
 
@@ -40,32 +42,52 @@ def _parse_set(items: Sequence[str]) -> dict[str, dict[str, Any]]:
 def _cmd_run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .io import load_experiment
+    from .io import load_experiment, prepare_output_dir
     from .run import run_experiment
 
     try:
         experiment = load_experiment(args.experiment)
         settings = experiment.settings(preset(args.preset))
         settings = apply_overrides(settings, _parse_set(args.set), where="--set")
+        out_dir = prepare_output_dir(Path(args.out) if args.out else experiment.path / "results", force=args.force)
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
-    out_dir = Path(args.out) if args.out else experiment.path / "results"
+    for condition in experiment.empty_conditions:
+        print(f"warning: condition {condition} has no sequence", file=sys.stderr)
     jobs = args.jobs or 1
     with tqdm(total=len(experiment.sequences), desc="sequences", unit="seq", disable=args.quiet) as bar:
         rows = run_experiment(experiment, settings, out_dir, jobs=jobs, preset=args.preset, progress=bar.update)
     failed = [r for r in rows if r["status"] != "ok"]
     for r in failed:
         print(f"{r['condition']}/{r['sequence']}: {r['status']}", file=sys.stderr)
-    _print_summary(rows)
+    _print_summary(rows, experiment.empty_conditions)
     print(f"results in {out_dir}")
     return EXIT_SEQUENCE_FAILED if failed else EXIT_OK
 
 
-def _print_summary(rows: list[dict[str, Any]]) -> None:
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .io import check_experiment
+
+    try:
+        base = apply_overrides(preset(args.preset), _parse_set(args.set), where="--set")
+    except PipelineError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    experiment, problems, warnings = check_experiment(args.experiment, base)
+    for message in warnings:
+        print(f"warning: {message}")
+    for message in problems:
+        print(f"error: {message}")
+    n = len(experiment.sequences) if experiment else 0
+    print(f"{args.experiment}: {n} sequence(s) checked, {len(problems)} problem(s), {len(warnings)} warning(s)")
+    return EXIT_INVALID if problems else EXIT_OK
+
+
+def _print_summary(rows: list[dict[str, Any]], empty_conditions: tuple[str, ...]) -> None:
     from .run import summarise
 
-    table = summarise(rows)
+    table = summarise(rows, empty_conditions)
     print(f"{'condition':<16}{'E (kPa)':>9}{'n ok':>6}{'median xi (Pa s/m)':>21}{'IQR xi':>24}")
     for _, r in table.iterrows():
         iqr = f"{r['xi_pa_s_per_m_q1']:.3g} - {r['xi_pa_s_per_m_q3']:.3g}" if r["n_ok"] else "-"
@@ -77,7 +99,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     from . import synth
 
     try:
-        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset)
+        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset, force=args.force)
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
@@ -95,9 +117,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log messages (-vv: debug)")
+    # -v is also accepted after the subcommand (SUPPRESS: absent there, the top-level count stays)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                        help="more log messages (-vv: debug)")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="analyse every sequence of an experiment folder")
+    run = sub.add_parser("run", parents=[common], help="analyse every sequence of an experiment folder")
     run.add_argument("experiment", help="experiment folder (with experiment.toml)")
     run.add_argument("--out", help="output folder (default: EXPERIMENT/results)")
     run.add_argument("--jobs", type=int, default=1, help="sequences analysed in parallel (default 1)")
@@ -105,16 +131,28 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE",
                      help="override one setting, e.g. --set piv.method=farneback (repeatable)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--force", action="store_true",
+                     help="write into an existing non-empty --out folder that pipeline did not make")
     run.set_defaults(func=_cmd_run)
 
-    syn = sub.add_parser("synth", help="write a synthetic experiment with known xi (truth beside it)")
+    chk = sub.add_parser("check", parents=[common],
+                         help="validate every input of an experiment (files, shapes, metadata, settings), no analysis")
+    chk.add_argument("experiment", help="experiment folder (with experiment.toml)")
+    chk.add_argument("--preset", default="balanced", choices=list(PRESETS), help="preset the settings go over")
+    chk.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE", help="as for run")
+    chk.set_defaults(func=_cmd_check)
+
+    syn = sub.add_parser("synth", parents=[common],
+                         help="write a synthetic experiment with known xi (truth beside it)")
     syn.add_argument("out", help="folder to create")
     syn.add_argument("--seed", type=int, default=0)
     syn.add_argument("--preset", default="default", choices=list(synth_presets()),
                      help="scene preset (see docs/synthetic.md)")
+    syn.add_argument("--force", action="store_true",
+                     help="write into an existing non-empty folder that pipeline did not make")
     syn.set_defaults(func=_cmd_synth)
 
-    pre = sub.add_parser("predict", help="crawling speed and profiles of a motile cell (traveling waves)")
+    pre = sub.add_parser("predict", parents=[common], help="crawling speed and profiles of a motile cell (traveling waves)")
     predict.add_arguments(pre)
     pre.set_defaults(func=predict.main)
     return parser
@@ -123,8 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)]
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(args.verbose)
     if args.command == "run" and args.jobs is not None and args.jobs < 1:
         parser.error("--jobs must be at least 1")
     if args.command == "run" and args.jobs > (os.cpu_count() or 1):

@@ -38,6 +38,52 @@ class Acquisition:
     young_modulus_kpa: float
 
 
+#: Plausible range of each acquisition value, in the unit its name carries.
+#: Outside it a run warns and flags the sequence's report row; more than
+#: ``IMPLAUSIBLE_FACTOR`` beyond it the value is taken for a unit slip (Pa
+#: typed as kPa, nm as um) and the experiment is refused.
+PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
+    "pixel_size_um": (0.02, 5.0),
+    "frame_interval_s": (0.1, 600.0),
+    "track_width_um": (1.0, 100.0),
+    "young_modulus_kpa": (0.1, 1000.0),
+}
+IMPLAUSIBLE_FACTOR = 100.0
+_UNIT_NAMES = {"um": "micrometres (um)", "s": "seconds (s)", "kpa": "kilopascals (kPa)"}
+
+
+def check_plausible(key: str, value: float, where: str) -> str | None:
+    """Compare an acquisition value with its plausible range.
+
+    Returns
+    -------
+    str or None
+        A warning naming ``where``, the value and the range when the value
+        is outside the range but not absurdly so; None inside it.
+
+    Raises
+    ------
+    InputError
+        When the value is more than ``IMPLAUSIBLE_FACTOR`` outside the range:
+        the message spells out the unit the key expects.
+
+    Examples
+    --------
+    >>> check_plausible("young_modulus_kpa", 8.0, "experiment.toml") is None
+    True
+    >>> print(check_plausible("young_modulus_kpa", 5000.0, "experiment.toml"))
+    experiment.toml: young_modulus_kpa = 5000 is outside the plausible range 0.1-1000 kilopascals (kPa)
+    """
+    lo, hi = PLAUSIBLE_RANGES[key]
+    unit = _UNIT_NAMES[key.rsplit("_", 1)[-1]]
+    if value < lo / IMPLAUSIBLE_FACTOR or value > hi * IMPLAUSIBLE_FACTOR:
+        raise InputError(f"{where}: {key} = {value:g} is not plausible; the value must be in {unit} "
+                         f"(plausible range {lo:g}-{hi:g}): is it in another unit?")
+    if value < lo or value > hi:
+        return f"{where}: {key} = {value:g} is outside the plausible range {lo:g}-{hi:g} {unit}"
+    return None
+
+
 @dataclass(frozen=True)
 class RegistrationSettings:
     """Drift registration of the stacks (see :mod:`pipeline.registration`)."""

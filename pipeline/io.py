@@ -20,7 +20,7 @@ import json
 import logging
 import math
 import os
-import tempfile
+import secrets
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +29,7 @@ from typing import Any, Iterator, Mapping
 import numpy as np
 import tifffile
 
-from .config import Acquisition, Settings, apply_overrides
+from .config import Acquisition, Settings, apply_overrides, check_plausible
 from .errors import InputError
 
 EXPERIMENT_FILE = "experiment.toml"
@@ -37,6 +37,9 @@ SEQUENCE_FILE = "sequence.toml"
 ACTIN, BEADS, REST, BLANK = "actin.tif", "beads.tif", "beads_rest.tif", "actin_blank.tif"
 #: Folders inside an experiment that are never conditions.
 IGNORED_FOLDERS = {"results"}
+#: Written into every folder the pipeline creates for its outputs: such a
+#: folder is never taken for a condition, and may be written into again.
+OUTPUT_MARKER = ".pipeline-output"
 ACQUISITION_KEYS = ("pixel_size_um", "frame_interval_s", "track_width_um", "young_modulus_kpa")
 
 
@@ -48,6 +51,8 @@ class SequenceInfo:
     name: str
     path: Path
     acquisition: Acquisition
+    #: Acquisition values outside their plausible range (flagged in the report).
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -59,6 +64,12 @@ class Experiment:
     sequences: tuple[SequenceInfo, ...]
     #: ``[settings.<stage>]`` tables of experiment.toml, applied over the preset.
     settings_overrides: Mapping[str, Mapping[str, Any]]
+
+    @property
+    def empty_conditions(self) -> tuple[str, ...]:
+        """Declared conditions whose folder holds no sequence."""
+        full = {s.condition for s in self.sequences}
+        return tuple(c for c in self.conditions if c not in full)
 
     def settings(self, base: Settings) -> Settings:
         """``base`` with this experiment's settings overrides applied."""
@@ -95,23 +106,86 @@ def _positive(value: Any, key: str, where: Path) -> float:
     return float(value)
 
 
-def _acquisition(values: Mapping[str, Any], where: Path) -> Acquisition:
+def _acquisition(values: Mapping[str, Any], where: Path) -> tuple[Acquisition, tuple[str, ...]]:
+    """The acquisition values, and warnings for those outside their plausible range."""
     missing = [k for k in ACQUISITION_KEYS if k not in values]
     if missing:
         raise InputError(f"{where}: missing required key(s) {', '.join(missing)}")
-    return Acquisition(**{k: _positive(values[k], k, where) for k in ACQUISITION_KEYS})
+    checked = {k: _positive(values[k], k, where) for k in ACQUISITION_KEYS}
+    warnings = (check_plausible(k, v, str(where)) for k, v in checked.items())
+    return Acquisition(**checked), tuple(w for w in warnings if w)
 
 
-def load_experiment(path: str | os.PathLike) -> Experiment:
-    """Find and validate the conditions and sequences of an experiment folder.
+def is_output_dir(path: Path) -> bool:
+    """Whether ``path`` is a folder the pipeline made for its outputs."""
+    return path.name in IGNORED_FOLDERS or (path / OUTPUT_MARKER).exists()
+
+
+def check_output_dir(path: str | os.PathLike) -> None:
+    """Refuse an output folder that holds something pipeline did not write.
+
+    A folder that does not exist, is empty, or carries :data:`OUTPUT_MARKER`
+    (an earlier output of the pipeline) or a ``run.json`` (one of an older
+    version) passes.
 
     Raises
     ------
     InputError
-        Missing or invalid ``experiment.toml``, a missing or non-positive
-        metadata value, a condition folder not declared in it (or declared
-        but absent), or an experiment without any sequence.
+        ``path`` is a file, or a non-empty folder not made by the pipeline
+        (the message lists what is in it, which could be replaced).
     """
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
+    if not out.is_dir() or (out / OUTPUT_MARKER).exists() or (out / "run.json").exists():
+        return
+    present = sorted(p.name for p in out.iterdir())
+    if present:
+        shown = ", ".join(present[:8]) + (f" and {len(present) - 8} more" if len(present) > 8 else "")
+        raise InputError(f"{out}: not empty and not made by pipeline (holds {shown}); its files could be "
+                         "replaced: choose another folder or pass --force")
+
+
+def prepare_output_dir(path: str | os.PathLike, *, force: bool = False) -> Path:
+    """Create or reuse an output folder (see :func:`check_output_dir`) and mark it as pipeline's.
+
+    Raises
+    ------
+    InputError
+        From :func:`check_output_dir`, unless ``force``.
+    """
+    out = Path(path)
+    if not force:
+        check_output_dir(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / OUTPUT_MARKER).touch()
+    return out
+
+
+def load_experiment(path: str | os.PathLike, *, problems: list[str] | None = None) -> Experiment:
+    """Find and validate the conditions and sequences of an experiment folder.
+
+    Parameters
+    ----------
+    path : path
+        The experiment folder.
+    problems : list, optional
+        If given, the problems of single folders and sequences are appended
+        to it (and those parts left out) instead of raised, so that every
+        problem can be listed at once (``pipeline check``).
+
+    Raises
+    ------
+    InputError
+        Missing or invalid ``experiment.toml``, a missing, non-positive or
+        implausible metadata value, a condition folder not declared in it
+        (or declared but absent), or an experiment without any sequence.
+    """
+    def problem(message: str) -> None:
+        if problems is None:
+            raise InputError(message)
+        problems.append(message)
+
     root = Path(path)
     if not root.is_dir():
         raise InputError(f"{root}: not a folder")
@@ -129,39 +203,46 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
         raise InputError(f"{toml_path}: unknown key(s) {', '.join(sorted(unknown_top))}")
 
     folders = sorted(
-        p.name for p in root.iterdir() if p.is_dir() and not p.name.startswith(".") and p.name not in IGNORED_FOLDERS
+        p.name for p in root.iterdir() if p.is_dir() and not p.name.startswith(".") and not is_output_dir(p)
     )
     undeclared = [f for f in folders if f not in conditions]
     if undeclared:
-        raise InputError(
-            f"{root}: folder(s) {', '.join(undeclared)} not declared as [conditions.<folder>] in {toml_path}"
-        )
+        problem(f"{root}: folder(s) {', '.join(undeclared)} not declared as [conditions.<folder>] in {toml_path}")
     absent = [c for c in conditions if c not in folders]
     if absent:
-        raise InputError(f"{toml_path}: condition(s) {', '.join(absent)} have no folder in {root}")
+        problem(f"{toml_path}: condition(s) {', '.join(absent)} have no folder in {root}")
 
     sequences = []
-    for condition in sorted(conditions):
+    for condition in sorted(set(conditions) - set(absent)):
         cond_meta = conditions[condition]
         if not isinstance(cond_meta, dict):
-            raise InputError(f"{toml_path}: [conditions.{condition}] must be a table")
+            problem(f"{toml_path}: [conditions.{condition}] must be a table")
+            continue
         unknown = set(cond_meta) - set(ACQUISITION_KEYS)
         if unknown:
-            raise InputError(f"{toml_path}: [conditions.{condition}] has unknown key(s) {', '.join(sorted(unknown))}")
+            problem(f"{toml_path}: [conditions.{condition}] has unknown key(s) {', '.join(sorted(unknown))}")
+            continue
         for seq_dir in sorted(p for p in (root / condition).iterdir() if p.is_dir() and not p.name.startswith(".")):
-            values = {**top, **cond_meta}
-            where = toml_path
-            if (seq_dir / SEQUENCE_FILE).exists():
-                where = seq_dir / SEQUENCE_FILE
-                override = _read_toml(where)
-                unknown = set(override) - set(ACQUISITION_KEYS)
-                if unknown:
-                    raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
-                values.update(override)
-            sequences.append(SequenceInfo(condition, seq_dir.name, seq_dir, _acquisition(values, where)))
-    if not sequences:
+            try:
+                sequences.append(_sequence_info(condition, seq_dir, {**top, **cond_meta}, toml_path))
+            except InputError as exc:
+                problem(str(exc))
+    if not sequences and problems is None:
         raise InputError(f"{root}: no sequence folders found under the condition folders")
     return Experiment(root, tuple(sorted(conditions)), tuple(sequences), settings)
+
+
+def _sequence_info(condition: str, seq_dir: Path, values: dict[str, Any], toml_path: Path) -> SequenceInfo:
+    """One sequence's acquisition: the experiment's values under its sequence.toml."""
+    where = toml_path
+    if (seq_dir / SEQUENCE_FILE).exists():
+        where = seq_dir / SEQUENCE_FILE
+        override = _read_toml(where)
+        unknown = set(override) - set(ACQUISITION_KEYS)
+        if unknown:
+            raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
+        values = {**values, **override}
+    return SequenceInfo(condition, seq_dir.name, seq_dir, *_acquisition(values, where))
 
 
 def read_tiff(path: Path, ndim: int) -> np.ndarray:
@@ -244,6 +325,44 @@ def load_sequence(info: SequenceInfo) -> SequenceData:
     return SequenceData(actin, beads, rest, blank)
 
 
+def check_experiment(path: str | os.PathLike, base: Settings) -> tuple[Experiment | None, list[str], list[str]]:
+    """Validate every input of an experiment without analysing it.
+
+    Parameters
+    ----------
+    path : path
+        The experiment folder.
+    base : Settings
+        The settings the experiment's ``[settings]`` tables go over.
+
+    Returns
+    -------
+    experiment : Experiment or None
+        The sequences that passed the folder checks (None when
+        ``experiment.toml`` itself is unusable).
+    problems : list of str
+        Every problem found (folders, metadata, settings, files, shapes).
+    warnings : list of str
+        Values outside their plausible range.
+    """
+    problems: list[str] = []
+    try:
+        experiment = load_experiment(path, problems=problems)
+    except InputError as exc:
+        return None, [str(exc)], []
+    try:
+        experiment.settings(base)
+    except InputError as exc:
+        problems.append(str(exc))
+    for info in experiment.sequences:
+        try:
+            load_sequence(info)
+        except InputError as exc:
+            problems.append(str(exc))
+    warnings = sorted({w for info in experiment.sequences for w in info.warnings})
+    return experiment, problems, warnings
+
+
 # --- atomic outputs -----------------------------------------------------------
 
 
@@ -255,9 +374,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix + ".tmp", dir=target.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
+    # Not tempfile.mkstemp: it makes the file 0600 whatever the umask, and the
+    # results should be as readable as any file the user writes.
+    tmp_path = target.parent / f".{target.name}.{secrets.token_hex(6)}{target.suffix}.tmp"
+    os.close(os.open(tmp_path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
     try:
         yield tmp_path
         os.replace(tmp_path, target)

@@ -31,6 +31,7 @@ from . import __version__
 from .config import Acquisition, Settings
 from .errors import PipelineError
 from .io import Experiment, SequenceData, SequenceInfo, load_sequence, write_csv, write_json
+from .logs import sequence_context
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +40,7 @@ REPORT_COLUMNS = [
     "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
     "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "rear_speed_um_per_s", "front_speed_um_per_s",
     "translating", "xi_pa_s_per_m", "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "xi_static_pa_s_per_m", "r2",
-    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px", "seconds",
+    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px", "warnings", "seconds",
 ]
 #: A cell translates when both its ends move the same way by more than this many standard errors.
 SPEED_SIGNIFICANCE = 3.0
@@ -307,38 +308,47 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path) -> d
                            "young_modulus_kpa": info.acquisition.young_modulus_kpa,
                            "track_width_um": info.acquisition.track_width_um}
     start = time.perf_counter()
-    try:
-        with timer("load"):
-            data = load_sequence(info)
-        analysis = analyse_sequence(data, info.acquisition, settings, timer)
-        with timer("write"):
-            write_sequence_outputs(analysis, data, info.acquisition, sequence_dir(out_dir, info))
-        row.update(analysis.row, status="ok")
-    except PipelineError as exc:
-        row["status"] = f"failed: {exc}"
-    except Exception as exc:  # a bug must not stop the other sequences; it is logged in full
-        row["status"] = f"failed: internal error ({type(exc).__name__}: {exc})"
-        row["traceback"] = traceback.format_exc()
+    with sequence_context(f"{info.condition}/{info.name}") as warnings:
+        for message in info.warnings:
+            log.warning("%s", message)
+        try:
+            with timer("load"):
+                data = load_sequence(info)
+            analysis = analyse_sequence(data, info.acquisition, settings, timer)
+            with timer("write"):
+                write_sequence_outputs(analysis, data, info.acquisition, sequence_dir(out_dir, info))
+            row.update(analysis.row, status="ok")
+        except PipelineError as exc:
+            row["status"] = f"failed: {exc}"
+        except Exception as exc:  # a bug must not stop the other sequences; it is logged in full
+            row["status"] = f"failed: internal error ({type(exc).__name__}: {exc})"
+            row["traceback"] = traceback.format_exc()
+    row["warnings"] = "; ".join(dict.fromkeys(warnings))
     row["seconds"] = time.perf_counter() - start
     row["timings"] = dict(timer.seconds)
     return row
 
 
-def summarise(rows: list[dict[str, Any]]) -> pd.DataFrame:
-    """One row per condition: counts, median and IQR of xi, v1 and L over the ok sequences."""
+def summarise(rows: list[dict[str, Any]], empty_conditions: tuple[str, ...] = ()) -> pd.DataFrame:
+    """One row per condition: counts, median and IQR of xi, v1 and L over the ok sequences.
+
+    ``empty_conditions`` (declared, without any sequence) get a row with n = 0.
+    """
     table = pd.DataFrame(rows)
-    out = []
-    for condition, group in table.groupby("condition", sort=True):
-        ok = group[group["status"] == "ok"]
-        entry: dict[str, Any] = {"condition": condition, "young_modulus_kpa": group["young_modulus_kpa"].iloc[0],
-                                 "n": len(group), "n_ok": len(ok), "n_failed": len(group) - len(ok)}
-        for col, name in [("xi_pa_s_per_m", "xi_pa_s_per_m"), ("xi_m0_pa_s_per_m", "xi_m0_pa_s_per_m"),
-                          ("v1_um_per_s", "v1_um_per_s"), ("cell_length_um", "cell_length_um")]:
-            values = pd.to_numeric(ok[col], errors="coerce").dropna() if col in ok else pd.Series(dtype=float)
-            q1, med, q3 = (values.quantile([0.25, 0.5, 0.75]).tolist() if len(values) else [np.nan] * 3)
-            entry.update({f"{name}_median": med, f"{name}_q1": q1, f"{name}_q3": q3})
-        out.append(entry)
-    return pd.DataFrame(out)
+    out = [_summary_entry(condition, group) for condition, group in table.groupby("condition")] if len(table) else []
+    out += [{"condition": c, "young_modulus_kpa": np.nan, "n": 0, "n_ok": 0, "n_failed": 0} for c in empty_conditions]
+    return pd.DataFrame(out).sort_values("condition", ignore_index=True)
+
+
+def _summary_entry(condition: str, group: pd.DataFrame) -> dict[str, Any]:
+    ok = group[group["status"] == "ok"]
+    entry: dict[str, Any] = {"condition": condition, "young_modulus_kpa": group["young_modulus_kpa"].iloc[0],
+                             "n": len(group), "n_ok": len(ok), "n_failed": len(group) - len(ok)}
+    for name in ("xi_pa_s_per_m", "xi_m0_pa_s_per_m", "v1_um_per_s", "cell_length_um"):
+        values = pd.to_numeric(ok[name], errors="coerce").dropna() if name in ok else pd.Series(dtype=float)
+        q1, med, q3 = (values.quantile([0.25, 0.5, 0.75]).tolist() if len(values) else [np.nan] * 3)
+        entry.update({f"{name}_median": med, f"{name}_q1": q1, f"{name}_q3": q3})
+    return entry
 
 
 def _versions() -> dict[str, str]:
@@ -400,7 +410,7 @@ def run_experiment(experiment: Experiment, settings: Settings, out_dir: Path, *,
     for condition in experiment.conditions:
         part = table[table["condition"] == condition].reindex(columns=REPORT_COLUMNS)
         write_csv(part, out_dir / "reports" / f"{condition}.csv")
-    write_csv(summarise(rows), out_dir / "summary.csv")
+    write_csv(summarise(rows, experiment.empty_conditions), out_dir / "summary.csv")
     write_json({
         "experiment": str(experiment.path.resolve()),
         "started": started.isoformat(timespec="seconds"),

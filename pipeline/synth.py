@@ -1127,7 +1127,7 @@ def truth_dir(out_dir: str | pathlib.Path) -> pathlib.Path:
 
 
 def write_experiment(
-    out_dir: str | pathlib.Path, *, seed: int = 0, preset: str = "default", **overrides: Any
+    out_dir: str | pathlib.Path, *, seed: int = 0, preset: str = "default", force: bool = False, **overrides: Any
 ) -> pathlib.Path:
     """Write a synthetic experiment in the input contract and its truth beside it.
 
@@ -1142,11 +1142,14 @@ def write_experiment(
     Parameters
     ----------
     out_dir : path
-        Experiment folder (created; existing files are overwritten).
+        Experiment folder (created). An existing non-empty folder (or truth
+        folder) that pipeline did not make is refused, unless ``force``.
     seed : int
         Seed of everything (plan draws and images): same seed, same files.
     preset : str
         A key of :data:`PRESETS`.
+    force : bool
+        Write into a non-empty folder that pipeline did not make.
     **overrides
         See :func:`experiment_plan`.
 
@@ -1154,8 +1157,15 @@ def write_experiment(
     -------
     pathlib.Path
         ``out_dir``.
+
+    Raises
+    ------
+    InputError
+        ``out_dir`` or its truth folder is not empty and not pipeline's.
     """
     import tifffile
+
+    from .io import check_output_dir, prepare_output_dir
 
     out_dir = pathlib.Path(out_dir)
     plan = experiment_plan(seed, preset, **overrides)
@@ -1166,9 +1176,10 @@ def write_experiment(
         "track_width_um": PRESETS[preset].track_widths_um[0]
         if "track_width_um" not in overrides else first.track_width_um,
     }
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tdir = truth_dir(out_dir)
-    tdir.mkdir(parents=True, exist_ok=True)
+    if not force:  # both checked before either is written
+        check_output_dir(out_dir)
+        check_output_dir(truth_dir(out_dir))
+    out_dir, tdir = (prepare_output_dir(f, force=True) for f in (out_dir, truth_dir(out_dir)))
     lines = [f"# Synthetic experiment (pipeline.synth, preset '{preset}', seed {seed})."]
     lines += [f"{k} = {_toml_value(v)}" for k, v in exp_keys.items()]
     truth: dict[str, Any] = {

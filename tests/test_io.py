@@ -10,7 +10,8 @@ from conftest import TOML, make_experiment
 
 from pipeline.config import Settings
 from pipeline.errors import InputError
-from pipeline.io import load_experiment, load_sequence, read_tiff, write_csv
+from pipeline.io import check_experiment, load_experiment, load_sequence, prepare_output_dir, read_tiff, write_csv
+
 
 def test_valid_experiment_is_discovered_with_its_metadata(tmp_path):
     exp = load_experiment(make_experiment(tmp_path / "exp"))
@@ -163,3 +164,70 @@ def test_a_stack_cut_anywhere_is_reported_truncated_not_short(tmp_path, compress
     path.write_bytes(data[: int(len(data) * keep)])
     with pytest.raises(InputError, match="unreadable or truncated TIFF"):
         read_tiff(path, 3)
+
+
+# --- plausibility, outputs, check ----------------------------------------------
+
+
+def test_implausible_modulus_is_flagged_not_refused(tmp_path):
+    # 5000 kPa: Pa typed as kPa is 1000x off, still within 100x of the range: a flag
+    root = make_experiment(tmp_path / "exp", toml=TOML.replace("young_modulus_kpa = 5.0", "young_modulus_kpa = 5000"))
+    (seq,) = load_experiment(root).sequences
+    assert len(seq.warnings) == 1 and "young_modulus_kpa = 5000 is outside the plausible range" in seq.warnings[0]
+
+
+def test_absurd_pixel_size_is_refused_with_its_unit(tmp_path):
+    # 160 "um" per pixel: nanometres typed as micrometres
+    root = make_experiment(tmp_path / "exp", toml=TOML.replace("pixel_size_um = 0.2", "pixel_size_um = 1600"))
+    with pytest.raises(InputError, match=r"pixel_size_um = 1600 is not plausible; the value must be in micrometres"):
+        load_experiment(root)
+
+
+def test_output_folder_inside_the_experiment_is_not_a_condition(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    out = prepare_output_dir(root / "results_fast")
+    (out / "summary.csv").write_text("x\n")
+    assert load_experiment(root).conditions == ("soft",)
+
+
+def test_a_declared_condition_without_sequences_is_listed_as_empty(tmp_path):
+    root = make_experiment(tmp_path / "exp", toml=TOML + "[conditions.stiff]\nyoung_modulus_kpa = 28.0\n")
+    (root / "stiff").mkdir()
+    exp = load_experiment(root)
+    assert exp.conditions == ("soft", "stiff") and exp.empty_conditions == ("stiff",)
+
+
+def test_a_users_non_empty_folder_is_refused_as_output(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    with pytest.raises(InputError, match=r"not empty and not made by pipeline \(holds notes.txt\)"):
+        prepare_output_dir(mine)
+    assert prepare_output_dir(prepare_output_dir(tmp_path / "new")) == tmp_path / "new"  # ours: reused
+    assert prepare_output_dir(mine, force=True) == mine and (mine / "notes.txt").read_text() == "keep me"
+
+
+def test_outputs_are_readable_as_the_umask_allows(tmp_path):
+    import os
+    old = os.umask(0o022)
+    try:
+        write_csv(pd.DataFrame({"a": [1]}), tmp_path / "t.csv")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "t.csv").stat().st_mode & 0o777 == 0o644
+
+
+def test_check_lists_every_problem_at_once(tmp_path):
+    root = make_experiment(tmp_path / "exp", toml=TOML + "[conditions.stiff]\nyoung_modulus_kpa = 28.0\n"
+                           + "[settings.piv]\nbogus = 5\n")
+    (root / "stiff" / "a").mkdir(parents=True)
+    (root / "stiff" / "a" / "sequence.toml").write_text("colour = 1\n")
+    (root / "stray").mkdir()
+    (root / "soft" / "cell1" / "beads_rest.tif").unlink()
+    exp, problems, warnings = check_experiment(root, Settings())
+    text = "\n".join(problems)
+    assert len(problems) == 4, text
+    for part in ("stray not declared", "sequence.toml: unknown key(s) colour", "beads_rest.tif: file not found",
+                 "unknown setting 'bogus'"):
+        assert part in text
+    assert warnings == []

@@ -178,3 +178,24 @@ def test_max_frames_limits_every_stage_to_the_first_frames(tiny, tmp_path):
     table = reports(out)
     assert (table["n_frames"] == 3).all()
     assert pd.read_csv(out / "sequences" / "5kPa" / "seq01" / "flow.csv")["frame"].max() == 1
+
+
+def test_implausible_values_reach_the_report_row_as_warnings(tmp_path):
+    from conftest import TOML, make_experiment
+
+    from pipeline.config import Settings
+    from pipeline.io import load_experiment
+    from pipeline.run import process_sequence
+
+    root = make_experiment(tmp_path / "exp", toml=TOML.replace("young_modulus_kpa = 5.0", "young_modulus_kpa = 5000"))
+    (info,) = load_experiment(root).sequences
+    row = process_sequence(info, Settings(), tmp_path / "out")  # noise images: fails, but still flagged
+    assert "young_modulus_kpa = 5000 is outside the plausible range" in row["warnings"]
+
+
+def test_an_empty_condition_stays_in_the_summary():
+    from pipeline.run import summarise
+
+    rows = [{"condition": "soft", "sequence": "a", "status": "ok", "young_modulus_kpa": 5.0, "xi_pa_s_per_m": 1e9}]
+    table = summarise(rows, empty_conditions=("stiff",))
+    assert table["condition"].tolist() == ["soft", "stiff"] and table["n"].tolist() == [1, 0]
