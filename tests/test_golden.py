@@ -149,8 +149,10 @@ def _table_differences(name: str, got: list[dict], want: list[dict]) -> list[str
         return [f"{name}: {len(got)} rows, golden {len(want)}"]
     out = []
     for i, (g, w) in enumerate(zip(got, want)):
-        if set(g) != set(w):
-            out.append(f"{name} row {i}: columns {sorted(set(g) ^ set(w))} added or removed")
+        # a new column adds information and leaves the pinned ones as they were;
+        # a pinned column that disappears is a change of the report
+        if set(w) - set(g):
+            out.append(f"{name} row {i}: columns {sorted(set(w) - set(g))} removed")
         for col in sorted(set(g) & set(w)):
             if not _same(g[col], w[col]):
                 out.append(f"{name} row {i} ({g.get('sequence', g.get('condition'))}) {col}: {g[col]!r}, "
@@ -218,14 +220,15 @@ def test_golden_runs_are_nontrivial():
         assert all(r["n_beads"] >= 10 and r["xi_pa_s_per_m"] > 0 for r in rows), case
 
 
-def test_the_comparison_catches_a_real_change_and_tolerates_rounding():
+def test_the_comparison_catches_a_real_change_and_tolerates_rounding_and_new_columns():
     row = {"sequence": "seq01", "status": "ok", "n_beads": 98, "xi_pa_s_per_m": 1.059e10, "cell_speed_um_per_s": 0.0}
     assert not _table_differences("t", [row], [{**row, "xi_pa_s_per_m": 1.059e10 * (1 + 1e-14)}])
     assert not _table_differences("t", [row], [{**row, "cell_speed_um_per_s": 1e-17}])
     assert _table_differences("t", [row], [{**row, "xi_pa_s_per_m": 1.059e10 * (1 + 1e-6)}])
     assert _table_differences("t", [row], [{**row, "n_beads": 97}])
     assert _table_differences("t", [row], [{**row, "status": "failed: no cell"}])
-    assert _table_differences("t", [row], [{k: v for k, v in row.items() if k != "status"}])
+    assert _table_differences("t", [{k: v for k, v in row.items() if k != "status"}], [row])  # column removed
+    assert not _table_differences("t", [{**row, "warnings": ""}], [row])  # a new column leaves the pinned ones
 
 
 if __name__ == "__main__":
