@@ -167,11 +167,11 @@ class Discretisation:
         y, wy = gauss_jacobi(m_out, th, -th)
         x, wx = -y[::-1], wy[::-1]
         onep_x, onem_x = 1 + x, 1 - x
-        edge_rules = {e: gauss_jacobi(10, 0.0, e) for e in (-th, th)}
+        rules: dict = {}
         inner = np.empty((m_out, self.n))
         for i0 in range(0, m_out, 16):
             sl = slice(i0, min(i0 + 16, m_out))
-            s, ws, onep = _inner_rules(onep_x[sl], onem_x[sl], self.eps, th, edge_rules)
+            s, ws, onep = _inner_rules(onep_x[sl], onem_x[sl], self.eps, th, self.n, rules)
             # ws includes the trial weight w(t); s = x_i - t from the rule itself
             vals = ws * r1_kernel(s, self.eps)
             P = jacobi_table(self.n, th, -th, (onep - 1).ravel()).reshape(self.n, *s.shape)
@@ -210,43 +210,62 @@ def discretisation(epsilon: float, alpha: float, n_modes: int) -> Discretisation
     return Discretisation(epsilon, alpha, n_modes)
 
 
-def _inner_rules(a: np.ndarray, b: np.ndarray, eps: float, th: float, edge_rules: dict) -> tuple[np.ndarray, ...]:
+def _inner_rules(a: np.ndarray, b: np.ndarray, eps: float, th: float, n_modes: int,
+                 cache: dict) -> tuple[np.ndarray, ...]:
     """Rules for int_-1^1 R1(x - t) w(t) g(t) dt at the points x = a - 1 = 1 - b (one row each).
 
-    Returns offsets s = x - t, weights times w(t), and the exact 1 + t, each
-    of shape (rows, nodes). Each side of x is cut at h/2 * 2^k,
+    ``g`` is a polynomial of degree < ``n_modes``. Returns offsets s = x - t,
+    weights times w(t), and the exact 1 + t, each of shape (rows, nodes).
+    Each side of x: a window of width W = min(16 eps, 0.1) cut at h/2 * 2^k,
     h = min(eps, 1 + x, 1 - x) (the near-singularity of R1 at distance eps,
-    the weight's at the nearer edge), up to half its length (panels beyond
-    it have zero width), then graded toward the edge by factors 0.3; the edge
-    panel carries (distance)^(-+theta) exactly (Gauss-Jacobi).
+    the weight's at the nearer edge); beyond the window one Gauss-Jacobi rule
+    carrying the weight's end singularity (R1 is analytic there within W of
+    the interval). A side shorter than 2W is graded toward its edge instead,
+    its edge panel carrying the singularity exactly.
     """
+    W = min(16 * eps, 0.1)
     g, gw = leggauss(10)
-    gf, gfw = leggauss(16)     # panels graded toward an edge: the weight's d^-+theta needs more points
+    gf, gfw = leggauss(16)
+    if "far" not in cache:
+        m_far = int(n_modes // 2 + math.ceil(18.5 / math.log1p(math.sqrt(W / 2)))) + 4
+        cache["far"] = {e: gauss_jacobi(m_far, 0.0, e) for e in (-th, th)}
+        cache["edge"] = {e: gauss_jacobi(10, 0.0, e) for e in (-th, th)}
     h = np.minimum(np.minimum(a, b), eps)[:, None]
-    k_near = int(math.ceil(math.log2(4.0 / max(float(h.min()), 1e-300)))) + 1
+    k_near = int(math.ceil(math.log2(2 * W / max(float(h.min()), 1e-300)))) + 1
     out_s, out_w, out_p = [], [], []
     for length, sign, expo in ((a[:, None], 1.0, -th), (b[:, None], -1.0, th)):
-        near = np.minimum(h / 2 * 2.0 ** np.arange(k_near), length / 2)
-        br = np.concatenate((np.zeros_like(length), near, length / 2), axis=1)
+        short = length <= 2 * W           # else the edge singularity would sit next to the window
+        win = np.where(short, length / 2, W)
+        near = np.minimum(h / 2 * 2.0 ** np.arange(k_near), win)
+        br = np.concatenate((np.zeros_like(length), near, win), axis=1)
         lo, hi = br[:, :-1, None], br[:, 1:, None]
         half = (hi - lo) / 2
         s_near = (lo + half * (g + 1)).reshape(len(a), -1)
         w_near = (half * gw).reshape(len(a), -1)
+        # short side: graded toward the edge from length/2, then the exact edge panel
         fb = np.concatenate((length / 2, length - length / 2 * 0.3 ** np.arange(1, 12)), axis=1)
         flo, fhi = fb[:, :-1, None], fb[:, 1:, None]
         fhalf = (fhi - flo) / 2
-        s_far = (flo + fhalf * (gf + 1)).reshape(len(a), -1)
-        w_far = (fhalf * gfw).reshape(len(a), -1)
-        e = length / 2 * 0.3**11                               # edge panel width
-        tj, wj = edge_rules[expo]                              # weight (1 + tau)^expo, tau -> distance to the edge
+        s_gr = (flo + fhalf * (gf + 1)).reshape(len(a), -1)
+        w_gr = (fhalf * gfw).reshape(len(a), -1) * short
+        e = length / 2 * 0.3**11
+        tj, wj = cache["edge"][expo]
         d_edge = e * (1 + tj) / 2
-        s = np.concatenate((s_near, s_far), axis=1)
-        d = np.concatenate((length - s, d_edge), axis=1)       # distance from the edge
-        s = np.concatenate((s, length - d_edge), axis=1)
-        ws = np.concatenate((w_near, w_far), axis=1)
+        w_edge = wj * (e / 2) ** (1 + expo) * short
+        # long side: Gauss-Jacobi on [W, length] (distance d = length - s from the edge)
+        tf, wf = cache["far"][expo]
+        span = np.where(short, 0.0, length - W)
+        d_far = span * (1 + tf) / 2
+        w_far = wf * (span / 2) ** (1 + expo)
+        s = np.concatenate((s_near, s_gr), axis=1)
+        d = np.concatenate((length - s, d_edge, d_far), axis=1)       # distance from the edge
+        s = np.concatenate((s, length - d_edge, length - d_far), axis=1)
+        ws = np.concatenate((w_near, w_gr), axis=1)
         nn = ws.shape[1]
         # w(t) = (1-t)^th (1+t)^-th: the edge factor is d^expo, the other factor is smooth here
-        wfun = np.concatenate((ws * d[:, :nn] ** expo, wj * (e / 2) ** (1 + expo)), axis=1) * (2 - d) ** (-expo)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dpow = np.where(ws > 0, d[:, :nn] ** expo, 0.0)
+        wfun = np.concatenate((ws * dpow, w_edge, w_far), axis=1) * (2 - d) ** (-expo)
         out_s.append(sign * s)
         out_w.append(wfun)
         out_p.append(d if sign > 0 else 2 - d)   # left side: 1 + t = d; right side: 1 - t = d
