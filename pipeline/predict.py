@@ -1,3 +1,251 @@
-"""Compatibility module: ``pipeline predict`` lives in :mod:`pipeline.crawling.predict`."""
+"""``pipeline predict``: crawling speed and profiles of a motile cell.
 
-from .crawling.predict import add_arguments, main  # noqa: F401
+Either the non-dimensional parameters (``--epsilon --alpha --gamma --delta-v
+--vm``; defaults: the paper's figures, 0.2, 0.1, 0.02, 1, 1.5) or dimensional
+ones (``--eta-kpa-s`` ... ``--track-width-um``, or ``--dimensional`` for the
+paper's Table 1 as it stands) are given. Prints V (and, with ``--json``, a JSON
+object), writes the profiles with ``--out``, scans a parameter with
+``--scan name=start:stop:num`` (CSV + PNG), searches spontaneous motile
+branches with ``--branch``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import logging
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, PipelineError
+
+from . import crawling as cr
+
+logger = logging.getLogger(__name__)
+
+_DIM_OPTIONS = {
+    "eta_kpa_s": "cytoskeleton viscosity eta (kPa s)",
+    "contractility_kpa": "contractility chi c0 (kPa)",
+    "xi_kpa_s_per_um": "friction coefficient xi (kPa s/um)",
+    "height_um": "lamellipod height h (um)",
+    "length_um": "cell length L (um)",
+    "v_plus_um_per_s": "polymerisation velocity v+ at the front (um/s)",
+    "v_minus_um_per_s": "depolymerisation velocity v- at the back (um/s)",
+    "young_modulus_kpa": "substrate Young modulus E_s (kPa)",
+    "track_width_um": "track width delta (um)",
+}
+
+
+def _gamma(text: str) -> float:
+    if text.strip().lower() in ("inf", "infinity"):
+        return math.inf
+    return float(text)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``pipeline predict``."""
+    nd = parser.add_argument_group("non-dimensional parameters (default: the paper's figures)")
+    nd.add_argument("--epsilon", type=float, default=None, help="track aspect ratio 2 delta/L (0.2)")
+    nd.add_argument("--alpha", type=float, default=None, help="hydrodynamic length / L (0.1)")
+    nd.add_argument("--gamma", type=_gamma, default=None, help="substrate softness; 'inf' for the limit (0.02)")
+    nd.add_argument("--delta-v", type=float, default=None, help="turnover asymmetry dV (1)")
+    nd.add_argument("--vm", type=float, default=None, help="mean turnover Vm (1.5)")
+    dim = parser.add_argument_group("dimensional parameters (default: the paper's Table 1)")
+    dim.add_argument("--dimensional", action="store_true",
+                     help="use dimensional parameters (implied by any of the options below)")
+    defaults = cr.DimensionalParameters()
+    for name, help_ in _DIM_OPTIONS.items():
+        dim.add_argument("--" + name.replace("_", "-"), type=float, default=None,
+                         help=f"{help_} [{getattr(defaults, name):g}]")
+    parser.add_argument("--kernel", choices=("elastic", "exponential"), default="elastic",
+                        help="substrate kernel: elastic thin track (paper) or exponential (appendix A)")
+    parser.add_argument("--modes", type=int, default=None, help="number of Jacobi modes (automatic)")
+    parser.add_argument("--json", action="store_true", help="print a JSON object (V, I, W, parameters)")
+    parser.add_argument("--scan", metavar="NAME=START:STOP:NUM",
+                        help="scan a parameter (gamma, alpha, epsilon, delta_v, vm); log spacing when "
+                             "START, STOP > 0, append ':lin' for linear; writes scan_NAME.csv/png to --out")
+    parser.add_argument("--branch", action="store_true",
+                        help="with Vm = 0: search motile waves bifurcating from V = 0 over gamma "
+                             "(range from --scan gamma=..., default 1e-2:1e2:41)")
+    parser.add_argument("--out", type=Path, default=None, help="folder for profiles, scans and plots")
+
+
+def _parameters(args: argparse.Namespace) -> tuple[cr.CrawlingParameters, cr.DimensionalParameters | None]:
+    dim_given = {k: getattr(args, k) for k in _DIM_OPTIONS if getattr(args, k, None) is not None}
+    nd_given = {k: getattr(args, k) for k in ("epsilon", "alpha", "gamma", "delta_v", "vm")
+                if getattr(args, k, None) is not None}
+    if dim_given or args.dimensional:
+        if nd_given:
+            raise InputError("give either non-dimensional (--epsilon ...) or dimensional (--eta-kpa-s ...) "
+                             f"parameters, not both (got {sorted(nd_given)} and dimensional ones)")
+        dim = cr.DimensionalParameters(**dim_given)
+        return dim.to_dimensionless(), dim
+    base = cr.CrawlingParameters()
+    return dataclasses.replace(base, **nd_given), None
+
+
+def _parse_scan(text: str) -> tuple[str, np.ndarray]:
+    try:
+        name, rng = text.split("=", 1)
+        parts = rng.split(":")
+        start, stop, num = float(parts[0]), float(parts[1]), int(parts[2])
+        mode = parts[3] if len(parts) > 3 else ("log" if start > 0 and stop > 0 else "lin")
+    except (ValueError, IndexError) as exc:
+        raise InputError(f"--scan must read NAME=START:STOP:NUM[:log|lin], got {text!r}") from exc
+    name = name.strip().replace("-", "_")
+    if name not in ("gamma", "alpha", "epsilon", "delta_v", "vm"):
+        raise InputError(f"--scan: unknown parameter {name!r} (gamma, alpha, epsilon, delta_v, vm)")
+    if num < 2:
+        raise InputError(f"--scan needs at least 2 points, got {num}")
+    if mode == "log":
+        if start <= 0 or stop <= 0:
+            raise InputError("--scan with log spacing needs positive START and STOP")
+        return name, np.logspace(math.log10(start), math.log10(stop), num)
+    if mode != "lin":
+        raise InputError(f"--scan spacing must be 'log' or 'lin', got {mode!r}")
+    return name, np.linspace(start, stop, num)
+
+
+def _solve(p: cr.CrawlingParameters, args: argparse.Namespace) -> cr.TravelingWave:
+    if args.kernel == "exponential":
+        return cr.solve_exponential_kernel(p)
+    return cr.solve_traveling_wave(p, n_modes=args.modes)
+
+
+def _write_profiles(w: cr.TravelingWave, out: Path, dim: cr.DimensionalParameters | None) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "profiles.csv"
+    x_all = np.concatenate((w.x_out[w.x_out < -1], w.x, w.x_out[w.x_out > 1]))
+    f_all = np.concatenate((np.zeros(np.sum(w.x_out < -1)), w.f, np.zeros(np.sum(w.x_out > 1))))
+    u_all = np.concatenate((w.u_out[w.x_out < -1], w.u, w.u_out[w.x_out > 1]))
+    nan = np.full(np.sum(w.x_out < -1), np.nan)
+    v_all = np.concatenate((nan, w.v, np.full(np.sum(w.x_out > 1), np.nan)))
+    header = ["x", "traction_f", "displacement_u", "actin_flow_v"]
+    cols = [x_all, f_all, u_all, v_all]
+    if dim is not None:
+        header += ["x_um", "traction_kpa", "displacement_um", "actin_flow_um_per_s"]
+        cols += [x_all * dim.length_scale_um, f_all * dim.traction_scale_kpa,
+                 u_all * dim.length_scale_um, v_all * dim.velocity_scale_um_per_s]
+    with open(path, "w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(header)
+        for row in zip(*cols):
+            wr.writerow([f"{v:.12g}" for v in row])
+    png = out / "profiles.png"
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
+    ax[0].plot(w.x, w.f)
+    ax[0].set(xlabel="x", ylabel="traction f", title=f"V = {w.V:.6g}")
+    ax[1].plot(x_all, u_all)
+    ax[1].axvline(-1, ls="--", c="k", lw=0.5)
+    ax[1].axvline(1, ls="--", c="k", lw=0.5)
+    ax[1].set(xlabel="x", ylabel="displacement u")
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    return [path, png]
+
+
+def _scan(p: cr.CrawlingParameters, name: str, values: np.ndarray, args: argparse.Namespace,
+          out: Path) -> tuple[list[Path], cr.VelocityCurve]:
+    if args.kernel == "exponential":
+        curve = cr.exponential_velocity_curve(p, name, values)
+    else:
+        curve = cr.velocity_curve(p, name, values, n_modes=args.modes, work=True)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"scan_{name}.csv"
+    with open(path, "w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow([name, "V", "V_minus_Vm", "I", "W"])
+        for row in zip(curve.values, curve.V, curve.V - (p.vm if name != "vm" else curve.values), curve.I, curve.W):
+            wr.writerow([f"{v:.15g}" for v in row])
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(curve.values, curve.V)
+    if values.min() > 0 and values.max() / values.min() > 20:
+        ax.set_xscale("log")
+    ax.set(xlabel=name, ylabel="V", title=f"{args.kernel} kernel")
+    fig.tight_layout()
+    png = out / f"scan_{name}.png"
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    return [path, png], curve
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``pipeline predict``; returns the exit code."""
+    try:
+        p, dim = _parameters(args)
+        if args.kernel == "exponential" and math.isinf(p.gamma):
+            raise InputError("--gamma inf is only available with the elastic kernel")
+        out = args.out
+        if args.branch:
+            name, values = ("gamma", np.logspace(-2, 2, 41))
+            if args.scan:
+                name, values = _parse_scan(args.scan)
+                if name != "gamma":
+                    raise InputError("--branch scans gamma: use --scan gamma=START:STOP:NUM")
+            if p.vm != 0:
+                logger.info("--branch: Vm set to 0 (symmetric turnover) for the search")
+            res = cr.find_motile_branches(p, values, n_modes=args.modes)
+            payload = {"params": dataclasses.asdict(res.params), "bifurcations_gamma": list(res.bifurcations),
+                       "gamma": res.gamma.tolist(), "V": [r.tolist() for r in res.roots]}
+            if args.json:
+                print(json.dumps(payload))
+            else:
+                found = [(g, r) for g, r in zip(res.gamma, res.roots) if r.size]
+                print(f"static wave V = 0 loses uniqueness at gamma = "
+                      f"{', '.join(f'{g:.6g}' for g in res.bifurcations) or 'none in range'}")
+                for g, r in found:
+                    print(f"gamma = {g:.6g}: motile V = +-" + ", ".join(f"{v:.6g}" for v in r))
+                if not found:
+                    print("no motile wave with V != 0 found in the range")
+            if out is not None:
+                out.mkdir(parents=True, exist_ok=True)
+                (out / "branches.json").write_text(json.dumps(payload, indent=1))
+            return 0
+        if args.scan:
+            name, values = _parse_scan(args.scan)
+            files, curve = _scan(p, name, values, args, out if out is not None else Path("."))
+            if args.json:
+                print(json.dumps({"name": name, "values": curve.values.tolist(), "V": curve.V.tolist(),
+                                  "I": curve.I.tolist(), "W": curve.W.tolist(),
+                                  "files": [str(f) for f in files]}))
+            else:
+                print(f"scanned {name} over {len(values)} points: V in [{curve.V.min():.6g}, {curve.V.max():.6g}]")
+                for f in files:
+                    print(f"wrote {f}")
+            return 0
+        w = _solve(p, args)
+        result = w.to_dict()
+        if math.isinf(p.gamma):
+            result["gamma"] = "inf"
+            result["note"] = "gamma = inf: f and W are gamma*f and gamma*W"
+        if dim is not None:
+            result.update(V_um_per_s=w.V * dim.velocity_scale_um_per_s,
+                          dimensional=dataclasses.asdict(dim))
+        files = _write_profiles(w, out, dim) if out is not None else []
+        if args.json:
+            result["files"] = [str(f) for f in files]
+            print(json.dumps(result))
+        else:
+            print(f"V = {w.V:.12g}   (V - Vm = {w.V - p.vm:.6g})")
+            if dim is not None:
+                print(f"V = {w.V * dim.velocity_scale_um_per_s:.6g} um/s")
+            print(f"I = int|f| = {w.I:.8g}   W = int f u = {w.W:.8g}   trailing-edge exponent {w.theta:.6g}")
+            print("parameters: " + ", ".join(f"{k}={v:g}" for k, v in dataclasses.asdict(p).items()))
+            for f in files:
+                print(f"wrote {f}")
+        return 0
+    except (PipelineError, ValueError, cr.NoTravelingWave) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
