@@ -149,7 +149,7 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float) -> 
         across the track from the cell axis, um) and ``u_um`` (axial
         displacement from rest, um).
     """
-    from . import projection
+    from .stages import projection
 
     pos = beads[["x_px", "y_px"]].to_numpy()
     col, row = np.rint(pos[:, 0]).astype(int), np.rint(pos[:, 1]).astype(int)
@@ -192,10 +192,10 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     AnalysisError
         When a stage cannot analyse the data (no cell, too few beads, ...).
     """
-    from . import beads as beads_mod
-    from . import mask as mask_mod
-    from . import piv as piv_mod
-    from . import projection, registration
+    from .stages import beads as beads_mod
+    from .stages import mask as mask_mod
+    from .stages import piv as piv_mod
+    from .stages import projection, registration
     from .model import friction
 
     timer = timer or Timer()
@@ -279,7 +279,7 @@ def sequence_dir(out_dir: Path, info: SequenceInfo) -> Path:
 
 def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path) -> None:
     """Tables and QC figures of one analysed sequence, written atomically into ``out``."""
-    from . import figures
+    from .report import figures
 
     write_csv(analysis.profile, out / "profile.csv")
     write_csv(analysis.beads, out / "beads.csv")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.beads import render_spots
+from pipeline.stages.beads import render_spots
 
 OFFSET_ADU = 100.0
 

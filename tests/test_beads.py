@@ -14,7 +14,7 @@ from scipy import integrate
 from scipy.spatial import cKDTree
 
 from _bead_scenes import make_scene, score_displacements
-from pipeline.beads import (
+from pipeline.stages.beads import (
     bead_displacements,
     estimate_noise,
     estimate_psf_sigma,
@@ -24,7 +24,7 @@ from pipeline.beads import (
 )
 from pipeline.config import BeadSettings, RegistrationSettings
 from pipeline.errors import AnalysisError
-from pipeline.registration import estimate_drift
+from pipeline.stages.registration import estimate_drift
 
 PX_UM = 0.2
 REG = RegistrationSettings(cell_margin_um=3.0)
@@ -266,7 +266,7 @@ def test_no_bead_followed_raises_a_clear_error():
 
 
 def test_beads_located_for_the_registration_are_reused_only_with_the_same_settings(monkeypatch):
-    import pipeline.beads as beads_mod
+    import pipeline.stages.beads as beads_mod
 
     scene = make_scene(shape=(128, 128), n_frames=2, half_axes=(30.0, 10.0), seed=24)
     drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG)

@@ -6,7 +6,7 @@ from scipy.special import erfc
 
 from pipeline.config import MaskSettings
 from pipeline.errors import AnalysisError
-from pipeline.mask import axial_coordinate, segment_cell, segment_stack
+from pipeline.stages.mask import axial_coordinate, segment_cell, segment_stack
 
 PIXEL_UM = 0.2
 

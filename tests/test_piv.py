@@ -9,8 +9,8 @@ from scipy.special import erfc
 
 from pipeline.config import PIVSettings
 from pipeline.errors import AnalysisError, InputError
-from pipeline.piv import actin_flow, choose_windows, normalized_median_outliers, piv_pair
-from pipeline.projection import flow_slope
+from pipeline.stages.piv import actin_flow, choose_windows, normalized_median_outliers, piv_pair
+from pipeline.stages.projection import flow_slope
 
 PIXEL_UM = 0.2
 DT_S = 5.0
@@ -188,8 +188,8 @@ def test_end_to_end_on_a_pipeline_synth_sequence_recovers_v1_and_L():
     # The project's generator: diffuse actin + fading, turning-over speckles,
     # vignetting, camera noise, a blank image; registered (no drift).
     from pipeline import synth
-    from pipeline.mask import segment_stack
-    from pipeline.projection import project_on_axis
+    from pipeline.stages.mask import segment_stack
+    from pipeline.stages.projection import project_on_axis
 
     p = synth.SceneParams(n_frames=5, drift_step_px=0.0, shape_yx=(200, 360), pixel_size_um=0.2,
                           cell_length_um=50.0, angle_deg=12.0)

@@ -6,8 +6,8 @@ import pytest
 from matplotlib import cbook
 
 from pipeline.errors import AnalysisError
-from pipeline.mask import CellMask
-from pipeline.projection import PROFILE_COLUMNS, bin_profile, bxp_stats, flow_slope, project_on_axis, project_table
+from pipeline.stages.mask import CellMask
+from pipeline.stages.projection import PROFILE_COLUMNS, bin_profile, bxp_stats, flow_slope, project_on_axis, project_table
 
 
 def make_cell(centre=(100.0, 60.0), angle_deg=30.0, length=120.0, sign=1.0):

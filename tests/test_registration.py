@@ -11,7 +11,7 @@ import pytest
 from _bead_scenes import make_scene
 from pipeline.config import RegistrationSettings
 from pipeline.errors import AnalysisError
-from pipeline.registration import estimate_drift, far_field_mask, shift_image, symmetric_far_field
+from pipeline.stages.registration import estimate_drift, far_field_mask, shift_image, symmetric_far_field
 
 PX_UM = 0.2
 SETTINGS = RegistrationSettings(cell_margin_um=3.0)

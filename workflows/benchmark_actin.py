@@ -33,9 +33,9 @@ from scipy.special import erfc
 
 from pipeline import synth
 from pipeline.config import PIVSettings
-from pipeline.mask import segment_stack
-from pipeline.piv import piv_pair
-from pipeline.projection import flow_slope
+from pipeline.stages.mask import segment_stack
+from pipeline.stages.piv import piv_pair
+from pipeline.stages.projection import flow_slope
 
 SETTINGS = {
     "single pass 32 (baseline)": PIVSettings(windows=(32,)),

@@ -37,9 +37,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from _bead_scenes import make_scene, score_displacements  # noqa: E402
 
-from pipeline.beads import bead_displacements, localization_crlb, locate_beads  # noqa: E402
+from pipeline.stages.beads import bead_displacements, localization_crlb, locate_beads  # noqa: E402
 from pipeline.config import BeadSettings, RegistrationSettings  # noqa: E402
-from pipeline.registration import estimate_drift  # noqa: E402
+from pipeline.stages.registration import estimate_drift  # noqa: E402
 
 PX_UM = 0.2
 # Columns of the bead table: locate_s / link_s time per image; loc_vs_crb RMS

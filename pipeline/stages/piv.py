@@ -33,8 +33,8 @@ import numpy as np
 import pandas as pd
 from scipy import ndimage as ndi
 
-from .config import PIVSettings
-from .errors import AnalysisError, InputError
+from ..config import PIVSettings
+from ..errors import AnalysisError, InputError
 
 log = logging.getLogger(__name__)
 

@@ -18,9 +18,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .io import save_figure  # noqa: E402
-from .projection import bxp_stats  # noqa: E402
-from .registration import shift_image  # noqa: E402
+from ..io import save_figure  # noqa: E402
+from ..stages.projection import bxp_stats  # noqa: E402
+from ..stages.registration import shift_image  # noqa: E402
 
 
 def _boxplots(ax, bins: pd.DataFrame, color: str) -> None:

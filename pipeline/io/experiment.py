@@ -29,8 +29,8 @@ from typing import Any, Iterator, Mapping
 import numpy as np
 import tifffile
 
-from .config import Acquisition, Settings, apply_overrides
-from .errors import InputError
+from ..config import Acquisition, Settings, apply_overrides
+from ..errors import InputError
 
 EXPERIMENT_FILE = "experiment.toml"
 SEQUENCE_FILE = "sequence.toml"

@@ -33,8 +33,8 @@ import pandas as pd
 from scipy import ndimage, special
 from scipy.spatial import cKDTree
 
-from .config import BeadSettings
-from .errors import AnalysisError
+from ..config import BeadSettings
+from ..errors import AnalysisError
 
 if TYPE_CHECKING:  # pragma: no cover
     from .registration import Drift

@@ -22,8 +22,8 @@ import numpy as np
 from scipy import ndimage as ndi
 from skimage import filters, measure
 
-from .config import MaskSettings
-from .errors import AnalysisError, InputError
+from ..config import MaskSettings
+from ..errors import AnalysisError, InputError
 
 log = logging.getLogger(__name__)
 

@@ -39,8 +39,8 @@ from scipy.spatial import cKDTree
 from skimage.registration import phase_cross_correlation
 
 from .beads import locate_beads
-from .config import BeadSettings, RegistrationSettings
-from .errors import AnalysisError, InputError
+from ..config import BeadSettings, RegistrationSettings
+from ..errors import AnalysisError, InputError
 
 logger = logging.getLogger(__name__)
 

@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from .errors import AnalysisError
+from ..errors import AnalysisError
 from .mask import CellMask, axial_coordinate
 
 #: Columns of :func:`bin_profile`'s table.
