@@ -8,8 +8,13 @@ projection); files in :mod:`pipeline.io`; the run of a whole experiment in
 :mod:`pipeline.synth`; the command line in :mod:`pipeline.cli`.
 """
 
+from importlib import metadata
+
 from . import _moved
 
-__version__ = "0.1.0"
+try:
+    __version__ = metadata.version("pipeline")  # single source: pyproject.toml
+except metadata.PackageNotFoundError:  # a checkout that is not installed
+    __version__ = "0+unknown"
 
 _moved.install()  # old module paths (pipeline.beads, ...) for one release

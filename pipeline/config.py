@@ -10,10 +10,109 @@ them in turn.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import types
+import typing
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, ClassVar, Literal, Mapping, Union
 
 from .errors import InputError
+
+
+class _Section:
+    """Base of the stage settings: every field is checked against its annotation when built.
+
+    A ``Literal[...]`` field must be one of its values; ``int``, ``float``,
+    ``bool`` and ``str`` fields must have that type (an integer is accepted
+    for a float, an integral float for an integer); a ``tuple[X, ...]`` field
+    takes a list or tuple of X (stored as a tuple, so settings stay hashable);
+    ``X | None`` also takes None, or the string "none" (TOML has no null).
+    Other annotations are not checked. A subclass's own ``__post_init__``
+    (range checks) must call ``super().__post_init__()`` first.
+
+    Raises
+    ------
+    InputError
+        Naming ``<section>.<field>``, what it must be (the allowed values of an
+        enumeration) and the value given.
+    """
+
+    #: Name of the section in Settings, TOML and ``--set`` (for messages).
+    section: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        hints = _field_types(type(self))
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            checked = _coerce(value, hints[f.name])
+            if checked is _INVALID:
+                raise InputError(f"{self.section or type(self).__name__}.{f.name} must be "
+                                 f"{_describe(hints[f.name])}; got {value!r}")
+            if checked is not value:
+                object.__setattr__(self, f.name, checked)
+
+
+_INVALID = object()
+
+
+@functools.cache
+def _field_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _coerce(value: Any, tp: Any) -> Any:
+    """``value`` as an instance of annotation ``tp``, or ``_INVALID``."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is Literal:
+        # a bool is not the integer 1 here: Literal[1, 2] refuses True
+        ok = any(value == a and type(value) is type(a) for a in args)
+        return value if ok else _INVALID
+    if origin in (Union, types.UnionType):
+        if type(None) in args and (value is None or (isinstance(value, str) and value.lower() == "none"
+                                                     and str not in args)):
+            return None
+        for arg in (a for a in args if a is not type(None)):
+            out = _coerce(value, arg)
+            if out is not _INVALID:
+                return out
+        return _INVALID
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            return _INVALID
+        items = args[:1] * len(value) if len(args) == 2 and args[1] is Ellipsis else args
+        if len(items) != len(value):
+            return _INVALID
+        out = tuple(_coerce(v, a) for v, a in zip(value, items))
+        return _INVALID if any(o is _INVALID for o in out) else (value if out == value and
+                                                                  isinstance(value, tuple) else out)
+    if tp is bool:
+        return value if isinstance(value, bool) else _INVALID
+    if tp is int:
+        if isinstance(value, bool):
+            return _INVALID
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        return value if isinstance(value, int) else _INVALID
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return _INVALID
+        return value if isinstance(value, float) else float(value)
+    if tp is str:
+        return value if isinstance(value, str) else _INVALID
+    return value  # an annotation this check does not know: not checked
+
+
+def _describe(tp: Any) -> str:
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in args)
+    if origin in (Union, types.UnionType):
+        return " or ".join(_describe(a) for a in args)
+    if origin is tuple:
+        return (f"a list of {_describe(args[0]).removeprefix('an ').removeprefix('a ')}s"
+                if len(args) == 2 and args[1] is Ellipsis else f"a list of {len(args)} values")
+    return {bool: "true or false", int: "an integer", float: "a number", str: "a string",
+            type(None): "none"}.get(tp, getattr(tp, "__name__", str(tp)))
 
 
 @dataclass(frozen=True)
@@ -39,13 +138,15 @@ class Acquisition:
 
 
 @dataclass(frozen=True)
-class RegistrationSettings:
-    """Drift registration of the stacks (see :mod:`pipeline.registration`)."""
+class RegistrationSettings(_Section):
+    """Drift registration of the stacks (see :mod:`pipeline.stages.registration`)."""
+
+    section: ClassVar[str] = "registration"
 
     #: "far-field" registers on the beads away from the cell; "whole-frame"
     #: correlates whole frames (biased by the displacement under the cell; kept
     #: as the baseline the benchmark compares against).
-    method: str = "far-field"
+    method: Literal["far-field", "whole-frame"] = "far-field"
     #: Sub-pixel up-sampling of the phase correlation peak.
     upsample_factor: int = 50
     #: Margin around the cell mask excluded from the far field (um); reduced
@@ -72,8 +173,10 @@ class RegistrationSettings:
 
 
 @dataclass(frozen=True)
-class BeadSettings:
-    """Bead localisation and linking (see :mod:`pipeline.beads`)."""
+class BeadSettings(_Section):
+    """Bead localisation and linking (see :mod:`pipeline.stages.beads`)."""
+
+    section: ClassVar[str] = "beads"
 
     #: trackpy feature diameter (px, odd); None: about 6x the PSF sigma.
     diameter_px: int | None = None
@@ -87,7 +190,7 @@ class BeadSettings:
     #: Sub-pixel refinement: "centroid" (trackpy's iterated centroid) or
     #: "gaussian" (least-squares pixel-integrated Gaussians with neighbour
     #: deblending: at the Cramer-Rao bound, ~2x slower).
-    refine: str = "gaussian"
+    refine: Literal["centroid", "gaussian"] = "gaussian"
     #: Iterative centroid refinement steps of trackpy (more: slower, finer).
     max_iterations: int = 10
     #: Gauss-Newton iterations of the Gaussian refinement.
@@ -114,7 +217,7 @@ class BeadSettings:
     n_neighbours: int = 12
     #: Degree of that local fit: 1 (plane) or 2 (quadratic: follows the
     #: curvature at the tips and across the track edges on soft gels).
-    field_order: int = 2
+    field_order: Literal[1, 2] = 2
     #: Link / refit passes of the iterative linking to the rest image.
     link_iterations: int = 6
     #: Reject displacements further than this many robust SDs from the
@@ -126,7 +229,7 @@ class BeadSettings:
     #: the residuals of the bead's neighbours (follows the steep parts of the
     #: field), the threshold capped at 2 PSF sigma (a jump to another bead);
     #: "global": the frame's robust SD only.
-    outlier_rule: str = "local"
+    outlier_rule: Literal["local", "global"] = "local"
     #: Above this robust SD of the residuals (px) the links of a frame are
     #: deemed random and the analysis stops.
     max_residual_sd_px: float = 0.7
@@ -135,13 +238,15 @@ class BeadSettings:
 
 
 @dataclass(frozen=True)
-class MaskSettings:
-    """Cell segmentation on the actin channel (see :mod:`pipeline.mask`)."""
+class MaskSettings(_Section):
+    """Cell segmentation on the actin channel (see :mod:`pipeline.stages.mask`)."""
+
+    section: ClassVar[str] = "mask"
 
     #: Gaussian smoothing before thresholding (um).
     smoothing_um: float = 1.0
     #: Thresholding method: "otsu", "li" or "triangle".
-    threshold: str = "otsu"
+    threshold: Literal["otsu", "li", "triangle"] = "otsu"
     #: Smallest accepted cell area (um^2).
     min_area_um2: float = 100.0
     #: Another component at least this fraction of the largest one's area makes
@@ -161,12 +266,14 @@ class MaskSettings:
 
 
 @dataclass(frozen=True)
-class PIVSettings:
-    """Actin flow between consecutive frames (see :mod:`pipeline.piv`)."""
+class PIVSettings(_Section):
+    """Actin flow between consecutive frames (see :mod:`pipeline.stages.piv`)."""
+
+    section: ClassVar[str] = "piv"
 
     #: "openpiv" (multi-pass window deformation), "farneback" or "dis"
     #: (OpenCV dense optical flow, faster).
-    method: str = "openpiv"
+    method: Literal["openpiv", "farneback", "dis"] = "openpiv"
     #: Interrogation window sizes of the passes (px); None: chosen from the
     #: expected displacement and the cell size.
     windows: tuple[int, ...] | None = None
@@ -175,7 +282,7 @@ class PIVSettings:
     overlap: float = 0.5
     #: Correlation peak signal-to-noise measure of OpenPIV ("peak2peak":
     #: first / second peak, or "peak2mean").
-    sig2noise_method: str = "peak2peak"
+    sig2noise_method: Literal["peak2peak", "peak2mean"] = "peak2peak"
     #: Vectors whose signal-to-noise is below this are replaced (peak2peak on
     #: pure noise: median 1.05, 95th percentile 1.2; on actin texture ~3).
     sig2noise_threshold: float = 1.3
@@ -188,7 +295,7 @@ class PIVSettings:
     final_passes: int = 3
     #: Vectors kept for frame pair (k, k+1): inside the mask of frame k
     #: ("first") or of both frames ("intersection").
-    mask_mode: str = "intersection"
+    mask_mode: Literal["first", "intersection"] = "intersection"
     #: Analyse every n-th frame pair only (1: all): v1 is averaged over fewer
     #: pairs, for speed.
     pair_step: int = 1
@@ -204,23 +311,32 @@ class PIVSettings:
     edge_margin_px: float = 4.0
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.pair_step < 1:
             raise InputError(f"PIV pair_step must be >= 1, got {self.pair_step}")
+        if self.windows is not None and (not self.windows or min(self.windows) < 4):
+            raise InputError(f"piv.windows must be a non-empty list of window sizes >= 4 px, got {list(self.windows)}")
 
 
 @dataclass(frozen=True)
-class FitSettings:
+class FitSettings(_Section):
     """Projection, binning and the fit of xi (see :mod:`pipeline.model`)."""
+
+    section: ClassVar[str] = "fit"
 
     #: Bins along the normalised axis [-1, 1] for the boxplots.
     n_bins: int = 40
     #: Scene model: "auto" (chosen per sequence), "static" or "motile".
-    model: str = "auto"
+    model: Literal["auto", "static", "motile"] = "auto"
     #: In "auto", the motile model is used when the cell speed |V| or the rms
     #: substrate velocity under the cell exceeds this fraction of the flow
     #: speed (the larger of |v1| and the rms PIV velocity), see
     #: pipeline.model.friction.choose_model.
     motile_threshold: float = 0.1
+    #: The cell translates (its speed V enters the scene model) when both its
+    #: ends move the same way, each by more than this many standard errors of
+    #: their line fits against time; otherwise V = 0 is used.
+    translation_significance: float = 3.0
     #: Bootstrap resamples for the uncertainty of xi.
     n_bootstrap: int = 200
     #: Seed of the bootstrap.
@@ -241,8 +357,10 @@ class FitSettings:
 
 
 @dataclass(frozen=True)
-class SequenceSettings:
+class SequenceSettings(_Section):
     """Which part of each sequence is analysed."""
+
+    section: ClassVar[str] = "sequence"
 
     #: Analyse only the first n frames (None: all). Every stage's cost is
     #: proportional to the frames; v1 and the displacement are averaged over
@@ -250,6 +368,7 @@ class SequenceSettings:
     max_frames: int | None = None
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.max_frames is not None and self.max_frames < 2:
             raise InputError(f"sequence.max_frames must be at least 2, got {self.max_frames}")
 
@@ -305,16 +424,15 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 
 
 def _replace_section(section: Any, overrides: Mapping[str, Any], where: str) -> Any:
-    known = {f.name: f for f in dataclasses.fields(section)}
-    values = {}
-    for key, value in overrides.items():
-        if key not in known:
-            raise InputError(f"{where}: unknown setting '{key}' (known: {', '.join(sorted(known))})")
-        current = getattr(section, key)
-        if isinstance(current, tuple) or (key == "windows" and value is not None):
-            value = tuple(value)
-        values[key] = value
-    return dataclasses.replace(section, **values)
+    known = {f.name for f in dataclasses.fields(section)}
+    unknown = [key for key in overrides if key not in known]
+    if unknown:
+        raise InputError(f"{where} [{section.section}]: unknown setting '{unknown[0]}' "
+                         f"(known: {', '.join(sorted(known))})")
+    try:
+        return dataclasses.replace(section, **overrides)  # checked and coerced by _Section
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
 
 
 def apply_overrides(
@@ -322,10 +440,15 @@ def apply_overrides(
 ) -> Settings:
     """Return ``settings`` with ``{stage: {key: value}}`` overrides applied.
 
+    Values are checked and coerced by the type of their field (see
+    :class:`_Section`): a bad value is refused here, before any sequence runs.
+
     Raises
     ------
     InputError
-        For an unknown stage or key; ``where`` names the source in the message.
+        For an unknown stage or key, or a value of the wrong type or outside
+        an enumeration (the message lists the allowed values); ``where``
+        names the source in the message.
     """
     sections = {}
     for stage, values in overrides.items():
@@ -333,7 +456,7 @@ def apply_overrides(
             raise InputError(f"{where}: unknown settings section '{stage}'")
         if not isinstance(values, Mapping):
             raise InputError(f"{where}: [{stage}] must be a table of settings")
-        sections[stage] = _replace_section(getattr(settings, stage), values, f"{where} [{stage}]")
+        sections[stage] = _replace_section(getattr(settings, stage), values, where)
     return dataclasses.replace(settings, **sections)
 
 

@@ -14,6 +14,7 @@ import contextlib
 import dataclasses
 import logging
 import platform
+import re
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -31,6 +32,7 @@ from . import __version__
 from .config import Acquisition, Settings
 from .errors import PipelineError
 from .io import Experiment, SequenceData, SequenceInfo, load_sequence, write_csv, write_json
+from .model.friction import FitError
 
 log = logging.getLogger(__name__)
 
@@ -41,10 +43,6 @@ REPORT_COLUMNS = [
     "translating", "xi_pa_s_per_m", "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "xi_static_pa_s_per_m", "r2",
     "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px", "seconds",
 ]
-#: A cell translates when both its ends move the same way by more than this many standard errors.
-SPEED_SIGNIFICANCE = 3.0
-DEPENDENCIES = ["numpy", "scipy", "pandas", "scikit-image", "opencv-python-headless", "trackpy", "numba", "openpiv",
-                "tifffile", "matplotlib", "tqdm"]
 
 
 class Timer:
@@ -108,7 +106,7 @@ class CellMotion:
         Their standard errors (um/s; inf with two frames).
     translating : bool
         Both ends move the same way, each by more than
-        ``SPEED_SIGNIFICANCE`` standard errors: the cell crawls. One end
+        ``significance`` standard errors: the cell crawls. One end
         alone moving (a tip retracting, a segmentation that drifts as the
         texture bleaches) is not translation.
     """
@@ -121,8 +119,11 @@ class CellMotion:
     translating: bool
 
 
-def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float) -> CellMotion:
-    """Fit the positions of both ends of the cell against time (line fits)."""
+def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float, *, significance: float) -> CellMotion:
+    """Fit the positions of both ends of the cell against time (line fits).
+
+    ``significance`` is ``FitSettings.translation_significance``.
+    """
     axis = np.mean([c.axis_xy for c in cells], axis=0)
     axis /= np.linalg.norm(axis)
     centre = np.array([np.asarray(c.centre_xy, float) @ axis for c in cells])
@@ -135,7 +136,7 @@ def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float) -> C
         errs.append(float(fit.stderr) if len(cells) > 2 else float("inf"))  # two points: no scatter
     rear, front = speeds
     translating = bool(np.sign(rear) == np.sign(front)
-                       and all(abs(v) > SPEED_SIGNIFICANCE * e for v, e in zip(speeds, errs)))
+                       and all(abs(v) > significance * e for v, e in zip(speeds, errs)))
     return CellMotion((rear + front) / 2, rear, front, errs[0], errs[1], translating)
 
 
@@ -191,6 +192,8 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     ------
     AnalysisError
         When a stage cannot analyse the data (no cell, too few beads, ...).
+    FitError
+        When the data do not determine xi.
     """
     from .stages import beads as beads_mod
     from .stages import mask as mask_mod
@@ -232,7 +235,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             .assign(quantity="displacement_um"),
         ], ignore_index=True)
     length_um = float(np.median([c.length_px for c in cells])) * px
-    motion = cell_motion(cells, acq.frame_interval_s, px)
+    motion = cell_motion(cells, acq.frame_interval_s, px, significance=settings.fit.translation_significance)
     with timer("fit"):
         fit = friction.fit_friction(
             points["x"].to_numpy(float), points["u_um"].to_numpy(float) * 1e-6, slope.v1 * 1e-6,
@@ -314,7 +317,7 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path) -> d
         with timer("write"):
             write_sequence_outputs(analysis, data, info.acquisition, sequence_dir(out_dir, info))
         row.update(analysis.row, status="ok")
-    except PipelineError as exc:
+    except (PipelineError, FitError) as exc:
         row["status"] = f"failed: {exc}"
     except Exception as exc:  # a bug must not stop the other sequences; it is logged in full
         row["status"] = f"failed: internal error ({type(exc).__name__}: {exc})"
@@ -341,9 +344,19 @@ def summarise(rows: list[dict[str, Any]]) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+def dependencies() -> list[str]:
+    """Names of the package's run-time dependencies, from its metadata (pyproject.toml)."""
+    try:
+        requires = metadata.requires("pipeline") or []
+    except metadata.PackageNotFoundError:  # run from a checkout that is not installed
+        return []
+    # "name[extra]>=1; marker": the name; the optional extras' requirements are not run-time ones
+    return [re.match(r"[A-Za-z0-9._-]+", r).group(0) for r in requires if "extra ==" not in r.replace("'", '"')]
+
+
 def _versions() -> dict[str, str]:
     versions = {"pipeline": __version__, "python": platform.python_version()}
-    for name in DEPENDENCIES:
+    for name in dependencies():
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:

@@ -24,7 +24,6 @@ content sits at ``p + shift`` compared with bead frame 0.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import logging

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from pipeline.config import FitSettings
-from pipeline.errors import AnalysisError
 from pipeline.model.contact import motile_displacement, static_displacement
-from pipeline.model.friction import choose_model, fit_friction
+from pipeline.model.friction import FitError, choose_model, fit_friction
 
 # a static cell like the paper's 8 kPa example: L = 50 um, delta = 5 um (eps = 0.2)
 L, DELTA, E, XI, V1 = 50e-6, 5e-6, 8e3, 1e10, -0.05e-6
@@ -103,7 +102,7 @@ def test_motile_cell_is_fitted_by_the_motile_model_and_not_by_the_static_formula
     assert fit.coupling == pytest.approx(3 * fit.xi * VM / (2 * np.pi * EM))
     # the static closed form on the same data fails visibly: wrong sign here
     assert not abs(fit.xi_static / XIM - 1) < 0.5
-    with pytest.raises(AnalysisError, match="not positive"):
+    with pytest.raises(FitError, match="not positive"):
         fit_friction(x, u, v1, LM, DM, EM, flow_x=fx, flow_v=fv, cell_speed=VM,
                      settings=FitSettings(model="static"))
     # the fitted curve is the motile model
@@ -162,22 +161,22 @@ def test_model_choice_can_be_forced_and_rejects_unknown_models():
 
 # --------------------------------------------------------------------------- degenerate input
 
-def test_degenerate_inputs_raise_analysis_errors_that_name_the_problem():
+def test_degenerate_data_raise_fit_errors_and_bad_arguments_value_errors_that_name_the_problem():
     x = np.linspace(-0.9, 0.9, 30)
     u = static_displacement(x, V1, XI, L, DELTA, E)
-    with pytest.raises(AnalysisError, match="at least 10"):
+    with pytest.raises(FitError, match="at least 10"):
         fit_friction(x[:5], u[:5], V1, L, DELTA, E)
-    with pytest.raises(AnalysisError, match="v1 is 0"):
+    with pytest.raises(FitError, match="v1 is 0"):
         fit_friction(x, u, 0.0, L, DELTA, E)
-    with pytest.raises(AnalysisError, match="not positive"):
+    with pytest.raises(FitError, match="not positive"):
         fit_friction(x, -u, V1, L, DELTA, E)
-    with pytest.raises(AnalysisError, match="Young modulus"):
+    with pytest.raises(ValueError, match="Young modulus"):
         fit_friction(x, u, V1, L, DELTA, 0.0)
-    with pytest.raises(AnalysisError, match="30 positions but 29"):
+    with pytest.raises(ValueError, match="30 positions but 29"):
         fit_friction(x, u[:-1], V1, L, DELTA, E)
     nan_u = u.copy()
     nan_u[:25] = np.nan  # NaNs are dropped, then too few remain
-    with pytest.raises(AnalysisError, match="5 finite"):
+    with pytest.raises(FitError, match="5 finite"):
         fit_friction(x, nan_u, V1, L, DELTA, E)
 
 

@@ -165,8 +165,8 @@ def test_clear_errors():
     a, b = textured_frames((64, 64), (0.0, 0.0))
     with pytest.raises(AnalysisError, match="smaller than"):
         piv_pair(a, b, settings=PIVSettings(windows=(128, 32)))
-    with pytest.raises(InputError, match="unknown PIV method"):
-        piv_pair(a, b, settings=PIVSettings(method="pivlab"))
+    with pytest.raises(InputError, match="piv.method must be one of 'openpiv', 'farneback', 'dis'"):
+        piv_pair(a, b, settings=PIVSettings(method="pivlab"))  # refused when the settings are built
     with pytest.raises(AnalysisError, match="empty"):
         piv_pair(a, b, mask=np.zeros(a.shape, bool))
     with pytest.raises(AnalysisError, match="do not overlap"):

@@ -26,10 +26,18 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ..config import FitSettings
-from ..errors import AnalysisError
 from . import contact
 
-__all__ = ["FrictionFit", "ModelChoice", "choose_model", "fit_friction", "substrate_speed_ratio"]
+__all__ = ["FitError", "FrictionFit", "ModelChoice", "choose_model", "fit_friction", "substrate_speed_ratio"]
+
+
+class FitError(RuntimeError):
+    """The data do not determine xi: too few displacements, no flow, a non-positive or unbounded xi.
+
+    Argument mistakes (arrays of different lengths, a non-positive length or
+    modulus, non-finite offsets) are :class:`ValueError`. The orchestration
+    reports a :class:`FitError` as the failure of the sequence.
+    """
 
 log = logging.getLogger(__name__)
 
@@ -231,8 +239,6 @@ def choose_model(
         speed_ratio = sub = float("inf") if cell_speed != 0 else 0.0
     if settings.model in ("static", "motile"):
         return ModelChoice(settings.model, speed_ratio, sub, thr, f"forced by settings (model = {settings.model})")
-    if settings.model != "auto":
-        raise ValueError(f"FitSettings.model must be 'auto', 'static' or 'motile', got {settings.model!r}")
     if speed_ratio > thr or sub > thr:
         what = []
         if speed_ratio > thr:
@@ -253,16 +259,16 @@ def _validate(x, u, length_m, track_width_m, young_modulus_pa, settings):
     x = np.asarray(x, dtype=float).ravel()
     u = np.asarray(u, dtype=float).ravel()
     if x.shape != u.shape:
-        raise AnalysisError(f"fit of xi: {x.size} positions but {u.size} displacements")
+        raise ValueError(f"fit of xi: {x.size} positions but {u.size} displacements")
     ok = np.isfinite(x) & np.isfinite(u)
     if ok.sum() < settings.min_points:
-        raise AnalysisError(
+        raise FitError(
             f"fit of xi: {int(ok.sum())} finite bead displacements under the cell, "
             f"at least {settings.min_points} needed"
         )
     for name, value in (("cell length", length_m), ("track width", track_width_m), ("Young modulus", young_modulus_pa)):
         if not (np.isfinite(value) and value > 0):
-            raise AnalysisError(f"fit of xi: the {name} must be positive and finite, got {value}")
+            raise ValueError(f"fit of xi: the {name} must be positive and finite, got {value}")
     return x, u, ok
 
 
@@ -279,7 +285,7 @@ def _group_index(groups, n, ok, name="frames"):
         return np.arange(int(ok.sum())), "beads"
     g = np.asarray(groups).ravel()
     if g.size != n:
-        raise AnalysisError(f"fit of xi: {g.size} group labels for {n} displacements")
+        raise ValueError(f"fit of xi: {g.size} group labels for {n} displacements")
     _, idx = np.unique(g[ok], return_inverse=True)
     if idx.max() < 1:  # a single frame: resample the beads instead
         return np.arange(int(ok.sum())), "beads"
@@ -305,7 +311,7 @@ def _interval(samples, settings, what, n_groups, flow=None):
 def _static_ls(basis, u, gidx, settings):
     bb, bu = float(basis @ basis), float(basis @ u)
     if not bb > 0:
-        raise AnalysisError("fit of xi: the model displacement vanishes at every bead (v1 = 0?)")
+        raise FitError("fit of xi: the model displacement vanishes at every bead (v1 = 0?)")
     return bu / bb
 
 
@@ -333,12 +339,12 @@ def _fit_flow(flow_x, flow_v, flow_groups, degree):
     fx = np.asarray(flow_x, dtype=float).ravel()
     fv = np.asarray(flow_v, dtype=float).ravel()
     if fx.shape != fv.shape:
-        raise AnalysisError(f"fit of xi: {fx.size} PIV positions but {fv.size} velocities")
+        raise ValueError(f"fit of xi: {fx.size} PIV positions but {fv.size} velocities")
     ok = np.isfinite(fx) & np.isfinite(fv) & (np.abs(fx) <= 1.0)
     if ok.sum() <= degree:
-        raise AnalysisError(f"fit of xi: {int(ok.sum())} PIV samples under the cell, more than {degree} needed")
+        raise FitError(f"fit of xi: {int(ok.sum())} PIV samples under the cell, more than {degree} needed")
     if flow_groups is not None and np.asarray(flow_groups).size != fx.size:
-        raise AnalysisError(f"fit of xi: {np.asarray(flow_groups).size} PIV group labels for {fx.size} samples")
+        raise ValueError(f"fit of xi: {np.asarray(flow_groups).size} PIV group labels for {fx.size} samples")
     gidx, what = _group_index(flow_groups, fx.size, ok)
     what = "frame pairs" if what == "frames" else "vectors"
     coeffs = np.polynomial.polynomial.polyfit(fx[ok], fv[ok], degree)
@@ -419,10 +425,13 @@ def fit_friction(
 
     Raises
     ------
-    AnalysisError
-        Too few finite points, non-positive geometry, a vanishing model
-        (``v1 = 0`` without a flow profile), a non-positive fitted xi, or a
-        motile xi that the data do not bound.
+    FitError
+        Too few finite points, a vanishing model (``v1 = 0`` without a flow
+        profile), a non-positive fitted xi, or a motile xi that the data do
+        not bound.
+    ValueError
+        Arrays of different lengths, non-positive geometry or modulus,
+        non-finite transverse offsets.
     """
     x_all = np.asarray(x, dtype=float).ravel()
     x, u, ok = _validate(x_all, u, length_m, track_width_m, young_modulus_pa, settings)
@@ -439,16 +448,16 @@ def fit_friction(
     else:
         y = np.asarray(y, dtype=float).ravel()
         if y.size != x_all.size:
-            raise AnalysisError(f"fit of xi: {y.size} transverse offsets for {x_all.size} displacements")
+            raise ValueError(f"fit of xi: {y.size} transverse offsets for {x_all.size} displacements")
         if not np.all(np.isfinite(y[ok])):
-            raise AnalysisError("fit of xi: non-finite transverse offsets y")
+            raise ValueError("fit of xi: non-finite transverse offsets y")
         basis = contact.static_displacement_at(x, y[ok], v1, 1.0, length_m, track_width_m, young_modulus_pa)
     basis_m0 = pref * v1 * x * contact.m0(x, eps)
     if v1 != 0:
         xi_static = _static_ls(basis, u, gidx, settings)
         xi_m0 = _static_ls(basis_m0, u, gidx, settings)
     elif flow_x is None:
-        raise AnalysisError("fit of xi: the flow slope v1 is 0 and no flow profile was given")
+        raise FitError("fit of xi: the flow slope v1 is 0 and no flow profile was given")
     else:
         xi_static = xi_m0 = float("nan")
 
@@ -492,9 +501,9 @@ def fit_friction(
 
     if choice.model == "static":
         if v1 == 0:
-            raise AnalysisError("fit of xi: the static model needs a non-zero flow slope v1")
+            raise FitError("fit of xi: the static model needs a non-zero flow slope v1")
         if not xi_static > 0:
-            raise AnalysisError(
+            raise FitError(
                 f"fit of xi: the fitted xi = {xi_static:.3g} Pa*s/m is not positive: the bead displacement "
                 "is anti-correlated with the flow-predicted one (check the sign of v1 and of the axis)"
             )
@@ -517,7 +526,7 @@ def fit_friction(
 
     # motile: non-linear in xi
     if not (np.isfinite(guess) and guess > 0):
-        raise AnalysisError("fit of xi: the static estimate that starts the motile fit is not positive")
+        raise FitError("fit of xi: the static estimate that starts the motile fit is not positive")
     prob = contact.MotileProblem.build(
         x, _polynomial(flow_c), cell_speed, length_m, track_width_m, young_modulus_pa, settings.motile_nodes
     )
@@ -526,7 +535,7 @@ def fit_friction(
     sse = np.array([np.sum((prob.displacement(np.exp(t)) - u) ** 2) for t in log_grid])
     j = int(np.argmin(sse))
     if j in (0, len(log_grid) - 1):
-        raise AnalysisError(
+        raise FitError(
             f"fit of xi: the motile model's best xi lies at the edge of the search range "
             f"[{np.exp(log_grid[0]):.3g}, {np.exp(log_grid[-1]):.3g}] Pa*s/m: xi is not bounded by these data"
         )

@@ -34,7 +34,7 @@ from scipy import ndimage, special
 from scipy.spatial import cKDTree
 
 from ..config import BeadSettings
-from ..errors import AnalysisError
+from ..errors import AnalysisError, check_ndim
 
 if TYPE_CHECKING:  # pragma: no cover
     from .registration import Drift
@@ -408,9 +408,7 @@ def locate_beads(
     """
     import trackpy  # imported here: trackpy is slow to import and logs on import
 
-    im = np.asarray(image, dtype=float)
-    if im.ndim != 2:
-        raise AnalysisError(f"bead image must be 2-D, got shape {im.shape}")
+    im = check_ndim(image, 2, "a bead image", dtype=float)
     noise = estimate_noise(im)
     sigma = psf_sigma_px if psf_sigma_px is not None else settings.psf_sigma_px
     if sigma is None:

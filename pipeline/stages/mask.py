@@ -23,7 +23,7 @@ from scipy import ndimage as ndi
 from skimage import filters, measure
 
 from ..config import MaskSettings
-from ..errors import AnalysisError, InputError
+from ..errors import AnalysisError, InputError, check_ndim
 
 log = logging.getLogger(__name__)
 
@@ -206,13 +206,7 @@ def segment_cell(
         similar size (several cells); a neck along the axis (touching cells);
         the cell touching the image border (cut cell).
     """
-    image = np.asarray(image)
-    if image.ndim != 2:
-        raise InputError(f"an actin frame must be a 2-D image, got shape {image.shape}")
-    if settings.threshold not in _THRESHOLDS:
-        raise InputError(
-            f"unknown mask threshold '{settings.threshold}' (choose from {', '.join(_THRESHOLDS)})"
-        )
+    image = check_ndim(image, 2, "an actin frame")
     corrected = _background_corrected(image, blank)
     sigma = settings.smoothing_um / pixel_size_um
     smooth = ndi.gaussian_filter(corrected, sigma) if sigma > 0 else corrected
@@ -313,9 +307,7 @@ def segment_stack(
     AnalysisError
         As :func:`segment_cell`, the message naming the frame.
     """
-    stack = np.asarray(stack)
-    if stack.ndim != 3:
-        raise InputError(f"an actin stack must be (T, Y, X), got shape {stack.shape}")
+    stack = check_ndim(stack, 3, "an actin stack")
     cells = []
     for k, frame in enumerate(stack):
         try:

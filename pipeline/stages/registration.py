@@ -40,7 +40,7 @@ from skimage.registration import phase_cross_correlation
 
 from .beads import locate_beads
 from ..config import BeadSettings, RegistrationSettings
-from ..errors import AnalysisError, InputError
+from ..errors import AnalysisError, InputError, check_ndim
 
 logger = logging.getLogger(__name__)
 
@@ -278,13 +278,10 @@ def estimate_drift(
     stack = np.asarray(beads)
     if stack.ndim == 2:
         stack = stack[None]
-    if stack.ndim != 3:
-        raise InputError(f"bead stack must be (T, rows, cols), got shape {stack.shape}")
+    stack = check_ndim(stack, 3, "the bead stack")
     rest = np.asarray(rest)
     if rest.shape != stack.shape[1:]:
         raise InputError(f"rest bead image shape {rest.shape} differs from the bead frames {stack.shape[1:]}")
-    if settings.method not in ("far-field", "whole-frame"):
-        raise ValueError(f"RegistrationSettings.method must be 'far-field' or 'whole-frame', got {settings.method!r}")
     T = stack.shape[0]
     shape = stack.shape[1:]
     whole = settings.method == "whole-frame"
@@ -304,7 +301,6 @@ def estimate_drift(
             far = np.ones(shape, bool)
     else:
         far = np.ones(shape, bool)
-    far_full = far
     # Point-symmetric far fields, from the requested margin down to a third
     # of it: in a small field of view the symmetric part vanishes at a large
     # margin, and cancelling the dipolar residual matters more than distance.
