@@ -35,6 +35,7 @@ from scipy.spatial import cKDTree
 
 from ..config import BeadSettings
 from ..errors import AnalysisError, check_ndim
+from ..numerics import mutual_nearest, normalised_median_residuals, robust_sd
 
 if TYPE_CHECKING:  # pragma: no cover
     from .registration import Drift
@@ -176,7 +177,7 @@ def estimate_noise(image: np.ndarray) -> float:
     """
     im = np.asarray(image, dtype=float)
     d = (im[:-1, :-1] - im[:-1, 1:] - im[1:, :-1] + im[1:, 1:]) / 2.0
-    return float(1.4826 * np.median(np.abs(d - np.median(d))))
+    return float(robust_sd(d))
 
 
 def estimate_psf_sigma(image: np.ndarray, max_lag: int = 8) -> float:
@@ -552,13 +553,7 @@ def _replace_outlier_vectors(d: np.ndarray, validation: str = "median_test", thr
         return np.stack([ndimage.median_filter(d[..., c], size=3, mode="nearest") for c in range(2)], axis=-1)
     if validation != "median_test":
         raise ValueError(f"validation must be 'median_test' or 'median', got {validation!r}")
-    ny, nx, _ = d.shape
-    pad = np.pad(d, ((1, 1), (1, 1), (0, 0)), mode="constant", constant_values=np.nan)
-    nb = np.stack([pad[1 + dy : 1 + dy + ny, 1 + dx : 1 + dx + nx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)
-                   if (dy, dx) != (0, 0)], axis=2)  # (ny, nx, 8, 2)
-    med = np.nanmedian(nb, axis=2)
-    res_nb = np.nanmedian(np.abs(nb - med[:, :, None, :]), axis=2)
-    norm = np.abs(d - med) / (res_nb + eps_px)
+    norm, med = normalised_median_residuals(d, eps_px)
     bad = np.any(norm > threshold, axis=2)
     out = d.copy()
     out[bad] = med[bad]
@@ -684,19 +679,6 @@ def predict_displacement_field(
         d = _replace_outlier_vectors(d, validation)
         field = _GridField(gx.astype(float), gy.astype(float), d)
     return field
-
-
-def _mutual_match(src: np.ndarray, dst: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Indices (i, j) of src/dst points that are each other's nearest within radius."""
-    if len(src) == 0 or len(dst) == 0:
-        return np.empty(0, int), np.empty(0, int)
-    d1, j = cKDTree(dst).query(src, distance_upper_bound=radius)
-    d2, i = cKDTree(src).query(dst, distance_upper_bound=radius)
-    ok = np.isfinite(d1)
-    src_idx = np.nonzero(ok)[0]
-    dst_idx = j[ok]
-    mutual = i[dst_idx] == src_idx
-    return src_idx[mutual], dst_idx[mutual]
 
 
 def _local_field(
@@ -849,7 +831,7 @@ def link_to_rest(
     link = np.full(len(rest_xy), -1)
     free = np.ones(len(rest_xy), bool) if fixed is None else ~np.asarray(fixed, bool)
     for it in range(n_iter + 1):
-        i, j = _mutual_match(rest_xy + pred, frame_xy, search_radius_px)
+        i, j = mutual_nearest(rest_xy + pred, frame_xy, search_radius_px)
         previous = link.copy()
         link[:] = -1
         link[i] = j

@@ -35,6 +35,7 @@ from scipy import ndimage as ndi
 
 from ..config import PIVSettings
 from ..errors import AnalysisError, InputError
+from ..numerics import normalised_median_residuals
 
 log = logging.getLogger(__name__)
 
@@ -255,19 +256,8 @@ def normalized_median_outliers(
     -------
     ndarray of bool
     """
-    from numpy.lib.stride_tricks import sliding_window_view
-
-    r2 = np.zeros(u.shape)
-    for comp in (u, v):
-        padded = np.pad(np.asarray(comp, dtype=float), 1, constant_values=np.nan)
-        nb = sliding_window_view(padded, (3, 3)).reshape(*comp.shape, 9)
-        nb = np.delete(nb, 4, axis=-1)  # the 8 neighbours, not the centre
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN neighbourhoods
-            um = np.nanmedian(nb, axis=-1)
-            rm = np.nanmedian(np.abs(nb - um[..., None]), axis=-1)
-        r2 += ((comp - um) / (rm + eps)) ** 2
-    return np.nan_to_num(np.sqrt(r2), nan=0.0) > threshold
+    r, _ = normalised_median_residuals(np.stack([u, v], axis=-1), eps)
+    return np.nan_to_num(np.sqrt(np.sum(r**2, axis=-1)), nan=0.0) > threshold
 
 
 @contextlib.contextmanager

@@ -35,12 +35,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 from scipy import ndimage
-from scipy.spatial import cKDTree
 from skimage.registration import phase_cross_correlation
 
 from .beads import locate_beads
 from ..config import BeadSettings, RegistrationSettings
 from ..errors import AnalysisError, InputError, check_ndim
+from ..numerics import mutual_nearest, robust_sd
 
 logger = logging.getLogger(__name__)
 
@@ -212,19 +212,13 @@ def _refine_with_beads(ref_far_xy, mov_xy, shift, radius):
         return shift, 0, np.nan
     r = radius
     for it in range(2):
-        d1, j = cKDTree(mov_xy).query(pred, distance_upper_bound=r)
-        ok = np.isfinite(d1)
-        if ok.sum() == 0:
-            return shift, 0, np.nan
         # Mutual nearest neighbours only: crowded pairs are ambiguous.
-        _, i_back = cKDTree(pred).query(mov_xy[j[ok]])
-        src = np.nonzero(ok)[0]
-        mutual = i_back == src
-        d = mov_xy[j[ok][mutual]] - ref_far_xy[src[mutual]]
-        if len(d) == 0:
+        src, dst = mutual_nearest(pred, mov_xy, r)
+        if len(src) == 0:
             return shift, 0, np.nan
+        d = mov_xy[dst] - ref_far_xy[src]
         med = np.median(d, axis=0)
-        mad = 1.4826 * np.median(np.abs(d - med), axis=0)
+        mad = robust_sd(d, axis=0)
         keep = np.all(np.abs(d - med) <= 3 * np.maximum(mad, 1e-3), axis=1)
         shift = d[keep].mean(axis=0)
         pred = ref_far_xy + shift

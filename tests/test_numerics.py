@@ -1,0 +1,62 @@
+"""Shared numerics: robust SD, the normalised median test, mutual nearest neighbours, Gauss-Legendre."""
+
+import numpy as np
+import pytest
+
+from pipeline.numerics import gauss_legendre, mutual_nearest, normalised_median_residuals, robust_sd
+
+
+def test_robust_sd_is_the_sd_of_a_normal_sample_and_ignores_a_few_outliers():
+    rng = np.random.default_rng(0)
+    x = rng.normal(0.0, 2.0, 20000)
+    x[:200] = 1e6  # 1 % wild values
+    # SE of a MAD-based SD at n = 2e4 is ~1.1 % (1.65 / sqrt(n) relative); the
+    # outliers shift the median by ~1 %: 4 % covers both
+    assert robust_sd(x) == pytest.approx(2.0, rel=0.04)
+    cols = np.column_stack([x, 3 * x])
+    assert robust_sd(cols, axis=0) == pytest.approx([robust_sd(x), 3 * robust_sd(x)])
+
+
+def test_the_median_test_flags_an_isolated_wrong_vector_and_not_a_smooth_gradient():
+    yy, xx = np.mgrid[:7, :9]
+    field = np.stack([0.5 * xx, -0.2 * yy], axis=-1).astype(float)  # a linear field: no outliers
+    r, um = normalised_median_residuals(field, eps=0.1)
+    interior = r[1:-1, 1:-1]
+    assert np.all(interior < 2.0)  # residual of a linear field from its 8-neighbour median is 0
+    field[3, 4] = [10.0, 10.0]
+    r, um = normalised_median_residuals(field, eps=0.1)
+    assert np.all(r[3, 4] > 10) and np.argmax(r[..., 0]) == np.ravel_multi_index((3, 4), r.shape[:2])
+    assert um[3, 4] == pytest.approx([0.5 * 4, -0.2 * 3])  # replacement value: the neighbours' median
+
+
+def test_the_median_test_ignores_missing_neighbours():
+    field = np.zeros((3, 3, 2))
+    field[0, :] = np.nan
+    r, um = normalised_median_residuals(field, eps=0.1)
+    assert np.isnan(r[0]).all() and np.all(r[1:] == 0)
+
+
+def test_mutual_nearest_pairs_only_points_that_choose_each_other():
+    src = np.array([[0.0, 0.0], [1.0, 0.0], [10.0, 0.0]])
+    dst = np.array([[0.1, 0.0], [0.45, 0.0], [20.0, 0.0]])
+    i, j = mutual_nearest(src, dst, radius=1.0)
+    # src 0 <-> dst 0; src 1's nearest is dst 1 (0.55), but dst 1's nearest is src 0: unmatched
+    assert i.tolist() == [0] and j.tolist() == [0]
+    assert [a.size for a in mutual_nearest(src, np.empty((0, 2)), 1.0)] == [0, 0]
+
+
+def test_mutual_nearest_matches_a_shifted_copy_exactly():
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(0, 100, (300, 2))
+    perm = rng.permutation(300)
+    i, j = mutual_nearest(pts, pts[perm] + 0.05, radius=1.0)
+    assert len(i) >= 295 and np.all(perm[j] == i)
+
+
+@pytest.mark.parametrize("n", [1, 4, 12])
+def test_gauss_legendre_integrates_polynomials_of_degree_2n_minus_1_exactly(n):
+    x, w = gauss_legendre(n, -0.5, 2.0)
+    deg = 2 * n - 1
+    exact = (2.0 ** (deg + 1) - (-0.5) ** (deg + 1)) / (deg + 1)
+    assert np.sum(w * x**deg) == pytest.approx(exact, rel=1e-13)
+    assert np.sum(w) == pytest.approx(2.5, rel=1e-14)
