@@ -39,8 +39,6 @@ from ..numerics import normalised_median_residuals
 
 log = logging.getLogger(__name__)
 
-_METHODS = ("openpiv", "farneback", "dis")
-
 
 @dataclass(frozen=True)
 class PIVField:
@@ -318,6 +316,65 @@ def _opencv_pair(a, b, settings, method, grid_step):
     return x.astype(float), y.astype(float), u, v, np.ones(x.shape, bool), (window,)
 
 
+def _pair_windows(shape, mask, settings: PIVSettings, max_displacement_px) -> tuple[int, ...]:
+    """The interrogation windows of the passes (px): the settings' or :func:`choose_windows`'."""
+    if settings.windows is not None:
+        return tuple(int(w) for w in settings.windows)
+    width = None
+    if mask is not None:
+        # Cell width: twice the largest distance to the mask edge.
+        width = 2 * float(ndi.distance_transform_edt(mask).max())
+    windows = choose_windows(
+        4.0 if max_displacement_px is None else max_displacement_px,
+        width,
+        final_passes=settings.final_passes,
+    )
+    # A small frame cannot hold the large first windows: drop them (the
+    # displacement must then be small enough for the remaining ones).
+    fitting = tuple(w for w in windows if w <= min(shape))
+    if fitting and fitting != windows:
+        log.warning("frames of %dx%d px: PIV windows %s reduced to %s", shape[1], shape[0], windows, fitting)
+        windows = fitting
+    return windows
+
+
+def _prepared_pair(a, b, mask, largest_window: int, settings: PIVSettings):
+    """The frames cropped, high-passed and tapered for the PIV: ``(a, b, mask, weight, (y0, x0))``.
+
+    Cropped to the cell plus one first window (the background far from the
+    cell is never needed and costs most of the time); ``(y0, x0)`` is the
+    crop's origin in the frame, ``weight`` the edge taper (or the cropped
+    mask, or None).
+    """
+    y0, x0 = 0, 0
+    if mask is not None:
+        rows = np.flatnonzero(mask.any(axis=1))
+        cols = np.flatnonzero(mask.any(axis=0))
+        m = largest_window
+        y0, y1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, a.shape[0])
+        x0, x1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, a.shape[1])
+        a, b, mask_c = a[y0:y1, x0:x1], b[y0:y1, x0:x1], mask[y0:y1, x0:x1]
+    else:
+        mask_c = None
+    if settings.highpass_px:
+        a = a - ndi.gaussian_filter(a, settings.highpass_px)
+        b = b - ndi.gaussian_filter(b, settings.highpass_px)
+    weight = mask_c
+    # (Only on high-passed images: tapering an image that keeps its mean
+    # would draw a new static edge.)
+    if mask_c is not None and settings.edge_margin_px and settings.highpass_px:
+        # The cell's edge is static while its texture moves: in a window that
+        # holds both, the edge pulls the correlation peak towards zero (-6% at
+        # the cell ends).  Taper the images to zero over a band inside the
+        # edge so only the texture correlates.
+        inner = ndi.binary_erosion(mask_c, iterations=int(round(settings.edge_margin_px)))
+        if inner.any():
+            weight = ndi.gaussian_filter(inner.astype(float), 1.0)
+            a = a * weight
+            b = b * weight
+    return a, b, mask_c, weight, (y0, x0)
+
+
 def piv_pair(
     a: np.ndarray,
     b: np.ndarray,
@@ -346,8 +403,6 @@ def piv_pair(
     PIVField
         ``u, v`` in px per frame interval along image +x and +y (down).
     """
-    if settings.method not in _METHODS:
-        raise InputError(f"unknown PIV method '{settings.method}' (choose from {', '.join(_METHODS)})")
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     if a.shape != b.shape or a.ndim != 2:
@@ -358,54 +413,8 @@ def piv_pair(
             raise InputError(f"the PIV mask has shape {mask.shape}, the frames {a.shape}")
         if not mask.any():
             raise AnalysisError("the PIV mask is empty: no cell to measure the flow in")
-    if settings.windows is not None:
-        windows = tuple(int(w) for w in settings.windows)
-    else:
-        width = None
-        if mask is not None:
-            # Cell width: twice the largest distance to the mask edge.
-            width = 2 * float(ndi.distance_transform_edt(mask).max())
-        windows = choose_windows(
-            4.0 if max_displacement_px is None else max_displacement_px,
-            width,
-            final_passes=settings.final_passes,
-        )
-        # A small frame cannot hold the large first windows: drop them (the
-        # displacement must then be small enough for the remaining ones).
-        fitting = tuple(w for w in windows if w <= min(a.shape))
-        if fitting and fitting != windows:
-            log.warning("frames of %dx%d px: PIV windows %s reduced to %s", a.shape[1], a.shape[0], windows, fitting)
-            windows = fitting
-
-    # Crop to the cell plus one first window: the background far from the cell
-    # is never needed and costs most of the time.
-    y0, x0 = 0, 0
-    if mask is not None:
-        rows = np.flatnonzero(mask.any(axis=1))
-        cols = np.flatnonzero(mask.any(axis=0))
-        m = max(windows)
-        y0, y1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, a.shape[0])
-        x0, x1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, a.shape[1])
-        a, b, mask_c = a[y0:y1, x0:x1], b[y0:y1, x0:x1], mask[y0:y1, x0:x1]
-    else:
-        mask_c = None
-    if settings.highpass_px:
-        a = a - ndi.gaussian_filter(a, settings.highpass_px)
-        b = b - ndi.gaussian_filter(b, settings.highpass_px)
-    weight = mask_c
-    # (Only on high-passed images: tapering an image that keeps its mean
-    # would draw a new static edge.)
-    if mask_c is not None and settings.edge_margin_px and settings.highpass_px:
-        # The cell's edge is static while its texture moves: in a window that
-        # holds both, the edge pulls the correlation peak towards zero (-6% at
-        # the cell ends).  Taper the images to zero over a band inside the
-        # edge so only the texture correlates.
-        inner = ndi.binary_erosion(mask_c, iterations=int(round(settings.edge_margin_px)))
-        if inner.any():
-            weight = ndi.gaussian_filter(inner.astype(float), 1.0)
-            a = a * weight
-            b = b * weight
-
+    windows = _pair_windows(a.shape, mask, settings, max_displacement_px)
+    a, b, mask_c, weight, (y0, x0) = _prepared_pair(a, b, mask, max(windows), settings)
     if settings.method == "openpiv":
         x, y, u, v, valid, inside = _openpiv_pair(a, b, windows, settings, mask_c, weight)
     else:
@@ -459,8 +468,6 @@ def actin_flow(
         raise InputError(f"actin flow needs a (T >= 2, Y, X) stack, got shape {stack.shape}")
     if len(masks) != len(stack):
         raise InputError(f"{len(masks)} masks for {len(stack)} actin frames")
-    if settings.mask_mode not in ("first", "intersection"):
-        raise InputError(f"unknown PIV mask_mode '{settings.mask_mode}' (first or intersection)")
     arrays = [np.asarray(getattr(m, "mask", m), dtype=bool) for m in masks]
     max_disp_px = settings.max_displacement_um / pixel_size_um
     to_um_per_s = pixel_size_um / frame_interval_s

@@ -277,11 +277,63 @@ def estimate_drift(
     if rest.shape != stack.shape[1:]:
         raise InputError(f"rest bead image shape {rest.shape} differs from the bead frames {stack.shape[1:]}")
     T = stack.shape[0]
-    shape = stack.shape[1:]
     whole = settings.method == "whole-frame"
+    far, symmetric = _far_field_regions(stack.shape[1:], None if whole else exclude, pixel_size_um, settings)
+    ref = stack[0]
+    refine = settings.refine_with_beads and not whole
+    located: list[pd.DataFrame] = []
+    ref_far_xy = None
+    frames = np.zeros((T, 2))
+    nff = np.zeros(T + 1, int)
+    sem = np.full(T + 1, np.nan)
+    if not refine and symmetric:
+        far = symmetric[0][1]
     located_with = bead_settings
-    dist = None
-    if exclude is not None and not whole:
+    if refine:
+        ref_beads = locate_beads(ref, settings=bead_settings)
+        bead_settings = _with_psf(bead_settings, ref_beads)
+        far, ref_far_xy = _far_field_beads(ref_beads, far, symmetric, settings,
+                                           asymmetric=settings.symmetric_far_field and exclude is not None
+                                           and np.any(exclude) and not whole)
+        located.append(ref_beads)
+        nff[0], sem[0] = len(ref_far_xy), 0.0
+    ref_w = _prepare(ref, _weights(far, 8.0, 16))
+    images = [(stack[t], f"bead frame {t}") for t in range(1, T)] + [(rest, "the rest image (after trypsin)")]
+    for k, (image, name) in enumerate(images, start=1):
+        shift, nff[k], sem[k], found = _register_image(ref, ref_w, image, name, far, settings, ref_far_xy,
+                                                       bead_settings)
+        if k < T:
+            frames[k] = shift
+        else:
+            rest_xy = shift
+        if found is not None:
+            located.append(found)
+    logger.info(
+        "drift (%s): frames up to %.2f px, rest image (%.2f, %.2f) px", settings.method,
+        float(np.max(np.abs(frames))) if T else 0.0, rest_xy[0], rest_xy[1],
+    )
+    return Drift(
+        frames_xy=frames, rest_xy=np.asarray(rest_xy, float), n_far_field=nff, sem_px=sem,
+        method=settings.method, far_field=far, located=tuple(located),
+        located_with=located_with if located else None,
+    )
+
+
+def _far_field_regions(shape, exclude, pixel_size_um, settings: RegistrationSettings):
+    """The far field (bool, frame-0 coordinates) and its point-symmetric variants.
+
+    Returns
+    -------
+    far : ndarray of bool
+        Farther than ``cell_margin_um`` from ``exclude`` (everything without it).
+    symmetric : list of (margin_um, ndarray of bool)
+        Point-symmetric far fields about the cell centre, from the requested
+        margin down to a third of it: in a small field of view the symmetric
+        part vanishes at a large margin, and cancelling the dipolar residual
+        matters more than distance. Empty unless ``symmetric_far_field``.
+    """
+    far, dist, symmetric = np.ones(shape, bool), None, []
+    if exclude is not None:
         if pixel_size_um is None:
             raise ValueError("estimate_drift: pixel_size_um is needed to dilate the cell mask")
         exclude = np.asarray(exclude, bool)
@@ -291,14 +343,6 @@ def estimate_drift(
         if np.any(exclude):
             dist = ndimage.distance_transform_edt(~exclude)
             far = dist > margin_px
-        else:
-            far = np.ones(shape, bool)
-    else:
-        far = np.ones(shape, bool)
-    # Point-symmetric far fields, from the requested margin down to a third
-    # of it: in a small field of view the symmetric part vanishes at a large
-    # margin, and cancelling the dipolar residual matters more than distance.
-    symmetric = []
     if settings.symmetric_far_field and dist is not None:
         yc, xc = np.argwhere(exclude).mean(axis=0)
         for f in (1.0, 2 / 3, 1 / 2, 1 / 3):
@@ -310,86 +354,73 @@ def estimate_drift(
             f"the cell mask plus its {settings.cell_margin_um} um margin covers {100 * (1 - far.mean()):.0f}% of the "
             "frame: no far field left to register the drift (reduce RegistrationSettings.cell_margin_um)"
         )
-    ref = stack[0]
-    refine = settings.refine_with_beads and not whole
-    ref_beads = None
-    located: list[pd.DataFrame] = []
+    return far, symmetric
+
+
+def _far_field_beads(ref_beads: pd.DataFrame, far: np.ndarray, symmetric: list, settings: RegistrationSettings,
+                     *, asymmetric: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The far field to register on and the reference beads in it (x, y px).
+
+    The largest margin whose symmetric far field holds enough beads (3x the
+    minimum, for a precise mean); else the one-sided far field ``far``
+    (``asymmetric``: a symmetric one was wanted, so say so).
+    """
     used_margin = settings.cell_margin_um
-    if not refine and symmetric:
-        used_margin, far = symmetric[0]
-    if refine:
-        ref_beads = locate_beads(ref, settings=bead_settings)
-        bead_settings = _with_psf(bead_settings, ref_beads)
-        rxy = ref_beads[["x", "y"]].to_numpy()
-        ri = np.clip(np.rint(rxy).astype(int), 0, np.array(shape[::-1]) - 1)
-        # The largest margin whose symmetric far field holds enough beads
-        # (3x the minimum, for a precise mean); else the one-sided far field.
-        for m_um, sym in symmetric:
-            if np.count_nonzero(sym[ri[:, 1], ri[:, 0]]) >= 3 * settings.min_far_field_beads:
-                used_margin, far = m_um, sym
-                break
-        else:
-            if settings.symmetric_far_field and dist is not None:
-                logger.warning(
-                    "no point-symmetric far field with enough beads around the cell: registering on the one-sided "
-                    "far field (the rest image drift may be biased by the residual far-field displacement)"
-                )
-        if used_margin < settings.cell_margin_um:
-            logger.info("far field: symmetric about the cell with a %.1f um margin", used_margin)
-        ref_far_xy = rxy[far[ri[:, 1], ri[:, 0]]]
-        if len(ref_far_xy) < settings.min_far_field_beads:
-            raise AnalysisError(
-                f"too few beads far from the cell to register the drift: {len(ref_far_xy)} beads farther than "
-                f"{used_margin:.3g} um from the cell in bead frame 0 (need {settings.min_far_field_beads})"
+    rxy = ref_beads[["x", "y"]].to_numpy()
+    ri = np.clip(np.rint(rxy).astype(int), 0, np.array(far.shape[::-1]) - 1)
+    for m_um, sym in symmetric:
+        if np.count_nonzero(sym[ri[:, 1], ri[:, 0]]) >= 3 * settings.min_far_field_beads:
+            used_margin, far = m_um, sym
+            break
+    else:
+        if asymmetric:
+            logger.warning(
+                "no point-symmetric far field with enough beads around the cell: registering on the one-sided "
+                "far field (the rest image drift may be biased by the residual far-field displacement)"
             )
-    ref_w = _prepare(ref, _weights(far, 8.0, 16))
+    if used_margin < settings.cell_margin_um:
+        logger.info("far field: symmetric about the cell with a %.1f um margin", used_margin)
+    ref_far_xy = rxy[far[ri[:, 1], ri[:, 0]]]
+    if len(ref_far_xy) < settings.min_far_field_beads:
+        raise AnalysisError(
+            f"too few beads far from the cell to register the drift: {len(ref_far_xy)} beads farther than "
+            f"{used_margin:.3g} um from the cell in bead frame 0 (need {settings.min_far_field_beads})"
+        )
+    return far, ref_far_xy
 
-    def register(image, name):
-        # Pass 1: same far field in both images; pass 2: the moving image's far
-        # field moved by the coarse shift (matters for the rest image's large drift).
-        s = estimate_shift(ref, image, far, upsample_factor=settings.upsample_factor)
-        # A mask misplaced by < 2 px changes a 15-um margin negligibly.
-        if not far.all() and np.max(np.abs(s)) >= 2.0:
-            s = estimate_shift(ref, image, far, upsample_factor=settings.upsample_factor, moving_far=_shift_mask(far, s))
-        overlap, corr = _correlation_quality(ref_w, _prepare(image, _weights(_shift_mask(far, s), 8.0, 16)), s)
-        if overlap < settings.min_overlap or corr < settings.min_correlation:
+
+def _register_image(ref, ref_w, image, name: str, far, settings: RegistrationSettings, ref_far_xy,
+                    bead_settings: BeadSettings):
+    """Shift (dx, dy) px of one image onto the reference: ``(shift, n_beads, sem_px, located)``.
+
+    Pass 1 correlates the same far field in both images; pass 2 the moving
+    image's far field moved by the coarse shift (matters for the rest
+    image's large drift). With ``ref_far_xy`` (bead refinement) the beads
+    are located in ``image`` and the shift refined by the matched far-field
+    beads; else ``n_beads`` is 0, ``sem_px`` NaN and ``located`` None.
+    """
+    s = estimate_shift(ref, image, far, upsample_factor=settings.upsample_factor)
+    # A mask misplaced by < 2 px changes a 15-um margin negligibly.
+    if not far.all() and np.max(np.abs(s)) >= 2.0:
+        s = estimate_shift(ref, image, far, upsample_factor=settings.upsample_factor, moving_far=_shift_mask(far, s))
+    overlap, corr = _correlation_quality(ref_w, _prepare(image, _weights(_shift_mask(far, s), 8.0, 16)), s)
+    if overlap < settings.min_overlap or corr < settings.min_correlation:
+        raise AnalysisError(
+            f"{name} does not overlap bead frame 0: best shift ({s[0]:.1f}, {s[1]:.1f}) px leaves "
+            f"{100 * overlap:.0f}% overlap (need {100 * settings.min_overlap:.0f}%) with correlation {corr:.2f} "
+            f"(need {settings.min_correlation}); is it the same field of view?"
+        )
+    n, sem, found = 0, np.nan, None
+    if ref_far_xy is not None:
+        found = locate_beads(image, settings=bead_settings)
+        s, n, sem = _refine_with_beads(ref_far_xy, found[["x", "y"]].to_numpy(), s, settings.match_radius_px)
+        if n < settings.min_far_field_beads:
             raise AnalysisError(
-                f"{name} does not overlap bead frame 0: best shift ({s[0]:.1f}, {s[1]:.1f}) px leaves "
-                f"{100 * overlap:.0f}% overlap (need {100 * settings.min_overlap:.0f}%) with correlation {corr:.2f} "
-                f"(need {settings.min_correlation}); is it the same field of view?"
+                f"too few beads far from the cell to register {name}: {n} far-field beads matched to bead "
+                f"frame 0 (need {settings.min_far_field_beads})"
             )
-        n, sem = 0, np.nan
-        if refine:
-            found = locate_beads(image, settings=bead_settings)
-            located.append(found)
-            s, n, sem = _refine_with_beads(ref_far_xy, found[["x", "y"]].to_numpy(), s, settings.match_radius_px)
-            if n < settings.min_far_field_beads:
-                raise AnalysisError(
-                    f"too few beads far from the cell to register {name}: {n} far-field beads matched to bead "
-                    f"frame 0 (need {settings.min_far_field_beads})"
-                )
-        logger.debug("drift of %s: (%.3f, %.3f) px from %d beads", name, s[0], s[1], n)
-        return s, n, sem
-
-    frames = np.zeros((T, 2))
-    nff = np.zeros(T + 1, int)
-    sem = np.full(T + 1, np.nan)
-    if refine:
-        located.append(ref_beads)
-        nff[0] = len(ref_far_xy)
-        sem[0] = 0.0
-    for t in range(1, T):
-        frames[t], nff[t], sem[t] = register(stack[t], f"bead frame {t}")
-    rest_xy, nff[T], sem[T] = register(rest, "the rest image (after trypsin)")
-    logger.info(
-        "drift (%s): frames up to %.2f px, rest image (%.2f, %.2f) px", settings.method,
-        float(np.max(np.abs(frames))) if T else 0.0, rest_xy[0], rest_xy[1],
-    )
-    return Drift(
-        frames_xy=frames, rest_xy=np.asarray(rest_xy, float), n_far_field=nff, sem_px=sem,
-        method=settings.method, far_field=far, located=tuple(located),
-        located_with=located_with if located else None,
-    )
+    logger.debug("drift of %s: (%.3f, %.3f) px from %d beads", name, s[0], s[1], n)
+    return s, n, sem, found
 
 
 def _with_psf(bs: BeadSettings, found: pd.DataFrame) -> BeadSettings:
