@@ -1,31 +1,17 @@
 """The experiment on disk: discovery, validation, loading and atomic writes.
 
-The public names are re-exported here; import them from :mod:`pipeline.io`.
+Import the public names from here (``from pipeline.io import load_experiment``);
+every public name defined in :mod:`pipeline.io.experiment` is re-exported, so
+a name added there is available here at once.
 """
 
-from .experiment import (
-    ACQUISITION_KEYS,
-    ACTIN,
-    BEADS,
-    BLANK,
-    EXPERIMENT_FILE,
-    IGNORED_FOLDERS,
-    REST,
-    SEQUENCE_FILE,
-    Experiment,
-    SequenceData,
-    SequenceInfo,
-    atomic_path,
-    load_experiment,
-    load_sequence,
-    read_tiff,
-    save_figure,
-    write_csv,
-    write_json,
-)
+import types as _types
+
+from . import experiment as _experiment
+from .experiment import *  # noqa: F403
 
 __all__ = [
-    "ACQUISITION_KEYS", "ACTIN", "BEADS", "BLANK", "EXPERIMENT_FILE", "IGNORED_FOLDERS", "REST", "SEQUENCE_FILE",
-    "Experiment", "SequenceData", "SequenceInfo", "atomic_path", "load_experiment", "load_sequence", "read_tiff",
-    "save_figure", "write_csv", "write_json",
+    name for name, obj in vars(_experiment).items()
+    if not name.startswith("_") and not isinstance(obj, _types.ModuleType)
+    and getattr(obj, "__module__", _experiment.__name__) == _experiment.__name__
 ]
