@@ -429,9 +429,12 @@ def locate_beads(
     old = tp_logger.level
     tp_logger.setLevel(logging.WARNING)
     try:
+        # threshold=0: trackpy's default clips the band-passed float image at
+        # 1/255 in absolute units, which erases every bead of an image scaled
+        # to [0, 1]; minmass (from the noise) does the rejecting instead.
         f = trackpy.locate(
             im, d, minmass=minmass, separation=separation, max_iterations=settings.max_iterations,
-            characterize=False, engine="auto",
+            characterize=False, engine="auto", threshold=0.0,
         )
     finally:
         tp_logger.setLevel(old)
@@ -452,7 +455,8 @@ def locate_beads(
             tp_logger.setLevel(logging.WARNING)
             try:
                 extra = trackpy.locate(im - model, d, minmass=minmass, separation=separation,
-                                       max_iterations=settings.max_iterations, characterize=False, engine="auto")
+                                       max_iterations=settings.max_iterations, characterize=False, engine="auto",
+                                       threshold=0.0)
             finally:
                 tp_logger.setLevel(old)
             if len(extra) == 0:

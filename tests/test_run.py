@@ -1,7 +1,9 @@
 """End to end: `pipeline run` on synthetic experiments with a known answer, as users run it."""
 
+import dataclasses
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -9,6 +11,9 @@ import pytest
 
 from pipeline import synth
 from pipeline.cli import EXIT_OK, EXIT_SEQUENCE_FAILED, main
+from pipeline.config import Settings
+from pipeline.io import load_sequence
+from pipeline.run import analyse_sequence
 
 
 def truth_of(exp):
@@ -199,3 +204,37 @@ def test_an_empty_condition_stays_in_the_summary():
     rows = [{"condition": "soft", "sequence": "a", "status": "ok", "young_modulus_kpa": 5.0, "xi_pa_s_per_m": 1e9}]
     table = summarise(rows, empty_conditions=("stiff",))
     assert table["condition"].tolist() == ["soft", "stiff"] and table["n"].tolist() == [1, 0]
+
+
+@pytest.fixture(scope="module")
+def sample_sequence():
+    from pipeline.io import load_experiment
+
+    exp = load_experiment(Path(__file__).parents[1] / "sample_data" / "demo")
+    info = next(s for s in exp.sequences if s.condition == "5kPa")
+    return info, load_sequence(info)
+
+
+@pytest.fixture(scope="module")
+def sample_reference(sample_sequence):
+    info, data = sample_sequence
+    return analyse_sequence(data, info.acquisition, Settings()).row
+
+
+@pytest.mark.parametrize("scale", ["x1e-3", "x1e3", "unit"])
+def test_a_linear_rescaling_of_the_images_gives_the_same_result(sample_sequence, sample_reference, scale):
+    # every intensity threshold is relative to the image's own noise and range:
+    # counts scaled by 1e-3 or 1e3, or to [0, 1] as a 32-bit conversion of a
+    # 16-bit image leaves them, must give the same analysis
+    info, data = sample_sequence
+    f = {"x1e-3": lambda a: a * np.float32(1e-3), "x1e3": lambda a: a * np.float32(1e3),
+         "unit": lambda a: a / np.float32(65535)}[scale]
+    scaled = dataclasses.replace(data, actin=f(data.actin), beads=f(data.beads), rest=f(data.rest),
+                                 blank=None if data.blank is None else f(data.blank))
+    row = analyse_sequence(scaled, info.acquisition, Settings()).row
+    assert row["n_beads"] == sample_reference["n_beads"]
+    assert row["cell_length_um"] == pytest.approx(sample_reference["cell_length_um"], rel=1e-6)
+    # float32 rounding of the scaled pixels (relative 6e-8) moves the iterative
+    # bead and flow fits by up to ~1e-5 relative; a threshold effect is >= 1e-3
+    assert row["xi_pa_s_per_m"] == pytest.approx(sample_reference["xi_pa_s_per_m"], rel=1e-4)
+    assert row["v1_um_per_s"] == pytest.approx(sample_reference["v1_um_per_s"], rel=1e-4)
