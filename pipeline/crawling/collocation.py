@@ -18,7 +18,7 @@ from scipy import optimize
 
 from .parameters import CrawlingParameters, trailing_edge_exponent
 from .profiles import (TravelingWave, VelocityCurve, _antiderivatives2, _build_wave, _abs_integral, _work_auto)
-from .quadrature import gauss_jacobi, jacobi_norms, jacobi_table
+from .quadrature import gauss_jacobi, jacobi_norms, jacobi_table, leggauss
 from .galerkin import r1_kernel as _r1_kernel
 from .errors import NoTravelingWave
 
@@ -30,7 +30,7 @@ def _r1(s, eps):
 
 
 def _gauss_legendre(order: int):
-    return np.polynomial.legendre.leggauss(order)
+    return leggauss(order)
 
 
 @dataclass(frozen=True)

@@ -10,12 +10,13 @@ solver uses).
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numba
 import numpy as np
 from scipy import special
+
+from ..numerics import gauss_legendre
 
 __all__ = ["gauss_jacobi", "graded_rule", "graded_rule_offsets", "jacobi_table", "jacobi_sum", "jacobi_norms"]
 
@@ -60,14 +61,9 @@ def _jacobi_pair_nb(n, a, b, x):  # pragma: no cover - compiled
     return pn, pm
 
 
-@functools.lru_cache(maxsize=64)
-def _leggauss(order: int) -> tuple[np.ndarray, np.ndarray]:
-    return np.polynomial.legendre.leggauss(order)
-
-
 def leggauss(order: int) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Legendre nodes and weights (cached; do not modify the arrays)."""
-    return _leggauss(int(order))
+    """Gauss-Legendre nodes and weights on [-1, 1] (the shared cached rule of :mod:`pipeline.numerics`)."""
+    return gauss_legendre(int(order))
 
 
 def jacobi_table(n: int, a: float, b: float, x: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ import numpy as np
 from scipy import optimize
 
 from .errors import NoTravelingWave
-from .galerkin import discretisation
+from .galerkin import Discretisation, discretisation
 from .parameters import CrawlingParameters
 from .profiles import TravelingWave, VelocityCurve, _abs_integral, _build_wave, _work_auto
 
