@@ -405,13 +405,13 @@ def test_exponential_kernel_amplitude_matches_the_elastic_integral():
 
 def test_exponential_bvp_solves_the_integral_form_and_balances_forces():
     p = PAPER.replace(gamma=0.05)
-    w = cr.solve_exponential_kernel(p, steps=6, tol=1e-9)
+    w = cr.solve_exponential_kernel(p)
     A = cr.exponential_kernel_amplitude(p.epsilon)
     for x in (-0.7, 0.3, 1.5):
         val = p.gamma * integrate.quad(lambda t: A * math.exp(-abs(x - t) / p.epsilon) * w.traction(np.array(t)),
                                        -1, 1, points=[x] if abs(x) < 1 else None, limit=400)[0]
-        # solve_bvp tolerance 1e-9 on the residual
-        assert w.displacement(np.array(x)) == pytest.approx(val, abs=1e-7)
+        # exact solution of the ODE form; quad's tolerance
+        assert w.displacement(np.array(x)) == pytest.approx(val, abs=1e-9)
     assert abs(integrate.quad(lambda t: w.traction(np.array(t)), -1, 1, limit=400)[0]) < 1e-8
 
 
@@ -446,7 +446,7 @@ def test_exponential_bvp_agrees_with_brute_force_and_dips_below_vm():
     # gamma = 0.02, alpha = 0.1: the paper says V(gamma) is monotone for this
     # kernel; both discretisations give V < Vm here, below V(gamma -> 0) = Vm+
     p = PAPER.replace(gamma=0.02)
-    v_bvp = cr.solve_exponential_kernel(p, steps=6, tol=1e-9).V
+    v_bvp = cr.solve_exponential_kernel(p).V
     v1, v2 = brute_force_exponential_velocity(p, 200), brute_force_exponential_velocity(p, 400)
     v_rich = 2 * v2 - v1
     assert abs(v_bvp - v_rich) < 0.01 * abs(v_bvp - p.vm)  # second-order remainder of the brute force
@@ -507,11 +507,50 @@ def test_extreme_parameters_give_a_finite_wave_or_a_clear_error(change):
 
 def test_motile_branch_appears_on_soft_substrates_and_tends_to_the_gamma_inf_wave():
     p = PAPER.replace(vm=0.0)
-    res = cr.find_motile_branches(p, [1.0, 10.0, 100.0], n_v=30)
+    res = cr.find_motile_branches(p, [1.0, 5.0, 10.0, 100.0])
     assert res.roots[0].size == 0  # stiff: only the static wave
-    v10, v100 = res.roots[1].max(), res.roots[2].max()
+    # gamma = 5 (alpha = 0.1): three positive speeds (issue 13: 0.0034, 0.0136, 0.172)
+    np.testing.assert_allclose(res.roots[1], [0.00336, 0.01362, 0.1722], rtol=3e-3)
+    v100 = res.roots[3].max()
     v_inf = cr.solve_gamma_infinity(p.epsilon, p.delta_v, 0.0, profiles=False).V
-    assert v10 < v100 < v_inf and v_inf - v100 < 0.01  # O(1/gamma) approach to the limit
-    # the static wave's d(int f)/dV changes sign between gamma = 1 and 10
-    assert res.slope_at_rest[0] * res.slope_at_rest[1] < 0
-    assert len(res.bifurcations) == 1 and 1.0 < res.bifurcations[0] < 10.0
+    assert res.roots[2].max() < v100 < v_inf and v_inf - v100 < 0.01  # O(1/gamma) approach to the limit
+    # the large branch is born at a saddle-node near gamma = 2.08, below the pitchfork 3.187;
+    # the two slow branches meet at a second fold near gamma = 26.7
+    folds = sorted(g for g, _ in res.folds)
+    assert len(folds) == 2 and folds[0] == pytest.approx(2.079, abs=2e-3) and folds[1] == pytest.approx(26.66, rel=2e-3)
+    assert len(res.bifurcations) == 1 and res.bifurcations[0] == pytest.approx(3.1872, abs=1e-3)
+    # every root found satisfies the equation: the residual of the reduced function is zero there
+    for g, roots in zip(res.gamma, res.roots):
+        for v in roots:
+            w = cr.crawling_speed(p.replace(gamma=float(g)), v_guess=float(v), tol=1e-8)
+            assert w.V == pytest.approx(v, rel=1e-5)
+
+
+def test_exponential_kernel_curve_completes_over_the_hard_box_and_matches_the_former_bvp():
+    # solve_bvp ran out of mesh nodes at alpha = 0.03 for gamma >= 6.3; the
+    # eigenmode solution has no mesh. Its V agrees with the former solve_bvp
+    # values (tol 1e-8) where those converged.
+    c = cr.exponential_velocity_curve(PAPER.replace(alpha=0.03), "gamma", np.logspace(-3, 2, 12))
+    assert not c.failed.any() and np.all(np.isfinite(c.V))
+    assert cr.solve_exponential_kernel(PAPER.replace(alpha=0.03, gamma=1.0)).V == pytest.approx(
+        1.6877444085767, abs=1e-8)
+    assert cr.solve_exponential_kernel(PAPER.replace(alpha=0.03, gamma=6.3)).V == pytest.approx(
+        1.6972721239359, abs=1e-8)
+    for a in (0.03, 0.3, 10.0):
+        curve = cr.exponential_velocity_curve(PAPER.replace(alpha=a), "gamma", [1e-3, 1e-1, 1e2])
+        assert not curve.failed.any()
+
+
+def test_a_failed_point_is_marked_and_the_curve_goes_on(monkeypatch):
+    from pipeline.crawling import exponential
+    real = exponential._exp_solve
+
+    def flaky(p, v0, tol):
+        if abs(p.gamma - 0.1) < 1e-12:
+            raise cr.NoTravelingWave("injected failure")
+        return real(p, v0, tol)
+
+    monkeypatch.setattr(exponential, "_exp_solve", flaky)
+    c = cr.exponential_velocity_curve(PAPER, "gamma", [0.01, 0.1, 1.0])
+    assert list(c.failed) == [False, True, False]
+    assert np.isnan(c.V[1]) and np.isfinite(c.V[0]) and np.isfinite(c.V[2])

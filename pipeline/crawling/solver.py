@@ -41,7 +41,7 @@ DEFAULT_TOL = 1e-10
 #: largest mode count the automatic resolution may use (memory ~ N * quadrature nodes)
 MAX_MODES = 400
 #: the same where R1 needs the composite rule (eps below ~0.05: each assembly costs ~N x 2e5 node evaluations)
-MAX_MODES_COMPOSITE = 160
+MAX_MODES_COMPOSITE = 96
 
 
 @dataclass(frozen=True)
