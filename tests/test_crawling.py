@@ -489,7 +489,6 @@ def test_invalid_parameters_are_rejected_with_their_name():
 ])
 def test_extreme_parameters_give_a_finite_wave_or_a_clear_error(change):
     p = PAPER.replace(**change)
-    t0 = time.perf_counter()
     try:
         w = cr.solve_traveling_wave(p, profiles=False)
     except (ValueError, cr.NoTravelingWave) as exc:
@@ -497,7 +496,8 @@ def test_extreme_parameters_give_a_finite_wave_or_a_clear_error(change):
     else:
         assert np.isfinite(w.V) and np.all(np.isfinite(w.f)) and np.isfinite(w.I)
         assert abs(w.V - p.vm) < 1.0
-    assert time.perf_counter() - t0 < 60.0  # a hang, not a timing (shared machine; small eps ~ seconds)
+        # bounded work (no wall-clock check: the machine is shared; the benchmark times)
+        assert w.n_modes <= cr.MAX_MODES + cr.MAX_MODES // 3 and np.isfinite(w.error)
 
 
 # ---------------------------------------------------------------------------

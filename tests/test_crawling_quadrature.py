@@ -47,9 +47,11 @@ def test_gauss_jacobi_nodes_and_weights_match_mpmath(n, theta):
     for i in sorted({0, 1, n // 3, n // 2, n - 2, n - 1}):
         xr, wr = mp_gauss_jacobi_node(n, theta, -theta, x[i])
         assert abs(float(xr) - x[i]) <= 4e-16          # nodes to a few ulps
-        # weights: absolute against the largest (what an integral sees; the two end
-        # weights carry ~1e-12 relative from evaluating P' within 1e-5 of the end)
-        assert abs(float(wr) - w[i]) <= 5e-14 * w.max()    # scipy's roots_jacobi: 3e-11 at 125 nodes
+        # weights: 5e-14 relative inside; the extreme nodes lie within 1/n^2 of
+        # the ends, where evaluating P' in double costs up to 1.3e-12 relative
+        # (measured at n = 400); scipy's roots_jacobi: 3e-11 at 125, 2.4e-9 at 400
+        bound = 5e-14 if 2 <= i < n - 2 else 2e-12
+        assert abs(float(wr) / w[i] - 1) <= bound
 
 
 @pytest.mark.parametrize("theta", [0.4663, -0.3, 0.499])

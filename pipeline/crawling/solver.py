@@ -66,6 +66,8 @@ class SpeedSolution:
         Galerkin assemblies used.
     slope : float
         dG/dd at the root (reused by continuation).
+    n_coarse : int
+        Modes of the coarser solution (whose error the estimate is).
     """
 
     V: float
@@ -76,6 +78,7 @@ class SpeedSolution:
     coefficients: np.ndarray
     evaluations: int
     slope: float = float("nan")
+    n_coarse: int = 0
 
 
 def _max_modes(p: CrawlingParameters) -> int:
@@ -205,7 +208,8 @@ def _solve_at(p: CrawlingParameters, n: int, d0: float, slope: float | None, tol
 
 
 def crawling_speed(p: CrawlingParameters, *, tol: float = DEFAULT_TOL, v_guess: float | None = None,
-                   n_modes: int | None = None, slope: float | None = None) -> SpeedSolution:
+                   n_modes: int | None = None, slope: float | None = None,
+                   start_modes: int | None = None) -> SpeedSolution:
     """Speed of the traveling wave (no profiles): the fast entry point for fits and scans.
 
     Parameters
@@ -222,6 +226,9 @@ def crawling_speed(p: CrawlingParameters, *, tol: float = DEFAULT_TOL, v_guess: 
         ``n_modes + max(8, n_modes/3)``).
     slope : float, optional
         dG/d(V - Vm) of a neighbouring solution (continuation).
+    start_modes : int, optional
+        Lowest mode count to try (continuation: the neighbour's ``n_coarse``
+        skips resolutions known to be too coarse).
 
     Returns
     -------
@@ -244,6 +251,8 @@ def crawling_speed(p: CrawlingParameters, *, tol: float = DEFAULT_TOL, v_guess: 
     else:
         d0 = p.delta_v / 4 if math.isinf(p.gamma) else 0.0
     n1 = _initial_modes(p, tol) if n_modes is None else int(n_modes)
+    if n_modes is None and start_modes is not None:
+        n1 = min(max(n1, int(start_modes)), _max_modes(p))
     evals = 0
     while True:
         d1, c1, th1, sl, e = _solve_at(p, n1, d0, slope, tol)
@@ -264,7 +273,7 @@ def crawling_speed(p: CrawlingParameters, *, tol: float = DEFAULT_TOL, v_guess: 
         logger.warning("crawling solver: estimated relative error %.1e of V - Vm above tol %.0e at %d modes "
                        "for %s", err / abs(d2), tol, n2, p)
     return SpeedSolution(V=p.vm + d2, departure=d2, error=err, theta=th2, n_modes=n2, coefficients=c2,
-                         evaluations=evals, slope=sl)
+                         evaluations=evals, slope=sl, n_coarse=n1)
 
 
 def _trivial(p: CrawlingParameters, v_guess: float | None, tol: float) -> SpeedSolution | None:
@@ -369,12 +378,12 @@ def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
     n = len(values)
     V, I, W, th, err = (np.full(n, np.nan) for _ in range(5))
     failed = np.zeros(n, dtype=bool)
-    evals, slope, hist = 0, None, []
+    evals, slope, hist, n_start = 0, None, [], None
     for k, val in enumerate(values):
         q = p.replace(**{name: float(val)})
         guess = _predict(hist, float(val), q)
         try:
-            s = crawling_speed(q, tol=tol, v_guess=guess, n_modes=n_modes, slope=slope)
+            s = crawling_speed(q, tol=tol, v_guess=guess, n_modes=n_modes, slope=slope, start_modes=n_start)
         except (NoTravelingWave, np.linalg.LinAlgError) as exc:
             logger.warning("velocity_curve: %s = %.6g failed: %s", name, val, exc)
             failed[k] = True
@@ -382,6 +391,7 @@ def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
             continue
         evals += s.evaluations
         slope = s.slope if np.isfinite(s.slope) else None
+        n_start = s.n_coarse or None
         hist.append((float(val), s.V))
         V[k], th[k], err[k] = s.V, s.theta, s.error
         I[k] = _abs_integral(s.theta, s.coefficients)
