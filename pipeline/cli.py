@@ -1,7 +1,8 @@
-"""The ``pipeline`` command: ``run``, ``synth`` and ``predict``.
+"""The ``pipeline`` command: ``run``, ``run-sequence``, ``report``, ``synth`` and ``predict``.
 
-Exit codes of ``pipeline run``: 0 every sequence ok, 1 some sequence failed,
-2 the experiment itself (or the command line) is invalid.
+Exit codes of ``pipeline run``, ``run-sequence`` and ``report``: 0 every
+sequence ok, 1 some sequence failed (or, for ``report``, is missing or stale),
+2 the experiment itself (or the command line) is invalid, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import signal
 import sys
 import tomllib
 from pathlib import Path
@@ -19,6 +21,8 @@ from .config import PRESETS, apply_overrides, preset
 from .errors import PipelineError
 
 EXIT_OK, EXIT_SEQUENCE_FAILED, EXIT_INVALID = 0, 1, 2
+#: Ctrl-C or SIGTERM (128 + SIGINT, as shells report it).
+EXIT_INTERRUPTED = 130
 
 
 def _parse_set(items: Sequence[str]) -> dict[str, dict[str, Any]]:
@@ -37,29 +41,110 @@ def _parse_set(items: Sequence[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+def _load(args: argparse.Namespace):
+    """The experiment, its settings and the output folder named on the command line."""
     from .io import load_experiment
+
+    experiment = load_experiment(args.experiment)
+    settings = experiment.settings(preset(args.preset))
+    settings = apply_overrides(settings, _parse_set(args.set), where="--set")
+    return experiment, settings, Path(args.out) if args.out else experiment.path / "results"
+
+
+class _Progress:
+    """A bar over the sequences (with the running stage) on a terminal; plain log lines otherwise."""
+
+    def __init__(self, total: int, quiet: bool) -> None:
+        self.total, self.count, self.quiet = total, 0, quiet
+        self.bar = None
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc="sequences", unit="seq")
+
+    def stage(self, info, stage: str) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"{info.condition}/{info.name}: {stage}")
+
+    def done(self, row: dict[str, Any]) -> None:
+        self.count += 1
+        what = "unchanged, kept" if row.get("reused") else f"{row['status']} in {row.get('seconds') or 0:.1f} s"
+        if self.bar is not None:
+            self.bar.update(1)
+        elif not self.quiet:
+            print(f"[{self.count}/{self.total}] {row['condition']}/{row['sequence']}: {what}", file=sys.stderr,
+                  flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
     from .run import run_experiment
 
     try:
-        experiment = load_experiment(args.experiment)
-        settings = experiment.settings(preset(args.preset))
-        settings = apply_overrides(settings, _parse_set(args.set), where="--set")
+        experiment, settings, out_dir = _load(args)
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
-    out_dir = Path(args.out) if args.out else experiment.path / "results"
     jobs = args.jobs or 1
-    with tqdm(total=len(experiment.sequences), desc="sequences", unit="seq", disable=args.quiet) as bar:
-        rows = run_experiment(experiment, settings, out_dir, jobs=jobs, preset=args.preset, progress=bar.update)
+    progress = _Progress(len(experiment.sequences), args.quiet)
+    try:
+        rows = run_experiment(experiment, settings, out_dir, jobs=jobs, preset=args.preset, force=args.force,
+                              progress=progress.done, on_stage=progress.stage)
+    except KeyboardInterrupt:
+        progress.close()
+        print(f"interrupted: the {progress.count} finished sequence(s) are kept in {out_dir}; "
+              "run the same command again to analyse the rest", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    progress.close()
+    return _finish(rows, out_dir)
+
+
+def _finish(rows: list[dict[str, Any]], out_dir: Path) -> int:
     failed = [r for r in rows if r["status"] != "ok"]
     for r in failed:
         print(f"{r['condition']}/{r['sequence']}: {r['status']}", file=sys.stderr)
+    kept = sum(1 for r in rows if r.get("reused"))
+    if kept:
+        print(f"{kept} sequence(s) unchanged since their last analysis, not analysed again (--force to redo)")
     _print_summary(rows)
-    print(f"results in {out_dir}")
+    print(f"results in {out_dir} (open {out_dir / 'report.html'})")
     return EXIT_SEQUENCE_FAILED if failed else EXIT_OK
+
+
+def _cmd_run_sequence(args: argparse.Namespace) -> int:
+    from .run import find_sequence, run_sequence
+
+    try:
+        experiment, settings, out_dir = _load(args)
+        info = find_sequence(experiment, args.sequence)
+    except (PipelineError, KeyError) as exc:
+        print(f"error: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
+        return EXIT_INVALID
+    try:
+        row = run_sequence(info, settings, out_dir, force=args.force)
+    except KeyboardInterrupt:
+        print(f"interrupted: {args.sequence} not analysed, its previous results (if any) kept", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    what = "unchanged since its last analysis, kept" if row["reused"] else row["status"]
+    print(f"{info.condition}/{info.name}: {what}")
+    if row.get("traceback"):
+        print(row["traceback"], file=sys.stderr)
+    return EXIT_OK if row["status"] == "ok" else EXIT_SEQUENCE_FAILED
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .run import report_experiment
+
+    try:
+        experiment, settings, out_dir = _load(args)
+    except PipelineError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    rows = report_experiment(experiment, settings, out_dir, preset=args.preset)
+    return _finish(rows, out_dir)
 
 
 def _print_summary(rows: list[dict[str, Any]]) -> None:
@@ -91,21 +176,39 @@ def synth_presets():
     return SYNTH_PRESETS
 
 
+def _experiment_arguments(parser: argparse.ArgumentParser, positional: bool = True) -> None:
+    """Options shared by run, run-sequence and report (they must agree for a resume to be recognised)."""
+    if positional:
+        parser.add_argument("experiment", help="experiment folder (with experiment.toml)")
+    parser.add_argument("--out", help="output folder (default: EXPERIMENT/results)")
+    parser.add_argument("--preset", default="balanced", choices=list(PRESETS), help="speed/accuracy preset")
+    parser.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE",
+                        help="override one setting, e.g. --set piv.method=farneback (repeatable)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log messages (-vv: debug)")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="analyse every sequence of an experiment folder")
-    run.add_argument("experiment", help="experiment folder (with experiment.toml)")
-    run.add_argument("--out", help="output folder (default: EXPERIMENT/results)")
+    run = sub.add_parser("run", help="analyse every sequence of an experiment folder, then write the reports")
+    _experiment_arguments(run)
     run.add_argument("--jobs", type=int, default=1, help="sequences analysed in parallel (default 1)")
-    run.add_argument("--preset", default="balanced", choices=list(PRESETS), help="speed/accuracy preset")
-    run.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE",
-                     help="override one setting, e.g. --set piv.method=farneback (repeatable)")
-    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--force", action="store_true", help="analyse again even the sequences that did not change")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
     run.set_defaults(func=_cmd_run)
+
+    one = sub.add_parser("run-sequence", help="analyse one sequence (a unit of work for a workflow engine)")
+    one.add_argument("experiment", help="experiment folder (with experiment.toml)")
+    one.add_argument("sequence", help="CONDITION/SEQUENCE, e.g. 5kPa/seq01")
+    _experiment_arguments(one, positional=False)
+    one.add_argument("--force", action="store_true", help="analyse again even if nothing changed")
+    one.set_defaults(func=_cmd_run_sequence)
+
+    rep = sub.add_parser("report", help="write reports, summary, run.json and report.html from the sequences done")
+    _experiment_arguments(rep)
+    rep.set_defaults(func=_cmd_report)
 
     syn = sub.add_parser("synth", help="write a synthetic experiment with known xi (truth beside it)")
     syn.add_argument("out", help="folder to create")
@@ -129,7 +232,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--jobs must be at least 1")
     if args.command == "run" and args.jobs > (os.cpu_count() or 1):
         logging.getLogger(__name__).warning("--jobs %d exceeds the %d cores", args.jobs, os.cpu_count())
-    return args.func(args)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a scheduler's stop: clean up as for Ctrl-C
+    try:
+        return args.func(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

@@ -20,7 +20,9 @@ import json
 import logging
 import math
 import os
+import shutil
 import tempfile
+import uuid
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -263,6 +265,41 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         os.replace(tmp_path, target)
     finally:
         tmp_path.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a new empty folder beside ``path``; on success it replaces ``path`` whole.
+
+    An exception (or an interrupted run) leaves any previous ``path`` as it
+    was and removes the new folder. Leftovers of a killed process (hidden
+    ``.<name>.*.tmp`` / ``.old`` siblings) are removed the next time.
+    The old folder is first renamed aside: between the two renames ``path``
+    is absent (a re-run then redoes it), never half-written.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    for stale in target.parent.glob(f".{target.name}.*.tmp"):
+        shutil.rmtree(stale, ignore_errors=True)
+    for stale in target.parent.glob(f".{target.name}.*.old"):
+        shutil.rmtree(stale, ignore_errors=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it private; the result should be as readable as any folder
+    try:
+        yield tmp
+        old = target.with_name(f".{target.name}.{uuid.uuid4().hex[:8]}.old")
+        if target.exists():
+            os.replace(target, old)
+        os.replace(tmp, target)
+        shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_csv(frame, path: str | os.PathLike) -> None:

@@ -1,11 +1,10 @@
-"""Orchestration: every stage on every sequence of an experiment, and the reports.
+"""One sequence: every stage in order, then its tables, figures and report row.
 
 :func:`analyse_sequence` chains the stages on arrays (no I/O);
-:func:`process_sequence` loads one sequence, analyses it and writes its tables
-and figures; :func:`run_experiment` does that for all sequences (optionally in
-parallel) and writes the per-condition reports, ``summary.csv`` and
-``run.json``. One failing sequence never stops the others: it is reported with
-its reason.
+:func:`process_sequence` loads one sequence, analyses it and replaces its
+output folder whole (tables, QC figures and ``row.json``, the report row).
+Any failure is recorded in the row with its reason; it never raises, so one
+bad sequence never stops the others.
 """
 
 from __future__ import annotations
@@ -13,13 +12,11 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import logging
-import platform
+import shutil
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
-from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -27,34 +24,43 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from . import __version__
-from .config import Acquisition, Settings
-from .errors import PipelineError
-from .io import Experiment, SequenceData, SequenceInfo, load_sequence, write_csv, write_json
+from ..config import Acquisition, Settings
+from ..errors import PipelineError
+from ..io import SequenceData, SequenceInfo, atomic_dir, load_sequence, write_csv, write_json
 
 log = logging.getLogger(__name__)
 
-#: Columns of reports/<condition>.csv, in order.
+#: Columns of reports/<condition>.csv, in order. Wall time is not a result: it is in run.json
+#: (a report must not change when nothing but the machine's load did).
 REPORT_COLUMNS = [
     "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
     "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "rear_speed_um_per_s", "front_speed_um_per_s",
     "translating", "xi_pa_s_per_m", "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "xi_static_pa_s_per_m", "r2",
-    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px", "seconds",
+    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px",
 ]
+#: The report row of a sequence, written last into its output folder.
+ROW_FILE = "row.json"
 #: A cell translates when both its ends move the same way by more than this many standard errors.
 SPEED_SIGNIFICANCE = 3.0
-DEPENDENCIES = ["numpy", "scipy", "pandas", "scikit-image", "opencv-python-headless", "trackpy", "numba", "openpiv",
-                "tifffile", "matplotlib", "tqdm"]
 
 
 class Timer:
-    """Wall-clock seconds spent in each named stage."""
+    """Wall-clock seconds spent in each named stage.
 
-    def __init__(self) -> None:
+    Parameters
+    ----------
+    on_stage : callable, optional
+        Called with the stage's name as each stage starts (progress display).
+    """
+
+    def __init__(self, on_stage: Callable[[str], Any] | None = None) -> None:
         self.seconds: dict[str, float] = {}
+        self.on_stage = on_stage
 
     @contextlib.contextmanager
     def __call__(self, stage: str) -> Iterator[None]:
+        if self.on_stage is not None:
+            self.on_stage(stage)
         start = time.perf_counter()
         try:
             yield
@@ -149,7 +155,7 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float) -> 
         across the track from the cell axis, um) and ``u_um`` (axial
         displacement from rest, um).
     """
-    from . import projection
+    from .. import projection
 
     pos = beads[["x_px", "y_px"]].to_numpy()
     col, row = np.rint(pos[:, 0]).astype(int), np.rint(pos[:, 1]).astype(int)
@@ -192,11 +198,11 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     AnalysisError
         When a stage cannot analyse the data (no cell, too few beads, ...).
     """
-    from . import beads as beads_mod
-    from . import mask as mask_mod
-    from . import piv as piv_mod
-    from . import projection, registration
-    from .model import friction
+    from .. import beads as beads_mod
+    from .. import mask as mask_mod
+    from .. import piv as piv_mod
+    from .. import projection, registration
+    from ..model import friction
 
     timer = timer or Timer()
     px = acq.pixel_size_um
@@ -274,12 +280,14 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
 
 
 def sequence_dir(out_dir: Path, info: SequenceInfo) -> Path:
+    """The output folder of one sequence: ``out_dir/sequences/<condition>/<sequence>``."""
     return out_dir / "sequences" / info.condition / info.name
 
 
 def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path) -> None:
-    """Tables and QC figures of one analysed sequence, written atomically into ``out``."""
-    from . import figures
+    """Tables, QC figures and their thumbnails of one analysed sequence, written into ``out``."""
+    from .. import figures
+    from ..report.html import write_thumbnails
 
     write_csv(analysis.profile, out / "profile.csv")
     write_csv(analysis.beads, out / "beads.csv")
@@ -290,127 +298,71 @@ def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: 
     write_csv(pd.concat([drift, pd.DataFrame({"frame": ["rest"], "dx_px": [analysis.drift.rest_xy[0]],
                                               "dy_px": [analysis.drift.rest_xy[1]]})]), out / "drift.csv")
     figures.write_sequence_figures(analysis, data, acq, out)
+    write_thumbnails(out)
 
 
-def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path) -> dict[str, Any]:
-    """Load, analyse and write one sequence; never raises.
+def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
+                     inputs: dict[str, Any] | None = None,
+                     on_stage: Callable[[str], Any] | None = None) -> dict[str, Any]:
+    """Load, analyse and write one sequence; never raises for a failure of the analysis.
+
+    The sequence's folder (:func:`sequence_dir`) is replaced whole and
+    atomically: an interrupted run leaves the previous folder as it was, and a
+    sequence that now fails leaves only its ``row.json`` (no stale figures).
+
+    Parameters
+    ----------
+    info : SequenceInfo
+        The sequence.
+    settings : Settings
+        Stage settings.
+    out_dir : Path
+        The run's output folder.
+    inputs : dict, optional
+        What the analysis depends on (:func:`pipeline.run.resume.fingerprint`),
+        recorded in ``row.json`` so that a later run can tell whether it changed.
+    on_stage : callable, optional
+        Called with each stage's name as it starts.
 
     Returns
     -------
     dict
         The report row (``status`` is ``ok`` or ``failed: <reason>``) with
-        ``timings`` (seconds per stage) and, for an unexpected error, its
-        ``traceback``.
+        ``seconds``, ``timings`` (seconds per stage), ``analysed_at`` and, for
+        an unexpected error, its ``traceback``.
     """
-    timer = Timer()
+    timer = Timer(on_stage)
     row: dict[str, Any] = {"condition": info.condition, "sequence": info.name,
                            "young_modulus_kpa": info.acquisition.young_modulus_kpa,
                            "track_width_um": info.acquisition.track_width_um}
     start = time.perf_counter()
-    try:
-        with timer("load"):
-            data = load_sequence(info)
-        analysis = analyse_sequence(data, info.acquisition, settings, timer)
-        with timer("write"):
-            write_sequence_outputs(analysis, data, info.acquisition, sequence_dir(out_dir, info))
-        row.update(analysis.row, status="ok")
-    except PipelineError as exc:
-        row["status"] = f"failed: {exc}"
-    except Exception as exc:  # a bug must not stop the other sequences; it is logged in full
-        row["status"] = f"failed: internal error ({type(exc).__name__}: {exc})"
-        row["traceback"] = traceback.format_exc()
-    row["seconds"] = time.perf_counter() - start
-    row["timings"] = dict(timer.seconds)
+    with atomic_dir(sequence_dir(out_dir, info)) as folder:
+        try:
+            with timer("load"):
+                data = load_sequence(info)
+            analysis = analyse_sequence(data, info.acquisition, settings, timer)
+            with timer("write"):
+                write_sequence_outputs(analysis, data, info.acquisition, folder)
+            row.update(analysis.row, status="ok")
+        except PipelineError as exc:
+            row["status"] = f"failed: {exc}"
+        except Exception as exc:  # a bug must not stop the other sequences; it is logged in full
+            row["status"] = f"failed: internal error ({type(exc).__name__}: {exc})"
+            row["traceback"] = traceback.format_exc()
+        if row["status"] != "ok":  # what a failed analysis managed to write is not a result
+            _empty(folder)
+        row["seconds"] = time.perf_counter() - start
+        row["timings"] = dict(timer.seconds)
+        row["analysed_at"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        if inputs is not None:
+            row["inputs"] = inputs
+        write_json(row, folder / ROW_FILE)
     return row
 
 
-def summarise(rows: list[dict[str, Any]]) -> pd.DataFrame:
-    """One row per condition: counts, median and IQR of xi, v1 and L over the ok sequences."""
-    table = pd.DataFrame(rows)
-    out = []
-    for condition, group in table.groupby("condition", sort=True):
-        ok = group[group["status"] == "ok"]
-        entry: dict[str, Any] = {"condition": condition, "young_modulus_kpa": group["young_modulus_kpa"].iloc[0],
-                                 "n": len(group), "n_ok": len(ok), "n_failed": len(group) - len(ok)}
-        for col, name in [("xi_pa_s_per_m", "xi_pa_s_per_m"), ("xi_m0_pa_s_per_m", "xi_m0_pa_s_per_m"),
-                          ("v1_um_per_s", "v1_um_per_s"), ("cell_length_um", "cell_length_um")]:
-            values = pd.to_numeric(ok[col], errors="coerce").dropna() if col in ok else pd.Series(dtype=float)
-            q1, med, q3 = (values.quantile([0.25, 0.5, 0.75]).tolist() if len(values) else [np.nan] * 3)
-            entry.update({f"{name}_median": med, f"{name}_q1": q1, f"{name}_q3": q3})
-        out.append(entry)
-    return pd.DataFrame(out)
-
-
-def _versions() -> dict[str, str]:
-    versions = {"pipeline": __version__, "python": platform.python_version()}
-    for name in DEPENDENCIES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = "not installed"
-    return versions
-
-
-def run_experiment(experiment: Experiment, settings: Settings, out_dir: Path, *, jobs: int = 1,
-                   preset: str = "balanced",
-                   progress: Callable[[int], Any] | None = None) -> list[dict[str, Any]]:
-    """Analyse every sequence and write the reports.
-
-    Parameters
-    ----------
-    experiment : Experiment
-        A validated experiment (:func:`pipeline.io.load_experiment`).
-    settings : Settings
-        Stage settings (preset and overrides already applied).
-    out_dir : Path
-        Where ``reports/``, ``sequences/``, ``summary.csv`` and ``run.json`` go.
-    jobs : int
-        Sequences analysed in parallel (processes).
-    preset : str
-        Name recorded in ``run.json``.
-    progress : callable, optional
-        Called with 1 after each sequence (e.g. ``tqdm.update``).
-
-    Returns
-    -------
-    list of dict
-        The report rows, one per sequence.
-    """
-    started = datetime.now(timezone.utc)
-    rows: list[dict[str, Any]] = []
-    if jobs > 1 and len(experiment.sequences) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(process_sequence, info, settings, out_dir) for info in experiment.sequences]
-            for future in as_completed(futures):
-                rows.append(future.result())
-                if progress:
-                    progress(1)
-    else:
-        for info in experiment.sequences:
-            rows.append(process_sequence(info, settings, out_dir))
-            if progress:
-                progress(1)
-    order = {(s.condition, s.name): i for i, s in enumerate(experiment.sequences)}
-    rows.sort(key=lambda r: order[(r["condition"], r["sequence"])])
-    for row in rows:
-        if "traceback" in row:
-            log.error("%s/%s: %s\n%s", row["condition"], row["sequence"], row["status"], row["traceback"])
-
-    table = pd.DataFrame(rows)
-    for condition in experiment.conditions:
-        part = table[table["condition"] == condition].reindex(columns=REPORT_COLUMNS)
-        write_csv(part, out_dir / "reports" / f"{condition}.csv")
-    write_csv(summarise(rows), out_dir / "summary.csv")
-    write_json({
-        "experiment": str(experiment.path.resolve()),
-        "started": started.isoformat(timespec="seconds"),
-        "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "preset": preset,
-        "jobs": jobs,
-        "versions": _versions(),
-        "settings": settings.to_dict(),
-        "sequences": [{"condition": r["condition"], "sequence": r["sequence"], "status": r["status"],
-                       "seconds": r["seconds"], "timings": r["timings"],
-                       **({"traceback": r["traceback"]} if "traceback" in r else {})} for r in rows],
-    }, out_dir / "run.json")
-    return rows
+def _empty(folder: Path) -> None:
+    for child in folder.iterdir():
+        if child.is_dir():
+            shutil.rmtree(child)
+        else:
+            child.unlink()

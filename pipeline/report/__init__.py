@@ -1,0 +1,1 @@
+"""Reports of a run: tables (CSV), QC figures and the HTML page."""
