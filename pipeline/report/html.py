@@ -207,13 +207,15 @@ def write_thumbnails(folder: Path, width_px: int = 360) -> None:
     Written in place: ``folder`` is the new output folder of a sequence, which
     replaces the old one whole only once complete.
     """
-    from matplotlib.image import imread, thumbnail
+    from PIL import Image  # matplotlib's own dependency
 
     for name in QC_FIGURES:
         full = folder / name
         if full.exists():
             (folder / THUMBS).mkdir(exist_ok=True)
-            thumbnail(str(full), str(folder / THUMBS / name), scale=min(1.0, width_px / imread(str(full)).shape[1]))
+            with Image.open(full) as image:
+                image.thumbnail((width_px, width_px * 4))  # keeps the aspect ratio; never enlarges
+                image.save(folder / THUMBS / name)
 
 
 def write_report(rows: list[dict[str, Any]], run: dict[str, Any], out_dir: Path) -> Path:

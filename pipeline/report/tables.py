@@ -35,9 +35,14 @@ def summarise(rows: list[dict[str, Any]]) -> pd.DataFrame:
 
 def write_tables(rows: list[dict[str, Any]], conditions: Sequence[str], columns: Sequence[str],
                  out_dir: Path) -> None:
-    """``reports/<condition>.csv`` (``columns``, one row per sequence) and ``summary.csv``."""
-    table = pd.DataFrame(rows)
+    """``reports/<condition>.csv`` (``columns``, one row per sequence) and ``summary.csv``.
+
+    Each value is written as it is in its row: a column is not converted to
+    one type, so a row's text never depends on the other rows (a missing
+    sequence, whose numbers are empty, would otherwise turn 98 into 98.0 in
+    every row of its table).
+    """
     for condition in conditions:
-        part = table[table["condition"] == condition].reindex(columns=list(columns))
-        write_csv(part, out_dir / "reports" / f"{condition}.csv")
+        part = pd.DataFrame([r for r in rows if r["condition"] == condition], dtype=object)
+        write_csv(part.reindex(columns=list(columns)), out_dir / "reports" / f"{condition}.csv")
     write_csv(summarise(rows), out_dir / "summary.csv")

@@ -33,7 +33,7 @@ from .sequence import REPORT_COLUMNS, sequence_dir
 log = logging.getLogger(__name__)
 
 DEPENDENCIES = ["numpy", "scipy", "pandas", "scikit-image", "opencv-python-headless", "trackpy", "numba", "openpiv",
-                "tifffile", "matplotlib", "tqdm"]
+                "tifffile", "matplotlib", "tqdm", "pillow"]
 
 
 def _versions() -> dict[str, str]:

@@ -35,12 +35,20 @@ def file_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
+def sequence_files(info: SequenceInfo) -> list[Path]:
+    """Every non-hidden file under a sequence's folder, sorted."""
+    out = []
+    for path in sorted(info.path.rglob("*")):
+        if path.is_file() and not any(part.startswith(".") for part in path.relative_to(info.path).parts):
+            out.append(path)
+    return out
+
+
 def fingerprint(info: SequenceInfo, settings: Settings) -> dict[str, Any]:
     """Everything the analysis of one sequence depends on.
 
-    Every non-hidden file under the sequence's folder is hashed, not only the
-    ones today's readers open: a file a reader may use must not be able to
-    change unseen.
+    Every file of :func:`sequence_files` is hashed, not only the ones today's
+    readers open: a file a reader may use must not change unseen.
 
     Returns
     -------
@@ -48,11 +56,7 @@ def fingerprint(info: SequenceInfo, settings: Settings) -> dict[str, Any]:
         ``files`` (relative path -> sha256), ``acquisition``, ``settings``,
         ``version`` and ``digest``, the sha256 of the rest (what is compared).
     """
-    files = {}
-    for path in sorted(info.path.rglob("*")):
-        rel = path.relative_to(info.path)
-        if path.is_file() and not any(part.startswith(".") for part in rel.parts):
-            files[rel.as_posix()] = file_sha256(path)
+    files = {p.relative_to(info.path).as_posix(): file_sha256(p) for p in sequence_files(info)}
     parts = {"files": files, "acquisition": dataclasses.asdict(info.acquisition),
              "settings": settings.to_dict(), "version": __version__}
     return {**parts, "digest": _digest(parts)}
