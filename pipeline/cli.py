@@ -1,8 +1,9 @@
-"""The ``pipeline`` command: ``run``, ``run-sequence``, ``report``, ``synth`` and ``predict``.
+"""The ``pipeline`` command: ``run``, ``run-sequence``, ``report``, ``check``, ``synth`` and ``predict``.
 
 Exit codes of ``pipeline run``, ``run-sequence`` and ``report``: 0 every
 sequence ok, 1 some sequence failed (or, for ``report``, is missing or stale),
 2 the experiment itself (or the command line) is invalid, 130 interrupted.
+``pipeline check``: 0 no problem found, 2 some problem (all of them are listed).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import Any, Sequence
 from . import __version__, predict
 from .config import PRESETS, apply_overrides, preset
 from .errors import PipelineError
+from .logs import configure as configure_logging
 
 EXIT_OK, EXIT_SEQUENCE_FAILED, EXIT_INVALID = 0, 1, 2
 #: Ctrl-C or SIGTERM (128 + SIGINT, as shells report it).
@@ -43,12 +45,13 @@ def _parse_set(items: Sequence[str]) -> dict[str, dict[str, Any]]:
 
 def _load(args: argparse.Namespace):
     """The experiment, its settings and the output folder named on the command line."""
-    from .io import load_experiment
+    from .io import load_experiment, prepare_output_dir
 
     experiment = load_experiment(args.experiment)
     settings = experiment.settings(preset(args.preset))
     settings = apply_overrides(settings, _parse_set(args.set), where="--set")
-    return experiment, settings, Path(args.out) if args.out else experiment.path / "results"
+    out = Path(args.out) if args.out else experiment.path / "results"
+    return experiment, settings, prepare_output_dir(out, force=getattr(args, "force", False))
 
 
 class _Progress:
@@ -88,6 +91,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
+    for condition in experiment.empty_conditions:
+        print(f"warning: condition {condition} has no sequence", file=sys.stderr)
     jobs = args.jobs or 1
     progress = _Progress(len(experiment.sequences), args.quiet)
     try:
@@ -99,17 +104,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
               "run the same command again to analyse the rest", file=sys.stderr)
         return EXIT_INTERRUPTED
     progress.close()
-    return _finish(rows, out_dir)
+    return _finish(rows, out_dir, experiment.empty_conditions)
 
 
-def _finish(rows: list[dict[str, Any]], out_dir: Path) -> int:
+def _finish(rows: list[dict[str, Any]], out_dir: Path, empty_conditions: tuple[str, ...]) -> int:
     failed = [r for r in rows if r["status"] != "ok"]
     for r in failed:
         print(f"{r['condition']}/{r['sequence']}: {r['status']}", file=sys.stderr)
     kept = sum(1 for r in rows if r.get("reused"))
     if kept:
         print(f"{kept} sequence(s) unchanged since their last analysis, not analysed again (--force to redo)")
-    _print_summary(rows)
+    _print_summary(rows, empty_conditions)
     print(f"results in {out_dir} (open {out_dir / 'report.html'})")
     return EXIT_SEQUENCE_FAILED if failed else EXIT_OK
 
@@ -144,13 +149,31 @@ def _cmd_report(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
     rows = report_experiment(experiment, settings, out_dir, preset=args.preset)
-    return _finish(rows, out_dir)
+    return _finish(rows, out_dir, experiment.empty_conditions)
 
 
-def _print_summary(rows: list[dict[str, Any]]) -> None:
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .io import check_experiment
+
+    try:
+        base = apply_overrides(preset(args.preset), _parse_set(args.set), where="--set")
+    except PipelineError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    experiment, problems, warnings = check_experiment(args.experiment, base)
+    for message in warnings:
+        print(f"warning: {message}")
+    for message in problems:
+        print(f"error: {message}")
+    n = len(experiment.sequences) if experiment else 0
+    print(f"{args.experiment}: {n} sequence(s) checked, {len(problems)} problem(s), {len(warnings)} warning(s)")
+    return EXIT_INVALID if problems else EXIT_OK
+
+
+def _print_summary(rows: list[dict[str, Any]], empty_conditions: tuple[str, ...]) -> None:
     from .run import summarise
 
-    table = summarise(rows)
+    table = summarise(rows, empty_conditions)
     print(f"{'condition':<16}{'E (kPa)':>9}{'n ok':>6}{'median xi (Pa s/m)':>21}{'IQR xi':>24}")
     for _, r in table.iterrows():
         iqr = f"{r['xi_pa_s_per_m_q1']:.3g} - {r['xi_pa_s_per_m_q3']:.3g}" if r["n_ok"] else "-"
@@ -162,7 +185,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     from . import synth
 
     try:
-        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset)
+        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset, force=args.force)
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
@@ -190,34 +213,53 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log messages (-vv: debug)")
+    # -v is also accepted after the subcommand (SUPPRESS: absent there, the top-level count stays)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                        help="more log messages (-vv: debug)")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="analyse every sequence of an experiment folder, then write the reports")
+    force_help = ("analyse again even the sequences that did not change, and write into a non-empty --out "
+                  "folder that pipeline did not make")
+    run = sub.add_parser("run", parents=[common],
+                         help="analyse every sequence of an experiment folder, then write the reports")
     _experiment_arguments(run)
     run.add_argument("--jobs", type=int, default=1, help="sequences analysed in parallel (default 1)")
-    run.add_argument("--force", action="store_true", help="analyse again even the sequences that did not change")
+    run.add_argument("--force", action="store_true", help=force_help)
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
     run.set_defaults(func=_cmd_run)
 
-    one = sub.add_parser("run-sequence", help="analyse one sequence (a unit of work for a workflow engine)")
+    one = sub.add_parser("run-sequence", parents=[common],
+                         help="analyse one sequence (a unit of work for a workflow engine)")
     one.add_argument("experiment", help="experiment folder (with experiment.toml)")
     one.add_argument("sequence", help="CONDITION/SEQUENCE, e.g. 5kPa/seq01")
     _experiment_arguments(one, positional=False)
-    one.add_argument("--force", action="store_true", help="analyse again even if nothing changed")
+    one.add_argument("--force", action="store_true", help=force_help)
     one.set_defaults(func=_cmd_run_sequence)
 
-    rep = sub.add_parser("report", help="write reports, summary, run.json and report.html from the sequences done")
+    rep = sub.add_parser("report", parents=[common],
+                         help="write reports, summary, run.json and report.html from the sequences done")
     _experiment_arguments(rep)
     rep.set_defaults(func=_cmd_report)
 
-    syn = sub.add_parser("synth", help="write a synthetic experiment with known xi (truth beside it)")
+    chk = sub.add_parser("check", parents=[common],
+                         help="validate every input of an experiment (files, shapes, metadata, settings), no analysis")
+    chk.add_argument("experiment", help="experiment folder (with experiment.toml)")
+    chk.add_argument("--preset", default="balanced", choices=list(PRESETS), help="preset the settings go over")
+    chk.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE", help="as for run")
+    chk.set_defaults(func=_cmd_check)
+
+    syn = sub.add_parser("synth", parents=[common],
+                         help="write a synthetic experiment with known xi (truth beside it)")
     syn.add_argument("out", help="folder to create")
     syn.add_argument("--seed", type=int, default=0)
     syn.add_argument("--preset", default="default", choices=list(synth_presets()),
                      help="scene preset (see docs/synthetic.md)")
+    syn.add_argument("--force", action="store_true",
+                     help="write into an existing non-empty folder that pipeline did not make")
     syn.set_defaults(func=_cmd_synth)
 
-    pre = sub.add_parser("predict", help="crawling speed and profiles of a motile cell (traveling waves)")
+    pre = sub.add_parser("predict", parents=[common], help="crawling speed and profiles of a motile cell (traveling waves)")
     predict.add_arguments(pre)
     pre.set_defaults(func=predict.main)
     return parser
@@ -226,8 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)]
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(args.verbose)
     if args.command == "run" and args.jobs is not None and args.jobs < 1:
         parser.error("--jobs must be at least 1")
     if args.command == "run" and args.jobs > (os.cpu_count() or 1):

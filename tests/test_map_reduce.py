@@ -40,6 +40,11 @@ def report_files(out: Path) -> dict[str, bytes]:
     return {p.relative_to(out).as_posix(): p.read_bytes() for p in files}
 
 
+def leftovers(out: Path) -> list[Path]:
+    """Temporary files and folders of the atomic writers (hidden, ``.tmp`` or ``.old``)."""
+    return [p for p in out.rglob(".*") if p.name.endswith((".tmp", ".old"))]
+
+
 def child_env() -> dict[str, str]:
     """Environment of a child process that imports this checkout's package."""
     env = dict(os.environ)
@@ -134,7 +139,7 @@ def test_a_killed_run_rerun_analyses_only_the_rest(reference, tmp_path, capsys):
     assert f"{len(finished)} sequence(s) unchanged since their last analysis" in capsys.readouterr().out
     assert {p: p.stat().st_mtime_ns for p in kept} == kept  # not written again
     assert report_files(out) == report_files(reference)
-    assert not [p for p in out.rglob(".*")], "leftovers of the killed run remain"
+    assert not leftovers(out), "leftovers of the killed run remain"
 
 
 def _chromium() -> str | None:

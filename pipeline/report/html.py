@@ -168,12 +168,13 @@ def _settings_html(run: dict[str, Any]) -> str:
             f"<h3>Settings</h3><pre>{_e(settings)}</pre>")
 
 
-def render(rows: list[dict[str, Any]], run: dict[str, Any], out_dir: Path, overview: Path | None) -> str:
+def render(rows: list[dict[str, Any]], run: dict[str, Any], out_dir: Path, overview: Path | None,
+           empty_conditions: Iterable[str] = ()) -> str:
     """The page's HTML for these report rows (``run``: the content of run.json)."""
     name = Path(run.get("experiment", "experiment")).name
     counts = pd.Series([_kind(r["status"]) for r in rows]).value_counts().to_dict()
     conditions = list(dict.fromkeys(r["condition"] for r in rows))
-    nav = "".join(f'<a href="#condition-{_e(c)}">{_e(c)}</a>' for c in conditions)
+    nav = "".join(f'<a href="#condition-{_e(c)}">{_e(c)}</a>' for c in [*conditions, *empty_conditions])
     body = [f"<header><h1>Cell&ndash;substrate friction: {_e(name)}</h1>",
             f"<p class='meta'>{_e(run.get('experiment', ''))} &middot; finished {_e(run.get('finished', ''))} "
             f"&middot; preset {_e(run.get('preset', ''))} &middot; pipeline "
@@ -193,6 +194,9 @@ def render(rows: list[dict[str, Any]], run: dict[str, Any], out_dir: Path, overv
         body.append(f"<section id='condition-{_e(c)}'><h2>{_e(c)} (E = {e_kpa} kPa)</h2>"
                     f"<table>{_HEAD}{''.join(_row_html(r) for r in part)}</table>"
                     f"{_qc_html([r for r in part if r['status'] == 'ok'], out_dir)}</section>")
+    for c in empty_conditions:
+        body.append(f"<section id='condition-{_e(c)}'><h2>{_e(c)}</h2><p>Declared, but its folder holds no "
+                    "sequence.</p></section>")
     body.append(f"<section id='failures'><h2>Failures</h2>{_failures_html(rows)}</section>")
     body.append(f"<section id='settings'><h2>Settings and versions</h2>{_settings_html(run)}</section>")
     return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
@@ -218,12 +222,13 @@ def write_thumbnails(folder: Path, width_px: int = 360) -> None:
                 image.save(folder / THUMBS / name)
 
 
-def write_report(rows: list[dict[str, Any]], run: dict[str, Any], out_dir: Path) -> Path:
+def write_report(rows: list[dict[str, Any]], run: dict[str, Any], out_dir: Path,
+                 empty_conditions: Iterable[str] = ()) -> Path:
     """Write ``out_dir/report.html`` and its overview figure; returns the page's path."""
     from .overview import write_overview
 
     overview = write_overview(rows, out_dir / ASSETS / "xi_rigidity.png")
     path = out_dir / REPORT_FILE
     with atomic_path(path) as tmp:
-        tmp.write_text(render(rows, run, out_dir, overview), encoding="utf-8")
+        tmp.write_text(render(rows, run, out_dir, overview, empty_conditions), encoding="utf-8")
     return path

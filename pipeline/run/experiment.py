@@ -117,7 +117,7 @@ def report_experiment(experiment: Experiment, settings: Settings, out_dir: Path,
     from ..report.html import write_report
 
     rows = collect_rows(experiment, settings, out_dir, digests)
-    write_tables(rows, experiment.conditions, REPORT_COLUMNS, out_dir)
+    write_tables(rows, experiment.conditions, REPORT_COLUMNS, out_dir, experiment.empty_conditions)
     run = {
         "experiment": str(experiment.path.resolve()),
         "started": started or _now(),
@@ -132,7 +132,7 @@ def report_experiment(experiment: Experiment, settings: Settings, out_dir: Path,
                        **({"traceback": r["traceback"]} if "traceback" in r else {})} for r in rows],
     }
     write_json(run, out_dir / "run.json")
-    write_report(rows, run, out_dir)
+    write_report(rows, run, out_dir, experiment.empty_conditions)
     return rows
 
 

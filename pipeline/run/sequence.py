@@ -27,6 +27,7 @@ from scipy import stats
 from ..config import Acquisition, Settings
 from ..errors import PipelineError
 from ..io import SequenceData, SequenceInfo, atomic_dir, load_sequence, write_csv, write_json
+from ..logs import sequence_context
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +37,7 @@ REPORT_COLUMNS = [
     "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
     "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "rear_speed_um_per_s", "front_speed_um_per_s",
     "translating", "xi_pa_s_per_m", "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "xi_static_pa_s_per_m", "r2",
-    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px",
+    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px", "warnings",
 ]
 #: The report row of a sequence, written last into its output folder.
 ROW_FILE = "row.json"
@@ -337,20 +338,24 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
                            "track_width_um": info.acquisition.track_width_um}
     start = time.perf_counter()
     with atomic_dir(sequence_dir(out_dir, info)) as folder:
-        try:
-            with timer("load"):
-                data = load_sequence(info)
-            analysis = analyse_sequence(data, info.acquisition, settings, timer)
-            with timer("write"):
-                write_sequence_outputs(analysis, data, info.acquisition, folder)
-            row.update(analysis.row, status="ok")
-        except PipelineError as exc:
-            row["status"] = f"failed: {exc}"
-        except Exception as exc:  # a bug must not stop the other sequences; it is logged in full
-            row["status"] = f"failed: internal error ({type(exc).__name__}: {exc})"
-            row["traceback"] = traceback.format_exc()
+        with sequence_context(f"{info.condition}/{info.name}") as warnings:
+            for message in info.warnings:
+                log.warning("%s", message)
+            try:
+                with timer("load"):
+                    data = load_sequence(info)
+                analysis = analyse_sequence(data, info.acquisition, settings, timer)
+                with timer("write"):
+                    write_sequence_outputs(analysis, data, info.acquisition, folder)
+                row.update(analysis.row, status="ok")
+            except PipelineError as exc:
+                row["status"] = f"failed: {exc}"
+            except Exception as exc:  # a bug must not stop the other sequences; it is logged in full
+                row["status"] = f"failed: internal error ({type(exc).__name__}: {exc})"
+                row["traceback"] = traceback.format_exc()
         if row["status"] != "ok":  # what a failed analysis managed to write is not a result
             _empty(folder)
+        row["warnings"] = "; ".join(dict.fromkeys(warnings))
         row["seconds"] = time.perf_counter() - start
         row["timings"] = dict(timer.seconds)
         row["analysed_at"] = datetime.now(timezone.utc).isoformat(timespec="seconds")

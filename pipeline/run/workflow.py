@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import InputError
-from ..io import ACTIN, SequenceInfo, load_experiment
+from ..io import ACTIN, SequenceInfo, load_experiment, prepare_output_dir
 from .resume import sequence_files
 
 #: Peak memory of one sequence against its size, fitted to the scaling benchmark
@@ -98,6 +98,16 @@ def options(config: Mapping[str, Any]) -> str:
     for item in sets:
         parts += ["--set", str(item)]
     return " ".join(shlex.quote(p) for p in parts)
+
+
+def sequence_options(config: Mapping[str, Any]) -> str:
+    """:func:`options` and, with ``force`` in the config, ``--force`` (run-sequence only)."""
+    return options(config) + (" --force" if config.get("force") else "")
+
+
+def prepare_output(planned: Planned, force: bool = False) -> None:
+    """Refuse or mark an experiment's output folder before any job (:func:`pipeline.io.prepare_output_dir`)."""
+    prepare_output_dir(planned.out, force=force)
 
 
 def input_files(info: SequenceInfo) -> list[str]:
