@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullLocator
 
 from ..io import save_figure
 
@@ -43,7 +44,7 @@ def xi_rigidity_figure(rows: list[dict[str, Any]]) -> Figure | None:
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xticks(med.index, [f"{x:g}" for x in med.index])
-    ax.minorticks_off()
+    ax.xaxis.set_minor_locator(NullLocator())  # the conditions' moduli are the only ticks of interest
     ax.set_xlabel("gel Young modulus E (kPa)")
     ax.set_ylabel("friction coefficient xi (Pa s/m)")
     ax.legend(fontsize=8, loc="best")
