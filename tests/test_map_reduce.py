@@ -81,7 +81,9 @@ def test_run_sequence_for_each_then_report_equals_run(reference, tmp_path):
 
 def test_report_lists_sequences_not_yet_analysed(reference, tmp_path):
     out = tmp_path / "out"
-    shutil.copytree(reference / "sequences" / "5kPa", out / "sequences" / "5kPa")
+    shutil.copytree(reference, out)
+    for condition in ("8kPa", "28kPa"):  # as if only 5kPa had been analysed
+        shutil.rmtree(out / "sequences" / condition)
     assert main(["report", str(SAMPLE), "--out", str(out), *OPTIONS]) == EXIT_SEQUENCE_FAILED
     assert report_files(out)["reports/5kPa.csv"] == report_files(reference)["reports/5kPa.csv"]
     for condition in ("8kPa", "28kPa"):

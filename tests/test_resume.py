@@ -14,7 +14,7 @@ from conftest import make_experiment
 import pipeline.run.sequence as sequence_mod
 from pipeline.cli import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_SEQUENCE_FAILED, main
 from pipeline.config import Settings, apply_overrides
-from pipeline.io import atomic_dir, load_experiment
+from pipeline.io import atomic_dir, load_experiment, prepare_output_dir
 from pipeline.run import ROW_FILE, fingerprint, run_sequence, sequence_dir
 from pipeline.run.resume import changes
 
@@ -63,7 +63,7 @@ def test_a_failed_sequence_is_retried_and_an_ok_one_is_kept(experiment, tmp_path
 
 def test_a_failing_rerun_leaves_no_stale_figures(experiment, tmp_path):
     info, out = experiment.sequences[0], tmp_path / "out"
-    folder = sequence_dir(out, info)
+    folder = sequence_dir(prepare_output_dir(out), info)  # an earlier run's output folder
     folder.mkdir(parents=True)
     (folder / "profile.png").write_bytes(b"an earlier run's figure")
     assert main(["run", str(experiment.path), "--out", str(out), "-q"]) == EXIT_SEQUENCE_FAILED
@@ -74,7 +74,7 @@ def test_a_failing_rerun_leaves_no_stale_figures(experiment, tmp_path):
 def test_an_interrupt_keeps_the_previous_results_and_leaves_no_partial_file(experiment, tmp_path, monkeypatch,
                                                                              capsys):
     info, out = experiment.sequences[0], tmp_path / "out"
-    folder = sequence_dir(out, info)
+    folder = sequence_dir(prepare_output_dir(out), info)
     folder.mkdir(parents=True)
     (folder / "profile.png").write_bytes(b"previous")
 
