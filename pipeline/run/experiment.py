@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import logging
 import platform
+import re
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -32,13 +33,19 @@ from .sequence import REPORT_COLUMNS, sequence_dir
 
 log = logging.getLogger(__name__)
 
-DEPENDENCIES = ["numpy", "scipy", "pandas", "scikit-image", "opencv-python-headless", "trackpy", "numba", "openpiv",
-                "tifffile", "matplotlib", "tqdm", "pillow"]
+def dependencies() -> list[str]:
+    """Names of the package's run-time dependencies, from its metadata (pyproject.toml)."""
+    try:
+        requires = metadata.requires("pipeline") or []
+    except metadata.PackageNotFoundError:  # run from a checkout that is not installed
+        return []
+    # "name[extra]>=1; marker": the name; the optional extras' requirements are not run-time ones
+    return [re.match(r"[A-Za-z0-9._-]+", r).group(0) for r in requires if "extra ==" not in r.replace("'", '"')]
 
 
 def _versions() -> dict[str, str]:
     versions = {"pipeline": __version__, "python": platform.python_version()}
-    for name in DEPENDENCIES:
+    for name in dependencies():
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:

@@ -28,6 +28,7 @@ from ..config import Acquisition, Settings
 from ..errors import PipelineError
 from ..io import SequenceData, SequenceInfo, atomic_dir, load_sequence, write_csv, write_json
 from ..logs import sequence_context
+from ..model.friction import FitError
 
 log = logging.getLogger(__name__)
 
@@ -41,8 +42,6 @@ REPORT_COLUMNS = [
 ]
 #: The report row of a sequence, written last into its output folder.
 ROW_FILE = "row.json"
-#: A cell translates when both its ends move the same way by more than this many standard errors.
-SPEED_SIGNIFICANCE = 3.0
 
 
 class Timer:
@@ -115,7 +114,7 @@ class CellMotion:
         Their standard errors (um/s; inf with two frames).
     translating : bool
         Both ends move the same way, each by more than
-        ``SPEED_SIGNIFICANCE`` standard errors: the cell crawls. One end
+        ``significance`` standard errors: the cell crawls. One end
         alone moving (a tip retracting, a segmentation that drifts as the
         texture bleaches) is not translation.
     """
@@ -128,8 +127,11 @@ class CellMotion:
     translating: bool
 
 
-def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float) -> CellMotion:
-    """Fit the positions of both ends of the cell against time (line fits)."""
+def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float, *, significance: float) -> CellMotion:
+    """Fit the positions of both ends of the cell against time (line fits).
+
+    ``significance`` is ``FitSettings.translation_significance``.
+    """
     axis = np.mean([c.axis_xy for c in cells], axis=0)
     axis /= np.linalg.norm(axis)
     centre = np.array([np.asarray(c.centre_xy, float) @ axis for c in cells])
@@ -142,7 +144,7 @@ def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float) -> C
         errs.append(float(fit.stderr) if len(cells) > 2 else float("inf"))  # two points: no scatter
     rear, front = speeds
     translating = bool(np.sign(rear) == np.sign(front)
-                       and all(abs(v) > SPEED_SIGNIFICANCE * e for v, e in zip(speeds, errs)))
+                       and all(abs(v) > significance * e for v, e in zip(speeds, errs)))
     return CellMotion((rear + front) / 2, rear, front, errs[0], errs[1], translating)
 
 
@@ -156,7 +158,7 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float) -> 
         across the track from the cell axis, um) and ``u_um`` (axial
         displacement from rest, um).
     """
-    from .. import projection
+    from ..stages import projection
 
     pos = beads[["x_px", "y_px"]].to_numpy()
     col, row = np.rint(pos[:, 0]).astype(int), np.rint(pos[:, 1]).astype(int)
@@ -198,12 +200,14 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     ------
     AnalysisError
         When a stage cannot analyse the data (no cell, too few beads, ...).
+    FitError
+        When the data do not determine xi.
     """
-    from .. import beads as beads_mod
-    from .. import mask as mask_mod
-    from .. import piv as piv_mod
-    from .. import projection, registration
     from ..model import friction
+    from ..stages import beads as beads_mod
+    from ..stages import mask as mask_mod
+    from ..stages import piv as piv_mod
+    from ..stages import projection, registration
 
     timer = timer or Timer()
     px = acq.pixel_size_um
@@ -239,7 +243,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             .assign(quantity="displacement_um"),
         ], ignore_index=True)
     length_um = float(np.median([c.length_px for c in cells])) * px
-    motion = cell_motion(cells, acq.frame_interval_s, px)
+    motion = cell_motion(cells, acq.frame_interval_s, px, significance=settings.fit.translation_significance)
     with timer("fit"):
         fit = friction.fit_friction(
             points["x"].to_numpy(float), points["u_um"].to_numpy(float) * 1e-6, slope.v1 * 1e-6,
@@ -287,7 +291,7 @@ def sequence_dir(out_dir: Path, info: SequenceInfo) -> Path:
 
 def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path) -> None:
     """Tables, QC figures and their thumbnails of one analysed sequence, written into ``out``."""
-    from .. import figures
+    from ..report import figures
     from ..report.html import write_thumbnails
 
     write_csv(analysis.profile, out / "profile.csv")
@@ -348,7 +352,7 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
                 with timer("write"):
                     write_sequence_outputs(analysis, data, info.acquisition, folder)
                 row.update(analysis.row, status="ok")
-            except PipelineError as exc:
+            except (PipelineError, FitError) as exc:
                 row["status"] = f"failed: {exc}"
             except Exception as exc:  # a bug must not stop the other sequences; it is logged in full
                 row["status"] = f"failed: internal error ({type(exc).__name__}: {exc})"
