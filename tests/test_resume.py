@@ -112,3 +112,12 @@ def test_run_sequence_names_the_known_sequences_for_an_unknown_one(experiment, c
     assert main(["run-sequence", str(experiment.path), "soft/nope"]) == EXIT_INVALID
     err = capsys.readouterr().err
     assert "no sequence 'soft/nope'" in err and "soft/cell1" in err and "Traceback" not in err
+
+
+def test_progress_is_one_plain_line_per_sequence_when_not_on_a_terminal(experiment, tmp_path, capsys):
+    out = tmp_path / "out"
+    main(["run", str(experiment.path), "--out", str(out)])  # pytest's stderr is not a TTY
+    err = capsys.readouterr().err
+    assert "[1/1] soft/cell1: failed: " in err and "\r" not in err  # no bar redrawn in place
+    main(["run", str(experiment.path), "--out", str(out), "-q"])
+    assert "[1/1]" not in capsys.readouterr().err
