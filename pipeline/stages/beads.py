@@ -482,8 +482,6 @@ def locate_beads(
         # Fits that ran away keep trackpy's centroid; fits that merged onto a
         # neighbour are dropped (the duplicate keeps the brighter one).
         f = _drop_duplicates(f, 0.5)
-    elif settings.refine not in ("centroid", "none"):
-        raise ValueError(f"BeadSettings.refine must be 'centroid' or 'gaussian', got {settings.refine!r}")
     f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
     return f
 
@@ -541,22 +539,16 @@ def _window_displacements(a, b, centres, offsets, window, lim):
     return np.column_stack([dx, dy]) + offsets
 
 
-def _replace_outlier_vectors(d: np.ndarray, validation: str = "median_test", threshold: float = 2.0,
-                             eps_px: float = 0.3) -> np.ndarray:
+def _replace_outlier_vectors(d: np.ndarray, threshold: float = 2.0, eps_px: float = 0.3) -> np.ndarray:
     """Validate a (ny, nx, 2) grid of correlation vectors.
 
-    ``"median_test"``: the normalised median test of Westerweel & Scarano
-    (2005, Exp. Fluids 39:1096): a vector is spurious when its distance to
-    the median of its 8 neighbours exceeds ``threshold`` times the median
-    distance of those neighbours to the same median plus ``eps_px``; only
-    spurious vectors are replaced by that median. ``"median"``: every vector
-    replaced by the 3x3 median (flattens peaks: the displacement at a cell tip
-    spans about one window).
+    The normalised median test of Westerweel & Scarano (2005, Exp. Fluids
+    39:1096): a vector is spurious when its distance to the median of its 8
+    neighbours exceeds ``threshold`` times the median distance of those
+    neighbours to the same median plus ``eps_px``; only spurious vectors are
+    replaced by that median (a 3x3 median of every vector would flatten the
+    peaks: the displacement at a cell tip spans about one window).
     """
-    if validation == "median":
-        return np.stack([ndimage.median_filter(d[..., c], size=3, mode="nearest") for c in range(2)], axis=-1)
-    if validation != "median_test":
-        raise ValueError(f"validation must be 'median_test' or 'median', got {validation!r}")
     norm, med = normalised_median_residuals(d, eps_px)
     bad = np.any(norm > threshold, axis=2)
     out = d.copy()
@@ -586,7 +578,6 @@ def predict_displacement_field(
     *,
     window: int = 32,
     max_displacement_px: float = 8.0,
-    validation: str = "median_test",
     final_passes: int = 3,
     deform: bool = True,
 ):
@@ -602,9 +593,9 @@ def predict_displacement_field(
     ``deform`` (default) the frame is resampled along the current field
     (window deformation, grid step window/4) and the correlation measures the
     residual; otherwise the windows are only offset again. Every grid is
-    validated (``validation``): the normalised median test replaces only
-    spurious vectors; ``"median"`` (the former behaviour) replaces every
-    vector by the 3x3 median, which flattens the peaks at the cell tips.
+    validated by the normalised median test, which replaces only spurious
+    vectors (the former 3x3 median of every vector flattened the peaks at
+    the cell tips).
     On a 5 kPa ``pipeline.synth`` scene (10 px at the tips, gradients up to
     1 px/px) the error at the located beads under the cell is median 0.14,
     99th percentile 1.0, max 2.0 px with the defaults; median 3.2, max 6.5 px
@@ -680,7 +671,7 @@ def predict_displacement_field(
                 lim = max(3, w // 4)
             lim = int(min(lim, w // 2 - 2))
             d = _window_displacements(a, b, centres, offsets, w, lim).reshape(len(gy), len(gx), 2)
-        d = _replace_outlier_vectors(d, validation)
+        d = _replace_outlier_vectors(d)
         field = _GridField(gx.astype(float), gy.astype(float), d)
     return field
 
