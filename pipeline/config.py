@@ -495,6 +495,15 @@ def apply_overrides(
         For an unknown stage or key, or a value of the wrong type or outside
         an enumeration (the message lists the allowed values); ``where``
         names the source in the message.
+
+    Examples
+    --------
+    >>> apply_overrides(Settings(), {"piv": {"windows": [64, 32]}}).piv.windows
+    (64, 32)
+    >>> apply_overrides(Settings(), {"piv": {"method": "pivlab"}}, where="--set")
+    Traceback (most recent call last):
+    ...
+    pipeline.errors.InputError: --set: piv.method must be one of 'openpiv', 'farneback', 'dis'; got 'pivlab'
     """
     sections = {}
     for stage, values in overrides.items():

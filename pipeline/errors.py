@@ -47,6 +47,15 @@ def check_ndim(array, ndim: int, what: str, *, dtype=None) -> np.ndarray:
     ------
     InputError
         ``"<what> must be a (Y, X) image, got shape (...)"``.
+
+    Examples
+    --------
+    >>> check_ndim([[1, 2], [3, 4]], 2, "an actin frame").shape
+    (2, 2)
+    >>> check_ndim(np.zeros(3), 2, "an actin frame")
+    Traceback (most recent call last):
+    ...
+    pipeline.errors.InputError: an actin frame must be a (Y, X) image, got shape (3,)
     """
     out = np.asarray(array, dtype=dtype)
     if out.ndim != ndim:

@@ -121,6 +121,15 @@ def bin_profile(
     pandas.DataFrame
         One row per bin: ``bin, x_lo, x_hi, x_mid, n, q1, median, q3,
         whisker_lo, whisker_hi, mean``; statistics NaN in empty bins.
+
+    Examples
+    --------
+    >>> x = np.linspace(-1, 1, 401)
+    >>> p = bin_profile(x, -0.05 * x, n_bins=4)
+    >>> p["x_mid"].tolist(), p["n"].tolist()
+    ([-0.75, -0.25, 0.25, 0.75], [100, 100, 100, 101])
+    >>> round(float(p["median"].iloc[0]), 3)  # v = -0.05 x at x ~ -0.75
+    0.038
     """
     x = np.asarray(x, dtype=float).ravel()
     values = np.asarray(values, dtype=float).ravel()
@@ -220,6 +229,14 @@ def flow_slope(x: np.ndarray, v: np.ndarray, frame: np.ndarray) -> FlowSlope:
     ------
     AnalysisError
         When no frame has two points off the centre to fit.
+
+    Examples
+    --------
+    >>> x = np.tile(np.linspace(-1, 1, 21), 2)
+    >>> frame = np.repeat([0, 1], 21)
+    >>> s = flow_slope(x, np.where(frame == 0, -0.04, -0.06) * x, frame)
+    >>> round(s.v1, 6), s.n_frames, round(s.v1_std, 6)
+    (-0.05, 2, 0.014142)
     """
     x = np.asarray(x, dtype=float).ravel()
     v = np.asarray(v, dtype=float).ravel()

@@ -451,6 +451,13 @@ def shift_image(image: np.ndarray, shift_xy, *, order: int = 3, mode: str = "nea
     Returns
     -------
     float array of the same shape
+
+    Examples
+    --------
+    >>> image = np.zeros((5, 7)); image[2, 4] = 1.0  # content 1 px right of (3, 2)
+    >>> out = shift_image(image, (1.0, 0.0))
+    >>> tuple(int(i) for i in np.unravel_index(np.argmax(out), out.shape))
+    (2, 3)
     """
     sx, sy = float(shift_xy[0]), float(shift_xy[1])
     # ndimage.shift(in, s)(p) = in(p - s), hence the minus sign.
