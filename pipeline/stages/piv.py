@@ -145,7 +145,8 @@ def _fill_nearest(a: np.ndarray) -> np.ndarray:
 
 
 def _openpiv_pair(a, b, windows, settings, mask, weight):
-    from openpiv import filters, pyprocess, validation, windef
+    """Multi-pass OpenPIV with window deformation: ``(x, y, u, v, valid, inside)`` on the last grid."""
+    from openpiv import pyprocess
 
     overlaps = [int(round(w * settings.overlap)) for w in windows]
     u = v = None
@@ -155,71 +156,14 @@ def _openpiv_pair(a, b, windows, settings, mask, weight):
             raise AnalysisError(f"the image ({a.shape[1]}x{a.shape[0]} px) is smaller than the {w} px PIV window")
         x, y = pyprocess.get_rect_coordinates(a.shape, w, ov)  # OpenPIV centres (start + w/2)
         if k == 0:
-            u_pre = np.zeros(x.shape)
-            v_pre = np.zeros(x.shape)
-            fa, fb = a, b
+            u_pre, v_pre, fa, fb = np.zeros(x.shape), np.zeros(x.shape), a, b
         else:
-            # Predictor interpolated from the previous grid (spline, as OpenPIV).
-            u_pre = _grid_interp(y_old[:, 0], x_old[0, :], u, y[:, 0], x[0, :])
-            v_pre = _grid_interp(y_old[:, 0], x_old[0, :], v, y[:, 0], x[0, :])
-            # Symmetric deformation: sample a at p - d/2 and b at p + d/2, with
-            # d the dense predictor (OpenPIV's own 'symmetric' scheme, its
-            # create_deformation_field, whose cubic spline needs 4 nodes a side).
-            if min(x.shape) >= 4:
-                xd, yd, ut, vt = windef.create_deformation_field(a, x, y, u_pre, v_pre)
-            else:
-                yd, xd = np.mgrid[: a.shape[0], : a.shape[1]].astype(float)
-                ut = _grid_interp(y[:, 0], x[0, :], u_pre, yd[:, 0], xd[0, :])
-                vt = _grid_interp(y[:, 0], x[0, :], v_pre, yd[:, 0], xd[0, :])
-            fa = ndi.map_coordinates(a, (yd - vt / 2, xd - ut / 2), order=3, mode="nearest")
-            fb = ndi.map_coordinates(b, (yd + vt / 2, xd + ut / 2), order=3, mode="nearest")
-        kwargs = dict(
-            window_size=w,
-            overlap=ov,
-            search_area_size=w,
-            sig2noise_method=settings.sig2noise_method,
-            subpixel_method="gaussian",
-            correlation_method="circular",
-            # Without the high-pass the windows keep their mean, whose
-            # flat correlation swamps the texture's peak: normalise.
-            normalized_correlation=settings.highpass_px is None,
-        )
-        with _quiet():
-            try:
-                du, dv, s2n = pyprocess.extended_search_area_piv(fa, fb, use_vectorized=True, **kwargs)
-            except ValueError:
-                # OpenPIV 0.26's vectorised peak finder counts a corner peak
-                # twice and, when the count reaches the number of windows
-                # (many blank windows outside the tapered cell), returns an
-                # array of the wrong shape; the scalar path is robust.
-                du, dv, s2n = pyprocess.extended_search_area_piv(fa, fb, use_vectorized=False, **kwargs)
+            u_pre, v_pre, fa, fb = _deformed_pair(a, b, x, y, x_old, y_old, u, v)
+        du, dv, s2n = _correlate(fa, fb, w, ov, settings)
         shape = x.shape
         u = np.reshape(du, shape) + u_pre
         v = np.reshape(dv, shape) + v_pre
-        s2n = np.reshape(s2n, shape)
-        if mask is not None:
-            # The centre (y - 0.5) is a half-integer for even windows: take
-            # the pixel below/right of it, consistently (floor(y)).
-            inside = mask[np.clip(np.floor(y).astype(int), 0, a.shape[0] - 1),
-                          np.clip(np.floor(x).astype(int), 0, a.shape[1] - 1)]
-        else:
-            inside = np.ones(shape, bool)
-        u_in = np.where(inside, u, np.nan)
-        v_in = np.where(inside, v, np.nan)
-        # OpenPIV returns s2n = 0 when the first or the *second* peak lies on
-        # the correlation map's border, common for good vectors after the
-        # high-pass: 0 means "not measured", left to the median test.
-        flags = validation.sig2noise_val(s2n, threshold=settings.sig2noise_threshold) & (s2n > 0)
-        flags |= ~np.isfinite(u) | ~np.isfinite(v)
-        flags |= normalized_median_outliers(u_in, v_in, settings.median_threshold) & inside
-        with _quiet():
-            invalid = flags | ~inside
-            uu, vv = filters.replace_outliers(
-                u_in, v_in, invalid, method="localmean", max_iter=10, kernel_size=2
-            )
-        u = _fill_nearest(np.asarray(np.ma.getdata(uu), dtype=float))
-        v = _fill_nearest(np.asarray(np.ma.getdata(vv), dtype=float))
-        valid = ~flags & inside
+        u, v, valid, inside, flags = _validated(u, v, np.reshape(s2n, shape), x, y, mask, a.shape, settings)
         x_old, y_old = x, y
         log.debug("pass %d (window %d): %d/%d vectors inside, %d replaced", k, w,
                   inside.sum(), inside.size, (flags & inside).sum())
@@ -227,6 +171,82 @@ def _openpiv_pair(a, b, windows, settings, mask, weight):
     if weight is not None:
         x, y = _mask_centroids(weight, x, y, windows[-1])
     return x, y, u, v, valid, inside
+
+
+def _deformed_pair(a, b, x, y, x_old, y_old, u, v):
+    """The predictor of a pass on its grid and the frames deformed by it: ``(u_pre, v_pre, a', b')``."""
+    from openpiv import windef
+
+    # Predictor interpolated from the previous grid (spline, as OpenPIV).
+    u_pre = _grid_interp(y_old[:, 0], x_old[0, :], u, y[:, 0], x[0, :])
+    v_pre = _grid_interp(y_old[:, 0], x_old[0, :], v, y[:, 0], x[0, :])
+    # Symmetric deformation: sample a at p - d/2 and b at p + d/2, with
+    # d the dense predictor (OpenPIV's own 'symmetric' scheme, its
+    # create_deformation_field, whose cubic spline needs 4 nodes a side).
+    if min(x.shape) >= 4:
+        xd, yd, ut, vt = windef.create_deformation_field(a, x, y, u_pre, v_pre)
+    else:
+        yd, xd = np.mgrid[: a.shape[0], : a.shape[1]].astype(float)
+        ut = _grid_interp(y[:, 0], x[0, :], u_pre, yd[:, 0], xd[0, :])
+        vt = _grid_interp(y[:, 0], x[0, :], v_pre, yd[:, 0], xd[0, :])
+    fa = ndi.map_coordinates(a, (yd - vt / 2, xd - ut / 2), order=3, mode="nearest")
+    fb = ndi.map_coordinates(b, (yd + vt / 2, xd + ut / 2), order=3, mode="nearest")
+    return u_pre, v_pre, fa, fb
+
+
+def _correlate(fa, fb, w, ov, settings):
+    """OpenPIV's correlation of one pass: displacements and signal-to-noise, flat."""
+    from openpiv import pyprocess
+
+    kwargs = dict(
+        window_size=w,
+        overlap=ov,
+        search_area_size=w,
+        sig2noise_method=settings.sig2noise_method,
+        subpixel_method="gaussian",
+        correlation_method="circular",
+        # Without the high-pass the windows keep their mean, whose
+        # flat correlation swamps the texture's peak: normalise.
+        normalized_correlation=settings.highpass_px is None,
+    )
+    with _quiet():
+        try:
+            return pyprocess.extended_search_area_piv(fa, fb, use_vectorized=True, **kwargs)
+        except ValueError:
+            # OpenPIV 0.26's vectorised peak finder counts a corner peak
+            # twice and, when the count reaches the number of windows
+            # (many blank windows outside the tapered cell), returns an
+            # array of the wrong shape; the scalar path is robust.
+            return pyprocess.extended_search_area_piv(fa, fb, use_vectorized=False, **kwargs)
+
+
+def _validated(u, v, s2n, x, y, mask, image_shape, settings):
+    """Vectors of one pass validated and the rejected ones replaced: ``(u, v, valid, inside, flags)``."""
+    from openpiv import filters, validation
+
+    if mask is not None:
+        # The centre (y - 0.5) is a half-integer for even windows: take
+        # the pixel below/right of it, consistently (floor(y)).
+        inside = mask[np.clip(np.floor(y).astype(int), 0, image_shape[0] - 1),
+                      np.clip(np.floor(x).astype(int), 0, image_shape[1] - 1)]
+    else:
+        inside = np.ones(x.shape, bool)
+    u_in = np.where(inside, u, np.nan)
+    v_in = np.where(inside, v, np.nan)
+    # OpenPIV returns s2n = 0 when the first or the *second* peak lies on
+    # the correlation map's border, common for good vectors after the
+    # high-pass: 0 means "not measured", left to the median test.
+    flags = validation.sig2noise_val(s2n, threshold=settings.sig2noise_threshold) & (s2n > 0)
+    flags |= ~np.isfinite(u) | ~np.isfinite(v)
+    flags |= normalized_median_outliers(u_in, v_in, settings.median_threshold) & inside
+    with _quiet():
+        invalid = flags | ~inside
+        uu, vv = filters.replace_outliers(
+            u_in, v_in, invalid, method="localmean", max_iter=10, kernel_size=2
+        )
+    u = _fill_nearest(np.asarray(np.ma.getdata(uu), dtype=float))
+    v = _fill_nearest(np.asarray(np.ma.getdata(vv), dtype=float))
+    return u, v, ~flags & inside, inside, flags
 
 
 def normalized_median_outliers(
