@@ -79,3 +79,18 @@ def test_snakemake_plans_one_job_per_sequence_and_one_report_per_experiment(tmp_
                     "demo 8kPa/seq01 --out results/demo", "small soft/cell1 --out results/small"]
     reports = sorted(line.split(" report ")[1].split(" --preset")[0] for line in lines if " report " in line)
     assert reports == ["demo --out results/demo", "small --out results/small"]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("snakemake_executor_plugin_slurm") is None,
+                    reason="the SLURM executor plugin is not installed: pip install -e '.[workflow]'")
+def test_the_slurm_profile_is_valid_and_sizes_each_job(tmp_path):
+    """A dry run with the cluster profile (no SLURM needed to plan): its keys parse, each job gets its memory."""
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "workflows" / "Snakefile"), "--dry-run",
+           "--profile", str(ROOT / "workflows" / "profiles" / "slurm"),
+           "--config", f"experiment={SAMPLE}", f"out={tmp_path / 'out'}"]
+    done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.returncode == 0, done.stderr[-3000:]
+    expected = wf.memory_mb(wf.plan({"experiment": str(SAMPLE)})[0].sequences[0])  # all three are 160 x 256 x 10
+    sized = [line for line in done.stdout.splitlines() if f"mem_mb={expected}," in line and "cpus_per_task=1" in line]
+    assert len(sized) == 3, done.stdout[-3000:]
