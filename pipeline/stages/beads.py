@@ -26,6 +26,7 @@ resampled; only the correlation resamples the frame internally).
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -284,78 +285,27 @@ def fit_gaussians(
     xy0 = np.asarray(xy, dtype=float).reshape(-1, 2)
     n = len(xy0)
     r = int(np.ceil(2.5 * sigma)) if radius is None else int(radius)
-    cols_none = pd.DataFrame(columns=["x", "y", "amplitude", "background", "sigma", "converged"])
     if n == 0:
-        return cols_none
-    off = np.arange(-r, r + 1)
-    cx = np.rint(xy0[:, 0]).astype(int)
-    cy = np.rint(xy0[:, 1]).astype(int)
-    cols = (cx[:, None] + off).astype(float)  # (N, W)
-    rows = (cy[:, None] + off).astype(float)
-    ri = np.clip(rows.astype(int), 0, im.shape[0] - 1)
-    ci = np.clip(cols.astype(int), 0, im.shape[1] - 1)
-    data = im[ri[:, :, None], ci[:, None, :]]  # (N, W, W)
-    inside = ((rows >= 0) & (rows < im.shape[0]))[:, :, None] & ((cols >= 0) & (cols < im.shape[1]))[:, None, :]
-    w = inside.astype(float)
-
+        return pd.DataFrame(columns=["x", "y", "amplitude", "background", "sigma", "converged"])
+    pt = _patches(im, xy0, r)
     # Start values: background from the patch border, amplitude from the sum.
+    data = pt.data
     border = np.concatenate([data[:, 0, :], data[:, -1, :], data[:, :, 0], data[:, :, -1]], axis=1)
     bg = np.median(border, axis=1)
-    amp = np.clip(np.sum((data - bg[:, None, None]) * w, axis=(1, 2)), 1e-6, None)
+    amp = np.clip(np.sum((data - bg[:, None, None]) * pt.w, axis=(1, 2)), 1e-6, None)
     px = xy0[:, 0].copy()
     py = xy0[:, 1].copy()
     sg = np.full(n, float(sigma))
     npar = 5 if fit_sigma else 4
     lam = np.full(n, 1e-3)
-
-    def model(px, py, amp, bg, sg):
-        s = sg[:, None]
-        ex = _edges_1d(cols, px[:, None], s)
-        ey = _edges_1d(rows, py[:, None], s)
-        return ex, ey, bg[:, None, None] + amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
-
-    def others(px, py, amp, sg):
-        # Model of every spot rendered into the frame, then read back per patch.
-        full = np.zeros(im.shape)
-        ex = _edges_1d(cols, px[:, None], sg[:, None])
-        ey = _edges_1d(rows, py[:, None], sg[:, None])
-        spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
-        np.add.at(full, (np.broadcast_to(ri[:, :, None], spot.shape)[inside], np.broadcast_to(ci[:, None, :], spot.shape)[inside]), spot[inside])
-        return full[ri[:, :, None], ci[:, None, :]] - spot
-
     for it in range(n_iter):
-        target = data - others(px, py, amp, sg) if (deblend and n > 1) else data
-        ex, ey, mu = model(px, py, amp, bg, sg)
-        res = (target - mu) * w
-        s = sg[:, None]
-        g = lambda c, p: np.exp(-((c - p[:, None]) ** 2) / (2 * s**2)) / (np.sqrt(2 * np.pi) * s)  # noqa: E731
-        dex = g(cols - 0.5, px) - g(cols + 0.5, px)  # d ex / d x0
-        dey = g(rows - 0.5, py) - g(rows + 0.5, py)
-        jac = [
-            amp[:, None, None] * ey[:, :, None] * dex[:, None, :],
-            amp[:, None, None] * dey[:, :, None] * ex[:, None, :],
-            ey[:, :, None] * ex[:, None, :],
-            np.ones_like(mu),
-        ]
-        if fit_sigma:
-            # d/ds of the pixel integral: -(u g(u)) evaluated at both pixel edges.
-            def dds(c, p):
-                a = c - 0.5 - p[:, None]
-                b = c + 0.5 - p[:, None]
-                return (a * np.exp(-(a**2) / (2 * s**2)) - b * np.exp(-(b**2) / (2 * s**2))) / (np.sqrt(2 * np.pi) * s**2)
-
-            jac.append(amp[:, None, None] * (dds(rows, py)[:, :, None] * ex[:, None, :] + ey[:, :, None] * dds(cols, px)[:, None, :]))
-        J = np.stack([j * w for j in jac], axis=-1).reshape(n, -1, npar)
-        JT = np.swapaxes(J, 1, 2)
-        A = JT @ J
-        b = (JT @ res.reshape(n, -1, 1))[..., 0]
-        A = A + lam[:, None, None] * np.eye(npar) * np.diagonal(A, axis1=1, axis2=2)[:, :, None]
-        try:
-            step = np.linalg.solve(A, b[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            step = np.zeros_like(b)
-            for i in range(n):
-                step[i] = np.linalg.lstsq(A[i], b[i], rcond=None)[0]
+        target = data - _other_spots(pt, im.shape, px, py, amp, sg) if (deblend and n > 1) else data
+        ex = _edges_1d(pt.cols, px[:, None], sg[:, None])
+        ey = _edges_1d(pt.rows, py[:, None], sg[:, None])
+        mu = bg[:, None, None] + amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
+        res = (target - mu) * pt.w
+        J = _spot_jacobian(pt, px, py, amp, sg, ex, ey, mu, fit_sigma)
+        step = _damped_step(J, res, lam, npar)
         # Gauss-Newton steps larger than 1 px are clipped (start is within 1 px).
         step[:, :2] = np.clip(step[:, :2], -1.0, 1.0)
         px, py = px + step[:, 0], py + step[:, 1]
@@ -365,10 +315,91 @@ def fit_gaussians(
             sg = np.clip(sg + np.clip(step[:, 4], -0.5, 0.5), 0.3, 10.0)
         if np.max(np.abs(step[:, :2])) < 1e-4:
             break
-    converged = (np.abs(px - cx) <= r - 1) & (np.abs(py - cy) <= r - 1) & np.isfinite(px) & np.isfinite(py)
+    converged = (np.abs(px - pt.cx) <= r - 1) & (np.abs(py - pt.cy) <= r - 1) & np.isfinite(px) & np.isfinite(py)
     px = np.where(converged, px, np.nan)
     py = np.where(converged, py, np.nan)
     return pd.DataFrame({"x": px, "y": py, "amplitude": amp, "background": bg, "sigma": sg, "converged": converged})
+
+
+@dataclass(frozen=True)
+class _Patches:
+    """The (2r + 1)^2 pixel patches of N spots: pixel centres, clipped indices, data and weights."""
+
+    cx: np.ndarray  # (N,) int: patch centre column
+    cy: np.ndarray  # (N,) int: patch centre row
+    cols: np.ndarray  # (N, W) float: pixel centre columns
+    rows: np.ndarray  # (N, W) float
+    ci: np.ndarray  # (N, W) int: clipped into the image
+    ri: np.ndarray
+    data: np.ndarray  # (N, W, W)
+    inside: np.ndarray  # (N, W, W) bool: pixel inside the image
+    w: np.ndarray  # inside as float
+
+
+def _patches(im: np.ndarray, xy0: np.ndarray, r: int) -> _Patches:
+    off = np.arange(-r, r + 1)
+    cx = np.rint(xy0[:, 0]).astype(int)
+    cy = np.rint(xy0[:, 1]).astype(int)
+    cols = (cx[:, None] + off).astype(float)  # (N, W)
+    rows = (cy[:, None] + off).astype(float)
+    ri = np.clip(rows.astype(int), 0, im.shape[0] - 1)
+    ci = np.clip(cols.astype(int), 0, im.shape[1] - 1)
+    data = im[ri[:, :, None], ci[:, None, :]]  # (N, W, W)
+    inside = ((rows >= 0) & (rows < im.shape[0]))[:, :, None] & ((cols >= 0) & (cols < im.shape[1]))[:, None, :]
+    return _Patches(cx, cy, cols, rows, ci, ri, data, inside, inside.astype(float))
+
+
+def _other_spots(pt: _Patches, shape, px, py, amp, sg) -> np.ndarray:
+    """In each patch, the model of every *other* spot (rendered into the frame, then read back)."""
+    full = np.zeros(shape)
+    ex = _edges_1d(pt.cols, px[:, None], sg[:, None])
+    ey = _edges_1d(pt.rows, py[:, None], sg[:, None])
+    spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
+    inside = pt.inside
+    np.add.at(full, (np.broadcast_to(pt.ri[:, :, None], spot.shape)[inside],
+                     np.broadcast_to(pt.ci[:, None, :], spot.shape)[inside]), spot[inside])
+    return full[pt.ri[:, :, None], pt.ci[:, None, :]] - spot
+
+
+def _spot_jacobian(pt: _Patches, px, py, amp, sg, ex, ey, mu, fit_sigma: bool) -> np.ndarray:
+    """(N, W*W, npar) derivatives of the patch model by x0, y0, amplitude, background (and sigma)."""
+    n = len(px)
+    s = sg[:, None]
+    g = lambda c, p: np.exp(-((c - p[:, None]) ** 2) / (2 * s**2)) / (np.sqrt(2 * np.pi) * s)  # noqa: E731
+    dex = g(pt.cols - 0.5, px) - g(pt.cols + 0.5, px)  # d ex / d x0
+    dey = g(pt.rows - 0.5, py) - g(pt.rows + 0.5, py)
+    jac = [
+        amp[:, None, None] * ey[:, :, None] * dex[:, None, :],
+        amp[:, None, None] * dey[:, :, None] * ex[:, None, :],
+        ey[:, :, None] * ex[:, None, :],
+        np.ones_like(mu),
+    ]
+    if fit_sigma:
+        # d/ds of the pixel integral: -(u g(u)) evaluated at both pixel edges.
+        def dds(c, p):
+            a = c - 0.5 - p[:, None]
+            b = c + 0.5 - p[:, None]
+            return (a * np.exp(-(a**2) / (2 * s**2)) - b * np.exp(-(b**2) / (2 * s**2))) / (np.sqrt(2 * np.pi) * s**2)
+
+        jac.append(amp[:, None, None] * (dds(pt.rows, py)[:, :, None] * ex[:, None, :]
+                                         + ey[:, :, None] * dds(pt.cols, px)[:, None, :]))
+    return np.stack([j * pt.w for j in jac], axis=-1).reshape(n, -1, len(jac))
+
+
+def _damped_step(J: np.ndarray, res: np.ndarray, lam: np.ndarray, npar: int) -> np.ndarray:
+    """Levenberg-Marquardt step of every spot, ``(J^T J + lam diag) step = J^T res``."""
+    n = len(J)
+    JT = np.swapaxes(J, 1, 2)
+    A = JT @ J
+    b = (JT @ res.reshape(n, -1, 1))[..., 0]
+    A = A + lam[:, None, None] * np.eye(npar) * np.diagonal(A, axis1=1, axis2=2)[:, :, None]
+    try:
+        return np.linalg.solve(A, b[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        step = np.zeros_like(b)
+        for i in range(n):
+            step[i] = np.linalg.lstsq(A[i], b[i], rcond=None)[0]
+        return step
 
 
 # --------------------------------------------------------------------------
