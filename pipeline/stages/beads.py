@@ -642,16 +642,7 @@ def predict_displacement_field(
     a = np.asarray(rest, dtype=float)
     b = np.asarray(frame, dtype=float)
     H, W = a.shape
-    size = int(window)
-    while size // 4 < max_displacement_px + 1 and size < min(H, W):
-        size *= 2
-    sizes = [size]
-    while sizes[-1] > window:
-        sizes.append(max(window, sizes[-1] // 2))
-    # Repeat the finest window: each pass re-centres its search on the
-    # previous field, so that a peak flattened by the coarser windows (cell
-    # tips, a few windows wide) is reached in steps of a quarter window.
-    sizes += [sizes[-1]] * int(final_passes)
+    sizes = _pass_windows(int(window), max_displacement_px, min(H, W), int(final_passes))
     n_offset_passes = len(sizes) - (int(final_passes) if deform else 0)
     base = np.rint(np.asarray(shift_xy, float)).astype(int)
     field = None
@@ -667,32 +658,8 @@ def predict_displacement_field(
         cx, cy = np.meshgrid(gx, gy)
         centres = np.column_stack([cx.ravel(), cy.ravel()])
         if warp:
-            # Window deformation (Scarano 2002, Meas. Sci. Technol. 13:R1):
-            # the frame is resampled at p + field(p), so that it matches the
-            # rest image where the field is right, and the correlation
-            # measures the residual. Offsetting rigid windows instead cannot
-            # follow a gradient of ~1 px/px (the pattern inside the window
-            # is sheared by as much as the window is wide).
-            u = field(np.column_stack([xx.ravel(), yy.ravel()]))
-            bw = ndimage.map_coordinates(b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1,
-                                         mode="constant", cval=float(np.median(b))).reshape(H, W)
-            prior = field(centres)
-            # Only where the field departs from uniform (under and around the
-            # cell; the far field is a drift the coarse passes have): the
-            # cost of these dense passes then scales with the cell's area.
-            dev = np.linalg.norm(prior - np.median(prior, axis=0), axis=1).reshape(len(gy), len(gx))
-            active = ndimage.binary_dilation(dev > 1.0, iterations=max(1, w // step)).ravel()
-            if last_residual is not None and len(last_residual) == len(active):
-                # Later passes only where the previous one still moved the
-                # field (converged elsewhere).
-                moved = (np.linalg.norm(last_residual, axis=1) > 0.25).reshape(len(gy), len(gx))
-                active &= ndimage.binary_dilation(moved, iterations=max(1, w // step)).ravel()
-            r = np.zeros_like(prior)
-            if active.any():
-                r[active] = _window_displacements(a, bw, centres[active], np.zeros_like(centres[active]), w,
-                                                  int(min(max(2, w // 4), w // 2 - 2)))
-            last_residual = r
-            d = (prior + r).reshape(len(gy), len(gx), 2)
+            d, last_residual = _deformed_pass(a, b, field, centres, (len(gy), len(gx)), w, step, last_residual,
+                                              (yy, xx))
         else:
             if field is None:
                 offsets = np.tile(base, (len(centres), 1))
@@ -705,6 +672,53 @@ def predict_displacement_field(
         d = _replace_outlier_vectors(d)
         field = _GridField(gx.astype(float), gy.astype(float), d)
     return field
+
+
+def _pass_windows(window: int, max_displacement_px: float, smallest_side: int, final_passes: int) -> list[int]:
+    """Window sizes of the passes (px): from one that sees the largest displacement down to ``window``."""
+    size = window
+    while size // 4 < max_displacement_px + 1 and size < smallest_side:
+        size *= 2
+    sizes = [size]
+    while sizes[-1] > window:
+        sizes.append(max(window, sizes[-1] // 2))
+    # Repeat the finest window: each pass re-centres its search on the
+    # previous field, so that a peak flattened by the coarser windows (cell
+    # tips, a few windows wide) is reached in steps of a quarter window.
+    return sizes + [sizes[-1]] * final_passes
+
+
+def _deformed_pass(a, b, field, centres, grid_shape, w: int, step: int, last_residual, yyxx):
+    """One window-deformation pass: the field on the grid and the residual it measured.
+
+    Window deformation (Scarano 2002, Meas. Sci. Technol. 13:R1): the frame
+    is resampled at p + field(p), so that it matches the rest image where
+    the field is right, and the correlation measures the residual.
+    Offsetting rigid windows instead cannot follow a gradient of ~1 px/px
+    (the pattern inside the window is sheared by as much as the window is
+    wide).
+    """
+    yy, xx = yyxx
+    H, W = a.shape
+    u = field(np.column_stack([xx.ravel(), yy.ravel()]))
+    bw = ndimage.map_coordinates(b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1,
+                                 mode="constant", cval=float(np.median(b))).reshape(H, W)
+    prior = field(centres)
+    # Only where the field departs from uniform (under and around the
+    # cell; the far field is a drift the coarse passes have): the
+    # cost of these dense passes then scales with the cell's area.
+    dev = np.linalg.norm(prior - np.median(prior, axis=0), axis=1).reshape(grid_shape)
+    active = ndimage.binary_dilation(dev > 1.0, iterations=max(1, w // step)).ravel()
+    if last_residual is not None and len(last_residual) == len(active):
+        # Later passes only where the previous one still moved the
+        # field (converged elsewhere).
+        moved = (np.linalg.norm(last_residual, axis=1) > 0.25).reshape(grid_shape)
+        active &= ndimage.binary_dilation(moved, iterations=max(1, w // step)).ravel()
+    r = np.zeros_like(prior)
+    if active.any():
+        r[active] = _window_displacements(a, bw, centres[active], np.zeros_like(centres[active]), w,
+                                          int(min(max(2, w // 4), w // 2 - 2)))
+    return (prior + r).reshape(*grid_shape, 2), r
 
 
 def _local_field(
