@@ -238,14 +238,15 @@ def _scan(p: cr.CrawlingParameters, name: str, values: np.ndarray, args: argpars
 
 
 def _branch(p: cr.CrawlingParameters, args: argparse.Namespace, out: Path | None) -> int:
-    given = {k for k in ("gamma", "vm") if getattr(args, k, None) is not None}
-    if "gamma" in given:
-        raise InputError("--branch scans gamma: give the range with --scan gamma=START:STOP:NUM, not --gamma")
-    if p.vm != 0:
-        raise InputError(f"--branch solves the symmetric cell Vm = 0 (v+ = -v-); got Vm = {p.vm:g}: "
-                         "drop --vm (or give --vm 0)")
     if args.kernel != "elastic":
         raise InputError("--branch is implemented for the elastic kernel only")
+    if getattr(args, "gamma", None) is not None:
+        raise InputError("--branch scans gamma: give the range with --scan gamma=START:STOP:NUM, not --gamma")
+    vm_given = getattr(args, "vm", None) is not None or dim_given(args)
+    if vm_given and p.vm != 0:
+        raise InputError(f"--branch solves the symmetric cell Vm = 0 (v+ = -v-); got Vm = {p.vm:g}: "
+                         "drop --vm (or give --vm 0, or v+ = -v-)")
+    p = p.replace(vm=0.0)   # the default Vm (1.5) does not apply: the search is at Vm = 0
     name, values = ("gamma", np.logspace(-2, 2, 41))
     if args.scan:
         name, values = _parse_scan(args.scan)
@@ -273,6 +274,12 @@ def _branch(p: cr.CrawlingParameters, args: argparse.Namespace, out: Path | None
         out.mkdir(parents=True, exist_ok=True)
         (out / "branches.json").write_text(json.dumps(payload, indent=1))
     return 0
+
+
+def dim_given(args: argparse.Namespace) -> bool:
+    """Whether any dimensional option was given."""
+    return bool(args.dimensional or getattr(args, "xi_pa_s_per_m", None) is not None
+                or any(getattr(args, k, None) is not None for k in _DIM_OPTIONS))
 
 
 def _refuse_scan_conflicts(name: str, args: argparse.Namespace) -> None:

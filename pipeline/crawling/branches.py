@@ -162,7 +162,9 @@ def _trace(H: _Reduced, base: CrawlingParameters, sign: float, g_lo: float, g_hi
     pt = np.array([math.log(g_hi), math.log(v0 / dv)])
     tangent = np.array([-1.0, 0.0])
     path = [(pt[0], math.exp(pt[1]) * dv)]
-    h, u_lo = 0.05, math.log(g_lo) - 0.5
+    # the curve may leave the requested range and come back through a fold
+    # outside it (e.g. the fold at 2.08 for a range 5..20): margins of e^3
+    h, u_lo = 0.05, math.log(g_lo) - 3.0
     J = _grad(F, pt)
     for _ in range(400):
         t = np.array([-J[1], J[0]])
