@@ -5,6 +5,7 @@ Run from the repository root (not part of the test suite)::
     python workflows/benchmark.py                 # the grid, all presets; rewrites the README table
     python workflows/benchmark.py --quick         # a smaller grid, for a look
     python workflows/benchmark.py --scaling       # time and memory against frame size, frames, sequences
+    python workflows/benchmark.py --realistic     # each realistic nuisance alone, then all (issue 11)
 
 What it does:
 
@@ -126,6 +127,11 @@ def errors(analysis, truth: dict, true_beads: pd.DataFrame, profile: pd.DataFram
     out["bead_rms_err_um"] = float(np.sqrt(np.mean((joined["dx_um"] - joined["dx_um_t"]) ** 2
                                                    + (joined["dy_um"] - joined["dy_um_t"]) ** 2)))
     out["bead_median_um"] = float(np.median(np.hypot(joined["dx_um_t"], joined["dy_um_t"]))) if len(joined) else np.nan
+    # scale of the measured displacements against the true ones (least squares through 0): a bias, not noise
+    tt = (joined["dx_um_t"] ** 2 + joined["dy_um_t"] ** 2).sum()
+    mt = (joined["dx_um"] * joined["dx_um_t"] + joined["dy_um"] * joined["dy_um_t"]).sum()
+    out["bead_scale_err"] = float(mt / tt - 1) if tt > 0 else np.nan
+    out["n_beads_matched"] = int(joined["true_bead"].nunique())
     # flow: measured axial samples against the true profile at the same x
     prof = profile.dropna(subset=["v_um_per_s"])
     v_true = np.interp(analysis.flow["x"], prof["x_norm"], prof["v_um_per_s"])
@@ -246,16 +252,149 @@ def plot_front(summary: pd.DataFrame, results: pd.DataFrame, path: Path) -> None
     plt.close(fig)
 
 
-def rewrite_readme(text: str) -> None:
+def rewrite_readme(text: str, marker: str = "benchmark-table") -> None:
     readme = ROOT / "README.md"
     content = readme.read_text()
-    start, end = "<!-- benchmark-table:start -->", "<!-- benchmark-table:end -->"
+    start, end = f"<!-- {marker}:start -->", f"<!-- {marker}:end -->"
     if start not in content or end not in content:
         log.warning("README has no benchmark markers; table not written there")
         return
     head, rest = content.split(start, 1)
     _, tail = rest.split(end, 1)
     readme.write_text(head + start + "\n" + text + "\n" + end + tail)
+
+
+# --- realistic axis (issue 11) -------------------------------------------------------------------------
+
+#: The realistic families: the clean scene, each family of nuisances alone
+#: (``realistic-<family>`` presets: the clean scene of the same seed plus that
+#: family, so per-family costs are paired differences), then all at once.
+FAMILIES = ["clean", *synth.REALISTIC_NUISANCES, "all"]
+
+
+#: Diagnostic families, on request (--families): everything but one family.
+EXTRA_FAMILIES = {"all-but-camera": dict(hot_pixel_fraction=0.0, fixed_pattern_adu=0.0)}
+
+
+def _family_preset(family: str) -> str:
+    if family in EXTRA_FAMILIES:
+        return "realistic"
+    return {"clean": "default", "all": "realistic"}.get(family, f"realistic-{family}")
+
+
+def make_realistic(folder: Path, families: list[str], seeds: list[int], all_seeds: list[int],
+                   sequences: set[str] | None = None) -> list[dict]:
+    """One experiment (3 rigidities x 2 sequences) per family and seed; one entry per sequence
+    (only the named ``sequences``, e.g. {"seq01"}, for the single families when given)."""
+    scenes = []
+    for family in families:
+        every = family == "all" or family in EXTRA_FAMILIES
+        for seed in all_seeds if every else seeds:
+            exp = folder / f"{family}_s{seed}"
+            if not (exp / "experiment.toml").exists():
+                synth.write_experiment(exp, seed=seed, preset=_family_preset(family), **SCENE,
+                                       **EXTRA_FAMILIES.get(family, {}))
+            for info in load_experiment(exp).sequences:
+                if sequences and not every and info.name not in sequences:
+                    continue
+                scenes.append({"path": exp, "info": info, "family": family, "seed": seed,
+                               "condition": info.condition, "sequence": info.name})
+    return scenes
+
+
+def _sequence_truth(exp: Path, cond: str, seq: str) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
+    truth = json.loads((synth.truth_dir(exp) / "truth.json").read_text())
+    folder = synth.truth_dir(exp) / cond / seq
+    return (truth["conditions"][cond]["sequences"][seq], pd.read_csv(folder / "beads.csv"),
+            pd.read_csv(folder / "profiles.csv"))
+
+
+def bench_realistic(scenes: list[dict], presets: list[str]) -> pd.DataFrame:
+    """Errors of every preset on every realistic sequence (one run each: accuracy, not timing)."""
+    rows = []
+    for scene in scenes:
+        info = scene["info"]
+        data = load_sequence(info)
+        truth, true_beads, profile = _sequence_truth(scene["path"], info.condition, info.name)
+        for name in presets:
+            row = {k: v for k, v in scene.items() if k not in ("path", "info")} | {"preset": name}
+            row |= {"true_xi": truth["xi_pa_s_per_m"], "true_L_um": truth["cell_length_um"],
+                    "epsilon": truth["epsilon"], "bead_density": truth["params"]["bead_density_per_um2"]}
+            start = time.perf_counter()
+            try:
+                analysis = analyse_sequence(data, info.acquisition, settings_for(name), Timer())
+                row |= errors(analysis, truth, true_beads, profile)
+                row["n_beads_used"] = int(analysis.points["bead"].nunique())
+            except PipelineError as exc:
+                row["failure"] = str(exc)
+            row["seconds"] = time.perf_counter() - start
+            log.info("%s/%s/%s %s: xi %s, v1 %s, L %s", scene["path"].name, info.condition, info.name, name,
+                     *(f"{row.get(k, float('nan')):+.3f}" for k in ("xi_rel_err", "v1_rel_err", "length_rel_err")))
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+_ERRS = {"xi": "xi_rel_err", "v1": "v1_rel_err", "L": "length_rel_err"}
+
+
+def summarise_realistic(results: pd.DataFrame) -> pd.DataFrame:
+    """Per family and preset: signed median, median |.| and worst |.| of the xi, v1 and L errors (%),
+    the bead rms error, and the paired change of the xi, v1 and L errors against the clean scene."""
+    df = results.copy()
+    if "failure" not in df:
+        df["failure"] = np.nan
+    key = ["seed", "condition", "sequence", "preset"]
+    clean = df[df["family"] == "clean"].set_index(key)
+    out = []
+    for (family, name), g in df.groupby(["family", "preset"], sort=False):
+        ok = g[g["failure"].isna()]
+        row = {"family": family, "preset": name, "n": len(g), "failed": int(g["failure"].notna().sum())}
+        for short, col in _ERRS.items():
+            row[f"{short} med %"] = 100 * ok[col].median()
+            row[f"|{short}| med %"] = 100 * ok[col].abs().median()
+            row[f"|{short}| max %"] = 100 * ok[col].abs().max()
+        row["bead rms um"] = ok["bead_rms_err_um"].median()
+        row["bead scale med %"] = 100 * ok["bead_scale_err"].median()
+        # the shape family draws shorter cells: not the clean scene's, no pairing
+        if family not in ("clean", "all", "shape", *EXTRA_FAMILIES):
+            paired = ok.set_index(key)
+            both = paired.index.intersection(clean.index)
+            for short, col in _ERRS.items():
+                row[f"d{short} vs clean %"] = 100 * (paired.loc[both, col] - clean.loc[both, col]).median()
+        out.append(row)
+    return pd.DataFrame(out)
+
+
+def realistic_main(args) -> None:
+    families = args.families.split(",") if args.families else FAMILIES
+    seeds = list(range(args.seeds))
+    all_seeds = list(range(max(args.seeds, args.all_seeds)))
+    only = set(args.sequences.split(",")) if args.sequences else None
+    scenes = make_realistic(args.data / "realistic", families, seeds, all_seeds, only)
+    presets = args.presets.split(",")
+    results = bench_realistic(scenes, presets)
+    path = args.out / (args.tag + ".csv")
+    if path.exists() and args.append:
+        old = pd.read_csv(path)
+        keep = ~old.set_index(["family", "seed", "condition", "sequence", "preset"]).index.isin(
+            results.set_index(["family", "seed", "condition", "sequence", "preset"]).index)
+        results = pd.concat([old[keep], results], ignore_index=True)
+    results.to_csv(path, index=False)
+    print(write_realistic_summary(results, args.out / (args.tag + ".md")))
+
+
+def write_realistic_summary(results: pd.DataFrame, path: Path) -> str:
+    """The realistic table (markdown) of ``results``, written to ``path``."""
+    summary = summarise_realistic(results)
+    table = markdown(summary.round(3))
+    n_all = int(((results["family"] == "all") & (results["preset"] == "balanced")).sum())
+    path.write_text(
+        f"Realistic scenes (`pipeline synth` presets `realistic-<family>` and `realistic`), "
+        f"{SCENE['shape_yx'][0]}x{SCENE['shape_yx'][1]} px at {SCENE['pixel_size_um']} um, "
+        f"{SCENE['n_frames']} frames; {n_all} sequences with everything on; errors in % of the truth "
+        f"(signed: measured / true - 1); d.. vs clean: median paired change against the clean scene of the same "
+        f"seed and sequence. Measured {time.strftime('%Y-%m-%d %H:%M')}.\n\n{table}\n")
+    return table
 
 
 # --- scaling ------------------------------------------------------------------------------------------
@@ -338,10 +477,35 @@ def main() -> None:
     parser.add_argument("--scaling", action="store_true", help="run the scaling study instead")
     parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
     parser.add_argument("--profile", action="store_true", help="profile one balanced run instead")
+    parser.add_argument("--realistic", action="store_true",
+                        help="the realistic axis instead: each nuisance alone, then all (issue 11)")
+    parser.add_argument("--families", default="", help="realistic: comma-separated subset of "
+                        + ",".join(FAMILIES + list(EXTRA_FAMILIES)))
+    parser.add_argument("--all-seeds", type=int, default=2, help="realistic: seeds of the all-on family (6 each)")
+    parser.add_argument("--tag", default="realistic", help="realistic: output name (OUT/TAG.csv, OUT/TAG.md)")
+    parser.add_argument("--sequences", default="",
+                        help="realistic: analyse only these sequences of the single families, e.g. seq01")
+    parser.add_argument("--combine", default="",
+                        help="realistic: summarise OUT/<tag>.csv of these comma-separated tags into OUT/TAG.md")
+    parser.add_argument("--append", action="store_true", help="realistic: replace matching rows of OUT/TAG.csv")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     logging.getLogger("pipeline").setLevel(logging.WARNING)
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.combine:
+        frames = [pd.read_csv(args.out / f"{t}.csv") for t in args.combine.split(",")]
+        table = write_realistic_summary(pd.concat(frames, ignore_index=True), args.out / (args.tag + ".md"))
+        print(table)
+        if not args.no_readme:
+            rewrite_readme(f"{table}\n\n*Written by `python workflows/benchmark.py --realistic` (then `--combine`); "
+                           f"every sequence: `workflows/benchmark/{args.combine.split(',')[0]}*.csv`.*",
+                           marker="realistic-table")
+        return
+    if args.realistic:
+        if args.presets == parser.get_default("presets"):
+            args.presets = "balanced,accurate"
+        realistic_main(args)
+        return
     if args.scaling:
         table = scaling(args.data / "scaling")
         table.to_csv(args.out / "scaling.csv", index=False)
