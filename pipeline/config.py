@@ -273,6 +273,13 @@ class FitSettings:
     seed: int = 0
     #: Level of the bootstrap percentile interval of xi.
     confidence: float = 0.95
+    #: Relative SD of the systematic error of xi (flow, mask and bead
+    #: stages), added in quadrature to the bootstrap interval in log xi (the
+    #: bootstrap holds only the statistical error). Calibrated per preset on
+    #: the benchmark grid
+    #: (workflows/calibrate_interval.py; the default is balanced's, which
+    #: accurate keeps as an upper bound of its smaller errors).
+    systematic_rel_sd: float = 0.048
     #: Fewest finite bead displacements accepted for a fit.
     min_points: int = 10
     #: Degree of the polynomial fitted to the PIV flow for the motile model.
@@ -330,7 +337,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "registration": {"upsample_factor": 10},
         "beads": {"fit_iterations": 3},
         "piv": {"method": "farneback"},
-        "fit": {"n_bootstrap": 50},
+        "fit": {"n_bootstrap": 50, "systematic_rel_sd": 0.038},
     },
     # The default: the stage defaults (multi-pass OpenPIV with window
     # deformation, 64-32-32-32 at 50% overlap). Farneback (fast) read v1

@@ -33,9 +33,13 @@ def test_static_fit_recovers_xi_exactly_without_noise():
     assert fit.rms_residual < 1e-12 * np.abs(u).max()
 
 
+#: The statistical part of the interval alone (the systematic part is tested apart).
+BOOTSTRAP_ONLY = FitSettings(systematic_rel_sd=0.0)
+
+
 def test_static_fit_with_noise_is_within_its_bootstrap_interval_and_2_percent():
     fit = fit_friction(*_static_scene(np.random.default_rng(3))[:2], V1, L, DELTA, E,
-                       groups=_static_scene(np.random.default_rng(3))[2])
+                       groups=_static_scene(np.random.default_rng(3))[2], settings=BOOTSTRAP_ONLY)
     # 900 points with 5 % noise: the standard error of xi is ~0.3 %
     assert fit.xi == pytest.approx(XI, rel=0.02)
     assert fit.xi_low < XI < fit.xi_high
@@ -193,8 +197,9 @@ def test_bootstrap_includes_the_flow_uncertainty_when_piv_samples_are_given():
     fx = rng.uniform(-1, 1, 300)
     fv = V1 * fx + rng.normal(0, 0.5 * abs(V1), fx.shape)  # noisy PIV: slope known to ~5 %
     fg = np.repeat(np.arange(15), 20)
-    beads_only = fit_friction(x, u, V1, L, DELTA, E, groups=g)
-    both = fit_friction(x, u, V1, L, DELTA, E, groups=g, flow_x=fx, flow_v=fv, flow_groups=fg)
+    beads_only = fit_friction(x, u, V1, L, DELTA, E, groups=g, settings=BOOTSTRAP_ONLY)
+    both = fit_friction(x, u, V1, L, DELTA, E, groups=g, flow_x=fx, flow_v=fv, flow_groups=fg,
+                        settings=BOOTSTRAP_ONLY)
     assert "flow taken as exact" in beads_only.interval and "15 PIV frame pairs" in both.interval
     assert both.xi == beads_only.xi  # the static estimate uses the given v1
     # the slope's ~5 % standard error now dominates the width of the interval
@@ -213,3 +218,18 @@ def test_beads_at_known_transverse_positions_are_fitted_without_bias():
     pointwise = fit_friction(x, u, V1, L, DELTA, E, y=y)
     assert averaged.xi / XI > 1.05  # the width-averaged kernel over-estimates xi here
     assert pointwise.xi == pytest.approx(XI, rel=1e-10)
+
+
+def test_the_interval_adds_the_systematic_error_in_quadrature_in_log_xi():
+    from pipeline.model.friction import _interval
+
+    rng = np.random.default_rng(0)
+    samples = np.exp(rng.normal(np.log(1e10), 0.02, 4000))
+    bare = FitSettings(systematic_rel_sd=0.0)
+    lo0, hi0, text0 = _interval(samples, bare, "beads", 50, 1e10)
+    assert "systematic" not in text0
+    assert np.log(1e10 / lo0) == pytest.approx(1.96 * 0.02, rel=0.05)  # percentiles of the resamples
+    lo, hi, text = _interval(samples, FitSettings(systematic_rel_sd=0.05), "beads", 50, 1e10)
+    assert "plus a systematic 5%" in text
+    for bound, bare_bound in ((lo, lo0), (hi, hi0)):
+        assert abs(np.log(bound / 1e10)) == pytest.approx(np.hypot(np.log(bare_bound / 1e10), 1.959964 * 0.05))

@@ -111,6 +111,11 @@ def errors(analysis, truth: dict, true_beads: pd.DataFrame, profile: pd.DataFram
         "v1_rel_err": row["v1_um_per_s"] / truth["v1_fit_um_per_s"] - 1,
         "length_rel_err": row["cell_length_um"] / truth["cell_length_um"] - 1,
         "model": row["model"],
+        # the reported interval against the truth (calibrate_interval.py uses the log half-widths)
+        "xi_covered": bool(row["xi_low_pa_s_per_m"] <= truth["xi_pa_s_per_m"] <= row["xi_high_pa_s_per_m"]),
+        "xi_log_err": float(np.log(row["xi_pa_s_per_m"] / truth["xi_pa_s_per_m"])),
+        "xi_log_halfwidth_low": float(np.log(row["xi_pa_s_per_m"] / row["xi_low_pa_s_per_m"])),
+        "xi_log_halfwidth_high": float(np.log(row["xi_high_pa_s_per_m"] / row["xi_pa_s_per_m"])),
     }
     # bead displacements: measured beads matched to true beads by rest position
     meas = analysis.beads
@@ -198,6 +203,7 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
             "v1_abs_rel_err_median": g["abs_v1_rel_err"].median(),
             "bead_rms_err_um": g["bead_rms_err_um"].median(),
             "flow_rms_err_um_per_s": g["flow_rms_err_um_per_s"].median(),
+            "xi_coverage_95": g["xi_covered"].astype(float).mean() if "xi_covered" in g else np.nan,
             "failed": int(g["failure"].notna().sum()) if "failure" in g else 0,
             "n": len(g),
         })

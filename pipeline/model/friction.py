@@ -23,6 +23,7 @@ import logging
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import stats
 from scipy.optimize import minimize_scalar
 
 from ..config import FitSettings
@@ -292,14 +293,28 @@ def _resample_counts(n_groups, settings, stream=0):
     return rng.multinomial(n_groups, np.full(n_groups, 1.0 / n_groups), size=settings.n_bootstrap)
 
 
-def _interval(samples, settings, what, n_groups, flow=None):
+def _interval(samples, settings, what, n_groups, xi, flow=None):
+    """Bootstrap percentile interval of xi, widened by the calibrated systematic error.
+
+    The bootstrap resamples beads (or frames) and PIV frame pairs: it holds the
+    statistical error only. The systematic errors of the flow, the mask and
+    the beads (a relative SD ``settings.systematic_rel_sd`` of xi, calibrated
+    on the benchmark grid: workflows/calibrate_interval.py) are added in
+    quadrature to each side's half-width in log xi.
+    """
     lo, hi = np.percentile(samples, [50 * (1 - settings.confidence), 50 * (1 + settings.confidence)])
     text = f"{100 * settings.confidence:g}% percentile bootstrap over {n_groups} {what}"
     if flow is not None:
         text += f" and {flow.n_groups} PIV {flow.what}"
     else:
         text += " (flow taken as exact)"
-    return float(lo), float(hi), text + f", {settings.n_bootstrap} resamples"
+    text += f", {settings.n_bootstrap} resamples"
+    if settings.systematic_rel_sd > 0 and xi > 0 and lo > 0 and hi > 0:
+        z = stats.norm.ppf(0.5 + settings.confidence / 2) * settings.systematic_rel_sd
+        lo = xi * np.exp(-np.hypot(max(np.log(xi / lo), 0.0), z))
+        hi = xi * np.exp(np.hypot(max(np.log(hi / xi), 0.0), z))
+        text += f", plus a systematic {100 * settings.systematic_rel_sd:g}% (flow, mask, beads)"
+    return float(lo), float(hi), text
 
 
 def _static_ls(basis, u, gidx, settings):
@@ -507,7 +522,8 @@ def fit_friction(
             use_flow = flow_fit is not None and len(flow_c) > 1 and flow_c[1] != 0
             if use_flow:
                 boot = boot * flow_c[1] / flow_fit.resample(flow_counts)[:, 1]
-        lo, hi, text = _interval(boot[np.isfinite(boot)], settings, what, n_groups, flow_fit if use_flow else None)
+        lo, hi, text = _interval(boot[np.isfinite(boot)], settings, what, n_groups, xi_static,
+                                 flow_fit if use_flow else None)
         r2, rms = _r2(u, xi_static * basis)
         log.info("static fit: xi = %.3g Pa*s/m (paper's x M0 form: %.3g), r2 = %.3f", xi_static, xi_m0, r2)
         return FrictionFit(
@@ -540,7 +556,7 @@ def fit_friction(
     model_u = prob.displacement(xi)
     r2, rms = _r2(u, model_u)
     boot = _motile_bootstrap(prob, xi, u, gidx, n_groups, counts, flow_fit, flow_counts)
-    lo, hi, text = _interval(boot, settings, what, n_groups, flow_fit)
+    lo, hi, text = _interval(boot, settings, what, n_groups, xi, flow_fit)
     log.info(
         "motile fit: xi = %.3g Pa*s/m (static exact %.3g, paper's x M0 %.3g), w = %.3g, r2 = %.3f",
         xi, xi_static, xi_m0, prob.coupling(xi), r2,
