@@ -33,12 +33,11 @@ import numpy as np
 import pandas as pd
 from scipy import ndimage as ndi
 
-from .config import PIVSettings
-from .errors import AnalysisError, InputError
+from ..config import PIVSettings
+from ..errors import AnalysisError, InputError
+from ..numerics import normalised_median_residuals
 
 log = logging.getLogger(__name__)
-
-_METHODS = ("openpiv", "farneback", "dis")
 
 
 @dataclass(frozen=True)
@@ -146,7 +145,8 @@ def _fill_nearest(a: np.ndarray) -> np.ndarray:
 
 
 def _openpiv_pair(a, b, windows, settings, mask, weight):
-    from openpiv import filters, pyprocess, validation, windef
+    """Multi-pass OpenPIV with window deformation: ``(x, y, u, v, valid, inside)`` on the last grid."""
+    from openpiv import pyprocess
 
     overlaps = [int(round(w * settings.overlap)) for w in windows]
     u = v = None
@@ -156,71 +156,14 @@ def _openpiv_pair(a, b, windows, settings, mask, weight):
             raise AnalysisError(f"the image ({a.shape[1]}x{a.shape[0]} px) is smaller than the {w} px PIV window")
         x, y = pyprocess.get_rect_coordinates(a.shape, w, ov)  # OpenPIV centres (start + w/2)
         if k == 0:
-            u_pre = np.zeros(x.shape)
-            v_pre = np.zeros(x.shape)
-            fa, fb = a, b
+            u_pre, v_pre, fa, fb = np.zeros(x.shape), np.zeros(x.shape), a, b
         else:
-            # Predictor interpolated from the previous grid (spline, as OpenPIV).
-            u_pre = _grid_interp(y_old[:, 0], x_old[0, :], u, y[:, 0], x[0, :])
-            v_pre = _grid_interp(y_old[:, 0], x_old[0, :], v, y[:, 0], x[0, :])
-            # Symmetric deformation: sample a at p - d/2 and b at p + d/2, with
-            # d the dense predictor (OpenPIV's own 'symmetric' scheme, its
-            # create_deformation_field, whose cubic spline needs 4 nodes a side).
-            if min(x.shape) >= 4:
-                xd, yd, ut, vt = windef.create_deformation_field(a, x, y, u_pre, v_pre)
-            else:
-                yd, xd = np.mgrid[: a.shape[0], : a.shape[1]].astype(float)
-                ut = _grid_interp(y[:, 0], x[0, :], u_pre, yd[:, 0], xd[0, :])
-                vt = _grid_interp(y[:, 0], x[0, :], v_pre, yd[:, 0], xd[0, :])
-            fa = ndi.map_coordinates(a, (yd - vt / 2, xd - ut / 2), order=3, mode="nearest")
-            fb = ndi.map_coordinates(b, (yd + vt / 2, xd + ut / 2), order=3, mode="nearest")
-        kwargs = dict(
-            window_size=w,
-            overlap=ov,
-            search_area_size=w,
-            sig2noise_method=settings.sig2noise_method,
-            subpixel_method="gaussian",
-            correlation_method="circular",
-            # Without the high-pass the windows keep their mean, whose
-            # flat correlation swamps the texture's peak: normalise.
-            normalized_correlation=settings.highpass_px is None,
-        )
-        with _quiet():
-            try:
-                du, dv, s2n = pyprocess.extended_search_area_piv(fa, fb, use_vectorized=True, **kwargs)
-            except ValueError:
-                # OpenPIV 0.26's vectorised peak finder counts a corner peak
-                # twice and, when the count reaches the number of windows
-                # (many blank windows outside the tapered cell), returns an
-                # array of the wrong shape; the scalar path is robust.
-                du, dv, s2n = pyprocess.extended_search_area_piv(fa, fb, use_vectorized=False, **kwargs)
+            u_pre, v_pre, fa, fb = _deformed_pair(a, b, x, y, x_old, y_old, u, v)
+        du, dv, s2n = _correlate(fa, fb, w, ov, settings)
         shape = x.shape
         u = np.reshape(du, shape) + u_pre
         v = np.reshape(dv, shape) + v_pre
-        s2n = np.reshape(s2n, shape)
-        if mask is not None:
-            # The centre (y - 0.5) is a half-integer for even windows: take
-            # the pixel below/right of it, consistently (floor(y)).
-            inside = mask[np.clip(np.floor(y).astype(int), 0, a.shape[0] - 1),
-                          np.clip(np.floor(x).astype(int), 0, a.shape[1] - 1)]
-        else:
-            inside = np.ones(shape, bool)
-        u_in = np.where(inside, u, np.nan)
-        v_in = np.where(inside, v, np.nan)
-        # OpenPIV returns s2n = 0 when the first or the *second* peak lies on
-        # the correlation map's border, common for good vectors after the
-        # high-pass: 0 means "not measured", left to the median test.
-        flags = validation.sig2noise_val(s2n, threshold=settings.sig2noise_threshold) & (s2n > 0)
-        flags |= ~np.isfinite(u) | ~np.isfinite(v)
-        flags |= normalized_median_outliers(u_in, v_in, settings.median_threshold) & inside
-        with _quiet():
-            invalid = flags | ~inside
-            uu, vv = filters.replace_outliers(
-                u_in, v_in, invalid, method="localmean", max_iter=10, kernel_size=2
-            )
-        u = _fill_nearest(np.asarray(np.ma.getdata(uu), dtype=float))
-        v = _fill_nearest(np.asarray(np.ma.getdata(vv), dtype=float))
-        valid = ~flags & inside
+        u, v, valid, inside, flags = _validated(u, v, np.reshape(s2n, shape), x, y, mask, a.shape, settings)
         x_old, y_old = x, y
         log.debug("pass %d (window %d): %d/%d vectors inside, %d replaced", k, w,
                   inside.sum(), inside.size, (flags & inside).sum())
@@ -228,6 +171,82 @@ def _openpiv_pair(a, b, windows, settings, mask, weight):
     if weight is not None:
         x, y = _mask_centroids(weight, x, y, windows[-1])
     return x, y, u, v, valid, inside
+
+
+def _deformed_pair(a, b, x, y, x_old, y_old, u, v):
+    """The predictor of a pass on its grid and the frames deformed by it: ``(u_pre, v_pre, a', b')``."""
+    from openpiv import windef
+
+    # Predictor interpolated from the previous grid (spline, as OpenPIV).
+    u_pre = _grid_interp(y_old[:, 0], x_old[0, :], u, y[:, 0], x[0, :])
+    v_pre = _grid_interp(y_old[:, 0], x_old[0, :], v, y[:, 0], x[0, :])
+    # Symmetric deformation: sample a at p - d/2 and b at p + d/2, with
+    # d the dense predictor (OpenPIV's own 'symmetric' scheme, its
+    # create_deformation_field, whose cubic spline needs 4 nodes a side).
+    if min(x.shape) >= 4:
+        xd, yd, ut, vt = windef.create_deformation_field(a, x, y, u_pre, v_pre)
+    else:
+        yd, xd = np.mgrid[: a.shape[0], : a.shape[1]].astype(float)
+        ut = _grid_interp(y[:, 0], x[0, :], u_pre, yd[:, 0], xd[0, :])
+        vt = _grid_interp(y[:, 0], x[0, :], v_pre, yd[:, 0], xd[0, :])
+    fa = ndi.map_coordinates(a, (yd - vt / 2, xd - ut / 2), order=3, mode="nearest")
+    fb = ndi.map_coordinates(b, (yd + vt / 2, xd + ut / 2), order=3, mode="nearest")
+    return u_pre, v_pre, fa, fb
+
+
+def _correlate(fa, fb, w, ov, settings):
+    """OpenPIV's correlation of one pass: displacements and signal-to-noise, flat."""
+    from openpiv import pyprocess
+
+    kwargs = dict(
+        window_size=w,
+        overlap=ov,
+        search_area_size=w,
+        sig2noise_method=settings.sig2noise_method,
+        subpixel_method="gaussian",
+        correlation_method="circular",
+        # Without the high-pass the windows keep their mean, whose
+        # flat correlation swamps the texture's peak: normalise.
+        normalized_correlation=settings.highpass_px is None,
+    )
+    with _quiet():
+        try:
+            return pyprocess.extended_search_area_piv(fa, fb, use_vectorized=True, **kwargs)
+        except ValueError:
+            # OpenPIV 0.26's vectorised peak finder counts a corner peak
+            # twice and, when the count reaches the number of windows
+            # (many blank windows outside the tapered cell), returns an
+            # array of the wrong shape; the scalar path is robust.
+            return pyprocess.extended_search_area_piv(fa, fb, use_vectorized=False, **kwargs)
+
+
+def _validated(u, v, s2n, x, y, mask, image_shape, settings):
+    """Vectors of one pass validated and the rejected ones replaced: ``(u, v, valid, inside, flags)``."""
+    from openpiv import filters, validation
+
+    if mask is not None:
+        # The centre (y - 0.5) is a half-integer for even windows: take
+        # the pixel below/right of it, consistently (floor(y)).
+        inside = mask[np.clip(np.floor(y).astype(int), 0, image_shape[0] - 1),
+                      np.clip(np.floor(x).astype(int), 0, image_shape[1] - 1)]
+    else:
+        inside = np.ones(x.shape, bool)
+    u_in = np.where(inside, u, np.nan)
+    v_in = np.where(inside, v, np.nan)
+    # OpenPIV returns s2n = 0 when the first or the *second* peak lies on
+    # the correlation map's border, common for good vectors after the
+    # high-pass: 0 means "not measured", left to the median test.
+    flags = validation.sig2noise_val(s2n, threshold=settings.sig2noise_threshold) & (s2n > 0)
+    flags |= ~np.isfinite(u) | ~np.isfinite(v)
+    flags |= normalized_median_outliers(u_in, v_in, settings.median_threshold) & inside
+    with _quiet():
+        invalid = flags | ~inside
+        uu, vv = filters.replace_outliers(
+            u_in, v_in, invalid, method="localmean", max_iter=10, kernel_size=2
+        )
+    u = _fill_nearest(np.asarray(np.ma.getdata(uu), dtype=float))
+    v = _fill_nearest(np.asarray(np.ma.getdata(vv), dtype=float))
+    return u, v, ~flags & inside, inside, flags
 
 
 def normalized_median_outliers(
@@ -255,19 +274,8 @@ def normalized_median_outliers(
     -------
     ndarray of bool
     """
-    from numpy.lib.stride_tricks import sliding_window_view
-
-    r2 = np.zeros(u.shape)
-    for comp in (u, v):
-        padded = np.pad(np.asarray(comp, dtype=float), 1, constant_values=np.nan)
-        nb = sliding_window_view(padded, (3, 3)).reshape(*comp.shape, 9)
-        nb = np.delete(nb, 4, axis=-1)  # the 8 neighbours, not the centre
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN neighbourhoods
-            um = np.nanmedian(nb, axis=-1)
-            rm = np.nanmedian(np.abs(nb - um[..., None]), axis=-1)
-        r2 += ((comp - um) / (rm + eps)) ** 2
-    return np.nan_to_num(np.sqrt(r2), nan=0.0) > threshold
+    r, _ = normalised_median_residuals(np.stack([u, v], axis=-1), eps)
+    return np.nan_to_num(np.sqrt(np.sum(r**2, axis=-1)), nan=0.0) > threshold
 
 
 @contextlib.contextmanager
@@ -328,6 +336,65 @@ def _opencv_pair(a, b, settings, method, grid_step):
     return x.astype(float), y.astype(float), u, v, np.ones(x.shape, bool), (window,)
 
 
+def _pair_windows(shape, mask, settings: PIVSettings, max_displacement_px) -> tuple[int, ...]:
+    """The interrogation windows of the passes (px): the settings' or :func:`choose_windows`'."""
+    if settings.windows is not None:
+        return tuple(int(w) for w in settings.windows)
+    width = None
+    if mask is not None:
+        # Cell width: twice the largest distance to the mask edge.
+        width = 2 * float(ndi.distance_transform_edt(mask).max())
+    windows = choose_windows(
+        4.0 if max_displacement_px is None else max_displacement_px,
+        width,
+        final_passes=settings.final_passes,
+    )
+    # A small frame cannot hold the large first windows: drop them (the
+    # displacement must then be small enough for the remaining ones).
+    fitting = tuple(w for w in windows if w <= min(shape))
+    if fitting and fitting != windows:
+        log.warning("frames of %dx%d px: PIV windows %s reduced to %s", shape[1], shape[0], windows, fitting)
+        windows = fitting
+    return windows
+
+
+def _prepared_pair(a, b, mask, largest_window: int, settings: PIVSettings):
+    """The frames cropped, high-passed and tapered for the PIV: ``(a, b, mask, weight, (y0, x0))``.
+
+    Cropped to the cell plus one first window (the background far from the
+    cell is never needed and costs most of the time); ``(y0, x0)`` is the
+    crop's origin in the frame, ``weight`` the edge taper (or the cropped
+    mask, or None).
+    """
+    y0, x0 = 0, 0
+    if mask is not None:
+        rows = np.flatnonzero(mask.any(axis=1))
+        cols = np.flatnonzero(mask.any(axis=0))
+        m = largest_window
+        y0, y1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, a.shape[0])
+        x0, x1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, a.shape[1])
+        a, b, mask_c = a[y0:y1, x0:x1], b[y0:y1, x0:x1], mask[y0:y1, x0:x1]
+    else:
+        mask_c = None
+    if settings.highpass_px:
+        a = a - ndi.gaussian_filter(a, settings.highpass_px)
+        b = b - ndi.gaussian_filter(b, settings.highpass_px)
+    weight = mask_c
+    # (Only on high-passed images: tapering an image that keeps its mean
+    # would draw a new static edge.)
+    if mask_c is not None and settings.edge_margin_px and settings.highpass_px:
+        # The cell's edge is static while its texture moves: in a window that
+        # holds both, the edge pulls the correlation peak towards zero (-6% at
+        # the cell ends).  Taper the images to zero over a band inside the
+        # edge so only the texture correlates.
+        inner = ndi.binary_erosion(mask_c, iterations=int(round(settings.edge_margin_px)))
+        if inner.any():
+            weight = ndi.gaussian_filter(inner.astype(float), 1.0)
+            a = a * weight
+            b = b * weight
+    return a, b, mask_c, weight, (y0, x0)
+
+
 def piv_pair(
     a: np.ndarray,
     b: np.ndarray,
@@ -356,8 +423,6 @@ def piv_pair(
     PIVField
         ``u, v`` in px per frame interval along image +x and +y (down).
     """
-    if settings.method not in _METHODS:
-        raise InputError(f"unknown PIV method '{settings.method}' (choose from {', '.join(_METHODS)})")
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     if a.shape != b.shape or a.ndim != 2:
@@ -368,54 +433,8 @@ def piv_pair(
             raise InputError(f"the PIV mask has shape {mask.shape}, the frames {a.shape}")
         if not mask.any():
             raise AnalysisError("the PIV mask is empty: no cell to measure the flow in")
-    if settings.windows is not None:
-        windows = tuple(int(w) for w in settings.windows)
-    else:
-        width = None
-        if mask is not None:
-            # Cell width: twice the largest distance to the mask edge.
-            width = 2 * float(ndi.distance_transform_edt(mask).max())
-        windows = choose_windows(
-            4.0 if max_displacement_px is None else max_displacement_px,
-            width,
-            final_passes=settings.final_passes,
-        )
-        # A small frame cannot hold the large first windows: drop them (the
-        # displacement must then be small enough for the remaining ones).
-        fitting = tuple(w for w in windows if w <= min(a.shape))
-        if fitting and fitting != windows:
-            log.warning("frames of %dx%d px: PIV windows %s reduced to %s", a.shape[1], a.shape[0], windows, fitting)
-            windows = fitting
-
-    # Crop to the cell plus one first window: the background far from the cell
-    # is never needed and costs most of the time.
-    y0, x0 = 0, 0
-    if mask is not None:
-        rows = np.flatnonzero(mask.any(axis=1))
-        cols = np.flatnonzero(mask.any(axis=0))
-        m = max(windows)
-        y0, y1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, a.shape[0])
-        x0, x1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, a.shape[1])
-        a, b, mask_c = a[y0:y1, x0:x1], b[y0:y1, x0:x1], mask[y0:y1, x0:x1]
-    else:
-        mask_c = None
-    if settings.highpass_px:
-        a = a - ndi.gaussian_filter(a, settings.highpass_px)
-        b = b - ndi.gaussian_filter(b, settings.highpass_px)
-    weight = mask_c
-    # (Only on high-passed images: tapering an image that keeps its mean
-    # would draw a new static edge.)
-    if mask_c is not None and settings.edge_margin_px and settings.highpass_px:
-        # The cell's edge is static while its texture moves: in a window that
-        # holds both, the edge pulls the correlation peak towards zero (-6% at
-        # the cell ends).  Taper the images to zero over a band inside the
-        # edge so only the texture correlates.
-        inner = ndi.binary_erosion(mask_c, iterations=int(round(settings.edge_margin_px)))
-        if inner.any():
-            weight = ndi.gaussian_filter(inner.astype(float), 1.0)
-            a = a * weight
-            b = b * weight
-
+    windows = _pair_windows(a.shape, mask, settings, max_displacement_px)
+    a, b, mask_c, weight, (y0, x0) = _prepared_pair(a, b, mask, max(windows), settings)
     if settings.method == "openpiv":
         x, y, u, v, valid, inside = _openpiv_pair(a, b, windows, settings, mask_c, weight)
     else:
@@ -469,8 +488,6 @@ def actin_flow(
         raise InputError(f"actin flow needs a (T >= 2, Y, X) stack, got shape {stack.shape}")
     if len(masks) != len(stack):
         raise InputError(f"{len(masks)} masks for {len(stack)} actin frames")
-    if settings.mask_mode not in ("first", "intersection"):
-        raise InputError(f"unknown PIV mask_mode '{settings.mask_mode}' (first or intersection)")
     arrays = [np.asarray(getattr(m, "mask", m), dtype=bool) for m in masks]
     max_disp_px = settings.max_displacement_um / pixel_size_um
     to_um_per_s = pixel_size_um / frame_interval_s
