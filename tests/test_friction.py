@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from pipeline.config import FitSettings
-from pipeline.errors import AnalysisError
 from pipeline.model.contact import motile_displacement, static_displacement
-from pipeline.model.friction import choose_model, fit_friction
+from pipeline.model.friction import FitError, choose_model, fit_friction
 
 # a static cell like the paper's 8 kPa example: L = 50 um, delta = 5 um (eps = 0.2)
 L, DELTA, E, XI, V1 = 50e-6, 5e-6, 8e3, 1e10, -0.05e-6
@@ -33,9 +32,13 @@ def test_static_fit_recovers_xi_exactly_without_noise():
     assert fit.rms_residual < 1e-12 * np.abs(u).max()
 
 
+#: The statistical part of the interval alone (the systematic part is tested apart).
+BOOTSTRAP_ONLY = FitSettings(systematic_rel_sd=0.0)
+
+
 def test_static_fit_with_noise_is_within_its_bootstrap_interval_and_2_percent():
     fit = fit_friction(*_static_scene(np.random.default_rng(3))[:2], V1, L, DELTA, E,
-                       groups=_static_scene(np.random.default_rng(3))[2])
+                       groups=_static_scene(np.random.default_rng(3))[2], settings=BOOTSTRAP_ONLY)
     # 900 points with 5 % noise: the standard error of xi is ~0.3 %
     assert fit.xi == pytest.approx(XI, rel=0.02)
     assert fit.xi_low < XI < fit.xi_high
@@ -103,7 +106,7 @@ def test_motile_cell_is_fitted_by_the_motile_model_and_not_by_the_static_formula
     assert fit.coupling == pytest.approx(3 * fit.xi * VM / (2 * np.pi * EM))
     # the static closed form on the same data fails visibly: wrong sign here
     assert not abs(fit.xi_static / XIM - 1) < 0.5
-    with pytest.raises(AnalysisError, match="not positive"):
+    with pytest.raises(FitError, match="not positive"):
         fit_friction(x, u, v1, LM, DM, EM, flow_x=fx, flow_v=fv, cell_speed=VM,
                      settings=FitSettings(model="static"))
     # the fitted curve is the motile model
@@ -162,22 +165,22 @@ def test_model_choice_can_be_forced_and_rejects_unknown_models():
 
 # --------------------------------------------------------------------------- degenerate input
 
-def test_degenerate_inputs_raise_analysis_errors_that_name_the_problem():
+def test_degenerate_data_raise_fit_errors_and_bad_arguments_value_errors_that_name_the_problem():
     x = np.linspace(-0.9, 0.9, 30)
     u = static_displacement(x, V1, XI, L, DELTA, E)
-    with pytest.raises(AnalysisError, match="at least 10"):
+    with pytest.raises(FitError, match="at least 10"):
         fit_friction(x[:5], u[:5], V1, L, DELTA, E)
-    with pytest.raises(AnalysisError, match="v1 is 0"):
+    with pytest.raises(FitError, match="v1 is 0"):
         fit_friction(x, u, 0.0, L, DELTA, E)
-    with pytest.raises(AnalysisError, match="not positive"):
+    with pytest.raises(FitError, match="not positive"):
         fit_friction(x, -u, V1, L, DELTA, E)
-    with pytest.raises(AnalysisError, match="Young modulus"):
+    with pytest.raises(ValueError, match="Young modulus"):
         fit_friction(x, u, V1, L, DELTA, 0.0)
-    with pytest.raises(AnalysisError, match="30 positions but 29"):
+    with pytest.raises(ValueError, match="30 positions but 29"):
         fit_friction(x, u[:-1], V1, L, DELTA, E)
     nan_u = u.copy()
     nan_u[:25] = np.nan  # NaNs are dropped, then too few remain
-    with pytest.raises(AnalysisError, match="5 finite"):
+    with pytest.raises(FitError, match="5 finite"):
         fit_friction(x, nan_u, V1, L, DELTA, E)
 
 
@@ -193,8 +196,9 @@ def test_bootstrap_includes_the_flow_uncertainty_when_piv_samples_are_given():
     fx = rng.uniform(-1, 1, 300)
     fv = V1 * fx + rng.normal(0, 0.5 * abs(V1), fx.shape)  # noisy PIV: slope known to ~5 %
     fg = np.repeat(np.arange(15), 20)
-    beads_only = fit_friction(x, u, V1, L, DELTA, E, groups=g)
-    both = fit_friction(x, u, V1, L, DELTA, E, groups=g, flow_x=fx, flow_v=fv, flow_groups=fg)
+    beads_only = fit_friction(x, u, V1, L, DELTA, E, groups=g, settings=BOOTSTRAP_ONLY)
+    both = fit_friction(x, u, V1, L, DELTA, E, groups=g, flow_x=fx, flow_v=fv, flow_groups=fg,
+                        settings=BOOTSTRAP_ONLY)
     assert "flow taken as exact" in beads_only.interval and "15 PIV frame pairs" in both.interval
     assert both.xi == beads_only.xi  # the static estimate uses the given v1
     # the slope's ~5 % standard error now dominates the width of the interval
@@ -213,3 +217,18 @@ def test_beads_at_known_transverse_positions_are_fitted_without_bias():
     pointwise = fit_friction(x, u, V1, L, DELTA, E, y=y)
     assert averaged.xi / XI > 1.05  # the width-averaged kernel over-estimates xi here
     assert pointwise.xi == pytest.approx(XI, rel=1e-10)
+
+
+def test_the_interval_adds_the_systematic_error_in_quadrature_in_log_xi():
+    from pipeline.model.friction import _interval
+
+    rng = np.random.default_rng(0)
+    samples = np.exp(rng.normal(np.log(1e10), 0.02, 4000))
+    bare = FitSettings(systematic_rel_sd=0.0)
+    lo0, hi0, text0 = _interval(samples, bare, "beads", 50, 1e10)
+    assert "systematic" not in text0
+    assert np.log(1e10 / lo0) == pytest.approx(1.96 * 0.02, rel=0.05)  # percentiles of the resamples
+    lo, hi, text = _interval(samples, FitSettings(systematic_rel_sd=0.05), "beads", 50, 1e10)
+    assert "plus a systematic 5%" in text
+    for bound, bare_bound in ((lo, lo0), (hi, hi0)):
+        assert abs(np.log(bound / 1e10)) == pytest.approx(np.hypot(np.log(bare_bound / 1e10), 1.959964 * 0.05))
