@@ -39,6 +39,26 @@ class Acquisition:
 
 
 @dataclass(frozen=True)
+class PreprocessSettings:
+    """Camera defects repaired before any stage (see :mod:`pipeline.preprocess`)."""
+
+    #: Find the hot pixels (the same in every image of both channels) and
+    #: in-paint them in every image.
+    hot_pixels: bool = True
+    #: A hot pixel exceeds the median of its 3x3 neighbourhood by more than
+    #: this many noise SDs (the image's own robust SD of that residual) in
+    #: the median over the frames of a channel and in its blank or rest image.
+    hot_pixel_sigma: float = 5.0
+    #: ... and that excess is at least this fraction of its height above the
+    #: 5x5 ring around it (a lone pixel ~1, a bead or speckle of PSF SD
+    #: 0.8-1.3 px 0.3-0.55; 0.85 misses 5 % of the faintest hot pixels of a
+    #: test scene and repairs 0.7 % of its 1000 beads' peak pixels).
+    hot_pixel_sharpness: float = 0.85
+    #: Neighbourhood radius of the in-painting (px).
+    repair_radius_px: float = 2.0
+
+
+@dataclass(frozen=True)
 class RegistrationSettings:
     """Drift registration of the stacks (see :mod:`pipeline.registration`)."""
 
@@ -259,6 +279,7 @@ class Settings:
     """All stage settings of a run."""
 
     sequence: SequenceSettings = field(default_factory=SequenceSettings)
+    preprocess: PreprocessSettings = field(default_factory=PreprocessSettings)
     registration: RegistrationSettings = field(default_factory=RegistrationSettings)
     beads: BeadSettings = field(default_factory=BeadSettings)
     mask: MaskSettings = field(default_factory=MaskSettings)

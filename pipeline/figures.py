@@ -22,6 +22,9 @@ from .io import save_figure  # noqa: E402
 from .projection import bxp_stats  # noqa: E402
 from .registration import shift_image  # noqa: E402
 
+#: Grey levels of the image figures: black and white at these percentiles.
+CONTRAST_PERCENTILES = (0.5, 99.8)
+
 
 def _boxplots(ax, bins: pd.DataFrame, color: str) -> None:
     stats = bxp_stats(bins)
@@ -73,7 +76,10 @@ def profile_figure(profile: pd.DataFrame, v1_um_per_s: float, fit, title: str = 
 def _image_with_contour(image: np.ndarray, cell, title: str):
     """Figure of a grey image with the cell contour; the caller adds the arrows."""
     fig, ax = plt.subplots(figsize=(6, 6 * image.shape[0] / image.shape[1] + 0.4))
-    ax.imshow(image, cmap="gray", interpolation="nearest")
+    # Contrast from percentiles: a few hot pixels or a bright piece of debris
+    # would otherwise set the white level and leave the cell black.
+    lo, hi = np.percentile(np.asarray(image, float), CONTRAST_PERCENTILES)
+    ax.imshow(image, cmap="gray", interpolation="nearest", vmin=lo, vmax=hi if hi > lo else lo + 1)
     contour = np.asarray(cell.contour_xy)
     ax.plot(contour[:, 0], contour[:, 1], color="yellow", lw=1)
     ax.set_axis_off()

@@ -195,7 +195,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     from . import beads as beads_mod
     from . import mask as mask_mod
     from . import piv as piv_mod
-    from . import projection, registration
+    from . import preprocess, projection, registration
     from .model import friction
 
     timer = timer or Timer()
@@ -203,6 +203,8 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     n = settings.sequence.max_frames
     if n is not None:
         data = dataclasses.replace(data, actin=data.actin[:n], beads=data.beads[:n])
+    with timer("preprocess"):
+        data, hot = preprocess.repair_sequence(data, settings.preprocess)
     with timer("segment"):
         raw_cells = mask_mod.segment_stack(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask)
         exclude = np.logical_or.reduce([c.mask for c in raw_cells])

@@ -1,0 +1,198 @@
+"""Camera defects repaired before any stage: the hot-pixel map and its repair.
+
+A camera's hot pixels (and warm ones) sit at the same place in every image
+of both channels, the rest and blank images included. In the actin channel
+they are static, sharp features: inside the cell they correlate at zero
+displacement and pull the PIV towards zero (v1 7-14 % low on dim texture,
+45 % with all the other nuisances of a realistic scene: measured,
+docs/actin.md); in the bead channel they look like beads that never move.
+
+Detection (per channel, from all its images): in every image, the spike score
+``z = (I - median3x3(I)) / noise`` (``noise`` the robust SD of that
+residual, so the threshold is relative to the image's own noise, whatever its
+intensity) and the sharpness ``q = (I - median3x3) / (I - median of the 5x5
+ring)``, which is ~1 for a lone pixel and ~0.3-0.55 for a spot of PSF SD
+0.8-1.3 px (a bead or speckle). A pixel is hot when ``z`` exceeds
+``hot_pixel_sigma`` both in the median over the frames (moving texture
+passes a pixel in a minority of them) and in the channel's reference image
+(blank, rest: the sample has drifted, the camera has not), and the median of
+``q`` exceeds ``hot_pixel_sharpness`` (a static bead is not sharp). The map
+is the union over the channels (one camera; with two cameras the other
+channel's few pixels are repaired needlessly, at little cost). Limit: beads
+imaged with a PSF SD below ~0.6 px look as sharp as a hot pixel.
+
+Repair: OpenCV's ``inpaint`` (Telea) from the surrounding pixels, in every
+image, before registration, segmentation, bead localisation and PIV.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy import ndimage as ndi
+
+from .config import PreprocessSettings
+from .errors import InputError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["HotPixelMap", "spike_scores", "hot_pixel_map", "repair_hot_pixels", "repair_sequence"]
+
+#: The 16 pixels of the ring at Chebyshev distance 2 around a pixel (dy, dx).
+_RING = np.array([(dy, dx) for dy in range(-2, 3) for dx in range(-2, 3) if max(abs(dy), abs(dx)) == 2])
+
+
+@dataclass(frozen=True)
+class HotPixelMap:
+    """Where the camera's hot pixels are.
+
+    Attributes
+    ----------
+    mask : (rows, cols) bool array
+        True at a hot pixel.
+    per_channel : dict of str to int
+        Hot pixels found in each channel's images (before the union).
+    """
+
+    mask: np.ndarray
+    per_channel: dict
+
+    @property
+    def count(self) -> int:
+        return int(self.mask.sum())
+
+
+def _robust_sd(a: np.ndarray) -> float:
+    return float(1.4826 * np.median(np.abs(a - np.median(a))))
+
+
+def spike_scores(images: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel medians over ``images`` of the spike score and the residual.
+
+    Returns
+    -------
+    z : (rows, cols) array
+        Median over the images of ``(I - median3x3(I)) / noise`` (noise SDs).
+    residual : (n, rows, cols) array
+        ``I - median3x3(I)`` of every image (image units).
+    """
+    res, zs = [], []
+    for im in images:
+        im = np.asarray(im, dtype=np.float32)
+        r = im - ndi.median_filter(im, size=3, mode="reflect")
+        sd = _robust_sd(r[::2, ::2]) or 1.0  # a quarter of the pixels is plenty for a robust SD
+        res.append(r)
+        zs.append(r / sd)
+    return np.median(np.stack(zs), axis=0), np.stack(res)
+
+
+def _sharpness(images: Sequence[np.ndarray], residual: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Median over the images of ``(I - median3x3) / (I - ring median)`` at the given pixels."""
+    out = np.empty((len(images), len(rows)))
+    for k, im in enumerate(images):
+        im = np.asarray(im, dtype=np.float32)
+        pad = np.pad(im, 2, mode="reflect")
+        ring = np.median(pad[rows[:, None] + 2 + _RING[:, 0], cols[:, None] + 2 + _RING[:, 1]], axis=1)
+        height = im[rows, cols] - ring
+        out[k] = residual[k][rows, cols] / np.where(np.abs(height) > 0, height, np.inf)
+    return np.median(out, axis=0)
+
+
+def hot_pixel_map(channels: dict[str, tuple[Sequence[np.ndarray], np.ndarray | None]],
+                  settings: PreprocessSettings = PreprocessSettings()) -> HotPixelMap:
+    """Find the hot pixels from every image of every channel.
+
+    Parameters
+    ----------
+    channels : dict of str to (frames, reference)
+        Each channel's frames (sequence of (rows, cols) arrays) and its
+        reference image taken apart from them (the blank, the rest image) or
+        None, e.g. ``{"actin": (frames, blank), "beads": (frames, rest)}``.
+        A hot pixel must stand out both in the median of the frames and in
+        the reference: the sample drifts between them (the rest image by
+        pixels), the camera's pixels do not, so a static bead rarely passes
+        both tests at one pixel.
+    settings : PreprocessSettings
+        ``hot_pixel_sigma``, ``hot_pixel_sharpness``.
+
+    Returns
+    -------
+    HotPixelMap
+    """
+    mask = None
+    per_channel = {}
+    for name, (frames, reference) in channels.items():
+        images = [np.asarray(im) for im in frames] + ([np.asarray(reference)] if reference is not None else [])
+        if not images:
+            continue
+        shape = images[0].shape
+        if any(im.shape != shape for im in images) or (mask is not None and shape != mask.shape):
+            raise InputError(f"hot-pixel map: the {name} images do not all have the same size")
+        n = len(images) - (reference is not None)
+        z, residual = spike_scores(images[:n]) if n else (np.full(shape, np.inf), np.empty((0, *shape)))
+        if reference is not None:
+            z_ref, res_ref = spike_scores(images[n:])
+            z = np.minimum(z, z_ref)
+            residual = np.concatenate([residual, res_ref])
+        rows, cols = np.nonzero(z > settings.hot_pixel_sigma)
+        hot = np.zeros(shape, bool)
+        if len(rows):
+            sharp = _sharpness(images, residual, rows, cols) > settings.hot_pixel_sharpness
+            hot[rows[sharp], cols[sharp]] = True
+        per_channel[name] = int(hot.sum())
+        mask = hot if mask is None else mask | hot
+    if mask is None:
+        raise InputError("hot-pixel map: no images given")
+    return HotPixelMap(mask, per_channel)
+
+
+def repair_hot_pixels(image: np.ndarray, mask: np.ndarray, radius_px: float = 2.0) -> np.ndarray:
+    """The image with its hot pixels in-painted from their surroundings (float32).
+
+    OpenCV's Telea in-painting (``cv2.inpaint``, 32-bit float images) rather
+    than a median: it follows the intensity gradient across clusters of
+    adjacent hot pixels too.
+    """
+    import cv2
+
+    im = np.ascontiguousarray(image, dtype=np.float32)
+    if not mask.any():
+        return im
+    return cv2.inpaint(im, mask.astype(np.uint8), float(radius_px), cv2.INPAINT_TELEA)
+
+
+def repair_sequence(data, settings: PreprocessSettings = PreprocessSettings()):
+    """Hot-pixel map of a sequence's images and all of them repaired.
+
+    Parameters
+    ----------
+    data : pipeline.io.SequenceData
+        ``actin``, ``beads`` (T, rows, cols), ``rest``, ``blank`` (or None).
+    settings : PreprocessSettings
+
+    Returns
+    -------
+    (SequenceData, HotPixelMap)
+        A new SequenceData (the input is not modified) and the map (empty
+        when ``settings.hot_pixels`` is off).
+    """
+    shape = data.rest.shape
+    if not settings.hot_pixels:
+        return data, HotPixelMap(np.zeros(shape, bool), {})
+    hot = hot_pixel_map({"actin": (data.actin, data.blank), "beads": (data.beads, data.rest)}, settings)
+    log.info("hot pixels: %d (%s)", hot.count, ", ".join(f"{k} {v}" for k, v in hot.per_channel.items()))
+    if not hot.count:
+        return data, hot
+    fix = lambda im: repair_hot_pixels(im, hot.mask, settings.repair_radius_px)  # noqa: E731
+    repaired = dataclasses.replace(
+        data,
+        actin=np.stack([fix(im) for im in data.actin]),
+        beads=np.stack([fix(im) for im in data.beads]),
+        rest=fix(data.rest),
+        blank=None if data.blank is None else fix(data.blank),
+    )
+    return repaired, hot

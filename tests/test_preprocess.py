@@ -1,0 +1,108 @@
+"""Hot-pixel map and repair: found from the images alone, repaired before any stage."""
+
+import numpy as np
+import pytest
+from scipy import ndimage as ndi
+
+from pipeline import preprocess
+from pipeline.beads import render_spots
+from pipeline.config import PreprocessSettings
+from pipeline.io import SequenceData
+
+SHAPE = (96, 128)
+
+
+def _beads(rng, shift=(0.0, 0.0), n=200, sigma=1.0):
+    xy = rng.uniform([4, 4], [SHAPE[1] - 4, SHAPE[0] - 4], (n, 2))
+    return xy, lambda s=shift: render_spots(SHAPE, xy + np.asarray(s), 600.0, sigma, 30.0)
+
+
+def _texture(rng, t, v_px=1.5):
+    """Actin-like texture moving by v_px per frame inside a band, on a background."""
+    yy, xx = np.mgrid[: SHAPE[0], : SHAPE[1]].astype(float)
+    base = ndi.gaussian_filter(np.random.default_rng(7).random((SHAPE[0], SHAPE[1] + 64)), 1.5)
+    base = (base - base.mean()) / base.std()
+    tex = ndi.shift(base, (0, v_px * t), order=1)[:, 32 : 32 + SHAPE[1]]
+    band = (np.abs(yy - SHAPE[0] / 2) < 20).astype(float)
+    return 40.0 + band * (200.0 + 60.0 * tex)
+
+
+def _camera(rng, photons, hot_idx=None, hot_val=None):
+    img = rng.poisson(np.clip(photons, 0, None)).astype(np.float32) + 100.0
+    if hot_idx is not None:
+        img.reshape(-1)[hot_idx] += hot_val
+    return img
+
+
+def _scene(seed, n_hot=40, frames=6):
+    rng = np.random.default_rng(seed)
+    hot_idx = rng.choice(SHAPE[0] * SHAPE[1], n_hot, replace=False)
+    # every hot pixel at least 15 noise SDs (noise ~6-16 ADU here)
+    hot_val = rng.uniform(250.0, 3000.0, n_hot)
+    _, bead_img = _beads(rng)
+    beads = np.stack([_camera(rng, bead_img((0.1 * t, -0.1 * t)), hot_idx, hot_val) for t in range(frames)])
+    rest = _camera(rng, bead_img((4.3, -2.7)), hot_idx, hot_val)  # the rest image drifted by pixels
+    actin = np.stack([_camera(rng, _texture(rng, t), hot_idx, hot_val) for t in range(frames)])
+    blank = _camera(rng, np.full(SHAPE, 40.0), hot_idx, hot_val)
+    truth = np.zeros(SHAPE[0] * SHAPE[1], bool)
+    truth[hot_idx] = True
+    return SequenceData(actin, beads, rest, blank), truth.reshape(SHAPE)
+
+
+def test_hot_pixels_found_in_both_channels_and_few_beads_mistaken():
+    data, truth = _scene(1)
+    hot = preprocess.hot_pixel_map({"actin": (data.actin, data.blank), "beads": (data.beads, data.rest)})
+    # every hot pixel here is >= 15 noise SDs above its neighbours: all found
+    assert (hot.mask & truth).sum() == truth.sum()
+    # 200 sharp-ish beads (PSF SD 1 px): at most 2 of their peak pixels mistaken
+    assert (hot.mask & ~truth).sum() <= 2
+    assert set(hot.per_channel) == {"actin", "beads"}
+
+
+def test_clean_images_have_no_hot_pixels():
+    data, _ = _scene(2, n_hot=0)
+    hot = preprocess.hot_pixel_map({"actin": (data.actin, data.blank), "beads": (data.beads, data.rest)})
+    assert hot.count <= 2  # of 12 288 pixels, 200 beads and a moving texture
+
+
+def test_adjacent_hot_pixels_found():
+    data, truth = _scene(3, n_hot=0)
+    idx = np.ravel_multi_index(([40, 40, 41], [60, 61, 60]), SHAPE)
+    actin = data.actin.copy()
+    actin.reshape(len(actin), -1)[:, idx] += 2000.0
+    blank = data.blank.copy()
+    blank.reshape(-1)[idx] += 2000.0
+    hot = preprocess.hot_pixel_map({"actin": (actin, blank)})
+    assert hot.mask.reshape(-1)[idx].all()
+
+
+def test_repair_restores_the_surroundings_and_leaves_input_untouched():
+    data, truth = _scene(4)
+    before = data.actin.copy()
+    fixed, hot = preprocess.repair_sequence(data, PreprocessSettings())
+    np.testing.assert_array_equal(data.actin, before)  # inputs never modified
+    # at the hot pixels the repaired blank is back at the background (40 + 100
+    # offset, Poisson SD ~6): within 5 SDs of it
+    assert np.all(np.abs(fixed.blank[truth] - 140.0) < 30.0)
+    # and the rest of the image is untouched
+    np.testing.assert_array_equal(fixed.blank[~hot.mask], data.blank[~hot.mask])
+    assert fixed.actin.shape == data.actin.shape and fixed.rest.shape == data.rest.shape
+
+
+def test_switched_off_returns_the_data_as_is():
+    data, _ = _scene(5)
+    same, hot = preprocess.repair_sequence(data, PreprocessSettings(hot_pixels=False))
+    assert same is data and hot.count == 0
+
+
+def test_without_blank_the_frames_alone_decide():
+    data, truth = _scene(6)
+    hot = preprocess.hot_pixel_map({"actin": (data.actin, None)})
+    assert (hot.mask & truth).sum() == truth.sum()
+
+
+def test_images_of_different_sizes_are_an_input_error():
+    from pipeline.errors import InputError
+
+    with pytest.raises(InputError, match="same size"):
+        preprocess.hot_pixel_map({"actin": ([np.zeros((8, 8))], np.zeros((9, 8)))})
