@@ -50,6 +50,7 @@ __all__ = [
     "fit_gaussians",
     "locate_beads",
     "localization_crlb",
+    "drop_wide_beads",
     "predict_displacement_field",
     "link_to_rest",
     "bead_displacements",
@@ -483,6 +484,38 @@ def locate_beads(
         raise ValueError(f"BeadSettings.refine must be 'centroid' or 'gaussian', got {settings.refine!r}")
     f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
     return f
+
+
+def drop_wide_beads(image: np.ndarray, found: pd.DataFrame, sigma: float, max_ratio: float) -> pd.DataFrame:
+    """The beads whose fitted PSF width is at most ``max_ratio`` times the typical one.
+
+    Beads below the gel surface are out of focus (a wider, dimmer spot) and
+    displaced less than the surface ones (the half-space field decays with
+    depth): they would pull the measured displacement under the cell down.
+    Each bead's Gaussian SD is fitted (:func:`fit_gaussians` with
+    ``fit_sigma``) and compared with the median over the beads, the in-focus
+    width when most beads lie in the surface layer. Pairs closer than ~2 PSF
+    SDs, fitted as one wide spot, go too (they are located poorly anyway).
+
+    Returns
+    -------
+    DataFrame
+        ``found`` without the wide beads (``attrs`` kept, ``wide_beads``
+        added: how many were dropped).
+    """
+    if len(found) < 3:
+        return found
+    fit = fit_gaussians(image, found[["x", "y"]].to_numpy(), sigma, fit_sigma=True, n_iter=10)
+    width = fit["sigma"].to_numpy()
+    ok = fit["converged"].to_numpy() & np.isfinite(width)
+    if ok.sum() < 3:
+        return found
+    wide = ~ok | (width > max_ratio * np.median(width[ok]))
+    kept = found[~wide].reset_index(drop=True)
+    kept.attrs.update(found.attrs, wide_beads=int(wide.sum()))
+    logger.info("beads: %d of %d rest beads wider than %.2f x the median PSF SD (%.2f px) dropped",
+                int(wide.sum()), len(found), max_ratio, float(np.median(width[ok])))
+    return kept
 
 
 def _drop_duplicates(f: pd.DataFrame, tol: float) -> pd.DataFrame:
@@ -959,6 +992,8 @@ def bead_displacements(
         except AnalysisError as e:
             raise AnalysisError(f"rest bead image (after trypsin): {e}") from None
     sigma = rest_beads.attrs.get("psf_sigma_px", settings.psf_sigma_px or 1.5)
+    if settings.max_width_ratio is not None:
+        rest_beads = drop_wide_beads(rest, rest_beads, sigma, settings.max_width_ratio)
     s = BeadSettings(**{**settings.__dict__, "psf_sigma_px": sigma})
     if frame_beads is None:
         frame_beads = []

@@ -30,12 +30,16 @@ class Acquisition:
         Width delta of the fibronectin track (um).
     young_modulus_kpa : float
         Young modulus E_s of the gel (kPa).
+    track_angle_deg : float or None
+        Direction of the track in the images (degrees from +x towards +y,
+        image y down), if known; None: estimated from the cell's masks.
     """
 
     pixel_size_um: float
     frame_interval_s: float
     track_width_um: float
     young_modulus_kpa: float
+    track_angle_deg: float | None = None
 
 
 @dataclass(frozen=True)
@@ -152,6 +156,12 @@ class BeadSettings:
     max_residual_sd_px: float = 0.7
     #: Keep beads linked in at least this fraction of the frames.
     min_track_fraction: float = 1.0
+    #: Drop rest beads whose fitted PSF SD exceeds this multiple of the
+    #: median over the beads: defocused beads below the surface (displaced
+    #: less) and unresolved pairs (measured on a test gel of 0.018 beads/px^2,
+    #: PSF SD 1 px: 13 % of the rest beads dropped, 1.3 % of the isolated
+    #: in-focus ones, 43 % of the pairs closer than 2 px); None: keep all.
+    max_width_ratio: float | None = 1.3
 
 
 @dataclass(frozen=True)
@@ -178,6 +188,15 @@ class MaskSettings:
     #: interior and the background around it (the edge position a symmetric
     #: blur preserves), so that L does not depend on the threshold method.
     half_level: bool = True
+    #: Choose the cell among the bright components by how well it fills a
+    #: strip of the track's width (area in the strip x fraction of its area
+    #: there), not by area alone: a neighbour cell or debris off the track is
+    #: ignored (and kept out of the registration's far field).
+    choose_by_track: bool = True
+    #: Measure every frame along one track axis and centre line for the
+    #: whole sequence (fitted to the pooled masks of all frames, or the
+    #: acquisition's track_angle_deg), not along each frame's own outline.
+    sequence_axis: bool = True
 
 
 @dataclass(frozen=True)
@@ -249,6 +268,9 @@ class FitSettings:
     confidence: float = 0.95
     #: Fewest finite bead displacements accepted for a fit.
     min_points: int = 10
+    #: Fit only the beads under the cell that lie inside the track strip
+    #: (|lateral offset from the track's centre line| <= delta / 2).
+    beads_in_strip: bool = True
     #: Degree of the polynomial fitted to the PIV flow for the motile model.
     flow_degree: int = 1
     #: Elements of the motile (traveling-wave) discretisation on the cell

@@ -15,8 +15,9 @@ exactly [-1, 1] over the cell.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage as ndi
@@ -61,6 +62,10 @@ class CellMask:
         Number of mask pixels.
     threshold : float
         Threshold applied to the smoothed, background-corrected image.
+    distractors : ndarray of bool, shape (Y, X), or None
+        Other bright objects at least ``min_area_um2`` large that were not
+        chosen as the cell (neighbour cells, debris off the track); they can
+        deform the gel too, so the registration keeps away from them.
     """
 
     mask: np.ndarray
@@ -72,6 +77,7 @@ class CellMask:
     width_px: float
     area_px: int
     threshold: float
+    distractors: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @property
     def angle_deg(self) -> float:
@@ -98,6 +104,115 @@ def axial_coordinate(points_xy: np.ndarray, cell: CellMask) -> np.ndarray:
     p = np.asarray(points_xy, dtype=float).reshape(-1, 2)
     s = (p - cell.centre_xy) @ cell.axis_xy
     return 2.0 * s / cell.length_px
+
+
+def _principal_axis(pts: np.ndarray, w: np.ndarray) -> np.ndarray:
+    c = np.average(pts, axis=0, weights=w)
+    cov = np.cov((pts - c).T, aweights=w)
+    evals, evecs = np.linalg.eigh(cov)
+    return evecs[:, np.argmax(evals)]
+
+
+def _sign_convention(axis: np.ndarray) -> np.ndarray:
+    """Point the axis towards +x (towards +y when vertical)."""
+    if axis[0] < -1e-12 or (abs(axis[0]) <= 1e-12 and axis[1] < 0):
+        return -axis
+    return axis
+
+
+def _midline(s: np.ndarray, t: np.ndarray, slice_px: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """Median lateral position ``t`` of the pixels in slices along ``s``."""
+    k = np.floor((s - s.min()) / slice_px).astype(int)
+    order = np.argsort(k, kind="stable")
+    k, s, t = k[order], s[order], t[order]
+    starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+    sm = np.array([np.mean(part) for part in np.split(s, starts[1:])])
+    tm = np.array([np.median(part) for part in np.split(t, starts[1:])])
+    return sm, tm
+
+
+def track_strip(
+    points_xy: np.ndarray,
+    track_width_px: float,
+    *,
+    weights: np.ndarray | None = None,
+    angle_deg: float | None = None,
+    iterations: int = 3,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """The track's centre line through a set of pixels, and the weight of
+    those inside the strip of the track's width around it.
+
+    The axis starts as the principal axis of the pixels; then the centre
+    line is fitted to the cell's midline (the median lateral position of
+    the pixels in 2 px slices along the axis) by Siegel's repeated-median
+    regression (``scipy.stats.siegelslopes``, breakdown point 50 %): a
+    lamellipodium wider than the track on one side of the front, a tail or a
+    wavy edge shift the midline over a minority of the slices and do not
+    tilt the line, which they do to the principal axis (by ~1.5 degrees for
+    a one-sided lamellipodium on a test cell).
+
+    Parameters
+    ----------
+    points_xy : ndarray, shape (N, 2)
+        Pixel centres (x, y), px.
+    track_width_px : float
+        Width delta of the track (px).
+    weights : ndarray, shape (N,), optional
+        Weight of every pixel (e.g. in how many frames it is in the cell):
+        the midline is fitted to the pixels of at least half the largest
+        weight, the strip's content counts the weights.
+    angle_deg : float, optional
+        The track's direction, if known (from +x towards +y, image y down):
+        only the line's position is then fitted.
+    iterations : int
+        Re-fits of the midline in the frame of the previous line.
+
+    Returns
+    -------
+    axis : ndarray, shape (2,)
+        Unit vector along the track (sign: towards +x).
+    point : ndarray, shape (2,)
+        A point of the strip's centre line (x, y), px.
+    inside : float
+        Weight inside the strip.
+    """
+    from scipy.stats import siegelslopes
+
+    pts = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+    w = np.ones(len(pts)) if weights is None else np.asarray(weights, dtype=float)
+    core = pts[w >= 0.5 * w.max()]
+    if angle_deg is not None:
+        th = np.radians(angle_deg)
+        axis = np.array([np.cos(th), np.sin(th)])
+    else:
+        axis = _principal_axis(pts, w) if len(pts) > 2 else np.array([1.0, 0.0])
+    point = np.average(pts, axis=0, weights=w)
+    for _ in range(max(1, iterations)):
+        normal = np.array([-axis[1], axis[0]])
+        sm, tm = _midline((core - point) @ axis, (core - point) @ normal)
+        if angle_deg is None and len(sm) >= 3:
+            slope, intercept = siegelslopes(tm, sm)
+        else:
+            slope, intercept = 0.0, float(np.median(tm))
+        point = point + intercept * normal
+        axis = (axis + slope * normal) / np.hypot(1.0, slope)
+        if abs(slope) < 1e-6:
+            break
+    normal = np.array([-axis[1], axis[0]])
+    inside = np.abs((pts - point) @ normal) <= 0.5 * max(float(track_width_px), 1.0)
+    return _sign_convention(axis), point, float(w[inside].sum())
+
+
+def _track_score(labels: np.ndarray, label: int, track_width_px: float | None, angle_deg: float | None) -> float:
+    """How much a component looks like a cell on the track: its area inside
+    the best strip of the track's width times the fraction of its area there
+    (a round neighbour as long as the cell scores a third of it); its area
+    without the track width."""
+    yy, xx = np.nonzero(labels == label)
+    if track_width_px is None:
+        return float(len(yy))
+    _, _, inside = track_strip(np.column_stack([xx, yy]), track_width_px, angle_deg=angle_deg, iterations=1)
+    return inside * inside / len(yy)
 
 
 def _background_corrected(image: np.ndarray, blank: np.ndarray | None) -> np.ndarray:
@@ -180,6 +295,8 @@ def segment_cell(
     blank: np.ndarray | None = None,
     pixel_size_um: float,
     settings: MaskSettings = MaskSettings(),
+    track_width_um: float | None = None,
+    track_angle_deg: float | None = None,
 ) -> CellMask:
     """Segment the cell in one actin frame.
 
@@ -194,6 +311,13 @@ def segment_cell(
         Pixel size (um), to convert the settings' lengths and areas.
     settings : MaskSettings
         Smoothing, threshold method, minimum area, ambiguity tests.
+    track_width_um : float, optional
+        Width of the track (um): among the bright components the cell is the
+        one that fills a strip of that width best (:func:`_track_score`), not
+        merely the largest, so a neighbour cell or debris off the track is
+        ignored (``settings.choose_by_track``).
+    track_angle_deg : float, optional
+        The track's direction, if known (from +x towards +y, image y down).
 
     Returns
     -------
@@ -202,8 +326,8 @@ def segment_cell(
     Raises
     ------
     AnalysisError
-        No component above the minimum area (no cell); another component of
-        similar size (several cells); a neck along the axis (touching cells);
+        No component above the minimum area (no cell); another component that
+        scores nearly as well (several cells); a neck along the axis (touching cells);
         the cell touching the image border (cut cell).
     """
     image = np.asarray(image)
@@ -232,25 +356,31 @@ def segment_cell(
     labels, n = ndi.label(above)
     min_area_px = settings.min_area_um2 / pixel_size_um**2
     areas = np.bincount(labels.ravel())[1:] if n else np.zeros(0, int)
-    order = np.argsort(areas)[::-1]
-    if n == 0 or areas[order[0]] < min_area_px:
-        largest = 0.0 if n == 0 else areas[order[0]] * pixel_size_um**2
+    if n == 0 or areas.max() < min_area_px:
+        largest = 0.0 if n == 0 else areas.max() * pixel_size_um**2
         raise AnalysisError(
             f"no cell in the actin frame: the largest bright component is {largest:.0f} um^2, "
             f"below the minimum cell area {settings.min_area_um2:g} um^2"
         )
-    if n > 1:
-        second = areas[order[1]]
-        if second >= max(min_area_px, settings.max_second_fraction * areas[order[0]]):
+    candidates = np.flatnonzero(areas >= min_area_px) + 1
+    width_px = track_width_um / pixel_size_um if (track_width_um and settings.choose_by_track) else None
+    scores = np.array([_track_score(labels, k, width_px, track_angle_deg) for k in candidates])
+    order = np.argsort(scores)[::-1]
+    chosen = int(candidates[order[0]])
+    if len(candidates) > 1:
+        second = scores[order[1]]
+        if second >= settings.max_second_fraction * scores[order[0]]:
+            what = "areas" if width_px is None else "track scores (area in a track-wide strip x its fraction)"
             raise AnalysisError(
-                f"several cells in the actin frame: components of {areas[order[0]] * pixel_size_um**2:.0f}"
-                f" and {second * pixel_size_um**2:.0f} um^2 (the second is more than "
-                f"{settings.max_second_fraction:g} of the first); crop the images around one cell"
+                f"several cells in the actin frame: components with {what} of "
+                f"{scores[order[0]] * pixel_size_um**2:.0f} and {second * pixel_size_um**2:.0f} um^2 (the second is "
+                f"more than {settings.max_second_fraction:g} of the first); crop the images around one cell"
             )
-        log.debug("ignoring %d smaller bright components", n - 1)
-    mask = ndi.binary_fill_holes(labels == order[0] + 1)
+        log.debug("ignoring %d other bright components", n - 1)
+    mask = ndi.binary_fill_holes(labels == chosen)
     if settings.half_level:
         mask, threshold = _refine_half_level(smooth, mask, sigma, threshold)
+    others = np.isin(labels, candidates[candidates != chosen]) & ~mask if len(candidates) > 1 else None
 
     if mask[0, :].any() or mask[-1, :].any() or mask[:, 0].any() or mask[:, -1].any():
         raise AnalysisError("the cell is cut by the image border: its mask touches the edge of the frame")
@@ -258,12 +388,12 @@ def segment_cell(
     yy, xx = np.nonzero(mask)
     pts = np.column_stack([xx, yy]).astype(float)
     centroid = pts.mean(axis=0)
-    cov = np.cov((pts - centroid).T)
-    evals, evecs = np.linalg.eigh(cov)
-    axis = evecs[:, np.argmax(evals)]
+    if track_angle_deg is None:
+        axis = _principal_axis(pts, np.ones(len(pts)))
+    else:
+        axis = np.array([np.cos(np.radians(track_angle_deg)), np.sin(np.radians(track_angle_deg))])
     # Fixed sign convention (the physics, v = v1 x, does not depend on it).
-    if axis[0] < -1e-12 or (abs(axis[0]) <= 1e-12 and axis[1] < 0):
-        axis = -axis
+    axis = _sign_convention(axis)
     normal = np.array([-axis[1], axis[0]])
 
     # Outer contour at the half level between inside and outside pixel centres;
@@ -296,7 +426,47 @@ def segment_cell(
         width_px=width,
         area_px=int(mask.sum()),
         threshold=threshold,
+        distractors=others,
     )
+
+
+def on_axis(cell: CellMask, axis: np.ndarray, point: np.ndarray | None = None) -> CellMask:
+    """The cell measured along a given axis: centre, length and width anew.
+
+    Parameters
+    ----------
+    cell : CellMask
+    axis : ndarray, shape (2,)
+        Unit vector (x, y) along the track.
+    point : ndarray, shape (2,), optional
+        A point of the track's centre line (x, y) px: the centre is put on
+        it (so the lateral offset of a bead from the centre is its offset
+        from the track's centre line); default the cell's centroid.
+    """
+    axis = _sign_convention(np.asarray(axis, dtype=float) / np.linalg.norm(axis))
+    normal = np.array([-axis[1], axis[0]])
+    origin = cell.centroid_xy if point is None else np.asarray(point, dtype=float)
+    s = (cell.contour_xy - origin) @ axis
+    t = (cell.contour_xy - origin) @ normal
+    return dataclasses.replace(
+        cell, axis_xy=axis, centre_xy=origin + 0.5 * (s.max() + s.min()) * axis,
+        length_px=float(s.max() - s.min()), width_px=float(t.max() - t.min()),
+    )
+
+
+def sequence_track(cells: list[CellMask], track_width_px: float, angle_deg: float | None = None):
+    """The track's axis and centre line, once for a whole sequence.
+
+    From the pixels of all frames' masks pooled (weight: the frames a pixel
+    is in), by :func:`track_strip`: the outline's frame-to-frame changes
+    (protrusions, a wavy edge, a tail) do not tilt it, and all frames share
+    one axis. Returns ``(axis, point)`` as :func:`track_strip`.
+    """
+    count = np.sum([c.mask for c in cells], axis=0)
+    yy, xx = np.nonzero(count)
+    axis, point, _ = track_strip(np.column_stack([xx, yy]), track_width_px, weights=count[yy, xx],
+                                 angle_deg=angle_deg)
+    return axis, point
 
 
 def segment_stack(
@@ -305,8 +475,15 @@ def segment_stack(
     blank: np.ndarray | None = None,
     pixel_size_um: float,
     settings: MaskSettings = MaskSettings(),
+    track_width_um: float | None = None,
+    track_angle_deg: float | None = None,
 ) -> list[CellMask]:
     """Segment the cell in every frame of an actin stack (T, Y, X).
+
+    With ``track_width_um`` the cell is chosen by its fit to the track
+    (:func:`segment_cell`) and, with ``settings.sequence_axis``, every frame
+    is measured along one axis and centre line of the track for the whole
+    sequence (:func:`sequence_track`; ``track_angle_deg`` if known).
 
     Raises
     ------
@@ -319,7 +496,11 @@ def segment_stack(
     cells = []
     for k, frame in enumerate(stack):
         try:
-            cells.append(segment_cell(frame, blank=blank, pixel_size_um=pixel_size_um, settings=settings))
+            cells.append(segment_cell(frame, blank=blank, pixel_size_um=pixel_size_um, settings=settings,
+                                      track_width_um=track_width_um, track_angle_deg=track_angle_deg))
         except AnalysisError as exc:
             raise AnalysisError(f"actin frame {k}: {exc}") from exc
+    if track_width_um and settings.sequence_axis:
+        axis, point = sequence_track(cells, track_width_um / pixel_size_um, track_angle_deg)
+        cells = [on_axis(c, axis, point) for c in cells]
     return cells

@@ -139,8 +139,14 @@ def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float) -> C
     return CellMotion((rear + front) / 2, rear, front, errs[0], errs[1], translating)
 
 
-def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float) -> pd.DataFrame:
+def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float,
+                     track_width_um: float | None = None) -> pd.DataFrame:
     """Beads whose rest position lies inside the cell of each frame, on that cell's axis.
+
+    With ``track_width_um``, only those inside the track strip too
+    (``|y_um| <= track_width_um / 2``): the traction acts on the strip, and a
+    lamellipodium or a wavy edge beyond it covers beads that the 1-D law
+    does not describe.
 
     Returns
     -------
@@ -164,8 +170,11 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float) -> 
     centre = np.array([cells[k].centre_xy for k in b["frame"]]).reshape(-1, 2)
     normal = np.array([[-cells[k].axis_xy[1], cells[k].axis_xy[0]] for k in b["frame"]]).reshape(-1, 2)
     y_um = np.sum((b[["x_px", "y_px"]].to_numpy() - centre) * normal, axis=1) * pixel_size_um
-    return pd.DataFrame({"bead": b["bead"].to_numpy(), "frame": proj["frame"].to_numpy(), "x": proj["x"].to_numpy(),
-                         "y_um": y_um, "u_um": proj["axial"].to_numpy()})
+    out = pd.DataFrame({"bead": b["bead"].to_numpy(), "frame": proj["frame"].to_numpy(), "x": proj["x"].to_numpy(),
+                        "y_um": y_um, "u_um": proj["axial"].to_numpy()})
+    if track_width_um is not None:
+        out = out[np.abs(out["y_um"]) <= 0.5 * track_width_um].reset_index(drop=True)
+    return out
 
 
 def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
@@ -206,15 +215,20 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     with timer("preprocess"):
         data, hot = preprocess.repair_sequence(data, settings.preprocess)
     with timer("segment"):
-        raw_cells = mask_mod.segment_stack(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask)
-        exclude = np.logical_or.reduce([c.mask for c in raw_cells])
+        track = dict(track_width_um=acq.track_width_um, track_angle_deg=acq.track_angle_deg)
+        raw_cells = mask_mod.segment_stack(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask,
+                                           **track)
+        # neighbour cells deform the gel too: the far field keeps away from them
+        exclude = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors
+                                        for c in raw_cells])
     with timer("register"):
         drift = registration.estimate_drift(data.beads, data.rest, exclude, pixel_size_um=px,
                                             settings=settings.registration, bead_settings=settings.beads)
         actin = np.stack([registration.shift_image(frame, shift) for frame, shift in zip(data.actin, drift.frames_xy)])
         blank = None if data.blank is None else registration.shift_image(data.blank, drift.rest_xy)
     with timer("segment"):
-        cells = _aligned_cells(mask_mod.segment_stack(actin, blank=blank, pixel_size_um=px, settings=settings.mask))
+        cells = _aligned_cells(mask_mod.segment_stack(actin, blank=blank, pixel_size_um=px, settings=settings.mask,
+                                                      **track))
     with timer("beads"):
         bead_table = beads_mod.bead_displacements(data.rest, data.beads, drift, pixel_size_um=px,
                                                   settings=settings.beads)
@@ -223,7 +237,8 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
                                   settings=settings.piv)
     with timer("project"):
         flow_proj = projection.project_table(flow, cells).rename(columns={"axial": "v_um_per_s"})
-        points = beads_under_cell(bead_table, cells, px)
+        points = beads_under_cell(bead_table, cells, px,
+                                  acq.track_width_um if settings.fit.beads_in_strip else None)
         slope = projection.flow_slope(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(),
                                       flow_proj["frame"].to_numpy())
         nb = settings.fit.n_bins

@@ -277,3 +277,29 @@ def test_beads_located_for_the_registration_are_reused_only_with_the_same_settin
     assert calls == []  # same (default) settings: no second localisation
     bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM, settings=BeadSettings(refine="centroid"))
     assert len(calls) == 3  # other settings: rest image + 2 frames located again
+
+
+def test_defocused_beads_are_recognised_by_their_psf_width():
+    from scipy.spatial import cKDTree
+
+    from pipeline.beads import drop_wide_beads
+
+    rng = np.random.default_rng(11)
+    shape = (160, 160)
+    focus = rng.uniform(6, 154, (120, 2))
+    deep = rng.uniform(6, 154, (40, 2))  # a quarter of the beads below the surface
+    img = (render_spots(shape, focus, 3000.0, 1.2, 30.0) + render_spots(shape, deep, 3000.0, 2.2, 0.0))
+    img = rng.poisson(img).astype(float) + 100.0
+    found = locate_beads(img, settings=BeadSettings(psf_sigma_px=1.2))
+    kept = drop_wide_beads(img, found, 1.2, BeadSettings().max_width_ratio)
+    xy = found[["x", "y"]].to_numpy()
+    is_deep = cKDTree(deep).query(xy)[0] < 1.0
+    # in-focus beads with no neighbour within 4 px (a pair fits as one wide spot)
+    d_all, _ = cKDTree(np.vstack([focus, deep])).query(xy, k=2)
+    isolated = (cKDTree(focus).query(xy)[0] < 1.0) & (d_all[:, 1] > 4.0)
+    kept_xy = kept[["x", "y"]].to_numpy()
+    was_kept = cKDTree(kept_xy).query(xy)[0] < 1e-9
+    assert is_deep.sum() >= 10  # enough defocused beads are located to judge
+    assert not was_kept[is_deep].any()  # every located defocused bead is dropped
+    assert was_kept[isolated].mean() >= 0.95  # and almost no isolated in-focus one
+    assert kept.attrs["wide_beads"] == len(found) - len(kept)

@@ -163,3 +163,14 @@ def test_a_stack_cut_anywhere_is_reported_truncated_not_short(tmp_path, compress
     path.write_bytes(data[: int(len(data) * keep)])
     with pytest.raises(InputError, match="unreadable or truncated TIFF"):
         read_tiff(path, 3)
+
+
+def test_the_track_angle_is_an_optional_acquisition_key(tmp_path):
+    with_angle = TOML.replace("track_width_um = 10.0", "track_width_um = 10.0\ntrack_angle_deg = -12.5")
+    root = make_experiment(tmp_path / "e", with_angle)
+    info = load_experiment(root).sequences[0]
+    assert info.acquisition.track_angle_deg == -12.5
+    assert load_experiment(make_experiment(tmp_path / "f")).sequences[0].acquisition.track_angle_deg is None
+    bad = make_experiment(tmp_path / "g", with_angle.replace("-12.5", '"left"'))
+    with pytest.raises(InputError, match="track_angle_deg"):
+        load_experiment(bad)

@@ -162,3 +162,78 @@ def test_length_does_not_depend_on_the_threshold_method(method):
     assert cell.length_px == pytest.approx(150.0, rel=0.015)
     if method != "otsu":
         assert abs(cut.length_px / 150.0 - 1) > 0.03
+
+
+# --- realistic scenes: distractors, irregular outlines, one axis per sequence ---
+
+
+def _disc(shape, centre, radius, psf=1.5):
+    yy, xx = np.mgrid[: shape[0], : shape[1]].astype(float)
+    return 0.5 * erfc((np.hypot(xx - centre[0], yy - centre[1]) - radius) / (np.sqrt(2) * psf))
+
+
+def test_the_cell_on_the_track_is_chosen_over_a_larger_round_neighbour():
+    # a 150 x 30 px cell on a 30 px (6 um) track and a round neighbour off
+    # it with a larger area (pi 50^2 = 7850 px^2 > 4300)
+    shape = (240, 360)
+    env = np.clip(capsule(shape, (180.0, 60.0), 5.0, 150.0, 30.0) + _disc(shape, (180.0, 170.0), 50.0), 0, 1)
+    img = actin_image(env)
+    with pytest.raises(AnalysisError, match="several cells"):
+        segment_cell(img, pixel_size_um=PIXEL_UM)  # area alone: ambiguous
+    cell = segment_cell(img, pixel_size_um=PIXEL_UM, track_width_um=30 * PIXEL_UM)
+    assert cell.length_px == pytest.approx(150.0, rel=0.03)
+    assert np.hypot(*(cell.centre_xy - (180.0, 60.0))) < 2.0
+    # the neighbour is reported as a distractor (kept out of the far field)
+    assert cell.distractors is not None and cell.distractors[170, 180] and not cell.distractors[60, 180]
+
+
+def test_two_cells_on_parallel_tracks_stay_ambiguous():
+    shape = (200, 300)
+    env = capsule(shape, (150.0, 50.0), 0.0, 150.0, 30.0) + capsule(shape, (150.0, 150.0), 0.0, 130.0, 30.0)
+    with pytest.raises(AnalysisError, match="several cells"):
+        segment_cell(actin_image(env), pixel_size_um=PIXEL_UM, track_width_um=30 * PIXEL_UM)
+
+
+def _wavy_cell(shape, centre, angle_deg, length, width, rng, fan=0.0):
+    """A capsule whose sides carry random bumps (different in every frame)
+    and, optionally, a lamellipodium on one side of the front (fan px wide)."""
+    env = capsule(shape, centre, angle_deg, length, width)
+    a = np.radians(angle_deg)
+    e, n = np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])
+    for _ in range(6):
+        s = rng.uniform(-0.4, 0.4) * length
+        side = rng.choice([-1, 1])
+        c = np.asarray(centre) + s * e + side * (width / 2) * n
+        env = np.maximum(env, _disc(shape, c, rng.uniform(3, 7)))
+    if fan:
+        c = np.asarray(centre) + 0.38 * length * e + (width / 2) * n
+        env = np.maximum(env, capsule(shape, tuple(c), angle_deg + 90, 2 * fan, 0.2 * length))
+    return env
+
+
+def test_one_track_axis_for_the_sequence_despite_irregular_outlines():
+    rng = np.random.default_rng(3)
+    shape, angle, width = (240, 320), 17.0, 30.0
+    stack = np.stack([actin_image(_wavy_cell(shape, (160.0, 120.0), angle, 200.0, width, rng, fan=12.0), seed=k)
+                      for k in range(6)])
+    per_frame = segment_stack(stack, pixel_size_um=PIXEL_UM)
+    cells = segment_stack(stack, pixel_size_um=PIXEL_UM, track_width_um=width * PIXEL_UM)
+    angles = np.array([c.angle_deg for c in cells])
+    # one axis for all frames, within 0.6 degree of the track despite the
+    # lamellipodium on one side of the front (0.42 measured) ...
+    assert np.ptp(angles) == 0.0
+    assert abs(angles[0] - angle) < 0.6
+    # ... which tilts each frame's own principal axis by 1.4-1.6 degrees
+    own = np.array([c.angle_deg for c in per_frame])
+    assert np.min(np.abs(own - angle)) > 1.0
+    # the centre lies on the track's centre line (lateral offset < 1 px)
+    n = np.array([-np.sin(np.radians(angle)), np.cos(np.radians(angle))])
+    assert all(abs((c.centre_xy - (160.0, 120.0)) @ n) < 1.0 for c in cells)
+
+
+def test_a_given_track_angle_is_used_as_is():
+    img = actin_image(capsule((200, 260), (130.0, 100.0), 30.0, 150.0, 30.0))
+    cells = segment_stack(np.stack([img, img]), pixel_size_um=PIXEL_UM, track_width_um=6.0, track_angle_deg=31.5)
+    assert all(c.angle_deg == pytest.approx(31.5) for c in cells)
+    # L is the extent along that axis
+    assert cells[0].length_px == pytest.approx(150.0, rel=0.03)

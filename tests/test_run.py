@@ -178,3 +178,21 @@ def test_max_frames_limits_every_stage_to_the_first_frames(tiny, tmp_path):
     table = reports(out)
     assert (table["n_frames"] == 3).all()
     assert pd.read_csv(out / "sequences" / "5kPa" / "seq01" / "flow.csv")["frame"].max() == 1
+
+
+def test_only_beads_inside_the_track_strip_enter_the_fit():
+    from types import SimpleNamespace
+
+    from pipeline.run import beads_under_cell
+
+    mask = np.zeros((60, 100), bool)
+    mask[10:50, 10:90] = True  # a cell 40 px wide on a track 20 px wide (lamellipodium)
+    cell = SimpleNamespace(mask=mask, centre_xy=np.array([49.5, 29.5]), axis_xy=np.array([1.0, 0.0]), length_px=80.0)
+    ys = np.array([12.0, 22.0, 29.5, 37.0, 47.0])
+    beads = pd.DataFrame({"bead": np.arange(5), "frame": 0, "x_px": 40.0, "y_px": ys, "dx_um": 0.1, "dy_um": 0.0})
+    every = beads_under_cell(beads, [cell], 0.5)
+    strip = beads_under_cell(beads, [cell], 0.5, track_width_um=10.0)
+    assert len(every) == 5  # all under the mask
+    # lateral offsets -8.75, -3.75, 0, 3.75, 8.75 um: only |y| <= 5 um stay
+    assert sorted(strip["bead"]) == [1, 2, 3]
+    assert np.abs(strip["y_um"]).max() <= 5.0
