@@ -58,6 +58,11 @@ class PreprocessSettings:
     #: 0.8-1.3 px 0.3-0.55; 0.85 misses 5 % of the faintest hot pixels of a
     #: test scene and repairs 0.7 % of its 1000 beads' peak pixels).
     hot_pixel_sharpness: float = 0.85
+    #: Both channels come from one camera: a hot pixel found in one channel
+    #: must also exceed ``confirm_sigma`` noise SDs in the other (a sharp
+    #: bead or speck stands out in one channel only). False for two cameras.
+    same_camera: bool = True
+    confirm_sigma: float = 2.0
     #: Neighbourhood radius of the in-painting (px).
     repair_radius_px: float = 2.0
 
@@ -157,11 +162,13 @@ class BeadSettings:
     #: Keep beads linked in at least this fraction of the frames.
     min_track_fraction: float = 1.0
     #: Drop rest beads whose fitted PSF SD exceeds this multiple of the
-    #: median over the beads: defocused beads below the surface (displaced
-    #: less) and unresolved pairs (measured on a test gel of 0.018 beads/px^2,
-    #: PSF SD 1 px: 13 % of the rest beads dropped, 1.3 % of the isolated
-    #: in-focus ones, 43 % of the pairs closer than 2 px); None: keep all.
-    max_width_ratio: float | None = 1.3
+    #: median over the beads (e.g. 1.3): defocused beads below the surface
+    #: (displaced less) and unresolved pairs (measured on a test gel of 0.018
+    #: beads/px^2, PSF SD 1 px: 13 % of the rest beads dropped, 1.3 % of the
+    #: isolated in-focus ones, 43 % of the pairs closer than 2 px). None
+    #: (default): keep all; on the crowded sample gels (0.03 beads/px^2) 1.3
+    #: drops 20-30 % of the beads under the cell, mostly pairs.
+    max_width_ratio: float | None = None
 
 
 @dataclass(frozen=True)
@@ -237,6 +244,8 @@ class PIVSettings:
     #: so the static cell envelope does not pull the correlation towards zero
     #: displacement; None: no filter.
     highpass_px: float | None = 2.0
+    #: Low-pass after it: a Gaussian blur of this sigma (px); None: none.
+    lowpass_px: float | None = None
     #: With a mask and the high-pass, taper the images to zero over this band
     #: inside the cell edge (px), so the static edge does not correlate (it
     #: pulls the flow at the cell ends ~6% towards zero); 0: no taper.

@@ -402,6 +402,9 @@ def piv_pair(
     if settings.highpass_px:
         a = a - ndi.gaussian_filter(a, settings.highpass_px)
         b = b - ndi.gaussian_filter(b, settings.highpass_px)
+    if settings.lowpass_px:
+        a = ndi.gaussian_filter(a, settings.lowpass_px)
+        b = ndi.gaussian_filter(b, settings.lowpass_px)
     weight = mask_c
     # (Only on high-passed images: tapering an image that keeps its mean
     # would draw a new static edge.)

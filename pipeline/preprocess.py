@@ -16,10 +16,12 @@ ring)``, which is ~1 for a lone pixel and ~0.3-0.55 for a spot of PSF SD
 ``hot_pixel_sigma`` both in the median over the frames (moving texture
 passes a pixel in a minority of them) and in the channel's reference image
 (blank, rest: the sample has drifted, the camera has not), and the median of
-``q`` exceeds ``hot_pixel_sharpness`` (a static bead is not sharp). The map
-is the union over the channels (one camera; with two cameras the other
-channel's few pixels are repaired needlessly, at little cost). Limit: beads
-imaged with a PSF SD below ~0.6 px look as sharp as a hot pixel.
+``q`` exceeds ``hot_pixel_sharpness`` (a static bead is not sharp). With
+``same_camera`` (both channels on one camera) a pixel found in one channel
+must also exceed ``confirm_sigma`` in the others: beads imaged with a PSF SD
+below ~0.8 px can look as sharp as a hot pixel (13 false detections on a
+sample sequence at 0.83 px without it, none with it). The map is the union
+over the channels.
 
 Repair: OpenCV's ``inpaint`` (Telea) from the surrounding pixels, in every
 image, before registration, segmentation, bead localisation and PIV.
@@ -123,14 +125,15 @@ def hot_pixel_map(channels: dict[str, tuple[Sequence[np.ndarray], np.ndarray | N
     -------
     HotPixelMap
     """
-    mask = None
-    per_channel = {}
+    shape = None
+    found, scores = {}, {}
     for name, (frames, reference) in channels.items():
         images = [np.asarray(im) for im in frames] + ([np.asarray(reference)] if reference is not None else [])
         if not images:
             continue
-        shape = images[0].shape
-        if any(im.shape != shape for im in images) or (mask is not None and shape != mask.shape):
+        if shape is None:
+            shape = images[0].shape
+        if any(im.shape != shape for im in images):
             raise InputError(f"hot-pixel map: the {name} images do not all have the same size")
         n = len(images) - (reference is not None)
         z, residual = spike_scores(images[:n]) if n else (np.full(shape, np.inf), np.empty((0, *shape)))
@@ -143,11 +146,18 @@ def hot_pixel_map(channels: dict[str, tuple[Sequence[np.ndarray], np.ndarray | N
         if len(rows):
             sharp = _sharpness(images, residual, rows, cols) > settings.hot_pixel_sharpness
             hot[rows[sharp], cols[sharp]] = True
-        per_channel[name] = int(hot.sum())
-        mask = hot if mask is None else mask | hot
-    if mask is None:
+        found[name], scores[name] = hot, z
+    if not found:
         raise InputError("hot-pixel map: no images given")
-    return HotPixelMap(mask, per_channel)
+    if settings.same_camera:
+        # one camera: a hot pixel stands out in every channel, a sharp bead
+        # or speck in one only
+        for name in found:
+            for other, z in scores.items():
+                if other != name:
+                    found[name] &= z > settings.confirm_sigma
+    per_channel = {name: int(hot.sum()) for name, hot in found.items()}
+    return HotPixelMap(np.logical_or.reduce(list(found.values())), per_channel)
 
 
 def repair_hot_pixels(image: np.ndarray, mask: np.ndarray, radius_px: float = 2.0) -> np.ndarray:

@@ -291,7 +291,7 @@ def test_defocused_beads_are_recognised_by_their_psf_width():
     img = (render_spots(shape, focus, 3000.0, 1.2, 30.0) + render_spots(shape, deep, 3000.0, 2.2, 0.0))
     img = rng.poisson(img).astype(float) + 100.0
     found = locate_beads(img, settings=BeadSettings(psf_sigma_px=1.2))
-    kept = drop_wide_beads(img, found, 1.2, BeadSettings().max_width_ratio)
+    kept = drop_wide_beads(img, found, 1.2, 1.3)
     xy = found[["x", "y"]].to_numpy()
     is_deep = cKDTree(deep).query(xy)[0] < 1.0
     # in-focus beads with no neighbour within 4 px (a pair fits as one wide spot)

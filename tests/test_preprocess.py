@@ -106,3 +106,18 @@ def test_images_of_different_sizes_are_an_input_error():
 
     with pytest.raises(InputError, match="same size"):
         preprocess.hot_pixel_map({"actin": ([np.zeros((8, 8))], np.zeros((9, 8)))})
+
+
+def test_a_sharp_bead_in_one_channel_is_not_a_hot_pixel():
+    # an undersampled static bead (PSF SD 0.35 px) at the same place in the
+    # frames and, by chance, in the rest image: sharp in the bead channel,
+    # absent from the actin channel
+    rng = np.random.default_rng(8)
+    bead = render_spots(SHAPE, np.array([[60.0, 40.0]]), 3000.0, 0.35, 30.0)
+    beads = np.stack([rng.poisson(bead).astype(float) + 100 for _ in range(5)])
+    rest = rng.poisson(bead).astype(float) + 100
+    actin = np.stack([rng.poisson(np.full(SHAPE, 50.0)).astype(float) + 100 for _ in range(5)])
+    channels = {"actin": (actin, None), "beads": (beads, rest)}
+    assert not preprocess.hot_pixel_map(channels).mask[40, 60]
+    # with two cameras nothing confirms it: it is taken as hot
+    assert preprocess.hot_pixel_map(channels, PreprocessSettings(same_camera=False)).mask[40, 60]
