@@ -63,6 +63,12 @@ class PreprocessSettings:
     #: bead or speck stands out in one channel only). False for two cameras.
     same_camera: bool = True
     confirm_sigma: float = 2.0
+    #: Estimate the camera's per-column and per-row offsets from all images
+    #: and subtract them (when they stand out of the estimate's scatter).
+    stripes: bool = True
+    #: ... where the offsets estimated from the frames and from the rest and
+    #: blank images correlate above this (a camera pattern is in both).
+    stripe_agreement: float = 0.5
     #: Neighbourhood radius of the in-painting (px).
     repair_radius_px: float = 2.0
 

@@ -1,4 +1,4 @@
-"""Camera defects repaired before any stage: the hot-pixel map and its repair.
+"""Camera defects repaired before any stage: hot pixels and offset stripes.
 
 A camera's hot pixels (and warm ones) sit at the same place in every image
 of both channels, the rest and blank images included. In the actin channel
@@ -25,6 +25,16 @@ over the channels.
 
 Repair: OpenCV's ``inpaint`` (Telea) from the surrounding pixels, in every
 image, before registration, segmentation, bead localisation and PIV.
+
+An sCMOS camera's fixed pattern also has per-column (and per-row) offsets:
+static stripes that correlate at zero displacement in the PIV like hot
+pixels. They are estimated from the images without the cell, the bead
+channel and the blank (:func:`stripe_offsets`), separately from the frames
+and from the rest and blank images, and subtracted from all images where the
+two estimates agree (a camera's pattern is in both; static beads are not). The per-pixel part of the fixed pattern cannot be estimated
+better than the noise of the images (subtracting a temporal median adds its
+own static noise, ~1.25 sigma / sqrt(T), larger than a 3 ADU pattern); it is
+left to the PIV's filters.
 """
 
 from __future__ import annotations
@@ -42,7 +52,7 @@ from .errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["HotPixelMap", "spike_scores", "hot_pixel_map", "repair_hot_pixels", "repair_sequence"]
+__all__ = ["HotPixelMap", "spike_scores", "hot_pixel_map", "repair_hot_pixels", "stripe_offsets", "repair_sequence"]
 
 #: The 16 pixels of the ring at Chebyshev distance 2 around a pixel (dy, dx).
 _RING = np.array([(dy, dx) for dy in range(-2, 3) for dx in range(-2, 3) if max(abs(dy), abs(dx)) == 2])
@@ -175,6 +185,42 @@ def repair_hot_pixels(image: np.ndarray, mask: np.ndarray, radius_px: float = 2.
     return cv2.inpaint(im, mask.astype(np.uint8), float(radius_px), cv2.INPAINT_TELEA)
 
 
+def stripe_offsets(images: Sequence[np.ndarray], width_px: int = 9) -> tuple[np.ndarray, np.ndarray]:
+    """The camera's per-column and per-row offsets (the stripes of an sCMOS
+    fixed pattern), from every image of both channels.
+
+    In each image the residual from a running median of ``width_px`` pixels
+    across the stripes is taken, then its median along them (a column's
+    median over the rows) and the median over the images: beads, texture and
+    cell edges are in a minority of the pixels of a column, so only the
+    stripes survive; smooth offset changes do not matter (every later stage
+    removes a smooth background).
+
+    Returns
+    -------
+    columns : (cols,) array
+        Offset of every column (image units), zero-median.
+    rows : (rows,) array
+        Offset of every row.
+    se : float
+        Typical standard error of one offset (image units).
+    """
+    from scipy.stats import trim_mean
+
+    cols, rows = [], []
+    for im in images:
+        im = np.asarray(im, dtype=np.float32)
+        # trimmed means, not medians: camera images are integers, and the
+        # median of integers is quantised far above a sub-ADU stripe
+        cols.append(trim_mean(im - ndi.median_filter(im, size=(1, width_px), mode="reflect"), 0.25, axis=0))
+        rows.append(trim_mean(im - ndi.median_filter(im, size=(width_px, 1), mode="reflect"), 0.25, axis=1))
+    cols, rows = np.array(cols), np.array(rows)
+    col, row = trim_mean(cols, 0.25, axis=0), trim_mean(rows, 0.25, axis=0)
+    # standard error of each offset, from the scatter between the images
+    se = np.sqrt(np.mean([np.mean(np.var(a, axis=0)) / len(a) for a in (cols, rows)]))
+    return col - np.median(col), row - np.median(row), float(se)
+
+
 def repair_sequence(data, settings: PreprocessSettings = PreprocessSettings()):
     """Hot-pixel map of a sequence's images and all of them repaired.
 
@@ -195,14 +241,49 @@ def repair_sequence(data, settings: PreprocessSettings = PreprocessSettings()):
         return data, HotPixelMap(np.zeros(shape, bool), {})
     hot = hot_pixel_map({"actin": (data.actin, data.blank), "beads": (data.beads, data.rest)}, settings)
     log.info("hot pixels: %d (%s)", hot.count, ", ".join(f"{k} {v}" for k, v in hot.per_channel.items()))
-    if not hot.count:
+    blank = [] if data.blank is None else [data.blank]
+    # Stripes from the images without the cell (its long straight edges
+    # would read as row or column offsets): the bead channel and the blank.
+    if settings.same_camera:
+        bead_stripes = actin_stripes = _stripes(data.beads, [data.rest, *blank], settings)
+    else:
+        bead_stripes, actin_stripes = _stripes(data.beads, [data.rest], settings), None
+    if not hot.count and bead_stripes is None and actin_stripes is None:
         return data, hot
-    fix = lambda im: repair_hot_pixels(im, hot.mask, settings.repair_radius_px)  # noqa: E731
+
+    def fix(im, stripes):
+        im = np.asarray(im, np.float32)
+        return repair_hot_pixels(im if stripes is None else im - stripes, hot.mask, settings.repair_radius_px)
+
     repaired = dataclasses.replace(
         data,
-        actin=np.stack([fix(im) for im in data.actin]),
-        beads=np.stack([fix(im) for im in data.beads]),
-        rest=fix(data.rest),
-        blank=None if data.blank is None else fix(data.blank),
+        actin=np.stack([fix(im, actin_stripes) for im in data.actin]),
+        beads=np.stack([fix(im, bead_stripes) for im in data.beads]),
+        rest=fix(data.rest, bead_stripes),
+        blank=None if data.blank is None else fix(data.blank, actin_stripes),
     )
     return repaired, hot
+
+
+def _stripes(frames: Sequence[np.ndarray], references: Sequence[np.ndarray],
+             settings: PreprocessSettings) -> np.ndarray | None:
+    """The stripe pattern (rows, cols) to subtract, or None.
+
+    Estimated apart from the frames and from the reference images (rest,
+    blank), whose sample content differs (drift, no beads): a camera pattern
+    is the same in both (correlation of the column offsets above
+    ``stripe_agreement``), static beads or edges are not.
+    """
+    if not settings.stripes or not len(frames) or not len(references):
+        return None
+    col_f, row_f, _ = stripe_offsets(frames)
+    col_r, row_r, _ = stripe_offsets(references)
+    agree = [np.corrcoef(a, b)[0, 1] if np.std(a) > 0 and np.std(b) > 0 else 0.0
+             for a, b in ((col_f, col_r), (row_f, row_r))]
+    col = (col_f + col_r) / 2 if agree[0] > settings.stripe_agreement else np.zeros_like(col_f)
+    row = (row_f + row_r) / 2 if agree[1] > settings.stripe_agreement else np.zeros_like(row_f)
+    if not col.any() and not row.any():
+        return None
+    log.info("camera stripes: column offsets SD %.2f (agreement %.2f), row offsets SD %.2f (%.2f)",
+             np.std(col), agree[0], np.std(row), agree[1])
+    return (row[:, None] + col[None, :]).astype(np.float32)

@@ -121,3 +121,36 @@ def test_a_sharp_bead_in_one_channel_is_not_a_hot_pixel():
     assert not preprocess.hot_pixel_map(channels).mask[40, 60]
     # with two cameras nothing confirms it: it is taken as hot
     assert preprocess.hot_pixel_map(channels, PreprocessSettings(same_camera=False)).mask[40, 60]
+
+
+def _sparse_scene(seed, frames=6):
+    rng = np.random.default_rng(seed)
+    _, bead_img = _beads(rng, n=40)
+    beads = np.stack([_camera(rng, bead_img((0.1 * t, -0.1 * t))) for t in range(frames)])
+    rest = _camera(rng, bead_img((4.3, -2.7)))
+    actin = np.stack([_camera(rng, _texture(rng, t)) for t in range(frames)])
+    return SequenceData(actin, beads, rest, _camera(rng, np.full(SHAPE, 40.0)))
+
+
+def test_column_and_row_offsets_are_found_and_removed():
+    data = _sparse_scene(9)
+    rng = np.random.default_rng(9)
+    col = np.round(rng.normal(0.0, 3.0, SHAPE[1]))
+    row = np.round(rng.normal(0.0, 2.0, SHAPE[0]))
+    pattern = (row[:, None] + col[None, :]).astype(np.float32)
+    striped = SequenceData(data.actin + pattern, data.beads + pattern, data.rest + pattern, data.blank + pattern)
+    fixed, _ = preprocess.repair_sequence(striped)
+    # what is left of the pattern (SD 3.7 ADU) in the blank and in an actin
+    # frame: 35 % of it measured (each offset from 6 + 2 small images, pixel
+    # noise 6-16 ADU); below 40 %
+    for got, clean in ((fixed.blank, data.blank), (fixed.actin[2], data.actin[2])):
+        assert np.std(got - clean) < 0.4 * np.std(pattern)
+
+
+def test_static_beads_are_not_taken_for_stripes():
+    # a crowded static bead field (0.016 beads/px^2) biases the per-column
+    # estimate from the frames; the rest and blank images do not share that
+    # bias, so nothing is subtracted
+    data, _ = _scene(4, n_hot=0)
+    fixed, _ = preprocess.repair_sequence(data)
+    np.testing.assert_array_equal(fixed.blank, data.blank)
