@@ -66,8 +66,9 @@ class PreprocessSettings:
     #: Estimate the camera's per-column and per-row offsets from all images
     #: and subtract them (when they stand out of the estimate's scatter).
     stripes: bool = True
-    #: ... where the offsets estimated from the frames and from the rest and
-    #: blank images correlate above this (a camera pattern is in both).
+    #: ... where the offsets estimated from the bead frames and from the
+    #: blank correlate above this (a camera pattern is in both; needs the
+    #: blank and same_camera).
     stripe_agreement: float = 0.5
     #: Neighbourhood radius of the in-painting (px).
     repair_radius_px: float = 2.0
@@ -252,6 +253,11 @@ class MaskSettings:
     #: there), not by area alone: a neighbour cell or debris off the track is
     #: ignored (and kept out of the registration's far field).
     choose_by_track: bool = True
+    #: ... and the choice is ambiguous (error) when the second component
+    #: scores at least this fraction of the first (a neighbour cell 3 um off
+    #: a realistic scene's track scores ~0.5; two cells on parallel tracks
+    #: 0.85-1).
+    max_second_score: float = 0.8
     #: Measure every frame along one track axis and centre line for the
     #: whole sequence (fitted to the pooled masks of all frames, or the
     #: acquisition's track_angle_deg), not along each frame's own outline.

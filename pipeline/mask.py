@@ -369,12 +369,13 @@ def segment_cell(
     chosen = int(candidates[order[0]])
     if len(candidates) > 1:
         second = scores[order[1]]
-        if second >= settings.max_second_fraction * scores[order[0]]:
+        limit = settings.max_second_fraction if width_px is None else settings.max_second_score
+        if second >= limit * scores[order[0]]:
             what = "areas" if width_px is None else "track scores (area in a track-wide strip x its fraction)"
             raise AnalysisError(
                 f"several cells in the actin frame: components with {what} of "
                 f"{scores[order[0]] * pixel_size_um**2:.0f} and {second * pixel_size_um**2:.0f} um^2 (the second is "
-                f"more than {settings.max_second_fraction:g} of the first); crop the images around one cell"
+                f"more than {limit:g} of the first); crop the images around one cell"
             )
         log.debug("ignoring %d other bright components", n - 1)
     mask = ndi.binary_fill_holes(labels == chosen)

@@ -29,9 +29,10 @@ image, before registration, segmentation, bead localisation and PIV.
 An sCMOS camera's fixed pattern also has per-column (and per-row) offsets:
 static stripes that correlate at zero displacement in the PIV like hot
 pixels. They are estimated from the images without the cell, the bead
-channel and the blank (:func:`stripe_offsets`), separately from the frames
-and from the rest and blank images, and subtracted from all images where the
-two estimates agree (a camera's pattern is in both; static beads are not). The per-pixel part of the fixed pattern cannot be estimated
+channel and the blank (:func:`stripe_offsets`), separately from the bead
+frames and from the blank, and subtracted from all images where the two
+estimates agree (a camera's pattern is in both; static beads are not). Only
+with a blank image and both channels on one camera. The per-pixel part of the fixed pattern cannot be estimated
 better than the noise of the images (subtracting a temporal median adds its
 own static noise, ~1.25 sigma / sqrt(T), larger than a 3 ADU pattern); it is
 left to the PIV's filters.
@@ -199,7 +200,8 @@ def stripe_offsets(images: Sequence[np.ndarray], width_px: int = 9) -> tuple[np.
     Returns
     -------
     columns : (cols,) array
-        Offset of every column (image units), zero-median.
+        Offset of every column (image units), zero-median; 0 within
+        ``width_px // 2`` of the border.
     rows : (rows,) array
         Offset of every row.
     se : float
@@ -216,6 +218,10 @@ def stripe_offsets(images: Sequence[np.ndarray], width_px: int = 9) -> tuple[np.
         rows.append(trim_mean(im - ndi.median_filter(im, size=(width_px, 1), mode="reflect"), 0.25, axis=1))
     cols, rows = np.array(cols), np.array(rows)
     col, row = trim_mean(cols, 0.25, axis=0), trim_mean(rows, 0.25, axis=0)
+    # the running median is one-sided at the borders (a smooth gradient
+    # leaves a residual there): those offsets are not estimated
+    h = width_px // 2
+    col[:h], col[-h:], row[:h], row[-h:] = 0.0, 0.0, 0.0, 0.0
     # standard error of each offset, from the scatter between the images
     se = np.sqrt(np.mean([np.mean(np.var(a, axis=0)) / len(a) for a in (cols, rows)]))
     return col - np.median(col), row - np.median(row), float(se)
@@ -244,10 +250,8 @@ def repair_sequence(data, settings: PreprocessSettings = PreprocessSettings()):
     blank = [] if data.blank is None else [data.blank]
     # Stripes from the images without the cell (its long straight edges
     # would read as row or column offsets): the bead channel and the blank.
-    if settings.same_camera:
-        bead_stripes = actin_stripes = _stripes(data.beads, [data.rest, *blank], settings)
-    else:
-        bead_stripes, actin_stripes = _stripes(data.beads, [data.rest], settings), None
+    # (one camera: the blank, without cell or beads, checks the bead frames)
+    bead_stripes = actin_stripes = _stripes(data.beads, blank, settings) if settings.same_camera else None
     if not hot.count and bead_stripes is None and actin_stripes is None:
         return data, hot
 
@@ -269,10 +273,11 @@ def _stripes(frames: Sequence[np.ndarray], references: Sequence[np.ndarray],
              settings: PreprocessSettings) -> np.ndarray | None:
     """The stripe pattern (rows, cols) to subtract, or None.
 
-    Estimated apart from the frames and from the reference images (rest,
-    blank), whose sample content differs (drift, no beads): a camera pattern
-    is the same in both (correlation of the column offsets above
-    ``stripe_agreement``), static beads or edges are not.
+    Estimated apart from the bead frames and from the reference images
+    (the blank, with neither cell nor beads): a camera pattern is the same
+    in both (correlation of the offsets above ``stripe_agreement``), rows or
+    columns crowded with static beads are not (the rest image shares them
+    when it drifted little).
     """
     if not settings.stripes or not len(frames) or not len(references):
         return None

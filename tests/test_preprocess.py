@@ -141,10 +141,10 @@ def test_column_and_row_offsets_are_found_and_removed():
     striped = SequenceData(data.actin + pattern, data.beads + pattern, data.rest + pattern, data.blank + pattern)
     fixed, _ = preprocess.repair_sequence(striped)
     # what is left of the pattern (SD 3.7 ADU) in the blank and in an actin
-    # frame: 35 % of it measured (each offset from 6 + 2 small images, pixel
-    # noise 6-16 ADU); below 40 %
+    # frame: 42 % of it measured (each offset from 6 small bead frames and
+    # one blank, pixel noise 6-16 ADU); below half
     for got, clean in ((fixed.blank, data.blank), (fixed.actin[2], data.actin[2])):
-        assert np.std(got - clean) < 0.4 * np.std(pattern)
+        assert np.std(got - clean) < 0.5 * np.std(pattern)
 
 
 def test_static_beads_are_not_taken_for_stripes():
