@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
-from pipeline import figures
+from pipeline.report import figures
 
 
 def test_grey_levels_from_percentiles_not_from_the_brightest_pixel():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from pipeline import preprocess
+from pipeline.stages import preprocess
 from pipeline.beads import render_spots
 from pipeline.config import PreprocessSettings
 from pipeline.io import SequenceData

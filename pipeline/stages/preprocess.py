@@ -48,8 +48,8 @@ from typing import Sequence
 import numpy as np
 from scipy import ndimage as ndi
 
-from .config import PreprocessSettings
-from .errors import InputError
+from ..config import PreprocessSettings
+from ..errors import InputError
 
 log = logging.getLogger(__name__)
 
