@@ -405,6 +405,12 @@ class PIVSettings(_Section):
     #: Analyse every n-th frame pair only (1: all): v1 is averaged over fewer
     #: pairs, for speed.
     pair_step: int = 1
+    #: Frames between the two images of a pair: (k, k + n). Larger
+    #: displacements move the texture's correlation peak away from the zero
+    #: displacement peak of whatever is static (a camera's fixed pattern, the
+    #: outline), which pulls sub-2-px displacements towards zero; the
+    #: texture's turnover over n frame intervals limits it.
+    frame_separation: int = 1
     #: Averaging window of Farneback (px).
     farneback_window: int = 31
     #: High-pass before the PIV: subtract a Gaussian blur of this sigma (px)
@@ -422,6 +428,8 @@ class PIVSettings(_Section):
         super().__post_init__()
         if self.pair_step < 1:
             raise InputError(f"PIV pair_step must be >= 1, got {self.pair_step}")
+        if self.frame_separation < 1:
+            raise InputError(f"PIV frame_separation must be >= 1, got {self.frame_separation}")
         if self.windows is not None and (not self.windows or min(self.windows) < 4):
             raise InputError(f"piv.windows must be a non-empty list of window sizes >= 4 px, got {list(self.windows)}")
 

@@ -443,7 +443,8 @@ def actin_flow(
 ) -> pd.DataFrame:
     """Actin flow vectors inside the cell for consecutive frame pairs.
 
-    Every pair (k, k+1), or every ``settings.pair_step``-th one (fewer pairs
+    Every pair (k, k+n) (n = ``settings.frame_separation``, 1 by default),
+    or every ``settings.pair_step``-th one (fewer pairs
     to average v1 over, for speed).
 
     Parameters
@@ -461,7 +462,7 @@ def actin_flow(
     Returns
     -------
     pandas.DataFrame
-        Columns ``frame`` (k for the pair k, k+1), ``x_px``, ``y_px`` (vector
+        Columns ``frame`` (k for the pair k, k+n), ``x_px``, ``y_px`` (vector
         position), ``vx_um_per_s``, ``vy_um_per_s`` (image axes, y down),
         ``valid`` (passed validation); only vectors inside the mask of frame k
         (``mask_mode="first"``) or of frames k and k+1 (``"intersection"``).
@@ -473,13 +474,16 @@ def actin_flow(
         raise InputError(f"{len(masks)} masks for {len(stack)} actin frames")
     arrays = [np.asarray(getattr(m, "mask", m), dtype=bool) for m in masks]
     max_disp_px = settings.max_displacement_um / pixel_size_um
-    to_um_per_s = pixel_size_um / frame_interval_s
+    gap = settings.frame_separation
+    if len(stack) <= gap:
+        raise InputError(f"actin flow with frame_separation {gap} needs more than {gap} frames, got {len(stack)}")
+    to_um_per_s = pixel_size_um / (gap * frame_interval_s)
     tables = []
-    for k in range(0, len(stack) - 1, settings.pair_step):
-        m = arrays[k] & arrays[k + 1] if settings.mask_mode == "intersection" else arrays[k]
+    for k in range(0, len(stack) - gap, settings.pair_step):
+        m = arrays[k] & arrays[k + gap] if settings.mask_mode == "intersection" else arrays[k]
         if not m.any():
             raise AnalysisError(f"actin frames {k} and {k + 1}: the cell masks do not overlap")
-        field = piv_pair(stack[k], stack[k + 1], settings=settings, mask=m, max_displacement_px=max_disp_px)
+        field = piv_pair(stack[k], stack[k + gap], settings=settings, mask=m, max_displacement_px=gap * max_disp_px)
         sel = field.inside
         tables.append(pd.DataFrame({
             "frame": k,
