@@ -438,8 +438,6 @@ def locate_beads(
     AnalysisError
         If no bead is found.
     """
-    import trackpy  # imported here: trackpy is slow to import and logs on import
-
     im = check_ndim(image, 2, "a bead image", dtype=float)
     noise = estimate_noise(im)
     sigma = psf_sigma_px if psf_sigma_px is not None else settings.psf_sigma_px
@@ -455,64 +453,15 @@ def locate_beads(
         # The Gaussian fit deblends neighbours, so let trackpy report maxima
         # closer than its diameter (it would otherwise merge them).
         separation = max(1.5, 2.0 * sigma)
-    tp_logger = logging.getLogger("trackpy")
-    old = tp_logger.level
-    tp_logger.setLevel(logging.WARNING)
-    try:
-        # threshold=0: trackpy's default clips the band-passed float image at
-        # 1/255 in absolute units, which erases every bead of an image scaled
-        # to [0, 1]; minmass (from the noise) does the rejecting instead.
-        f = trackpy.locate(
-            im, d, minmass=minmass, separation=separation, max_iterations=settings.max_iterations,
-            characterize=False, engine="auto", threshold=0.0,
-        )
-    finally:
-        tp_logger.setLevel(old)
-    f = f[["x", "y", "mass"]].reset_index(drop=True)
+    f = _trackpy_locate(im, d, minmass, separation, settings.max_iterations)
     if len(f) == 0:
         raise AnalysisError(
             f"bead image: no bead found (noise SD {noise:.3g}, minmass {minmass:.3g}, diameter {d} px); "
             "is the bead channel empty or out of focus?"
         )
     if settings.refine == "gaussian":
-        fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-        for _ in range(settings.detection_passes - 1):
-            # Beads hidden in a brighter neighbour's spot (closer than ~3
-            # sigma: no local maximum of their own) stand out in the residual
-            # of the fitted model; they are added and everything refitted.
-            xy_fit = np.where(fit[["converged"]].to_numpy(), fit[["x", "y"]].to_numpy(), f[["x", "y"]].to_numpy())
-            model = render_spots(im.shape, xy_fit, fit["amplitude"].to_numpy(), sigma, 0.0)
-            tp_logger.setLevel(logging.WARNING)
-            try:
-                extra = trackpy.locate(im - model, d, minmass=minmass, separation=separation,
-                                       max_iterations=settings.max_iterations, characterize=False, engine="auto",
-                                       threshold=0.0)
-            finally:
-                tp_logger.setLevel(old)
-            if len(extra) == 0:
-                break
-            dist, _ = cKDTree(xy_fit).query(extra[["x", "y"]].to_numpy())
-            extra = extra[["x", "y", "mass"]][dist > 1.0]
-            if len(extra) == 0:
-                break
-            n_first = len(f)
-            f = pd.concat([f, extra], ignore_index=True)
-            fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-            # Residual detections fainter than half the typical bead are
-            # mostly the misfit of a blend, not a bead: dropped.
-            amp = fit["amplitude"].to_numpy()
-            faint = (np.arange(len(f)) >= n_first) & (amp < 0.5 * np.median(amp[:n_first]))
-            if faint.any():
-                f = f[~faint].reset_index(drop=True)
-                fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-        ok = fit["converged"].to_numpy()
-        f.loc[ok, "x"] = fit.loc[ok, "x"].to_numpy()
-        f.loc[ok, "y"] = fit.loc[ok, "y"].to_numpy()
-        f["amplitude"] = fit["amplitude"].to_numpy()
-        f["background"] = fit["background"].to_numpy()
-        # Fits that ran away keep trackpy's centroid; fits that merged onto a
-        # neighbour are dropped (the duplicate keeps the brighter one).
-        f = _drop_duplicates(f, 0.5)
+        f = _gaussian_refined(im, f, sigma, lambda residual: _trackpy_locate(
+            residual, d, minmass, separation, settings.max_iterations), settings)
     f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
     return f
 
@@ -525,6 +474,63 @@ def _drop_duplicates(f: pd.DataFrame, tol: float) -> pd.DataFrame:
     mass = f["mass"].to_numpy()
     drop = np.where(mass[pairs[:, 0]] < mass[pairs[:, 1]], pairs[:, 0], pairs[:, 1])
     return f.drop(index=f.index[np.unique(drop)]).reset_index(drop=True)
+
+
+def _trackpy_locate(im: np.ndarray, diameter: int, minmass: float, separation, max_iterations: int) -> pd.DataFrame:
+    """trackpy's Crocker-Grier ``locate`` (its info logging silenced): ``x, y, mass``."""
+    import trackpy  # imported here: trackpy is slow to import and logs on import
+
+    tp_logger = logging.getLogger("trackpy")
+    old = tp_logger.level
+    tp_logger.setLevel(logging.WARNING)
+    try:
+        # threshold=0: trackpy's default clips the band-passed float image at
+        # 1/255 in absolute units, which erases every bead of an image scaled
+        # to [0, 1]; minmass (from the noise) does the rejecting instead.
+        f = trackpy.locate(im, diameter, minmass=minmass, separation=separation, max_iterations=max_iterations,
+                           characterize=False, engine="auto", threshold=0.0)
+    finally:
+        tp_logger.setLevel(old)
+    return f[["x", "y", "mass"]].reset_index(drop=True)
+
+
+def _gaussian_refined(im: np.ndarray, f: pd.DataFrame, sigma: float, locate, settings: BeadSettings) -> pd.DataFrame:
+    """trackpy's beads refined by the Gaussian fit, with the optional detection passes in its residual.
+
+    ``locate(residual)`` finds beads in an image (trackpy, same parameters).
+    """
+    fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+    for _ in range(settings.detection_passes - 1):
+        # Beads hidden in a brighter neighbour's spot (closer than ~3
+        # sigma: no local maximum of their own) stand out in the residual
+        # of the fitted model; they are added and everything refitted.
+        xy_fit = np.where(fit[["converged"]].to_numpy(), fit[["x", "y"]].to_numpy(), f[["x", "y"]].to_numpy())
+        model = render_spots(im.shape, xy_fit, fit["amplitude"].to_numpy(), sigma, 0.0)
+        extra = locate(im - model)
+        if len(extra) == 0:
+            break
+        dist, _ = cKDTree(xy_fit).query(extra[["x", "y"]].to_numpy())
+        extra = extra[["x", "y", "mass"]][dist > 1.0]
+        if len(extra) == 0:
+            break
+        n_first = len(f)
+        f = pd.concat([f, extra], ignore_index=True)
+        fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+        # Residual detections fainter than half the typical bead are
+        # mostly the misfit of a blend, not a bead: dropped.
+        amp = fit["amplitude"].to_numpy()
+        faint = (np.arange(len(f)) >= n_first) & (amp < 0.5 * np.median(amp[:n_first]))
+        if faint.any():
+            f = f[~faint].reset_index(drop=True)
+            fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+    ok = fit["converged"].to_numpy()
+    f.loc[ok, "x"] = fit.loc[ok, "x"].to_numpy()
+    f.loc[ok, "y"] = fit.loc[ok, "y"].to_numpy()
+    f["amplitude"] = fit["amplitude"].to_numpy()
+    f["background"] = fit["background"].to_numpy()
+    # Fits that ran away keep trackpy's centroid; fits that merged onto a
+    # neighbour are dropped (the duplicate keeps the brighter one).
+    return _drop_duplicates(f, 0.5)
 
 
 # --------------------------------------------------------------------------
