@@ -439,8 +439,6 @@ def locate_beads(
     AnalysisError
         If no bead is found.
     """
-    import trackpy  # imported here: trackpy is slow to import and logs on import
-
     im = check_ndim(image, 2, "a bead image", dtype=float)
     noise = estimate_noise(im)
     sigma = psf_sigma_px if psf_sigma_px is not None else settings.psf_sigma_px
@@ -456,64 +454,15 @@ def locate_beads(
         # The Gaussian fit deblends neighbours, so let trackpy report maxima
         # closer than its diameter (it would otherwise merge them).
         separation = max(1.5, 2.0 * sigma)
-    tp_logger = logging.getLogger("trackpy")
-    old = tp_logger.level
-    tp_logger.setLevel(logging.WARNING)
-    try:
-        # threshold=0: trackpy's default clips the band-passed float image at
-        # 1/255 in absolute units, which erases every bead of an image scaled
-        # to [0, 1]; minmass (from the noise) does the rejecting instead.
-        f = trackpy.locate(
-            im, d, minmass=minmass, separation=separation, max_iterations=settings.max_iterations,
-            characterize=False, engine="auto", threshold=0.0,
-        )
-    finally:
-        tp_logger.setLevel(old)
-    f = f[["x", "y", "mass"]].reset_index(drop=True)
+    f = _trackpy_locate(im, d, minmass, separation, settings.max_iterations)
     if len(f) == 0:
         raise AnalysisError(
             f"bead image: no bead found (noise SD {noise:.3g}, minmass {minmass:.3g}, diameter {d} px); "
             "is the bead channel empty or out of focus?"
         )
     if settings.refine == "gaussian":
-        fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-        for _ in range(settings.detection_passes - 1):
-            # Beads hidden in a brighter neighbour's spot (closer than ~3
-            # sigma: no local maximum of their own) stand out in the residual
-            # of the fitted model; they are added and everything refitted.
-            xy_fit = np.where(fit[["converged"]].to_numpy(), fit[["x", "y"]].to_numpy(), f[["x", "y"]].to_numpy())
-            model = render_spots(im.shape, xy_fit, fit["amplitude"].to_numpy(), sigma, 0.0)
-            tp_logger.setLevel(logging.WARNING)
-            try:
-                extra = trackpy.locate(im - model, d, minmass=minmass, separation=separation,
-                                       max_iterations=settings.max_iterations, characterize=False, engine="auto",
-                                       threshold=0.0)
-            finally:
-                tp_logger.setLevel(old)
-            if len(extra) == 0:
-                break
-            dist, _ = cKDTree(xy_fit).query(extra[["x", "y"]].to_numpy())
-            extra = extra[["x", "y", "mass"]][dist > 1.0]
-            if len(extra) == 0:
-                break
-            n_first = len(f)
-            f = pd.concat([f, extra], ignore_index=True)
-            fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-            # Residual detections fainter than half the typical bead are
-            # mostly the misfit of a blend, not a bead: dropped.
-            amp = fit["amplitude"].to_numpy()
-            faint = (np.arange(len(f)) >= n_first) & (amp < 0.5 * np.median(amp[:n_first]))
-            if faint.any():
-                f = f[~faint].reset_index(drop=True)
-                fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-        ok = fit["converged"].to_numpy()
-        f.loc[ok, "x"] = fit.loc[ok, "x"].to_numpy()
-        f.loc[ok, "y"] = fit.loc[ok, "y"].to_numpy()
-        f["amplitude"] = fit["amplitude"].to_numpy()
-        f["background"] = fit["background"].to_numpy()
-        # Fits that ran away keep trackpy's centroid; fits that merged onto a
-        # neighbour are dropped (the duplicate keeps the brighter one).
-        f = _drop_duplicates(f, 0.5)
+        f = _gaussian_refined(im, f, sigma, lambda residual: _trackpy_locate(
+            residual, d, minmass, separation, settings.max_iterations), settings)
     f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
     return f
 
@@ -558,6 +507,63 @@ def _drop_duplicates(f: pd.DataFrame, tol: float) -> pd.DataFrame:
     mass = f["mass"].to_numpy()
     drop = np.where(mass[pairs[:, 0]] < mass[pairs[:, 1]], pairs[:, 0], pairs[:, 1])
     return f.drop(index=f.index[np.unique(drop)]).reset_index(drop=True)
+
+
+def _trackpy_locate(im: np.ndarray, diameter: int, minmass: float, separation, max_iterations: int) -> pd.DataFrame:
+    """trackpy's Crocker-Grier ``locate`` (its info logging silenced): ``x, y, mass``."""
+    import trackpy  # imported here: trackpy is slow to import and logs on import
+
+    tp_logger = logging.getLogger("trackpy")
+    old = tp_logger.level
+    tp_logger.setLevel(logging.WARNING)
+    try:
+        # threshold=0: trackpy's default clips the band-passed float image at
+        # 1/255 in absolute units, which erases every bead of an image scaled
+        # to [0, 1]; minmass (from the noise) does the rejecting instead.
+        f = trackpy.locate(im, diameter, minmass=minmass, separation=separation, max_iterations=max_iterations,
+                           characterize=False, engine="auto", threshold=0.0)
+    finally:
+        tp_logger.setLevel(old)
+    return f[["x", "y", "mass"]].reset_index(drop=True)
+
+
+def _gaussian_refined(im: np.ndarray, f: pd.DataFrame, sigma: float, locate, settings: BeadSettings) -> pd.DataFrame:
+    """trackpy's beads refined by the Gaussian fit, with the optional detection passes in its residual.
+
+    ``locate(residual)`` finds beads in an image (trackpy, same parameters).
+    """
+    fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+    for _ in range(settings.detection_passes - 1):
+        # Beads hidden in a brighter neighbour's spot (closer than ~3
+        # sigma: no local maximum of their own) stand out in the residual
+        # of the fitted model; they are added and everything refitted.
+        xy_fit = np.where(fit[["converged"]].to_numpy(), fit[["x", "y"]].to_numpy(), f[["x", "y"]].to_numpy())
+        model = render_spots(im.shape, xy_fit, fit["amplitude"].to_numpy(), sigma, 0.0)
+        extra = locate(im - model)
+        if len(extra) == 0:
+            break
+        dist, _ = cKDTree(xy_fit).query(extra[["x", "y"]].to_numpy())
+        extra = extra[["x", "y", "mass"]][dist > 1.0]
+        if len(extra) == 0:
+            break
+        n_first = len(f)
+        f = pd.concat([f, extra], ignore_index=True)
+        fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+        # Residual detections fainter than half the typical bead are
+        # mostly the misfit of a blend, not a bead: dropped.
+        amp = fit["amplitude"].to_numpy()
+        faint = (np.arange(len(f)) >= n_first) & (amp < 0.5 * np.median(amp[:n_first]))
+        if faint.any():
+            f = f[~faint].reset_index(drop=True)
+            fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+    ok = fit["converged"].to_numpy()
+    f.loc[ok, "x"] = fit.loc[ok, "x"].to_numpy()
+    f.loc[ok, "y"] = fit.loc[ok, "y"].to_numpy()
+    f["amplitude"] = fit["amplitude"].to_numpy()
+    f["background"] = fit["background"].to_numpy()
+    # Fits that ran away keep trackpy's centroid; fits that merged onto a
+    # neighbour are dropped (the duplicate keeps the brighter one).
+    return _drop_duplicates(f, 0.5)
 
 
 # --------------------------------------------------------------------------
@@ -675,16 +681,7 @@ def predict_displacement_field(
     a = np.asarray(rest, dtype=float)
     b = np.asarray(frame, dtype=float)
     H, W = a.shape
-    size = int(window)
-    while size // 4 < max_displacement_px + 1 and size < min(H, W):
-        size *= 2
-    sizes = [size]
-    while sizes[-1] > window:
-        sizes.append(max(window, sizes[-1] // 2))
-    # Repeat the finest window: each pass re-centres its search on the
-    # previous field, so that a peak flattened by the coarser windows (cell
-    # tips, a few windows wide) is reached in steps of a quarter window.
-    sizes += [sizes[-1]] * int(final_passes)
+    sizes = _pass_windows(int(window), max_displacement_px, min(H, W), int(final_passes))
     n_offset_passes = len(sizes) - (int(final_passes) if deform else 0)
     base = np.rint(np.asarray(shift_xy, float)).astype(int)
     field = None
@@ -700,32 +697,8 @@ def predict_displacement_field(
         cx, cy = np.meshgrid(gx, gy)
         centres = np.column_stack([cx.ravel(), cy.ravel()])
         if warp:
-            # Window deformation (Scarano 2002, Meas. Sci. Technol. 13:R1):
-            # the frame is resampled at p + field(p), so that it matches the
-            # rest image where the field is right, and the correlation
-            # measures the residual. Offsetting rigid windows instead cannot
-            # follow a gradient of ~1 px/px (the pattern inside the window
-            # is sheared by as much as the window is wide).
-            u = field(np.column_stack([xx.ravel(), yy.ravel()]))
-            bw = ndimage.map_coordinates(b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1,
-                                         mode="constant", cval=float(np.median(b))).reshape(H, W)
-            prior = field(centres)
-            # Only where the field departs from uniform (under and around the
-            # cell; the far field is a drift the coarse passes have): the
-            # cost of these dense passes then scales with the cell's area.
-            dev = np.linalg.norm(prior - np.median(prior, axis=0), axis=1).reshape(len(gy), len(gx))
-            active = ndimage.binary_dilation(dev > 1.0, iterations=max(1, w // step)).ravel()
-            if last_residual is not None and len(last_residual) == len(active):
-                # Later passes only where the previous one still moved the
-                # field (converged elsewhere).
-                moved = (np.linalg.norm(last_residual, axis=1) > 0.25).reshape(len(gy), len(gx))
-                active &= ndimage.binary_dilation(moved, iterations=max(1, w // step)).ravel()
-            r = np.zeros_like(prior)
-            if active.any():
-                r[active] = _window_displacements(a, bw, centres[active], np.zeros_like(centres[active]), w,
-                                                  int(min(max(2, w // 4), w // 2 - 2)))
-            last_residual = r
-            d = (prior + r).reshape(len(gy), len(gx), 2)
+            d, last_residual = _deformed_pass(a, b, field, centres, (len(gy), len(gx)), w, step, last_residual,
+                                              (yy, xx))
         else:
             if field is None:
                 offsets = np.tile(base, (len(centres), 1))
@@ -738,6 +711,53 @@ def predict_displacement_field(
         d = _replace_outlier_vectors(d)
         field = _GridField(gx.astype(float), gy.astype(float), d)
     return field
+
+
+def _pass_windows(window: int, max_displacement_px: float, smallest_side: int, final_passes: int) -> list[int]:
+    """Window sizes of the passes (px): from one that sees the largest displacement down to ``window``."""
+    size = window
+    while size // 4 < max_displacement_px + 1 and size < smallest_side:
+        size *= 2
+    sizes = [size]
+    while sizes[-1] > window:
+        sizes.append(max(window, sizes[-1] // 2))
+    # Repeat the finest window: each pass re-centres its search on the
+    # previous field, so that a peak flattened by the coarser windows (cell
+    # tips, a few windows wide) is reached in steps of a quarter window.
+    return sizes + [sizes[-1]] * final_passes
+
+
+def _deformed_pass(a, b, field, centres, grid_shape, w: int, step: int, last_residual, yyxx):
+    """One window-deformation pass: the field on the grid and the residual it measured.
+
+    Window deformation (Scarano 2002, Meas. Sci. Technol. 13:R1): the frame
+    is resampled at p + field(p), so that it matches the rest image where
+    the field is right, and the correlation measures the residual.
+    Offsetting rigid windows instead cannot follow a gradient of ~1 px/px
+    (the pattern inside the window is sheared by as much as the window is
+    wide).
+    """
+    yy, xx = yyxx
+    H, W = a.shape
+    u = field(np.column_stack([xx.ravel(), yy.ravel()]))
+    bw = ndimage.map_coordinates(b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1,
+                                 mode="constant", cval=float(np.median(b))).reshape(H, W)
+    prior = field(centres)
+    # Only where the field departs from uniform (under and around the
+    # cell; the far field is a drift the coarse passes have): the
+    # cost of these dense passes then scales with the cell's area.
+    dev = np.linalg.norm(prior - np.median(prior, axis=0), axis=1).reshape(grid_shape)
+    active = ndimage.binary_dilation(dev > 1.0, iterations=max(1, w // step)).ravel()
+    if last_residual is not None and len(last_residual) == len(active):
+        # Later passes only where the previous one still moved the
+        # field (converged elsewhere).
+        moved = (np.linalg.norm(last_residual, axis=1) > 0.25).reshape(grid_shape)
+        active &= ndimage.binary_dilation(moved, iterations=max(1, w // step)).ravel()
+    r = np.zeros_like(prior)
+    if active.any():
+        r[active] = _window_displacements(a, bw, centres[active], np.zeros_like(centres[active]), w,
+                                          int(min(max(2, w // 4), w // 2 - 2)))
+    return (prior + r).reshape(*grid_shape, 2), r
 
 
 def _local_field(
