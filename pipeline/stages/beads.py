@@ -1001,7 +1001,6 @@ def bead_displacements(
     search = max(3.0, 1.5 * sigma)
     H, W = beads.shape[1:]
     disp = np.full((T, n_rest, 2), np.nan)
-    linkd = np.full((T, n_rest), np.nan)
     counts = {"rest_beads": n_rest, "unlinked": 0, "outliers": 0, "outside": 0}
     frames_xy = [frame_beads[t][["x", "y"]].to_numpy() - np.asarray(drift.frames_xy[t], float) for t in range(T)]
     inside = np.empty((T, n_rest), bool)
@@ -1013,11 +1012,7 @@ def bead_displacements(
     bases: dict[int, np.ndarray] = {}
     # Finest correlation window: prediction_window_px, or larger where beads
     # are sparse (a window needs several beads, else its peak is noise).
-    density = n_rest / float(H * W)
-    window = int(settings.prediction_window_px)
-    if settings.beads_per_window:
-        window = max(window, int(4 * np.ceil(np.sqrt(settings.beads_per_window / max(density, 1e-9)) / 4)))
-    window = int(min(window, max(16, min(H, W) // 4)))
+    window = _prediction_window(n_rest, (H, W), settings)
 
     def piv_for(t):
         """Correlation prediction of frame t (drift-free displacement at the rest beads)."""
@@ -1060,6 +1055,45 @@ def bead_displacements(
     for t in range(T - 2, -1, -1):
         prior = np.where(np.isfinite(disp[t]), disp[t], disp[t + 1])
         disp[t] = link_frame(t, prior)
+    linkd = _reject_outliers(disp, bases, rxy, inside, sigma, settings, counts)
+    n_frames_linked = np.sum(np.isfinite(disp[..., 0]), axis=0)
+    keep = n_frames_linked >= np.ceil(settings.min_track_fraction * T - 1e-9)
+    if not keep.any():
+        raise AnalysisError(
+            f"no bead could be followed from the rest image through {settings.min_track_fraction:.0%} of the "
+            f"{T} frames ({n_rest} rest beads; unlinked {counts['unlinked']}, outliers {counts['outliers']}); "
+            "is the rest image registered, or BeadSettings.max_displacement_um too small?"
+        )
+    table = _displacement_table(disp, linkd, rxy, keep, pixel_size_um)
+    counts["kept_beads"] = int(keep.sum())
+    table.attrs.update(counts)
+    logger.info(
+        "beads: %d rest beads, %d kept in >= %.0f%% of %d frames (unlinked %d, outliers %d, outside %d)",
+        n_rest, counts["kept_beads"], 100 * settings.min_track_fraction, T, counts["unlinked"], counts["outliers"], counts["outside"],
+    )
+    return table
+
+
+def _prediction_window(n_rest: int, shape, settings: BeadSettings) -> int:
+    """Finest correlation window (px): ``prediction_window_px``, or larger where beads
+    are sparse (a window needs several beads, else its peak is noise)."""
+    H, W = shape
+    density = n_rest / float(H * W)
+    window = int(settings.prediction_window_px)
+    if settings.beads_per_window:
+        window = max(window, int(4 * np.ceil(np.sqrt(settings.beads_per_window / max(density, 1e-9)) / 4)))
+    return int(min(window, max(16, min(H, W) // 4)))
+
+
+def _reject_outliers(disp, bases, rxy, inside, sigma: float, settings: BeadSettings, counts: dict) -> np.ndarray:
+    """Rules 2 and 3 of :func:`bead_displacements` on the linked displacements, frame by frame.
+
+    ``disp`` (T, N, 2) px is edited in place (outliers set to NaN) and
+    ``counts`` updated; returns the distance (px) of each link from the
+    local fit of its neighbours (T, N), NaN where not linked.
+    """
+    T, n_rest = disp.shape[:2]
+    linkd = np.full((T, n_rest), np.nan)
     for t in range(T):
         d = disp[t]
         ok = np.isfinite(d[:, 0])
@@ -1091,14 +1125,12 @@ def bead_displacements(
             d[idx] = np.nan
             linkd[t, ok] = r
         disp[t] = d
-    n_frames_linked = np.sum(np.isfinite(disp[..., 0]), axis=0)
-    keep = n_frames_linked >= np.ceil(settings.min_track_fraction * T - 1e-9)
-    if not keep.any():
-        raise AnalysisError(
-            f"no bead could be followed from the rest image through {settings.min_track_fraction:.0%} of the "
-            f"{T} frames ({n_rest} rest beads; unlinked {counts['unlinked']}, outliers {counts['outliers']}); "
-            "is the rest image registered, or BeadSettings.max_displacement_um too small?"
-        )
+    return linkd
+
+
+def _displacement_table(disp, linkd, rxy, keep, pixel_size_um: float) -> pd.DataFrame:
+    """The tidy table of :func:`bead_displacements` from the kept beads' displacements."""
+    T = disp.shape[0]
     ids = np.nonzero(keep)[0]
     tt, bb = np.meshgrid(np.arange(T), ids, indexing="ij")
     dd = disp[tt, bb]
@@ -1121,10 +1153,4 @@ def bead_displacements(
     table["dy_um"] = table["dy_px"] * pixel_size_um
     table = table[["bead", "frame", "x_px", "y_px", "x_um", "y_um", "dx_px", "dy_px", "dx_um", "dy_um", "link_px"]]
     table = table.sort_values(["bead", "frame"]).reset_index(drop=True)
-    counts["kept_beads"] = int(keep.sum())
-    table.attrs.update(counts)
-    logger.info(
-        "beads: %d rest beads, %d kept in >= %.0f%% of %d frames (unlinked %d, outliers %d, outside %d)",
-        n_rest, counts["kept_beads"], 100 * settings.min_track_fraction, T, counts["unlinked"], counts["outliers"], counts["outside"],
-    )
     return table
