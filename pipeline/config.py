@@ -30,12 +30,15 @@ class Acquisition:
         Width delta of the fibronectin track (um).
     young_modulus_kpa : float
         Young modulus E_s of the gel (kPa).
+    gel_thickness_um : float or None
+        Thickness H of the gel bonded to the glass (um); None: semi-infinite.
     """
 
     pixel_size_um: float
     frame_interval_s: float
     track_width_um: float
     young_modulus_kpa: float
+    gel_thickness_um: float | None = None
 
 
 @dataclass(frozen=True)
@@ -238,6 +241,15 @@ class FitSettings:
     #: the static estimate, first on a log grid of motile_scan points.
     xi_search_decades: float = 2.0
     motile_scan: int = 41
+    #: Substrate model: "auto" (the finite-thickness layer when the sequence
+    #: has a gel_thickness_um and it changes xi by more than
+    #: thickness_threshold), "half-space" or "layer" (see
+    #: pipeline.model.friction.choose_substrate).
+    substrate: str = "auto"
+    #: Relative change of the static xi, |xi_layer / xi_half-space - 1|, above
+    #: which "auto" uses the layer kernel (1 %: below the typical bootstrap
+    #: half-width of xi, so the simpler model loses nothing measurable).
+    thickness_threshold: float = 0.01
 
 
 @dataclass(frozen=True)

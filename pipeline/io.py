@@ -38,6 +38,10 @@ ACTIN, BEADS, REST, BLANK = "actin.tif", "beads.tif", "beads_rest.tif", "actin_b
 #: Folders inside an experiment that are never conditions.
 IGNORED_FOLDERS = {"results"}
 ACQUISITION_KEYS = ("pixel_size_um", "frame_interval_s", "track_width_um", "young_modulus_kpa")
+#: Optional metadata (top level, per condition or per sequence); absent: None.
+#: gel_thickness_um absent means a semi-infinite gel.
+OPTIONAL_KEYS = ("gel_thickness_um",)
+METADATA_KEYS = ACQUISITION_KEYS + OPTIONAL_KEYS
 
 
 @dataclass(frozen=True)
@@ -99,7 +103,7 @@ def _acquisition(values: Mapping[str, Any], where: Path) -> Acquisition:
     missing = [k for k in ACQUISITION_KEYS if k not in values]
     if missing:
         raise InputError(f"{where}: missing required key(s) {', '.join(missing)}")
-    return Acquisition(**{k: _positive(values[k], k, where) for k in ACQUISITION_KEYS})
+    return Acquisition(**{k: _positive(values[k], k, where) for k in METADATA_KEYS if k in values})
 
 
 def load_experiment(path: str | os.PathLike) -> Experiment:
@@ -123,8 +127,8 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     settings = meta.get("settings", {})
     if not isinstance(settings, dict):
         raise InputError(f"{toml_path}: [settings] must be a table of [settings.<stage>] tables")
-    top = {k: v for k, v in meta.items() if k in ACQUISITION_KEYS}
-    unknown_top = set(meta) - set(ACQUISITION_KEYS) - {"conditions", "settings", "name", "description"}
+    top = {k: v for k, v in meta.items() if k in METADATA_KEYS}
+    unknown_top = set(meta) - set(METADATA_KEYS) - {"conditions", "settings", "name", "description"}
     if unknown_top:
         raise InputError(f"{toml_path}: unknown key(s) {', '.join(sorted(unknown_top))}")
 
@@ -145,7 +149,7 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
         cond_meta = conditions[condition]
         if not isinstance(cond_meta, dict):
             raise InputError(f"{toml_path}: [conditions.{condition}] must be a table")
-        unknown = set(cond_meta) - set(ACQUISITION_KEYS)
+        unknown = set(cond_meta) - set(METADATA_KEYS)
         if unknown:
             raise InputError(f"{toml_path}: [conditions.{condition}] has unknown key(s) {', '.join(sorted(unknown))}")
         for seq_dir in sorted(p for p in (root / condition).iterdir() if p.is_dir() and not p.name.startswith(".")):
@@ -154,7 +158,7 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
             if (seq_dir / SEQUENCE_FILE).exists():
                 where = seq_dir / SEQUENCE_FILE
                 override = _read_toml(where)
-                unknown = set(override) - set(ACQUISITION_KEYS)
+                unknown = set(override) - set(METADATA_KEYS)
                 if unknown:
                     raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
                 values.update(override)

@@ -39,7 +39,8 @@ REPORT_COLUMNS = [
     "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
     "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "rear_speed_um_per_s", "front_speed_um_per_s",
     "translating", "xi_pa_s_per_m", "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "xi_static_pa_s_per_m", "r2",
-    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px", "seconds",
+    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px",
+    "gel_thickness_um", "substrate", "thickness_effect", "substrate_reason", "seconds",
 ]
 #: A cell translates when both its ends move the same way by more than this many standard errors.
 SPEED_SIGNIFICANCE = 3.0
@@ -243,6 +244,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             cell_speed=motion.speed * 1e-6 if motion.translating else 0.0,
             # a bead's rest-image localisation error is shared by all its frames: resample beads
             groups=points["bead"].to_numpy(), group_name="beads", settings=settings.fit,
+            gel_thickness_m=None if acq.gel_thickness_um is None else acq.gel_thickness_um * 1e-6,
         )
     row = {
         "young_modulus_kpa": acq.young_modulus_kpa,
@@ -268,6 +270,10 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         "model_reason": fit.choice.reason,
         "xi_interval": fit.interval,
         "drift_max_px": float(np.max(np.abs(np.vstack([drift.frames_xy, drift.rest_xy])))),
+        "gel_thickness_um": float("nan") if acq.gel_thickness_um is None else acq.gel_thickness_um,
+        "substrate": fit.substrate.model,
+        "thickness_effect": fit.substrate.thickness_effect,
+        "substrate_reason": fit.substrate.reason,
     }
     return SequenceAnalysis(row, cells, drift, bead_table, flow, flow_proj, points, profile, fit, slope,
                             actin[0], dict(timer.seconds))

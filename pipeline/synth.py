@@ -94,6 +94,8 @@ class SceneParams:
     alpha: float = 0.3
     #: V, translation speed of the whole cell along +axis (um/s); 0: static.
     cell_speed_um_per_s: float = 0.0
+    #: Thickness H of the gel bonded to the glass (um); None: semi-infinite.
+    gel_thickness_um: float | None = None
     # beads
     bead_density_per_um2: float = 0.5
     bead_min_distance_um: float = 0.3  #: hard-core distance between bead centres
@@ -130,6 +132,8 @@ class SceneParams:
                      "xi_pa_s_per_m", "frame_interval_s", "bead_psf_sigma_um", "actin_psf_sigma_um"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
+        if self.gel_thickness_um is not None and not self.gel_thickness_um > 0:
+            raise ValueError("gel_thickness_um must be > 0 (or None: semi-infinite)")
 
     @property
     def epsilon(self) -> float:
@@ -382,6 +386,7 @@ def solve_traveling_wave_traction(
     epsilon: float,
     young_modulus_pa: float,
     n_cells: int = 800,
+    kernel_correction: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> TravelingWaveTraction:
     """Traction of a traveling-wave (steadily translating) cell.
 
@@ -408,6 +413,9 @@ def solve_traveling_wave_traction(
         2 delta / L.
     young_modulus_pa : float
         E (Pa).
+    kernel_correction : callable, optional
+        ``r(X)``: the kernel is ``arcsch(|X|/eps) - r(X)`` (normalised ``X``;
+        a bonded layer, :meth:`LayerCorrection.width_averaged`).
     """
     j = np.arange(n_cells + 1)
     edges = -np.cos(np.pi * j / n_cells)
@@ -415,11 +423,125 @@ def solve_traveling_wave_traction(
     pref = 3.0 / (2.0 * np.pi * young_modulus_pa)
     d = np.abs(edges[None, :] - mid[:, None])
     a = np.arcsinh(epsilon / d)
+    if kernel_correction is not None:
+        a = a - kernel_correction(d)
     B = pref * (a[:, :-1] - a[:, 1:])
     A = np.eye(n_cells) - xi * speed * B
     rhs = xi * v_norm(mid)
     T = np.linalg.solve(A, rhs)
     return TravelingWaveTraction(edges=edges, traction_pa=T)
+
+
+# ---------------------------------------------------------------------------
+# Finite-thickness gel bonded to glass (independent of pipeline.model.layer)
+# ---------------------------------------------------------------------------
+
+
+def _layer_deficits(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # Missing compliance of an incompressible layer (thickness H, bonded base,
+    # free surface) relative to the half-space, q = k H: parallel to k
+    # 1 - (sinh 2q + 2q)/(cosh 2q + 2q^2 + 1), across k 1 - tanh q; written
+    # in exp(-2q) (del Alamo et al. 2007 for nu = 1/2; docs/contact_model.md).
+    e = np.exp(-2.0 * q)
+    d_par = 2.0 * e * (e + 1.0 - 2.0 * q + 2.0 * q * q) / (1.0 + e * e + 2.0 * e * (1.0 + 2.0 * q * q))
+    return d_par, 2.0 * e / (1.0 + e)
+
+
+@dataclass(frozen=True)
+class LayerCorrection:
+    """Real-space correction of the Boussinesq-Cerruti field for a bonded layer.
+
+    The surface displacement of the layer is the half-space one minus
+    ``G_D * T``, with the point-force correction tensor (1/m units, times
+    ``1 / (2 pi mu)``, ``mu = E/3``)::
+
+        G_D,xx = A0(r) - cos(2 phi) A2(r),   G_D,yx = -sin(2 phi) A2(r)
+        A0 = int_0^inf (d_par/2 + d_perp)/2 J0(k r) dk,
+        A2 = int_0^inf (d_par/2 - d_perp)/2 J2(k r) dk
+
+    (Hankel transforms of the compliance deficits, ``phi`` the angle of the
+    offset from the force's axis). ``d ~ e^{-2kH}``, so ``A0, A2`` are smooth
+    on the scale ``H``: tabulated once on a uniform grid (spacing H/40) by
+    composite Gauss-Legendre in k and interpolated by cubic splines (relative
+    error ~1e-7), then integrated over the strip by tensor Gauss-Legendre.
+    """
+
+    thickness_m: float
+    young_modulus_pa: float
+    a0: Callable[[np.ndarray], np.ndarray]
+    a2: Callable[[np.ndarray], np.ndarray]
+
+    @classmethod
+    def build(cls, thickness_m: float, young_modulus_pa: float, r_max_m: float) -> "LayerCorrection":
+        from scipy.interpolate import CubicSpline
+
+        H = float(thickness_m)
+        r = np.linspace(0.0, 1.02 * r_max_m + 4 * H, int(np.ceil((1.02 * r_max_m + 4 * H) / (H / 40))) + 1)
+        panel = min(1.0 / H, np.pi / r[-1])
+        edges = np.arange(0.0, 34.0 / H + panel, panel)  # d < e^-68 beyond 34/H
+        g, gw = np.polynomial.legendre.leggauss(16)
+        k = (0.5 * (edges[:-1, None] + edges[1:, None]) + 0.5 * np.diff(edges)[:, None] * g).ravel()
+        wk = (0.5 * np.diff(edges)[:, None] * gw).ravel()
+        d_par, d_perp = _layer_deficits(k * H)
+        f0, f2 = wk * (d_par / 4 + d_perp / 2), wk * (d_par / 4 - d_perp / 2)
+        a0 = np.empty_like(r)
+        a2 = np.empty_like(r)
+        for i in range(0, r.size, 256):
+            kr = k[None, :] * r[i:i + 256, None]
+            j0 = special.j0(kr)
+            with np.errstate(invalid="ignore", divide="ignore"):  # J2 = 2 J1(x)/x - J0 (jv is ~20x slower)
+                j2 = np.where(kr > 1e-3, 2.0 * special.j1(kr) / kr - j0, kr * kr / 8.0)
+            a0[i:i + 256] = j0 @ f0
+            a2[i:i + 256] = j2 @ f2
+        return cls(H, float(young_modulus_pa), CubicSpline(r, a0), CubicSpline(r, a2))
+
+    def tensor(self, dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(G_D,xx, G_D,yx) (m/N) at offsets (dx, dy) (m) from an axial point force."""
+        r2 = dx * dx + dy * dy
+        r = np.sqrt(r2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c2 = np.where(r2 > 0, (dx * dx - dy * dy) / r2, 0.0)
+            s2 = np.where(r2 > 0, 2.0 * dx * dy / r2, 0.0)
+        a0, a2 = self.a0(r), self.a2(r)
+        scale = 3.0 / (2.0 * np.pi * self.young_modulus_pa)
+        return scale * (a0 - c2 * a2), -scale * s2 * a2
+
+    def strip(self, a, b, traction, cell_length, track_width, chunk=512):
+        """Correction (m) of :func:`strip_displacement` at points (a, b): subtract it."""
+        H = self.thickness_m
+        g, gw = np.polynomial.legendre.leggauss(8)
+
+        def rule(lo, hi, n):
+            e = np.linspace(lo, hi, n + 1)
+            return ((0.5 * (e[:-1, None] + e[1:, None]) + 0.5 * np.diff(e)[:, None] * g).ravel(),
+                    (0.5 * np.diff(e)[:, None] * gw).ravel())
+
+        hl, hw = 0.5 * cell_length, 0.5 * track_width
+        s, ws = rule(-hl, hl, max(int(np.ceil(cell_length / (0.5 * H))), 16))
+        t, wt = rule(-hw, hw, max(int(np.ceil(track_width / (0.5 * H))), 2))
+        src_s = np.repeat(s, t.size)
+        src_t = np.tile(t, s.size)
+        w = np.repeat(ws * traction(s), t.size) * np.tile(wt, s.size)
+        a = np.asarray(a, dtype=float).ravel()
+        b = np.asarray(b, dtype=float).ravel()
+        out_a, out_b = np.empty_like(a), np.empty_like(a)
+        for i in range(0, a.size, chunk):
+            gxx, gyx = self.tensor(a[i:i + chunk, None] - src_s[None, :], b[i:i + chunk, None] - src_t[None, :])
+            out_a[i:i + chunk] = gxx @ w
+            out_b[i:i + chunk] = gyx @ w
+        return out_a, out_b
+
+    def width_averaged(self, X: np.ndarray, track_width: float) -> np.ndarray:
+        """Width-averaged axial kernel correction at axial distances X (m), in
+        units of ``3 / (2 pi E)`` (the paper's arcsch kernel is in the same units)."""
+        g, gw = np.polynomial.legendre.leggauss(24)
+        n_pan = max(int(np.ceil(track_width / (0.5 * self.thickness_m))), 1)
+        e = np.linspace(0.0, track_width, n_pan + 1)
+        t = (0.5 * (e[:-1, None] + e[1:, None]) + 0.5 * np.diff(e)[:, None] * g).ravel()
+        wt = (0.5 * np.diff(e)[:, None] * gw).ravel() * 2.0 * (1.0 - t / track_width)  # (delta - |t|)/delta, +-t
+        X = np.asarray(X, dtype=float)
+        gxx, _ = self.tensor(X.ravel()[:, None], t[None, :])
+        return ((gxx @ wt) / (3.0 / (2.0 * np.pi * self.young_modulus_pa))).reshape(X.shape)
 
 
 # ---------------------------------------------------------------------------
@@ -572,7 +694,7 @@ class SyntheticSequence:
     profile: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-def _traction_fn(params: SceneParams) -> Callable[[np.ndarray], np.ndarray]:
+def _traction_fn(params: SceneParams, layer: "LayerCorrection | None" = None) -> Callable[[np.ndarray], np.ndarray]:
     """T(x) (Pa) at normalised x in [-1, 1] (static or traveling wave)."""
     xi = params.xi_pa_s_per_m
 
@@ -581,9 +703,23 @@ def _traction_fn(params: SceneParams) -> Callable[[np.ndarray], np.ndarray]:
 
     if params.cell_speed_um_per_s == 0.0:
         return lambda x: xi * v_norm(x)
+    corr = None
+    if layer is not None:  # the collocation needs r at ~1e6 distances: a spline of the width average
+        from scipy.interpolate import CubicSpline
+
+        grid = np.linspace(0.0, 2.0, 2001)
+        corr = CubicSpline(grid, layer.width_averaged(grid * 0.5 * params.cell_length_um * 1e-6,
+                                                      params.track_width_um * 1e-6))
     return solve_traveling_wave_traction(
-        v_norm, xi, params.cell_speed_um_per_s * 1e-6, params.epsilon, params.young_modulus_kpa * 1e3
+        v_norm, xi, params.cell_speed_um_per_s * 1e-6, params.epsilon, params.young_modulus_kpa * 1e3,
+        kernel_correction=corr,
     )
+
+
+def _layer_for(params: SceneParams, r_max_m: float) -> "LayerCorrection | None":
+    if params.gel_thickness_um is None:
+        return None
+    return LayerCorrection.build(params.gel_thickness_um * 1e-6, params.young_modulus_kpa * 1e3, r_max_m)
 
 
 def _bead_positions(
@@ -755,7 +891,10 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
     centres = c0[None, :] + (params.cell_speed_um_per_s * times / p)[:, None] * e[None, :]
 
     shifts, rest_shift = _drift(params, rng)
-    traction_x = _traction_fn(params)
+    # farthest bead-to-traction distance: field diagonal plus the cell and its travel
+    reach = (math.hypot(nx, ny) * p + params.cell_length_um + abs(params.cell_speed_um_per_s) * times[-1]) * 1e-6
+    gel_layer = _layer_for(params, reach)
+    traction_x = _traction_fn(params, gel_layer)
 
     def traction_s(s):  # s in m from the cell centre
         return traction_x(2.0 * s / L_m)
@@ -777,6 +916,9 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
         a = rel @ e
         b = rel @ nrm
         ua, ub = strip_displacement(a, b, traction_s, L_m, d_m, E_pa)
+        if gel_layer is not None:
+            ca, cb = gel_layer.strip(a, b, traction_s, L_m, d_m)
+            ua, ub = ua - ca, ub - cb
         disp[i] = (ua[:, None] * e + ub[:, None] * nrm) * 1e6  # um
 
     illum = _illumination(params.shape_yx, params.vignetting)
@@ -811,7 +953,7 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
         actin[i] = _camera(illum * (signal + params.actin_background_photons), params, rng)
     blank = _camera(illum * params.actin_background_photons * np.ones(params.shape_yx), params, rng)
 
-    profile = _truth_profile(params, traction_x)
+    profile = _truth_profile(params, traction_x, gel_layer)
     return SyntheticSequence(
         params=params, actin=actin, beads=beads, rest=rest, blank=blank, times_s=times,
         shift_xy=shifts, rest_shift_xy=rest_shift, bead_rest_xy=rest_xy, bead_disp_um=disp,
@@ -829,17 +971,24 @@ def _mask_at(a_um: np.ndarray, b_um: np.ndarray, params: SceneParams) -> np.ndar
     return 0.5 * (1.0 - np.tanh(sd / max(params.cell_edge_um, 1e-6)))
 
 
-def _truth_profile(params: SceneParams, traction_x: Callable) -> dict[str, np.ndarray]:
+def _truth_profile(params: SceneParams, traction_x: Callable,
+                   gel_layer: "LayerCorrection | None" = None) -> dict[str, np.ndarray]:
     x = np.linspace(-1.5, 1.5, 301)
     inside = np.abs(x) <= 1.0
     L_m = params.cell_length_um * 1e-6
+    d_m = params.track_width_um * 1e-6
     E_pa = params.young_modulus_kpa * 1e3
     v = np.where(inside, flow_profile_um_per_s(x, params), np.nan)
     tr = np.where(inside, traction_x(np.clip(x, -1, 1)), 0.0)
-    u_mean = contact_displacement_1d(x, traction_x, L_m, params.epsilon, E_pa) * 1e6
-    ua, _ = strip_displacement(x * L_m / 2, np.zeros_like(x), lambda s: traction_x(2 * s / L_m),
-                               L_m, params.track_width_um * 1e-6, E_pa)
-    return {"x": x, "v_um_per_s": v, "traction_pa": tr, "u_mean_um": u_mean, "u_centre_um": ua * 1e6}
+    u_mean = contact_displacement_1d(x, traction_x, L_m, params.epsilon, E_pa)
+    ua, _ = strip_displacement(x * L_m / 2, np.zeros_like(x), lambda s: traction_x(2 * s / L_m), L_m, d_m, E_pa)
+    if gel_layer is not None:
+        # the layer's correction is smooth: plain Gauss over the cell
+        g, gw = np.polynomial.legendre.leggauss(64)
+        r = gel_layer.width_averaged((x[:, None] - g[None, :]) * L_m / 2, d_m)
+        u_mean = u_mean - 0.5 * L_m * 3.0 / (2.0 * np.pi * E_pa) * (r @ (gw * traction_x(g)))
+        ua = ua - gel_layer.strip(x * L_m / 2, np.zeros_like(x), lambda s: traction_x(2 * s / L_m), L_m, d_m)[0]
+    return {"x": x, "v_um_per_s": v, "traction_pa": tr, "u_mean_um": u_mean * 1e6, "u_centre_um": ua * 1e6}
 
 
 # ---------------------------------------------------------------------------
@@ -1060,14 +1209,24 @@ def sequence_truth(seq: SyntheticSequence) -> dict[str, Any]:
             "max": float(dmag.max()) if len(dmag) else 0.0,
         },
         "max_profile_displacement_um": float(np.nanmax(np.abs(seq.profile["u_mean_um"]))),
-        "params": _jsonable(dataclasses.asdict(p)),
+        "params": _jsonable(_scene_fields(p)),
         "conventions": (
             "positions (x, y) px, pixel centres at integers, drift-free reference frame = bead frame 0; "
             "shift_xy: frame(p + shift) = reference(p); displacements (dx, dy) um in image axes; "
             "axis = (cos angle, sin angle) in (x, y); x_norm = 2 (s - c) / L"
         ),
     }
+    if p.gel_thickness_um is not None:
+        truth["gel_thickness_um"] = p.gel_thickness_um
     return truth
+
+
+def _scene_fields(p: SceneParams) -> dict[str, Any]:
+    # a semi-infinite gel (None) is left out: truths of half-space scenes are unchanged
+    d = dataclasses.asdict(p)
+    if d["gel_thickness_um"] is None:
+        del d["gel_thickness_um"]
+    return d
 
 
 def _jsonable(d: Any) -> Any:
@@ -1166,6 +1325,8 @@ def write_experiment(
         "track_width_um": PRESETS[preset].track_widths_um[0]
         if "track_width_um" not in overrides else first.track_width_um,
     }
+    if first.gel_thickness_um is not None:
+        exp_keys["gel_thickness_um"] = first.gel_thickness_um
     out_dir.mkdir(parents=True, exist_ok=True)
     tdir = truth_dir(out_dir)
     tdir.mkdir(parents=True, exist_ok=True)
@@ -1199,7 +1360,9 @@ def write_experiment(
                 "frame_interval_s": params.frame_interval_s,
                 "track_width_um": params.track_width_um,
             }
-            diff = {k: v for k, v in own.items() if not math.isclose(v, exp_keys[k])}
+            if params.gel_thickness_um is not None:
+                own["gel_thickness_um"] = params.gel_thickness_um
+            diff = {k: v for k, v in own.items() if k not in exp_keys or not math.isclose(v, exp_keys[k])}
             seq_toml = folder / "sequence.toml"
             if diff:
                 seq_toml.write_text("".join(f"{k} = {_toml_value(v)}\n" for k, v in diff.items()))

@@ -213,3 +213,93 @@ def test_beads_at_known_transverse_positions_are_fitted_without_bias():
     pointwise = fit_friction(x, u, V1, L, DELTA, E, y=y)
     assert averaged.xi / XI > 1.05  # the width-averaged kernel over-estimates xi here
     assert pointwise.xi == pytest.approx(XI, rel=1e-10)
+
+
+# --------------------------------------------------------------------------
+# finite-thickness gel (issue 19)
+# --------------------------------------------------------------------------
+
+def _layer_scene(thickness_um, n=1200, length_um=50.0, width_um=10.0, speed_um_s=0.0, seed=5):
+    """Exact bead displacements of the generator's own bonded-layer field (real-space
+    Hankel route, independent of pipeline.model.layer), beads spread over the track."""
+    from pipeline import synth
+
+    params = synth.SceneParams(cell_length_um=length_um, track_width_um=width_um, gel_thickness_um=thickness_um,
+                               young_modulus_kpa=E / 1e3, xi_pa_s_per_m=XI, v1_um_per_s=V1 * 1e6,
+                               cell_speed_um_per_s=speed_um_s)
+    rng = np.random.default_rng(seed)
+    Lm, dm = length_um * 1e-6, width_um * 1e-6
+    a, b = rng.uniform(-Lm / 2, Lm / 2, n), rng.uniform(-dm / 2, dm / 2, n)
+    gel = synth._layer_for(params, 2 * Lm)
+    traction = synth._traction_fn(params, gel)
+    ua, _ = synth.strip_displacement(a, b, lambda s: traction(2 * s / Lm), Lm, dm, E)
+    ca, _ = gel.strip(a, b, lambda s: traction(2 * s / Lm), Lm, dm)
+    return 2 * a / Lm, ua - ca, b, Lm, dm
+
+
+def test_thin_gel_is_fitted_with_the_layer_kernel_and_recovers_xi():
+    x, u, y, Lm, dm = _layer_scene(12.0)
+    settings = FitSettings(n_bootstrap=50)
+    fit = fit_friction(x, u, V1, Lm, dm, E, y=y, gel_thickness_m=12e-6, settings=settings)
+    half = fit_friction(x, u, V1, Lm, dm, E, y=y, settings=settings)
+    assert fit.substrate.model == "layer" and "finite-thickness kernel" in fit.substrate.reason
+    # two independent computations of the same field (generator: real-space Hankel,
+    # splines ~1e-7, 2-D Gauss; estimator: 1-D Fourier of the width integral): measured 1e-10
+    assert fit.xi == pytest.approx(XI, rel=1e-6)
+    # the half-space kernel reads xi ~11 % low on a 12 um gel under a 50 um cell
+    assert 0.85 < half.xi / XI < 0.93
+    assert fit.substrate.thickness_effect == pytest.approx(fit.xi / half.xi, rel=1e-12)
+    assert half.substrate.model == "half-space" and "no gel_thickness_um" in half.substrate.reason
+
+
+def test_thick_gel_keeps_the_half_space_kernel_when_the_effect_is_below_the_threshold():
+    x, u, y, Lm, dm = _layer_scene(200.0, n=400)
+    fit = fit_friction(x, u, V1, Lm, dm, E, y=y, gel_thickness_m=200e-6, settings=FitSettings(n_bootstrap=20))
+    half = fit_friction(x, u, V1, Lm, dm, E, y=y, settings=FitSettings(n_bootstrap=20))
+    assert fit.substrate.model == "half-space" and "<= 1%" in fit.substrate.reason
+    assert fit.xi == half.xi  # same kernel, same numbers
+    assert 1.0 < fit.substrate.thickness_effect < 1.001  # 200 um under 50 um: +0.03 %
+
+
+def test_paper_case_thickness_effect_is_below_half_a_percent():
+    # L 50 um, delta 10 um, H 70 um (the paper's gels): the half-space reads xi 0.37 % low
+    x, u, y, Lm, dm = _layer_scene(70.0, n=600)
+    fit = fit_friction(x, u, V1, Lm, dm, E, y=y, gel_thickness_m=70e-6, settings=FitSettings(n_bootstrap=20))
+    assert 1.002 < fit.substrate.thickness_effect < 1.006
+    assert fit.substrate.model == "half-space"
+    forced = fit_friction(x, u, V1, Lm, dm, E, y=y, gel_thickness_m=70e-6,
+                          settings=FitSettings(n_bootstrap=20, substrate="layer"))
+    assert forced.substrate.model == "layer" and "forced" in forced.substrate.reason
+    assert forced.xi == pytest.approx(XI, rel=1e-6)
+
+
+def test_motile_cell_on_a_thin_gel_is_fitted_with_the_layer_kernel():
+    x, u, y, Lm, dm = _layer_scene(20.0, n=500, speed_um_s=0.04)
+    fx = np.linspace(-1, 1, 101)
+    kw = dict(cell_speed=0.04e-6, flow_x=fx, flow_v=V1 * fx, settings=FitSettings(n_bootstrap=20))
+    fit = fit_friction(x, u, V1, Lm, dm, E, gel_thickness_m=20e-6, **kw)
+    half = fit_friction(x, u, V1, Lm, dm, E, **kw)
+    assert fit.model == "motile" and fit.substrate.model == "layer"
+    # width-averaged motile model on beads spread across the track: ~0.3 % sampling bias
+    assert fit.xi == pytest.approx(XI, rel=0.01)
+    assert half.xi / XI < 0.96  # the half-space reads ~6 % low
+    assert fit.curve(np.array([0.3])).shape == (1,)
+
+
+def test_substrate_choice_rules():
+    from pipeline.model.friction import choose_substrate
+
+    assert choose_substrate(1.0, float("nan"), None).model == "half-space"
+    assert choose_substrate(1.0, 1.02, 20e-6).model == "layer"
+    assert choose_substrate(1.0, 1.005, 20e-6).model == "half-space"
+    assert choose_substrate(1.0, 1.005, 20e-6, FitSettings(thickness_threshold=0.001)).model == "layer"
+    # the effect cannot be computed (no static fit): the more exact kernel
+    assert choose_substrate(float("nan"), float("nan"), 20e-6).model == "layer"
+    assert choose_substrate(1.0, 1.5, 20e-6, FitSettings(substrate="half-space")).model == "half-space"
+    with pytest.raises(AnalysisError, match="needs gel_thickness_um"):
+        choose_substrate(1.0, float("nan"), None, FitSettings(substrate="layer"))
+    with pytest.raises(ValueError, match="substrate must be"):
+        choose_substrate(1.0, 1.0, 20e-6, FitSettings(substrate="glass"))
+    x = np.linspace(-0.9, 0.9, 40)
+    with pytest.raises(AnalysisError, match="gel thickness must be positive"):
+        fit_friction(x, static_displacement(x, V1, XI, L, DELTA, E), V1, L, DELTA, E, gel_thickness_m=-1e-6)

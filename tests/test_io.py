@@ -30,6 +30,29 @@ def test_sequence_toml_overrides_acquisition_keys(tmp_path):
     assert seq.acquisition.track_width_um == 7.5 and seq.acquisition.frame_interval_s == 5.0
 
 
+def test_gel_thickness_is_optional_and_may_be_given_at_every_level(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    (seq,) = load_experiment(root).sequences
+    assert seq.acquisition.gel_thickness_um is None  # absent: semi-infinite gel
+    root = make_experiment(tmp_path / "top", toml="gel_thickness_um = 70\n" + TOML)
+    assert load_experiment(root).sequences[0].acquisition.gel_thickness_um == 70.0
+    root = make_experiment(tmp_path / "cond", toml=TOML.replace("[conditions.soft]", "[conditions.soft]\ngel_thickness_um = 25.0"))
+    assert load_experiment(root).sequences[0].acquisition.gel_thickness_um == 25.0
+    (root / "soft" / "cell1" / "sequence.toml").write_text("gel_thickness_um = 12.5\n")
+    assert load_experiment(root).sequences[0].acquisition.gel_thickness_um == 12.5
+
+
+@pytest.mark.parametrize("value, message", [
+    ("-10", "'gel_thickness_um' must be positive"),
+    ("0", "'gel_thickness_um' must be positive"),
+    ('"thin"', "'gel_thickness_um' must be a number"),
+])
+def test_bad_gel_thickness_is_named_in_the_message(tmp_path, value, message):
+    root = make_experiment(tmp_path / "exp", toml=f"gel_thickness_um = {value}\n" + TOML)
+    with pytest.raises(InputError, match=message):
+        load_experiment(root)
+
+
 def test_results_folder_is_not_a_condition(tmp_path):
     root = make_experiment(tmp_path / "exp")
     (root / "results").mkdir()

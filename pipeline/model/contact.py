@@ -479,6 +479,11 @@ def _chebyshev_lobatto(n):
     return -np.cos(np.pi * np.arange(n + 1) / n)
 
 
+def _source(x, flow, eps, n_quad, correction):
+    out = flow_integral(x, flow, eps, n_quad)
+    return out if correction is None else out - correction.flow_integral(x, flow)
+
+
 @dataclass(frozen=True)
 class MotileProblem:
     """Discretised traveling-wave displacement of one sequence.
@@ -515,9 +520,13 @@ class MotileProblem:
     #: int g v at the nodes and at the points (units of v).
     source_nodes: np.ndarray
     source_points: np.ndarray
+    #: Smooth correction subtracted from the kernel (a gel of finite
+    #: thickness, :class:`pipeline.model.layer.LayerKernel`); None: half-space.
+    kernel_correction: object = None
 
     @classmethod
-    def build(cls, x_eval, flow, cell_speed, length_m, track_width_m, young_modulus_pa, n_nodes=96, n_quad=20):
+    def build(cls, x_eval, flow, cell_speed, length_m, track_width_m, young_modulus_pa, n_nodes=96, n_quad=20,
+              kernel_correction=None):
         """Precompute the operators.
 
         Parameters
@@ -534,6 +543,9 @@ class MotileProblem:
             Elements of the discretisation of ``u`` on the cell.
         n_quad : int
             Gauss nodes per side of :func:`flow_integral`.
+        kernel_correction : LayerKernel, optional
+            The kernel is ``g - r`` with ``r`` this object's smooth
+            correction (its ``segment`` and ``flow_integral`` moments).
         """
         eps = 2.0 * track_width_m / length_m
         nodes = _chebyshev_lobatto(int(n_nodes))
@@ -543,11 +555,16 @@ class MotileProblem:
         # derivative of the piecewise-linear u: (n, n+1)
         diff = (np.eye(len(nodes), k=1) - np.eye(len(nodes)))[:-1] / h[:, None]
 
+        corr = kernel_correction
+
         def advect(xs):
-            return np.concatenate(
-                [segment_m0(left[None, :], right[None, :], xs[i:i + _CHUNK, None], eps) @ diff
-                 for i in range(0, max(xs.size, 1), _CHUNK)]
-            )
+            blocks = []
+            for i in range(0, max(xs.size, 1), _CHUNK):
+                seg = segment_m0(left[None, :], right[None, :], xs[i:i + _CHUNK, None], eps)
+                if corr is not None:
+                    seg = seg - corr.segment(left, right, xs[i:i + _CHUNK])
+                blocks.append(seg @ diff)
+            return np.concatenate(blocks)
 
         return cls(
             eps=eps,
@@ -558,16 +575,18 @@ class MotileProblem:
             points=x_eval,
             advect_nodes=advect(nodes),
             advect_points=advect(x_eval),
-            source_nodes=flow_integral(nodes, flow, eps, n_quad),
-            source_points=flow_integral(x_eval, flow, eps, n_quad),
+            source_nodes=_source(nodes, flow, eps, n_quad, corr),
+            source_points=_source(x_eval, flow, eps, n_quad, corr),
+            kernel_correction=corr,
         )
 
     def with_flow(self, flow, n_quad=20):
         """The same discretisation with another flow profile (sources only recomputed)."""
+        corr = self.kernel_correction
         return dataclasses.replace(
             self,
-            source_nodes=flow_integral(self.nodes, flow, self.eps, n_quad),
-            source_points=flow_integral(self.points, flow, self.eps, n_quad),
+            source_nodes=_source(self.nodes, flow, self.eps, n_quad, corr),
+            source_points=_source(self.points, flow, self.eps, n_quad, corr),
         )
 
     def coupling(self, xi):

@@ -29,7 +29,10 @@ from ..config import FitSettings
 from ..errors import AnalysisError
 from . import contact
 
-__all__ = ["FrictionFit", "ModelChoice", "choose_model", "fit_friction", "substrate_speed_ratio"]
+__all__ = [
+    "FrictionFit", "ModelChoice", "SubstrateChoice", "choose_model", "choose_substrate", "fit_friction",
+    "substrate_speed_ratio",
+]
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +61,33 @@ class ModelChoice:
     substrate_ratio: float
     threshold: float
     reason: str
+
+
+@dataclass(frozen=True)
+class SubstrateChoice:
+    """Which substrate model (kernel) a sequence needs, and why.
+
+    Attributes
+    ----------
+    model : str
+        ``"half-space"`` (the paper's semi-infinite gel) or ``"layer"`` (a gel
+        of finite thickness bonded to glass, :mod:`pipeline.model.layer`).
+    thickness_m : float
+        Gel thickness ``H`` (m); NaN when not given.
+    thickness_effect : float
+        ``xi_layer / xi_half-space`` of the static exact-form fit on the same
+        beads (NaN without a thickness).
+    threshold : float
+        ``|thickness_effect - 1|`` above which "auto" uses the layer.
+    reason : str
+        One sentence for the report.
+    """
+
+    model: str = "half-space"
+    thickness_m: float = float("nan")
+    thickness_effect: float = float("nan")
+    threshold: float = 0.01
+    reason: str = "no gel_thickness_um given: semi-infinite gel"
 
 
 @dataclass(frozen=True)
@@ -117,6 +147,15 @@ class FrictionFit:
     #: model used (``(0, v1)`` for the linear static flow).
     flow_coefficients: tuple[float, ...] = field(default=(0.0,))
     motile_nodes: int = 96
+    #: Substrate model used (half-space or bonded layer) and the thickness effect.
+    substrate: SubstrateChoice = field(default_factory=SubstrateChoice)
+
+    def _layer(self):
+        if self.substrate.model != "layer":
+            return None
+        from . import layer
+
+        return layer.LayerKernel.build(self.eps, self.substrate.thickness_m / self.length_m, x_range=6.0)
 
     def curve(self, x, form: str | None = None):
         """Model displacement (m) at normalised positions ``x`` for the figure.
@@ -127,14 +166,19 @@ class FrictionFit:
         """
         form = form or ("motile" if self.model == "motile" else "exact")
         args = (self.length_m, self.track_width_m, self.young_modulus_pa)
+        if form == "exact" and self.substrate.model == "layer":
+            from . import layer
+
+            return layer.static_displacement(x, self.v1, self.xi_static, *args, self.substrate.thickness_m)
         if form == "exact":
             return contact.static_displacement(x, self.v1, self.xi_static, *args)
         if form == "m0":
             return contact.static_displacement(x, self.v1, self.xi_m0, *args, form="m0")
         if form == "motile":
-            return contact.motile_displacement(
-                x, _polynomial(self.flow_coefficients), self.cell_speed, self.xi, *args, n_nodes=self.motile_nodes
-            )
+            x = np.asarray(x, dtype=float)
+            prob = contact.MotileProblem.build(x, _polynomial(self.flow_coefficients), self.cell_speed, *args,
+                                               self.motile_nodes, kernel_correction=self._layer())
+            return prob.displacement(self.xi).reshape(x.shape)
         raise ValueError(f"unknown form {form!r}")
 
 
@@ -247,6 +291,59 @@ def choose_model(
         thr,
         f"|V|/v_flow = {speed_ratio:.3g} and v_substrate/v_flow = {sub:.3g} <= {thr:g}: static closed form",
     )
+
+
+def choose_substrate(xi_half_space, xi_layer, thickness_m, settings: FitSettings = FitSettings()) -> SubstrateChoice:
+    """Decide whether a sequence needs the finite-thickness kernel.
+
+    "Model only what a scene requires", for the substrate: with a thickness
+    given, the layer is used when it changes the static exact-form xi by more
+    than ``settings.thickness_threshold`` (relative), or when that change
+    cannot be computed (no static fit); the half-space otherwise.
+    ``settings.substrate`` other than ``"auto"`` forces the model.
+
+    Parameters
+    ----------
+    xi_half_space, xi_layer : float
+        Static exact-form xi with each kernel (Pa*s/m; NaN if not fitted).
+    thickness_m : float or None
+        Gel thickness (m); None: unknown (semi-infinite).
+    """
+    thr = float(settings.thickness_threshold)
+    mode = settings.substrate
+    if mode not in ("auto", "half-space", "layer"):
+        raise ValueError(f"FitSettings.substrate must be 'auto', 'half-space' or 'layer', got {mode!r}")
+    if thickness_m is None:
+        if mode == "layer":
+            raise AnalysisError("fit of xi: substrate = 'layer' needs gel_thickness_um")
+        return SubstrateChoice(threshold=thr)
+    effect = xi_layer / xi_half_space if xi_half_space > 0 and xi_layer > 0 else float("nan")
+    h_um = f"{thickness_m * 1e6:.3g} um"
+    change = f"{100 * (effect - 1):+.2g}%" if np.isfinite(effect) else "an unknown amount (no static fit)"
+    if mode != "auto":
+        reason = f"forced by settings (substrate = {mode}); the {h_um} gel changes xi by {change}"
+        return SubstrateChoice(mode, thickness_m, effect, thr, reason)
+    if not np.isfinite(effect) or abs(effect - 1) > thr:
+        return SubstrateChoice("layer", thickness_m, effect, thr,
+                               f"the {h_um} gel changes xi by {change} (> {100 * thr:g}%): finite-thickness kernel")
+    return SubstrateChoice("half-space", thickness_m, effect, thr,
+                           f"the {h_um} gel changes xi by {change} (<= {100 * thr:g}%): half-space kernel")
+
+
+def _layer_static(x, y_rel, basis, u, v1, xi_half, eps, pref, length_m, thickness_m, gidx, settings):
+    """The layer's static basis and xi, and the substrate choice (basis unchanged for the half-space)."""
+    from . import layer
+
+    if thickness_m is None:
+        return choose_substrate(xi_half, float("nan"), None, settings), basis, xi_half
+    if not (np.isfinite(thickness_m) and thickness_m > 0):
+        raise AnalysisError(f"fit of xi: the gel thickness must be positive and finite, got {thickness_m}")
+    basis_layer = basis - pref * v1 * layer.static_correction(x, eps, thickness_m / length_m, y_rel)
+    xi_layer = _static_ls(basis_layer, u, gidx, settings) if v1 != 0 else float("nan")
+    choice = choose_substrate(xi_half, xi_layer, thickness_m, settings)
+    if choice.model == "layer":
+        return choice, basis_layer, xi_layer
+    return choice, basis, xi_half
 
 
 def _validate(x, u, length_m, track_width_m, young_modulus_pa, settings):
@@ -367,6 +464,7 @@ def fit_friction(
     flow_groups=None,
     y=None,
     substrate_speed=None,
+    gel_thickness_m=None,
     settings: FitSettings = FitSettings(),
 ) -> FrictionFit:
     """Fit the friction coefficient xi of one sequence.
@@ -410,6 +508,10 @@ def fit_friction(
     substrate_speed : float, optional
         Measured rms substrate velocity under the cell (m/s), for
         :func:`choose_model`.
+    gel_thickness_m : float, optional
+        Thickness ``H`` of the gel bonded to glass (m); None: semi-infinite.
+        Given, both kernels are fitted (static exact form) and
+        :func:`choose_substrate` picks the one the scene needs.
     settings : FitSettings
         Model choice, bootstrap and discretisation settings.
 
@@ -451,6 +553,15 @@ def fit_friction(
         raise AnalysisError("fit of xi: the flow slope v1 is 0 and no flow profile was given")
     else:
         xi_static = xi_m0 = float("nan")
+    substrate, basis, xi_static = _layer_static(
+        x, None if y is None else y[ok] / track_width_m, basis, u, v1, xi_static, eps, pref, length_m,
+        gel_thickness_m, gidx, settings)
+    kernel_corr = None
+    if substrate.model == "layer":
+        from . import layer
+
+        kernel_corr = layer.LayerKernel.build(
+            eps, substrate.thickness_m / length_m, x_range=max(float(np.max(np.abs(x))) + 1.0, 2.0))
 
     if flow_x is not None and flow_v is not None:
         flow_fit = _fit_flow(flow_x, flow_v, flow_groups, settings.flow_degree)
@@ -461,6 +572,8 @@ def fit_friction(
     if not np.isfinite(guess) or guess <= 0:
         # static model with the whole flow profile (w = 0), linear in xi
         prof = pref * contact.flow_integral(x, _polynomial(flow_c), eps)
+        if kernel_corr is not None:
+            prof = prof - pref * kernel_corr.flow_integral(x, _polynomial(flow_c))
         guess = float(prof @ u) / float(prof @ prof) if prof @ prof > 0 else float("nan")
     choice = choose_model(
         v1,
@@ -486,6 +599,7 @@ def fit_friction(
         cell_speed=float(cell_speed),
         flow_coefficients=flow_c,
         motile_nodes=int(settings.motile_nodes),
+        substrate=substrate,
     )
     counts = _resample_counts(n_groups, settings)
     flow_counts = None if flow_fit is None else _resample_counts(flow_fit.n_groups, settings, stream=1)
@@ -519,7 +633,8 @@ def fit_friction(
     if not (np.isfinite(guess) and guess > 0):
         raise AnalysisError("fit of xi: the static estimate that starts the motile fit is not positive")
     prob = contact.MotileProblem.build(
-        x, _polynomial(flow_c), cell_speed, length_m, track_width_m, young_modulus_pa, settings.motile_nodes
+        x, _polynomial(flow_c), cell_speed, length_m, track_width_m, young_modulus_pa, settings.motile_nodes,
+        kernel_correction=kernel_corr,
     )
     span = settings.xi_search_decades * np.log(10.0)
     log_grid = np.log(guess) + np.linspace(-span, span, settings.motile_scan)
