@@ -77,7 +77,11 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     from . import synth
 
     try:
-        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset)
+        extra = {} if args.gel_thickness_um is None else {"gel_thickness_um": args.gel_thickness_um}
+        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset, **extra)
+    except ValueError as exc:  # a scene parameter out of range (SceneParams checks)
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
@@ -112,6 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     syn.add_argument("--seed", type=int, default=0)
     syn.add_argument("--preset", default="default", choices=list(synth_presets()),
                      help="scene preset (see docs/synthetic.md)")
+    syn.add_argument("--gel-thickness-um", type=float, default=None, metavar="H",
+                     help="gel bonded to glass at this depth (um): beads move with the layer's field, and "
+                          "experiment.toml records gel_thickness_um (default: semi-infinite gel)")
     syn.set_defaults(func=_cmd_synth)
 
     pre = sub.add_parser("predict", help="crawling speed and profiles of a motile cell (traveling waves)")

@@ -459,3 +459,60 @@ def test_overrides_fix_a_parameter_without_changing_the_other_draws():
             assert b[c][s].xi_pa_s_per_m == 2e10
             assert b[c][s].cell_length_um == a[c][s].cell_length_um
             assert b[c][s].angle_deg == a[c][s].angle_deg
+
+
+# --------------------------------------------------------------------------
+# finite-thickness gel bonded to glass (issue 19)
+# --------------------------------------------------------------------------
+
+def test_layer_field_is_stiffer_than_the_half_space_and_tends_to_it_for_thick_gels():
+    L, d, E = 50e-6, 10e-6, 5e3
+    a = np.linspace(-0.45, 0.45, 7) * L
+    b = np.zeros_like(a)
+
+    def traction(s):
+        return -500.0 * (2 * s / L)
+
+    ua, _ = synth.strip_displacement(a, b, traction, L, d, E)
+    ratios = []
+    for H in (10e-6, 40e-6, 2e-3):
+        ca, _ = synth.LayerCorrection.build(H, E, L).strip(a, b, traction, L, d)
+        ratios.append(np.abs(ua - ca).sum() / np.abs(ua).sum())
+    # the glass stiffens the gel: 10 um < 40 um < 2 mm < half-space
+    assert ratios[0] < ratios[1] < ratios[2] < 1.0
+    assert ratios[2] > 1 - 1e-4  # 2 mm under a 50 um cell: the half-space (correction ~ (L/H)^3)
+
+
+def test_layer_width_average_is_the_average_of_its_point_field():
+    L, d, E, H = 40e-6, 12e-6, 5e3, 15e-6
+    gel = synth.LayerCorrection.build(H, E, 2 * L)
+    g, w = np.polynomial.legendre.leggauss(16)
+    X = 7e-6
+    # average over the receiving width of the point field of a unit line load across the strip
+    gxx = np.array([[gel.tensor(np.array(X), np.array(y - yp))[0] for yp in 0.5 * d * g] for y in 0.5 * d * g])
+    avg = (0.5 * w) @ gxx @ (0.5 * d * w)
+    assert gel.width_averaged(np.array(X), d) * 3 / (2 * np.pi * E) == pytest.approx(avg, rel=1e-10)
+
+
+def test_experiment_with_a_gel_thickness_records_it_and_moves_beads_less(tmp_path):
+    from pipeline.io import load_experiment
+
+    thin = synth.write_experiment(tmp_path / "thin", seed=3, preset="tiny", gel_thickness_um=12.0,
+                                  conditions={"5kPa": 5.0})
+    half = synth.write_experiment(tmp_path / "half", seed=3, preset="tiny", conditions={"5kPa": 5.0})
+    (seq,) = load_experiment(thin).sequences
+    assert seq.acquisition.gel_thickness_um == 12.0
+    assert load_experiment(half).sequences[0].acquisition.gel_thickness_um is None
+    t_thin = json.loads((synth.truth_dir(thin) / "truth.json").read_text())["conditions"]["5kPa"]["sequences"]["seq01"]
+    t_half = json.loads((synth.truth_dir(half) / "truth.json").read_text())["conditions"]["5kPa"]["sequences"]["seq01"]
+    assert t_thin["gel_thickness_um"] == 12.0 and "gel_thickness_um" not in t_half
+    assert t_thin["xi_pa_s_per_m"] == t_half["xi_pa_s_per_m"]
+    # same scene, stiffer support: smaller displacements under the cell (~10 % at L/H ~ 3.5)
+    m_thin = t_thin["bead_displacement_under_cell_um"]["median"]
+    m_half = t_half["bead_displacement_under_cell_um"]["median"]
+    assert 0.75 < m_thin / m_half < 0.97
+
+
+def test_scene_rejects_a_non_positive_thickness():
+    with pytest.raises(ValueError, match="gel_thickness_um"):
+        synth.SceneParams(gel_thickness_um=0.0)
