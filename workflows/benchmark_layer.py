@@ -102,7 +102,7 @@ IMAGE_SCENE = dict(pixel_size_um=0.2, shape_yx=(320, 448), n_frames=10, bead_pho
                    angle_deg=15.0)
 
 
-def run_images(folder: Path, seeds=(0, 1)):
+def run_images(folder: Path, seeds=(0,)):
     rows = []
     settings = preset("accurate")
     for L in (30.0, 60.0):
