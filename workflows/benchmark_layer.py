@@ -5,6 +5,7 @@ Run from the repository root (not part of the test suite)::
     python workflows/benchmark_layer.py            # both parts (~30 min on the shared machine)
     python workflows/benchmark_layer.py --physics  # exact displacements only (~3 min)
     python workflows/benchmark_layer.py --images   # full pipeline on rendered scenes only
+    python workflows/benchmark_layer.py --summary  # rewrite layer_summary.md from the CSVs
 
 1. ``physics``: bead displacements straight from the generator's bonded-layer
    field (``pipeline.synth.LayerCorrection``: real-space Hankel transforms of
@@ -146,7 +147,9 @@ def summarise(phys, imgs):
         st = phys[phys["cell_speed_um_per_s"] == 0]
         parts += ["## Exact displacements from the generator's layer field (no noise)", "",
                   f"Static cells, {len(st)} scenes (L 30-60 um, delta 10/13 um, H 10-200 um): "
-                  f"|xi error| with the thickness given: max {st['xi_rel_err_given'].abs().max():.2g}; "
+                  f"|xi error| with the thickness given: max {st['xi_rel_err_given'].abs().max():.2g} "
+                  f"(layer kernel chosen: max {st.loc[st['substrate'] == 'layer', 'xi_rel_err_given'].abs().max():.2g}; "
+                  "half-space kept below the 1 % threshold otherwise); "
                   f"half-space fit: from {100 * st['xi_rel_err_half_space'].max():+.2f} % to "
                   f"{100 * st['xi_rel_err_half_space'].min():+.2f} %.", "",
                   _md(phys.sort_values(["cell_speed_um_per_s", "l_over_h"]),
@@ -168,10 +171,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--physics", action="store_true")
     ap.add_argument("--images", action="store_true")
+    ap.add_argument("--summary", action="store_true", help="only rewrite layer_summary.md from the CSVs")
     ap.add_argument("--work", default="/tmp/benchmark_layer", help="folder of the rendered scenes")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    both = not (args.physics or args.images)
+    both = not (args.physics or args.images or args.summary)
     OUT.mkdir(parents=True, exist_ok=True)
     phys = run_physics() if (both or args.physics) else (
         pd.read_csv(OUT / "layer_physics.csv") if (OUT / "layer_physics.csv").exists() else None)

@@ -44,10 +44,10 @@ units of ``3 / (2 pi E_s)`` (so ``arcsch`` is the half-space kernel).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
-from numpy.polynomial.legendre import leggauss
+
+from ..numerics import gauss_legendre
 
 __all__ = [
     "deficit_parallel",
@@ -72,10 +72,8 @@ _TINY = 1e-14
 _CHUNK = 2048
 
 
-@lru_cache(maxsize=4)
 def _gauss01(n):
-    t, w = leggauss(n)
-    return 0.5 * (t + 1.0), 0.5 * w
+    return gauss_legendre(n, 0.0, 1.0)
 
 
 def deficit_parallel(q):
