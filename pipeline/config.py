@@ -129,12 +129,15 @@ class Acquisition:
         Width delta of the fibronectin track (um).
     young_modulus_kpa : float
         Young modulus E_s of the gel (kPa).
+    gel_thickness_um : float or None
+        Thickness H of the gel bonded to the glass (um); None: semi-infinite.
     """
 
     pixel_size_um: float
     frame_interval_s: float
     track_width_um: float
     young_modulus_kpa: float
+    gel_thickness_um: float | None = None
 
 
 #: Plausible range of each acquisition value, in the unit its name carries.
@@ -146,6 +149,8 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
     "frame_interval_s": (0.1, 600.0),
     "track_width_um": (1.0, 100.0),
     "young_modulus_kpa": (0.1, 1000.0),
+    #: optional: bonded gels from thin films to a few millimetres
+    "gel_thickness_um": (2.0, 5000.0),
 }
 IMPLAUSIBLE_FACTOR = 100.0
 _UNIT_NAMES = {"um": "micrometres (um)", "s": "seconds (s)", "kpa": "kilopascals (kPa)"}
@@ -407,6 +412,15 @@ class FitSettings(_Section):
     #: the static estimate, first on a log grid of motile_scan points.
     xi_search_decades: float = 2.0
     motile_scan: int = 41
+    #: Substrate model: "auto" (the finite-thickness layer when the sequence
+    #: has a gel_thickness_um and it changes xi by more than
+    #: thickness_threshold), "half-space" or "layer" (see
+    #: pipeline.model.friction.choose_substrate).
+    substrate: Literal["auto", "half-space", "layer"] = "auto"
+    #: Relative change of the static xi, |xi_layer / xi_half-space - 1|, above
+    #: which "auto" uses the layer kernel (1 %: below the typical bootstrap
+    #: half-width of xi, so the simpler model loses nothing measurable).
+    thickness_threshold: float = 0.01
 
 
 @dataclass(frozen=True)
