@@ -42,7 +42,11 @@ IGNORED_FOLDERS = {"results"}
 #: folder is never taken for a condition, and may be written into again.
 OUTPUT_MARKER = ".pipeline-output"
 ACQUISITION_KEYS = ("pixel_size_um", "frame_interval_s", "track_width_um", "young_modulus_kpa")
-#: Optional acquisition keys (any finite number).
+#: Optional metadata (top level, per condition or per sequence); absent: None.
+#: gel_thickness_um absent means a semi-infinite gel.
+OPTIONAL_KEYS = ("gel_thickness_um",)
+METADATA_KEYS = ACQUISITION_KEYS + OPTIONAL_KEYS
+#: Optional signed acquisition keys (any finite number).
 OPTIONAL_ACQUISITION_KEYS = ("track_angle_deg",)
 
 
@@ -114,7 +118,7 @@ def _acquisition(values: Mapping[str, Any], where: Path) -> tuple[Acquisition, t
     missing = [k for k in ACQUISITION_KEYS if k not in values]
     if missing:
         raise InputError(f"{where}: missing required key(s) {', '.join(missing)}")
-    checked = {k: _positive(values[k], k, where) for k in ACQUISITION_KEYS}
+    checked = {k: _positive(values[k], k, where) for k in METADATA_KEYS if k in values}
     warnings = (check_plausible(k, v, str(where)) for k, v in checked.items())
     optional = {}
     for k in OPTIONAL_ACQUISITION_KEYS:
@@ -209,7 +213,7 @@ def load_experiment(path: str | os.PathLike, *, problems: list[str] | None = Non
     settings = meta.get("settings", {})
     if not isinstance(settings, dict):
         raise InputError(f"{toml_path}: [settings] must be a table of [settings.<stage>] tables")
-    keys = set(ACQUISITION_KEYS) | set(OPTIONAL_ACQUISITION_KEYS)
+    keys = set(METADATA_KEYS) | set(OPTIONAL_ACQUISITION_KEYS)
     top = {k: v for k, v in meta.items() if k in keys}
     unknown_top = set(meta) - keys - {"conditions", "settings", "name", "description"}
     if unknown_top:
@@ -251,7 +255,7 @@ def _sequence_info(condition: str, seq_dir: Path, values: dict[str, Any], toml_p
     if (seq_dir / SEQUENCE_FILE).exists():
         where = seq_dir / SEQUENCE_FILE
         override = _read_toml(where)
-        unknown = set(override) - set(ACQUISITION_KEYS) - set(OPTIONAL_ACQUISITION_KEYS)
+        unknown = set(override) - set(METADATA_KEYS) - set(OPTIONAL_ACQUISITION_KEYS)
         if unknown:
             raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
         values = {**values, **override}
