@@ -31,6 +31,29 @@ def test_sequence_toml_overrides_acquisition_keys(tmp_path):
     assert seq.acquisition.track_width_um == 7.5 and seq.acquisition.frame_interval_s == 5.0
 
 
+def test_gel_thickness_is_optional_and_may_be_given_at_every_level(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    (seq,) = load_experiment(root).sequences
+    assert seq.acquisition.gel_thickness_um is None  # absent: semi-infinite gel
+    root = make_experiment(tmp_path / "top", toml="gel_thickness_um = 70\n" + TOML)
+    assert load_experiment(root).sequences[0].acquisition.gel_thickness_um == 70.0
+    root = make_experiment(tmp_path / "cond", toml=TOML.replace("[conditions.soft]", "[conditions.soft]\ngel_thickness_um = 25.0"))
+    assert load_experiment(root).sequences[0].acquisition.gel_thickness_um == 25.0
+    (root / "soft" / "cell1" / "sequence.toml").write_text("gel_thickness_um = 12.5\n")
+    assert load_experiment(root).sequences[0].acquisition.gel_thickness_um == 12.5
+
+
+@pytest.mark.parametrize("value, message", [
+    ("-10", "'gel_thickness_um' must be positive"),
+    ("0", "'gel_thickness_um' must be positive"),
+    ('"thin"', "'gel_thickness_um' must be a number"),
+])
+def test_bad_gel_thickness_is_named_in_the_message(tmp_path, value, message):
+    root = make_experiment(tmp_path / "exp", toml=f"gel_thickness_um = {value}\n" + TOML)
+    with pytest.raises(InputError, match=message):
+        load_experiment(root)
+
+
 def test_results_folder_is_not_a_condition(tmp_path):
     root = make_experiment(tmp_path / "exp")
     (root / "results").mkdir()
@@ -164,6 +187,17 @@ def test_a_stack_cut_anywhere_is_reported_truncated_not_short(tmp_path, compress
     path.write_bytes(data[: int(len(data) * keep)])
     with pytest.raises(InputError, match="unreadable or truncated TIFF"):
         read_tiff(path, 3)
+
+
+def test_the_track_angle_is_an_optional_acquisition_key(tmp_path):
+    with_angle = TOML.replace("track_width_um = 10.0", "track_width_um = 10.0\ntrack_angle_deg = -12.5")
+    root = make_experiment(tmp_path / "e", with_angle)
+    info = load_experiment(root).sequences[0]
+    assert info.acquisition.track_angle_deg == -12.5
+    assert load_experiment(make_experiment(tmp_path / "f")).sequences[0].acquisition.track_angle_deg is None
+    bad = make_experiment(tmp_path / "g", with_angle.replace("-12.5", '"left"'))
+    with pytest.raises(InputError, match="track_angle_deg"):
+        load_experiment(bad)
 
 
 # --- plausibility, outputs, check ----------------------------------------------

@@ -52,6 +52,7 @@ __all__ = [
     "fit_gaussians",
     "locate_beads",
     "localization_crlb",
+    "drop_wide_beads",
     "predict_displacement_field",
     "link_to_rest",
     "bead_displacements",
@@ -438,8 +439,6 @@ def locate_beads(
     AnalysisError
         If no bead is found.
     """
-    import trackpy  # imported here: trackpy is slow to import and logs on import
-
     im = check_ndim(image, 2, "a bead image", dtype=float)
     noise = estimate_noise(im)
     sigma = psf_sigma_px if psf_sigma_px is not None else settings.psf_sigma_px
@@ -455,66 +454,49 @@ def locate_beads(
         # The Gaussian fit deblends neighbours, so let trackpy report maxima
         # closer than its diameter (it would otherwise merge them).
         separation = max(1.5, 2.0 * sigma)
-    tp_logger = logging.getLogger("trackpy")
-    old = tp_logger.level
-    tp_logger.setLevel(logging.WARNING)
-    try:
-        # threshold=0: trackpy's default clips the band-passed float image at
-        # 1/255 in absolute units, which erases every bead of an image scaled
-        # to [0, 1]; minmass (from the noise) does the rejecting instead.
-        f = trackpy.locate(
-            im, d, minmass=minmass, separation=separation, max_iterations=settings.max_iterations,
-            characterize=False, engine="auto", threshold=0.0,
-        )
-    finally:
-        tp_logger.setLevel(old)
-    f = f[["x", "y", "mass"]].reset_index(drop=True)
+    f = _trackpy_locate(im, d, minmass, separation, settings.max_iterations)
     if len(f) == 0:
         raise AnalysisError(
             f"bead image: no bead found (noise SD {noise:.3g}, minmass {minmass:.3g}, diameter {d} px); "
             "is the bead channel empty or out of focus?"
         )
     if settings.refine == "gaussian":
-        fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-        for _ in range(settings.detection_passes - 1):
-            # Beads hidden in a brighter neighbour's spot (closer than ~3
-            # sigma: no local maximum of their own) stand out in the residual
-            # of the fitted model; they are added and everything refitted.
-            xy_fit = np.where(fit[["converged"]].to_numpy(), fit[["x", "y"]].to_numpy(), f[["x", "y"]].to_numpy())
-            model = render_spots(im.shape, xy_fit, fit["amplitude"].to_numpy(), sigma, 0.0)
-            tp_logger.setLevel(logging.WARNING)
-            try:
-                extra = trackpy.locate(im - model, d, minmass=minmass, separation=separation,
-                                       max_iterations=settings.max_iterations, characterize=False, engine="auto",
-                                       threshold=0.0)
-            finally:
-                tp_logger.setLevel(old)
-            if len(extra) == 0:
-                break
-            dist, _ = cKDTree(xy_fit).query(extra[["x", "y"]].to_numpy())
-            extra = extra[["x", "y", "mass"]][dist > 1.0]
-            if len(extra) == 0:
-                break
-            n_first = len(f)
-            f = pd.concat([f, extra], ignore_index=True)
-            fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-            # Residual detections fainter than half the typical bead are
-            # mostly the misfit of a blend, not a bead: dropped.
-            amp = fit["amplitude"].to_numpy()
-            faint = (np.arange(len(f)) >= n_first) & (amp < 0.5 * np.median(amp[:n_first]))
-            if faint.any():
-                f = f[~faint].reset_index(drop=True)
-                fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-        ok = fit["converged"].to_numpy()
-        f.loc[ok, "x"] = fit.loc[ok, "x"].to_numpy()
-        f.loc[ok, "y"] = fit.loc[ok, "y"].to_numpy()
-        f["amplitude"] = fit["amplitude"].to_numpy()
-        f["background"] = fit["background"].to_numpy()
-        # Fits that ran away keep trackpy's centroid; fits that merged onto a
-        # neighbour are dropped (the duplicate keeps the brighter one).
-        f = _drop_duplicates(f, 0.5)
+        f = _gaussian_refined(im, f, sigma, lambda residual: _trackpy_locate(
+            residual, d, minmass, separation, settings.max_iterations), settings)
     f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
     return f
+
+
+def drop_wide_beads(image: np.ndarray, found: pd.DataFrame, sigma: float, max_ratio: float) -> pd.DataFrame:
+    """The beads whose fitted PSF width is at most ``max_ratio`` times the typical one.
+
+    Beads below the gel surface are out of focus (a wider, dimmer spot) and
+    displaced less than the surface ones (the half-space field decays with
+    depth): they would pull the measured displacement under the cell down.
+    Each bead's Gaussian SD is fitted (:func:`fit_gaussians` with
+    ``fit_sigma``) and compared with the median over the beads, the in-focus
+    width when most beads lie in the surface layer. Pairs closer than ~2 PSF
+    SDs, fitted as one wide spot, go too (they are located poorly anyway).
+
+    Returns
+    -------
+    DataFrame
+        ``found`` without the wide beads (``attrs`` kept, ``wide_beads``
+        added: how many were dropped).
+    """
+    if len(found) < 3:
+        return found
+    fit = fit_gaussians(image, found[["x", "y"]].to_numpy(), sigma, fit_sigma=True, n_iter=10)
+    width = fit["sigma"].to_numpy()
+    ok = fit["converged"].to_numpy() & np.isfinite(width)
+    if ok.sum() < 3:
+        return found
+    wide = ~ok | (width > max_ratio * np.median(width[ok]))
+    kept = found[~wide].reset_index(drop=True)
+    kept.attrs.update(found.attrs, wide_beads=int(wide.sum()))
+    logger.info("beads: %d of %d rest beads wider than %.2f x the median PSF SD (%.2f px) dropped",
+                int(wide.sum()), len(found), max_ratio, float(np.median(width[ok])))
+    return kept
 
 
 def _drop_duplicates(f: pd.DataFrame, tol: float) -> pd.DataFrame:
@@ -525,6 +507,63 @@ def _drop_duplicates(f: pd.DataFrame, tol: float) -> pd.DataFrame:
     mass = f["mass"].to_numpy()
     drop = np.where(mass[pairs[:, 0]] < mass[pairs[:, 1]], pairs[:, 0], pairs[:, 1])
     return f.drop(index=f.index[np.unique(drop)]).reset_index(drop=True)
+
+
+def _trackpy_locate(im: np.ndarray, diameter: int, minmass: float, separation, max_iterations: int) -> pd.DataFrame:
+    """trackpy's Crocker-Grier ``locate`` (its info logging silenced): ``x, y, mass``."""
+    import trackpy  # imported here: trackpy is slow to import and logs on import
+
+    tp_logger = logging.getLogger("trackpy")
+    old = tp_logger.level
+    tp_logger.setLevel(logging.WARNING)
+    try:
+        # threshold=0: trackpy's default clips the band-passed float image at
+        # 1/255 in absolute units, which erases every bead of an image scaled
+        # to [0, 1]; minmass (from the noise) does the rejecting instead.
+        f = trackpy.locate(im, diameter, minmass=minmass, separation=separation, max_iterations=max_iterations,
+                           characterize=False, engine="auto", threshold=0.0)
+    finally:
+        tp_logger.setLevel(old)
+    return f[["x", "y", "mass"]].reset_index(drop=True)
+
+
+def _gaussian_refined(im: np.ndarray, f: pd.DataFrame, sigma: float, locate, settings: BeadSettings) -> pd.DataFrame:
+    """trackpy's beads refined by the Gaussian fit, with the optional detection passes in its residual.
+
+    ``locate(residual)`` finds beads in an image (trackpy, same parameters).
+    """
+    fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+    for _ in range(settings.detection_passes - 1):
+        # Beads hidden in a brighter neighbour's spot (closer than ~3
+        # sigma: no local maximum of their own) stand out in the residual
+        # of the fitted model; they are added and everything refitted.
+        xy_fit = np.where(fit[["converged"]].to_numpy(), fit[["x", "y"]].to_numpy(), f[["x", "y"]].to_numpy())
+        model = render_spots(im.shape, xy_fit, fit["amplitude"].to_numpy(), sigma, 0.0)
+        extra = locate(im - model)
+        if len(extra) == 0:
+            break
+        dist, _ = cKDTree(xy_fit).query(extra[["x", "y"]].to_numpy())
+        extra = extra[["x", "y", "mass"]][dist > 1.0]
+        if len(extra) == 0:
+            break
+        n_first = len(f)
+        f = pd.concat([f, extra], ignore_index=True)
+        fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+        # Residual detections fainter than half the typical bead are
+        # mostly the misfit of a blend, not a bead: dropped.
+        amp = fit["amplitude"].to_numpy()
+        faint = (np.arange(len(f)) >= n_first) & (amp < 0.5 * np.median(amp[:n_first]))
+        if faint.any():
+            f = f[~faint].reset_index(drop=True)
+            fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+    ok = fit["converged"].to_numpy()
+    f.loc[ok, "x"] = fit.loc[ok, "x"].to_numpy()
+    f.loc[ok, "y"] = fit.loc[ok, "y"].to_numpy()
+    f["amplitude"] = fit["amplitude"].to_numpy()
+    f["background"] = fit["background"].to_numpy()
+    # Fits that ran away keep trackpy's centroid; fits that merged onto a
+    # neighbour are dropped (the duplicate keeps the brighter one).
+    return _drop_duplicates(f, 0.5)
 
 
 # --------------------------------------------------------------------------
@@ -979,6 +1018,8 @@ def bead_displacements(
         except AnalysisError as e:
             raise AnalysisError(f"rest bead image (after trypsin): {e}") from None
     sigma = rest_beads.attrs.get("psf_sigma_px", settings.psf_sigma_px or 1.5)
+    if settings.max_width_ratio is not None:
+        rest_beads = drop_wide_beads(rest, rest_beads, sigma, settings.max_width_ratio)
     s = BeadSettings(**{**settings.__dict__, "psf_sigma_px": sigma})
     if frame_beads is None:
         frame_beads = []
@@ -995,7 +1036,6 @@ def bead_displacements(
     search = max(3.0, 1.5 * sigma)
     H, W = beads.shape[1:]
     disp = np.full((T, n_rest, 2), np.nan)
-    linkd = np.full((T, n_rest), np.nan)
     counts = {"rest_beads": n_rest, "unlinked": 0, "outliers": 0, "outside": 0}
     frames_xy = [frame_beads[t][["x", "y"]].to_numpy() - np.asarray(drift.frames_xy[t], float) for t in range(T)]
     inside = np.empty((T, n_rest), bool)
@@ -1007,11 +1047,7 @@ def bead_displacements(
     bases: dict[int, np.ndarray] = {}
     # Finest correlation window: prediction_window_px, or larger where beads
     # are sparse (a window needs several beads, else its peak is noise).
-    density = n_rest / float(H * W)
-    window = int(settings.prediction_window_px)
-    if settings.beads_per_window:
-        window = max(window, int(4 * np.ceil(np.sqrt(settings.beads_per_window / max(density, 1e-9)) / 4)))
-    window = int(min(window, max(16, min(H, W) // 4)))
+    window = _prediction_window(n_rest, (H, W), settings)
 
     def piv_for(t):
         """Correlation prediction of frame t (drift-free displacement at the rest beads)."""
@@ -1054,6 +1090,45 @@ def bead_displacements(
     for t in range(T - 2, -1, -1):
         prior = np.where(np.isfinite(disp[t]), disp[t], disp[t + 1])
         disp[t] = link_frame(t, prior)
+    linkd = _reject_outliers(disp, bases, rxy, inside, sigma, settings, counts)
+    n_frames_linked = np.sum(np.isfinite(disp[..., 0]), axis=0)
+    keep = n_frames_linked >= np.ceil(settings.min_track_fraction * T - 1e-9)
+    if not keep.any():
+        raise AnalysisError(
+            f"no bead could be followed from the rest image through {settings.min_track_fraction:.0%} of the "
+            f"{T} frames ({n_rest} rest beads; unlinked {counts['unlinked']}, outliers {counts['outliers']}); "
+            "is the rest image registered, or BeadSettings.max_displacement_um too small?"
+        )
+    table = _displacement_table(disp, linkd, rxy, keep, pixel_size_um)
+    counts["kept_beads"] = int(keep.sum())
+    table.attrs.update(counts)
+    logger.info(
+        "beads: %d rest beads, %d kept in >= %.0f%% of %d frames (unlinked %d, outliers %d, outside %d)",
+        n_rest, counts["kept_beads"], 100 * settings.min_track_fraction, T, counts["unlinked"], counts["outliers"], counts["outside"],
+    )
+    return table
+
+
+def _prediction_window(n_rest: int, shape, settings: BeadSettings) -> int:
+    """Finest correlation window (px): ``prediction_window_px``, or larger where beads
+    are sparse (a window needs several beads, else its peak is noise)."""
+    H, W = shape
+    density = n_rest / float(H * W)
+    window = int(settings.prediction_window_px)
+    if settings.beads_per_window:
+        window = max(window, int(4 * np.ceil(np.sqrt(settings.beads_per_window / max(density, 1e-9)) / 4)))
+    return int(min(window, max(16, min(H, W) // 4)))
+
+
+def _reject_outliers(disp, bases, rxy, inside, sigma: float, settings: BeadSettings, counts: dict) -> np.ndarray:
+    """Rules 2 and 3 of :func:`bead_displacements` on the linked displacements, frame by frame.
+
+    ``disp`` (T, N, 2) px is edited in place (outliers set to NaN) and
+    ``counts`` updated; returns the distance (px) of each link from the
+    local fit of its neighbours (T, N), NaN where not linked.
+    """
+    T, n_rest = disp.shape[:2]
+    linkd = np.full((T, n_rest), np.nan)
     for t in range(T):
         d = disp[t]
         ok = np.isfinite(d[:, 0])
@@ -1085,14 +1160,12 @@ def bead_displacements(
             d[idx] = np.nan
             linkd[t, ok] = r
         disp[t] = d
-    n_frames_linked = np.sum(np.isfinite(disp[..., 0]), axis=0)
-    keep = n_frames_linked >= np.ceil(settings.min_track_fraction * T - 1e-9)
-    if not keep.any():
-        raise AnalysisError(
-            f"no bead could be followed from the rest image through {settings.min_track_fraction:.0%} of the "
-            f"{T} frames ({n_rest} rest beads; unlinked {counts['unlinked']}, outliers {counts['outliers']}); "
-            "is the rest image registered, or BeadSettings.max_displacement_um too small?"
-        )
+    return linkd
+
+
+def _displacement_table(disp, linkd, rxy, keep, pixel_size_um: float) -> pd.DataFrame:
+    """The tidy table of :func:`bead_displacements` from the kept beads' displacements."""
+    T = disp.shape[0]
     ids = np.nonzero(keep)[0]
     tt, bb = np.meshgrid(np.arange(T), ids, indexing="ij")
     dd = disp[tt, bb]
@@ -1115,10 +1188,4 @@ def bead_displacements(
     table["dy_um"] = table["dy_px"] * pixel_size_um
     table = table[["bead", "frame", "x_px", "y_px", "x_um", "y_um", "dx_px", "dy_px", "dx_um", "dy_um", "link_px"]]
     table = table.sort_values(["bead", "frame"]).reset_index(drop=True)
-    counts["kept_beads"] = int(keep.sum())
-    table.attrs.update(counts)
-    logger.info(
-        "beads: %d rest beads, %d kept in >= %.0f%% of %d frames (unlinked %d, outliers %d, outside %d)",
-        n_rest, counts["kept_beads"], 100 * settings.min_track_fraction, T, counts["unlinked"], counts["outliers"], counts["outside"],
-    )
     return table

@@ -1,0 +1,294 @@
+"""Camera defects repaired before any stage: hot pixels and offset stripes.
+
+A camera's hot pixels (and warm ones) sit at the same place in every image
+of both channels, the rest and blank images included. In the actin channel
+they are static, sharp features: inside the cell they correlate at zero
+displacement and pull the PIV towards zero (v1 7-14 % low on dim texture,
+45 % with all the other nuisances of a realistic scene: measured,
+docs/actin.md); in the bead channel they look like beads that never move.
+
+Detection (per channel, from all its images): in every image, the spike score
+``z = (I - median3x3(I)) / noise`` (``noise`` the robust SD of that
+residual, so the threshold is relative to the image's own noise, whatever its
+intensity) and the sharpness ``q = (I - median3x3) / (I - median of the 5x5
+ring)``, which is ~1 for a lone pixel and ~0.3-0.55 for a spot of PSF SD
+0.8-1.3 px (a bead or speckle). A pixel is hot when ``z`` exceeds
+``hot_pixel_sigma`` both in the median over the frames (moving texture
+passes a pixel in a minority of them) and in the channel's reference image
+(blank, rest: the sample has drifted, the camera has not), and the median of
+``q`` exceeds ``hot_pixel_sharpness`` (a static bead is not sharp). With
+``same_camera`` (both channels on one camera) a pixel found in one channel
+must also exceed ``confirm_sigma`` in the others: beads imaged with a PSF SD
+below ~0.8 px can look as sharp as a hot pixel (13 false detections on a
+sample sequence at 0.83 px without it, none with it). The map is the union
+over the channels.
+
+Repair: OpenCV's ``inpaint`` (Telea) from the surrounding pixels, in every
+image, before registration, segmentation, bead localisation and PIV.
+
+An sCMOS camera's fixed pattern also has per-column (and per-row) offsets:
+static stripes that correlate at zero displacement in the PIV like hot
+pixels. They are estimated from the images without the cell, the bead
+channel and the blank (:func:`stripe_offsets`), separately from the bead
+frames and from the blank, and subtracted from all images where the two
+estimates agree (a camera's pattern is in both; static beads are not). Only
+with a blank image and both channels on one camera. The per-pixel part of the fixed pattern cannot be estimated
+better than the noise of the images (subtracting a temporal median adds its
+own static noise, ~1.25 sigma / sqrt(T), larger than a 3 ADU pattern); it is
+left to the PIV's filters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy import ndimage as ndi
+
+from ..config import PreprocessSettings
+from ..errors import InputError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["HotPixelMap", "spike_scores", "hot_pixel_map", "repair_hot_pixels", "stripe_offsets", "repair_sequence"]
+
+#: The 16 pixels of the ring at Chebyshev distance 2 around a pixel (dy, dx).
+_RING = np.array([(dy, dx) for dy in range(-2, 3) for dx in range(-2, 3) if max(abs(dy), abs(dx)) == 2])
+
+
+@dataclass(frozen=True)
+class HotPixelMap:
+    """Where the camera's hot pixels are.
+
+    Attributes
+    ----------
+    mask : (rows, cols) bool array
+        True at a hot pixel.
+    per_channel : dict of str to int
+        Hot pixels found in each channel's images (before the union).
+    """
+
+    mask: np.ndarray
+    per_channel: dict
+
+    @property
+    def count(self) -> int:
+        return int(self.mask.sum())
+
+
+def _robust_sd(a: np.ndarray) -> float:
+    return float(1.4826 * np.median(np.abs(a - np.median(a))))
+
+
+def spike_scores(images: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel medians over ``images`` of the spike score and the residual.
+
+    Returns
+    -------
+    z : (rows, cols) array
+        Median over the images of ``(I - median3x3(I)) / noise`` (noise SDs).
+    residual : (n, rows, cols) array
+        ``I - median3x3(I)`` of every image (image units).
+    """
+    res, zs = [], []
+    for im in images:
+        im = np.asarray(im, dtype=np.float32)
+        r = im - ndi.median_filter(im, size=3, mode="reflect")
+        sd = _robust_sd(r[::2, ::2]) or 1.0  # a quarter of the pixels is plenty for a robust SD
+        res.append(r)
+        zs.append(r / sd)
+    return np.median(np.stack(zs), axis=0), np.stack(res)
+
+
+def _sharpness(images: Sequence[np.ndarray], residual: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Median over the images of ``(I - median3x3) / (I - ring median)`` at the given pixels."""
+    out = np.empty((len(images), len(rows)))
+    for k, im in enumerate(images):
+        im = np.asarray(im, dtype=np.float32)
+        pad = np.pad(im, 2, mode="reflect")
+        ring = np.median(pad[rows[:, None] + 2 + _RING[:, 0], cols[:, None] + 2 + _RING[:, 1]], axis=1)
+        height = im[rows, cols] - ring
+        out[k] = residual[k][rows, cols] / np.where(np.abs(height) > 0, height, np.inf)
+    return np.median(out, axis=0)
+
+
+def hot_pixel_map(channels: dict[str, tuple[Sequence[np.ndarray], np.ndarray | None]],
+                  settings: PreprocessSettings = PreprocessSettings()) -> HotPixelMap:
+    """Find the hot pixels from every image of every channel.
+
+    Parameters
+    ----------
+    channels : dict of str to (frames, reference)
+        Each channel's frames (sequence of (rows, cols) arrays) and its
+        reference image taken apart from them (the blank, the rest image) or
+        None, e.g. ``{"actin": (frames, blank), "beads": (frames, rest)}``.
+        A hot pixel must stand out both in the median of the frames and in
+        the reference: the sample drifts between them (the rest image by
+        pixels), the camera's pixels do not, so a static bead rarely passes
+        both tests at one pixel.
+    settings : PreprocessSettings
+        ``hot_pixel_sigma``, ``hot_pixel_sharpness``.
+
+    Returns
+    -------
+    HotPixelMap
+    """
+    shape = None
+    found, scores = {}, {}
+    for name, (frames, reference) in channels.items():
+        images = [np.asarray(im) for im in frames] + ([np.asarray(reference)] if reference is not None else [])
+        if not images:
+            continue
+        if shape is None:
+            shape = images[0].shape
+        if any(im.shape != shape for im in images):
+            raise InputError(f"hot-pixel map: the {name} images do not all have the same size")
+        n = len(images) - (reference is not None)
+        z, residual = spike_scores(images[:n]) if n else (np.full(shape, np.inf), np.empty((0, *shape)))
+        if reference is not None:
+            z_ref, res_ref = spike_scores(images[n:])
+            z = np.minimum(z, z_ref)
+            residual = np.concatenate([residual, res_ref])
+        rows, cols = np.nonzero(z > settings.hot_pixel_sigma)
+        hot = np.zeros(shape, bool)
+        if len(rows):
+            sharp = _sharpness(images, residual, rows, cols) > settings.hot_pixel_sharpness
+            hot[rows[sharp], cols[sharp]] = True
+        found[name], scores[name] = hot, z
+    if not found:
+        raise InputError("hot-pixel map: no images given")
+    if settings.same_camera:
+        # one camera: a hot pixel stands out in every channel, a sharp bead
+        # or speck in one only
+        for name in found:
+            for other, z in scores.items():
+                if other != name:
+                    found[name] &= z > settings.confirm_sigma
+    per_channel = {name: int(hot.sum()) for name, hot in found.items()}
+    return HotPixelMap(np.logical_or.reduce(list(found.values())), per_channel)
+
+
+def repair_hot_pixels(image: np.ndarray, mask: np.ndarray, radius_px: float = 2.0) -> np.ndarray:
+    """The image with its hot pixels in-painted from their surroundings (float32).
+
+    OpenCV's Telea in-painting (``cv2.inpaint``, 32-bit float images) rather
+    than a median: it follows the intensity gradient across clusters of
+    adjacent hot pixels too.
+    """
+    import cv2
+
+    im = np.ascontiguousarray(image, dtype=np.float32)
+    if not mask.any():
+        return im
+    return cv2.inpaint(im, mask.astype(np.uint8), float(radius_px), cv2.INPAINT_TELEA)
+
+
+def stripe_offsets(images: Sequence[np.ndarray], width_px: int = 9) -> tuple[np.ndarray, np.ndarray]:
+    """The camera's per-column and per-row offsets (the stripes of an sCMOS
+    fixed pattern), from every image of both channels.
+
+    In each image the residual from a running median of ``width_px`` pixels
+    across the stripes is taken, then its median along them (a column's
+    median over the rows) and the median over the images: beads, texture and
+    cell edges are in a minority of the pixels of a column, so only the
+    stripes survive; smooth offset changes do not matter (every later stage
+    removes a smooth background).
+
+    Returns
+    -------
+    columns : (cols,) array
+        Offset of every column (image units), zero-median; 0 within
+        ``width_px // 2`` of the border.
+    rows : (rows,) array
+        Offset of every row.
+    se : float
+        Typical standard error of one offset (image units).
+    """
+    from scipy.stats import trim_mean
+
+    cols, rows = [], []
+    for im in images:
+        im = np.asarray(im, dtype=np.float32)
+        # trimmed means, not medians: camera images are integers, and the
+        # median of integers is quantised far above a sub-ADU stripe
+        cols.append(trim_mean(im - ndi.median_filter(im, size=(1, width_px), mode="reflect"), 0.25, axis=0))
+        rows.append(trim_mean(im - ndi.median_filter(im, size=(width_px, 1), mode="reflect"), 0.25, axis=1))
+    cols, rows = np.array(cols), np.array(rows)
+    col, row = trim_mean(cols, 0.25, axis=0), trim_mean(rows, 0.25, axis=0)
+    # the running median is one-sided at the borders (a smooth gradient
+    # leaves a residual there): those offsets are not estimated
+    h = width_px // 2
+    col[:h], col[-h:], row[:h], row[-h:] = 0.0, 0.0, 0.0, 0.0
+    # standard error of each offset, from the scatter between the images
+    se = np.sqrt(np.mean([np.mean(np.var(a, axis=0)) / len(a) for a in (cols, rows)]))
+    return col - np.median(col), row - np.median(row), float(se)
+
+
+def repair_sequence(data, settings: PreprocessSettings = PreprocessSettings()):
+    """Hot-pixel map of a sequence's images and all of them repaired.
+
+    Parameters
+    ----------
+    data : pipeline.io.SequenceData
+        ``actin``, ``beads`` (T, rows, cols), ``rest``, ``blank`` (or None).
+    settings : PreprocessSettings
+
+    Returns
+    -------
+    (SequenceData, HotPixelMap)
+        A new SequenceData (the input is not modified) and the map (empty
+        when ``settings.hot_pixels`` is off).
+    """
+    shape = data.rest.shape
+    if not settings.hot_pixels:
+        return data, HotPixelMap(np.zeros(shape, bool), {})
+    hot = hot_pixel_map({"actin": (data.actin, data.blank), "beads": (data.beads, data.rest)}, settings)
+    log.info("hot pixels: %d (%s)", hot.count, ", ".join(f"{k} {v}" for k, v in hot.per_channel.items()))
+    blank = [] if data.blank is None else [data.blank]
+    # Stripes from the images without the cell (its long straight edges
+    # would read as row or column offsets): the bead channel and the blank.
+    # (one camera: the blank, without cell or beads, checks the bead frames)
+    bead_stripes = actin_stripes = _stripes(data.beads, blank, settings) if settings.same_camera else None
+    if not hot.count and bead_stripes is None and actin_stripes is None:
+        return data, hot
+
+    def fix(im, stripes):
+        im = np.asarray(im, np.float32)
+        return repair_hot_pixels(im if stripes is None else im - stripes, hot.mask, settings.repair_radius_px)
+
+    repaired = dataclasses.replace(
+        data,
+        actin=np.stack([fix(im, actin_stripes) for im in data.actin]),
+        beads=np.stack([fix(im, bead_stripes) for im in data.beads]),
+        rest=fix(data.rest, bead_stripes),
+        blank=None if data.blank is None else fix(data.blank, actin_stripes),
+    )
+    return repaired, hot
+
+
+def _stripes(frames: Sequence[np.ndarray], references: Sequence[np.ndarray],
+             settings: PreprocessSettings) -> np.ndarray | None:
+    """The stripe pattern (rows, cols) to subtract, or None.
+
+    Estimated apart from the bead frames and from the reference images
+    (the blank, with neither cell nor beads): a camera pattern is the same
+    in both (correlation of the offsets above ``stripe_agreement``), rows or
+    columns crowded with static beads are not (the rest image shares them
+    when it drifted little).
+    """
+    if not settings.stripes or not len(frames) or not len(references):
+        return None
+    col_f, row_f, _ = stripe_offsets(frames)
+    col_r, row_r, _ = stripe_offsets(references)
+    agree = [np.corrcoef(a, b)[0, 1] if np.std(a) > 0 and np.std(b) > 0 else 0.0
+             for a, b in ((col_f, col_r), (row_f, row_r))]
+    col = (col_f + col_r) / 2 if agree[0] > settings.stripe_agreement else np.zeros_like(col_f)
+    row = (row_f + row_r) / 2 if agree[1] > settings.stripe_agreement else np.zeros_like(row_f)
+    if not col.any() and not row.any():
+        return None
+    log.info("camera stripes: column offsets SD %.2f (agreement %.2f), row offsets SD %.2f (%.2f)",
+             np.std(col), agree[0], np.std(row), agree[1])
+    return (row[:, None] + col[None, :]).astype(np.float32)
