@@ -129,12 +129,53 @@ class Acquisition:
         Width delta of the fibronectin track (um).
     young_modulus_kpa : float
         Young modulus E_s of the gel (kPa).
+    track_angle_deg : float or None
+        Direction of the track in the images (degrees from +x towards +y,
+        image y down), if known; None: estimated from the cell's masks.
+    gel_thickness_um : float or None
+        Thickness H of the gel bonded to the glass (um); None: semi-infinite.
     """
 
     pixel_size_um: float
     frame_interval_s: float
     track_width_um: float
     young_modulus_kpa: float
+    gel_thickness_um: float | None = None
+    track_angle_deg: float | None = None
+
+
+@dataclass(frozen=True)
+class PreprocessSettings(_Section):
+    """Camera defects repaired before any stage (see :mod:`pipeline.stages.preprocess`)."""
+
+    section: ClassVar[str] = "preprocess"
+
+    #: Find the hot pixels (the same in every image of both channels) and
+    #: in-paint them in every image.
+    hot_pixels: bool = True
+    #: A hot pixel exceeds the median of its 3x3 neighbourhood by more than
+    #: this many noise SDs (the image's own robust SD of that residual) in
+    #: the median over the frames of a channel and in its blank or rest image.
+    hot_pixel_sigma: float = 5.0
+    #: ... and that excess is at least this fraction of its height above the
+    #: 5x5 ring around it (a lone pixel ~1, a bead or speckle of PSF SD
+    #: 0.8-1.3 px 0.3-0.55; 0.85 misses 5 % of the faintest hot pixels of a
+    #: test scene and repairs 0.7 % of its 1000 beads' peak pixels).
+    hot_pixel_sharpness: float = 0.85
+    #: Both channels come from one camera: a hot pixel found in one channel
+    #: must also exceed ``confirm_sigma`` noise SDs in the other (a sharp
+    #: bead or speck stands out in one channel only). False for two cameras.
+    same_camera: bool = True
+    confirm_sigma: float = 2.0
+    #: Estimate the camera's per-column and per-row offsets from all images
+    #: and subtract them (when they stand out of the estimate's scatter).
+    stripes: bool = True
+    #: ... where the offsets estimated from the bead frames and from the
+    #: blank correlate above this (a camera pattern is in both; needs the
+    #: blank and same_camera).
+    stripe_agreement: float = 0.5
+    #: Neighbourhood radius of the in-painting (px).
+    repair_radius_px: float = 2.0
 
 
 #: Plausible range of each acquisition value, in the unit its name carries.
@@ -146,6 +187,8 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
     "frame_interval_s": (0.1, 600.0),
     "track_width_um": (1.0, 100.0),
     "young_modulus_kpa": (0.1, 1000.0),
+    #: optional: bonded gels from thin films to a few millimetres
+    "gel_thickness_um": (2.0, 5000.0),
 }
 IMPLAUSIBLE_FACTOR = 100.0
 _UNIT_NAMES = {"um": "micrometres (um)", "s": "seconds (s)", "kpa": "kilopascals (kPa)"}
@@ -281,6 +324,14 @@ class BeadSettings(_Section):
     max_residual_sd_px: float = 0.7
     #: Keep beads linked in at least this fraction of the frames.
     min_track_fraction: float = 1.0
+    #: Drop rest beads whose fitted PSF SD exceeds this multiple of the
+    #: median over the beads (e.g. 1.3): defocused beads below the surface
+    #: (displaced less) and unresolved pairs (measured on a test gel of 0.018
+    #: beads/px^2, PSF SD 1 px: 13 % of the rest beads dropped, 1.3 % of the
+    #: isolated in-focus ones, 43 % of the pairs closer than 2 px). None
+    #: (default): keep all; on the crowded sample gels (0.03 beads/px^2) 1.3
+    #: drops 20-30 % of the beads under the cell, mostly pairs.
+    max_width_ratio: float | None = None
 
 
 @dataclass(frozen=True)
@@ -309,6 +360,20 @@ class MaskSettings(_Section):
     #: interior and the background around it (the edge position a symmetric
     #: blur preserves), so that L does not depend on the threshold method.
     half_level: bool = True
+    #: Choose the cell among the bright components by how well it fills a
+    #: strip of the track's width (area in the strip x fraction of its area
+    #: there), not by area alone: a neighbour cell or debris off the track is
+    #: ignored (and kept out of the registration's far field).
+    choose_by_track: bool = True
+    #: ... and the choice is ambiguous (error) when the second component
+    #: scores at least this fraction of the first (a neighbour cell 3 um off
+    #: a realistic scene's track scores ~0.5; two cells on parallel tracks
+    #: 0.85-1).
+    max_second_score: float = 0.8
+    #: Measure every frame along one track axis and centre line for the
+    #: whole sequence (fitted to the pooled masks of all frames, or the
+    #: acquisition's track_angle_deg), not along each frame's own outline.
+    sequence_axis: bool = True
 
 
 @dataclass(frozen=True)
@@ -345,12 +410,20 @@ class PIVSettings(_Section):
     #: Analyse every n-th frame pair only (1: all): v1 is averaged over fewer
     #: pairs, for speed.
     pair_step: int = 1
+    #: Frames between the two images of a pair: (k, k + n). Larger
+    #: displacements move the texture's correlation peak away from the zero
+    #: displacement peak of whatever is static (a camera's fixed pattern, the
+    #: outline), which pulls sub-2-px displacements towards zero; the
+    #: texture's turnover over n frame intervals limits it.
+    frame_separation: int = 1
     #: Averaging window of Farneback (px).
     farneback_window: int = 31
     #: High-pass before the PIV: subtract a Gaussian blur of this sigma (px)
     #: so the static cell envelope does not pull the correlation towards zero
     #: displacement; None: no filter.
     highpass_px: float | None = 2.0
+    #: Low-pass after it: a Gaussian blur of this sigma (px); None: none.
+    lowpass_px: float | None = None
     #: With a mask and the high-pass, taper the images to zero over this band
     #: inside the cell edge (px), so the static edge does not correlate (it
     #: pulls the flow at the cell ends ~6% towards zero); 0: no taper.
@@ -360,6 +433,8 @@ class PIVSettings(_Section):
         super().__post_init__()
         if self.pair_step < 1:
             raise InputError(f"PIV pair_step must be >= 1, got {self.pair_step}")
+        if self.frame_separation < 1:
+            raise InputError(f"PIV frame_separation must be >= 1, got {self.frame_separation}")
         if self.windows is not None and (not self.windows or min(self.windows) < 4):
             raise InputError(f"piv.windows must be a non-empty list of window sizes >= 4 px, got {list(self.windows)}")
 
@@ -389,8 +464,18 @@ class FitSettings(_Section):
     seed: int = 0
     #: Level of the bootstrap percentile interval of xi.
     confidence: float = 0.95
+    #: Relative SD of the systematic error of xi (flow, mask and bead
+    #: stages), added in quadrature to the bootstrap interval in log xi (the
+    #: bootstrap holds only the statistical error). Calibrated per preset on
+    #: the benchmark grid
+    #: (workflows/calibrate_interval.py; the default is balanced's, which
+    #: accurate keeps as an upper bound of its smaller errors).
+    systematic_rel_sd: float = 0.048
     #: Fewest finite bead displacements accepted for a fit.
     min_points: int = 10
+    #: Fit only the beads under the cell that lie inside the track strip
+    #: (|lateral offset from the track's centre line| <= delta / 2).
+    beads_in_strip: bool = True
     #: Degree of the polynomial fitted to the PIV flow for the motile model.
     flow_degree: int = 1
     #: Elements of the motile (traveling-wave) discretisation on the cell
@@ -400,6 +485,15 @@ class FitSettings(_Section):
     #: the static estimate, first on a log grid of motile_scan points.
     xi_search_decades: float = 2.0
     motile_scan: int = 41
+    #: Substrate model: "auto" (the finite-thickness layer when the sequence
+    #: has a gel_thickness_um and it changes xi by more than
+    #: thickness_threshold), "half-space" or "layer" (see
+    #: pipeline.model.friction.choose_substrate).
+    substrate: Literal["auto", "half-space", "layer"] = "auto"
+    #: Relative change of the static xi, |xi_layer / xi_half-space - 1|, above
+    #: which "auto" uses the layer kernel (1 %: below the typical bootstrap
+    #: half-width of xi, so the simpler model loses nothing measurable).
+    thickness_threshold: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -424,6 +518,7 @@ class Settings:
     """All stage settings of a run."""
 
     sequence: SequenceSettings = field(default_factory=SequenceSettings)
+    preprocess: PreprocessSettings = field(default_factory=PreprocessSettings)
     registration: RegistrationSettings = field(default_factory=RegistrationSettings)
     beads: BeadSettings = field(default_factory=BeadSettings)
     mask: MaskSettings = field(default_factory=MaskSettings)
@@ -449,7 +544,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "registration": {"upsample_factor": 10},
         "beads": {"fit_iterations": 3},
         "piv": {"method": "farneback"},
-        "fit": {"n_bootstrap": 50},
+        "fit": {"n_bootstrap": 50, "systematic_rel_sd": 0.038},
     },
     # The default: the stage defaults (multi-pass OpenPIV with window
     # deformation, 64-32-32-32 at 50% overlap). Farneback (fast) read v1

@@ -42,6 +42,12 @@ IGNORED_FOLDERS = {"results"}
 #: folder is never taken for a condition, and may be written into again.
 OUTPUT_MARKER = ".pipeline-output"
 ACQUISITION_KEYS = ("pixel_size_um", "frame_interval_s", "track_width_um", "young_modulus_kpa")
+#: Optional metadata (top level, per condition or per sequence); absent: None.
+#: gel_thickness_um absent means a semi-infinite gel.
+OPTIONAL_KEYS = ("gel_thickness_um",)
+METADATA_KEYS = ACQUISITION_KEYS + OPTIONAL_KEYS
+#: Optional signed acquisition keys (any finite number).
+OPTIONAL_ACQUISITION_KEYS = ("track_angle_deg",)
 
 
 @dataclass(frozen=True)
@@ -112,9 +118,16 @@ def _acquisition(values: Mapping[str, Any], where: Path) -> tuple[Acquisition, t
     missing = [k for k in ACQUISITION_KEYS if k not in values]
     if missing:
         raise InputError(f"{where}: missing required key(s) {', '.join(missing)}")
-    checked = {k: _positive(values[k], k, where) for k in ACQUISITION_KEYS}
+    checked = {k: _positive(values[k], k, where) for k in METADATA_KEYS if k in values}
     warnings = (check_plausible(k, v, str(where)) for k, v in checked.items())
-    return Acquisition(**checked), tuple(w for w in warnings if w)
+    optional = {}
+    for k in OPTIONAL_ACQUISITION_KEYS:
+        if k in values:
+            v = values[k]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise InputError(f"{where}: '{k}' must be a finite number, got {v!r}")
+            optional[k] = float(v)
+    return Acquisition(**checked, **optional), tuple(w for w in warnings if w)
 
 
 def is_output_dir(path: Path) -> bool:
@@ -200,8 +213,9 @@ def load_experiment(path: str | os.PathLike, *, problems: list[str] | None = Non
     settings = meta.get("settings", {})
     if not isinstance(settings, dict):
         raise InputError(f"{toml_path}: [settings] must be a table of [settings.<stage>] tables")
-    top = {k: v for k, v in meta.items() if k in ACQUISITION_KEYS}
-    unknown_top = set(meta) - set(ACQUISITION_KEYS) - {"conditions", "settings", "name", "description"}
+    keys = set(METADATA_KEYS) | set(OPTIONAL_ACQUISITION_KEYS)
+    top = {k: v for k, v in meta.items() if k in keys}
+    unknown_top = set(meta) - keys - {"conditions", "settings", "name", "description"}
     if unknown_top:
         raise InputError(f"{toml_path}: unknown key(s) {', '.join(sorted(unknown_top))}")
 
@@ -221,7 +235,7 @@ def load_experiment(path: str | os.PathLike, *, problems: list[str] | None = Non
         if not isinstance(cond_meta, dict):
             problem(f"{toml_path}: [conditions.{condition}] must be a table")
             continue
-        unknown = set(cond_meta) - set(ACQUISITION_KEYS)
+        unknown = set(cond_meta) - keys
         if unknown:
             problem(f"{toml_path}: [conditions.{condition}] has unknown key(s) {', '.join(sorted(unknown))}")
             continue
@@ -241,7 +255,7 @@ def _sequence_info(condition: str, seq_dir: Path, values: dict[str, Any], toml_p
     if (seq_dir / SEQUENCE_FILE).exists():
         where = seq_dir / SEQUENCE_FILE
         override = _read_toml(where)
-        unknown = set(override) - set(ACQUISITION_KEYS)
+        unknown = set(override) - set(METADATA_KEYS) - set(OPTIONAL_ACQUISITION_KEYS)
         if unknown:
             raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
         values = {**values, **override}
