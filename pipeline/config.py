@@ -231,9 +231,9 @@ class FitSettings:
     min_points: int = 10
     #: Degree of the polynomial fitted to the PIV flow for the motile model.
     flow_degree: int = 1
-    #: Elements of the motile (traveling-wave) discretisation on the cell
-    #: (relative error ~2e-4 at 96 for a coupling w ~ 0.6).
-    motile_nodes: int = 96
+    #: Jacobi modes of the motile (traveling-wave) traction; None: chosen from
+    #: eps and the flow (error ~1e-12, docs/contact_model.md).
+    motile_modes: int | None = None
     #: Motile fit: xi is searched within this many decades either side of
     #: the static estimate, first on a log grid of motile_scan points.
     xi_search_decades: float = 2.0
@@ -294,12 +294,12 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "balanced": {},
     # For the paper: multi-pass OpenPIV with window deformation on a dense
     # grid (75% overlap: v1 within ~1%), finer registration peak, more
-    # Gauss-Newton steps, a larger bootstrap, a finer motile solve.
+    # Gauss-Newton steps, a larger bootstrap.
     "accurate": {
         "registration": {"upsample_factor": 100},
         "beads": {"fit_iterations": 12},
         "piv": {"method": "openpiv", "overlap": 0.75},
-        "fit": {"n_bootstrap": 1000, "motile_nodes": 192},
+        "fit": {"n_bootstrap": 1000},
     },
 }
 

@@ -210,7 +210,7 @@ def test_traveling_wave_agrees_with_the_pipeline_s_independent_motile_solver():
     x = np.array([-1.5, -1.0, -0.95, -0.5, 0.0, 0.5, 0.95, 1.0, 1.5])
     tw = synth.solve_traveling_wave_traction(v, XI, V, 2 * delta / L, E_PA)
     mine = synth.contact_displacement_1d(x, tw, L, 2 * delta / L, E_PA)
-    theirs = contact.motile_displacement(x, v, V, XI, L, delta, E_PA, n_nodes=192)
+    theirs = contact.motile_displacement(x, v, V, XI, L, delta, E_PA)
     static = contact.flow_displacement(x, v, XI, L, delta, E_PA)
     scale = np.abs(theirs).max()
     # two discretisations (piecewise-constant T at 800 cells vs piecewise-

@@ -116,7 +116,7 @@ class FrictionFit:
     #: Coefficients (m/s) of the flow polynomial ``sum c_k x^k`` the motile
     #: model used (``(0, v1)`` for the linear static flow).
     flow_coefficients: tuple[float, ...] = field(default=(0.0,))
-    motile_nodes: int = 96
+    motile_modes: int | None = None
 
     def curve(self, x, form: str | None = None):
         """Model displacement (m) at normalised positions ``x`` for the figure.
@@ -133,7 +133,7 @@ class FrictionFit:
             return contact.static_displacement(x, self.v1, self.xi_m0, *args, form="m0")
         if form == "motile":
             return contact.motile_displacement(
-                x, _polynomial(self.flow_coefficients), self.cell_speed, self.xi, *args, n_nodes=self.motile_nodes
+                x, _polynomial(self.flow_coefficients), self.cell_speed, self.xi, *args, n_modes=self.motile_modes
             )
         raise ValueError(f"unknown form {form!r}")
 
@@ -485,7 +485,7 @@ def fit_friction(
         v1=v1,
         cell_speed=float(cell_speed),
         flow_coefficients=flow_c,
-        motile_nodes=int(settings.motile_nodes),
+        motile_modes=settings.motile_modes,
     )
     counts = _resample_counts(n_groups, settings)
     flow_counts = None if flow_fit is None else _resample_counts(flow_fit.n_groups, settings, stream=1)
@@ -519,7 +519,7 @@ def fit_friction(
     if not (np.isfinite(guess) and guess > 0):
         raise AnalysisError("fit of xi: the static estimate that starts the motile fit is not positive")
     prob = contact.MotileProblem.build(
-        x, _polynomial(flow_c), cell_speed, length_m, track_width_m, young_modulus_pa, settings.motile_nodes
+        x, _polynomial(flow_c), cell_speed, length_m, track_width_m, young_modulus_pa, settings.motile_modes
     )
     span = settings.xi_search_decades * np.log(10.0)
     log_grid = np.log(guess) + np.linspace(-span, span, settings.motile_scan)
