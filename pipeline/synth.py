@@ -1196,7 +1196,7 @@ def sequence_truth(seq: SyntheticSequence) -> dict[str, Any]:
         },
         "max_profile_displacement_um": float(np.nanmax(np.abs(seq.profile["u_mean_um"]))),
         **({"crawling": crawling_truth(p)} if p.profile == "crawling" else {}),
-        "params": _jsonable(dataclasses.asdict(p)),
+        "params": _jsonable(_scene_fields(p)),
         "conventions": (
             "positions (x, y) px, pixel centres at integers, drift-free reference frame = bead frame 0; "
             "shift_xy: frame(p + shift) = reference(p); displacements (dx, dy) um in image axes; "
@@ -1204,6 +1204,18 @@ def sequence_truth(seq: SyntheticSequence) -> dict[str, Any]:
         ),
     }
     return truth
+
+
+#: SceneParams fields that only a "crawling" scene uses.
+_CRAWLING_FIELDS = ("eta_h_pa_s_m", "delta_v_um_per_s", "vm_um_per_s", "contractile_tension_n_per_m")
+
+
+def _scene_fields(p: SceneParams) -> dict[str, Any]:
+    d = dataclasses.asdict(p)
+    if p.profile != "crawling":
+        for name in _CRAWLING_FIELDS:
+            d.pop(name)
+    return d
 
 
 def crawling_truth(p: SceneParams) -> dict[str, Any]:

@@ -706,24 +706,56 @@ class MotileProblem:
         coef = np.linalg.solve(lhs, xi * self._flow(x))
         return MotileSolution(float(xi), float(w), th, coef)
 
-    def _potential(self, sol, x):
-        """``int g(|x - t|/eps) T(t) dt`` by graded quadrature (x scalar array)."""
+    def displacement_basis(self, xi, flow_series):
+        """Displacements (m) of several flows at once: ``flow_series`` (K, P) holds
+        P Chebyshev series (m/s); returns (P, points).  The displacement is
+        linear in the flow, and the operators are built once for all P."""
+        series = np.asarray(flow_series, dtype=float)
+        if series.ndim != 2:
+            raise ValueError("flow_series must be 2-D (coefficients, flows)")
+        if abs(self.coupling(xi)) < _W_STATIC or np.any(np.abs(self.points) > 1.0):
+            return np.stack([dataclasses.replace(self, flow_series=series[:, k]).displacement(xi)
+                             for k in range(series.shape[1])])
+        n, w = self.n_modes, self.coupling(xi)
+        th = edge_exponent(w)
+        x = -np.cos(np.pi * (np.arange(n) + 0.5) / n)
+        px = _jacobi_table(n, th, -th, x)
+        lhs = np.hypot(1.0, np.pi * w) * (px[:, ::-1] * ((-1.0) ** np.arange(n))[:, None]).T
+        t, wq = special.roots_jacobi(self.n_quad, th, -th)
+        lhs -= w * (_r1(x[:, None] - t[None, :], self.eps) * wq) @ _jacobi_table(n, th, -th, t).T
+        coef = np.linalg.solve(lhs, xi * np.polynomial.chebyshev.chebval(x, series).T)  # (n, P)
+        many = self.points.size > _N_GRID
+        xs = _chebyshev_lobatto(_N_GRID) if many else self.points
+        xin = np.concatenate((xs, [0.0]))
+        anti = coef.T @ _jacobi_antiderivative(n, th, 1.0 + xin, 1.0 - xin)  # (P, m+1)
+        flow_anti = np.polynomial.chebyshev.chebval(xin, np.polynomial.chebyshev.chebint(series))
+        rel = anti / xi - flow_anti
+        u0 = self._potential_columns(th, coef, 0.0)
+        u_in = prefactor(self.length_m, self.young_modulus_pa) * u0[:, None] \
+            + 0.5 * self.length_m / self.cell_speed * (rel[:, :-1] - rel[:, -1:])
+        if not many:
+            return u_in
+        return np.stack([np.interp(self.points, xs, row) for row in u_in])
+
+    def _potential_columns(self, theta, coef, xv):
+        """``int g(|x - t|/eps) T_k(t) dt`` at one point ``xv`` for the columns
+        ``k`` of ``coef`` (n_modes, P), by graded quadrature."""
         s0, s1, ws = _graded01()
-        out = np.empty(x.size)
-        for i, xv in enumerate(x):
-            if -1.0 < xv < 1.0:  # split at the log singularity, offsets exact
-                a, b = xv + 1.0, 1.0 - xv
-                onep = np.concatenate((a * s0, a + b * s0))
-                onem = np.concatenate((b + a * s1, b * s1))
-                dist = np.concatenate((a * s1, b * s0))
-                wts = np.concatenate((a * ws, b * ws))
-            else:
-                onep, onem, wts = 2.0 * s0, 2.0 * s1, 2.0 * ws
-                dist = np.where(xv >= 1.0, xv - 1.0 + onem, -1.0 - xv + onep)
-            wt = onem ** sol.theta * onep ** (-sol.theta)
-            tr = wt * (sol.coefficients @ _jacobi_table(len(sol.coefficients), sol.theta, -sol.theta, onep - 1.0))
-            out[i] = np.sum(wts * tr * _asinh_ratio(self.eps, dist))
-        return out
+        if -1.0 < xv < 1.0:  # split at the log singularity, offsets exact
+            a, b = xv + 1.0, 1.0 - xv
+            onep = np.concatenate((a * s0, a + b * s0))
+            onem = np.concatenate((b + a * s1, b * s1))
+            dist = np.concatenate((a * s1, b * s0))
+            wts = np.concatenate((a * ws, b * ws))
+        else:
+            onep, onem, wts = 2.0 * s0, 2.0 * s1, 2.0 * ws
+            dist = np.where(xv >= 1.0, xv - 1.0 + onem, -1.0 - xv + onep)
+        kernel = wts * onem**theta * onep ** (-theta) * _asinh_ratio(self.eps, dist)
+        return (_jacobi_table(coef.shape[0], theta, -theta, onep - 1.0) @ kernel) @ coef
+
+    def _potential(self, sol, x):
+        """``int g(|x - t|/eps) T(t) dt`` by graded quadrature (x 1-D array)."""
+        return np.array([self._potential_columns(sol.theta, sol.coefficients[:, None], xv)[0] for xv in x])
 
     def displacement(self, xi, solution: MotileSolution | None = None):
         """Displacement (m) at the evaluation points for ``xi`` (Pa*s/m)."""
