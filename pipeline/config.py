@@ -284,6 +284,17 @@ class FitSettings:
     #: the static estimate, first on a log grid of motile_scan points.
     xi_search_decades: float = 2.0
     motile_scan: int = 41
+    #: Motile fit: "auto" (the crawling model, the measured flow profile where
+    #: it cannot be fitted), "crawling" (an error then) or "measured flow".
+    motile_model: str = "auto"
+    #: Crawling model: range and log-grid points of alpha = sqrt(4 eta h /
+    #: (xi L^2)), the tip-layer width over L/2.
+    crawling_alpha_range: tuple[float, float] = (0.02, 2.0)
+    crawling_alpha_scan: int = 13
+    #: Crawling model: h chi c0 (N/m), only to express gamma = 3 h chi c0 /
+    #: (pi L E_s) (chi c0 drops out of the traveling wave; Table 1 of the
+    #: paper: 1 kPa x 1 um).
+    contractile_tension_n_per_m: float = 1e-3
 
 
 @dataclass(frozen=True)
