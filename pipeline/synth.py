@@ -24,7 +24,6 @@ content sits at ``p + shift`` compared with bead frame 0.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import functools
 import json
@@ -1815,9 +1814,8 @@ def sequence_truth(seq: SyntheticSequence) -> dict[str, Any]:
         },
         "max_profile_displacement_um": float(np.nanmax(np.abs(seq.profile["u_mean_um"]))),
         **({"crawling": crawling_truth(p)} if p.profile == "crawling" else {}),
-        "params": _jsonable(_scene_fields(p)),
         # the nuisance knobs are in "nuisances" (present when one is on)
-        "params": _jsonable({k: v for k, v in dataclasses.asdict(p).items() if k not in NUISANCE_FIELDS}),
+        "params": _jsonable({k: v for k, v in _scene_fields(p).items() if k not in NUISANCE_FIELDS}),
         "conventions": (
             "positions (x, y) px, pixel centres at integers, drift-free reference frame = bead frame 0; "
             "shift_xy: frame(p + shift) = reference(p); displacements (dx, dy) um in image axes; "

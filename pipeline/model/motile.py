@@ -31,7 +31,6 @@ the bound on that side is infinite and the fit is flagged.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -39,12 +38,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import interpolate, optimize, special, stats
 
-from ..errors import AnalysisError
 from . import contact
 
-__all__ = ["FlowBins", "bin_flow", "CrawlingFlow", "MotileFit", "fit_crawling", "fit_measured_flow"]
+__all__ = ["MotileFitError", "FlowBins", "bin_flow", "CrawlingFlow", "MotileFit", "fit_crawling",
+           "fit_measured_flow", "predicted_speed"]
 
 log = logging.getLogger(__name__)
+
+
+class MotileFitError(RuntimeError):
+    """A motile model cannot be fitted to these data (the caller falls back or reports the sequence)."""
 
 #: Gauss-Legendre points of the window average of the model flow per bin.
 _N_WINDOW = 12
@@ -133,7 +136,7 @@ def bin_flow(flow_x, flow_v, flow_groups=None, n_bins=40, window=0.0) -> FlowBin
         vs.append(fv[sel].mean())
         ses.append(max(se, 1e-3 * scale, 1e-15))
     if len(xs) < 4:
-        raise AnalysisError(f"motile fit: PIV vectors in only {len(xs)} of {n_bins} bins along the cell")
+        raise MotileFitError(f"motile fit: PIV vectors in only {len(xs)} of {n_bins} bins along the cell")
     return FlowBins(np.array(xs), np.array(vs), np.array(ses), float(window), np.array(qs))
 
 
@@ -390,7 +393,7 @@ def fit_measured_flow(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, x
     grid = math.log(xi0) + np.linspace(-span, span, settings.motile_scan)
     ss = np.array([np.sum((single.displacement(math.exp(t)) - u) ** 2) for t in grid])
     if not np.all(np.isfinite(ss)):
-        raise AnalysisError("motile fit: the traveling-wave displacement is not finite on the xi grid")
+        raise MotileFitError("motile fit: the traveling-wave displacement is not finite on the xi grid")
     cost = n_beads * np.log(ss / ss.min())
     xi, lo, hi, flag = _profile_interval(grid, cost, settings.confidence)
     res = optimize.minimize_scalar(lambda t: float(np.sum((single.displacement(math.exp(t)) - u) ** 2)),
@@ -528,7 +531,7 @@ def fit_crawling(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, xi0, s
 
     Raises
     ------
-    AnalysisError
+    MotileFitError
         When the model cannot be fitted (then use :func:`fit_measured_flow`).
     """
     eps = prob.eps
@@ -541,17 +544,17 @@ def fit_crawling(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, xi0, s
     gx = math.log(xi0) + np.log([0.25, 0.5, 1.0, 2.0, 4.0])
     table = np.array([[cost(tx, ta) for ta in ga] for tx in gx])
     if not np.isfinite(table).any():
-        raise AnalysisError("motile fit: the crawling model cannot be solved on this sequence")
+        raise MotileFitError("motile fit: the crawling model cannot be solved on this sequence")
     i, j = np.unravel_index(np.argmin(table), table.shape)
     if j in (0, len(ga) - 1):
-        raise AnalysisError(f"motile fit: the crawling model's best alpha lies at the edge of the range "
+        raise MotileFitError(f"motile fit: the crawling model's best alpha lies at the edge of the range "
                             f"{settings.crawling_alpha_range}: the flow has no tip layers it can resolve")
     res = optimize.minimize(lambda p: cost(p[0], p[1]), x0=[gx[i], ga[j]], method="Nelder-Mead",
                             options={"xatol": 2e-4, "fatol": 1e-3, "maxiter": 150,
                                      "initial_simplex": [[gx[i], ga[j]], [gx[i] + 0.1, ga[j]], [gx[i], ga[j] + 0.1]]})
     t_best, a_best = float(res.x[0]), float(res.x[1])
     if not lo_a < a_best < hi_a:
-        raise AnalysisError(f"motile fit: the crawling model's alpha = {math.exp(a_best):.3g} leaves the range "
+        raise MotileFitError(f"motile fit: the crawling model's alpha = {math.exp(a_best):.3g} leaves the range "
                             f"{settings.crawling_alpha_range}")
     j_min, (sol, dv) = cost(t_best, a_best, full=True)
     thr = _threshold(settings.confidence)
@@ -609,7 +612,7 @@ def predicted_speed(alpha, gamma, delta_v, vm, measured_speed, length_m, eps, et
     p = crawling.CrawlingParameters(epsilon=eps, alpha=alpha, gamma=gamma, delta_v=delta_v / unit, vm=vm / unit)
     try:
         wave = crawling.solve_traveling_wave(p, v_guess=measured_speed / unit, profiles=False)
-    except AnalysisError as exc:
+    except (ArithmeticError, RuntimeError, ValueError) as exc:  # no wave near the measured speed
         log.warning("crawling solver: %s", exc)
         return float("nan")
     return float(wave.V * unit)
