@@ -21,6 +21,7 @@ import logging
 import math
 import os
 import secrets
+import shutil
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -124,7 +125,7 @@ def is_output_dir(path: Path) -> bool:
 def check_output_dir(path: str | os.PathLike) -> None:
     """Refuse an output folder that holds something pipeline did not write.
 
-    A folder that does not exist, is empty, or carries :data:`OUTPUT_MARKER`
+    A folder that does not exist, is empty (empty sub-folders allowed), or carries :data:`OUTPUT_MARKER`
     (an earlier output of the pipeline) or a ``run.json`` (one of an older
     version) passes.
 
@@ -139,7 +140,9 @@ def check_output_dir(path: str | os.PathLike) -> None:
         raise InputError(f"{out}: exists and is not a folder")
     if not out.is_dir() or (out / OUTPUT_MARKER).exists() or (out / "run.json").exists():
         return
-    present = sorted(p.name for p in out.iterdir())
+    # folders without any file in them hold nothing to lose (a workflow engine
+    # makes the folders of its jobs' outputs before the first job runs)
+    present = sorted(p.name for p in out.iterdir() if not p.is_dir() or any(q.is_file() for q in p.rglob("*")))
     if present:
         shown = ", ".join(present[:8]) + (f" and {len(present) - 8} more" if len(present) > 8 else "")
         raise InputError(f"{out}: not empty and not made by pipeline (holds {shown}); its files could be "
@@ -383,6 +386,36 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         os.replace(tmp_path, target)
     finally:
         tmp_path.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a new empty folder beside ``path``; on success it replaces ``path`` whole.
+
+    An exception (or an interrupted run) leaves any previous ``path`` as it
+    was and removes the new folder. Leftovers of a killed process (hidden
+    ``.<name>.*.tmp`` / ``.old`` siblings) are removed the next time.
+    The old folder is first renamed aside: between the two renames ``path``
+    is absent (a re-run then redoes it), never half-written.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    for stale in target.parent.glob(f".{target.name}.*.tmp"):
+        shutil.rmtree(stale, ignore_errors=True)
+    for stale in target.parent.glob(f".{target.name}.*.old"):
+        shutil.rmtree(stale, ignore_errors=True)
+    # not tempfile.mkdtemp (0700 whatever the umask), as for atomic_path
+    tmp = target.parent / f".{target.name}.{secrets.token_hex(6)}.tmp"
+    tmp.mkdir()
+    try:
+        yield tmp
+        old = target.with_name(f".{target.name}.{secrets.token_hex(6)}.old")
+        if target.exists():
+            os.replace(target, old)
+        os.replace(tmp, target)
+        shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def write_csv(frame, path: str | os.PathLike) -> None:
