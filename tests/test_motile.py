@@ -158,7 +158,8 @@ def test_fallback_interval_includes_the_flow_uncertainty():
     flow = lambda t: -0.1e-6 - 0.05e-6 * t  # noqa: E731
     u = contact.motile_displacement(x, flow, 0.3e-6, 2e10, 40e-6, 8e-6, 5e3) + rng.normal(0, 2e-9, x.size)
     fx = rng.uniform(-1, 1, 400)
-    kw = dict(flow_x=fx, cell_speed=0.3e-6, settings=FitSettings(motile_model="measured flow"))
+    # without the calibrated systematic part, which widens both intervals alike
+    kw = dict(flow_x=fx, cell_speed=0.3e-6, settings=FitSettings(motile_model="measured flow", systematic_rel_sd=0.0))
     exact = fit_friction(x, u, -0.05e-6, 40e-6, 8e-6, 5e3, flow_v=flow(fx) + rng.normal(0, 1e-11, fx.size), **kw)
     noisy = fit_friction(x, u, -0.05e-6, 40e-6, 8e-6, 5e3, flow_v=flow(fx) + rng.normal(0, 0.03e-6, fx.size), **kw)
     width = lambda f: math.log(f.xi_high / f.xi_low)  # noqa: E731
