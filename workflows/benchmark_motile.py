@@ -79,7 +79,9 @@ def rows(exp: Path, out: Path, seed: int) -> list[dict]:
                 "coupling_number": abs(c["coupling_number"]), "w": abs(c["w"]), "tip_layer_um": c["tip_layer_um"],
                 "true_speed_um_per_s": abs(c["speed_um_per_s"]),
                 "measured_speed_um_per_s": abs(r["cell_speed_um_per_s"]),
-                "predicted_speed_um_per_s": sign * r.get("predicted_speed_um_per_s", np.nan),
+                # positive when it has the measured speed's sign (the axis sign is the pipeline's own)
+                "predicted_speed_um_per_s": math.copysign(1.0, r["cell_speed_um_per_s"])
+                * r.get("predicted_speed_um_per_s", np.nan),
                 "true_alpha": c["alpha"], "alpha": r.get("alpha"),
                 "true_eta_h": c["eta_h_pa_s_m"], "eta_h": r.get("eta_h_pa_s_m"),
                 "true_gamma": c["gamma"], "gamma": r.get("gamma"),
