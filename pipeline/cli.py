@@ -77,7 +77,8 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     from . import synth
 
     try:
-        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset)
+        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset, layout=args.format,
+                                      interleaved=args.interleaved)
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
@@ -89,6 +90,12 @@ def synth_presets():
     from .synth import PRESETS as SYNTH_PRESETS
 
     return SYNTH_PRESETS
+
+
+def synth_layouts():
+    from .synth import LAYOUTS
+
+    return LAYOUTS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -112,6 +119,11 @@ def build_parser() -> argparse.ArgumentParser:
     syn.add_argument("--seed", type=int, default=0)
     syn.add_argument("--preset", default="default", choices=list(synth_presets()),
                      help="scene preset (see docs/synthetic.md)")
+    syn.add_argument("--format", default="separate", choices=list(synth_layouts()),
+                     help="image layout: separate single-channel TIFFs, OME-TIFF or ImageJ hyperstacks "
+                          "(see the README's input contract)")
+    syn.add_argument("--interleaved", action="store_true",
+                     help="with --format ome-tiff|imagej: the two channels alternate in time in the stack")
     syn.set_defaults(func=_cmd_synth)
 
     pre = sub.add_parser("predict", help="crawling speed and profiles of a motile cell (traveling waves)")

@@ -44,7 +44,7 @@ REPORT_COLUMNS = [
 #: A cell translates when both its ends move the same way by more than this many standard errors.
 SPEED_SIGNIFICANCE = 3.0
 DEPENDENCIES = ["numpy", "scipy", "pandas", "scikit-image", "opencv-python-headless", "trackpy", "numba", "openpiv",
-                "tifffile", "matplotlib", "tqdm"]
+                "tifffile", "imagecodecs", "matplotlib", "tqdm", "bioio", "bioio-nd2", "bioio-czi", "bioio-lif"]
 
 
 class Timer:
@@ -304,15 +304,18 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path) -> d
     """
     timer = Timer()
     row: dict[str, Any] = {"condition": info.condition, "sequence": info.name,
-                           "young_modulus_kpa": info.acquisition.young_modulus_kpa,
-                           "track_width_um": info.acquisition.track_width_um}
+                           "young_modulus_kpa": info.declared["young_modulus_kpa"][0],
+                           "track_width_um": info.declared["track_width_um"][0]}
     start = time.perf_counter()
     try:
         with timer("load"):
             data = load_sequence(info)
-        analysis = analyse_sequence(data, info.acquisition, settings, timer)
+        # the values used and where each came from (TOML file or image metadata), for run.json
+        row["acquisition"] = {k: {"value": v, "source": data.sources[k]}
+                              for k, v in dataclasses.asdict(data.acquisition).items()}
+        analysis = analyse_sequence(data, data.acquisition, settings, timer)
         with timer("write"):
-            write_sequence_outputs(analysis, data, info.acquisition, sequence_dir(out_dir, info))
+            write_sequence_outputs(analysis, data, data.acquisition, sequence_dir(out_dir, info))
         row.update(analysis.row, status="ok")
     except PipelineError as exc:
         row["status"] = f"failed: {exc}"
@@ -411,6 +414,7 @@ def run_experiment(experiment: Experiment, settings: Settings, out_dir: Path, *,
         "settings": settings.to_dict(),
         "sequences": [{"condition": r["condition"], "sequence": r["sequence"], "status": r["status"],
                        "seconds": r["seconds"], "timings": r["timings"],
+                       **({"acquisition": r["acquisition"]} if "acquisition" in r else {}),
                        **({"traceback": r["traceback"]} if "traceback" in r else {})} for r in rows],
     }, out_dir / "run.json")
     return rows

@@ -459,3 +459,28 @@ def test_overrides_fix_a_parameter_without_changing_the_other_draws():
             assert b[c][s].xi_pa_s_per_m == 2e10
             assert b[c][s].cell_length_um == a[c][s].cell_length_um
             assert b[c][s].angle_deg == a[c][s].angle_deg
+
+
+@pytest.mark.parametrize("layout, interleaved, files", [
+    ("ome-tiff", False, {"stack.ome.tif", "rest.ome.tif", "blank.ome.tif"}),
+    ("imagej", True, {"stack.tif", "rest.tif", "blank.tif"}),
+])
+def test_multi_channel_layouts_put_the_acquisition_in_the_files_not_the_toml(tmp_path, layout, interleaved, files):
+    out = synth.write_experiment(tmp_path / "exp", seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2)
+    synth.write_experiment(out, seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2, layout=layout,
+                           interleaved=interleaved)  # rewritten in place: one layout left
+    assert {p.name for p in (out / "5kPa" / "seq01").iterdir()} == files
+    toml = tomllib.loads((out / "experiment.toml").read_text())
+    assert "pixel_size_um" not in toml and "frame_interval_s" not in toml
+    assert toml["channels"]["interleaved" if interleaved else "actin"] == (2 if interleaved else "FITC")
+    with tifffile.TiffFile(out / "5kPa" / "seq01" / next(f for f in files if f.startswith("stack"))) as tif:
+        assert tif.series[0].axes == ("TYX" if interleaved else "TCYX")
+        assert tif.series[0].shape[0] == (4 if interleaved else 2)  # 2 frames, 2 planes each when interleaved
+
+
+def test_unknown_layout_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(synth._errors(), match="unknown layout 'zarr'"):
+        synth.write_experiment(tmp_path / "exp", preset="tiny", layout="zarr")
+    with pytest.raises(synth._errors(), match="interleaved channels need a multi-channel layout"):
+        synth.write_experiment(tmp_path / "exp", preset="tiny", interleaved=True)
+    assert not (tmp_path / "exp").exists()
