@@ -226,6 +226,9 @@ def open_tiff(path: Path) -> Iterator[tifffile.TiffFile]:
 def read_tiff_image(path: Path) -> ImageFile:
     """Read an OME-TIFF, an ImageJ hyperstack or a TIFF whose axes are named (tifffile)."""
     with open_tiff(path) as tif:
+        if tif.is_ome and len(tif.series) > 1:
+            raise InputError(f"{path}: holds {len(tif.series)} images (positions); a sequence is one position: "
+                             "save each position to its own sequence folder")
         series = tif.series[0]
         data = series.asarray()
         axes = series.axes

@@ -122,9 +122,14 @@ def _pixels(data: np.ndarray, path: Path) -> np.ndarray:
     return data.astype(np.float32, copy=False)
 
 
-def _one_plane(path: Path, spec: int | str, role: str, channels: Channels, shape_yx: tuple[int, int]) -> np.ndarray:
+def _one_plane(path: Path, spec: int | str, role: str, channels: Channels, stack: ImageFile,
+               shape_yx: tuple[int, int]) -> np.ndarray:
     """The ``role`` channel of a rest or blank file: (C, Y, X), or (Y, X) holding that channel alone."""
     image = read_image(path)
+    a, b = image.pixel_size_um, stack.pixel_size_um
+    if a is not None and b is not None and abs(a - b) > AGREEMENT * max(a, b):
+        raise InputError(f"{path}: pixel size {a:.6g} um in its metadata differs from that of {stack.path} "
+                         f"({b:.6g} um): not the same camera and objective")
     t, c = image.data.shape[:2]
     if t * c == 1:
         plane = image.data[0, 0]
@@ -180,8 +185,9 @@ def read_stack_sequence(folder: Path, channels: Channels) -> StackImages:
     if ia == ib:
         raise InputError(f"{files.stack}: [channels] actin and beads are the same channel ({ia})")
     shape_yx = data.shape[2:]
-    rest = _one_plane(files.rest, channels.beads, "beads", channels, shape_yx)
-    blank = None if files.blank is None else _one_plane(files.blank, channels.actin, "actin", channels, shape_yx)
+    rest = _one_plane(files.rest, channels.beads, "beads", channels, image, shape_yx)
+    blank = None if files.blank is None else _one_plane(files.blank, channels.actin, "actin", channels, image,
+                                                        shape_yx)
     return StackImages(_pixels(data[:, ia], files.stack), _pixels(data[:, ib], files.stack), rest, blank,
                        stack_metadata(image, channels.interleaved), files.stack)
 

@@ -83,6 +83,15 @@ def test_rgb_samples_are_refused(tmp_path):
         read_image(path)
 
 
+def test_ome_tiff_of_several_positions_is_refused(tmp_path):
+    path = tmp_path / "s.ome.tif"
+    with tifffile.TiffWriter(path, ome=True) as tif:
+        for position in range(2):
+            tif.write(TCYX, photometric="minisblack", metadata={"axes": "TCYX"})
+    with pytest.raises(InputError, match=r"holds 2 images \(positions\); a sequence is one position"):
+        read_image(path)
+
+
 def test_non_square_pixels_are_refused(tmp_path):
     path = write_ome(tmp_path / "s.ome.tif", TCYX, axes="TCYX", PhysicalSizeX=0.16, PhysicalSizeY=0.2)
     with pytest.raises(InputError, match="not square"):

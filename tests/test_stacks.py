@@ -151,6 +151,15 @@ def test_rest_image_with_channels_is_picked_by_name(tmp_path):
     assert np.array_equal(data.rest, REST)
 
 
+def test_rest_image_of_another_pixel_size_is_refused(tmp_path):
+    def rest(seq):
+        ome(seq / "rest.ome.tif", REST, "YX", PhysicalSizeX=0.32, PhysicalSizeY=0.32)
+
+    with pytest.raises(InputError, match=r"rest\.ome\.tif: pixel size 0\.32 um in its metadata differs from that "
+                                         r"of .*stack\.ome\.tif \(0\.16 um\)"):
+        load_sequence(only_sequence(experiment(tmp_path / "e", rest=rest)))
+
+
 def test_rest_image_with_time_points_is_refused(tmp_path):
     def rest(seq):
         ome(seq / "rest.ome.tif", BEADS, "TYX", **PIXELS)
