@@ -1127,8 +1127,8 @@ def truth_dir(out_dir: str | pathlib.Path) -> pathlib.Path:
 
 
 def write_experiment(
-    out_dir: str | pathlib.Path, *, seed: int = 0, preset: str = "default", layout: str = "separate",
-    interleaved: bool = False, **overrides: Any
+    out_dir: str | pathlib.Path, *, seed: int = 0, preset: str = "default", force: bool = False,
+    layout: str = "separate", interleaved: bool = False, **overrides: Any
 ) -> pathlib.Path:
     """Write a synthetic experiment in the input contract and its truth beside it.
 
@@ -1143,11 +1143,14 @@ def write_experiment(
     Parameters
     ----------
     out_dir : path
-        Experiment folder (created; existing files are overwritten).
+        Experiment folder (created). An existing non-empty folder (or truth
+        folder) that pipeline did not make is refused, unless ``force``.
     seed : int
         Seed of everything (plan draws and images): same seed, same files.
     preset : str
         A key of :data:`PRESETS`.
+    force : bool
+        Write into a non-empty folder that pipeline did not make.
     layout : str
         One of :data:`LAYOUTS` (see :func:`write_images`); in the
         multi-channel layouts the pixel size and the frame interval are in
@@ -1161,8 +1164,16 @@ def write_experiment(
     -------
     pathlib.Path
         ``out_dir``.
+
+    Raises
+    ------
+    InputError
+        ``out_dir`` or its truth folder is not empty and not pipeline's.
     """
+    from .io import check_output_dir, prepare_output_dir
+
     _check_layout(layout, interleaved)
+
     out_dir = pathlib.Path(out_dir)
     plan = experiment_plan(seed, preset, **overrides)
     first = next(iter(next(iter(plan.values())).values()))
@@ -1172,9 +1183,10 @@ def write_experiment(
         "track_width_um": PRESETS[preset].track_widths_um[0]
         if "track_width_um" not in overrides else first.track_width_um,
     }
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tdir = truth_dir(out_dir)
-    tdir.mkdir(parents=True, exist_ok=True)
+    if not force:  # both checked before either is written
+        check_output_dir(out_dir)
+        check_output_dir(truth_dir(out_dir))
+    out_dir, tdir = (prepare_output_dir(f, force=True) for f in (out_dir, truth_dir(out_dir)))
     lines = [f"# Synthetic experiment (pipeline.synth, preset '{preset}', seed {seed})."]
     in_files = () if layout == "separate" else ("pixel_size_um", "frame_interval_s")  # from the metadata
     lines += [f"{k} = {_toml_value(v)}" for k, v in exp_keys.items() if k not in in_files]
