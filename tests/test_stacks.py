@@ -188,6 +188,20 @@ def test_truncated_stack_is_reported(tmp_path):
         load_sequence(only_sequence(root))
 
 
+def test_czi_stack_sequence_is_read_through_bioio(tmp_path):
+    pytest.importorskip("bioio_czi", reason="the optional extra is not installed (pip install -e '.[formats]')")
+    from test_readers import write_czi
+
+    root = experiment(tmp_path / "e", top="frame_interval_s = 5.0\n")
+    seq = root / "soft" / "cell1"
+    (seq / "stack.ome.tif").unlink()
+    write_czi(seq / "stack.czi", np.stack([BEADS, ACTIN], axis=1), ("DAPI", "FITC"), 0.16)
+    data = load_sequence(only_sequence(root))
+    assert np.array_equal(data.actin, ACTIN) and np.array_equal(data.beads, BEADS)
+    assert data.acquisition.pixel_size_um == pytest.approx(0.16, rel=1e-9)
+    assert "stack.czi" in data.sources["pixel_size_um"] and data.sources["frame_interval_s"].endswith("experiment.toml")
+
+
 @pytest.mark.parametrize("channels, message", [
     ('actin = "FITC"', "needs 'beads'"),
     ("actin = 0\nbeads = 0", "same channel"),
