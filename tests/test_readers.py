@@ -7,7 +7,7 @@ import pytest
 import tifffile
 
 from pipeline.errors import InputError
-from pipeline.readers import read_image, read_tiff_image
+from pipeline.io.readers import read_image, read_tiff_image
 
 RNG = np.random.default_rng(1)
 TCYX = RNG.integers(0, 4000, (3, 2, 12, 16), dtype=np.uint16)

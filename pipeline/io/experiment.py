@@ -9,7 +9,7 @@ Layouts read here (see the README's "Input contract"), chosen per sequence::
     EXP/<condition>/<sequence>/beads.tif        (T, Y, X)
     EXP/<condition>/<sequence>/beads_rest.tif   (Y, X)
     EXP/<condition>/<sequence>/actin_blank.tif  (Y, X), optional
-    or multi-channel files (see :mod:`pipeline.stacks`, read by :mod:`pipeline.readers`):
+    or multi-channel files (see :mod:`pipeline.io.stacks`, read by :mod:`pipeline.io.readers`):
     EXP/<condition>/<sequence>/stack.<ext>      (T, C, Y, X), channels named in [channels]
     EXP/<condition>/<sequence>/rest.<ext>       (C, Y, X) or (Y, X)
     EXP/<condition>/<sequence>/blank.<ext>      (C, Y, X) or (Y, X), optional
@@ -33,9 +33,9 @@ from typing import Any, Iterator, Mapping
 
 import numpy as np
 
+from ..config import Acquisition, Channels, Settings, apply_overrides, check_plausible
+from ..errors import InputError
 from . import stacks
-from .config import Acquisition, Channels, Settings, apply_overrides, check_plausible
-from .errors import InputError
 from .readers import open_tiff
 
 log = logging.getLogger(__name__)

@@ -1,6 +1,6 @@
 """Multi-channel sequences: one stack file, its rest image and blank, their channels and metadata.
 
-Layout of such a sequence folder (any format :mod:`pipeline.readers` reads)::
+Layout of such a sequence folder (any format :mod:`pipeline.io.readers` reads)::
 
     stack.<ext>   (T, C, Y, X), a Z of size 1 allowed; or (T, Y, X) with the
                   channels interleaved in time ([channels] interleaved = n)
@@ -19,8 +19,8 @@ from typing import Mapping
 
 import numpy as np
 
-from .config import Channels
-from .errors import InputError
+from ..config import Channels
+from ..errors import InputError
 from .readers import ImageFile, read_image
 
 STACK, REST, BLANK = "stack", "rest", "blank"

@@ -33,8 +33,9 @@ import pandas as pd
 from scipy import ndimage, special
 from scipy.spatial import cKDTree
 
-from .config import BeadSettings
-from .errors import AnalysisError
+from ..config import BeadSettings
+from ..errors import AnalysisError, check_ndim
+from ..numerics import mutual_nearest, normalised_median_residuals, robust_sd
 
 if TYPE_CHECKING:  # pragma: no cover
     from .registration import Drift
@@ -176,7 +177,7 @@ def estimate_noise(image: np.ndarray) -> float:
     """
     im = np.asarray(image, dtype=float)
     d = (im[:-1, :-1] - im[:-1, 1:] - im[1:, :-1] + im[1:, 1:]) / 2.0
-    return float(1.4826 * np.median(np.abs(d - np.median(d))))
+    return float(robust_sd(d))
 
 
 def estimate_psf_sigma(image: np.ndarray, max_lag: int = 8) -> float:
@@ -408,9 +409,7 @@ def locate_beads(
     """
     import trackpy  # imported here: trackpy is slow to import and logs on import
 
-    im = np.asarray(image, dtype=float)
-    if im.ndim != 2:
-        raise AnalysisError(f"bead image must be 2-D, got shape {im.shape}")
+    im = check_ndim(image, 2, "a bead image", dtype=float)
     noise = estimate_noise(im)
     sigma = psf_sigma_px if psf_sigma_px is not None else settings.psf_sigma_px
     if sigma is None:
@@ -483,8 +482,6 @@ def locate_beads(
         # Fits that ran away keep trackpy's centroid; fits that merged onto a
         # neighbour are dropped (the duplicate keeps the brighter one).
         f = _drop_duplicates(f, 0.5)
-    elif settings.refine not in ("centroid", "none"):
-        raise ValueError(f"BeadSettings.refine must be 'centroid' or 'gaussian', got {settings.refine!r}")
     f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
     return f
 
@@ -542,29 +539,17 @@ def _window_displacements(a, b, centres, offsets, window, lim):
     return np.column_stack([dx, dy]) + offsets
 
 
-def _replace_outlier_vectors(d: np.ndarray, validation: str = "median_test", threshold: float = 2.0,
-                             eps_px: float = 0.3) -> np.ndarray:
+def _replace_outlier_vectors(d: np.ndarray, threshold: float = 2.0, eps_px: float = 0.3) -> np.ndarray:
     """Validate a (ny, nx, 2) grid of correlation vectors.
 
-    ``"median_test"``: the normalised median test of Westerweel & Scarano
-    (2005, Exp. Fluids 39:1096): a vector is spurious when its distance to
-    the median of its 8 neighbours exceeds ``threshold`` times the median
-    distance of those neighbours to the same median plus ``eps_px``; only
-    spurious vectors are replaced by that median. ``"median"``: every vector
-    replaced by the 3x3 median (flattens peaks: the displacement at a cell tip
-    spans about one window).
+    The normalised median test of Westerweel & Scarano (2005, Exp. Fluids
+    39:1096): a vector is spurious when its distance to the median of its 8
+    neighbours exceeds ``threshold`` times the median distance of those
+    neighbours to the same median plus ``eps_px``; only spurious vectors are
+    replaced by that median (a 3x3 median of every vector would flatten the
+    peaks: the displacement at a cell tip spans about one window).
     """
-    if validation == "median":
-        return np.stack([ndimage.median_filter(d[..., c], size=3, mode="nearest") for c in range(2)], axis=-1)
-    if validation != "median_test":
-        raise ValueError(f"validation must be 'median_test' or 'median', got {validation!r}")
-    ny, nx, _ = d.shape
-    pad = np.pad(d, ((1, 1), (1, 1), (0, 0)), mode="constant", constant_values=np.nan)
-    nb = np.stack([pad[1 + dy : 1 + dy + ny, 1 + dx : 1 + dx + nx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)
-                   if (dy, dx) != (0, 0)], axis=2)  # (ny, nx, 8, 2)
-    med = np.nanmedian(nb, axis=2)
-    res_nb = np.nanmedian(np.abs(nb - med[:, :, None, :]), axis=2)
-    norm = np.abs(d - med) / (res_nb + eps_px)
+    norm, med = normalised_median_residuals(d, eps_px)
     bad = np.any(norm > threshold, axis=2)
     out = d.copy()
     out[bad] = med[bad]
@@ -593,7 +578,6 @@ def predict_displacement_field(
     *,
     window: int = 32,
     max_displacement_px: float = 8.0,
-    validation: str = "median_test",
     final_passes: int = 3,
     deform: bool = True,
 ):
@@ -609,9 +593,9 @@ def predict_displacement_field(
     ``deform`` (default) the frame is resampled along the current field
     (window deformation, grid step window/4) and the correlation measures the
     residual; otherwise the windows are only offset again. Every grid is
-    validated (``validation``): the normalised median test replaces only
-    spurious vectors; ``"median"`` (the former behaviour) replaces every
-    vector by the 3x3 median, which flattens the peaks at the cell tips.
+    validated by the normalised median test, which replaces only spurious
+    vectors (the former 3x3 median of every vector flattened the peaks at
+    the cell tips).
     On a 5 kPa ``pipeline.synth`` scene (10 px at the tips, gradients up to
     1 px/px) the error at the located beads under the cell is median 0.14,
     99th percentile 1.0, max 2.0 px with the defaults; median 3.2, max 6.5 px
@@ -687,22 +671,9 @@ def predict_displacement_field(
                 lim = max(3, w // 4)
             lim = int(min(lim, w // 2 - 2))
             d = _window_displacements(a, b, centres, offsets, w, lim).reshape(len(gy), len(gx), 2)
-        d = _replace_outlier_vectors(d, validation)
+        d = _replace_outlier_vectors(d)
         field = _GridField(gx.astype(float), gy.astype(float), d)
     return field
-
-
-def _mutual_match(src: np.ndarray, dst: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Indices (i, j) of src/dst points that are each other's nearest within radius."""
-    if len(src) == 0 or len(dst) == 0:
-        return np.empty(0, int), np.empty(0, int)
-    d1, j = cKDTree(dst).query(src, distance_upper_bound=radius)
-    d2, i = cKDTree(src).query(dst, distance_upper_bound=radius)
-    ok = np.isfinite(d1)
-    src_idx = np.nonzero(ok)[0]
-    dst_idx = j[ok]
-    mutual = i[dst_idx] == src_idx
-    return src_idx[mutual], dst_idx[mutual]
 
 
 def _local_field(
@@ -855,7 +826,7 @@ def link_to_rest(
     link = np.full(len(rest_xy), -1)
     free = np.ones(len(rest_xy), bool) if fixed is None else ~np.asarray(fixed, bool)
     for it in range(n_iter + 1):
-        i, j = _mutual_match(rest_xy + pred, frame_xy, search_radius_px)
+        i, j = mutual_nearest(rest_xy + pred, frame_xy, search_radius_px)
         previous = link.copy()
         link[:] = -1
         link[i] = j

@@ -30,7 +30,7 @@ from typing import Any, Callable, Iterator
 import numpy as np
 import tifffile
 
-from .errors import InputError
+from ..errors import InputError
 
 log = logging.getLogger(__name__)
 
