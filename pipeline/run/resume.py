@@ -9,7 +9,6 @@ fingerprint beside a successful row reuses that row instead of analysing again.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import logging
