@@ -26,6 +26,7 @@ resampled; only the correlation resamples the frame internally).
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -284,78 +285,27 @@ def fit_gaussians(
     xy0 = np.asarray(xy, dtype=float).reshape(-1, 2)
     n = len(xy0)
     r = int(np.ceil(2.5 * sigma)) if radius is None else int(radius)
-    cols_none = pd.DataFrame(columns=["x", "y", "amplitude", "background", "sigma", "converged"])
     if n == 0:
-        return cols_none
-    off = np.arange(-r, r + 1)
-    cx = np.rint(xy0[:, 0]).astype(int)
-    cy = np.rint(xy0[:, 1]).astype(int)
-    cols = (cx[:, None] + off).astype(float)  # (N, W)
-    rows = (cy[:, None] + off).astype(float)
-    ri = np.clip(rows.astype(int), 0, im.shape[0] - 1)
-    ci = np.clip(cols.astype(int), 0, im.shape[1] - 1)
-    data = im[ri[:, :, None], ci[:, None, :]]  # (N, W, W)
-    inside = ((rows >= 0) & (rows < im.shape[0]))[:, :, None] & ((cols >= 0) & (cols < im.shape[1]))[:, None, :]
-    w = inside.astype(float)
-
+        return pd.DataFrame(columns=["x", "y", "amplitude", "background", "sigma", "converged"])
+    pt = _patches(im, xy0, r)
     # Start values: background from the patch border, amplitude from the sum.
+    data = pt.data
     border = np.concatenate([data[:, 0, :], data[:, -1, :], data[:, :, 0], data[:, :, -1]], axis=1)
     bg = np.median(border, axis=1)
-    amp = np.clip(np.sum((data - bg[:, None, None]) * w, axis=(1, 2)), 1e-6, None)
+    amp = np.clip(np.sum((data - bg[:, None, None]) * pt.w, axis=(1, 2)), 1e-6, None)
     px = xy0[:, 0].copy()
     py = xy0[:, 1].copy()
     sg = np.full(n, float(sigma))
     npar = 5 if fit_sigma else 4
     lam = np.full(n, 1e-3)
-
-    def model(px, py, amp, bg, sg):
-        s = sg[:, None]
-        ex = _edges_1d(cols, px[:, None], s)
-        ey = _edges_1d(rows, py[:, None], s)
-        return ex, ey, bg[:, None, None] + amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
-
-    def others(px, py, amp, sg):
-        # Model of every spot rendered into the frame, then read back per patch.
-        full = np.zeros(im.shape)
-        ex = _edges_1d(cols, px[:, None], sg[:, None])
-        ey = _edges_1d(rows, py[:, None], sg[:, None])
-        spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
-        np.add.at(full, (np.broadcast_to(ri[:, :, None], spot.shape)[inside], np.broadcast_to(ci[:, None, :], spot.shape)[inside]), spot[inside])
-        return full[ri[:, :, None], ci[:, None, :]] - spot
-
     for it in range(n_iter):
-        target = data - others(px, py, amp, sg) if (deblend and n > 1) else data
-        ex, ey, mu = model(px, py, amp, bg, sg)
-        res = (target - mu) * w
-        s = sg[:, None]
-        g = lambda c, p: np.exp(-((c - p[:, None]) ** 2) / (2 * s**2)) / (np.sqrt(2 * np.pi) * s)  # noqa: E731
-        dex = g(cols - 0.5, px) - g(cols + 0.5, px)  # d ex / d x0
-        dey = g(rows - 0.5, py) - g(rows + 0.5, py)
-        jac = [
-            amp[:, None, None] * ey[:, :, None] * dex[:, None, :],
-            amp[:, None, None] * dey[:, :, None] * ex[:, None, :],
-            ey[:, :, None] * ex[:, None, :],
-            np.ones_like(mu),
-        ]
-        if fit_sigma:
-            # d/ds of the pixel integral: -(u g(u)) evaluated at both pixel edges.
-            def dds(c, p):
-                a = c - 0.5 - p[:, None]
-                b = c + 0.5 - p[:, None]
-                return (a * np.exp(-(a**2) / (2 * s**2)) - b * np.exp(-(b**2) / (2 * s**2))) / (np.sqrt(2 * np.pi) * s**2)
-
-            jac.append(amp[:, None, None] * (dds(rows, py)[:, :, None] * ex[:, None, :] + ey[:, :, None] * dds(cols, px)[:, None, :]))
-        J = np.stack([j * w for j in jac], axis=-1).reshape(n, -1, npar)
-        JT = np.swapaxes(J, 1, 2)
-        A = JT @ J
-        b = (JT @ res.reshape(n, -1, 1))[..., 0]
-        A = A + lam[:, None, None] * np.eye(npar) * np.diagonal(A, axis1=1, axis2=2)[:, :, None]
-        try:
-            step = np.linalg.solve(A, b[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            step = np.zeros_like(b)
-            for i in range(n):
-                step[i] = np.linalg.lstsq(A[i], b[i], rcond=None)[0]
+        target = data - _other_spots(pt, im.shape, px, py, amp, sg) if (deblend and n > 1) else data
+        ex = _edges_1d(pt.cols, px[:, None], sg[:, None])
+        ey = _edges_1d(pt.rows, py[:, None], sg[:, None])
+        mu = bg[:, None, None] + amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
+        res = (target - mu) * pt.w
+        J = _spot_jacobian(pt, px, py, amp, sg, ex, ey, mu, fit_sigma)
+        step = _damped_step(J, res, lam, npar)
         # Gauss-Newton steps larger than 1 px are clipped (start is within 1 px).
         step[:, :2] = np.clip(step[:, :2], -1.0, 1.0)
         px, py = px + step[:, 0], py + step[:, 1]
@@ -365,10 +315,91 @@ def fit_gaussians(
             sg = np.clip(sg + np.clip(step[:, 4], -0.5, 0.5), 0.3, 10.0)
         if np.max(np.abs(step[:, :2])) < 1e-4:
             break
-    converged = (np.abs(px - cx) <= r - 1) & (np.abs(py - cy) <= r - 1) & np.isfinite(px) & np.isfinite(py)
+    converged = (np.abs(px - pt.cx) <= r - 1) & (np.abs(py - pt.cy) <= r - 1) & np.isfinite(px) & np.isfinite(py)
     px = np.where(converged, px, np.nan)
     py = np.where(converged, py, np.nan)
     return pd.DataFrame({"x": px, "y": py, "amplitude": amp, "background": bg, "sigma": sg, "converged": converged})
+
+
+@dataclass(frozen=True)
+class _Patches:
+    """The (2r + 1)^2 pixel patches of N spots: pixel centres, clipped indices, data and weights."""
+
+    cx: np.ndarray  # (N,) int: patch centre column
+    cy: np.ndarray  # (N,) int: patch centre row
+    cols: np.ndarray  # (N, W) float: pixel centre columns
+    rows: np.ndarray  # (N, W) float
+    ci: np.ndarray  # (N, W) int: clipped into the image
+    ri: np.ndarray
+    data: np.ndarray  # (N, W, W)
+    inside: np.ndarray  # (N, W, W) bool: pixel inside the image
+    w: np.ndarray  # inside as float
+
+
+def _patches(im: np.ndarray, xy0: np.ndarray, r: int) -> _Patches:
+    off = np.arange(-r, r + 1)
+    cx = np.rint(xy0[:, 0]).astype(int)
+    cy = np.rint(xy0[:, 1]).astype(int)
+    cols = (cx[:, None] + off).astype(float)  # (N, W)
+    rows = (cy[:, None] + off).astype(float)
+    ri = np.clip(rows.astype(int), 0, im.shape[0] - 1)
+    ci = np.clip(cols.astype(int), 0, im.shape[1] - 1)
+    data = im[ri[:, :, None], ci[:, None, :]]  # (N, W, W)
+    inside = ((rows >= 0) & (rows < im.shape[0]))[:, :, None] & ((cols >= 0) & (cols < im.shape[1]))[:, None, :]
+    return _Patches(cx, cy, cols, rows, ci, ri, data, inside, inside.astype(float))
+
+
+def _other_spots(pt: _Patches, shape, px, py, amp, sg) -> np.ndarray:
+    """In each patch, the model of every *other* spot (rendered into the frame, then read back)."""
+    full = np.zeros(shape)
+    ex = _edges_1d(pt.cols, px[:, None], sg[:, None])
+    ey = _edges_1d(pt.rows, py[:, None], sg[:, None])
+    spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
+    inside = pt.inside
+    np.add.at(full, (np.broadcast_to(pt.ri[:, :, None], spot.shape)[inside],
+                     np.broadcast_to(pt.ci[:, None, :], spot.shape)[inside]), spot[inside])
+    return full[pt.ri[:, :, None], pt.ci[:, None, :]] - spot
+
+
+def _spot_jacobian(pt: _Patches, px, py, amp, sg, ex, ey, mu, fit_sigma: bool) -> np.ndarray:
+    """(N, W*W, npar) derivatives of the patch model by x0, y0, amplitude, background (and sigma)."""
+    n = len(px)
+    s = sg[:, None]
+    g = lambda c, p: np.exp(-((c - p[:, None]) ** 2) / (2 * s**2)) / (np.sqrt(2 * np.pi) * s)  # noqa: E731
+    dex = g(pt.cols - 0.5, px) - g(pt.cols + 0.5, px)  # d ex / d x0
+    dey = g(pt.rows - 0.5, py) - g(pt.rows + 0.5, py)
+    jac = [
+        amp[:, None, None] * ey[:, :, None] * dex[:, None, :],
+        amp[:, None, None] * dey[:, :, None] * ex[:, None, :],
+        ey[:, :, None] * ex[:, None, :],
+        np.ones_like(mu),
+    ]
+    if fit_sigma:
+        # d/ds of the pixel integral: -(u g(u)) evaluated at both pixel edges.
+        def dds(c, p):
+            a = c - 0.5 - p[:, None]
+            b = c + 0.5 - p[:, None]
+            return (a * np.exp(-(a**2) / (2 * s**2)) - b * np.exp(-(b**2) / (2 * s**2))) / (np.sqrt(2 * np.pi) * s**2)
+
+        jac.append(amp[:, None, None] * (dds(pt.rows, py)[:, :, None] * ex[:, None, :]
+                                         + ey[:, :, None] * dds(pt.cols, px)[:, None, :]))
+    return np.stack([j * pt.w for j in jac], axis=-1).reshape(n, -1, len(jac))
+
+
+def _damped_step(J: np.ndarray, res: np.ndarray, lam: np.ndarray, npar: int) -> np.ndarray:
+    """Levenberg-Marquardt step of every spot, ``(J^T J + lam diag) step = J^T res``."""
+    n = len(J)
+    JT = np.swapaxes(J, 1, 2)
+    A = JT @ J
+    b = (JT @ res.reshape(n, -1, 1))[..., 0]
+    A = A + lam[:, None, None] * np.eye(npar) * np.diagonal(A, axis1=1, axis2=2)[:, :, None]
+    try:
+        return np.linalg.solve(A, b[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        step = np.zeros_like(b)
+        for i in range(n):
+            step[i] = np.linalg.lstsq(A[i], b[i], rcond=None)[0]
+        return step
 
 
 # --------------------------------------------------------------------------
@@ -407,8 +438,6 @@ def locate_beads(
     AnalysisError
         If no bead is found.
     """
-    import trackpy  # imported here: trackpy is slow to import and logs on import
-
     im = check_ndim(image, 2, "a bead image", dtype=float)
     noise = estimate_noise(im)
     sigma = psf_sigma_px if psf_sigma_px is not None else settings.psf_sigma_px
@@ -424,64 +453,15 @@ def locate_beads(
         # The Gaussian fit deblends neighbours, so let trackpy report maxima
         # closer than its diameter (it would otherwise merge them).
         separation = max(1.5, 2.0 * sigma)
-    tp_logger = logging.getLogger("trackpy")
-    old = tp_logger.level
-    tp_logger.setLevel(logging.WARNING)
-    try:
-        # threshold=0: trackpy's default clips the band-passed float image at
-        # 1/255 in absolute units, which erases every bead of an image scaled
-        # to [0, 1]; minmass (from the noise) does the rejecting instead.
-        f = trackpy.locate(
-            im, d, minmass=minmass, separation=separation, max_iterations=settings.max_iterations,
-            characterize=False, engine="auto", threshold=0.0,
-        )
-    finally:
-        tp_logger.setLevel(old)
-    f = f[["x", "y", "mass"]].reset_index(drop=True)
+    f = _trackpy_locate(im, d, minmass, separation, settings.max_iterations)
     if len(f) == 0:
         raise AnalysisError(
             f"bead image: no bead found (noise SD {noise:.3g}, minmass {minmass:.3g}, diameter {d} px); "
             "is the bead channel empty or out of focus?"
         )
     if settings.refine == "gaussian":
-        fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-        for _ in range(settings.detection_passes - 1):
-            # Beads hidden in a brighter neighbour's spot (closer than ~3
-            # sigma: no local maximum of their own) stand out in the residual
-            # of the fitted model; they are added and everything refitted.
-            xy_fit = np.where(fit[["converged"]].to_numpy(), fit[["x", "y"]].to_numpy(), f[["x", "y"]].to_numpy())
-            model = render_spots(im.shape, xy_fit, fit["amplitude"].to_numpy(), sigma, 0.0)
-            tp_logger.setLevel(logging.WARNING)
-            try:
-                extra = trackpy.locate(im - model, d, minmass=minmass, separation=separation,
-                                       max_iterations=settings.max_iterations, characterize=False, engine="auto",
-                                       threshold=0.0)
-            finally:
-                tp_logger.setLevel(old)
-            if len(extra) == 0:
-                break
-            dist, _ = cKDTree(xy_fit).query(extra[["x", "y"]].to_numpy())
-            extra = extra[["x", "y", "mass"]][dist > 1.0]
-            if len(extra) == 0:
-                break
-            n_first = len(f)
-            f = pd.concat([f, extra], ignore_index=True)
-            fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-            # Residual detections fainter than half the typical bead are
-            # mostly the misfit of a blend, not a bead: dropped.
-            amp = fit["amplitude"].to_numpy()
-            faint = (np.arange(len(f)) >= n_first) & (amp < 0.5 * np.median(amp[:n_first]))
-            if faint.any():
-                f = f[~faint].reset_index(drop=True)
-                fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
-        ok = fit["converged"].to_numpy()
-        f.loc[ok, "x"] = fit.loc[ok, "x"].to_numpy()
-        f.loc[ok, "y"] = fit.loc[ok, "y"].to_numpy()
-        f["amplitude"] = fit["amplitude"].to_numpy()
-        f["background"] = fit["background"].to_numpy()
-        # Fits that ran away keep trackpy's centroid; fits that merged onto a
-        # neighbour are dropped (the duplicate keeps the brighter one).
-        f = _drop_duplicates(f, 0.5)
+        f = _gaussian_refined(im, f, sigma, lambda residual: _trackpy_locate(
+            residual, d, minmass, separation, settings.max_iterations), settings)
     f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
     return f
 
@@ -494,6 +474,63 @@ def _drop_duplicates(f: pd.DataFrame, tol: float) -> pd.DataFrame:
     mass = f["mass"].to_numpy()
     drop = np.where(mass[pairs[:, 0]] < mass[pairs[:, 1]], pairs[:, 0], pairs[:, 1])
     return f.drop(index=f.index[np.unique(drop)]).reset_index(drop=True)
+
+
+def _trackpy_locate(im: np.ndarray, diameter: int, minmass: float, separation, max_iterations: int) -> pd.DataFrame:
+    """trackpy's Crocker-Grier ``locate`` (its info logging silenced): ``x, y, mass``."""
+    import trackpy  # imported here: trackpy is slow to import and logs on import
+
+    tp_logger = logging.getLogger("trackpy")
+    old = tp_logger.level
+    tp_logger.setLevel(logging.WARNING)
+    try:
+        # threshold=0: trackpy's default clips the band-passed float image at
+        # 1/255 in absolute units, which erases every bead of an image scaled
+        # to [0, 1]; minmass (from the noise) does the rejecting instead.
+        f = trackpy.locate(im, diameter, minmass=minmass, separation=separation, max_iterations=max_iterations,
+                           characterize=False, engine="auto", threshold=0.0)
+    finally:
+        tp_logger.setLevel(old)
+    return f[["x", "y", "mass"]].reset_index(drop=True)
+
+
+def _gaussian_refined(im: np.ndarray, f: pd.DataFrame, sigma: float, locate, settings: BeadSettings) -> pd.DataFrame:
+    """trackpy's beads refined by the Gaussian fit, with the optional detection passes in its residual.
+
+    ``locate(residual)`` finds beads in an image (trackpy, same parameters).
+    """
+    fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+    for _ in range(settings.detection_passes - 1):
+        # Beads hidden in a brighter neighbour's spot (closer than ~3
+        # sigma: no local maximum of their own) stand out in the residual
+        # of the fitted model; they are added and everything refitted.
+        xy_fit = np.where(fit[["converged"]].to_numpy(), fit[["x", "y"]].to_numpy(), f[["x", "y"]].to_numpy())
+        model = render_spots(im.shape, xy_fit, fit["amplitude"].to_numpy(), sigma, 0.0)
+        extra = locate(im - model)
+        if len(extra) == 0:
+            break
+        dist, _ = cKDTree(xy_fit).query(extra[["x", "y"]].to_numpy())
+        extra = extra[["x", "y", "mass"]][dist > 1.0]
+        if len(extra) == 0:
+            break
+        n_first = len(f)
+        f = pd.concat([f, extra], ignore_index=True)
+        fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+        # Residual detections fainter than half the typical bead are
+        # mostly the misfit of a blend, not a bead: dropped.
+        amp = fit["amplitude"].to_numpy()
+        faint = (np.arange(len(f)) >= n_first) & (amp < 0.5 * np.median(amp[:n_first]))
+        if faint.any():
+            f = f[~faint].reset_index(drop=True)
+            fit = fit_gaussians(im, f[["x", "y"]].to_numpy(), sigma, n_iter=settings.fit_iterations)
+    ok = fit["converged"].to_numpy()
+    f.loc[ok, "x"] = fit.loc[ok, "x"].to_numpy()
+    f.loc[ok, "y"] = fit.loc[ok, "y"].to_numpy()
+    f["amplitude"] = fit["amplitude"].to_numpy()
+    f["background"] = fit["background"].to_numpy()
+    # Fits that ran away keep trackpy's centroid; fits that merged onto a
+    # neighbour are dropped (the duplicate keeps the brighter one).
+    return _drop_duplicates(f, 0.5)
 
 
 # --------------------------------------------------------------------------
@@ -611,16 +648,7 @@ def predict_displacement_field(
     a = np.asarray(rest, dtype=float)
     b = np.asarray(frame, dtype=float)
     H, W = a.shape
-    size = int(window)
-    while size // 4 < max_displacement_px + 1 and size < min(H, W):
-        size *= 2
-    sizes = [size]
-    while sizes[-1] > window:
-        sizes.append(max(window, sizes[-1] // 2))
-    # Repeat the finest window: each pass re-centres its search on the
-    # previous field, so that a peak flattened by the coarser windows (cell
-    # tips, a few windows wide) is reached in steps of a quarter window.
-    sizes += [sizes[-1]] * int(final_passes)
+    sizes = _pass_windows(int(window), max_displacement_px, min(H, W), int(final_passes))
     n_offset_passes = len(sizes) - (int(final_passes) if deform else 0)
     base = np.rint(np.asarray(shift_xy, float)).astype(int)
     field = None
@@ -636,32 +664,8 @@ def predict_displacement_field(
         cx, cy = np.meshgrid(gx, gy)
         centres = np.column_stack([cx.ravel(), cy.ravel()])
         if warp:
-            # Window deformation (Scarano 2002, Meas. Sci. Technol. 13:R1):
-            # the frame is resampled at p + field(p), so that it matches the
-            # rest image where the field is right, and the correlation
-            # measures the residual. Offsetting rigid windows instead cannot
-            # follow a gradient of ~1 px/px (the pattern inside the window
-            # is sheared by as much as the window is wide).
-            u = field(np.column_stack([xx.ravel(), yy.ravel()]))
-            bw = ndimage.map_coordinates(b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1,
-                                         mode="constant", cval=float(np.median(b))).reshape(H, W)
-            prior = field(centres)
-            # Only where the field departs from uniform (under and around the
-            # cell; the far field is a drift the coarse passes have): the
-            # cost of these dense passes then scales with the cell's area.
-            dev = np.linalg.norm(prior - np.median(prior, axis=0), axis=1).reshape(len(gy), len(gx))
-            active = ndimage.binary_dilation(dev > 1.0, iterations=max(1, w // step)).ravel()
-            if last_residual is not None and len(last_residual) == len(active):
-                # Later passes only where the previous one still moved the
-                # field (converged elsewhere).
-                moved = (np.linalg.norm(last_residual, axis=1) > 0.25).reshape(len(gy), len(gx))
-                active &= ndimage.binary_dilation(moved, iterations=max(1, w // step)).ravel()
-            r = np.zeros_like(prior)
-            if active.any():
-                r[active] = _window_displacements(a, bw, centres[active], np.zeros_like(centres[active]), w,
-                                                  int(min(max(2, w // 4), w // 2 - 2)))
-            last_residual = r
-            d = (prior + r).reshape(len(gy), len(gx), 2)
+            d, last_residual = _deformed_pass(a, b, field, centres, (len(gy), len(gx)), w, step, last_residual,
+                                              (yy, xx))
         else:
             if field is None:
                 offsets = np.tile(base, (len(centres), 1))
@@ -674,6 +678,53 @@ def predict_displacement_field(
         d = _replace_outlier_vectors(d)
         field = _GridField(gx.astype(float), gy.astype(float), d)
     return field
+
+
+def _pass_windows(window: int, max_displacement_px: float, smallest_side: int, final_passes: int) -> list[int]:
+    """Window sizes of the passes (px): from one that sees the largest displacement down to ``window``."""
+    size = window
+    while size // 4 < max_displacement_px + 1 and size < smallest_side:
+        size *= 2
+    sizes = [size]
+    while sizes[-1] > window:
+        sizes.append(max(window, sizes[-1] // 2))
+    # Repeat the finest window: each pass re-centres its search on the
+    # previous field, so that a peak flattened by the coarser windows (cell
+    # tips, a few windows wide) is reached in steps of a quarter window.
+    return sizes + [sizes[-1]] * final_passes
+
+
+def _deformed_pass(a, b, field, centres, grid_shape, w: int, step: int, last_residual, yyxx):
+    """One window-deformation pass: the field on the grid and the residual it measured.
+
+    Window deformation (Scarano 2002, Meas. Sci. Technol. 13:R1): the frame
+    is resampled at p + field(p), so that it matches the rest image where
+    the field is right, and the correlation measures the residual.
+    Offsetting rigid windows instead cannot follow a gradient of ~1 px/px
+    (the pattern inside the window is sheared by as much as the window is
+    wide).
+    """
+    yy, xx = yyxx
+    H, W = a.shape
+    u = field(np.column_stack([xx.ravel(), yy.ravel()]))
+    bw = ndimage.map_coordinates(b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1,
+                                 mode="constant", cval=float(np.median(b))).reshape(H, W)
+    prior = field(centres)
+    # Only where the field departs from uniform (under and around the
+    # cell; the far field is a drift the coarse passes have): the
+    # cost of these dense passes then scales with the cell's area.
+    dev = np.linalg.norm(prior - np.median(prior, axis=0), axis=1).reshape(grid_shape)
+    active = ndimage.binary_dilation(dev > 1.0, iterations=max(1, w // step)).ravel()
+    if last_residual is not None and len(last_residual) == len(active):
+        # Later passes only where the previous one still moved the
+        # field (converged elsewhere).
+        moved = (np.linalg.norm(last_residual, axis=1) > 0.25).reshape(grid_shape)
+        active &= ndimage.binary_dilation(moved, iterations=max(1, w // step)).ravel()
+    r = np.zeros_like(prior)
+    if active.any():
+        r[active] = _window_displacements(a, bw, centres[active], np.zeros_like(centres[active]), w,
+                                          int(min(max(2, w // 4), w // 2 - 2)))
+    return (prior + r).reshape(*grid_shape, 2), r
 
 
 def _local_field(
