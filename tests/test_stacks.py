@@ -252,7 +252,7 @@ def report(written):
             exp = load_experiment(written[key])
             run_experiment(exp, exp.settings(preset("fast")), written[key] / "results")
             done[key] = written[key] / "results"
-        return pd.read_csv(done[key] / "reports" / "8kPa.csv").drop(columns="seconds"), done[key] / "run.json"
+        return pd.read_csv(done[key] / "reports" / "8kPa.csv").drop(columns="seconds", errors="ignore"), done[key] / "run.json"
 
     return get
 
