@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError, PipelineError
+from .io import atomic_path, prepare_output_dir, save_figure, write_json
 
 from . import crawling as cr
 
@@ -79,6 +80,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with Vm = 0: search motile waves bifurcating from V = 0 over gamma "
                              "(range from --scan gamma=..., default 1e-2:1e2:41)")
     parser.add_argument("--out", type=Path, default=None, help="folder for profiles, scans and plots")
+    parser.add_argument("--force", action="store_true",
+                        help="write into an existing non-empty --out folder that pipeline did not make")
 
 
 _MAX_SCAN_POINTS = 5000
@@ -171,7 +174,6 @@ def _si(w: cr.TravelingWave, dim: cr.DimensionalParameters) -> dict:
 
 
 def _write_profiles(w: cr.TravelingWave, out: Path, dim: cr.DimensionalParameters | None) -> list[Path]:
-    out.mkdir(parents=True, exist_ok=True)
     path = out / "profiles.csv"
     x_all = np.concatenate((w.x_out[w.x_out < -1], w.x, w.x_out[w.x_out > 1]))
     f_all = np.concatenate((np.zeros(np.sum(w.x_out < -1)), w.f, np.zeros(np.sum(w.x_out > 1))))
@@ -184,7 +186,7 @@ def _write_profiles(w: cr.TravelingWave, out: Path, dim: cr.DimensionalParameter
         header += ["x_um", "traction_kpa", "displacement_um", "actin_flow_um_per_s"]
         cols += [x_all * dim.length_scale_um, f_all * dim.traction_scale_kpa,
                  u_all * dim.length_scale_um, v_all * dim.velocity_scale_um_per_s]
-    with open(path, "w", newline="") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(header)
         for row in zip(*cols):
@@ -201,7 +203,7 @@ def _write_profiles(w: cr.TravelingWave, out: Path, dim: cr.DimensionalParameter
     ax[1].axvline(1, ls="--", c="k", lw=0.5)
     ax[1].set(xlabel="x", ylabel="displacement u")
     fig.tight_layout()
-    fig.savefig(png, dpi=120)
+    save_figure(fig, png)
     plt.close(fig)
     return [path, png]
 
@@ -212,11 +214,10 @@ def _scan(p: cr.CrawlingParameters, name: str, values: np.ndarray, args: argpars
         curve = cr.exponential_velocity_curve(p, name, values, tol=max(args.tol, 1e-13))
     else:
         curve = cr.velocity_curve(p, name, values, n_modes=args.modes, work=True, tol=args.tol)
-    out.mkdir(parents=True, exist_ok=True)
     path = out / f"scan_{name}.csv"
     failed = curve.failed if curve.failed is not None else np.zeros(len(values), dtype=bool)
     err = curve.error if curve.error is not None else np.full(len(values), np.nan)
-    with open(path, "w", newline="") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow([name, "V", "V_minus_Vm", "V_error", "I", "W", "status"])
         dep = curve.V - (p.vm if name != "vm" else curve.values)
@@ -232,7 +233,7 @@ def _scan(p: cr.CrawlingParameters, name: str, values: np.ndarray, args: argpars
     ax.set(xlabel=name, ylabel="V", title=f"{args.kernel} kernel")
     fig.tight_layout()
     png = out / f"scan_{name}.png"
-    fig.savefig(png, dpi=120)
+    save_figure(fig, png)
     plt.close(fig)
     return [path, png], curve
 
@@ -271,8 +272,7 @@ def _branch(p: cr.CrawlingParameters, args: argparse.Namespace, out: Path | None
             print(f"gamma = {g:.6g}: V = 0" + (f", {speeds}" if r.size else " only"))
         print("linear stability of the branches: not computed")
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "branches.json").write_text(json.dumps(payload, indent=1))
+            write_json(payload, out / "branches.json")
     return 0
 
 
@@ -294,7 +294,7 @@ def main(args: argparse.Namespace) -> int:
         p, dim = _parameters(args)
         if args.kernel == "exponential" and math.isinf(p.gamma):
             raise InputError("--gamma inf is only available with the elastic kernel")
-        out = args.out
+        out = None if args.out is None else prepare_output_dir(args.out, force=args.force)
         if args.branch:
             return _branch(p, args, out)
         if args.scan:

@@ -139,3 +139,12 @@ def test_json_reports_the_error_estimate_and_si_units(capsys):
     assert res["si"]["xi_pa_s_per_m"] == pytest.approx(1e10)       # 10 kPa s/um
     assert res["si"]["V_m_per_s"] == pytest.approx(res["V_um_per_s"] * 1e-6, rel=1e-12)
     assert 0 <= res["V_error"] < 1e-9 and res["tol"] == 1e-10
+
+
+def test_out_refuses_a_users_non_empty_folder_and_leaves_it_as_it_was(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("mine")
+    code, _, err = run(["--out", str(tmp_path)], capsys)
+    assert code == 2 and "not made by pipeline" in err and "--force" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+    code, _, _ = run(["--out", str(tmp_path), "--force"], capsys)
+    assert code == 0 and (tmp_path / "profiles.csv").exists() and (tmp_path / "notes.txt").read_text() == "mine"
