@@ -265,3 +265,13 @@ def test_check_lists_every_problem_at_once(tmp_path):
                  "unknown setting 'bogus'"):
         assert part in text
     assert warnings == []
+
+
+@pytest.mark.parametrize("compression", ["lzw", "zlib", "zstd"])
+def test_compressed_tiffs_are_read(tmp_path, compression):
+    root = make_experiment(tmp_path / "exp")
+    seq = root / "soft" / "cell1"
+    original = tifffile.imread(seq / "actin.tif")
+    tifffile.imwrite(seq / "actin.tif", original, compression=compression, photometric="minisblack")
+    (info,) = load_experiment(root).sequences
+    np.testing.assert_array_equal(load_sequence(info).actin, original.astype(np.float32))
