@@ -150,19 +150,6 @@ def phi_plane_stress(x: np.ndarray) -> np.ndarray:
     return 1.0 / np.abs(np.asarray(x, dtype=float))
 
 
-def _phi_scaled(s: np.ndarray, eps: float) -> np.ndarray:
-    """Phi(s / eps) = arcsinh(eps / |s|), 0 at s = 0.
-
-    Zero at s = 0: only quadrature nodes that round onto the (integrable) log
-    singularity reach it, and their weights are below 1e-16.
-    """
-    s = np.abs(s)
-    pos = s > 0
-    with np.errstate(over="ignore"):
-        val = np.arcsinh(eps / np.where(pos, s, 1.0))
-    return np.where(pos, val, 0.0)
-
-
 def _r1(s: np.ndarray, eps: float) -> np.ndarray:
     """Regular part R1(s) of d/dx Phi((x - x')/eps) + 1/(x - x'), s = x - x'."""
     q2 = (s / eps) ** 2
