@@ -118,14 +118,18 @@ class _Root:
             raise NoTravelingWave(f"singular Galerkin system at V = {V:.6g}")
         return float(G), coef, s.theta
 
-    def pole_free(self, dep: float) -> float:
+    def _pole_free_slogdet(self, dep: float):
+        """The system at V = Vm + dep, and slogdet of its pole-free matrix."""
         s = self.d.system(self.p.vm + dep, self.p.gamma)
         self.evaluations += 1
         A0 = s.A.copy()
         A0[:, 0] = self.p.delta_v * s.rhs_x
         A0[0, 0] += dep * s.h0
         sign, logdet = np.linalg.slogdet(A0)
-        return float(sign)
+        return s, sign, logdet
+
+    def pole_free(self, dep: float) -> float:
+        return float(self._pole_free_slogdet(dep)[1])
 
     def secant(self, d0: float, slope: float | None, rtol: float, floor: float, maxiter: int = 30):
         """Secant on G from d0; returns (dep, coef, theta, slope) or None.
@@ -179,12 +183,7 @@ class _Root:
         raise NoTravelingWave(f"no traveling wave found for {self.p} with |V - Vm - {d0:.4g}| < {v_max:.3g}")
 
     def pole_free_value(self, dep: float) -> float:
-        s = self.d.system(self.p.vm + dep, self.p.gamma)
-        self.evaluations += 1
-        A0 = s.A.copy()
-        A0[:, 0] = self.p.delta_v * s.rhs_x
-        A0[0, 0] += dep * s.h0
-        sign, logdet = np.linalg.slogdet(A0)
+        s, sign, logdet = self._pole_free_slogdet(dep)
         ref = np.linalg.slogdet(s.A)[1]
         return float(sign * math.exp(max(min(logdet - ref, 700.0), -700.0)))
 
