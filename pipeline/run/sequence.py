@@ -187,6 +187,64 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float,
     return out
 
 
+def _segment(actin: np.ndarray, blank: np.ndarray | None, acq: Acquisition, settings: Settings) -> list:
+    """The cell of every actin frame (:func:`pipeline.stages.mask.segment_stack`) on the sequence's track."""
+    from ..stages import mask
+
+    return mask.segment_stack(actin, blank=blank, pixel_size_um=acq.pixel_size_um, settings=settings.mask,
+                              track_width_um=acq.track_width_um, track_angle_deg=acq.track_angle_deg)
+
+
+def _neighbourhood(cells: list) -> np.ndarray:
+    """Pixels covered by the cell or a neighbour cell in any frame: the far field keeps away from them.
+
+    Neighbour cells deform the gel too.
+    """
+    return np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors for c in cells])
+
+
+def _registered_actin(data: SequenceData, drift: Any) -> tuple[np.ndarray, np.ndarray | None]:
+    """The actin frames and the blank image shifted by the stage drift (registered to the rest image)."""
+    from ..stages import registration
+
+    actin = np.stack([registration.shift_image(frame, shift) for frame, shift in zip(data.actin, drift.frames_xy)])
+    blank = None if data.blank is None else registration.shift_image(data.blank, drift.rest_xy)
+    return actin, blank
+
+
+def _projected(flow: pd.DataFrame, bead_table: pd.DataFrame, cells: list, acq: Acquisition,
+               settings: Settings) -> tuple[pd.DataFrame, pd.DataFrame, Any, pd.DataFrame]:
+    """Flow and bead displacements on the cell's axis, the flow's slope v1 and the binned profiles.
+
+    Returns
+    -------
+    flow_proj : DataFrame
+        The flow on the cell's axis (``x`` normalised, ``v_um_per_s``).
+    points : DataFrame
+        Beads under the cell (:func:`beads_under_cell`; only those in the
+        track strip when ``fit.beads_in_strip``).
+    slope : FlowSlope
+        :func:`pipeline.stages.projection.flow_slope` of the flow.
+    profile : DataFrame
+        Binned flow and displacement profiles (column ``quantity``).
+    """
+    from ..stages import projection
+
+    flow_proj = projection.project_table(flow, cells).rename(columns={"axial": "v_um_per_s"})
+    points = beads_under_cell(bead_table, cells, acq.pixel_size_um,
+                              acq.track_width_um if settings.fit.beads_in_strip else None)
+    slope = projection.flow_slope(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(),
+                                  flow_proj["frame"].to_numpy())
+    nb = settings.fit.n_bins
+    profile = pd.concat([
+        projection.bin_profile(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(), n_bins=nb)
+        .assign(quantity="flow_um_per_s"),
+        projection.bin_profile(points["x"].to_numpy(), points["u_um"].to_numpy(), n_bins=nb)
+        .assign(quantity="displacement_um"),
+    ], ignore_index=True)
+    return flow_proj, points, slope, profile
+
+
 def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
                      timer: Timer | None = None) -> SequenceAnalysis:
     """Run every stage on the images of one sequence.
@@ -215,9 +273,8 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     """
     from ..model import friction
     from ..stages import beads as beads_mod
-    from ..stages import mask as mask_mod
     from ..stages import piv as piv_mod
-    from ..stages import preprocess, projection, registration
+    from ..stages import preprocess, registration
 
     timer = timer or Timer()
     px = acq.pixel_size_um
@@ -227,20 +284,14 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     with timer("preprocess"):
         data, hot = preprocess.repair_sequence(data, settings.preprocess)
     with timer("segment"):
-        track = dict(track_width_um=acq.track_width_um, track_angle_deg=acq.track_angle_deg)
-        raw_cells = mask_mod.segment_stack(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask,
-                                           **track)
-        # neighbour cells deform the gel too: the far field keeps away from them
-        exclude = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors
-                                        for c in raw_cells])
+        raw_cells = _segment(data.actin, data.blank, acq, settings)
+        exclude = _neighbourhood(raw_cells)
     with timer("register"):
         drift = registration.estimate_drift(data.beads, data.rest, exclude, pixel_size_um=px,
                                             settings=settings.registration, bead_settings=settings.beads)
-        actin = np.stack([registration.shift_image(frame, shift) for frame, shift in zip(data.actin, drift.frames_xy)])
-        blank = None if data.blank is None else registration.shift_image(data.blank, drift.rest_xy)
+        actin, blank = _registered_actin(data, drift)
     with timer("segment"):
-        cells = _aligned_cells(mask_mod.segment_stack(actin, blank=blank, pixel_size_um=px, settings=settings.mask,
-                                                      **track))
+        cells = _aligned_cells(_segment(actin, blank, acq, settings))
     with timer("beads"):
         bead_table = beads_mod.bead_displacements(data.rest, data.beads, drift, pixel_size_um=px,
                                                   settings=settings.beads)
@@ -248,18 +299,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
                                   settings=settings.piv)
     with timer("project"):
-        flow_proj = projection.project_table(flow, cells).rename(columns={"axial": "v_um_per_s"})
-        points = beads_under_cell(bead_table, cells, px,
-                                  acq.track_width_um if settings.fit.beads_in_strip else None)
-        slope = projection.flow_slope(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(),
-                                      flow_proj["frame"].to_numpy())
-        nb = settings.fit.n_bins
-        profile = pd.concat([
-            projection.bin_profile(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(), n_bins=nb)
-            .assign(quantity="flow_um_per_s"),
-            projection.bin_profile(points["x"].to_numpy(), points["u_um"].to_numpy(), n_bins=nb)
-            .assign(quantity="displacement_um"),
-        ], ignore_index=True)
+        flow_proj, points, slope, profile = _projected(flow, bead_table, cells, acq, settings)
     length_um = float(np.median([c.length_px for c in cells])) * px
     motion = cell_motion(cells, acq.frame_interval_s, px, significance=settings.fit.translation_significance)
     with timer("fit"):
@@ -303,8 +343,9 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         "thickness_effect": fit.substrate.thickness_effect,
         "substrate_reason": fit.substrate.reason,
     }
-    return SequenceAnalysis(row, cells, drift, bead_table, flow, flow_proj, points, profile, fit, slope,
-                            actin[0], dict(timer.seconds))
+    return SequenceAnalysis(row=row, cells=cells, drift=drift, beads=bead_table, piv=flow, flow=flow_proj,
+                            points=points, profile=profile, fit=fit, slope=slope, actin0=actin[0],
+                            timings=dict(timer.seconds))
 
 
 def sequence_dir(out_dir: Path, info: SequenceInfo) -> Path:
