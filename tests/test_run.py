@@ -256,3 +256,64 @@ def test_a_linear_rescaling_of_the_images_gives_the_same_result(sample_sequence,
     # bead and flow fits by up to ~1e-5 relative; a threshold effect is >= 1e-3
     assert row["xi_pa_s_per_m"] == pytest.approx(sample_reference["xi_pa_s_per_m"], rel=1e-4)
     assert row["v1_um_per_s"] == pytest.approx(sample_reference["v1_um_per_s"], rel=1e-4)
+
+
+def _bar_cell(frame_shape=(60, 100)):
+    """A horizontal cell 80 px long (x 10..89) centred at (49.5, 29.5)."""
+    from types import SimpleNamespace
+
+    mask = np.zeros(frame_shape, bool)
+    mask[20:40, 10:90] = True
+    return SimpleNamespace(mask=mask, distractors=None, centre_xy=np.array([49.5, 29.5]),
+                           axis_xy=np.array([1.0, 0.0]), length_px=80.0)
+
+
+def test_the_far_field_keeps_away_from_the_cell_and_its_neighbours_in_every_frame():
+    from pipeline.run.sequence import _neighbourhood
+
+    first, second = _bar_cell(), _bar_cell()
+    second.mask = np.roll(second.mask, 5, axis=1)  # the cell moved 5 px
+    second.distractors = np.zeros_like(second.mask)
+    second.distractors[50:55, 0:5] = True  # a neighbour cell in the corner
+    excluded = _neighbourhood([first, second])
+    assert np.array_equal(excluded, first.mask | second.mask | second.distractors)
+
+
+def test_the_actin_frames_are_registered_by_their_own_drift():
+    from types import SimpleNamespace
+
+    from pipeline.io import SequenceData
+    from pipeline.run.sequence import _registered_actin
+
+    actin = np.zeros((2, 9, 11))
+    actin[0, 4, 5] = actin[1, 4, 7] = 1.0  # content moved 2 px right in frame 1
+    blank = np.zeros((9, 11))
+    blank[4, 6] = 1.0
+    data = SequenceData(actin=actin, beads=np.zeros_like(actin), rest=np.zeros((9, 11)), blank=blank)
+    drift = SimpleNamespace(frames_xy=np.array([[0.0, 0.0], [2.0, 0.0]]), rest_xy=np.array([1.0, 0.0]))
+    registered, registered_blank = _registered_actin(data, drift)
+    # integer shifts: the spline shift is exact
+    assert [np.unravel_index(np.argmax(f), f.shape) for f in registered] == [(4, 5), (4, 5)]
+    assert np.unravel_index(np.argmax(registered_blank), blank.shape) == (4, 5)
+    assert _registered_actin(dataclasses.replace(data, blank=None), drift)[1] is None
+
+
+def test_flow_and_beads_are_projected_on_the_cell_axis_and_binned():
+    from types import SimpleNamespace
+
+    from pipeline.run.sequence import _projected
+
+    cell = _bar_cell()
+    xs = np.arange(12.0, 88.0, 4.0)
+    x_norm = (xs - 49.5) / 40.0
+    v1 = -0.05  # um/s: the flow v = v1 x of the paper, along +x in the image
+    flow = pd.DataFrame({"frame": 0, "x_px": xs, "y_px": 29.5, "vx_um_per_s": v1 * x_norm, "vy_um_per_s": 0.0})
+    beads = pd.DataFrame({"bead": np.arange(3), "frame": 0, "x_px": [20.0, 50.0, 80.0], "y_px": [29.0, 30.0, 31.0],
+                          "dx_um": [0.1, 0.0, -0.1], "dy_um": 0.0})
+    acq = SimpleNamespace(pixel_size_um=0.5, track_width_um=10.0)
+    flow_proj, points, slope, profile = _projected(flow, beads, [cell], acq, Settings())
+    assert np.allclose(flow_proj["x"], x_norm) and np.allclose(flow_proj["v_um_per_s"], v1 * x_norm)
+    assert slope.v1 == pytest.approx(v1, rel=1e-12)  # exact linear data through the origin
+    assert sorted(points["bead"]) == [0, 1, 2] and np.allclose(points.sort_values("bead")["u_um"], [0.1, 0.0, -0.1])
+    assert set(profile["quantity"]) == {"flow_um_per_s", "displacement_um"}
+    assert profile.groupby("quantity")["n"].sum().to_dict() == {"flow_um_per_s": len(xs), "displacement_um": 3}
