@@ -1,4 +1,4 @@
-"""QC figures stay readable on images with hot pixels."""
+"""QC figures: readable on images with hot pixels; no global matplotlib state."""
 
 from types import SimpleNamespace
 
@@ -18,4 +18,13 @@ def test_grey_levels_from_percentiles_not_from_the_brightest_pixel():
     lo, hi = fig.axes[0].images[0].get_clim()
     # white at the cell's level (~300), not at the hot pixels' 60000
     assert 250.0 < hi < 400.0 and 80.0 < lo < 100.0
-    figures.plt.close(fig)
+
+
+def test_importing_the_figures_leaves_the_users_matplotlib_backend_alone():
+    import subprocess
+    import sys
+
+    code = ("import matplotlib, sys; matplotlib.use('template'); import pipeline.report.figures; "
+            "print(matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["template", "False"]

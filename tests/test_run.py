@@ -279,23 +279,24 @@ def test_the_far_field_keeps_away_from_the_cell_and_its_neighbours_in_every_fram
     assert np.array_equal(excluded, first.mask | second.mask | second.distractors)
 
 
-def test_the_actin_frames_are_registered_by_their_own_drift():
+def test_the_actin_frames_are_registered_by_their_own_drift_the_blank_and_rest_image_by_the_rest_drift():
     from types import SimpleNamespace
 
     from pipeline.io import SequenceData
-    from pipeline.run.sequence import _registered_actin
+    from pipeline.run.sequence import _registered_images
 
     actin = np.zeros((2, 9, 11))
     actin[0, 4, 5] = actin[1, 4, 7] = 1.0  # content moved 2 px right in frame 1
     blank = np.zeros((9, 11))
     blank[4, 6] = 1.0
-    data = SequenceData(actin=actin, beads=np.zeros_like(actin), rest=np.zeros((9, 11)), blank=blank)
+    data = SequenceData(actin=actin, beads=np.zeros_like(actin), rest=blank.copy(), blank=blank)
     drift = SimpleNamespace(frames_xy=np.array([[0.0, 0.0], [2.0, 0.0]]), rest_xy=np.array([1.0, 0.0]))
-    registered, registered_blank = _registered_actin(data, drift)
+    registered, registered_blank, registered_rest = _registered_images(data, drift)
     # integer shifts: the spline shift is exact
     assert [np.unravel_index(np.argmax(f), f.shape) for f in registered] == [(4, 5), (4, 5)]
     assert np.unravel_index(np.argmax(registered_blank), blank.shape) == (4, 5)
-    assert _registered_actin(dataclasses.replace(data, blank=None), drift)[1] is None
+    assert np.unravel_index(np.argmax(registered_rest), blank.shape) == (4, 5)
+    assert _registered_images(dataclasses.replace(data, blank=None), drift)[1] is None
 
 
 def test_flow_and_beads_are_projected_on_the_cell_axis_and_binned():

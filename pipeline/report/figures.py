@@ -1,4 +1,4 @@
-"""QC figures of one sequence (matplotlib, Agg backend, written atomically).
+"""QC figures of one sequence (matplotlib figures, written atomically).
 
 - ``profile.png``: the paper's figure: blue boxplots of the actin flow along the
   cell with the fitted line v = v1 x, red boxplots of the bead displacement
@@ -11,16 +11,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
+# Figure objects, not pyplot: no global figure registry and no backend to switch (savefig renders
+# with Agg by the file's format), so importing this module leaves a user's matplotlib as it was.
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from ..io import save_figure  # noqa: E402
-from ..stages.projection import bxp_stats  # noqa: E402
-from ..stages.registration import shift_image  # noqa: E402
+from ..io import save_figure
+from ..stages.projection import bxp_stats
 
 #: Grey levels of the image figures: black and white at these percentiles.
 CONTRAST_PERCENTILES = (0.5, 99.8)
@@ -50,7 +48,8 @@ def profile_figure(profile: pd.DataFrame, v1_um_per_s: float, fit, title: str = 
     fit : FrictionFit
         The fit of xi; ``fit.curve(x)`` gives the model displacement (m).
     """
-    fig, ax_v = plt.subplots(figsize=(7, 4.2))
+    fig = Figure(figsize=(7, 4.2))
+    ax_v = fig.subplots()
     x = np.linspace(-1, 1, 201)
     _boxplots(ax_v, profile[profile["quantity"] == "flow_um_per_s"], "tab:blue")
     ax_v.plot(x, v1_um_per_s * x, color="tab:blue", lw=2, label=f"v = v1 x, v1 = {v1_um_per_s:.3g} um/s")
@@ -75,7 +74,8 @@ def profile_figure(profile: pd.DataFrame, v1_um_per_s: float, fit, title: str = 
 
 def _image_with_contour(image: np.ndarray, cell, title: str):
     """Figure of a grey image with the cell contour; the caller adds the arrows."""
-    fig, ax = plt.subplots(figsize=(6, 6 * image.shape[0] / image.shape[1] + 0.4))
+    fig = Figure(figsize=(6, 6 * image.shape[0] / image.shape[1] + 0.4))
+    ax = fig.subplots()
     # Contrast from percentiles: a few hot pixels or a bright piece of debris
     # would otherwise set the white level and leave the cell black.
     lo, hi = np.percentile(np.asarray(image, float), CONTRAST_PERCENTILES)
@@ -120,8 +120,18 @@ def beads_figure(rest: np.ndarray, beads: pd.DataFrame, cell, pixel_size_um: flo
     return fig
 
 
-def write_sequence_figures(analysis, data, acq, out: Path) -> None:
-    """The three QC figures of one sequence into ``out``."""
+def write_sequence_figures(analysis, acq, out: Path) -> None:
+    """The three QC figures of one sequence into ``out``.
+
+    Parameters
+    ----------
+    analysis : SequenceAnalysis
+        What :func:`pipeline.run.analyse_sequence` computed, images registered.
+    acq : Acquisition
+        Gel modulus (kPa) for the title, pixel size (um) for the arrows.
+    out : Path
+        The sequence's output folder.
+    """
     title = (f"E = {acq.young_modulus_kpa:g} kPa, L = {analysis.row['cell_length_um']:.1f} um, "
              f"xi = {analysis.fit.xi:.3g} Pa s/m (M0 form {analysis.fit.xi_m0:.3g})")
     figs = {
@@ -129,11 +139,10 @@ def write_sequence_figures(analysis, data, acq, out: Path) -> None:
         "overlay.png": overlay_figure(analysis.actin0, analysis.cells[0],
                                       analysis.piv[analysis.piv["frame"] == 0],
                                       "actin frame 0 (registered), PIV 0 -> 1"),
-        "beads.png": beads_figure(shift_image(data.rest, analysis.drift.rest_xy), analysis.beads,
+        "beads.png": beads_figure(analysis.rest, analysis.beads,
                                   analysis.cells[0], acq.pixel_size_um,
                                   "bead displacement from rest (mean over frames)"),
     }
     for name, fig in figs.items():
         save_figure(fig, Path(out) / name)
-        plt.close(fig)
 

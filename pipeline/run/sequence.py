@@ -71,7 +71,11 @@ class Timer:
 
 @dataclass
 class SequenceAnalysis:
-    """Everything computed for one sequence (arrays and tables, no files)."""
+    """Everything computed for one sequence (arrays and tables, no files).
+
+    ``actin0`` is the first actin frame and ``rest`` the rest bead image, both
+    registered onto bead frame 0 (the QC figures draw them).
+    """
 
     row: dict[str, Any]
     cells: list
@@ -84,6 +88,7 @@ class SequenceAnalysis:
     fit: Any
     slope: Any
     actin0: np.ndarray
+    rest: np.ndarray
     timings: dict[str, float] = field(default_factory=dict)
 
 
@@ -203,13 +208,16 @@ def _neighbourhood(cells: list) -> np.ndarray:
     return np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors for c in cells])
 
 
-def _registered_actin(data: SequenceData, drift: Any) -> tuple[np.ndarray, np.ndarray | None]:
-    """The actin frames and the blank image shifted by the stage drift (registered to the rest image)."""
+def _registered_images(data: SequenceData, drift: Any) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """The actin frames, the blank and the rest bead image shifted by the stage drift onto bead frame 0.
+
+    The blank is taken with the rest image, so it moves with the rest image's drift.
+    """
     from ..stages import registration
 
     actin = np.stack([registration.shift_image(frame, shift) for frame, shift in zip(data.actin, drift.frames_xy)])
     blank = None if data.blank is None else registration.shift_image(data.blank, drift.rest_xy)
-    return actin, blank
+    return actin, blank, registration.shift_image(data.rest, drift.rest_xy)
 
 
 def _projected(flow: pd.DataFrame, bead_table: pd.DataFrame, cells: list, acq: Acquisition,
@@ -289,7 +297,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     with timer("register"):
         drift = registration.estimate_drift(data.beads, data.rest, exclude, pixel_size_um=px,
                                             settings=settings.registration, bead_settings=settings.beads)
-        actin, blank = _registered_actin(data, drift)
+        actin, blank, rest = _registered_images(data, drift)
     with timer("segment"):
         cells = _aligned_cells(_segment(actin, blank, acq, settings))
     with timer("beads"):
@@ -345,7 +353,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     }
     return SequenceAnalysis(row=row, cells=cells, drift=drift, beads=bead_table, piv=flow, flow=flow_proj,
                             points=points, profile=profile, fit=fit, slope=slope, actin0=actin[0],
-                            timings=dict(timer.seconds))
+                            rest=rest, timings=dict(timer.seconds))
 
 
 def sequence_dir(out_dir: Path, info: SequenceInfo) -> Path:
@@ -353,7 +361,7 @@ def sequence_dir(out_dir: Path, info: SequenceInfo) -> Path:
     return out_dir / "sequences" / info.condition / info.name
 
 
-def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path) -> None:
+def write_sequence_outputs(analysis: SequenceAnalysis, acq: Acquisition, out: Path) -> None:
     """Tables, QC figures and their thumbnails of one analysed sequence, written into ``out``."""
     from ..report import figures
     from ..report.html import write_thumbnails
@@ -366,7 +374,7 @@ def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: 
         frame=np.arange(len(analysis.drift.frames_xy)))
     write_csv(pd.concat([drift, pd.DataFrame({"frame": ["rest"], "dx_px": [analysis.drift.rest_xy[0]],
                                               "dy_px": [analysis.drift.rest_xy[1]]})]), out / "drift.csv")
-    figures.write_sequence_figures(analysis, data, acq, out)
+    figures.write_sequence_figures(analysis, acq, out)
     write_thumbnails(out)
 
 
@@ -414,7 +422,7 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
                     data = load_sequence(info)
                 analysis = analyse_sequence(data, info.acquisition, settings, timer)
                 with timer("write"):
-                    write_sequence_outputs(analysis, data, info.acquisition, folder)
+                    write_sequence_outputs(analysis, info.acquisition, folder)
                 row.update(analysis.row, status="ok")
             except (PipelineError, FitError) as exc:
                 row["status"] = f"failed: {exc}"
