@@ -9,6 +9,7 @@ drift; pixel size 0.2 um.
 import dataclasses
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy import integrate
 from scipy.spatial import cKDTree
@@ -303,3 +304,18 @@ def test_defocused_beads_are_recognised_by_their_psf_width():
     assert not was_kept[is_deep].any()  # every located defocused bead is dropped
     assert was_kept[isolated].mean() >= 0.95  # and almost no isolated in-focus one
     assert kept.attrs["wide_beads"] == len(found) - len(kept)
+
+
+def test_every_frame_is_located_with_the_psf_found_on_the_reference():
+    from pipeline.stages.beads import with_psf_of
+
+    found = pd.DataFrame({"x": [3.0], "y": [4.0]})
+    found.attrs["psf_sigma_px"] = 1.8  # what locate_beads measured
+    assert with_psf_of(BeadSettings(), found).psf_sigma_px == 1.8
+    given = BeadSettings(psf_sigma_px=1.8)
+    assert with_psf_of(given, found) is given  # nothing to change
+    # a table that does not say: the settings' own, else the default, else left to measure
+    bare = pd.DataFrame({"x": [3.0], "y": [4.0]})
+    assert with_psf_of(BeadSettings(psf_sigma_px=2.0), bare, default=1.5).psf_sigma_px == 2.0
+    assert with_psf_of(BeadSettings(), bare, default=1.5).psf_sigma_px == 1.5
+    assert with_psf_of(BeadSettings(), bare).psf_sigma_px is None

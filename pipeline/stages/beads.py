@@ -25,6 +25,7 @@ resampled; only the correlation resamples the frame internally).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -48,6 +49,7 @@ __all__ = [
     "estimate_noise",
     "estimate_psf_sigma",
     "default_diameter",
+    "with_psf_of",
     "noise_minmass",
     "fit_gaussians",
     "locate_beads",
@@ -233,6 +235,40 @@ def default_diameter(psf_sigma_px: float) -> int:
     """
     d = int(np.rint(6.0 * psf_sigma_px))
     return max(5, d + 1 - d % 2)
+
+
+def with_psf_of(settings: BeadSettings, located: pd.DataFrame, default: float | None = None) -> BeadSettings:
+    """Bead settings with the PSF SD that ``located`` was found with, so every frame uses the same.
+
+    :func:`locate_beads` records the PSF SD it used (given in the settings, or
+    measured on the image) in ``located.attrs["psf_sigma_px"]``.
+
+    Parameters
+    ----------
+    settings : BeadSettings
+    located : DataFrame
+        Beads located in the reference image (:func:`locate_beads`).
+    default : float, optional
+        PSF SD (px) when neither ``located`` nor ``settings`` gives one
+        (otherwise the settings are returned as they are).
+
+    Returns
+    -------
+    BeadSettings
+
+    Examples
+    --------
+    >>> found = pd.DataFrame({"x": [3.0], "y": [4.0]})
+    >>> found.attrs["psf_sigma_px"] = 1.8
+    >>> with_psf_of(BeadSettings(), found).psf_sigma_px
+    1.8
+    """
+    sigma = located.attrs.get("psf_sigma_px", settings.psf_sigma_px)
+    if sigma is None:
+        sigma = default
+    if sigma is None or sigma == settings.psf_sigma_px:
+        return settings
+    return dataclasses.replace(settings, psf_sigma_px=float(sigma))
 
 
 def noise_minmass(noise_sd: float, diameter: int, factor: float = 0.2) -> float:
@@ -1017,10 +1053,10 @@ def bead_displacements(
             rest_beads = locate_beads(rest, settings=settings)
         except AnalysisError as e:
             raise AnalysisError(f"rest bead image (after trypsin): {e}") from None
-    sigma = rest_beads.attrs.get("psf_sigma_px", settings.psf_sigma_px or 1.5)
+    s = with_psf_of(settings, rest_beads, default=1.5)
+    sigma = s.psf_sigma_px
     if settings.max_width_ratio is not None:
         rest_beads = drop_wide_beads(rest, rest_beads, sigma, settings.max_width_ratio)
-    s = BeadSettings(**{**settings.__dict__, "psf_sigma_px": sigma})
     if frame_beads is None:
         frame_beads = []
         for t in range(T):

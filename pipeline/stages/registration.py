@@ -37,7 +37,7 @@ import pandas as pd
 from scipy import ndimage
 from skimage.registration import phase_cross_correlation
 
-from .beads import locate_beads
+from .beads import locate_beads, with_psf_of
 from ..config import BeadSettings, RegistrationSettings
 from ..errors import AnalysisError, InputError, check_ndim
 from ..numerics import mutual_nearest, robust_sd
@@ -291,7 +291,7 @@ def estimate_drift(
     located_with = bead_settings
     if refine:
         ref_beads = locate_beads(ref, settings=bead_settings)
-        bead_settings = _with_psf(bead_settings, ref_beads)
+        bead_settings = with_psf_of(bead_settings, ref_beads)
         far, ref_far_xy = _far_field_beads(ref_beads, far, symmetric, settings,
                                            asymmetric=settings.symmetric_far_field and exclude is not None
                                            and np.any(exclude) and not whole)
@@ -421,15 +421,6 @@ def _register_image(ref, ref_w, image, name: str, far, settings: RegistrationSet
             )
     logger.debug("drift of %s: (%.3f, %.3f) px from %d beads", name, s[0], s[1], n)
     return s, n, sem, found
-
-
-def _with_psf(bs: BeadSettings, found: pd.DataFrame) -> BeadSettings:
-    """Settings with the PSF measured on the reference, so every frame uses the same."""
-    import dataclasses
-
-    if bs.psf_sigma_px is None and "psf_sigma_px" in found.attrs:
-        return dataclasses.replace(bs, psf_sigma_px=found.attrs["psf_sigma_px"])
-    return bs
 
 
 def shift_image(image: np.ndarray, shift_xy, *, order: int = 3, mode: str = "nearest") -> np.ndarray:
