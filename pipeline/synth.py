@@ -1787,11 +1787,31 @@ def _toml_value(v: Any) -> str:
 def _write_csv(path: pathlib.Path, columns: Mapping[str, np.ndarray], formats: Mapping[str, str] | None = None) -> None:
     import pandas as pd
 
-    path.parent.mkdir(parents=True, exist_ok=True)
+    from .io import atomic_path
+
     df = pd.DataFrame({k: np.asarray(v) for k, v in columns.items()})
     for k, f in (formats or {}).items():
         df[k] = df[k].map(lambda v, f=f: f % v)
-    df.to_csv(path, index=False, float_format="%.6g")
+    with atomic_path(path) as tmp:
+        df.to_csv(tmp, index=False, float_format="%.6g")
+
+
+def _write_tiff(path: pathlib.Path, stack: np.ndarray) -> None:
+    """A zlib-compressed TIFF, written atomically."""
+    import tifffile
+
+    from .io import atomic_path
+
+    with atomic_path(path) as tmp:
+        # minisblack: a (3, Y, X) stack is 3 frames, not an RGB image
+        tifffile.imwrite(tmp, stack, compression="zlib", compressionargs={"level": 6}, photometric="minisblack")
+
+
+def _write_text(path: pathlib.Path, text: str) -> None:
+    from .io import atomic_path
+
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
 
 
 def sequence_truth(seq: SyntheticSequence) -> dict[str, Any]:
@@ -1910,10 +1930,12 @@ def _write_sequence_truth(seq: SyntheticSequence, folder: pathlib.Path) -> None:
 def _write_camera_truth(cam: CameraDefects, folder: pathlib.Path) -> None:
     import tifffile
 
+    from .io import atomic_path
+
     _write_csv(folder / "hot_pixels.csv", {"x_px": cam.hot_xy[:, 0], "y_px": cam.hot_xy[:, 1],
                                            "excess_adu": cam.hot_excess_adu}, {"excess_adu": "%.1f"})
-    tifffile.imwrite(folder / "fixed_pattern_adu.tif", cam.fixed_pattern_adu, compression="zlib",
-                     photometric="minisblack")
+    with atomic_path(folder / "fixed_pattern_adu.tif") as tmp:
+        tifffile.imwrite(tmp, cam.fixed_pattern_adu, compression="zlib", photometric="minisblack")
 
 
 def truth_dir(out_dir: str | pathlib.Path) -> pathlib.Path:
@@ -1959,21 +1981,11 @@ def write_experiment(
     InputError
         ``out_dir`` or its truth folder is not empty and not pipeline's.
     """
-    import tifffile
-
     from .io import check_output_dir, prepare_output_dir
 
     out_dir = pathlib.Path(out_dir)
     plan = experiment_plan(seed, preset, **overrides)
-    first = next(iter(next(iter(plan.values())).values()))
-    exp_keys = {
-        "pixel_size_um": first.pixel_size_um,
-        "frame_interval_s": first.frame_interval_s,
-        "track_width_um": PRESETS[preset].track_widths_um[0]
-        if "track_width_um" not in overrides else first.track_width_um,
-    }
-    if first.gel_thickness_um is not None:
-        exp_keys["gel_thickness_um"] = first.gel_thickness_um
+    exp_keys = _experiment_keys(plan, preset, overrides)
     if not force:  # both checked before either is written
         check_output_dir(out_dir)
         check_output_dir(truth_dir(out_dir))
@@ -1995,36 +2007,52 @@ def write_experiment(
         for si, (sname, params) in enumerate(seqs.items()):
             rng = np.random.default_rng(np.random.SeedSequence([int(seed), ci, si]))
             seq = make_sequence(params, rng)
-            folder = out_dir / cname / sname
-            folder.mkdir(parents=True, exist_ok=True)
-            # minisblack: a (3, Y, X) stack is 3 frames, not an RGB image
-            opts = dict(compression="zlib", compressionargs={"level": 6}, photometric="minisblack")
-            tifffile.imwrite(folder / "actin.tif", seq.actin, **opts)
-            tifffile.imwrite(folder / "beads.tif", seq.beads, **opts)
-            tifffile.imwrite(folder / "beads_rest.tif", seq.rest, **opts)
-            tifffile.imwrite(folder / "actin_blank.tif", seq.blank, **opts)
-            own = {
-                "pixel_size_um": params.pixel_size_um,
-                "frame_interval_s": params.frame_interval_s,
-                "track_width_um": params.track_width_um,
-            }
-            if params.gel_thickness_um is not None:
-                own["gel_thickness_um"] = params.gel_thickness_um
-            diff = {k: v for k, v in own.items() if k not in exp_keys or not math.isclose(v, exp_keys[k])}
-            seq_toml = folder / "sequence.toml"
-            if diff:
-                seq_toml.write_text("".join(f"{k} = {_toml_value(v)}\n" for k, v in diff.items()))
-            elif seq_toml.exists():
-                seq_toml.unlink()
+            _write_sequence_inputs(seq, out_dir / cname / sname, exp_keys)
             _write_sequence_truth(seq, tdir / cname / sname)
             t = sequence_truth(seq)
             t["files"] = {k: f"{cname}/{sname}/{k}.csv" for k in ("beads", "profiles", "drift")}
             truth["conditions"][cname]["sequences"][sname] = t
             log.info("synthetic %s/%s: xi=%.3g Pa s/m, max |u| under cell %.3f um",
                      cname, sname, params.xi_pa_s_per_m, t["bead_displacement_under_cell_um"]["max"])
-    (out_dir / "experiment.toml").write_text("\n".join(lines) + "\n")
-    (tdir / "truth.json").write_text(json.dumps(truth, indent=1) + "\n")
+    _write_text(out_dir / "experiment.toml", "\n".join(lines) + "\n")
+    _write_text(tdir / "truth.json", json.dumps(truth, indent=1) + "\n")
     return out_dir
+
+
+def _experiment_keys(plan: dict[str, dict[str, SceneParams]], preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
+    """The experiment-wide acquisition keys of ``experiment.toml``: those of the plan's first sequence."""
+    first = next(iter(next(iter(plan.values())).values()))
+    keys = {
+        "pixel_size_um": first.pixel_size_um,
+        "frame_interval_s": first.frame_interval_s,
+        "track_width_um": PRESETS[preset].track_widths_um[0]
+        if "track_width_um" not in overrides else first.track_width_um,
+    }
+    if first.gel_thickness_um is not None:
+        keys["gel_thickness_um"] = first.gel_thickness_um
+    return keys
+
+
+def _write_sequence_inputs(seq: SyntheticSequence, folder: pathlib.Path, exp_keys: dict[str, Any]) -> None:
+    """The four TIFFs of one sequence and, where its acquisition differs from the experiment's, sequence.toml."""
+    params = seq.params
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, stack in (("actin", seq.actin), ("beads", seq.beads), ("beads_rest", seq.rest),
+                        ("actin_blank", seq.blank)):
+        _write_tiff(folder / f"{name}.tif", stack)
+    own = {
+        "pixel_size_um": params.pixel_size_um,
+        "frame_interval_s": params.frame_interval_s,
+        "track_width_um": params.track_width_um,
+    }
+    if params.gel_thickness_um is not None:
+        own["gel_thickness_um"] = params.gel_thickness_um
+    diff = {k: v for k, v in own.items() if k not in exp_keys or not math.isclose(v, exp_keys[k])}
+    seq_toml = folder / "sequence.toml"
+    if diff:
+        _write_text(seq_toml, "".join(f"{k} = {_toml_value(v)}\n" for k, v in diff.items()))
+    elif seq_toml.exists():
+        seq_toml.unlink()
 
 
 def _toml_key(name: str) -> str:

@@ -349,6 +349,23 @@ def test_same_seed_gives_identical_files_and_another_seed_does_not(tmp_path):
     assert fa["exp/5kPa/seq01/beads.tif"] != fc["exp/5kPa/seq01/beads.tif"]
 
 
+def test_an_interrupted_write_leaves_only_whole_files(tmp_path, monkeypatch):
+    real_imwrite, calls = tifffile.imwrite, []
+
+    def imwrite_then_interrupt(path, data, **kwargs):
+        calls.append(path)
+        real_imwrite(path, data[..., : data.shape[-1] // 2], **kwargs)  # half of the image written...
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # ... then Ctrl-C while writing the second file
+
+    monkeypatch.setattr(tifffile, "imwrite", imwrite_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        synth.write_experiment(tmp_path / "exp", seed=0, preset="tiny")
+    folder = tmp_path / "exp" / "5kPa" / "seq01"
+    assert sorted(f.name for f in folder.iterdir()) == ["actin.tif"]  # no half file, no temporary left
+    assert not (tmp_path / "exp" / "experiment.toml").exists()  # not an experiment yet
+
+
 def test_truth_is_complete_and_beside_the_experiment(tmp_path):
     out = tmp_path / "exp"
     synth.write_experiment(out, seed=0, preset="tiny", n_sequences=2)
