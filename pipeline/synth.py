@@ -1326,9 +1326,23 @@ def _speckle_tracks(
     Each fades in and out over ``min(frame interval, life/2)``.
     Amplitude 0 and NaN position: not alive at that frame.
     """
-    p = params.pixel_size_um
-    L = params.cell_length_um
     W = params.track_width_um if band_width_um is None else band_width_um
+    x_birth, birth, life = _speckle_births(params, times, rng, W)
+    n = len(birth)
+    b = rng.uniform(-0.5, 0.5, n) * W
+    amp0 = params.speckle_photons * rng.lognormal(0.0, 0.3, n)
+    return _advected_speckles(params, centres_px, times, x_birth, birth, life, b, amp0)
+
+
+def _speckle_births(params: SceneParams, times: np.ndarray, rng: np.random.Generator,
+                    W: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Birth place (normalised x), birth time (s) and lifetime (s) of every speckle of a band ``W`` um wide.
+
+    The population alive at ``times[0]`` first, then the volumetric births
+    inside the cell and the births at a tip where the flow enters (see
+    :func:`_speckle_tracks`).
+    """
+    L = params.cell_length_um
     tau = params.speckle_lifetime_s
     rho0 = params.speckle_density_per_um2
     V = params.cell_speed_um_per_s
@@ -1357,11 +1371,24 @@ def _speckle_tracks(
     x_birth = np.concatenate([rng.uniform(-1.0, 1.0, n0), x_vol, *x_tip])
     birth = np.concatenate([t0 - age0, t_vol, *t_tip])
     life = np.concatenate([age0 + rng.exponential(tau, n0), rng.exponential(tau, len(birth) - n0)])
+    return x_birth, birth, life
+
+
+def _advected_speckles(params: SceneParams, centres_px: np.ndarray, times: np.ndarray, x_birth: np.ndarray,
+                       birth: np.ndarray, life: np.ndarray, b: np.ndarray,
+                       amp0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (T, K, 2) px and amplitudes (T, K) of speckles carried by the flow (RK4 on a fine clock).
+
+    ``b`` is each speckle's offset across the axis (um) and ``amp0`` its peak
+    amplitude (photons); see :func:`_speckle_tracks`.
+    """
+    p = params.pixel_size_um
+    L = params.cell_length_um
+    V = params.cell_speed_um_per_s
+    t0, t1 = times[0], times[-1]
     n = len(birth)
     death = birth + life
     e, nrm = _axis_frame(params.angle_deg)
-    b = rng.uniform(-0.5, 0.5, n) * W
-    amp0 = params.speckle_photons * rng.lognormal(0.0, 0.3, n)
     fade = np.minimum(params.frame_interval_s, 0.5 * life)
     s = np.zeros(n)  # axial position (um) from the t = 0 centre, lab frame
     started = np.zeros(n, bool)
