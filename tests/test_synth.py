@@ -862,3 +862,22 @@ def test_experiment_with_a_gel_thickness_records_it_and_moves_beads_less(tmp_pat
 def test_scene_rejects_a_non_positive_thickness():
     with pytest.raises(ValueError, match="gel_thickness_um"):
         synth.SceneParams(gel_thickness_um=0.0)
+
+
+def test_speckles_are_carried_by_the_flow_and_fade_in_and_out():
+    # v = v1 x with x = 2 s / L (static cell): ds/dt = 2 v1 s / L, so s(t) = s0 exp(2 v1 t / L)
+    p = synth.SceneParams(profile="linear", v1_um_per_s=-0.05, cell_length_um=50.0, angle_deg=0.0,
+                          frame_interval_s=5.0, pixel_size_um=0.2)
+    times = np.arange(4) * p.frame_interval_s
+    centre = np.array([[100.0, 50.0]])
+    x_birth, birth, life = np.array([0.5, -0.2]), np.array([-100.0, 7.0]), np.array([1e3, 8.0])
+    xy, amp = synth._advected_speckles(p, centre, times, x_birth, birth, life, b=np.array([1.0, 0.0]),
+                                       amp0=np.array([10.0, 10.0]))
+    s = 0.5 * 25.0 * np.exp(2 * p.v1_um_per_s * times / p.cell_length_um)  # um from the centre
+    # RK4 with 4 steps per frame on a slowly varying flow: ~1e-9 um; 1e-6 px is far below any pixel effect
+    assert np.allclose(xy[:, 0, 0], 100.0 + s / 0.2, atol=1e-6)
+    assert np.allclose(xy[:, 0, 1], 50.0 + 1.0 / 0.2)  # its offset across the axis is kept
+    # the second lives from t = 7 s to 15 s: absent before and after; at t = 10 s, 3 s old, it has
+    # faded in over 3 of min(frame interval, life / 2) = 4 s
+    assert np.isnan(xy[[0, 1, 3], 1]).all() and np.all(amp[[0, 1, 3], 1] == 0)
+    assert amp[2, 1] == pytest.approx(10.0 * 3.0 / 4.0) and np.isfinite(xy[2, 1]).all()
