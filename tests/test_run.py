@@ -203,17 +203,18 @@ def test_only_beads_inside_the_track_strip_enter_the_fit():
     assert np.abs(strip["y_um"]).max() <= 5.0
 
 
-def test_implausible_values_reach_the_report_row_as_warnings(tmp_path):
+def test_implausible_values_reach_the_report_row_and_run_json_as_warnings(tmp_path):
     from conftest import TOML, make_experiment
 
     from pipeline.config import Settings
     from pipeline.io import load_experiment
-    from pipeline.run import process_sequence
+    from pipeline.run import run_experiment
 
     root = make_experiment(tmp_path / "exp", toml=TOML.replace("young_modulus_kpa = 5.0", "young_modulus_kpa = 5000"))
-    (info,) = load_experiment(root).sequences
-    row = process_sequence(info, Settings(), tmp_path / "out")  # noise images: fails, but still flagged
+    (row,) = run_experiment(load_experiment(root), Settings(), tmp_path / "out")  # noise images: fails, but flagged
     assert "young_modulus_kpa = 5000 is outside the plausible range" in row["warnings"]
+    (record,) = json.loads((tmp_path / "out" / "run.json").read_text())["sequences"]
+    assert record["warnings"] == row["warnings"]
 
 
 def test_an_empty_condition_stays_in_the_summary():

@@ -135,7 +135,7 @@ def report_experiment(experiment: Experiment, settings: Settings, out_dir: Path,
         "settings": settings.to_dict(),
         "sequences": [{"condition": r["condition"], "sequence": r["sequence"], "status": r["status"],
                        "seconds": r.get("seconds"), "timings": r.get("timings", {}),
-                       "analysed_at": r.get("analysed_at"),
+                       "analysed_at": r.get("analysed_at"), "warnings": r.get("warnings", ""),
                        **({"traceback": r["traceback"]} if "traceback" in r else {})} for r in rows],
     }
     write_json(run, out_dir / "run.json")
