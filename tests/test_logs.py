@@ -35,3 +35,21 @@ def test_only_the_projects_warnings_of_that_sequence_are_collected():
         with sequence_context("a/2") as inner:
             logging.getLogger("pipeline.stage").warning("other sequence")
     assert outer == ["flow may be biased"] and inner == ["other sequence"]
+
+
+def test_third_party_debug_chatter_is_capped_at_warning_even_with_vv():
+    from pipeline.logs import CHATTY, configure
+
+    root = logging.getLogger()
+    saved = root.level, list(root.handlers), {n: logging.getLogger(n).level for n in CHATTY}
+    try:
+        configure(2)  # -vv
+        assert logging.getLogger("pipeline.stages.beads").getEffectiveLevel() == logging.DEBUG
+        assert "numba" in CHATTY
+        assert all(logging.getLogger(f"{n}.core").getEffectiveLevel() == logging.WARNING for n in CHATTY)
+    finally:
+        root.setLevel(saved[0])
+        root.handlers[:] = saved[1]
+        for name, level in saved[2].items():
+            logging.getLogger(name).setLevel(level)
+        logging.captureWarnings(False)

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -319,3 +320,18 @@ def test_flow_and_beads_are_projected_on_the_cell_axis_and_binned():
     assert sorted(points["bead"]) == [0, 1, 2] and np.allclose(points.sort_values("bead")["u_um"], [0.1, 0.0, -0.1])
     assert set(profile["quantity"]) == {"flow_um_per_s", "displacement_um"}
     assert profile.groupby("quantity")["n"].sum().to_dict() == {"flow_um_per_s": len(xs), "displacement_um": 3}
+
+
+#: Unit endings of the report columns (then _median/_q1/_q3 in the summary): um, um/s, kPa, Pa s/m, px, s.
+UNIT_SUFFIX = re.compile(r"_(um|um_per_s|kpa|pa_s_per_m|pa_s_m|px|s)(_(median|q1|q3))?$")
+#: Numbers without a unit: the paper's eps = 2 delta / L, R^2, the layer's thickness effect and the
+#: crawling model's non-dimensional alpha and gamma.
+DIMENSIONLESS = {"epsilon", "r2", "thickness_effect", "alpha", "alpha_low", "alpha_high", "gamma"}
+
+
+def test_every_number_in_the_reports_names_its_unit():
+    golden = json.loads((Path(__file__).parent / "golden" / "demo.json").read_text())
+    rows = [r for rows in golden["reports"].values() for r in rows] + golden["summary"]
+    numbers = {k for r in rows for k, v in r.items() if isinstance(v, float)}  # counts are ints
+    assert "xi_pa_s_per_m" in numbers and "epsilon" in numbers  # the golden reports hold the numbers
+    assert sorted(c for c in numbers if not UNIT_SUFFIX.search(c) and c not in DIMENSIONLESS) == []
