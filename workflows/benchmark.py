@@ -150,7 +150,8 @@ def settings_for(name: str):
     return preset(name)
 
 
-def bench(scenes: list[dict], presets: list[str], repeats: int) -> pd.DataFrame:
+def bench(scenes: list[dict], presets: list[str], repeats: int, partial: Path | None = None) -> pd.DataFrame:
+    """Every scene with every preset; with ``partial``, the rows so far are written there after each scene."""
     rows = []
     for scene in scenes:
         exp = load_experiment(scene["path"])
@@ -186,6 +187,8 @@ def bench(scenes: list[dict], presets: list[str], repeats: int) -> pd.DataFrame:
             log.info("%s %s: %.2f s, xi err %s", scene["path"].name, name, row["seconds"],
                      f"{row.get('xi_rel_err', float('nan')):+.3f}")
             rows.append(row)
+        if partial is not None:
+            pd.DataFrame(rows).to_csv(partial, index=False)
     return pd.DataFrame(rows)
 
 
@@ -476,6 +479,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="smaller grid, 1 seed, 1 repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="grid: seeds FIRST..FIRST+SEEDS-1 (1: held out from the interval calibration on seed 0)")
     parser.add_argument("--presets", default="baseline," + ",".join(PRESETS))
     parser.add_argument("--data", type=Path, default=Path("/tmp/pipeline-benchmark"),
                         help="where the synthetic scenes are written (reused if present)")
@@ -518,13 +523,15 @@ def main() -> None:
         print(markdown(table))
         return
     grid = QUICK_GRID if args.quick else GRID
-    seeds = list(range(1 if args.quick else args.seeds))
+    seeds = list(range(args.first_seed, args.first_seed + (1 if args.quick else args.seeds)))
     repeats = 1 if args.quick else args.repeats
     scenes = make_scenes(args.data / "grid", grid, seeds)
     if args.profile:
         print(profile_one(scenes[0]["path"], args.out / "profile.txt"))
         return
-    results = bench(scenes, args.presets.split(","), repeats)
+    load_before = os.getloadavg()[0]
+    results = bench(scenes, args.presets.split(","), repeats, partial=args.data / "results.partial.csv")
+    load = (load_before, os.getloadavg()[0])
     results.insert(0, "path_name", [f"{r.noise}_{r.displacement}_{r.eps}_{r.seed}" for r in results.itertuples()])
     results.to_csv(args.out / "results.csv", index=False)
     summary = summarise(results)
@@ -538,9 +545,14 @@ def main() -> None:
     print(cell_table)
     if not args.no_readme:
         machine = f"{os.cpu_count()} cores (shared)"
-        rewrite_readme(f"{table}\n\n*{len(scenes)} scenes x {repeats} repeats; medians; measured "
-                       f"{time.strftime('%Y-%m-%d')} on {machine}. Per grid cell: "
-                       f"`workflows/benchmark/summary.md`.*")
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                                text=True).stdout.strip()
+        rewrite_readme(f"{table}\n\n*{len(scenes)} scenes (noise x displacement x eps, seed{'s' * (len(seeds) > 1)} "
+                       f"{', '.join(map(str, seeds))}) x {repeats} repeat{'s' * (repeats > 1)}; medians; "
+                       f"`xi_coverage_95`: fraction of the scenes whose 95% interval holds the true xi. Measured "
+                       f"{time.strftime('%Y-%m-%d')} on {machine}, load average {load[0]:.1f} at the start and "
+                       f"{load[1]:.1f} at the end, commit {commit}. Per grid cell: `workflows/benchmark/summary.md`; "
+                       f"every run: `workflows/benchmark/results.csv`.*")
 
 
 if __name__ == "__main__":
