@@ -187,7 +187,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     try:
         knobs = _synth_knobs(args.set)
         path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset, force=args.force,
-                                      **knobs)
+                                      layout=args.format, interleaved=args.interleaved, **knobs)
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
@@ -217,6 +217,12 @@ def synth_presets():
     from .synth import PRESETS as SYNTH_PRESETS
 
     return SYNTH_PRESETS
+
+
+def synth_layouts():
+    from .synth import LAYOUTS
+
+    return LAYOUTS
 
 
 def _experiment_arguments(parser: argparse.ArgumentParser, positional: bool = True) -> None:
@@ -280,6 +286,11 @@ def build_parser() -> argparse.ArgumentParser:
                           "(repeatable; names in docs/synthetic.md)")
     syn.add_argument("--force", action="store_true",
                      help="write into an existing non-empty folder that pipeline did not make")
+    syn.add_argument("--format", default="separate", choices=list(synth_layouts()),
+                     help="image layout: separate single-channel TIFFs, OME-TIFF or ImageJ hyperstacks "
+                          "(see the README's input contract)")
+    syn.add_argument("--interleaved", action="store_true",
+                     help="with --format ome-tiff|imagej: the two channels alternate in time in the stack")
     syn.set_defaults(func=_cmd_synth)
 
     pre = sub.add_parser("predict", parents=[common], help="crawling speed and profiles of a motile cell (traveling waves)")

@@ -227,6 +227,27 @@ def check_plausible(key: str, value: float, where: str) -> str | None:
 
 
 @dataclass(frozen=True)
+class Channels:
+    """Which channel of a multi-channel file is which (``[channels]`` of experiment.toml).
+
+    Attributes
+    ----------
+    actin, beads : int or str
+        A channel index (0-based) or the channel's name as the file's
+        metadata spells it.
+    interleaved : int
+        1: the channels are the file's C axis. n >= 2: the file has no C
+        axis and its planes cycle through n channels in time (plane k is
+        channel k mod n of frame k // n); actin and beads are then positions
+        in the cycle.
+    """
+
+    actin: int | str
+    beads: int | str
+    interleaved: int = 1
+
+
+@dataclass(frozen=True)
 class RegistrationSettings(_Section):
     """Drift registration of the stacks (see :mod:`pipeline.stages.registration`)."""
 

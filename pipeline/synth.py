@@ -1923,7 +1923,8 @@ def truth_dir(out_dir: str | pathlib.Path) -> pathlib.Path:
 
 
 def write_experiment(
-    out_dir: str | pathlib.Path, *, seed: int = 0, preset: str = "default", force: bool = False, **overrides: Any
+    out_dir: str | pathlib.Path, *, seed: int = 0, preset: str = "default", force: bool = False,
+    layout: str = "separate", interleaved: bool = False, **overrides: Any
 ) -> pathlib.Path:
     """Write a synthetic experiment in the input contract and its truth beside it.
 
@@ -1946,6 +1947,12 @@ def write_experiment(
         A key of :data:`PRESETS`.
     force : bool
         Write into a non-empty folder that pipeline did not make.
+    layout : str
+        One of :data:`LAYOUTS` (see :func:`write_images`); in the
+        multi-channel layouts the pixel size and the frame interval are in
+        the files' metadata only, not in the TOML.
+    interleaved : bool
+        Multi-channel layouts: the channels alternate along T.
     **overrides
         See :func:`experiment_plan`.
 
@@ -1959,9 +1966,9 @@ def write_experiment(
     InputError
         ``out_dir`` or its truth folder is not empty and not pipeline's.
     """
-    import tifffile
-
     from .io import check_output_dir, prepare_output_dir
+
+    _check_layout(layout, interleaved)
 
     out_dir = pathlib.Path(out_dir)
     plan = experiment_plan(seed, preset, **overrides)
@@ -1979,7 +1986,9 @@ def write_experiment(
         check_output_dir(truth_dir(out_dir))
     out_dir, tdir = (prepare_output_dir(f, force=True) for f in (out_dir, truth_dir(out_dir)))
     lines = [f"# Synthetic experiment (pipeline.synth, preset '{preset}', seed {seed})."]
-    lines += [f"{k} = {_toml_value(v)}" for k, v in exp_keys.items()]
+    in_files = () if layout == "separate" else ("pixel_size_um", "frame_interval_s")  # from the metadata
+    lines += [f"{k} = {_toml_value(v)}" for k, v in exp_keys.items() if k not in in_files]
+    lines += channels_toml(layout, interleaved)
     truth: dict[str, Any] = {
         "generator": "pipeline.synth",
         "preset": preset,
@@ -1997,12 +2006,7 @@ def write_experiment(
             seq = make_sequence(params, rng)
             folder = out_dir / cname / sname
             folder.mkdir(parents=True, exist_ok=True)
-            # minisblack: a (3, Y, X) stack is 3 frames, not an RGB image
-            opts = dict(compression="zlib", compressionargs={"level": 6}, photometric="minisblack")
-            tifffile.imwrite(folder / "actin.tif", seq.actin, **opts)
-            tifffile.imwrite(folder / "beads.tif", seq.beads, **opts)
-            tifffile.imwrite(folder / "beads_rest.tif", seq.rest, **opts)
-            tifffile.imwrite(folder / "actin_blank.tif", seq.blank, **opts)
+            write_images(folder, seq, layout, interleaved)
             own = {
                 "pixel_size_um": params.pixel_size_um,
                 "frame_interval_s": params.frame_interval_s,
@@ -2010,7 +2014,8 @@ def write_experiment(
             }
             if params.gel_thickness_um is not None:
                 own["gel_thickness_um"] = params.gel_thickness_um
-            diff = {k: v for k, v in own.items() if k not in exp_keys or not math.isclose(v, exp_keys[k])}
+            diff = {k: v for k, v in own.items()
+                    if k not in in_files and (k not in exp_keys or not math.isclose(v, exp_keys[k]))}
             seq_toml = folder / "sequence.toml"
             if diff:
                 seq_toml.write_text("".join(f"{k} = {_toml_value(v)}\n" for k, v in diff.items()))
@@ -2032,3 +2037,91 @@ def _toml_key(name: str) -> str:
     import re
 
     return name if re.fullmatch(r"[A-Za-z0-9_-]+", name) else json.dumps(name)
+
+
+# ---------------------------------------------------------------------------
+# Image files: the layouts of the input contract
+# ---------------------------------------------------------------------------
+
+#: Layouts :func:`write_experiment` writes (``pipeline synth --format``).
+LAYOUTS = ("separate", "ome-tiff", "imagej")
+#: Channel names written in OME-TIFF stacks (the paper's filter sets: actin-GFP in FITC, beads in DAPI).
+CHANNEL_NAMES = ("FITC", "DAPI")
+#: Delay of the bead plane after the actin plane of one frame in an interleaved loop (s).
+INTERLEAVE_DELAY_S = 0.5
+
+
+#: The image files of each layout.
+_LAYOUT_FILES = {
+    "separate": ("actin.tif", "beads.tif", "beads_rest.tif", "actin_blank.tif"),
+    "ome-tiff": ("stack.ome.tif", "rest.ome.tif", "blank.ome.tif"),
+    "imagej": ("stack.tif", "rest.tif", "blank.tif"),
+}
+
+
+def _check_layout(layout: str, interleaved: bool) -> None:
+    if layout not in LAYOUTS:
+        raise _errors()(f"unknown layout '{layout}' (choose from {', '.join(LAYOUTS)})")
+    if interleaved and layout == "separate":
+        raise _errors()("interleaved channels need a multi-channel layout (ome-tiff or imagej)")
+
+
+def channels_toml(layout: str, interleaved: bool) -> list[str]:
+    """The ``[channels]`` table of experiment.toml for a multi-channel layout (none for separate TIFFs)."""
+    if layout == "separate":
+        return []
+    if interleaved:
+        return ["", "[channels]", "actin = 0", "beads = 1", "interleaved = 2"]
+    if layout == "ome-tiff":
+        return ["", "[channels]", f'actin = "{CHANNEL_NAMES[0]}"', f'beads = "{CHANNEL_NAMES[1]}"']
+    return ["", "[channels]", "actin = 0", "beads = 1"]
+
+
+def write_images(folder: pathlib.Path, seq: SyntheticSequence, layout: str = "separate",
+                 interleaved: bool = False) -> None:
+    """Write the images of one sequence in one layout of the input contract.
+
+    ``separate``: actin.tif, beads.tif (T, Y, X), beads_rest.tif, actin_blank.tif.
+    ``ome-tiff``: stack.ome.tif (T, C, Y, X) with channel names, pixel size and
+    time increment in its OME-XML; rest.ome.tif and blank.ome.tif (Y, X).
+    ``imagej``: stack.tif as an ImageJ hyperstack (calibrated pixel size and
+    frame interval), rest.tif and blank.tif. ``interleaved``: the stack has
+    no C axis, its 2 T planes per frame are actin then beads (OME: with the
+    time stamp of each plane; ImageJ: half the frame interval).
+    """
+    import tifffile
+
+    _check_layout(layout, interleaved)
+    for stale in _LAYOUT_FILES.keys() - {layout}:  # a folder rewritten in another layout holds one layout only
+        for name in _LAYOUT_FILES[stale]:
+            (folder / name).unlink(missing_ok=True)
+    p = seq.params
+    # minisblack: a (3, Y, X) stack is 3 frames, not an RGB image
+    opts = dict(compression="zlib", compressionargs={"level": 6}, photometric="minisblack")
+    if layout == "separate":
+        for name, image in (("actin.tif", seq.actin), ("beads.tif", seq.beads), ("beads_rest.tif", seq.rest),
+                            ("actin_blank.tif", seq.blank)):
+            tifffile.imwrite(folder / name, image, **opts)
+        return
+    stack = np.stack([seq.actin, seq.beads], axis=1)  # (T, C, Y, X)
+    if interleaved:
+        stack = stack.reshape(-1, *stack.shape[2:])  # actin, beads, actin, beads, ...
+    if layout == "ome-tiff":
+        px = {"PhysicalSizeX": p.pixel_size_um, "PhysicalSizeXUnit": "µm",
+              "PhysicalSizeY": p.pixel_size_um, "PhysicalSizeYUnit": "µm"}
+        if interleaved:
+            stamps = (seq.times_s[:, None] + np.array([0.0, INTERLEAVE_DELAY_S])).ravel()
+            meta = {"axes": "TYX", **px, "Plane": {"DeltaT": stamps.tolist(), "DeltaTUnit": ["s"] * len(stamps)}}
+        else:
+            meta = {"axes": "TCYX", **px, "TimeIncrement": p.frame_interval_s, "TimeIncrementUnit": "s",
+                    "Channel": {"Name": list(CHANNEL_NAMES)}}
+        tifffile.imwrite(folder / "stack.ome.tif", stack, metadata=meta, **opts)
+        for name, image in (("rest.ome.tif", seq.rest), ("blank.ome.tif", seq.blank)):
+            tifffile.imwrite(folder / name, image, metadata={"axes": "YX", **px}, **opts)
+        return
+    ij = dict(imagej=True, resolution=(1 / p.pixel_size_um, 1 / p.pixel_size_um), compression="zlib")
+    interval = p.frame_interval_s / 2 if interleaved else p.frame_interval_s
+    tifffile.imwrite(folder / "stack.tif", stack, metadata={"axes": "TYX" if interleaved else "TCYX",
+                                                           "unit": "um", "finterval": interval}, **ij)
+    for name, image in (("rest.tif", seq.rest), ("blank.tif", seq.blank)):
+        tifffile.imwrite(folder / name, image, metadata={"axes": "YX", "unit": "um"}, **ij)

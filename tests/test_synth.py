@@ -845,3 +845,28 @@ def test_experiment_with_a_gel_thickness_records_it_and_moves_beads_less(tmp_pat
 def test_scene_rejects_a_non_positive_thickness():
     with pytest.raises(ValueError, match="gel_thickness_um"):
         synth.SceneParams(gel_thickness_um=0.0)
+
+
+@pytest.mark.parametrize("layout, interleaved, files", [
+    ("ome-tiff", False, {"stack.ome.tif", "rest.ome.tif", "blank.ome.tif"}),
+    ("imagej", True, {"stack.tif", "rest.tif", "blank.tif"}),
+])
+def test_multi_channel_layouts_put_the_acquisition_in_the_files_not_the_toml(tmp_path, layout, interleaved, files):
+    out = synth.write_experiment(tmp_path / "exp", seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2)
+    synth.write_experiment(out, seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2, layout=layout,
+                           interleaved=interleaved)  # rewritten in place: one layout left
+    assert {p.name for p in (out / "5kPa" / "seq01").iterdir()} == files
+    toml = tomllib.loads((out / "experiment.toml").read_text())
+    assert "pixel_size_um" not in toml and "frame_interval_s" not in toml
+    assert toml["channels"]["interleaved" if interleaved else "actin"] == (2 if interleaved else "FITC")
+    with tifffile.TiffFile(out / "5kPa" / "seq01" / next(f for f in files if f.startswith("stack"))) as tif:
+        assert tif.series[0].axes == ("TYX" if interleaved else "TCYX")
+        assert tif.series[0].shape[0] == (4 if interleaved else 2)  # 2 frames, 2 planes each when interleaved
+
+
+def test_unknown_layout_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(synth._errors(), match="unknown layout 'zarr'"):
+        synth.write_experiment(tmp_path / "exp", preset="tiny", layout="zarr")
+    with pytest.raises(synth._errors(), match="interleaved channels need a multi-channel layout"):
+        synth.write_experiment(tmp_path / "exp", preset="tiny", interleaved=True)
+    assert not (tmp_path / "exp").exists()

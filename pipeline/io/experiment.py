@@ -1,13 +1,18 @@
 """The experiment on disk: discovery, validation, loading, and atomic writes.
 
-Layout read here (see the README's "Input contract")::
+Layouts read here (see the README's "Input contract"), chosen per sequence::
 
     EXP/experiment.toml
+    EXP/<condition>/<sequence>/sequence.toml    optional overrides
+    separate single-channel TIFFs:
     EXP/<condition>/<sequence>/actin.tif        (T, Y, X)
     EXP/<condition>/<sequence>/beads.tif        (T, Y, X)
     EXP/<condition>/<sequence>/beads_rest.tif   (Y, X)
     EXP/<condition>/<sequence>/actin_blank.tif  (Y, X), optional
-    EXP/<condition>/<sequence>/sequence.toml    optional overrides
+    or multi-channel files (see :mod:`pipeline.io.stacks`, read by :mod:`pipeline.io.readers`):
+    EXP/<condition>/<sequence>/stack.<ext>      (T, C, Y, X), channels named in [channels]
+    EXP/<condition>/<sequence>/rest.<ext>       (C, Y, X) or (Y, X)
+    EXP/<condition>/<sequence>/blank.<ext>      (C, Y, X) or (Y, X), optional
 
 Every problem is raised as :class:`~pipeline.errors.InputError` with a message
 naming the file and what is wrong. Inputs are only ever opened for reading.
@@ -23,15 +28,18 @@ import os
 import secrets
 import shutil
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
 import numpy as np
-import tifffile
 
-from ..config import Acquisition, Settings, apply_overrides, check_plausible
+from ..config import Acquisition, Channels, Settings, apply_overrides, check_plausible
 from ..errors import InputError
+from . import stacks
+from .readers import open_tiff
+
+log = logging.getLogger(__name__)
 
 EXPERIMENT_FILE = "experiment.toml"
 SEQUENCE_FILE = "sequence.toml"
@@ -45,9 +53,14 @@ ACQUISITION_KEYS = ("pixel_size_um", "frame_interval_s", "track_width_um", "youn
 #: Optional metadata (top level, per condition or per sequence); absent: None.
 #: gel_thickness_um absent means a semi-infinite gel.
 OPTIONAL_KEYS = ("gel_thickness_um",)
+#: The positive acquisition keys (checked against their plausible ranges).
 METADATA_KEYS = ACQUISITION_KEYS + OPTIONAL_KEYS
 #: Optional signed acquisition keys (any finite number).
 OPTIONAL_ACQUISITION_KEYS = ("track_angle_deg",)
+#: Every acquisition key a TOML file (top level, condition table, sequence.toml) may set.
+TOML_KEYS = METADATA_KEYS + OPTIONAL_ACQUISITION_KEYS
+#: Acquisition keys a multi-channel file's metadata may give instead of the TOML.
+FILE_METADATA_KEYS = ("pixel_size_um", "frame_interval_s")
 
 
 @dataclass(frozen=True)
@@ -57,9 +70,26 @@ class SequenceInfo:
     condition: str
     name: str
     path: Path
-    acquisition: Acquisition
+    #: Acquisition values the TOML files give: key -> (value, the file that sets it).
+    declared: Mapping[str, tuple[float, Path]]
+    #: The channels of its multi-channel files; None for separate single-channel TIFFs.
+    channels: Channels | None = None
     #: Acquisition values outside their plausible range (flagged in the report).
     warnings: tuple[str, ...] = ()
+
+    @property
+    def acquisition(self) -> Acquisition:
+        """The acquisition as the TOML files give it.
+
+        Complete for separate TIFFs; a multi-channel sequence may leave the
+        pixel size and the frame interval to its file's metadata, and then
+        only :attr:`SequenceData.acquisition` (after loading) has them.
+        """
+        missing = [k for k in ACQUISITION_KEYS if k not in self.declared]
+        if missing:
+            raise InputError(f"{self.path}: {', '.join(missing)} come(s) from the images' metadata; "
+                             "load the sequence to know them")
+        return Acquisition(**{k: v for k, (v, _) in self.declared.items()})
 
 
 @dataclass(frozen=True)
@@ -85,12 +115,18 @@ class Experiment:
 
 @dataclass(frozen=True)
 class SequenceData:
-    """The images of one sequence, as float32 arrays indexed (t, y, x) or (y, x)."""
+    """The images of one sequence, as float32 arrays indexed (t, y, x) or (y, x).
+
+    ``acquisition`` holds the values the analysis uses (TOML files and image
+    metadata reconciled), ``sources`` where each came from.
+    """
 
     actin: np.ndarray
     beads: np.ndarray
     rest: np.ndarray
     blank: np.ndarray | None
+    acquisition: Acquisition | None = None
+    sources: Mapping[str, str] = field(default_factory=dict)
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
@@ -113,21 +149,56 @@ def _positive(value: Any, key: str, where: Path) -> float:
     return float(value)
 
 
-def _acquisition(values: Mapping[str, Any], where: Path) -> tuple[Acquisition, tuple[str, ...]]:
-    """The acquisition values, and warnings for those outside their plausible range."""
-    missing = [k for k in ACQUISITION_KEYS if k not in values]
+def _finite(value: Any, key: str, where: Path) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(f"{where}: '{key}' must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _declared(values: Mapping[str, tuple[Any, Path]], where: Path, from_metadata: bool
+              ) -> tuple[dict[str, tuple[float, Path]], tuple[str, ...]]:
+    """The acquisition values of the TOML files with their file, and warnings for the implausible ones.
+
+    ``from_metadata``: a multi-channel sequence, whose files may give the
+    pixel size and the frame interval.
+    """
+    optional = FILE_METADATA_KEYS if from_metadata else ()
+    missing = [k for k in ACQUISITION_KEYS if k not in values and k not in optional]
     if missing:
         raise InputError(f"{where}: missing required key(s) {', '.join(missing)}")
-    checked = {k: _positive(values[k], k, where) for k in METADATA_KEYS if k in values}
-    warnings = (check_plausible(k, v, str(where)) for k, v in checked.items())
-    optional = {}
-    for k in OPTIONAL_ACQUISITION_KEYS:
-        if k in values:
-            v = values[k]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise InputError(f"{where}: '{k}' must be a finite number, got {v!r}")
-            optional[k] = float(v)
-    return Acquisition(**checked, **optional), tuple(w for w in warnings if w)
+    checked = {k: (_finite(v, k, src) if k in OPTIONAL_ACQUISITION_KEYS else _positive(v, k, src), src)
+               for k, (v, src) in values.items()}
+    warnings = (check_plausible(k, v, str(src)) for k, (v, src) in checked.items() if k in METADATA_KEYS)
+    return checked, tuple(w for w in warnings if w)
+
+
+def _channels(table: Any, where: Path) -> Channels | None:
+    """The ``[channels]`` table of experiment.toml, validated."""
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: [channels] must be a table (actin = ..., beads = ...)")
+    unknown = set(table) - {"actin", "beads", "interleaved"}
+    if unknown:
+        raise InputError(f"{where}: [channels] has unknown key(s) {', '.join(sorted(unknown))}")
+    for role in ("actin", "beads"):
+        spec = table.get(role)
+        if spec is None:
+            raise InputError(f"{where}: [channels] needs '{role}' (a channel index or name)")
+        if isinstance(spec, bool) or not isinstance(spec, (int, str)) or spec == "" or \
+                (isinstance(spec, int) and spec < 0):
+            raise InputError(f"{where}: [channels] {role} must be a channel index (0, 1, ...) or a channel name, "
+                             f"got {spec!r}")
+    n = table.get("interleaved", 1)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InputError(f"{where}: [channels] interleaved is the number of channels that alternate in time "
+                         f"(e.g. 2), got {n!r}")
+    if n > 1 and not all(isinstance(table[r], int) for r in ("actin", "beads")):
+        raise InputError(f"{where}: with [channels] interleaved, actin and beads are positions in the cycle "
+                         f"(0..{n - 1}), not names")
+    if table["actin"] == table["beads"]:
+        raise InputError(f"{where}: [channels] actin and beads are the same channel ({table['actin']!r})")
+    return Channels(table["actin"], table["beads"], n)
 
 
 def is_output_dir(path: Path) -> bool:
@@ -213,9 +284,10 @@ def load_experiment(path: str | os.PathLike, *, problems: list[str] | None = Non
     settings = meta.get("settings", {})
     if not isinstance(settings, dict):
         raise InputError(f"{toml_path}: [settings] must be a table of [settings.<stage>] tables")
-    keys = set(METADATA_KEYS) | set(OPTIONAL_ACQUISITION_KEYS)
-    top = {k: v for k, v in meta.items() if k in keys}
-    unknown_top = set(meta) - keys - {"conditions", "settings", "name", "description"}
+    keys = set(TOML_KEYS)
+    top = {k: (v, toml_path) for k, v in meta.items() if k in keys}
+    channels = _channels(meta.get("channels"), toml_path)
+    unknown_top = set(meta) - keys - {"conditions", "settings", "channels", "name", "description"}
     if unknown_top:
         raise InputError(f"{toml_path}: unknown key(s) {', '.join(sorted(unknown_top))}")
 
@@ -241,7 +313,8 @@ def load_experiment(path: str | os.PathLike, *, problems: list[str] | None = Non
             continue
         for seq_dir in sorted(p for p in (root / condition).iterdir() if p.is_dir() and not p.name.startswith(".")):
             try:
-                sequences.append(_sequence_info(condition, seq_dir, {**top, **cond_meta}, toml_path))
+                values = {**top, **{k: (v, toml_path) for k, v in cond_meta.items()}}
+                sequences.append(_sequence_info(condition, seq_dir, values, toml_path, channels))
             except InputError as exc:
                 problem(str(exc))
     if not sequences and problems is None:
@@ -249,17 +322,20 @@ def load_experiment(path: str | os.PathLike, *, problems: list[str] | None = Non
     return Experiment(root, tuple(sorted(conditions)), tuple(sequences), settings)
 
 
-def _sequence_info(condition: str, seq_dir: Path, values: dict[str, Any], toml_path: Path) -> SequenceInfo:
-    """One sequence's acquisition: the experiment's values under its sequence.toml."""
+def _sequence_info(condition: str, seq_dir: Path, values: dict[str, tuple[Any, Path]], toml_path: Path,
+                   channels: Channels | None) -> SequenceInfo:
+    """One sequence's acquisition: the experiment's values (with their file) under its sequence.toml."""
     where = toml_path
     if (seq_dir / SEQUENCE_FILE).exists():
         where = seq_dir / SEQUENCE_FILE
         override = _read_toml(where)
-        unknown = set(override) - set(METADATA_KEYS) - set(OPTIONAL_ACQUISITION_KEYS)
+        unknown = set(override) - set(TOML_KEYS)
         if unknown:
             raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
-        values = {**values, **override}
-    return SequenceInfo(condition, seq_dir.name, seq_dir, *_acquisition(values, where))
+        values = {**values, **{k: (v, where) for k, v in override.items()}}
+    stacked = stacks.has_stack(seq_dir)
+    declared, warnings = _declared(values, where, stacked)
+    return SequenceInfo(condition, seq_dir.name, seq_dir, declared, channels if stacked else None, warnings)
 
 
 def read_tiff(path: Path, ndim: int) -> np.ndarray:
@@ -271,30 +347,8 @@ def read_tiff(path: Path, ndim: int) -> np.ndarray:
         Missing, unreadable or truncated file, or the wrong number of
         dimensions.
     """
-    if not path.exists():
-        raise InputError(f"{path}: file not found")
-    # tifffile reads what it can of a damaged file and only logs the rest
-    # (a page offset past the end, a series that does not reshape): collect
-    # those messages so that a truncated stack is not taken for a short one.
-    problems = _LogCollector()
-    tiff_log = logging.getLogger("tifffile")
-    tiff_log.addHandler(problems)
-    try:
-        with tifffile.TiffFile(path) as tif:
-            size = tif.filehandle.size
-            for page in tif.pages:
-                ends = np.add(page.dataoffsets, page.databytecounts)
-                if len(ends) and int(ends.max()) > size:
-                    raise InputError(f"{path}: unreadable or truncated TIFF (image data end past the end of the file)")
-            data = tif.asarray()
-    except InputError:
-        raise
-    except Exception as exc:  # tifffile raises many types for corrupt files
-        raise InputError(f"{path}: unreadable or truncated TIFF ({exc})") from None
-    finally:
-        tiff_log.removeHandler(problems)
-    if problems.messages:
-        raise InputError(f"{path}: unreadable or truncated TIFF ({problems.messages[0]})")
+    with open_tiff(path) as tif:
+        data = tif.asarray()
     if data.dtype.kind not in "uif":
         raise InputError(f"{path}: unsupported pixel type {data.dtype}")
     squeezed = np.squeeze(data)
@@ -308,24 +362,19 @@ def read_tiff(path: Path, ndim: int) -> np.ndarray:
     return squeezed.astype(np.float32, copy=False)
 
 
-class _LogCollector(logging.Handler):
-    def __init__(self) -> None:
-        super().__init__(level=logging.ERROR)
-        self.messages: list[str] = []
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.messages.append(record.getMessage())
-
-
 def load_sequence(info: SequenceInfo) -> SequenceData:
-    """Load and cross-check the images of one sequence.
+    """Load and cross-check the images of one sequence, in either layout.
 
     Raises
     ------
     InputError
-        A file is missing or unreadable, or the shapes or frame counts of the
-        channels disagree.
+        A file is missing or unreadable, the shapes or frame counts of the
+        channels disagree, a multi-channel file does not hold the channels of
+        ``[channels]``, or its metadata disagrees with the TOML files (or
+        gives an implausible value).
     """
+    if stacks.has_stack(info.path):
+        return _load_stack_sequence(info)
     actin = read_tiff(info.path / ACTIN, 3)
     beads = read_tiff(info.path / BEADS, 3)
     rest = read_tiff(info.path / REST, 2)
@@ -339,7 +388,28 @@ def load_sequence(info: SequenceInfo) -> SequenceData:
         raise InputError(f"{info.path / REST}: size {rest.shape} differs from the frames of {BEADS} {beads.shape[1:]}")
     if blank is not None and blank.shape != actin.shape[1:]:
         raise InputError(f"{blank_path}: size {blank.shape} differs from the frames of {ACTIN} {actin.shape[1:]}")
-    return SequenceData(actin, beads, rest, blank)
+    return SequenceData(actin, beads, rest, blank, info.acquisition,
+                        {k: str(where) for k, (_, where) in info.declared.items()})
+
+
+def _load_stack_sequence(info: SequenceInfo) -> SequenceData:
+    mixed = [name for name in (ACTIN, BEADS, REST, BLANK) if (info.path / name).exists()]
+    if mixed:
+        raise InputError(f"{info.path}: holds a stack file and separate TIFFs ({', '.join(mixed)}); keep one layout")
+    if info.channels is None:
+        raise InputError(f"{info.path}: a multi-channel sequence needs a [channels] table in "
+                         f"{info.path.parent.parent / EXPERIMENT_FILE} (actin = ..., beads = ..., index or name)")
+    images = stacks.read_stack_sequence(info.path, info.channels)
+    values = {k: v for k, (v, _) in info.declared.items()}
+    sources = {k: str(where) for k, (_, where) in info.declared.items()}
+    for key in FILE_METADATA_KEYS:
+        values[key], sources[key] = stacks.reconcile(key, info.declared.get(key), images.metadata[key],
+                                                     images.stack_path)
+        if key not in info.declared:  # the TOML values were checked when the experiment was loaded
+            warning = check_plausible(key, values[key], sources[key])
+            if warning:
+                log.warning("%s", warning)
+    return SequenceData(images.actin, images.beads, images.rest, images.blank, Acquisition(**values), sources)
 
 
 def check_experiment(path: str | os.PathLike, base: Settings) -> tuple[Experiment | None, list[str], list[str]]:

@@ -93,8 +93,8 @@ def collect_rows(experiment: Experiment, settings: Settings, out_dir: Path,
     for info in experiment.sequences:
         key = (info.condition, info.name)
         base = {"condition": info.condition, "sequence": info.name,
-                "young_modulus_kpa": info.acquisition.young_modulus_kpa,
-                "track_width_um": info.acquisition.track_width_um, "seconds": None, "timings": {}}
+                "young_modulus_kpa": info.declared["young_modulus_kpa"][0],
+                "track_width_um": info.declared["track_width_um"][0], "seconds": None, "timings": {}}
         row = read_row(sequence_dir(out_dir, info))
         if row is None:
             rows.append({**base, "status": f"missing: not analysed (no {sequence_dir(out_dir, info)}/row.json)"})
@@ -136,6 +136,7 @@ def report_experiment(experiment: Experiment, settings: Settings, out_dir: Path,
         "sequences": [{"condition": r["condition"], "sequence": r["sequence"], "status": r["status"],
                        "seconds": r.get("seconds"), "timings": r.get("timings", {}),
                        "analysed_at": r.get("analysed_at"),
+                       **({"acquisition": r["acquisition"]} if "acquisition" in r else {}),
                        **({"traceback": r["traceback"]} if "traceback" in r else {})} for r in rows],
     }
     write_json(run, out_dir / "run.json")

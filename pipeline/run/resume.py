@@ -9,7 +9,6 @@ fingerprint beside a successful row reuses that row instead of analysing again.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import logging
@@ -57,7 +56,8 @@ def fingerprint(info: SequenceInfo, settings: Settings) -> dict[str, Any]:
         ``version`` and ``digest``, the sha256 of the rest (what is compared).
     """
     files = {p.relative_to(info.path).as_posix(): file_sha256(p) for p in sequence_files(info)}
-    parts = {"files": files, "acquisition": dataclasses.asdict(info.acquisition),
+    # the TOML's values; those a multi-channel file's metadata gives are in its hash
+    parts = {"files": files, "acquisition": {k: v for k, (v, _) in info.declared.items()},
              "settings": settings.to_dict(), "version": __version__}
     return {**parts, "digest": _digest(parts)}
 

@@ -361,8 +361,8 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
     """
     timer = Timer(on_stage)
     row: dict[str, Any] = {"condition": info.condition, "sequence": info.name,
-                           "young_modulus_kpa": info.acquisition.young_modulus_kpa,
-                           "track_width_um": info.acquisition.track_width_um}
+                           "young_modulus_kpa": info.declared["young_modulus_kpa"][0],
+                           "track_width_um": info.declared["track_width_um"][0]}
     start = time.perf_counter()
     with atomic_dir(sequence_dir(out_dir, info)) as folder:
         with sequence_context(f"{info.condition}/{info.name}") as warnings:
@@ -371,9 +371,12 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
             try:
                 with timer("load"):
                     data = load_sequence(info)
-                analysis = analyse_sequence(data, info.acquisition, settings, timer)
+                # the values used and where each came from (TOML file or image metadata), for run.json
+                row["acquisition"] = {k: {"value": v, "source": data.sources[k]}
+                                      for k, v in dataclasses.asdict(data.acquisition).items() if k in data.sources}
+                analysis = analyse_sequence(data, data.acquisition, settings, timer)
                 with timer("write"):
-                    write_sequence_outputs(analysis, data, info.acquisition, folder)
+                    write_sequence_outputs(analysis, data, data.acquisition, folder)
                 row.update(analysis.row, status="ok")
             except (PipelineError, FitError) as exc:
                 row["status"] = f"failed: {exc}"
