@@ -99,12 +99,15 @@ def test_non_square_pixels_are_refused(tmp_path):
 
 
 @pytest.mark.parametrize("keep", [0.4, 0.8])
-def test_truncated_ome_stack_is_reported(tmp_path, keep):
+def test_truncated_ome_stack_is_reported(tmp_path, caplog, keep):
     path = write_ome(tmp_path / "s.ome.tif", TCYX, axes="TCYX")
     data = path.read_bytes()
     path.write_bytes(data[: int(len(data) * keep)])
-    with pytest.raises(InputError, match="unreadable or truncated TIFF"):
+    with pytest.raises(InputError, match="unreadable or truncated TIFF") as err:
         read_image(path)
+    assert str(err.value).startswith(f"{path}: ") and "\n" not in str(err.value)
+    # tifffile's own error lines (it logs what it could not read) are in the message, not on the console too
+    assert not [r for r in caplog.records if r.name == "tifffile"]
 
 
 @pytest.mark.parametrize("compression", ["lzw", "zlib", "zstd"])

@@ -10,7 +10,7 @@ import tifffile
 from pipeline import synth
 from pipeline.config import preset
 from pipeline.errors import InputError
-from pipeline.io import load_experiment, load_sequence
+from pipeline.io import check_experiment, load_experiment, load_sequence
 from pipeline.run import run_experiment
 
 RNG = np.random.default_rng(2)
@@ -269,3 +269,33 @@ def test_every_layout_gives_the_same_report(report, layout, interleaved):
     (seq,) = json.loads(run_json.read_text())["sequences"]
     assert seq["acquisition"]["pixel_size_um"]["value"] == 0.3
     assert seq["acquisition"]["pixel_size_um"]["source"].startswith("metadata of ")
+
+
+def test_optional_keys_of_the_toml_apply_to_a_stack_sequence(tmp_path):
+    root = experiment(tmp_path / "e", top="gel_thickness_um = 70.0\ntrack_angle_deg = -12.5\n")
+    data = load_sequence(only_sequence(root))
+    assert (data.acquisition.gel_thickness_um, data.acquisition.track_angle_deg) == (70.0, -12.5)
+    assert data.sources["gel_thickness_um"] == str(root / "experiment.toml")
+    assert data.acquisition.pixel_size_um == 0.16  # still from the stack's metadata
+
+
+def test_check_validates_the_channels_and_the_metadata_of_stacks(tmp_path):
+    root = experiment(tmp_path / "e", channels='actin = "GFP"\nbeads = "DAPI"', top="pixel_size_um = 0.2\n")
+    _, problems, _ = check_experiment(root, preset("fast"))
+    assert len(problems) == 1 and "no channel named 'GFP'" in problems[0]
+    (root / "experiment.toml").write_text((root / "experiment.toml").read_text().replace("GFP", "FITC"))
+    _, problems, _ = check_experiment(root, preset("fast"))
+    assert len(problems) == 1 and "disagrees with pixel_size_um = 0.2" in problems[0]
+
+
+def test_check_and_load_warn_of_an_implausible_pixel_size_in_the_metadata(tmp_path):
+    # 0.01 um: below the plausible 0.02-5 um, but not by the factor that would call it a unit slip
+    small = {"PhysicalSizeX": 0.01, "PhysicalSizeY": 0.01}
+    root = experiment(tmp_path / "e", stack_meta={"Channel": {"Name": ["DAPI", "FITC"]}, "TimeIncrement": 5.0,
+                                                  **small},
+                      rest=lambda seq: ome(seq / "rest.ome.tif", REST, "YX", **small))
+    _, problems, warnings = check_experiment(root, preset("fast"))
+    assert problems == []
+    (warning,) = warnings
+    assert "stack.ome.tif" in warning and "pixel_size_um = 0.01 is outside the plausible range" in warning
+    assert load_sequence(only_sequence(root)).warnings == (warning,)

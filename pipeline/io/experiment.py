@@ -127,6 +127,8 @@ class SequenceData:
     blank: np.ndarray | None
     acquisition: Acquisition | None = None
     sources: Mapping[str, str] = field(default_factory=dict)
+    #: Values read from the images' metadata that are outside their plausible range.
+    warnings: tuple[str, ...] = ()
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
@@ -405,11 +407,10 @@ def _load_stack_sequence(info: SequenceInfo) -> SequenceData:
     for key in FILE_METADATA_KEYS:
         values[key], sources[key] = stacks.reconcile(key, info.declared.get(key), images.metadata[key],
                                                      images.stack_path)
-        if key not in info.declared:  # the TOML values were checked when the experiment was loaded
-            warning = check_plausible(key, values[key], sources[key])
-            if warning:
-                log.warning("%s", warning)
-    return SequenceData(images.actin, images.beads, images.rest, images.blank, Acquisition(**values), sources)
+    # the TOML values were checked when the experiment was loaded
+    warnings = (check_plausible(k, values[k], sources[k]) for k in FILE_METADATA_KEYS if k not in info.declared)
+    return SequenceData(images.actin, images.beads, images.rest, images.blank, Acquisition(**values), sources,
+                        tuple(w for w in warnings if w))
 
 
 def check_experiment(path: str | os.PathLike, base: Settings) -> tuple[Experiment | None, list[str], list[str]]:
@@ -428,9 +429,11 @@ def check_experiment(path: str | os.PathLike, base: Settings) -> tuple[Experimen
         The sequences that passed the folder checks (None when
         ``experiment.toml`` itself is unusable).
     problems : list of str
-        Every problem found (folders, metadata, settings, files, shapes).
+        Every problem found (folders, metadata, settings, files, shapes,
+        channels, image metadata that disagrees with the TOML files).
     warnings : list of str
-        Values outside their plausible range.
+        Values (of the TOML files or the images' metadata) outside their
+        plausible range.
     """
     problems: list[str] = []
     try:
@@ -441,13 +444,13 @@ def check_experiment(path: str | os.PathLike, base: Settings) -> tuple[Experimen
         experiment.settings(base)
     except InputError as exc:
         problems.append(str(exc))
+    warnings = {w for info in experiment.sequences for w in info.warnings}
     for info in experiment.sequences:
         try:
-            load_sequence(info)
+            warnings.update(load_sequence(info).warnings)
         except InputError as exc:
             problems.append(str(exc))
-    warnings = sorted({w for info in experiment.sequences for w in info.warnings})
-    return experiment, problems, warnings
+    return experiment, problems, sorted(warnings)
 
 
 # --- atomic outputs -----------------------------------------------------------

@@ -183,13 +183,18 @@ def _imagej_metadata(meta: dict[str, Any], page: tifffile.TiffPage, path: Path) 
     return {"pixel_size_um": _square(*sizes, path), "frame_interval_s": interval}
 
 
-class _LogCollector(logging.Handler):
+class _LogCollector(logging.Filter):
+    """Keeps the errors tifffile logs (they go into the InputError, not to the console); passes the rest."""
+
     def __init__(self) -> None:
-        super().__init__(level=logging.ERROR)
+        super().__init__()
         self.messages: list[str] = []
 
-    def emit(self, record: logging.LogRecord) -> None:
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.levelno < logging.ERROR:
+            return True
         self.messages.append(record.getMessage())
+        return False
 
 
 @contextlib.contextmanager
@@ -204,7 +209,7 @@ def open_tiff(path: Path) -> Iterator[tifffile.TiffFile]:
         raise InputError(f"{path}: file not found")
     problems = _LogCollector()
     tiff_log = logging.getLogger("tifffile")
-    tiff_log.addHandler(problems)
+    tiff_log.addFilter(problems)
     try:
         with tifffile.TiffFile(path) as tif:
             size = tif.filehandle.size
@@ -218,7 +223,7 @@ def open_tiff(path: Path) -> Iterator[tifffile.TiffFile]:
     except Exception as exc:  # tifffile raises many types for corrupt files
         raise InputError(f"{path}: unreadable or truncated TIFF ({exc})") from None
     finally:
-        tiff_log.removeHandler(problems)
+        tiff_log.removeFilter(problems)
     if problems.messages:
         raise InputError(f"{path}: unreadable or truncated TIFF ({problems.messages[0]})")
 

@@ -371,6 +371,8 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
             try:
                 with timer("load"):
                     data = load_sequence(info)
+                for message in data.warnings:
+                    log.warning("%s", message)
                 # the values used and where each came from (TOML file or image metadata), for run.json
                 row["acquisition"] = {k: {"value": v, "source": data.sources[k]}
                                       for k, v in dataclasses.asdict(data.acquisition).items() if k in data.sources}
