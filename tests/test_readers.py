@@ -1,12 +1,16 @@
 """Readers of image files: axes read from the file and mapped to (T, C, Y, X), metadata in um and s."""
 
+import datetime
 import sys
+from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import tifffile
 
 from pipeline.errors import InputError
+from pipeline.io import readers
 from pipeline.io.readers import read_image, read_tiff_image
 
 RNG = np.random.default_rng(1)
@@ -154,3 +158,16 @@ def test_damaged_czi_is_reported(tmp_path):
     path.write_bytes(path.read_bytes()[:2000])
     with pytest.raises(InputError, match=r"stack\.czi: "):
         read_image(path)
+
+
+@pytest.mark.parametrize("direct, standard, expected", [
+    (datetime.timedelta(seconds=5), None, 5.0),        # bioio-nd2, bioio-czi (aicspylibczi)
+    (None, datetime.timedelta(milliseconds=2500), 2.5),  # bioio-lif: only in the standard metadata
+    (None, None, None),
+    (7.0, None, None),                                 # a bare number: its unit is not known
+])
+def test_bioio_time_interval_from_either_place_the_plugins_put_it(caplog, direct, standard, expected):
+    image = SimpleNamespace(time_interval=direct, standard_metadata=SimpleNamespace(timelapse_interval=standard))
+    interval = readers._bioio_interval(image, Path("stack.lif"))
+    assert (None if interval is None else interval.total_seconds()) == expected
+    assert ("unknown unit" in caplog.text) == (direct == 7.0)

@@ -21,6 +21,7 @@ Every problem is an :class:`~pipeline.errors.InputError` naming the file.
 from __future__ import annotations
 
 import contextlib
+import datetime
 import logging
 import math
 from dataclasses import dataclass
@@ -246,6 +247,21 @@ def read_tiff_image(path: Path) -> ImageFile:
     return ImageFile(path, to_tcyx(data, axes, path), **meta)
 
 
+def _bioio_interval(image: Any, path: Path) -> datetime.timedelta | None:
+    """The time between T indices of a bioio image, or None.
+
+    Plugins differ: some give it as ``time_interval``, others (bioio-lif) only
+    in ``standard_metadata.timelapse_interval``.
+    """
+    interval = image.time_interval
+    if interval is None:
+        interval = getattr(image.standard_metadata, "timelapse_interval", None)
+    if interval is not None and not isinstance(interval, datetime.timedelta):
+        log.warning("%s: time interval %r of unknown unit in its metadata; it is ignored", path, interval)
+        return None
+    return interval
+
+
 def read_bioio_image(path: Path) -> ImageFile:
     """Read a vendor file (.nd2, .czi, .lif, ...) through bioio and its installed plugins."""
     if not path.exists():
@@ -265,7 +281,7 @@ def read_bioio_image(path: Path) -> ImageFile:
         data = np.asarray(image.get_image_data(order))
         names = tuple(str(n) for n in image.channel_names) if image.channel_names else None
         sizes = image.physical_pixel_sizes  # um by bioio's convention
-        interval = image.time_interval
+        interval = _bioio_interval(image, path)
     except InputError:
         raise
     except UnsupportedFileFormatError:
