@@ -1823,15 +1823,14 @@ def _write_csv(path: pathlib.Path, columns: Mapping[str, np.ndarray], formats: M
         df.to_csv(tmp, index=False, float_format="%.6g")
 
 
-def _write_tiff(path: pathlib.Path, stack: np.ndarray) -> None:
-    """A zlib-compressed TIFF, written atomically."""
+def _imwrite(path: pathlib.Path, image: np.ndarray, **kwargs: Any) -> None:
+    """``tifffile.imwrite``, atomically (OME-XML where the name says .ome.tif, as tifffile decides by name)."""
     import tifffile
 
     from .io import atomic_path
 
     with atomic_path(path) as tmp:
-        # minisblack: a (3, Y, X) stack is 3 frames, not an RGB image
-        tifffile.imwrite(tmp, stack, compression="zlib", compressionargs={"level": 6}, photometric="minisblack")
+        tifffile.imwrite(tmp, image, ome=path.name.endswith((".ome.tif", ".ome.tiff")) or None, **kwargs)
 
 
 def _write_text(path: pathlib.Path, text: str) -> None:
@@ -1955,14 +1954,9 @@ def _write_sequence_truth(seq: SyntheticSequence, folder: pathlib.Path) -> None:
 
 
 def _write_camera_truth(cam: CameraDefects, folder: pathlib.Path) -> None:
-    import tifffile
-
-    from .io import atomic_path
-
     _write_csv(folder / "hot_pixels.csv", {"x_px": cam.hot_xy[:, 0], "y_px": cam.hot_xy[:, 1],
                                            "excess_adu": cam.hot_excess_adu}, {"excess_adu": "%.1f"})
-    with atomic_path(folder / "fixed_pattern_adu.tif") as tmp:
-        tifffile.imwrite(tmp, cam.fixed_pattern_adu, compression="zlib", photometric="minisblack")
+    _imwrite(folder / "fixed_pattern_adu.tif", cam.fixed_pattern_adu, compression="zlib", photometric="minisblack")
 
 
 def truth_dir(out_dir: str | pathlib.Path) -> pathlib.Path:
@@ -1972,7 +1966,8 @@ def truth_dir(out_dir: str | pathlib.Path) -> pathlib.Path:
 
 
 def write_experiment(
-    out_dir: str | pathlib.Path, *, seed: int = 0, preset: str = "default", force: bool = False, **overrides: Any
+    out_dir: str | pathlib.Path, *, seed: int = 0, preset: str = "default", force: bool = False,
+    layout: str = "separate", interleaved: bool = False, **overrides: Any
 ) -> pathlib.Path:
     """Write a synthetic experiment in the input contract and its truth beside it.
 
@@ -1995,6 +1990,12 @@ def write_experiment(
         A key of :data:`PRESETS`.
     force : bool
         Write into a non-empty folder that pipeline did not make.
+    layout : str
+        One of :data:`LAYOUTS` (see :func:`write_images`); in the
+        multi-channel layouts the pixel size and the frame interval are in
+        the files' metadata only, not in the TOML.
+    interleaved : bool
+        Multi-channel layouts: the channels alternate along T.
     **overrides
         See :func:`experiment_plan`.
 
@@ -2010,6 +2011,8 @@ def write_experiment(
     """
     from .io import check_output_dir, prepare_output_dir
 
+    _check_layout(layout, interleaved)
+
     out_dir = pathlib.Path(out_dir)
     plan = experiment_plan(seed, preset, **overrides)
     exp_keys = _experiment_keys(plan, preset, overrides)
@@ -2018,7 +2021,9 @@ def write_experiment(
         check_output_dir(truth_dir(out_dir))
     out_dir, tdir = (prepare_output_dir(f, force=True) for f in (out_dir, truth_dir(out_dir)))
     lines = [f"# Synthetic experiment (pipeline.synth, preset '{preset}', seed {seed})."]
-    lines += [f"{k} = {_toml_value(v)}" for k, v in exp_keys.items()]
+    in_files = _keys_in_files(layout)
+    lines += [f"{k} = {_toml_value(v)}" for k, v in exp_keys.items() if k not in in_files]
+    lines += channels_toml(layout, interleaved)
     truth: dict[str, Any] = {
         "generator": "pipeline.synth",
         "preset": preset,
@@ -2034,7 +2039,7 @@ def write_experiment(
         for si, (sname, params) in enumerate(seqs.items()):
             rng = np.random.default_rng(np.random.SeedSequence([int(seed), ci, si]))
             seq = make_sequence(params, rng)
-            _write_sequence_inputs(seq, out_dir / cname / sname, exp_keys)
+            _write_sequence_inputs(seq, out_dir / cname / sname, exp_keys, layout, interleaved)
             _write_sequence_truth(seq, tdir / cname / sname)
             t = sequence_truth(seq)
             t["files"] = {k: f"{cname}/{sname}/{k}.csv" for k in ("beads", "profiles", "drift")}
@@ -2060,13 +2065,19 @@ def _experiment_keys(plan: dict[str, dict[str, SceneParams]], preset: str, overr
     return keys
 
 
-def _write_sequence_inputs(seq: SyntheticSequence, folder: pathlib.Path, exp_keys: dict[str, Any]) -> None:
-    """The four TIFFs of one sequence and, where its acquisition differs from the experiment's, sequence.toml."""
+def _keys_in_files(layout: str) -> tuple[str, ...]:
+    """Acquisition keys that the multi-channel layouts carry in the files' metadata only, not in the TOML."""
+    return () if layout == "separate" else ("pixel_size_um", "frame_interval_s")
+
+
+def _write_sequence_inputs(seq: SyntheticSequence, folder: pathlib.Path, exp_keys: dict[str, Any], layout: str,
+                           interleaved: bool) -> None:
+    """The images of one sequence (:func:`write_images`) and, where its acquisition differs from the
+    experiment's, sequence.toml."""
     params = seq.params
     folder.mkdir(parents=True, exist_ok=True)
-    for name, stack in (("actin", seq.actin), ("beads", seq.beads), ("beads_rest", seq.rest),
-                        ("actin_blank", seq.blank)):
-        _write_tiff(folder / f"{name}.tif", stack)
+    write_images(folder, seq, layout, interleaved)
+    in_files = _keys_in_files(layout)
     own = {
         "pixel_size_um": params.pixel_size_um,
         "frame_interval_s": params.frame_interval_s,
@@ -2074,7 +2085,8 @@ def _write_sequence_inputs(seq: SyntheticSequence, folder: pathlib.Path, exp_key
     }
     if params.gel_thickness_um is not None:
         own["gel_thickness_um"] = params.gel_thickness_um
-    diff = {k: v for k, v in own.items() if k not in exp_keys or not math.isclose(v, exp_keys[k])}
+    diff = {k: v for k, v in own.items()
+            if k not in in_files and (k not in exp_keys or not math.isclose(v, exp_keys[k]))}
     seq_toml = folder / "sequence.toml"
     if diff:
         _write_text(seq_toml, "".join(f"{k} = {_toml_value(v)}\n" for k, v in diff.items()))
@@ -2087,3 +2099,89 @@ def _toml_key(name: str) -> str:
     import re
 
     return name if re.fullmatch(r"[A-Za-z0-9_-]+", name) else json.dumps(name)
+
+
+# ---------------------------------------------------------------------------
+# Image files: the layouts of the input contract
+# ---------------------------------------------------------------------------
+
+#: Layouts :func:`write_experiment` writes (``pipeline synth --format``).
+LAYOUTS = ("separate", "ome-tiff", "imagej")
+#: Channel names written in OME-TIFF stacks (the paper's filter sets: actin-GFP in FITC, beads in DAPI).
+CHANNEL_NAMES = ("FITC", "DAPI")
+#: Delay of the bead plane after the actin plane of one frame in an interleaved loop (s).
+INTERLEAVE_DELAY_S = 0.5
+
+
+#: The image files of each layout.
+_LAYOUT_FILES = {
+    "separate": ("actin.tif", "beads.tif", "beads_rest.tif", "actin_blank.tif"),
+    "ome-tiff": ("stack.ome.tif", "rest.ome.tif", "blank.ome.tif"),
+    "imagej": ("stack.tif", "rest.tif", "blank.tif"),
+}
+
+
+def _check_layout(layout: str, interleaved: bool) -> None:
+    if layout not in LAYOUTS:
+        raise _errors()(f"unknown layout '{layout}' (choose from {', '.join(LAYOUTS)})")
+    if interleaved and layout == "separate":
+        raise _errors()("interleaved channels need a multi-channel layout (ome-tiff or imagej)")
+
+
+def channels_toml(layout: str, interleaved: bool) -> list[str]:
+    """The ``[channels]`` table of experiment.toml for a multi-channel layout (none for separate TIFFs)."""
+    if layout == "separate":
+        return []
+    if interleaved:
+        return ["", "[channels]", "actin = 0", "beads = 1", "interleaved = 2"]
+    if layout == "ome-tiff":
+        return ["", "[channels]", f'actin = "{CHANNEL_NAMES[0]}"', f'beads = "{CHANNEL_NAMES[1]}"']
+    return ["", "[channels]", "actin = 0", "beads = 1"]
+
+
+def write_images(folder: pathlib.Path, seq: SyntheticSequence, layout: str = "separate",
+                 interleaved: bool = False) -> None:
+    """Write the images of one sequence in one layout of the input contract.
+
+    ``separate``: actin.tif, beads.tif (T, Y, X), beads_rest.tif, actin_blank.tif.
+    ``ome-tiff``: stack.ome.tif (T, C, Y, X) with channel names, pixel size and
+    time increment in its OME-XML; rest.ome.tif and blank.ome.tif (Y, X).
+    ``imagej``: stack.tif as an ImageJ hyperstack (calibrated pixel size and
+    frame interval), rest.tif and blank.tif. ``interleaved``: the stack has
+    no C axis, its 2 T planes per frame are actin then beads (OME: with the
+    time stamp of each plane; ImageJ: half the frame interval).
+    """
+    _check_layout(layout, interleaved)
+    for stale in _LAYOUT_FILES.keys() - {layout}:  # a folder rewritten in another layout holds one layout only
+        for name in _LAYOUT_FILES[stale]:
+            (folder / name).unlink(missing_ok=True)
+    p = seq.params
+    # minisblack: a (3, Y, X) stack is 3 frames, not an RGB image
+    opts = dict(compression="zlib", compressionargs={"level": 6}, photometric="minisblack")
+    if layout == "separate":
+        for name, image in (("actin.tif", seq.actin), ("beads.tif", seq.beads), ("beads_rest.tif", seq.rest),
+                            ("actin_blank.tif", seq.blank)):
+            _imwrite(folder / name, image, **opts)
+        return
+    stack = np.stack([seq.actin, seq.beads], axis=1)  # (T, C, Y, X)
+    if interleaved:
+        stack = stack.reshape(-1, *stack.shape[2:])  # actin, beads, actin, beads, ...
+    if layout == "ome-tiff":
+        px = {"PhysicalSizeX": p.pixel_size_um, "PhysicalSizeXUnit": "µm",
+              "PhysicalSizeY": p.pixel_size_um, "PhysicalSizeYUnit": "µm"}
+        if interleaved:
+            stamps = (seq.times_s[:, None] + np.array([0.0, INTERLEAVE_DELAY_S])).ravel()
+            meta = {"axes": "TYX", **px, "Plane": {"DeltaT": stamps.tolist(), "DeltaTUnit": ["s"] * len(stamps)}}
+        else:
+            meta = {"axes": "TCYX", **px, "TimeIncrement": p.frame_interval_s, "TimeIncrementUnit": "s",
+                    "Channel": {"Name": list(CHANNEL_NAMES)}}
+        _imwrite(folder / "stack.ome.tif", stack, metadata=meta, **opts)
+        for name, image in (("rest.ome.tif", seq.rest), ("blank.ome.tif", seq.blank)):
+            _imwrite(folder / name, image, metadata={"axes": "YX", **px}, **opts)
+        return
+    ij = dict(imagej=True, resolution=(1 / p.pixel_size_um, 1 / p.pixel_size_um), compression="zlib")
+    interval = p.frame_interval_s / 2 if interleaved else p.frame_interval_s
+    _imwrite(folder / "stack.tif", stack, metadata={"axes": "TYX" if interleaved else "TCYX",
+                                                           "unit": "um", "finterval": interval}, **ij)
+    for name, image in (("rest.tif", seq.rest), ("blank.tif", seq.blank)):
+        _imwrite(folder / name, image, metadata={"axes": "YX", "unit": "um"}, **ij)
