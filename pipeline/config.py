@@ -489,8 +489,8 @@ class FitSettings(_Section):
     #: stages), added in quadrature to the bootstrap interval in log xi (the
     #: bootstrap holds only the statistical error). Calibrated per preset on
     #: the benchmark grid
-    #: (workflows/calibrate_interval.py; the default is balanced's, which
-    #: accurate keeps as an upper bound of its smaller errors).
+    #: (workflows/calibrate_interval.py; the default is balanced's; fast and
+    #: accurate set their own).
     systematic_rel_sd: float = 0.048
     #: Fewest finite bead displacements accepted for a fit.
     min_points: int = 10
@@ -580,7 +580,8 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "registration": {"upsample_factor": 100},
         "beads": {"fit_iterations": 12},
         "piv": {"method": "openpiv", "overlap": 0.75},
-        "fit": {"n_bootstrap": 1000, "motile_nodes": 192},
+        # its own systematic SD, calibrated like the others (workflows/calibrate_interval.py)
+        "fit": {"n_bootstrap": 1000, "motile_nodes": 192, "systematic_rel_sd": 0.028},
     },
 }
 
