@@ -1444,10 +1444,7 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
     ny, nx = params.shape_yx
     T = params.n_frames
     times = np.arange(T) * params.frame_interval_s
-    e, nrm = _axis_frame(params.angle_deg)
-    L_m = params.cell_length_um * 1e-6
-    d_m = params.track_width_um * 1e-6
-    E_pa = params.young_modulus_kpa * 1e3
+    e, _ = _axis_frame(params.angle_deg)
     c0 = np.array(params.centre0_xy_px)
     centres = c0[None, :] + (params.cell_speed_um_per_s * times / p)[:, None] * e[None, :]
 
@@ -1460,9 +1457,6 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
     # the nuisances' own stream (spawning leaves rng's stream untouched)
     nrng = rng.spawn(1)[0] if any(on.values()) else None
 
-    def traction_s(s):  # s in m from the cell centre
-        return traction_x(2.0 * s / L_m)
-
     max_shift = float(np.max(np.abs(np.vstack([shifts, rest_shift[None, :]]))))
     sig_b = params.bead_psf_sigma_um / p
     rest_xy = _bead_positions(params, margin_px=max_shift + 6 * sig_b + 4.0, rng=rng)
@@ -1470,9 +1464,45 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
     photons = params.bead_photons * rng.lognormal(0.0, params.bead_photons_spread, n_beads)
     depth_um = bead_depths_um(n_beads, params, nrng) if on["depth"] else np.zeros(n_beads)
     sig_bead_px = defocused_sigma_um(depth_um, params) / p if on["depth"] else sig_b
+    disp = _bead_displacements_um(params, rest_xy, centres, traction_x, gel_layer, depth_um)
 
-    # displacement of each bead (static: once; motile: the wave follows the cell)
-    disp = np.empty((T, n_beads, 2))
+    illum_actin, illum, illum_truth = _channel_illumination(params)
+    defects = camera_defects(params)
+    beads, rest = _bead_images(params, rest_xy, disp, shifts, rest_shift, photons, sig_bead_px, on["depth"],
+                               illum, defects, rng)
+    actin, blank, shape_truth, distractor = _actin_images(params, centres, shifts, times, on, illum_actin, defects,
+                                                          rng, nrng)
+
+    profile = _truth_profile(params, traction_x, gel_layer)
+    return SyntheticSequence(
+        params=params, actin=actin, beads=beads, rest=rest, blank=blank, times_s=times,
+        shift_xy=shifts, rest_shift_xy=rest_shift, bead_rest_xy=rest_xy, bead_disp_um=disp,
+        bead_photons=photons, centre_xy_px=centres, axis_angle_deg=params.angle_deg,
+        cell_length_um=np.full(T, params.cell_length_um), profile=profile,
+        bead_depth_um=depth_um if on["depth"] else None,
+        bead_sigma_um=sig_bead_px * p if on["depth"] else None, camera=defects,
+        nuisances=_nuisance_truth(params, on, illum_truth, shape_truth, distractor, defects, depth_um),
+    )
+
+
+def _bead_displacements_um(params: SceneParams, rest_xy: np.ndarray, centres: np.ndarray, traction_x: Callable,
+                           gel_layer: Any, depth_um: np.ndarray) -> np.ndarray:
+    """Displacement (T, N, 2) um of every bead from its rest position, frame by frame.
+
+    Static cell: computed once; motile: the wave follows the cell's centre
+    ``centres`` (T, 2) px.
+    """
+    p = params.pixel_size_um
+    e, nrm = _axis_frame(params.angle_deg)
+    L_m = params.cell_length_um * 1e-6
+    d_m = params.track_width_um * 1e-6
+    E_pa = params.young_modulus_kpa * 1e3
+    T = len(centres)
+
+    def traction_s(s):  # s in m from the cell centre
+        return traction_x(2.0 * s / L_m)
+
+    disp = np.empty((T, len(rest_xy), 2))
     static = params.cell_speed_um_per_s == 0.0
     for i in range(T):
         if i > 0 and static:
@@ -1488,15 +1518,23 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
             ca, cb = gel_layer.strip(a, b, traction_s, L_m, d_m)
             ua, ub = ua - ca, ub - cb
         disp[i] = (ua[:, None] * e + ub[:, None] * nrm) * 1e6  # um
+    return disp
 
-    illum_actin, illum, illum_truth = _channel_illumination(params)
-    defects = camera_defects(params)
-    render_beads = render_spots_grouped if on["depth"] else render_spots
+
+def _bead_images(params: SceneParams, rest_xy: np.ndarray, disp: np.ndarray, shifts: np.ndarray,
+                 rest_shift: np.ndarray, photons: np.ndarray, sig_bead_px: Any, grouped: bool, illum: Any,
+                 defects: CameraDefects | None, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The bead frames (T, Y, X) and the rest image (after trypsin), bleached and through the camera.
+
+    ``grouped``: beads at several depths, each with its own PSF width.
+    """
+    p = params.pixel_size_um
+    T = len(disp)
+    times = np.arange(T) * params.frame_interval_s
+    render_beads = render_spots_grouped if grouped else render_spots
     bead_bleach = np.exp(-times / params.bead_bleach_time_s)
-    actin_bleach = np.exp(-times / params.actin_bleach_time_s)
     rest_time = times[-1] + params.rest_delay_s
-
-    beads = np.empty((T, ny, nx), np.uint16)
+    beads = np.empty((T, *params.shape_yx), np.uint16)
     for i in range(T):
         xy = rest_xy + disp[i] / p + shifts[i]
         ph = render_beads(params.shape_yx, xy, photons * bead_bleach[i], sig_bead_px)
@@ -1504,14 +1542,28 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
     ph = render_beads(params.shape_yx, rest_xy + rest_shift,
                       photons * math.exp(-rest_time / params.bead_bleach_time_s), sig_bead_px)
     rest = _camera(illum * (ph + params.bead_background_photons), params, rng, defects)
+    return beads, rest
 
+
+def _actin_images(params: SceneParams, centres: np.ndarray, shifts: np.ndarray, times: np.ndarray,
+                  on: dict[str, bool], illum_actin: Any, defects: CameraDefects | None, rng: np.random.Generator,
+                  nrng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray, Any, Any]:
+    """The actin frames (T, Y, X) and the blank, with the truth of the cell's shape and of a neighbour cell.
+
+    Diffuse actin in the cell's mask plus speckles carried by the flow
+    (:func:`_speckle_tracks`), bleached and through the camera; ``nrng`` draws
+    the nuisances (outline, neighbour cell).
+    """
+    p = params.pixel_size_um
+    e, nrm = _axis_frame(params.angle_deg)
+    actin_bleach = np.exp(-times / params.actin_bleach_time_s)
     outline, shape_truth = _cell_shape(params, nrng)
     band = None if outline is None else 2.0 * float(np.abs(outline.outline_um[:, 1]).max())
     sp_xy, sp_amp = _speckle_tracks(params, centres, times, rng, band_width_um=band)
     distractor = place_distractor(params, nrng) if on["distractor"] else None
     sig_a = params.actin_psf_sigma_um / p
-    actin = np.empty((T, ny, nx), np.uint16)
-    for i in range(T):
+    actin = np.empty((len(times), *params.shape_yx), np.uint16)
+    for i in range(len(times)):
         c_img = centres[i] + shifts[i]
         if outline is None:
             m = cell_mask(params.shape_yx, tuple(c_img), params.angle_deg, params.cell_length_um / p,
@@ -1532,17 +1584,7 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
             signal = signal + actin_bleach[i] * _actin_extras(params, m, distractor, i, shifts[i])
         actin[i] = _camera(illum_actin * (signal + params.actin_background_photons), params, rng, defects)
     blank = _camera(illum_actin * params.actin_background_photons * np.ones(params.shape_yx), params, rng, defects)
-
-    profile = _truth_profile(params, traction_x, gel_layer)
-    return SyntheticSequence(
-        params=params, actin=actin, beads=beads, rest=rest, blank=blank, times_s=times,
-        shift_xy=shifts, rest_shift_xy=rest_shift, bead_rest_xy=rest_xy, bead_disp_um=disp,
-        bead_photons=photons, centre_xy_px=centres, axis_angle_deg=params.angle_deg,
-        cell_length_um=np.full(T, params.cell_length_um), profile=profile,
-        bead_depth_um=depth_um if on["depth"] else None,
-        bead_sigma_um=sig_bead_px * p if on["depth"] else None, camera=defects,
-        nuisances=_nuisance_truth(params, on, illum_truth, shape_truth, distractor, defects, depth_um),
-    )
+    return actin, blank, shape_truth, distractor
 
 
 def _mask_at(a_um: np.ndarray, b_um: np.ndarray, params: SceneParams) -> np.ndarray:
