@@ -906,3 +906,24 @@ def test_unknown_layout_is_refused_before_anything_is_written(tmp_path):
     with pytest.raises(synth._errors(), match="interleaved channels need a multi-channel layout"):
         synth.write_experiment(tmp_path / "exp", preset="tiny", interleaved=True)
     assert not (tmp_path / "exp").exists()
+
+
+def test_the_substrate_field_follows_a_moving_cell_and_stays_put_under_a_static_one():
+    rest_xy = np.array([[40.0, 50.0], [60.0, 50.0], [80.0, 52.0]])
+    centres = np.array([[60.0, 50.0], [62.0, 50.0], [64.0, 50.0]])  # px, moving +x by 2 px per frame
+
+    def traction(x):
+        return np.where(np.abs(x) <= 1, -x, 0.0) * 100.0  # Pa, contractile
+
+    for speed in (0.0, 0.02):
+        p = synth.SceneParams(cell_speed_um_per_s=speed, pixel_size_um=0.5, cell_length_um=20.0,
+                              track_width_um=5.0, angle_deg=0.0)
+        disp = synth._bead_displacements_um(p, rest_xy, centres if speed else centres[:1].repeat(3, 0),
+                                            traction, None, np.zeros(3))
+        # a contractile traction pulls the beads under the cell towards its centre
+        assert disp[0, 0, 0] > 0 > disp[0, 2, 0]
+        if speed:
+            # the centre bead, at the cell's centre in frame 0, is behind it later: pulled forward
+            assert abs(disp[0, 1, 0]) < 1e-6 * abs(disp[0, 0, 0]) and disp[2, 1, 0] > 0
+        else:
+            assert np.array_equal(disp[0], disp[1]) and np.array_equal(disp[0], disp[2])
