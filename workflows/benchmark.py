@@ -479,6 +479,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="smaller grid, 1 seed, 1 repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--from-csv", type=Path, help="grid: summarise this results CSV instead of running")
+    parser.add_argument("--load", default="", help="with --from-csv: the load averages 'START,END' of that run")
     parser.add_argument("--first-seed", type=int, default=0,
                         help="grid: seeds FIRST..FIRST+SEEDS-1 (1: held out from the interval calibration on seed 0)")
     parser.add_argument("--presets", default="baseline," + ",".join(PRESETS))
@@ -529,9 +531,15 @@ def main() -> None:
     if args.profile:
         print(profile_one(scenes[0]["path"], args.out / "profile.txt"))
         return
-    load_before = os.getloadavg()[0]
-    results = bench(scenes, args.presets.split(","), repeats, partial=args.data / "results.partial.csv")
-    load = (load_before, os.getloadavg()[0])
+    if args.from_csv:  # the table again from an earlier (perhaps unfinished: results.partial.csv) run
+        results = pd.read_csv(args.from_csv).drop(columns=["path_name"], errors="ignore")
+        scenes = results.drop_duplicates(["noise", "displacement", "eps", "seed"]).to_dict("records")
+        seeds = sorted(results["seed"].unique().tolist())
+        load = tuple(float(v) for v in args.load.split(",")) if args.load else (float("nan"), float("nan"))
+    else:
+        load_before = os.getloadavg()[0]
+        results = bench(scenes, args.presets.split(","), repeats, partial=args.data / "results.partial.csv")
+        load = (load_before, os.getloadavg()[0])
     results.insert(0, "path_name", [f"{r.noise}_{r.displacement}_{r.eps}_{r.seed}" for r in results.itertuples()])
     results.to_csv(args.out / "results.csv", index=False)
     summary = summarise(results)
