@@ -76,9 +76,17 @@ QUICK_GRID = {k: dict(itertools.islice(v.items(), 1)) for k, v in GRID.items()} 
 
 
 def make_scenes(folder: Path, grid: dict, seeds: list[int]) -> list[dict]:
-    """Write one single-sequence experiment per grid point and seed."""
+    """Write one single-sequence experiment per grid point and seed.
+
+    Grid points in half-fraction order: first those whose level indices sum
+    to an even number (on the 2 x 2 x 2 grid, 4 points that vary every axis
+    against every other), then the rest, so that an unfinished run
+    (``results.partial.csv``) has already seen every level of every axis.
+    """
     scenes = []
-    for combo in itertools.product(*[list(v.items()) for v in grid.values()]):
+    combos = sorted(itertools.product(*[list(enumerate(v.items())) for v in grid.values()]),
+                    key=lambda c: sum(i for i, _ in c) % 2)
+    for combo in ([kv for _, kv in c] for c in combos):
         labels = dict(zip(grid, [name for name, _ in combo]))
         overrides = {**SCENE}
         for _, values in combo:
@@ -150,9 +158,21 @@ def settings_for(name: str):
     return preset(name)
 
 
-def bench(scenes: list[dict], presets: list[str], repeats: int, partial: Path | None = None) -> pd.DataFrame:
-    """Every scene with every preset; with ``partial``, the rows so far are written there after each scene."""
+def bench(scenes: list[dict], presets: list[str], repeats: int, partial: Path | None = None,
+          resume: bool = False) -> pd.DataFrame:
+    """Every scene with every preset; with ``partial``, the rows so far are written there after each scene.
+
+    ``resume``: the scenes already in ``partial`` (every preset) are taken from it, not run again.
+    """
     rows = []
+    keys = ["seed", "noise", "displacement", "eps"]
+    if resume and partial is not None and partial.exists():
+        earlier = pd.read_csv(partial, dtype={"eps": str, "noise": str, "displacement": str})
+        complete = earlier.groupby(keys)["preset"].agg(set)
+        done = {k for k, p in complete.items() if set(presets) <= p}
+        rows = earlier[[tuple(r) in done for r in earlier[keys].itertuples(index=False)]].to_dict("records")
+        scenes = [s for s in scenes if tuple(s[k] for k in keys) not in done]
+        log.info("resuming: %d scenes from %s", len(done), partial)
     for scene in scenes:
         exp = load_experiment(scene["path"])
         (info,) = exp.sequences
@@ -479,6 +499,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="smaller grid, 1 seed, 1 repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--resume", action="store_true",
+                        help="grid: keep the scenes of an unfinished run (DATA/results.partial.csv), run the rest")
     parser.add_argument("--from-csv", type=Path, help="grid: summarise this results CSV instead of running")
     parser.add_argument("--load", default="", help="with --from-csv: the load averages 'START,END' of that run")
     parser.add_argument("--first-seed", type=int, default=0,
@@ -538,7 +560,8 @@ def main() -> None:
         load = tuple(float(v) for v in args.load.split(",")) if args.load else (float("nan"), float("nan"))
     else:
         load_before = os.getloadavg()[0]
-        results = bench(scenes, args.presets.split(","), repeats, partial=args.data / "results.partial.csv")
+        results = bench(scenes, args.presets.split(","), repeats, partial=args.data / "results.partial.csv",
+                        resume=args.resume)
         load = (load_before, os.getloadavg()[0])
     results.insert(0, "path_name", [f"{r.noise}_{r.displacement}_{r.eps}_{r.seed}" for r in results.itertuples()])
     results.to_csv(args.out / "results.csv", index=False)
