@@ -6,6 +6,7 @@ so they cost no real run; tests/test_map_reduce.py runs the real thing.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -49,7 +50,8 @@ def test_a_failed_sequence_is_retried_and_an_ok_one_is_kept(experiment, tmp_path
     assert not run_sequence(info, Settings(), out)["reused"]  # only success is kept
 
     def ok(data, acq, settings, timer=None):
-        return sequence_mod.SequenceAnalysis({"xi_pa_s_per_m": 1.0}, *[None] * 10)
+        fields = [f.name for f in dataclasses.fields(sequence_mod.SequenceAnalysis) if f.name not in ("row", "timings")]
+        return sequence_mod.SequenceAnalysis(row={"xi_pa_s_per_m": 1.0}, **dict.fromkeys(fields))
 
     monkeypatch.setattr(sequence_mod, "analyse_sequence", ok)
     monkeypatch.setattr(sequence_mod, "write_sequence_outputs", lambda *a: None)
