@@ -68,8 +68,17 @@ def test_a_single_z_plane_is_accepted_and_a_z_stack_refused(tmp_path):
     one = write_ome(tmp_path / "one.ome.tif", TCYX[:, :, None], axes="TCZYX")
     assert np.array_equal(read_image(one).data, TCYX)
     many = write_ome(tmp_path / "z.ome.tif", np.stack([TCYX] * 3, axis=2), axes="TCZYX")
-    with pytest.raises(InputError, match=r"z\.ome\.tif: a Z stack \(3 planes\)"):
+    with pytest.raises(InputError, match=r"z\.ome\.tif: a Z stack \(3 planes\)") as err:
         read_image(many)
+    assert "Image > Properties" not in str(err.value)  # it has a T axis: a real Z stack
+
+
+def test_a_time_series_labelled_z_says_how_to_relabel_it(tmp_path):
+    path = tmp_path / "stack.tif"
+    tifffile.imwrite(path, TCYX, imagej=True, metadata={"axes": "ZCYX"})  # Fiji: 3 slices, 1 frame
+    with pytest.raises(InputError, match=r"stack\.tif: a Z stack \(3 planes\).*set them as frames with "
+                                         r"Image > Properties"):
+        read_image(path)
 
 
 def test_axes_the_file_does_not_name_are_refused_not_guessed(tmp_path):
@@ -162,12 +171,12 @@ def test_damaged_czi_is_reported(tmp_path):
 
 @pytest.mark.parametrize("direct, standard, expected", [
     (datetime.timedelta(seconds=5), None, 5.0),        # bioio-nd2, bioio-czi (aicspylibczi)
-    (None, datetime.timedelta(milliseconds=2500), 2.5),  # bioio-lif: only in the standard metadata
+    (None, datetime.timedelta(milliseconds=2500), 2.5),  # bioio-lif: only its reader's timelapse_interval
     (None, None, None),
     (7.0, None, None),                                 # a bare number: its unit is not known
 ])
 def test_bioio_time_interval_from_either_place_the_plugins_put_it(caplog, direct, standard, expected):
-    image = SimpleNamespace(time_interval=direct, standard_metadata=SimpleNamespace(timelapse_interval=standard))
+    image = SimpleNamespace(time_interval=direct, reader=SimpleNamespace(timelapse_interval=standard))
     interval = readers._bioio_interval(image, Path("stack.lif"))
     assert (None if interval is None else interval.total_seconds()) == expected
     assert ("unknown unit" in caplog.text) == (direct == 7.0)

@@ -1,6 +1,7 @@
 """Multi-channel sequences: channels picked by index or name, interleaving, metadata against the TOML."""
 
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -57,6 +58,7 @@ def test_channels_picked_by_name_and_metadata_used(tmp_path):
     assert np.array_equal(data.rest, REST) and data.blank is None and data.actin.dtype == np.float32
     assert (data.acquisition.pixel_size_um, data.acquisition.frame_interval_s) == (0.16, 5.0)
     assert data.sources["pixel_size_um"].startswith("metadata of ") and "stack.ome.tif" in data.sources["pixel_size_um"]
+    assert data.sources["pixel_size_um"].endswith(f"(read by tifffile {tifffile.__version__})")  # provenance
     assert data.sources["track_width_um"].endswith("experiment.toml")
 
 
@@ -200,6 +202,8 @@ def test_czi_stack_sequence_is_read_through_bioio(tmp_path):
     assert np.array_equal(data.actin, ACTIN) and np.array_equal(data.beads, BEADS)
     assert data.acquisition.pixel_size_um == pytest.approx(0.16, rel=1e-9)
     assert "stack.czi" in data.sources["pixel_size_um"] and data.sources["frame_interval_s"].endswith("experiment.toml")
+    # the plugin that read the metadata, with its version
+    assert re.search(r"\(read by bioio \d[^,]*, bioio-czi \d", data.sources["pixel_size_um"])
 
 
 @pytest.mark.parametrize("channels, message", [

@@ -406,7 +406,7 @@ def _load_stack_sequence(info: SequenceInfo) -> SequenceData:
     sources = {k: str(where) for k, (_, where) in info.declared.items()}
     for key in FILE_METADATA_KEYS:
         values[key], sources[key] = stacks.reconcile(key, info.declared.get(key), images.metadata[key],
-                                                     images.stack_path)
+                                                     images.stack_path, images.reader)
     # the TOML values were checked when the experiment was loaded
     warnings = (check_plausible(k, values[k], sources[k]) for k in FILE_METADATA_KEYS if k not in info.declared)
     return SequenceData(images.actin, images.beads, images.rest, images.blank, Acquisition(**values), sources,

@@ -66,6 +66,10 @@ class ImageFile:
         Nominal time between consecutive T indices from the metadata (s).
     times_s : ndarray or None
         Time stamp of each T index (first channel) from the metadata (s).
+    reader : str
+        The library (and plugin) that read it, with its version, e.g.
+        ``"tifffile 2025.1.10"``: recorded with the values taken from the
+        metadata.
     """
 
     path: Path
@@ -74,6 +78,7 @@ class ImageFile:
     pixel_size_um: float | None = None
     frame_interval_s: float | None = None
     times_s: np.ndarray | None = None
+    reader: str = ""
 
 
 def to_tcyx(data: np.ndarray, axes: str, path: Path) -> np.ndarray:
@@ -96,8 +101,11 @@ def to_tcyx(data: np.ndarray, axes: str, path: Path) -> np.ndarray:
     if len(axes) != data.ndim or len(sizes) != len(axes) or "Y" not in sizes or "X" not in sizes:
         raise InputError(unmappable + hint)
     if sizes.get("Z", 1) > 1:
+        # a common slip in Fiji: a time series whose planes are labelled slices (Z) instead of frames (T)
+        swapped = " (if these planes are time points, the file calls them Z slices: in Fiji set them as frames " \
+            "with Image > Properties and save again)" if sizes.get("T", 1) == 1 else ""
         raise InputError(f"{path}: a Z stack ({sizes['Z']} planes) where one plane per time point is expected; "
-                         "project it or keep the focal plane first")
+                         f"project it or keep the focal plane first{swapped}")
     extra = [f"{a} = {n}" for a, n in sizes.items() if a not in AXES and n > 1]
     if extra:
         raise InputError(f"{unmappable}: {', '.join(extra)}{hint}")
@@ -244,22 +252,38 @@ def read_tiff_image(path: Path) -> ImageFile:
             meta = _imagej_metadata(tif.imagej_metadata or {}, tif.pages[0], path)
         else:
             meta = {}
-    return ImageFile(path, to_tcyx(data, axes, path), **meta)
+    return ImageFile(path, to_tcyx(data, axes, path), **meta, reader=f"tifffile {tifffile.__version__}")
 
 
 def _bioio_interval(image: Any, path: Path) -> datetime.timedelta | None:
     """The time between T indices of a bioio image, or None.
 
-    Plugins differ: some give it as ``time_interval``, others (bioio-lif) only
-    in ``standard_metadata.timelapse_interval``.
+    Plugins differ: some give it as ``time_interval``, bioio-lif only as its
+    reader's ``timelapse_interval``. (Not ``standard_metadata``: that parses
+    the whole OME metadata, slowly and with tracebacks logged for fields
+    unrelated to ours.)
     """
     interval = image.time_interval
     if interval is None:
-        interval = getattr(image.standard_metadata, "timelapse_interval", None)
+        interval = getattr(image.reader, "timelapse_interval", None)
     if interval is not None and not isinstance(interval, datetime.timedelta):
         log.warning("%s: time interval %r of unknown unit in its metadata; it is ignored", path, interval)
         return None
     return interval
+
+
+def _bioio_reader(image: Any) -> str:
+    """bioio's version and that of the plugin that read ``image`` (e.g. ``"bioio 3.6.0, bioio-czi 3.0.1"``)."""
+    from importlib import metadata
+
+    found = []
+    for module in ("bioio", type(image.reader).__module__.split(".")[0]):
+        name = module.replace("_", "-")
+        try:
+            found.append(f"{name} {metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            found.append(name)
+    return ", ".join(dict.fromkeys(found))
 
 
 def read_bioio_image(path: Path) -> ImageFile:
@@ -282,6 +306,7 @@ def read_bioio_image(path: Path) -> ImageFile:
         names = tuple(str(n) for n in image.channel_names) if image.channel_names else None
         sizes = image.physical_pixel_sizes  # um by bioio's convention
         interval = _bioio_interval(image, path)
+        reader = _bioio_reader(image)
     except InputError:
         raise
     except UnsupportedFileFormatError:
@@ -293,7 +318,7 @@ def read_bioio_image(path: Path) -> ImageFile:
     size_y = _scaled(sizes.Y, "µm", _LENGTH_UM, "pixel size", path)
     seconds = interval.total_seconds() if interval is not None else None
     return ImageFile(path, to_tcyx(data, order, path), names, _square(size_x, size_y, path),
-                     _scaled(seconds, "s", _TIME_S, "time interval", path))
+                     _scaled(seconds, "s", _TIME_S, "time interval", path), reader=reader)
 
 
 #: Reader of each file-name ending, longest ending first; other endings go to bioio.

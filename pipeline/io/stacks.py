@@ -50,6 +50,8 @@ class StackImages:
     #: stack's metadata, None where it has none.
     metadata: Mapping[str, float | None]
     stack_path: Path
+    #: What read the stack (:attr:`ImageFile.reader`).
+    reader: str = ""
 
 
 def _role_files(folder: Path, stem: str) -> list[Path]:
@@ -189,12 +191,15 @@ def read_stack_sequence(folder: Path, channels: Channels) -> StackImages:
     blank = None if files.blank is None else _one_plane(files.blank, channels.actin, "actin", channels, image,
                                                         shape_yx)
     return StackImages(_pixels(data[:, ia], files.stack), _pixels(data[:, ib], files.stack), rest, blank,
-                       stack_metadata(image, channels.interleaved), files.stack)
+                       stack_metadata(image, channels.interleaved), files.stack, image.reader)
 
 
 def reconcile(key: str, declared: tuple[float, Path] | None, from_file: float | None,
-              path: Path) -> tuple[float, str]:
+              path: Path, reader: str = "") -> tuple[float, str]:
     """The value of one acquisition key and its source, from the TOML and the file's metadata.
+
+    The source names the file the value came from (and ``reader``, what read
+    the image's metadata, when that was used).
 
     Raises
     ------
@@ -202,14 +207,15 @@ def reconcile(key: str, declared: tuple[float, Path] | None, from_file: float | 
         The two disagree by more than :data:`AGREEMENT`, or neither gives it.
     """
     label, unit = _LABELS[key]
+    read_by = f" (read by {reader})" if reader else ""
     if declared is None:
         if from_file is None:
             raise InputError(f"{path}: no {label} in its metadata; give {key} in experiment.toml")
-        return from_file, f"metadata of {path}"
+        return from_file, f"metadata of {path}{read_by}"
     value, where = declared
     if from_file is None:
         return value, str(where)
     if abs(value - from_file) > AGREEMENT * max(value, from_file):
         raise InputError(f"{path}: {label} {from_file:.6g} {unit} in its metadata disagrees with "
                          f"{key} = {value:.6g} in {where} (by more than {AGREEMENT:.0%})")
-    return value, f"{where} (agrees with the metadata of {path})"
+    return value, f"{where} (agrees with the metadata of {path}{read_by})"
