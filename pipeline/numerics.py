@@ -6,18 +6,25 @@
   correlation that predicts bead displacements;
 - :func:`mutual_nearest`: mutual nearest-neighbour matching of two point
   sets, used to link beads and to refine the registration;
-- :func:`gauss_legendre`: Gauss-Legendre nodes and weights on an interval.
+- :func:`gauss_legendre`: Gauss-Legendre nodes and weights on an interval;
+- :func:`gauss_jacobi`: Gauss-Jacobi rules accurate to a few ulps (tested
+  against mpmath), :func:`jacobi_table` (Jacobi polynomials by recurrence);
+- :func:`graded_rule`, :func:`graded_rule_offsets`: composite Gauss-Legendre
+  rules graded toward both ends (end-point singularities).
 """
 
 from __future__ import annotations
 
 import functools
+import math
 import warnings
 
 import numpy as np
+from scipy import special
 from scipy.spatial import cKDTree
 
-__all__ = ["MAD_TO_SD", "gauss_legendre", "mutual_nearest", "normalised_median_residuals", "robust_sd"]
+__all__ = ["MAD_TO_SD", "gauss_jacobi", "gauss_legendre", "graded_rule", "graded_rule_offsets", "jacobi_table",
+           "mutual_nearest", "normalised_median_residuals", "robust_sd"]
 
 #: The median absolute deviation of a normal sample times this is its SD
 #: (1 / Phi^-1(3/4), to the 5 digits the stages have always used).
@@ -152,3 +159,142 @@ def gauss_legendre(n: int, a: float = -1.0, b: float = 1.0) -> tuple[np.ndarray,
     t, w = _leggauss(int(n))
     half = 0.5 * (b - a)
     return half * t + 0.5 * (a + b), half * w
+
+
+# -- Jacobi polynomials and Gauss-Jacobi rules ----------------------------------
+
+def _jacobi_table_py(n, a, b, x):
+    m = x.size
+    P = np.empty((n, m))
+    for j in range(m):
+        p0 = 1.0
+        p1 = (a + 1) + (a + b + 2) * (x[j] - 1) / 2
+        if n > 0:
+            P[0, j] = p0
+        if n > 1:
+            P[1, j] = p1
+        for k in range(2, n):
+            c = 2 * k + a + b
+            p2 = ((c - 1) * (c * (c - 2) * x[j] + a * a - b * b) * p1
+                  - 2 * (k + a - 1) * (k + b - 1) * c * p0) / (2 * k * (k + a + b) * (c - 2))
+            P[k, j] = p2
+            p0, p1 = p1, p2
+    return P
+
+
+def _jacobi_pair_py(n, a, b, x):
+    m = x.size
+    pn = np.empty(m)
+    pm = np.empty(m)
+    for j in range(m):
+        p0 = 1.0
+        p1 = (a + 1) + (a + b + 2) * (x[j] - 1) / 2
+        if n == 0:
+            pn[j], pm[j] = 1.0, 0.0
+            continue
+        for k in range(2, n + 1):
+            c = 2 * k + a + b
+            p2 = ((c - 1) * (c * (c - 2) * x[j] + a * a - b * b) * p1
+                  - 2 * (k + a - 1) * (k + b - 1) * c * p0) / (2 * k * (k + a + b) * (c - 2))
+            p0, p1 = p1, p2
+        pn[j], pm[j] = p1, p0
+    return pn, pm
+
+@functools.cache
+def _compiled(name: str):
+    """The numba-compiled recurrence ``name`` (numba is imported on first use: it costs ~1 s)."""
+    import numba
+    return numba.njit(cache=True)({"table": _jacobi_table_py, "pair": _jacobi_pair_py}[name])
+
+
+def jacobi_table(n: int, a: float, b: float, x: np.ndarray) -> np.ndarray:
+    """P_k^(a, b)(x) for k < n, shape (n, x.size), by the three-term recurrence.
+
+    Compiled (numba, on first use): the recurrence is sequential in k, and
+    numpy's per-call overhead dominated the crawling solver's assembly.
+    """
+    x = np.ascontiguousarray(np.asarray(x, dtype=float).ravel())
+    return _compiled("table")(int(n), float(a), float(b), x)
+
+
+def _jacobi_pair(n: int, a: float, b: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """P_n^(a,b)(x) and P_{n-1}^(a,b)(x) by the recurrence."""
+    return _compiled("pair")(int(n), float(a), float(b), np.ascontiguousarray(x, dtype=float))
+
+
+def _jacobi_derivative(n: int, a: float, b: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """P_n^(a,b)(x) and its derivative (from P_n, P_{n-1} and the standard identity)."""
+    pn, pm = _jacobi_pair(n, a, b, x)
+    c = 2 * n + a + b
+    # (2n+a+b)(1-x^2) P_n' = n (a - b - c x) P_n + 2 (n+a)(n+b) P_{n-1}
+    dp = (n * (a - b - c * x) * pn + 2 * (n + a) * (n + b) * pm) / (c * (1 - x) * (1 + x))
+    return pn, dp
+
+
+def gauss_jacobi(n: int, a: float, b: float, x0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """n-point Gauss rule for int (1-x)^a (1+x)^b g(x) dx (a, b > -1).
+
+    Nodes from ``scipy.special.roots_jacobi`` (or from ``x0``, the nodes of a
+    nearby rule, e.g. the previous iterate's theta) polished by Newton steps;
+    weights proportional to 1 / ((1 - x_i^2) P_n'(x_i)^2), scaled to the
+    exact zeroth moment 2^(a+b+1) B(a+1, b+1).
+    Returns nodes in increasing order and weights.
+    """
+    if n < 1:
+        raise ValueError(f"a Gauss rule needs n >= 1 nodes, got {n}")
+    steps = 1
+    if x0 is None or len(x0) != n:
+        x = np.sort(np.asarray(special.roots_jacobi(n, a, b)[0], dtype=float))
+    else:
+        x, steps = np.array(x0, dtype=float), 3
+    for _ in range(steps + 1):
+        pn, dp = _jacobi_derivative(n, a, b, x)
+        step = pn / dp
+        if np.max(np.abs(step)) < 4e-16:
+            break
+        x = x - step
+    else:
+        pn, dp = _jacobi_derivative(n, a, b, x)
+        if np.max(np.abs(pn / dp)) > 1e-14 or np.any(np.diff(x) <= 0) or x[0] <= -1 or x[-1] >= 1:
+            if x0 is None:
+                raise ArithmeticError(f"Gauss-Jacobi nodes did not converge (n={n}, a={a}, b={b})")
+            return gauss_jacobi(n, a, b)
+    w = 1.0 / ((1 - x) * (1 + x) * dp**2)
+    # the classical constant from log-gammas of size ~n log n carries their
+    # rounding (4e-13 at n = 400); the weights are positive, so scaling them
+    # to the exact zeroth moment fixes it to a few ulps
+    mu0 = 2.0 ** (a + b + 1) * math.exp(special.gammaln(a + 1) + special.gammaln(b + 1)
+                                        - special.gammaln(a + b + 2))
+    return x, w * (mu0 / math.fsum(w))
+
+
+def graded_rule(a: float, b: float, *, sigma: float = 0.3, levels: int = 30,
+                order: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """Composite Gauss-Legendre rule on [a, b] graded geometrically toward both ends.
+
+    Exponentially convergent (in ``levels``) for integrands with algebraic or
+    logarithmic end-point singularities.
+    """
+    x, w, _, _ = graded_rule_offsets(a, b, sigma=sigma, levels=levels, order=order)
+    return x, w
+
+
+def graded_rule_offsets(a: float, b: float, *, sigma: float = 0.3, levels: int = 30,
+                        order: int = 12) -> tuple[np.ndarray, ...]:
+    """:func:`graded_rule` plus the exact distances ``x - a`` and ``b - x`` of its nodes.
+
+    Near a singular end the integrand must be evaluated from the distance,
+    not from ``x - a`` of a rounded node.
+    """
+    h = (b - a) / 2
+    r = sigma ** np.arange(levels, 0, -1)
+    br = np.concatenate(([0.0], h * r, [h]))           # offsets of the left half from a
+    lo, hi = br[:-1], br[1:]
+    g, gw = _leggauss(int(order))
+    half = (hi - lo)[:, None] / 2
+    off = (lo[:, None] + half * (g + 1)).ravel()        # distance from the nearer end
+    wt = (half * gw).ravel()
+    da = np.concatenate((off, 2 * h - off[::-1]))       # x - a
+    db = np.concatenate((2 * h - off, off[::-1]))       # b - x
+    x = np.concatenate((a + off, b - off[::-1]))
+    return x, np.concatenate((wt, wt[::-1])), da, db

@@ -7,7 +7,6 @@ extremes of the parameter ranges.
 """
 
 import math
-import time
 import warnings
 
 import numpy as np
@@ -352,18 +351,15 @@ def test_traction_magnitude_and_work_match_quadrature():
     assert w.W == pytest.approx(direct, rel=1e-8)
 
 
-def test_velocity_curve_matches_independent_solves_and_is_fast():
+def test_velocity_curve_matches_independent_solves_and_is_cheap():
     g = np.logspace(-3, 1, 60)
-    t0 = time.perf_counter()
     c = cr.velocity_curve(PAPER, "gamma", g, n_modes=40)
-    elapsed = time.perf_counter() - t0
     for k in (0, 27, 59):
         v = cr.solve_traveling_wave(PAPER.replace(gamma=float(g[k])), profiles=False, n_modes=40).V
         assert c.V[k] == pytest.approx(v, abs=1e-11)  # same discretisation, same root (xtol 1e-12)
     # cost measure (the machine is shared; the benchmark measures time): continuation
     # needs a few Galerkin assemblies per point
     assert c.evaluations / len(g) < 8
-    assert elapsed < 60.0  # a hang, not a timing
 
 
 def test_velocity_is_biphasic_in_gamma_at_the_paper_point():

@@ -1,4 +1,5 @@
-"""Quadrature rules of the crawling solver (pipeline.crawling.quadrature) against mpmath.
+"""Quadrature rules of the crawling solver against mpmath (the shared Gauss-Jacobi rule and Jacobi
+recurrence of pipeline.numerics, the end-weighted rule of pipeline.crawling.quadrature).
 
 Gauss-Jacobi rules are checked up to the node counts the solver uses (the
 tensor R1 rule switches to the composite rule above 360 nodes; the composite
@@ -11,6 +12,7 @@ import mpmath as mp
 import numpy as np
 import pytest
 
+from pipeline import numerics
 from pipeline.crawling import quadrature as q
 
 
@@ -43,7 +45,7 @@ def mp_gauss_jacobi_node(n: int, a: float, b: float, x0: float, dps: int = 40):
 
 @pytest.mark.parametrize("n, theta", [(20, 0.3), (125, 0.4663), (125, -0.49), (400, 0.4663), (640, 0.1)])
 def test_gauss_jacobi_nodes_and_weights_match_mpmath(n, theta):
-    x, w = q.gauss_jacobi(n, theta, -theta)
+    x, w = numerics.gauss_jacobi(n, theta, -theta)
     for i in sorted({0, 1, n // 3, n // 2, n - 2, n - 1}):
         xr, wr = mp_gauss_jacobi_node(n, theta, -theta, x[i])
         assert abs(float(xr) - x[i]) <= 4e-16          # nodes to a few ulps
@@ -56,7 +58,7 @@ def test_gauss_jacobi_nodes_and_weights_match_mpmath(n, theta):
 
 @pytest.mark.parametrize("theta", [0.4663, -0.3, 0.499])
 def test_gauss_jacobi_integrates_an_analytic_function_to_rounding(theta):
-    x, w = q.gauss_jacobi(60, theta, -theta)
+    x, w = numerics.gauss_jacobi(60, theta, -theta)
     with mp.workdps(30):
         ref = mp.quad(lambda t: mp.cos(3 * t) * mp.exp(t) * (1 - t) ** theta * (1 + t) ** (-theta),
                       [-1, -0.9, 0, 0.9, 1])
@@ -64,9 +66,9 @@ def test_gauss_jacobi_integrates_an_analytic_function_to_rounding(theta):
 
 
 def test_warm_started_gauss_jacobi_equals_the_cold_one():
-    x, _ = q.gauss_jacobi(115, 0.45, -0.45)
-    x2, w2 = q.gauss_jacobi(115, 0.452, -0.452, x0=x)
-    x3, w3 = q.gauss_jacobi(115, 0.452, -0.452)
+    x, _ = numerics.gauss_jacobi(115, 0.45, -0.45)
+    x2, w2 = numerics.gauss_jacobi(115, 0.452, -0.452, x0=x)
+    x3, w3 = numerics.gauss_jacobi(115, 0.452, -0.452)
     assert np.max(np.abs(x2 - x3)) < 1e-15 and np.max(np.abs(w2 / w3 - 1)) < 1e-12
 
 
@@ -85,6 +87,6 @@ def test_end_weighted_rule_carries_strong_end_singularities(theta):
 def test_jacobi_table_matches_scipy():
     from scipy import special
     x = np.linspace(-1, 1, 11)
-    P = q.jacobi_table(30, 0.3, -0.3, x)
+    P = numerics.jacobi_table(30, 0.3, -0.3, x)
     for k in (0, 1, 7, 29):
         np.testing.assert_allclose(P[k], special.eval_jacobi(k, 0.3, -0.3, x), rtol=1e-12, atol=1e-13)

@@ -12,7 +12,6 @@ import dataclasses
 import json
 import math
 import pathlib
-import time
 import tomllib
 import warnings
 
@@ -398,12 +397,10 @@ def test_truth_is_complete_and_beside_the_experiment(tmp_path):
     assert (out / "5kPa" / "seq02" / "sequence.toml").exists()
 
 
-def test_tiny_preset_is_fast_and_small(tmp_path):
-    t0 = time.perf_counter()
+def test_tiny_preset_is_small(tmp_path):
+    # its speed (~0.7 s) is not asserted: wall-clock limits fail under load; timings belong in benchmarks
     out = synth.write_experiment(tmp_path / "tiny", seed=0, preset="tiny")
-    elapsed = time.perf_counter() - t0
     size = sum(f.stat().st_size for f in tmp_path.rglob("*") if f.is_file())
-    assert elapsed < 5.0  # ~0.7 s on the shared 2-core machine; 5 s leaves room for load
     assert size < 3e6
     assert out.exists()
 

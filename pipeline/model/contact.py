@@ -35,11 +35,11 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Callable
 
 import numpy as np
-from numpy.polynomial.legendre import leggauss
+
+from ..numerics import gauss_legendre
 
 __all__ = [
     "phi",
@@ -224,12 +224,6 @@ def m1(x, eps):
     return -np.sign(x) * _F_diff(a, a + d, d, eps)
 
 
-@lru_cache(maxsize=4)
-def _gauss01(n):
-    t, w = leggauss(n)
-    return 0.5 * (t + 1.0), 0.5 * w
-
-
 def first_moment(x, eps):
     """``N1(x) = int_{-1}^{1} x' arcsch(|x' - x|/eps) dx' = x M0(x) + M1(x)``.
 
@@ -270,7 +264,7 @@ def first_moment(x, eps):
     out = np.where(inside, n_in, np.where(near, n_near, 0.0))
     if np.any(far):
         xf, ef = ax[far][:, None], eps[far][:, None]
-        t, w = _gauss01(_N_FAR)
+        t, w = gauss_legendre(_N_FAR, 0.0, 1.0)
         am, ap = xf - t, xf + t
         integrand = t * _asinh_ratio(4.0 * ef * xf * t, am * ap * (np.hypot(am, ef) + np.hypot(ap, ef)))
         out[far] = integrand @ w
@@ -398,7 +392,7 @@ def _panels(ell, e0, n):
     the distance of a point just outside the cell); each panel sees the
     singularity at ``s = 0`` from a Bernstein ratio >= 3.
     """
-    t, w = _gauss01(n)
+    t, w = gauss_legendre(n, 0.0, 1.0)
     n_geo = max(int(np.ceil(np.log(2.0 / e0.min()) / np.log(4.0))), 0) + 1
     edges = np.minimum(ell[:, None], e0[:, None] * 4.0 ** np.arange(n_geo + 1)[None, :])
     b0 = edges[:, :1]
