@@ -478,9 +478,9 @@ class FitSettings(_Section):
     beads_in_strip: bool = True
     #: Degree of the polynomial fitted to the PIV flow for the motile model.
     flow_degree: int = 1
-    #: Elements of the motile (traveling-wave) discretisation on the cell
-    #: (relative error ~2e-4 at 96 for a coupling w ~ 0.6).
-    motile_nodes: int = 96
+    #: Jacobi modes of the motile (traveling-wave) traction; None: chosen from
+    #: eps and the flow (error ~1e-12, docs/contact_model.md).
+    motile_modes: int | None = None
     #: Motile fit: xi is searched within this many decades either side of
     #: the static estimate, first on a log grid of motile_scan points.
     xi_search_decades: float = 2.0
@@ -494,6 +494,17 @@ class FitSettings(_Section):
     #: which "auto" uses the layer kernel (1 %: below the typical bootstrap
     #: half-width of xi, so the simpler model loses nothing measurable).
     thickness_threshold: float = 0.01
+    #: Motile fit: "auto" (the crawling model, the measured flow profile where
+    #: it cannot be fitted), "crawling" (an error then) or "measured flow".
+    motile_model: Literal["auto", "crawling", "measured flow"] = "auto"
+    #: Crawling model: range and log-grid points of alpha = sqrt(4 eta h /
+    #: (xi L^2)), the tip-layer width over L/2.
+    crawling_alpha_range: tuple[float, float] = (0.02, 2.0)
+    crawling_alpha_scan: int = 13
+    #: Crawling model: h chi c0 (N/m), only to express gamma = 3 h chi c0 /
+    #: (pi L E_s) (chi c0 drops out of the traveling wave; Table 1 of the
+    #: paper: 1 kPa x 1 um).
+    contractile_tension_n_per_m: float = 1e-3
 
 
 @dataclass(frozen=True)
@@ -554,12 +565,12 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "balanced": {},
     # For the paper: multi-pass OpenPIV with window deformation on a dense
     # grid (75% overlap: v1 within ~1%), finer registration peak, more
-    # Gauss-Newton steps, a larger bootstrap, a finer motile solve.
+    # Gauss-Newton steps, a larger bootstrap.
     "accurate": {
         "registration": {"upsample_factor": 100},
         "beads": {"fit_iterations": 12},
         "piv": {"method": "openpiv", "overlap": 0.75},
-        "fit": {"n_bootstrap": 1000, "motile_nodes": 192},
+        "fit": {"n_bootstrap": 1000},
     },
 }
 

@@ -25,6 +25,7 @@ content sits at ``p + shift`` compared with bead frame 0.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import logging
 import math
@@ -88,13 +89,29 @@ class SceneParams:
     #: tips toward the centre (retrograde flow of the paper).
     v1_um_per_s: float = -0.05
     #: "linear": v = v1 x (the paper's fit law); "sinh": the model's static
-    #: profile v0 = v1 sinh(x / alpha) / sinh(1 / alpha) (same tip velocity).
+    #: profile v0 = v1 sinh(x / alpha) / sinh(1 / alpha) (same tip velocity);
+    #: "crawling": the traveling wave of the paper's crawling model (sections
+    #: 3-4) with the parameters below: flow, traction and speed all from
+    #: pipeline.model.crawling (v1, alpha and cell_speed_um_per_s are then
+    #: outputs, see :func:`crawling_wave`).
     profile: str = "linear"
     alpha: float = 0.3
     #: V, translation speed of the whole cell along +axis (um/s); 0: static.
+    #: For "crawling" it must be the wave's speed (:func:`with_crawling_speed`).
     cell_speed_um_per_s: float = 0.0
     #: Thickness H of the gel bonded to the glass (um); None: semi-infinite.
     gel_thickness_um: float | None = None
+    #: Crawling model: eta h, viscosity times lamellipod height (Pa s m; the
+    #: tip layers of the flow are sqrt(eta h / xi) wide).
+    eta_h_pa_s_m: float = 0.1
+    #: Crawling model: v+ - v- (polymerisation at the front minus
+    #: depolymerisation at the back, um/s) and (v+ + v-)/2.
+    delta_v_um_per_s: float = 0.15
+    vm_um_per_s: float = 0.15
+    #: Crawling model: h chi c0 (N/m), contractile stress times height; it
+    #: drops out of the traveling wave (uniform stress), only sets the
+    #: non-dimensional gamma and time unit of the paper (Table 1: 1 kPa um).
+    contractile_tension_n_per_m: float = 1e-3
     # beads
     bead_density_per_um2: float = 0.5
     bead_min_distance_um: float = 0.3  #: hard-core distance between bead centres
@@ -148,8 +165,8 @@ class SceneParams:
     bead_defocus_um: float = 0.8  #: depth at which a bead's PSF sigma is sqrt(2) times in-focus
 
     def __post_init__(self) -> None:
-        if self.profile not in ("linear", "sinh"):
-            raise ValueError(f"profile must be 'linear' or 'sinh', not {self.profile!r}")
+        if self.profile not in ("linear", "sinh", "crawling"):
+            raise ValueError(f"profile must be 'linear', 'sinh' or 'crawling', not {self.profile!r}")
         if self.n_frames < 2:
             raise ValueError("n_frames must be >= 2")
         for name in ("pixel_size_um", "cell_length_um", "track_width_um", "young_modulus_kpa",
@@ -183,6 +200,9 @@ class SceneParams:
         """Least-squares slope of v(x) over x in [-1, 1] (= v1 for "linear")."""
         if self.profile == "linear":
             return self.v1_um_per_s
+        if self.profile == "crawling":
+            x, w = np.polynomial.legendre.leggauss(64)
+            return float(1.5 * np.sum(w * x * flow_profile_um_per_s(x, self)))
         a = self.alpha
         # (3/2) int x sinh(x/a) dx / sinh(1/a) = 3 (a coth(1/a) - a^2)
         return 3.0 * self.v1_um_per_s * (a / math.tanh(1.0 / a) - a * a)
@@ -201,6 +221,8 @@ def flow_profile_um_per_s(x: np.ndarray, params: SceneParams) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if params.profile == "linear":
         return params.v1_um_per_s * x
+    if params.profile == "crawling":
+        return np.polynomial.chebyshev.chebval(np.clip(x, -1.0, 1.0), crawling_wave(params).flow_series) * 1e6
     a = params.alpha
     # sinh(x/a)/sinh(1/a) written with exponentials of non-positive arguments
     # so that a small alpha does not overflow.
@@ -244,6 +266,15 @@ def graded_rule(
 
 
 _DEFAULT_RULE = graded_rule()
+_t, _w = _DEFAULT_RULE
+#: Graded toward both ends of [0, 1]: the traction of a crawling cell has an
+#: integrable power singularity at its trailing tip, the far end of a side.
+_TWO_SIDED_RULE = (np.concatenate((0.5 * _t, 1.0 - 0.5 * _t[::-1])), np.concatenate((0.5 * _w, 0.5 * _w[::-1])))
+del _t, _w
+
+
+def _rule(params: "SceneParams") -> tuple[np.ndarray, np.ndarray]:
+    return _TWO_SIDED_RULE if params.profile == "crawling" else _DEFAULT_RULE
 
 
 def _strip_primitive(eta: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -500,6 +531,73 @@ def solve_traveling_wave_traction(
     rhs = xi * v_norm(mid)
     T = np.linalg.solve(A, rhs)
     return TravelingWaveTraction(edges=edges, traction_pa=T)
+
+
+@dataclass(frozen=True)
+class CrawlingWave:
+    """A traveling wave of the paper's crawling model, in SI units.
+
+    Attributes
+    ----------
+    dimensionless : CrawlingParameters
+        ``(epsilon, alpha, gamma, delta_v, vm)`` of the paper, with the
+        velocity unit ``chi c0 L / (2 eta)`` and time unit ``eta / (chi c0)``.
+    speed : float
+        V (m/s), the wave's own speed.
+    velocity_unit : float
+        chi c0 L / (2 eta) (m/s).
+    flow_series : ndarray
+        Chebyshev series of the lab-frame actin flow v(x) (m/s) on [-1, 1].
+    wave : TravelingWave
+        The solver's result (non-dimensional).
+    traction_unit : float
+        2 h chi c0 / L (Pa): T = traction_unit * f.
+    """
+
+    dimensionless: Any
+    speed: float
+    velocity_unit: float
+    flow_series: np.ndarray
+    wave: Any
+    traction_unit: float
+
+    def traction(self, x: np.ndarray) -> np.ndarray:
+        """T (Pa) at normalised x (0 outside the cell)."""
+        return self.traction_unit * self.wave.traction(np.asarray(x, dtype=float))
+
+
+@functools.lru_cache(maxsize=64)
+def _crawling_wave(length_um, track_um, e_kpa, xi, eta_h, dv_um, vm_um, tension) -> CrawlingWave:
+    from .model import crawling  # forward physics only (never the estimators)
+
+    L = length_um * 1e-6
+    unit = tension * L / (2.0 * eta_h)  # chi c0 L / (2 eta) = h chi c0 L / (2 eta h)
+    p = crawling.CrawlingParameters(
+        epsilon=2.0 * track_um / length_um,
+        alpha=math.sqrt(4.0 * eta_h / (xi * L * L)),
+        gamma=3.0 * tension / (math.pi * L * e_kpa * 1e3),
+        delta_v=dv_um * 1e-6 / unit,
+        vm=vm_um * 1e-6 / unit,
+    )
+    wave = crawling.solve_traveling_wave(p, n_profile=401, profiles=False)
+    # the profiles are tabulated on Chebyshev points of the first kind: this
+    # least-squares fit of full degree is their interpolant
+    series = np.polynomial.chebyshev.chebfit(wave.x, wave.v * unit, len(wave.x) - 1)
+    return CrawlingWave(p, float(wave.V * unit), float(unit), series, wave, 2.0 * tension / L)
+
+
+def crawling_wave(params: SceneParams) -> CrawlingWave:
+    """The traveling wave of a ``profile="crawling"`` scene (cached)."""
+    return _crawling_wave(params.cell_length_um, params.track_width_um, params.young_modulus_kpa,
+                          params.xi_pa_s_per_m, params.eta_h_pa_s_m, params.delta_v_um_per_s,
+                          params.vm_um_per_s, params.contractile_tension_n_per_m)
+
+
+def with_crawling_speed(params: SceneParams) -> SceneParams:
+    """``params`` with ``cell_speed_um_per_s`` set to its crawling wave's speed."""
+    if params.profile != "crawling":
+        return params
+    return dataclasses.replace(params, cell_speed_um_per_s=crawling_wave(params).speed * 1e6)
 
 
 # ---------------------------------------------------------------------------
@@ -1226,6 +1324,8 @@ class SyntheticSequence:
 def _traction_fn(params: SceneParams, layer: "LayerCorrection | None" = None) -> Callable[[np.ndarray], np.ndarray]:
     """T(x) (Pa) at normalised x in [-1, 1] (static or traveling wave)."""
     xi = params.xi_pa_s_per_m
+    if params.profile == "crawling":
+        return crawling_wave(params).traction
 
     def v_norm(x):
         return flow_profile_um_per_s(x, params) * 1e-6
@@ -1296,6 +1396,9 @@ def _flow_gradient_per_s(x: np.ndarray, params: SceneParams) -> np.ndarray:
     L = params.cell_length_um
     if params.profile == "linear":
         return np.full_like(x, 2.0 * params.v1_um_per_s / L)
+    if params.profile == "crawling":
+        der = np.polynomial.chebyshev.chebder(crawling_wave(params).flow_series)
+        return 2.0 / L * np.polynomial.chebyshev.chebval(np.clip(x, -1.0, 1.0), der) * 1e6
     a = params.alpha
     ax = np.abs(x)
     # cosh(x/a) / sinh(1/a) without overflow
@@ -1413,6 +1516,7 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
         Source of all randomness (beads, speckles, drift, noise): the same
         seed gives the same sequence.
     """
+    params = with_crawling_speed(params)
     p = params.pixel_size_um
     ny, nx = params.shape_yx
     T = params.n_frames
@@ -1454,7 +1558,7 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
         rel = (rest_xy - centres[i]) * p * 1e-6  # m
         a = rel @ e
         b = rel @ nrm
-        ua, ub = strip_displacement(a, b, traction_s, L_m, d_m, E_pa, depth=depth_um * 1e-6)
+        ua, ub = strip_displacement(a, b, traction_s, L_m, d_m, E_pa, rule=_rule(params), depth=depth_um * 1e-6)
         if gel_layer is not None:
             # the layer's correction is smooth on the scale H: taken at the surface for every
             # bead (beads a few um deep: an error O(depth/H) of the correction)
@@ -1536,8 +1640,9 @@ def _truth_profile(params: SceneParams, traction_x: Callable,
     E_pa = params.young_modulus_kpa * 1e3
     v = np.where(inside, flow_profile_um_per_s(x, params), np.nan)
     tr = np.where(inside, traction_x(np.clip(x, -1, 1)), 0.0)
-    u_mean = contact_displacement_1d(x, traction_x, L_m, params.epsilon, E_pa)
-    ua, _ = strip_displacement(x * L_m / 2, np.zeros_like(x), lambda s: traction_x(2 * s / L_m), L_m, d_m, E_pa)
+    u_mean = contact_displacement_1d(x, traction_x, L_m, params.epsilon, E_pa, rule=_rule(params))
+    ua, _ = strip_displacement(x * L_m / 2, np.zeros_like(x), lambda s: traction_x(2 * s / L_m), L_m, d_m, E_pa,
+                               rule=_rule(params))
     if gel_layer is not None:
         # the layer's correction is smooth: plain Gauss over the cell
         g, gw = np.polynomial.legendre.leggauss(64)
@@ -1572,6 +1677,13 @@ class Preset:
     v1_um_per_s: tuple[float, float] = (-0.08, -0.03)
     cell_speed_um_per_s: tuple[float, float] = (0.0, 0.0)
     edge_margin_um: float = 5.0  #: smallest distance from the cell to the field edge
+    #: Crawling scenes (profile "crawling" in base): tip-layer width
+    #: sqrt(eta h / xi) (um), v+ - v- and (v+ + v-)/2 (um/s), drawn uniformly
+    #: per sequence (a separate random stream: the other draws do not move);
+    #: the direction of motion alternates between sequences.
+    tip_layer_um: tuple[float, float] | None = None
+    delta_v_um_per_s: tuple[float, float] = (0.15, 0.15)
+    vm_um_per_s: tuple[float, float] = (0.15, 0.15)
     #: SceneParams fields cycled over the sequences (like the track widths)
     cycle: Mapping[str, tuple] = field(default_factory=dict)
     #: SceneParams fields drawn log-uniform per sequence (own seeded stream)
@@ -1616,6 +1728,14 @@ PRESETS: dict[str, Preset] = {
         "As default with 0.05 bead/um^2 (a few tens of beads under the cell).",
         base=dict(bead_density_per_um2=0.05),
         conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+    ),
+    "crawling": Preset(
+        "Crawling cells: traveling waves of the paper's crawling model (flow concentrated in tip layers "
+        "2-5 um wide, ~the PIV window, over a nearly still interior; V 0.1-0.25 um/s in both directions); "
+        "xi 1e10-2.5e10 Pa s/m, so that the coupling 3 xi V / (2 E) reaches ~1.5 at 5 kPa and ~0.2 at 28 kPa.",
+        base=dict(profile="crawling"), conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+        xi_pa_s_per_m=(1e10, 2.5e10), tip_layer_um=(2.0, 5.0), delta_v_um_per_s=(0.1, 0.2),
+        vm_um_per_s=(0.12, 0.2),
     ),
     "motile": Preset(
         "As default with the cell translating at 0.02-0.05 um/s (traveling-wave substrate field) and "
@@ -1717,6 +1837,7 @@ def experiment_plan(
         overrides["centre_xy_px"] = tuple(float(v) for v in overrides["centre_xy_px"])
     base = {**spec.base, **overrides}
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919]))
+    rng_crawl = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, 1]))
     nrng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, 11]))  # realistic draws
     plan: dict[str, dict[str, SceneParams]] = {}
     for cname, e_kpa in conditions.items():
@@ -1737,6 +1858,8 @@ def experiment_plan(
             values = {**draw, **base, **_nuisance_draws(spec, k, nrng, overrides, seed)}
             if "young_modulus_kpa" in overrides:
                 values["young_modulus_kpa"] = overrides["young_modulus_kpa"]
+            if values.get("profile") == "crawling":
+                values = _crawling_draw(values, spec, overrides, rng_crawl, k)
             if "centre_xy_px" not in base:
                 values["centre_xy_px"] = _random_centre(values, spec.edge_margin_um, frac)
             try:
@@ -1746,6 +1869,17 @@ def experiment_plan(
     return plan
 
 
+def _crawling_draw(values: dict, spec: Preset, overrides: Mapping[str, Any], rng: np.random.Generator,
+                   k: int) -> dict:
+    # crawling parameters of one sequence, then its speed (the wave's own)
+    layer = rng.uniform(*(spec.tip_layer_um or (3.0, 3.0)))
+    dv, vm = rng.uniform(*spec.delta_v_um_per_s), rng.uniform(*spec.vm_um_per_s)
+    sign = 1.0 if k % 2 == 0 else -1.0  # mirrored cell: front at -L/2
+    draw = {"eta_h_pa_s_m": values["xi_pa_s_per_m"] * (layer * 1e-6) ** 2,
+            "delta_v_um_per_s": sign * dv, "vm_um_per_s": sign * vm}
+    values = {**values, **{key: v for key, v in draw.items() if key not in overrides}}
+    speed = crawling_wave(SceneParams(**{**values, "centre_xy_px": None})).speed * 1e6
+    return {**values, "cell_speed_um_per_s": speed}
 def _nuisance_draws(
     spec: Preset, k: int, rng: np.random.Generator, overrides: Mapping[str, Any], seed: int
 ) -> dict[str, Any]:
@@ -1831,6 +1965,7 @@ def sequence_truth(seq: SyntheticSequence) -> dict[str, Any]:
             "max": float(dmag.max()) if len(dmag) else 0.0,
         },
         "max_profile_displacement_um": float(np.nanmax(np.abs(seq.profile["u_mean_um"]))),
+        **({"crawling": crawling_truth(p)} if p.profile == "crawling" else {}),
         # the nuisance knobs are in "nuisances" (present when one is on)
         "params": _jsonable({k: v for k, v in _scene_fields(p).items() if k not in NUISANCE_FIELDS}),
         "conventions": (
@@ -1846,12 +1981,40 @@ def sequence_truth(seq: SyntheticSequence) -> dict[str, Any]:
     return truth
 
 
+#: SceneParams fields that only a "crawling" scene uses.
+_CRAWLING_FIELDS = ("eta_h_pa_s_m", "delta_v_um_per_s", "vm_um_per_s", "contractile_tension_n_per_m")
+
+
 def _scene_fields(p: SceneParams) -> dict[str, Any]:
-    # a semi-infinite gel (None) is left out: truths of half-space scenes are unchanged
+    # a semi-infinite gel (None) and the crawling model's fields of other
+    # profiles are left out: truths of half-space, non-crawling scenes are unchanged
     d = dataclasses.asdict(p)
     if d["gel_thickness_um"] is None:
         del d["gel_thickness_um"]
+    if p.profile != "crawling":
+        for name in _CRAWLING_FIELDS:
+            d.pop(name)
     return d
+
+
+def crawling_truth(p: SceneParams) -> dict[str, Any]:
+    """Every parameter of a crawling scene's model, dimensional and the paper's non-dimensional ones."""
+    cw = crawling_wave(p)
+    d = cw.dimensionless
+    V = cw.speed
+    return {
+        "xi_pa_s_per_m": p.xi_pa_s_per_m, "eta_h_pa_s_m": p.eta_h_pa_s_m,
+        "tip_layer_um": math.sqrt(p.eta_h_pa_s_m / p.xi_pa_s_per_m) * 1e6,
+        "delta_v_um_per_s": p.delta_v_um_per_s, "vm_um_per_s": p.vm_um_per_s,
+        "contractile_tension_n_per_m": p.contractile_tension_n_per_m,
+        "speed_um_per_s": V * 1e6, "velocity_unit_um_per_s": cw.velocity_unit * 1e6,
+        "epsilon": d.epsilon, "alpha": d.alpha, "gamma": d.gamma, "delta_v": d.delta_v, "vm": d.vm,
+        "speed": cw.wave.V, "theta": cw.wave.theta,
+        # 3 xi V / (2 E) (the issue's coupling number) and w = 3 xi V / (2 pi E) = gamma V / alpha^2
+        "coupling_number": 3 * p.xi_pa_s_per_m * V / (2 * p.young_modulus_kpa * 1e3),
+        "w": 3 * p.xi_pa_s_per_m * V / (2 * math.pi * p.young_modulus_kpa * 1e3),
+        "tip_flow_um_per_s": [float(v) for v in flow_profile_um_per_s(np.array([-1.0, 1.0]), p)],
+    }
 
 
 def _jsonable(d: Any) -> Any:

@@ -292,7 +292,7 @@ def test_motile_first_order_in_the_coupling_matches_adaptive_quadrature():
     flow = lambda t: v1 * t  # noqa: E731
     k = contact.prefactor(L_M, E_M) * xi
     xe_all = np.array([-0.6, 0.0, 0.4, 0.9, 1.3])
-    prob = MotileProblem.build(xe_all, flow, V, L_M, D_M, E_M, n_nodes=192)
+    prob = MotileProblem.build(xe_all, flow, V, L_M, D_M, E_M)
     w = prob.coupling(xi)
     du_dw = (prob.displacement(xi) - k * v1 * first_moment(xe_all, eps)) / w
 
@@ -302,27 +302,152 @@ def test_motile_first_order_in_the_coupling_matches_adaptive_quadrature():
     for xe, got in zip(xe_all, du_dw):
         pts = [xe] if -1 < xe < 1 else None
         ref, err = quad(lambda t: np.arcsinh(eps / abs(t - xe)) * dn1(t), -1, 1, points=pts, limit=400, epsabs=0, epsrel=1e-10)
-        # discretisation error of the solver at 192 elements (~1e-4) dominates
-        assert got / (k * v1) == pytest.approx(ref, rel=2e-3, abs=2e-3 * abs(dn1(0.5)))
+        # O(w) = 2e-5 of the second-order term and the 1e-10 quadrature: 1e-4
+        assert got / (k * v1) == pytest.approx(ref, rel=1e-4, abs=1e-4 * abs(dn1(0.5)))
 
 
-def test_motile_solution_converges_with_the_number_of_elements():
-    x = np.linspace(-1.5, 1.5, 31)
-    V = 0.3e-6  # w = 0.57
-    ref = motile_displacement(x, _flow, V, 2e10, L_M, D_M, E_M, n_nodes=600)
-    errs = [np.abs(motile_displacement(x, _flow, V, 2e10, L_M, D_M, E_M, n_nodes=n) - ref).max() for n in (24, 48, 96)]
-    assert errs[0] > errs[1] > errs[2]
-    assert errs[2] < 5e-4 * np.abs(ref).max()  # default resolution: < 0.05 % of the peak
-    static = flow_displacement(x, _flow, 2e10, L_M, D_M, E_M)
-    assert np.abs(static - ref).max() > 0.2 * np.abs(ref).max()  # the motion matters at w = 0.57
+def _galerkin_reference(x_eval, flow, V, xi, length, delta, young, n):
+    """Independent solve: piecewise-constant traction on n Chebyshev-graded
+    elements, Galerkin (every matrix entry exact, from the antiderivative of
+    arcsch); converges like n^-2 and is coercive for every w (the derivative
+    of the symmetric kernel is skew), but its constant grows with w."""
+    eps = 2 * delta / length
+    edges = -np.cos(np.pi * np.linspace(0, 1, n + 1))
+    a, b = edges[:-1], edges[1:]
+    w = 3 * xi * V / (2 * np.pi * young)
+    d = edges[:, None] - edges[None, :]
+    prim = np.sign(d) * contact._H(np.abs(d), eps)  # int_0^d arcsch(|s|/eps) ds
+    cell = prim[1:, :] - prim[:-1, :]  # int over element i of arcsch(|x - e_l|/eps)
+    lhs = np.diag(b - a) - w * (cell[:, :-1] - cell[:, 1:])
+    g, gw = np.polynomial.legendre.leggauss(8)
+    xq = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * g
+    traction = np.linalg.solve(lhs, xi * (flow(xq) * gw).sum(axis=1) * 0.5 * (b - a))
+    return contact.prefactor(length, young) * np.array([traction @ segment_m0(a, b, xe, eps) for xe in x_eval])
+
+
+def _cubic_flow(t):
+    return -0.1e-6 - 0.05e-6 * t + 0.08e-6 * t**3
+
+
+def _xi_for(w, V):
+    return abs(w) * 2 * np.pi * E_M / (3 * abs(V))
+
+
+@pytest.mark.parametrize("w", [0.01, 1.0, -1.0])
+def test_motile_displacement_matches_an_independent_galerkin_solve(w):
+    V = 0.3e-6 * np.sign(w)
+    x = np.linspace(-1.3, 1.3, 27)
+    u = motile_displacement(x, _cubic_flow, V, _xi_for(w, V), L_M, D_M, E_M)
+    ref = _galerkin_reference(x, _cubic_flow, V, _xi_for(w, V), L_M, D_M, E_M, 800)
+    # the reference's own error at 800 elements: 9e-7 (w = 0.01), 3e-6 (w = 1) of the peak
+    np.testing.assert_allclose(u, ref, rtol=0, atol=1e-5 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_motile_displacement_at_w_100_is_the_limit_of_the_galerkin_solves(sign):
+    """At w = 100 the Galerkin constant is ~w: its error falls like n^-2 towards our solution."""
+    V = 0.3e-6 * sign
+    x = np.linspace(-1.3, 1.3, 27)
+    u = motile_displacement(x, _cubic_flow, V, _xi_for(100, V), L_M, D_M, E_M)
+    errs = [np.abs(_galerkin_reference(x, _cubic_flow, V, _xi_for(100, V), L_M, D_M, E_M, n) - u).max()
+            for n in (400, 800, 1600)]
+    scale = np.abs(u).max()
+    assert errs[0] > 2.5 * errs[1] > 6 * errs[2]  # measured ratios 7 and 4
+    assert errs[2] < 0.01 * scale  # measured 4.4e-3
+
+
+def _crawling_case(gamma, alpha=0.1, eps=0.4):
+    """A traveling wave of the crawling solver and the same problem in contact's units:
+    L = 2 (unit L/2), E_s = 3 / (2 pi gamma), xi = 1 / alpha^2 (then w = gamma V / alpha^2)."""
+    crawling = pytest.importorskip("pipeline.model.crawling")
+    wave = crawling.solve_traveling_wave(
+        crawling.CrawlingParameters(epsilon=eps, alpha=alpha, gamma=gamma, delta_v=1.0, vm=1.0), n_profile=401)
+    series = np.polynomial.chebyshev.chebfit(wave.x, wave.v, len(wave.x) - 1)
+    flow = lambda t: np.polynomial.chebyshev.chebval(t, series)  # noqa: E731
+    return wave, flow, (wave.V, 1 / alpha**2, 2.0, eps, 3 / (2 * np.pi * gamma))
+
+
+@pytest.mark.parametrize("gamma, alpha, w_range", [(0.02, 0.3, (0.1, 0.3)), (0.85, 0.1, (90, 130))])
+def test_motile_displacement_matches_the_crawling_solver(gamma, alpha, w_range):
+    """The crawling solver (an independent code: coupled flow, eigen-speed) gives
+    u for its own flow; w = 0.2 and w = 100."""
+    wave, flow, args = _crawling_case(gamma, alpha)
+    assert w_range[0] < gamma * wave.V / alpha**2 < w_range[1]
+    x = np.array([-1.2, -1.0, -0.99, -0.9, -0.5, 0.0, 0.5, 0.9, 0.99, 1.0, 1.2])
+    ref = wave.displacement(x)
+    # measured gaps 1.3e-8 and 2e-7 of the peak (the crawling solver's error)
+    np.testing.assert_allclose(motile_displacement(x, flow, *args), ref, rtol=0, atol=2e-6 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("w", [0.0, 1.0, -1.0, 30.0])
+def test_motile_displacement_on_a_thin_gel_is_the_layer_field_of_its_traction(w):
+    """The layer hook (kernel arcsch - r: R1 - r' in the solve, - int r T in the
+    potential): the solution's u must be the elastic field of its own traction
+    computed independently, half-space quadrature (synth) minus the real-space
+    Hankel correction of synth.LayerCorrection (not pipeline.model.layer)."""
+    from scipy import special
+
+    from pipeline import synth
+    from pipeline.model import layer
+
+    H, eps = 12e-6, 2 * D_M / L_M
+    V = 0.3e-6 * (np.sign(w) if w else 1.0)
+    xi = _xi_for(w, V) if w else 2e10
+    x = np.array([-1.3, -1.0, -0.9, -0.5, 0.0, 0.3, 0.8, 0.99, 1.2])
+    corr = layer.LayerKernel.build(eps, H / L_M, x_range=3.0)
+    prob = MotileProblem.build(x, _cubic_flow, V if w else 0.0, L_M, D_M, E_M, kernel_correction=corr)
+    sol = prob.solve(xi)
+    u = prob.displacement(xi, sol)
+
+    def traction(s):  # the tip singularity is integrable; the rule's tip node has weight 0
+        return np.where(np.abs(s) < 1, sol.traction(np.clip(s, -1 + 1e-16, 1 - 1e-16)), 0.0)
+
+    half = synth.contact_displacement_1d(x, traction, L_M, eps, E_M, rule=synth._TWO_SIDED_RULE)
+    t, wq = special.roots_jacobi(80, sol.theta, -sol.theta)
+    t_over_weight = sol.coefficients @ contact._jacobi_table(len(sol.coefficients), sol.theta, -sol.theta, t)
+    r = synth.LayerCorrection.build(H, E_M, 2 * L_M).width_averaged((x[:, None] - t) * L_M / 2, D_M)
+    ref = half - 0.5 * L_M * 3 / (2 * np.pi * E_M) * (r @ (wq * t_over_weight))
+    peak = np.abs(ref).max()
+    # measured 1e-10 (w = 0), 3e-8 (w = 1), 1e-9 (w = -1), 7e-7 (w = 30) of the peak: the
+    # generator's splines (~1e-7 of the correction) and its tip quadrature
+    np.testing.assert_allclose(u, ref, rtol=0, atol=5e-6 * peak)
+    # the 12 um gel under a 40 um cell matters: the half-space solve is 17-36 % off
+    plain = MotileProblem.build(x, _cubic_flow, V if w else 0.0, L_M, D_M, E_M).displacement(xi)
+    assert np.abs(plain - ref).max() > 0.1 * peak
+
+
+@pytest.mark.parametrize("w", [0.0, 0.3, 3.0, 100.0, -100.0])
+def test_motile_traction_converges_geometrically_without_oscillation(w):
+    V = 0.3e-6 if w >= 0 else -0.3e-6
+    xi = _xi_for(w, V) if w else 2e10
+    prob = MotileProblem.build(np.linspace(-1, 1, 401), _cubic_flow, V if w else 0.0, L_M, D_M, E_M, n_modes=96)
+    sol = prob.solve(xi)
+    c = np.abs(sol.coefficients) / np.abs(sol.coefficients).max()
+    assert c[40:].max() < 1e-10  # geometric decay: no resolution-scale component
+    coarse = MotileProblem.build(prob.points, _cubic_flow, prob.cell_speed, L_M, D_M, E_M, n_modes=32)
+    u, u32 = prob.displacement(xi), coarse.displacement(xi)
+    assert np.abs(u - u32).max() < 1e-9 * np.abs(u).max()
+    # no node-to-node oscillation: second differences are smooth away from the tips
+    d2 = np.diff(u[20:-20], 2)
+    assert np.all(np.diff(np.sign(d2))[np.abs(d2[1:]) > 1e-6 * np.abs(u).max()] == 0) or np.ptp(np.sign(d2)) == 0
+    assert abs(sol.theta) < 0.5 and np.sign(sol.theta) == np.sign(w)
 
 
 def test_motile_displacement_is_continuous_and_decays_outside_the_cell():
-    x = np.array([1 - 1e-9, 1 + 1e-9, -1 - 1e-9, -1 + 1e-9, 30.0, -30.0, 3000.0])
+    # at the trailing tip u is only Hoelder continuous, u(-1 + d) - u(-1) ~ d^(1 - theta)
+    # (theta = 0.34 here): 1e-12 from the tip that is ~1e-8 of the peak
+    x = np.array([1 - 1e-12, 1 + 1e-12, -1 - 1e-12, -1 + 1e-12, 30.0, -30.0, 3000.0])
     u = motile_displacement(x, _flow, 0.3e-6, 2e10, L_M, D_M, E_M)
     peak = np.abs(motile_displacement(np.linspace(-1, 1, 41), _flow, 0.3e-6, 2e10, L_M, D_M, E_M)).max()
     assert abs(u[0] - u[1]) < 1e-6 * peak and abs(u[2] - u[3]) < 1e-6 * peak
     assert abs(u[4]) < 0.05 * peak and abs(u[6]) < 1e-3 * peak  # ~ net force / distance
+
+
+def test_motile_displacement_on_many_points_is_interpolated_accurately():
+    x = np.random.default_rng(0).uniform(-1, 1, 3000)
+    many = motile_displacement(x, _cubic_flow, 0.3e-6, 2e10, L_M, D_M, E_M)
+    few = motile_displacement(x[:300], _cubic_flow, 0.3e-6, 2e10, L_M, D_M, E_M)
+    assert np.abs(many[:300] - few).max() < 5e-5 * np.abs(few).max()  # measured 1e-5..2e-5
 
 
 @pytest.mark.parametrize("xi", [1e3, 1e8, 1e12, 1e15])

@@ -87,7 +87,7 @@ def _flow(t):
 def _motile_scene(rng):
     x = rng.uniform(-1, 1, (N_FRAMES, N_BEADS))
     # truth from a finer discretisation than the fit's (600 vs 96 elements)
-    u = motile_displacement(x.ravel(), _flow, VM, XIM, LM, DM, EM, n_nodes=600)
+    u = motile_displacement(x.ravel(), _flow, VM, XIM, LM, DM, EM)
     u = u + rng.normal(0, 0.03 * np.abs(u).max(), u.shape)
     fx = rng.uniform(-1, 1, 600)
     fv = _flow(fx) + rng.normal(0, 0.03e-6, fx.shape)
@@ -118,7 +118,7 @@ def test_symmetric_motile_cell_biases_the_static_fit():
     rng = np.random.default_rng(8)
     x = rng.uniform(-1, 1, 400)
     flow = lambda t: -0.1e-6 * t  # noqa: E731
-    u = motile_displacement(x, flow, VM, XIM, LM, DM, EM, n_nodes=600)
+    u = motile_displacement(x, flow, VM, XIM, LM, DM, EM)
     fit = fit_friction(x, u, -0.1e-6, LM, DM, EM, cell_speed=VM)
     assert fit.model == "motile"
     assert fit.xi == pytest.approx(XIM, rel=0.01)
@@ -187,7 +187,7 @@ def test_degenerate_data_raise_fit_errors_and_bad_arguments_value_errors_that_na
 def test_settings_dataclass_carries_the_fit_fields():
     s = FitSettings()
     fields = {f.name for f in dataclasses.fields(s)}
-    assert {"model", "motile_threshold", "n_bootstrap", "confidence", "motile_nodes", "flow_degree"} <= fields
+    assert {"model", "motile_threshold", "n_bootstrap", "confidence", "motile_modes", "flow_degree"} <= fields
 
 
 def test_bootstrap_includes_the_flow_uncertainty_when_piv_samples_are_given():

@@ -256,3 +256,19 @@ def test_a_linear_rescaling_of_the_images_gives_the_same_result(sample_sequence,
     # bead and flow fits by up to ~1e-5 relative; a threshold effect is >= 1e-3
     assert row["xi_pa_s_per_m"] == pytest.approx(sample_reference["xi_pa_s_per_m"], rel=1e-4)
     assert row["v1_um_per_s"] == pytest.approx(sample_reference["v1_um_per_s"], rel=1e-4)
+
+
+@pytest.mark.slow
+def test_a_cell_of_the_crawling_model_is_fitted_by_the_crawling_model(tmp_path):
+    """Issue 12 end to end: a traveling wave of the paper's model (5 kPa, tip layers ~ the PIV window)."""
+    exp = synth.write_experiment(tmp_path / "exp", seed=0, preset="crawling", shape_yx=(256, 512), n_frames=8,
+                                 angle_deg=8.0, conditions={"5kPa": 5.0}, n_sequences=1)
+    assert main(["run", str(exp), "-q"]) == EXIT_OK
+    (row,) = joined(exp, exp / "results").to_dict("records")
+    truth = truth_of(exp)["conditions"]["5kPa"]["sequences"]["seq01"]["crawling"]
+    assert row["model"] == "motile" and row["motile_model"] == "crawling"
+    assert row["xi_identifiability"] == "determined"
+    assert row["xi_pa_s_per_m"] == pytest.approx(row["true_xi_pa_s_per_m"], rel=0.10)  # the issue's tolerance
+    assert abs(row["predicted_speed_um_per_s"]) == pytest.approx(abs(row["cell_speed_um_per_s"]), rel=0.05)
+    assert abs(row["cell_speed_um_per_s"]) == pytest.approx(abs(truth["speed_um_per_s"]), rel=0.05)
+    assert row["alpha"] == pytest.approx(truth["alpha"], rel=0.3)

@@ -210,7 +210,7 @@ def test_traveling_wave_agrees_with_the_pipeline_s_independent_motile_solver():
     x = np.array([-1.5, -1.0, -0.95, -0.5, 0.0, 0.5, 0.95, 1.0, 1.5])
     tw = synth.solve_traveling_wave_traction(v, XI, V, 2 * delta / L, E_PA)
     mine = synth.contact_displacement_1d(x, tw, L, 2 * delta / L, E_PA)
-    theirs = contact.motile_displacement(x, v, V, XI, L, delta, E_PA, n_nodes=192)
+    theirs = contact.motile_displacement(x, v, V, XI, L, delta, E_PA)
     static = contact.flow_displacement(x, v, XI, L, delta, E_PA)
     scale = np.abs(theirs).max()
     # two discretisations (piecewise-constant T at 800 cells vs piecewise-
@@ -845,3 +845,35 @@ def test_experiment_with_a_gel_thickness_records_it_and_moves_beads_less(tmp_pat
 def test_scene_rejects_a_non_positive_thickness():
     with pytest.raises(ValueError, match="gel_thickness_um"):
         synth.SceneParams(gel_thickness_um=0.0)
+# --------------------------------------------------------------------------- crawling scenes
+
+def test_crawling_scene_is_a_traveling_wave_of_the_crawling_model():
+    """Flow, traction and speed from pipeline.model.crawling: the bead field is the
+    traveling-wave displacement of that flow, the speed obeys the front law."""
+    contact = pytest.importorskip("pipeline.model.contact")
+    plan = synth.experiment_plan(seed=0, preset="crawling", conditions={"5kPa": 5.0})
+    p1, p2 = (synth.with_crawling_speed(p) for p in plan["5kPa"].values())
+    assert np.sign(p1.cell_speed_um_per_s) == -np.sign(p2.cell_speed_um_per_s)  # both directions
+    cw = synth.crawling_wave(p1)
+    L, E, D = p1.cell_length_um * 1e-6, p1.young_modulus_kpa * 1e3, p1.track_width_um * 1e-6
+    tips = synth.flow_profile_um_per_s(np.array([-1.0, 1.0]), p1)
+    # V = Vm + (v(-1) + v(1)) / 2 and v(1) - v(-1) = -dV (the paper's front laws)
+    assert p1.cell_speed_um_per_s == pytest.approx(p1.vm_um_per_s + tips.mean(), rel=1e-6)
+    assert tips[1] - tips[0] == pytest.approx(-p1.delta_v_um_per_s, rel=1e-6)
+    x = np.linspace(-1.2, 1.2, 25)
+    mine = synth.contact_displacement_1d(x, cw.traction, L, p1.epsilon, E, rule=synth._TWO_SIDED_RULE)
+    flow = lambda t: np.polynomial.chebyshev.chebval(np.clip(t, -1, 1), cw.flow_series)  # noqa: E731
+    theirs = contact.motile_displacement(x, flow, cw.speed, p1.xi_pa_s_per_m, L, D, E)
+    # the traction is the crawling solver's, the estimator's solve starts from the flow: measured 3e-8
+    np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-6 * np.abs(theirs).max())
+    truth = synth.crawling_truth(p1)
+    assert truth["w"] == pytest.approx(truth["gamma"] * truth["speed"] / truth["alpha"] ** 2, rel=1e-9)
+    assert 2.0 <= truth["tip_layer_um"] <= 5.0
+
+
+def test_crawling_preset_reaches_the_couplings_labs_see():
+    plan = synth.experiment_plan(seed=1, preset="crawling")
+    truths = [synth.crawling_truth(p) for seqs in plan.values() for p in seqs.values()]
+    coupling = [abs(t["coupling_number"]) for t in truths]
+    assert max(coupling) > 0.5 and min(coupling) < 0.3  # soft and stiff gels
+    assert all(0.05 < abs(t["speed_um_per_s"]) < 0.3 for t in truths)

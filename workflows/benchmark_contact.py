@@ -101,18 +101,18 @@ def section_motile(rng):
     print("\n2. motile solve (eps = 0.4, E = 5 kPa, xi = 2e10 Pa s/m), %d points" % N_POINTS)
     x = rng.uniform(-1, 1, N_POINTS)
     t_cf = median_time(lambda: first_moment(x, 0.4))
-    for V in (0.03e-6, 0.3e-6, 1.0e-6):
-        ref = motile_displacement(x, flow, V, XI, L, DELTA, E, n_nodes=800)
+    for V in (0.03e-6, 0.3e-6, 1.0e-6, 50e-6):
+        ref = motile_displacement(x, flow, V, XI, L, DELTA, E, n_modes=160)
         scale = np.abs(ref).max()
         w = 3 * XI * V / (2 * np.pi * E)
         static = static_displacement(x, -0.05e-6, XI, L, DELTA, E)
         print(f"  V = {V * 1e6:.2f} um/s (w = {w:.2f}); static closed form error {np.abs(static - ref).max() / scale:.2f} of peak")
-        for n in (24, 48, 96, 192, 384):
+        for n in (8, 16, 24, 32, 48):
             t_b = median_time(lambda: MotileProblem.build(x, flow, V, L, DELTA, E, n), repeats=3)
             prob = MotileProblem.build(x, flow, V, L, DELTA, E, n)
             t_s = median_time(lambda: prob.displacement(XI))
             err = np.abs(prob.displacement(XI) - ref).max() / scale
-            print(f"    n={n:3d}: build {t_b * 1e3:7.1f} ms, solve {t_s * 1e3:6.2f} ms ({t_s / t_cf:5.0f} x closed form)"
+            print(f"    modes={n:3d}: build {t_b * 1e3:7.1f} ms, solve {t_s * 1e3:6.2f} ms ({t_s / t_cf:5.0f} x closed form)"
                   f", max err {err:.1e} of peak")
         T = synth.solve_traveling_wave_traction(flow, XI, V, 2 * DELTA / L, E, n_cells=800)
         u_synth = prefactor(L, E) * flow_integral(x, T, 2 * DELTA / L)
@@ -132,7 +132,7 @@ def section_fit(rng):
           f" paper's M0 form {f.xi_m0 / 1e10:.3f}")
     # motile cell, truth from 800 elements, 3 % noise
     for V in (0.03e-6, 0.3e-6):
-        u = motile_displacement(x, flow, V, XI, L, DELTA, E, n_nodes=800)
+        u = motile_displacement(x, flow, V, XI, L, DELTA, E)
         u += rng.normal(0, 0.03 * np.abs(u).max(), u.shape)
         fx = rng.uniform(-1, 1, 600)
         fv = flow(fx) + rng.normal(0, 0.03e-6, fx.shape)

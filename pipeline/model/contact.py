@@ -40,6 +40,7 @@ from typing import Callable
 
 import numpy as np
 from numpy.polynomial.legendre import leggauss
+from scipy import special
 
 __all__ = [
     "phi",
@@ -55,6 +56,8 @@ __all__ = [
     "static_displacement_at",
     "flow_integral",
     "flow_displacement",
+    "edge_exponent",
+    "MotileSolution",
     "MotileProblem",
     "motile_displacement",
 ]
@@ -470,150 +473,349 @@ def flow_displacement(x, flow, xi, length_m, track_width_m, young_modulus_pa, n_
     eps = 2.0 * track_width_m / length_m
     return xi * prefactor(length_m, young_modulus_pa) * flow_integral(x, flow, eps, n_quad)
 
+# --------------------------------------------------------------------------
+# motile (traveling-wave) displacement: Jacobi spectral solve for the traction
+# --------------------------------------------------------------------------
 
-# --------------------------------------------------------------------------
-# motile (traveling-wave) displacement
-# --------------------------------------------------------------------------
+def edge_exponent(coupling):
+    """``theta`` with ``tan(pi theta) = pi w``: the traction of a crawling cell
+    behaves as ``(1 - x)^theta (1 + x)^-theta`` at its tips.
+
+    ``w = 3 xi V / (2 pi E_s)``; ``theta`` lies in ``(-1/2, 1/2)`` and has the
+    sign of ``V`` (the singular tip is the trailing one).
+    """
+    return float(np.arctan(np.pi * coupling) / np.pi)
+
+
+def _jacobi_table(n, a, b, x):
+    """``P_k^(a, b)(x)`` for ``k < n``, shape ``(n, x.size)`` (three-term recurrence).
+
+    Hand-written: scipy's ``eval_jacobi`` evaluates one degree at a time
+    through hypergeometric series, ~50x slower for a whole table.
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    out = np.empty((n, x.size))
+    if n == 0:
+        return out
+    out[0] = 1.0
+    if n > 1:
+        out[1] = 0.5 * (a - b) + 0.5 * (a + b + 2.0) * x
+    for k in range(2, n):
+        c = 2.0 * k + a + b
+        den = 2.0 * k * (k + a + b) * (c - 2.0)
+        out[k] = ((c - 1.0) * (c * (c - 2.0) * x + a * a - b * b) * out[k - 1]
+                  - 2.0 * (k + a - 1.0) * (k + b - 1.0) * c * out[k - 2]) / den
+    return out
+
+
+def _jacobi_antiderivative(n, theta, onep, onem):
+    """``F_k(x) = int_{-1}^x (1-t)^theta (1+t)^-theta P_k^(theta,-theta)(t) dt``, exactly.
+
+    ``onep = 1 + x`` and ``onem = 1 - x`` are passed separately so that the
+    tips keep their digits.  ``F_0`` is an incomplete beta function; for
+    ``k >= 1`` the Rodrigues identity gives
+    ``F_k = -(1-x)^(theta+1) (1+x)^(1-theta) P_{k-1}^(theta+1, 1-theta)(x) / (2k)``.
+    """
+    z = np.clip(onep / 2.0, 0.0, 1.0)
+    out = np.empty((n, onep.size))
+    out[0] = 2.0 * special.betainc(1.0 - theta, 1.0 + theta, z) * special.beta(1.0 - theta, 1.0 + theta)
+    if n > 1:
+        w1 = onem ** (theta + 1.0) * onep ** (1.0 - theta)
+        k = np.arange(1, n)[:, None]
+        out[1:] = -w1 * _jacobi_table(n - 1, theta + 1.0, 1.0 - theta, onep - 1.0) / (2.0 * k)
+    return out
+
+
+def _r1(s, eps):
+    """Regular part of ``d/dx arcsch(|x - x'|/eps) = 1/(x' - x) + R1(x - x')``, ``s = x - x'``."""
+    q2 = (s / eps) ** 2
+    return (s / eps**2) / (1.0 + q2 + np.sqrt(1.0 + q2))
+
+
+@lru_cache(maxsize=8)
+def _graded01(levels=28, ratio=0.25, order=12):
+    """Composite Gauss-Legendre rule on ``[0, 1]`` graded geometrically toward
+    both ends (for log and algebraic end-point singularities): nodes measured
+    from 0 and from 1, and weights."""
+    g, gw = _gauss01(order)
+    inner = 0.5 * ratio ** np.arange(levels, 0, -1)
+    br = np.concatenate(([0.0], inner, [0.5]))
+    lo, hi = br[:-1], br[1:]
+    s = (lo[:, None] + (hi - lo)[:, None] * g).ravel()
+    ws = ((hi - lo)[:, None] * gw).ravel()
+    # the right half mirrored: distance from 1 given exactly
+    from0 = np.concatenate((s, 1.0 - s[::-1]))
+    from1 = np.concatenate((1.0 - s, s[::-1]))
+    return from0, from1, np.concatenate((ws, ws[::-1]))
+
+
+#: Below this coupling w the traveling-wave solve is the static one (the
+#: neglected correction is ~w relative).
+_W_STATIC = 1e-9
+#: Above this many points inside the cell, the motile displacement is
+#: evaluated on this many Chebyshev-Lobatto nodes and interpolated.
+_N_GRID = 512
+
 
 def _chebyshev_lobatto(n):
     return -np.cos(np.pi * np.arange(n + 1) / n)
 
 
-def _source(x, flow, eps, n_quad, correction):
-    out = flow_integral(x, flow, eps, n_quad)
-    return out if correction is None else out - correction.flow_integral(x, flow)
+def _auto_modes(eps, flow_terms):
+    # T / weight is analytic in the strip |Im x| < eps (branch points of R1),
+    # so its Jacobi coefficients fall like exp(-n asinh(eps)): 1e-12 at
+    # 28 / asinh(eps); the flow's own Chebyshev length adds to that.
+    return int(min(max(28.0 / np.arcsinh(eps), flow_terms + 8, 24), 240))
+
+
+def _chebyshev_length(coef, tol=1e-13):
+    big = np.abs(coef) > tol * max(np.abs(coef).max(), 1e-300)
+    return int(np.nonzero(big)[0].max()) + 1 if big.any() else 1
+
+
+@dataclass(frozen=True)
+class MotileSolution:
+    """Traction of a steadily crawling cell, ``T = xi (v - v_substrate)`` (Pa).
+
+    ``T(x) = (1 - x)^theta (1 + x)^-theta sum_n c_n P_n^(theta, -theta)(x)``
+    on ``[-1, 1]`` (normalised axis).
+    """
+
+    xi: float
+    coupling: float
+    theta: float
+    coefficients: np.ndarray
+
+    def traction(self, x):
+        """``T`` (Pa) at normalised ``x`` (0 outside the cell; at a tip 0 or inf
+        unless ``theta = 0``)."""
+        x = np.asarray(x, dtype=float)
+        out = np.zeros(x.shape)
+        inside = np.abs(x) <= 1.0
+        xs = x[inside]
+        with np.errstate(divide="ignore"):
+            wt = (1.0 - xs) ** self.theta * (1.0 + xs) ** (-self.theta)
+        out[inside] = wt * (self.coefficients @ _jacobi_table(len(self.coefficients), self.theta, -self.theta, xs))
+        return out
+
+    def net_force(self):
+        """``int T dx`` (Pa, normalised length): ``c_0 h_0``."""
+        th = self.theta
+        h0 = 2.0 * special.gamma(1.0 + th) * special.gamma(1.0 - th)
+        return float(self.coefficients[0] * h0)
 
 
 @dataclass(frozen=True)
 class MotileProblem:
-    """Discretised traveling-wave displacement of one sequence.
+    """Traveling-wave substrate displacement of one sequence (spectral solve).
 
     In the frame of a cell crawling at constant speed ``V`` the substrate
-    displacement is steady and its velocity is ``-(2V/L) du/dx``, so the
-    paper's eq. disp1D_SIDE reads, with ``k = 3 xi L / (4 pi E_s)`` (s) and
-    ``w = 2 V k / L`` (dimensionless)::
+    displacement is steady and its velocity is ``-(2V/L) du/dx``; with the
+    friction law and ``u = (L/2) int phi T`` (paper eqs. dispkernel and
+    disp1D_SIDE) the traction solves the second-kind singular equation::
 
-        u(x) - w int g(|x'-x|/eps) u'(x') dx' = k int g(|x'-x|/eps) v(x') dx'
+        T(x) - w d/dx int_{-1}^{1} g(|x - x'|/eps) T(x') dx' = xi v(x),
+        w = 3 xi V / (2 pi E_s),  g = arcsch,
 
-    for ``x`` in the cell; the same right-hand side of ``u`` (traction over
-    the cell) then gives ``u`` anywhere.  ``u`` is piecewise linear on
-    ``n_nodes + 1`` Chebyshev-Lobatto nodes (refined at the tips, where
-    ``u'`` has a weak power singularity), the integrals of ``g`` against the
-    piecewise-constant ``u'`` are exact (product integration, closed forms),
-    and the equation is collocated at the nodes.
+    whose derivative splits into a Cauchy kernel ``1/(x' - x)`` and an analytic
+    remainder ``R1``.  ``T`` is expanded in Jacobi polynomials
+    ``P_n^(theta, -theta)`` with the weight ``(1-x)^theta (1+x)^-theta``,
+    ``tan(pi theta) = pi w``, which is the exact edge behaviour: the dominant
+    operator maps each mode onto ``sqrt(1 + pi^2 w^2) P_n^(-theta, theta)``
+    (Tricomi's inversion), so collocation at Chebyshev nodes is as well
+    conditioned at ``w = 100`` (the first-kind limit, ``theta -> 1/2``) as at
+    ``w = 0``, and the coefficients fall geometrically (no node-to-node
+    oscillation).  ``R1`` is integrated by Gauss-Jacobi quadrature.  Inside
+    the cell the displacement then follows from the friction law itself,
+    ``du/dx = (L / 2V) (T/xi - v)`` (exact antiderivatives of the basis), plus
+    ``u(0) = (L/2) int phi T`` by graded quadrature; outside, from the
+    quadrature.  ``docs/contact_model.md`` has the derivation and the
+    convergence measurements.
 
-    Build with :meth:`build`; :meth:`displacement` then costs one dense
-    ``(n_nodes+1)^2`` solve per ``xi``.
+    Build with :meth:`build`; :meth:`displacement` then costs one
+    ``n_modes``-square solve and ``n_modes`` passes over the points per ``xi``.
     """
 
     eps: float
     length_m: float
     young_modulus_pa: float
     cell_speed: float
-    nodes: np.ndarray
     #: Normalised evaluation points.
     points: np.ndarray
-    #: (n+1, n+1): int g u' at the nodes as a matrix on the nodal u.
-    advect_nodes: np.ndarray
-    #: (m, n+1): the same at the evaluation points.
-    advect_points: np.ndarray
-    #: int g v at the nodes and at the points (units of v).
-    source_nodes: np.ndarray
-    source_points: np.ndarray
-    #: Smooth correction subtracted from the kernel (a gel of finite
-    #: thickness, :class:`pipeline.model.layer.LayerKernel`); None: half-space.
+    #: Chebyshev series of the lab-frame flow v(x) (m/s) on [-1, 1].
+    flow_series: np.ndarray
+    n_modes: int
+    n_quad: int
+    #: Smooth correction ``r`` subtracted from the kernel, ``g = arcsch - r``
+    #: (a gel of finite thickness, :class:`pipeline.model.layer.LayerKernel`:
+    #: ``.correction(X)``, ``.correction_derivative(X)``); None: half-space.
     kernel_correction: object = None
 
     @classmethod
-    def build(cls, x_eval, flow, cell_speed, length_m, track_width_m, young_modulus_pa, n_nodes=96, n_quad=20,
+    def build(cls, x_eval, flow, cell_speed, length_m, track_width_m, young_modulus_pa, n_modes=None, n_quad=None,
               kernel_correction=None):
-        """Precompute the operators.
+        """Set up the problem.
 
         Parameters
         ----------
         x_eval : array_like
             Normalised positions where :meth:`displacement` is wanted.
         flow : callable
-            Actin flow ``v(x)`` in the lab frame (m/s), vectorised.
+            Actin flow ``v(x)`` in the lab frame (m/s), vectorised; it is
+            interpolated by a Chebyshev series (to ~1e-14 for smooth flows).
         cell_speed : float
             Cell speed ``V`` (m/s, signed along the axis of ``x``).
         length_m, track_width_m, young_modulus_pa : float
             ``L``, ``delta`` (m) and ``E_s`` (Pa).
-        n_nodes : int
-            Elements of the discretisation of ``u`` on the cell.
-        n_quad : int
-            Gauss nodes per side of :func:`flow_integral`.
+        n_modes : int, optional
+            Jacobi modes of the traction (default from ``eps`` and the flow).
+        n_quad : int, optional
+            Gauss-Jacobi nodes of the ``R1`` integrals.
         kernel_correction : LayerKernel, optional
-            The kernel is ``g - r`` with ``r`` this object's smooth
-            correction (its ``segment`` and ``flow_integral`` moments).
+            The kernel is ``arcsch(|X|/eps) - r(X)`` with ``r`` this object's
+            ``correction`` (analytic: it joins ``R1`` as ``R1 - r'`` and the
+            potential as ``- int r T``); None: the half-space.
         """
-        eps = 2.0 * track_width_m / length_m
-        nodes = _chebyshev_lobatto(int(n_nodes))
-        x_eval = np.asarray(x_eval, dtype=float).ravel()
-        left, right = nodes[:-1], nodes[1:]
-        h = right - left
-        # derivative of the piecewise-linear u: (n, n+1)
-        diff = (np.eye(len(nodes), k=1) - np.eye(len(nodes)))[:-1] / h[:, None]
+        eps = float(_check_eps(2.0 * track_width_m / length_m))
+        series = np.polynomial.chebyshev.Chebyshev.interpolate(flow, 128, domain=[-1, 1]).coef
+        n = int(n_modes) if n_modes is not None else _auto_modes(eps, _chebyshev_length(series))
+        m = int(n_quad) if n_quad is not None else int(n + np.ceil(10.0 / np.arcsinh(eps)) + 8)
+        return cls(eps, float(length_m), float(young_modulus_pa), float(cell_speed),
+                   np.asarray(x_eval, dtype=float).ravel(), series, n, m, kernel_correction)
 
-        corr = kernel_correction
+    def with_flow(self, flow):
+        """The same problem with another flow profile."""
+        series = np.polynomial.chebyshev.Chebyshev.interpolate(flow, 128, domain=[-1, 1]).coef
+        return dataclasses.replace(self, flow_series=series)
 
-        def advect(xs):
-            blocks = []
-            for i in range(0, max(xs.size, 1), _CHUNK):
-                seg = segment_m0(left[None, :], right[None, :], xs[i:i + _CHUNK, None], eps)
-                if corr is not None:
-                    seg = seg - corr.segment(left, right, xs[i:i + _CHUNK])
-                blocks.append(seg @ diff)
-            return np.concatenate(blocks)
-
-        return cls(
-            eps=eps,
-            length_m=float(length_m),
-            young_modulus_pa=float(young_modulus_pa),
-            cell_speed=float(cell_speed),
-            nodes=nodes,
-            points=x_eval,
-            advect_nodes=advect(nodes),
-            advect_points=advect(x_eval),
-            source_nodes=_source(nodes, flow, eps, n_quad, corr),
-            source_points=_source(x_eval, flow, eps, n_quad, corr),
-            kernel_correction=corr,
-        )
-
-    def with_flow(self, flow, n_quad=20):
-        """The same discretisation with another flow profile (sources only recomputed)."""
-        corr = self.kernel_correction
-        return dataclasses.replace(
-            self,
-            source_nodes=_source(self.nodes, flow, self.eps, n_quad, corr),
-            source_points=_source(self.points, flow, self.eps, n_quad, corr),
-        )
+    def with_points(self, x_eval):
+        """The same problem evaluated at other points."""
+        return dataclasses.replace(self, points=np.asarray(x_eval, dtype=float).ravel())
 
     def coupling(self, xi):
-        """``w = 2 V k / L = 3 xi V / (2 pi E_s)``: substrate-advection number."""
+        """``w = 3 xi V / (2 pi E_s)``: substrate-advection number."""
         return 3.0 * xi * self.cell_speed / (2.0 * np.pi * self.young_modulus_pa)
 
-    def nodal_displacement(self, xi):
-        """Displacement (m) at :attr:`nodes` for the friction ``xi`` (Pa*s/m)."""
-        k = xi * prefactor(self.length_m, self.young_modulus_pa)
-        w = self.coupling(xi)
-        lhs = np.eye(len(self.nodes)) - w * self.advect_nodes
-        return np.linalg.solve(lhs, k * self.source_nodes)
+    def _flow(self, x):
+        return np.polynomial.chebyshev.chebval(x, self.flow_series)
 
-    def displacement(self, xi):
+    def regular_kernel(self, s):
+        """Analytic part of ``d/dx g(x - x')`` beyond the Cauchy kernel ``1/(x' - x)``,
+        at ``s = x - x'``: ``R1(s)``, minus ``r'(s)`` on a finite-thickness gel."""
+        out = _r1(s, self.eps)
+        if self.kernel_correction is not None:
+            out = out - self.kernel_correction.correction_derivative(s)
+        return out
+
+    def operator(self, w):
+        """Collocation matrix of ``T - w d/dx int g T`` on the Jacobi basis, its
+        exponent ``theta`` and the (first-kind Chebyshev) collocation nodes."""
+        n = self.n_modes
+        th = edge_exponent(w)
+        x = -np.cos(np.pi * (np.arange(n) + 0.5) / n)
+        # dominant part: sqrt(1 + pi^2 w^2) P_k^(-th, th)(x) = (-1)^k P_k^(th, -th)(-x)
+        px = _jacobi_table(n, th, -th, x)
+        lhs = np.hypot(1.0, np.pi * w) * (px[:, ::-1] * ((-1.0) ** np.arange(n))[:, None]).T
+        if w != 0.0:
+            t, wq = special.roots_jacobi(self.n_quad, th, -th)
+            lhs -= w * (self.regular_kernel(x[:, None] - t[None, :]) * wq) @ _jacobi_table(n, th, -th, t).T
+        return lhs, th, x
+
+    def solve(self, xi) -> MotileSolution:
+        """Traction for the friction ``xi`` (Pa*s/m)."""
+        w = self.coupling(xi)
+        if abs(w) < _W_STATIC:
+            w = 0.0
+        lhs, th, x = self.operator(w)
+        coef = np.linalg.solve(lhs, xi * self._flow(x))
+        return MotileSolution(float(xi), float(w), th, coef)
+
+    def displacement_basis(self, xi, flow_series):
+        """Displacements (m) of several flows at once: ``flow_series`` (K, P) holds
+        P Chebyshev series (m/s); returns (P, points).  The displacement is
+        linear in the flow, and the operators are built once for all P."""
+        series = np.asarray(flow_series, dtype=float)
+        if series.ndim != 2:
+            raise ValueError("flow_series must be 2-D (coefficients, flows)")
+        if abs(self.coupling(xi)) < _W_STATIC or np.any(np.abs(self.points) > 1.0):
+            return np.stack([dataclasses.replace(self, flow_series=series[:, k]).displacement(xi)
+                             for k in range(series.shape[1])])
+        n, w = self.n_modes, self.coupling(xi)
+        lhs, th, x = self.operator(w)
+        coef = np.linalg.solve(lhs, xi * np.polynomial.chebyshev.chebval(x, series).T)  # (n, P)
+        many = self.points.size > _N_GRID
+        xs = _chebyshev_lobatto(_N_GRID) if many else self.points
+        xin = np.concatenate((xs, [0.0]))
+        anti = coef.T @ _jacobi_antiderivative(n, th, 1.0 + xin, 1.0 - xin)  # (P, m+1)
+        flow_anti = np.polynomial.chebyshev.chebval(xin, np.polynomial.chebyshev.chebint(series))
+        rel = anti / xi - flow_anti
+        u0 = self._potential_columns(th, coef, 0.0)
+        u_in = prefactor(self.length_m, self.young_modulus_pa) * u0[:, None] \
+            + 0.5 * self.length_m / self.cell_speed * (rel[:, :-1] - rel[:, -1:])
+        if not many:
+            return u_in
+        return np.stack([np.interp(self.points, xs, row) for row in u_in])
+
+    def _potential_columns(self, theta, coef, xv):
+        """``int g(|x - t|/eps) T_k(t) dt`` at one point ``xv`` for the columns
+        ``k`` of ``coef`` (n_modes, P), by graded quadrature."""
+        s0, s1, ws = _graded01()
+        if -1.0 < xv < 1.0:  # split at the log singularity, offsets exact
+            a, b = xv + 1.0, 1.0 - xv
+            onep = np.concatenate((a * s0, a + b * s0))
+            onem = np.concatenate((b + a * s1, b * s1))
+            dist = np.concatenate((a * s1, b * s0))
+            wts = np.concatenate((a * ws, b * ws))
+        else:
+            onep, onem, wts = 2.0 * s0, 2.0 * s1, 2.0 * ws
+            dist = np.where(xv >= 1.0, xv - 1.0 + onem, -1.0 - xv + onep)
+        g = _asinh_ratio(self.eps, dist)
+        if self.kernel_correction is not None:
+            g = g - self.kernel_correction.correction(xv - (onep - 1.0))
+        kernel = wts * onem**theta * onep ** (-theta) * g
+        return (_jacobi_table(coef.shape[0], theta, -theta, onep - 1.0) @ kernel) @ coef
+
+    def _potential(self, sol, x):
+        """``int g(|x - t|/eps) T(t) dt`` by graded quadrature (x 1-D array)."""
+        return np.array([self._potential_columns(sol.theta, sol.coefficients[:, None], xv)[0] for xv in x])
+
+    def displacement(self, xi, solution: MotileSolution | None = None):
         """Displacement (m) at the evaluation points for ``xi`` (Pa*s/m)."""
-        u = self.nodal_displacement(xi)
-        k = xi * prefactor(self.length_m, self.young_modulus_pa)
-        return k * self.source_points + self.coupling(xi) * (self.advect_points @ u)
+        sol = self.solve(xi) if solution is None else solution
+        x = self.points
+        pref = prefactor(self.length_m, self.young_modulus_pa)
+        if sol.coupling == 0.0:  # static limit: du/dx = (L/2V)(T/xi - v) is 0/0
+            out = flow_integral(x, sol.traction, self.eps)
+            if self.kernel_correction is not None:
+                out = out - self.kernel_correction.flow_integral(x, sol.traction)
+            return pref * out
+        inside = np.abs(x) <= 1.0
+        out = np.empty(x.shape)
+        if np.any(~inside):
+            out[~inside] = pref * self._potential(sol, x[~inside])
+        if not np.any(inside):
+            return out
+        # many points: evaluate on a tip-clustered grid and interpolate linearly
+        # (error < 1e-5 of the peak, see docs/contact_model.md)
+        many = np.count_nonzero(inside) > _N_GRID
+        xs = _chebyshev_lobatto(_N_GRID) if many else x[inside]
+        xin = np.concatenate((xs, [0.0]))
+        anti = sol.coefficients @ _jacobi_antiderivative(len(sol.coefficients), sol.theta, 1.0 + xin, 1.0 - xin)
+        flow_anti = np.polynomial.chebyshev.chebval(xin, np.polynomial.chebyshev.chebint(self.flow_series))
+        rel = anti / xi - flow_anti
+        u0 = pref * self._potential(sol, np.array([0.0]))[0]
+        u_in = u0 + 0.5 * self.length_m / self.cell_speed * (rel[:-1] - rel[-1])
+        out[inside] = np.interp(x[inside], xs, u_in) if many else u_in
+        return out
 
 
 def motile_displacement(
-    x, flow, cell_speed, xi, length_m, track_width_m, young_modulus_pa, n_nodes=96
+    x, flow, cell_speed, xi, length_m, track_width_m, young_modulus_pa, n_modes=None
 ):
     """Traveling-wave substrate displacement (m) under and around a crawling cell.
 
-    Solves ``u + (xi L/2) int phi((x'-x)/eps) (-(2V/L) u'(x')) dx' =
-    (xi L/2) int phi((x'-x)/eps) v(x') dx'`` (see :class:`MotileProblem`).
+    Solves ``T - w d/dx int g T = xi v`` and ``u = (L/2) int phi T`` (see
+    :class:`MotileProblem`).
 
     Parameters
     ----------
@@ -627,9 +829,9 @@ def motile_displacement(
         Friction coefficient (Pa*s/m).
     length_m, track_width_m, young_modulus_pa : float
         ``L``, ``delta`` (m), ``E_s`` (Pa).
-    n_nodes : int
-        Elements on the cell (relative error ~1e-4 at 96 for ``|w| ~ 1``).
+    n_modes : int, optional
+        Jacobi modes of the traction (automatic by default).
     """
     x = np.asarray(x, dtype=float)
-    prob = MotileProblem.build(x, flow, cell_speed, length_m, track_width_m, young_modulus_pa, n_nodes)
+    prob = MotileProblem.build(x, flow, cell_speed, length_m, track_width_m, young_modulus_pa, n_modes)
     return prob.displacement(xi).reshape(x.shape)

@@ -9,9 +9,12 @@ Two scene models (docs/contact_model.md):
     Linear in xi: closed-form least squares.  The paper's printed form
     ``x M0`` is fitted beside it (``xi_m0``), biased low.
 ``"motile"``
-    The cell crawls at speed ``V``: the traveling-wave displacement of
-    :class:`pipeline.model.contact.MotileProblem` with the measured flow
-    profile, non-linear in xi (scan + bounded Brent in ``log xi``).
+    The cell crawls at speed ``V``: the paper's crawling model fitted jointly
+    to the PIV flow and the beads (:func:`pipeline.model.motile.fit_crawling`),
+    or, where it cannot be fitted, the traveling-wave displacement driven by
+    the measured flow profile (:func:`pipeline.model.motile.fit_measured_flow`);
+    profile-likelihood interval, one-sided when the data bound xi on one
+    side only (``identifiability``).
 
 :func:`choose_model` states which model a sequence needs; :func:`fit_friction`
 fits it and bootstraps the uncertainty.
@@ -24,10 +27,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import stats
-from scipy.optimize import minimize_scalar
 
 from ..config import FitSettings
-from . import contact
+from . import contact, motile
 
 __all__ = [
     "FitError", "FrictionFit", "ModelChoice", "SubstrateChoice", "choose_model", "choose_substrate", "fit_friction",
@@ -152,10 +154,29 @@ class FrictionFit:
     young_modulus_pa: float
     v1: float
     cell_speed: float
-    #: Coefficients (m/s) of the flow polynomial ``sum c_k x^k`` the motile
-    #: model used (``(0, v1)`` for the linear static flow).
+    #: Coefficients (m/s) of the flow polynomial ``sum c_k x^k`` fitted to
+    #: the PIV samples (``(0, v1)`` without them).
     flow_coefficients: tuple[float, ...] = field(default=(0.0,))
-    motile_nodes: int = 96
+    motile_modes: int | None = None
+    #: "determined", "lower bound only", "upper bound only" or "undetermined".
+    identifiability: str = "determined"
+    #: Motile fit used: "crawling" (the paper's traveling-wave model fitted to
+    #: flow and beads) or "measured flow" (fallback); "" for a static fit.
+    motile_model: str = ""
+    fallback_reason: str = ""
+    #: Chebyshev series (m/s) of the flow that drives the motile displacement.
+    motile_flow_series: tuple[float, ...] = field(default=())
+    #: Crawling model (NaN otherwise): alpha and its interval, eta h (Pa s m),
+    #: gamma (for the assumed contractile tension), dV and Vm (m/s), and the
+    #: crawling model's own speed for these parameters (m/s).
+    alpha: float = float("nan")
+    alpha_low: float = float("nan")
+    alpha_high: float = float("nan")
+    eta_h: float = float("nan")
+    gamma: float = float("nan")
+    delta_v: float = float("nan")
+    vm: float = float("nan")
+    predicted_speed: float = float("nan")
     #: Substrate model used (half-space or bonded layer) and the thickness effect.
     substrate: SubstrateChoice = field(default_factory=SubstrateChoice)
 
@@ -184,9 +205,12 @@ class FrictionFit:
         if form == "m0":
             return contact.static_displacement(x, self.v1, self.xi_m0, *args, form="m0")
         if form == "motile":
+            series = np.asarray(self.motile_flow_series, dtype=float)
+            flow = ((lambda t: np.polynomial.chebyshev.chebval(np.clip(t, -1, 1), series)) if series.size
+                    else _polynomial(self.flow_coefficients))
             x = np.asarray(x, dtype=float)
-            prob = contact.MotileProblem.build(x, _polynomial(self.flow_coefficients), self.cell_speed, *args,
-                                               self.motile_nodes, kernel_correction=self._layer())
+            prob = contact.MotileProblem.build(x, flow, self.cell_speed, *args, n_modes=self.motile_modes,
+                                               kernel_correction=self._layer())
             return prob.displacement(self.xi).reshape(x.shape)
         raise ValueError(f"unknown form {form!r}")
 
@@ -484,6 +508,7 @@ def fit_friction(
     y=None,
     substrate_speed=None,
     gel_thickness_m=None,
+    flow_window_m=None,
     settings: FitSettings = FitSettings(),
 ) -> FrictionFit:
     """Fit the friction coefficient xi of one sequence.
@@ -531,6 +556,9 @@ def fit_friction(
         Thickness ``H`` of the gel bonded to glass (m); None: semi-infinite.
         Given, both kernels are fitted (static exact form) and
         :func:`choose_substrate` picks the one the scene needs.
+    flow_window_m : float, optional
+        Final PIV interrogation window (m): the crawling model's flow is
+        averaged over it before it is compared with the PIV samples.
     settings : FitSettings
         Model choice, bootstrap and discretisation settings.
 
@@ -620,7 +648,7 @@ def fit_friction(
         v1=v1,
         cell_speed=float(cell_speed),
         flow_coefficients=flow_c,
-        motile_nodes=int(settings.motile_nodes),
+        motile_modes=settings.motile_modes,
         substrate=substrate,
     )
     counts = _resample_counts(n_groups, settings)
@@ -652,81 +680,58 @@ def fit_friction(
             model="static", coupling=0.0, **common,
         )
 
-    # motile: non-linear in xi
+    return _fit_motile(x, u, n_groups, guess, flow_x, flow_v, flow_groups, flow_window_m, common, settings,
+                       kernel_corr)
+
+
+def _fit_motile(x, u, n_groups, guess, flow_x, flow_v, flow_groups, flow_window_m, common, settings,
+                kernel_correction=None):
+    """The motile branch of :func:`fit_friction`: crawling model, else the measured flow."""
+    length_m, v1 = common["length_m"], common["v1"]
+    if flow_x is not None and flow_v is not None:
+        window = 0.0 if flow_window_m is None else float(flow_window_m) / length_m
+        bins = motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window)
+    else:  # no PIV samples: the linear flow v1 x as the "measured" profile
+        grid = np.linspace(-1, 1, settings.n_bins)
+        bins = motile.FlowBins(grid, v1 * grid, np.zeros_like(grid), 0.0)  # taken as exact
+    prob = contact.MotileProblem.build(x, lambda t: 0.0 * t, common["cell_speed"], length_m,
+                                       common["track_width_m"], common["young_modulus_pa"], settings.motile_modes,
+                                       kernel_correction=kernel_correction)
     if not (np.isfinite(guess) and guess > 0):
-        raise FitError("fit of xi: the static estimate that starts the motile fit is not positive")
-    prob = contact.MotileProblem.build(
-        x, _polynomial(flow_c), cell_speed, length_m, track_width_m, young_modulus_pa, settings.motile_nodes,
-        kernel_correction=kernel_corr,
-    )
-    span = settings.xi_search_decades * np.log(10.0)
-    log_grid = np.log(guess) + np.linspace(-span, span, settings.motile_scan)
-    sse = np.array([np.sum((prob.displacement(np.exp(t)) - u) ** 2) for t in log_grid])
-    j = int(np.argmin(sse))
-    if j in (0, len(log_grid) - 1):
-        raise FitError(
-            f"fit of xi: the motile model's best xi lies at the edge of the search range "
-            f"[{np.exp(log_grid[0]):.3g}, {np.exp(log_grid[-1]):.3g}] Pa*s/m: xi is not bounded by these data"
-        )
-    res = minimize_scalar(
-        lambda t: float(np.sum((prob.displacement(np.exp(t)) - u) ** 2)),
-        bounds=(log_grid[j - 1], log_grid[j + 1]),
-        method="bounded",
-        options={"xatol": 1e-7},
-    )
-    xi = float(np.exp(res.x))
-    model_u = prob.displacement(xi)
-    r2, rms = _r2(u, model_u)
-    boot = _motile_bootstrap(prob, xi, u, gidx, n_groups, counts, flow_fit, flow_counts)
-    lo, hi, text = _interval(boot, settings, what, n_groups, xi, flow_fit)
-    log.info(
-        "motile fit: xi = %.3g Pa*s/m (static exact %.3g, paper's x M0 %.3g), w = %.3g, r2 = %.3f",
-        xi, xi_static, xi_m0, prob.coupling(xi), r2,
-    )
+        # the static estimate says nothing here (a fast cell on a soft gel can
+        # move the beads against the static prediction): start from the best
+        # decade of a wide scan
+        guess = motile.coarse_xi(prob, u, n_groups, bins)
+    try:
+        fallback = motile.fit_measured_flow(prob, u, n_groups, bins, guess, settings)
+    except motile.MotileFitError as exc:
+        raise FitError(str(exc)) from None
+    result, reason = fallback, ""
+    if flow_x is None:
+        reason = "no PIV samples"
+    elif settings.motile_model != "measured flow":
+        try:
+            result = motile.fit_crawling(prob, u, n_groups, bins, fallback.xi, settings)
+        except motile.MotileFitError as exc:
+            if settings.motile_model == "crawling":
+                raise FitError(str(exc)) from None
+            reason = str(exc)
+            log.warning("%s; using the measured flow profile", reason)
+    r2, rms = _r2(u, result.model_u)
+    lo, hi, text = result.xi_low, result.xi_high, result.interval
+    if settings.systematic_rel_sd > 0:  # as _interval: the calibrated systematic part, bounded sides only
+        z = stats.norm.ppf(0.5 + settings.confidence / 2) * settings.systematic_rel_sd
+        lo = result.xi * np.exp(-np.hypot(np.log(result.xi / lo), z)) if lo > 0 else lo
+        hi = result.xi * np.exp(np.hypot(np.log(hi / result.xi), z)) if np.isfinite(hi) else hi
+        text += f", plus a systematic {100 * settings.systematic_rel_sd:g}% (flow, mask, beads)"
+    log.info("motile fit (%s): xi = %.3g Pa*s/m [%.3g, %.3g] %s, w = %.3g, r2 = %.3f", result.model, result.xi,
+             lo, hi, result.identifiability, result.coupling, r2)
     return FrictionFit(
-        xi=xi, xi_low=lo, xi_high=hi, interval=text, r2=r2, rms_residual=rms,
-        model="motile", coupling=float(prob.coupling(xi)), **common,
+        xi=result.xi, xi_low=lo, xi_high=hi, interval=text, r2=r2,
+        rms_residual=rms, model="motile", coupling=result.coupling, identifiability=result.identifiability,
+        motile_model=result.model, fallback_reason=reason,
+        motile_flow_series=tuple(float(c) for c in result.flow_series),
+        alpha=result.alpha, alpha_low=result.alpha_low, alpha_high=result.alpha_high, eta_h=result.eta_h,
+        gamma=result.gamma, delta_v=result.delta_v, vm=result.vm, predicted_speed=result.predicted_speed,
+        **common,
     )
-
-
-def _motile_bootstrap(prob, xi, u, gidx, n_groups, counts, flow_fit, flow_counts, n_grid=201):
-    """xi of each resample, minimised on a log grid (+-1 decade, step 2.3 %) with
-    parabolic refinement.
-
-    The model is linear in the flow coefficients c: u(xi) = sum_p c_p U_p(xi),
-    so each resample's objective is c^T Q(xi) c - 2 c^T q(xi) + s with Q, q, s
-    sums over the resampled bead groups of per-group moments computed once.
-    """
-    if flow_fit is None:
-        probs, c_b = [prob], np.ones((counts.shape[0], 1))
-    else:
-        probs = [prob.with_flow(_polynomial(np.eye(len(flow_fit.coefficients))[p]))
-                 for p in range(len(flow_fit.coefficients))]
-        c_b = flow_fit.resample(flow_counts)
-    fine = np.log(xi) + np.linspace(-np.log(10.0), np.log(10.0), n_grid)
-    n_p = len(probs)
-    quad_g = np.empty((n_grid, n_groups, n_p, n_p))
-    lin_g = np.empty((n_grid, n_groups, n_p))
-    for j, t in enumerate(fine):
-        basis = np.stack([p.displacement(np.exp(t)) for p in probs])  # (P, n)
-        for p in range(n_p):
-            lin_g[j, :, p] = np.bincount(gidx, basis[p] * u, n_groups)
-            for q in range(p, n_p):
-                quad_g[j, :, p, q] = quad_g[j, :, q, p] = np.bincount(gidx, basis[p] * basis[q], n_groups)
-    const = counts @ np.bincount(gidx, u * u, n_groups)
-    obj = (
-        np.einsum("bp,bg,jgpq,bq->bj", c_b, counts, quad_g, c_b, optimize=True)
-        - 2.0 * np.einsum("bp,bg,jgp->bj", c_b, counts, lin_g, optimize=True)
-        + const[:, None]
-    )
-    k_min = np.argmin(obj, axis=1)
-    at_edge = int(np.sum((k_min == 0) | (k_min == n_grid - 1)))
-    if at_edge:
-        log.warning("motile bootstrap: %d resamples at the edge of the +-1 decade grid", at_edge)
-    k = np.clip(k_min, 1, n_grid - 2)
-    rows = np.arange(len(k))
-    f0, f1, f2 = obj[rows, k - 1], obj[rows, k], obj[rows, k + 1]
-    den = f0 - 2 * f1 + f2
-    with np.errstate(invalid="ignore", divide="ignore"):
-        shift = np.where(den > 0, 0.5 * (f0 - f2) / den, 0.0)
-    return np.exp(fine[k] + np.clip(shift, -1, 1) * (fine[1] - fine[0]))

@@ -38,7 +38,9 @@ REPORT_COLUMNS = [
     "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
     "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "rear_speed_um_per_s", "front_speed_um_per_s",
     "translating", "xi_pa_s_per_m", "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "xi_static_pa_s_per_m", "r2",
-    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px",
+    "xi_identifiability", "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval",
+    "motile_model", "motile_fallback_reason", "alpha", "alpha_low", "alpha_high", "eta_h_pa_s_m", "gamma",
+    "delta_v_um_per_s", "vm_um_per_s", "predicted_speed_um_per_s", "drift_max_px",
     "gel_thickness_um", "substrate", "thickness_effect", "substrate_reason", "warnings",
 ]
 #: The report row of a sequence, written last into its output folder.
@@ -273,6 +275,8 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             # a bead's rest-image localisation error is shared by all its frames: resample beads
             groups=points["bead"].to_numpy(), group_name="beads", settings=settings.fit,
             gel_thickness_m=None if acq.gel_thickness_um is None else acq.gel_thickness_um * 1e-6,
+            flow_window_m=(float(np.median(flow["window_px"])) * px * 1e-6 if "window_px" in flow and len(flow)
+                           else None),
         )
     row = {
         "young_modulus_kpa": acq.young_modulus_kpa,
@@ -290,6 +294,17 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         "xi_high_pa_s_per_m": fit.xi_high,
         "xi_m0_pa_s_per_m": fit.xi_m0,
         "xi_static_pa_s_per_m": fit.xi_static,
+        "xi_identifiability": fit.identifiability,
+        "motile_model": fit.motile_model,
+        "motile_fallback_reason": fit.fallback_reason,
+        "alpha": fit.alpha,
+        "alpha_low": fit.alpha_low,
+        "alpha_high": fit.alpha_high,
+        "eta_h_pa_s_m": fit.eta_h,
+        "gamma": fit.gamma,
+        "delta_v_um_per_s": fit.delta_v * 1e6,
+        "vm_um_per_s": fit.vm * 1e6,
+        "predicted_speed_um_per_s": fit.predicted_speed * 1e6,
         "r2": fit.r2,
         "n_beads": int(points["bead"].nunique()),
         "n_points": int(len(points)),

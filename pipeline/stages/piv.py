@@ -484,7 +484,7 @@ def actin_flow(
     pandas.DataFrame
         Columns ``frame`` (k for the pair k, k+n), ``x_px``, ``y_px`` (vector
         position), ``vx_um_per_s``, ``vy_um_per_s`` (image axes, y down),
-        ``valid`` (passed validation); only vectors inside the mask of frame k
+        ``valid`` (passed validation), ``window_px`` (final window); only vectors inside the mask of frame k
         (``mask_mode="first"``) or of frames k and k+1 (``"intersection"``).
     """
     stack = np.asarray(stack)
@@ -512,6 +512,7 @@ def actin_flow(
             "vx_um_per_s": field.u[sel] * to_um_per_s,
             "vy_um_per_s": field.v[sel] * to_um_per_s,
             "valid": field.valid[sel],
+            "window_px": field.windows[-1],  # final window: the model flow is averaged over it
         }))
         log.info("actin frames %d-%d: %d vectors in the cell (%d replaced), windows %s", k, k + 1,
                  sel.sum(), (~field.valid[sel]).sum(), field.windows)

@@ -1,0 +1,183 @@
+"""Specification of the motile fit: the crawling model at the measured speed, the fallback, identifiability."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from pipeline.config import FitSettings
+from pipeline.model import contact, crawling, motile
+from pipeline.model.friction import fit_friction
+
+
+def _jacobi_weighted(k, theta):
+    return lambda t: (1 - t) ** theta * (1 + t) ** (-theta) * contact._jacobi_table(k + 1, theta, -theta, np.array([t]))[k, 0]
+
+
+@pytest.mark.parametrize("theta", [-0.4, 0.0, 0.3, 0.499])
+def test_second_and_third_antiderivatives_of_the_basis_match_quadrature(theta):
+    x = np.array([-0.999, -0.7, 0.1, 0.9, 1.0])
+    d2 = motile._second_antiderivative(6, theta, x)
+    d3 = motile._third_antiderivative(6, theta, x)
+    for k in range(1, 6):
+        f = _jacobi_weighted(k, theta)
+        for j, xv in enumerate(x):
+            opts = dict(limit=200, epsabs=1e-13, epsrel=1e-11)
+            r2 = quad(lambda t: (xv - t) * f(t), -1, xv, **opts)[0]
+            r3 = quad(lambda t: 0.5 * (xv - t) ** 2 * f(t), -1, xv, **opts)[0]
+            assert d2[k - 1, j] == pytest.approx(r2, rel=1e-9, abs=1e-11)
+            assert d3[k - 1, j] == pytest.approx(r3, rel=1e-9, abs=1e-11)
+
+
+@pytest.mark.parametrize("p", [
+    crawling.CrawlingParameters(epsilon=0.4, alpha=0.15, gamma=0.02, delta_v=1.0, vm=1.0),  # w = 0.9
+    crawling.CrawlingParameters(epsilon=0.5, alpha=0.12, gamma=0.3, delta_v=-0.8, vm=-1.2),  # w = -22
+])
+def test_crawling_flow_at_the_wave_speed_is_the_crawling_solver_s_wave(p):
+    """In the crawling solver's units (L = 2, E = 3/(2 pi gamma), xi = 1/alpha^2) the
+    fixed-speed model gives the solver's flow, and the mean turnover Vm back."""
+    wave = crawling.solve_traveling_wave(p, n_profile=201, profiles=False)
+    sol = motile.CrawlingFlow.build(wave.V, 2.0, p.epsilon, 3 / (2 * np.pi * p.gamma)).solve(1 / p.alpha**2, p.alpha)
+    v = p.delta_v * sol.flow(wave.x)
+    # measured 2e-9 and 1e-11 of the peak flow (the solver's own accuracy)
+    np.testing.assert_allclose(v, wave.v, rtol=0, atol=1e-7 * np.abs(wave.v).max())
+    v_m, v_p = sol.tip_flows()
+    assert wave.V - 0.5 * p.delta_v * (v_m + v_p) == pytest.approx(p.vm, abs=1e-7)
+    assert sol.coupling == pytest.approx(p.gamma * wave.V / p.alpha**2)
+
+
+def test_crawling_displacement_is_the_traveling_wave_displacement_of_its_flow():
+    L, D, E, V = 50e-6, 10e-6, 5e3, -0.15e-6
+    sol = motile.CrawlingFlow.build(V, L, D, E).solve(2e10, 0.15)
+    x = np.random.default_rng(0).uniform(-1, 1, 2000)
+    prob = contact.MotileProblem.build(x, sol.flow, V, L, D, E)
+    ref = prob.displacement(2e10)
+    # two routes to u (antiderivatives of the crawling solution vs a new solve
+    # from its flow): measured 6e-9 of the peak
+    np.testing.assert_allclose(sol.displacement(x, prob), ref, rtol=0, atol=1e-6 * np.abs(ref).max())
+
+
+def test_window_average_rule_ends_at_the_tip_with_the_vector_at_its_middle():
+    bins = motile.FlowBins(np.array([-0.95, 0.0, 0.5, 0.97]), np.zeros(4), np.ones(4), 0.1)
+    nodes, weights = bins.averaging_rule()
+    nodes, weights = nodes[:, 0], weights[:, 0]
+    assert np.allclose(weights.sum(axis=1), 1.0)
+    lo, hi = nodes.min(axis=1), nodes.max(axis=1)
+    assert lo[0] > -1 and lo[0] < -0.99 and hi[3] > 0.99 and hi[3] < 1  # interval ends at the tip
+    np.testing.assert_allclose(np.sum(nodes * weights, axis=1), bins.x, atol=1e-12)  # middle = vector
+    assert hi[1] - lo[1] == pytest.approx(0.2, rel=0.05)  # full window inside
+
+
+# --------------------------------------------------------------------------- fits on synthetic arrays
+
+L_C, D_C, E_C, XI_C, ALPHA_C, DV_C = 50e-6, 10e-6, 5e3, 2e10, 0.15, 0.15e-6
+WINDOW = 5e-6
+
+
+def _crawling_cell(rng, speed=0.18e-6, xi=XI_C, e_pa=E_C, alpha=ALPHA_C, noise_u=20e-9, n_beads=150, n_frames=6):
+    """Bead displacements and PIV vectors (window-averaged, noisy) of a cell of the crawling model."""
+    sol = motile.CrawlingFlow.build(speed, L_C, D_C, e_pa).solve(xi, alpha)
+    flow = lambda t: DV_C * sol.flow(t)  # noqa: E731
+    x = rng.uniform(-1, 1, n_beads * n_frames)
+    u = contact.motile_displacement(x, flow, speed, xi, L_C, D_C, e_pa)
+    u = u + np.repeat(rng.normal(0, noise_u, n_beads), n_frames) + rng.normal(0, 0.3 * noise_u, x.size)
+    h = WINDOW / L_C
+    fx = rng.uniform(-1, 1, 2000)
+    lo, hi = np.maximum(fx - h, -1), np.minimum(fx + h, 1)
+    g, gw = np.polynomial.legendre.leggauss(16)
+    fv = np.sum(flow(0.5 * (lo + hi)[:, None] + 0.5 * (hi - lo)[:, None] * g) * gw / 2, axis=1)
+    fv = fv + rng.normal(0, 0.005e-6, fv.shape)
+    vm = speed - 0.5 * DV_C * sum(sol.tip_flows())
+    return dict(x=x, u=u, groups=np.tile(np.arange(n_beads), n_frames), fx=0.5 * (lo + hi), fv=fv,
+                fg=np.repeat(np.arange(n_frames), 2000 // n_frames + 1)[:2000], speed=speed, vm=vm, w=sol.coupling)
+
+
+def _fit(cell, e_pa=E_C, **kw):
+    v1 = np.polyfit(cell["fx"], cell["fv"], 1)[0]
+    return fit_friction(cell["x"], cell["u"], v1, L_C, D_C, e_pa, flow_x=cell["fx"], flow_v=cell["fv"],
+                        flow_groups=cell["fg"], cell_speed=cell["speed"], groups=cell["groups"],
+                        group_name="beads", flow_window_m=WINDOW, **kw)
+
+
+def test_crawling_cell_is_fitted_by_the_crawling_model_with_all_its_parameters():
+    cell = _crawling_cell(np.random.default_rng(3))
+    fit = _fit(cell)
+    assert fit.model == "motile" and fit.motile_model == "crawling" and fit.identifiability == "determined"
+    # 20 nm bead noise on a ~1 um field: measured xi/true 0.99-1.02 over seeds
+    assert fit.xi == pytest.approx(XI_C, rel=0.05)
+    assert fit.xi_low <= XI_C * 1.01 and fit.xi_high >= XI_C * 0.99
+    assert fit.alpha == pytest.approx(ALPHA_C, rel=0.05) and fit.alpha_low < fit.alpha < fit.alpha_high
+    assert fit.eta_h == pytest.approx(fit.xi * fit.alpha**2 * L_C**2 / 4)
+    assert fit.delta_v == pytest.approx(DV_C, rel=0.05)
+    assert fit.vm == pytest.approx(cell["vm"], rel=0.05)
+    assert fit.gamma == pytest.approx(3e-3 / (np.pi * L_C * E_C))  # for the assumed h chi c0 = 1e-3 N/m
+    # the crawling solver's own speed for the fitted parameters
+    assert fit.predicted_speed == pytest.approx(cell["speed"], rel=0.01)
+    # the static closed form is biased on a crawling cell
+    assert abs(fit.xi_static / XI_C - 1) > 0.05
+
+
+def test_a_flow_without_tip_layers_falls_back_to_the_measured_flow_profile():
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-1, 1, 600)
+    flow = lambda t: -0.1e-6 - 0.05e-6 * t  # noqa: E731
+    u = contact.motile_displacement(x, flow, 0.3e-6, 2e10, 40e-6, 8e-6, 5e3) + rng.normal(0, 10e-9, x.size)
+    fx = rng.uniform(-1, 1, 800)
+    fv = flow(fx) + rng.normal(0, 0.02e-6, fx.size)
+    fit = fit_friction(x, u, -0.05e-6, 40e-6, 8e-6, 5e3, flow_x=fx, flow_v=fv, cell_speed=0.3e-6)
+    assert fit.motile_model == "measured flow" and "alpha" in fit.fallback_reason
+    assert fit.xi == pytest.approx(2e10, rel=0.05) and fit.xi_low < 2e10 < fit.xi_high
+    assert np.isnan(fit.alpha) and np.isnan(fit.predicted_speed)
+    with pytest.raises(Exception, match="alpha"):
+        fit_friction(x, u, -0.05e-6, 40e-6, 8e-6, 5e3, flow_x=fx, flow_v=fv, cell_speed=0.3e-6,
+                     settings=FitSettings(motile_model="crawling"))
+
+
+def test_saturated_displacement_gives_a_lower_bound_and_a_flag_not_a_tight_interval():
+    """Soft gel, fast cell, high friction (w ~ 2400): u' -> -(L/2V) v, xi only bounded below
+    (beyond w ~ 100 the displacement moves less than the 5 % noise can tell)."""
+    rng = np.random.default_rng(5)
+    speed, e_pa, xi = 0.5e-6, 2e3, 2e13
+    w = 3 * xi * speed / (2 * np.pi * e_pa)
+    assert w > 2000
+    x = rng.uniform(-1, 1, 600)
+    flow = lambda t: -0.1e-6 * np.sinh(t / 0.3) / np.sinh(1 / 0.3)  # noqa: E731
+    u_true = contact.motile_displacement(x, flow, speed, xi, 40e-6, 8e-6, e_pa)
+    u = u_true + rng.normal(0, 0.05 * np.abs(u_true).max(), x.size)
+    fx = np.linspace(-0.99, 0.99, 400)
+    fit = fit_friction(x, u, -0.05e-6, 40e-6, 8e-6, e_pa, flow_x=fx, flow_v=flow(fx), cell_speed=speed,
+                       settings=FitSettings(motile_model="measured flow"))
+    assert fit.identifiability == "lower bound only"
+    assert math.isinf(fit.xi_high) and 0 < fit.xi_low < xi
+
+
+def test_fallback_interval_includes_the_flow_uncertainty():
+    rng = np.random.default_rng(6)
+    x = rng.uniform(-1, 1, 1500)
+    flow = lambda t: -0.1e-6 - 0.05e-6 * t  # noqa: E731
+    u = contact.motile_displacement(x, flow, 0.3e-6, 2e10, 40e-6, 8e-6, 5e3) + rng.normal(0, 2e-9, x.size)
+    fx = rng.uniform(-1, 1, 400)
+    # without the calibrated systematic part, which widens both intervals alike
+    kw = dict(flow_x=fx, cell_speed=0.3e-6, settings=FitSettings(motile_model="measured flow", systematic_rel_sd=0.0))
+    exact = fit_friction(x, u, -0.05e-6, 40e-6, 8e-6, 5e3, flow_v=flow(fx) + rng.normal(0, 1e-11, fx.size), **kw)
+    noisy = fit_friction(x, u, -0.05e-6, 40e-6, 8e-6, 5e3, flow_v=flow(fx) + rng.normal(0, 0.03e-6, fx.size), **kw)
+    width = lambda f: math.log(f.xi_high / f.xi_low)  # noqa: E731
+    assert width(noisy) > 2 * width(exact)  # the flow's noise dominates the width
+    assert noisy.xi_low < 2e10 < noisy.xi_high
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(6))
+def test_crawling_fit_over_seeds_and_directions(seed):
+    rng = np.random.default_rng(100 + seed)
+    speed = (0.12e-6 + 0.08e-6 * rng.random()) * (1 if seed % 2 else -1)
+    e_pa = [5e3, 8e3, 28e3][seed % 3]
+    cell = _crawling_cell(rng, speed=speed, e_pa=e_pa, alpha=0.1 + 0.1 * rng.random())
+    fit = _fit(cell, e_pa=e_pa)
+    assert fit.motile_model == "crawling"
+    assert fit.xi == pytest.approx(XI_C, rel=0.05)
+    assert fit.predicted_speed == pytest.approx(speed, rel=0.01)
+    if fit.identifiability == "determined":
+        width = fit.xi_high - fit.xi_low
+        assert fit.xi_low - width <= XI_C <= fit.xi_high + width
