@@ -21,6 +21,7 @@ from pipeline.model.contact import (
     static_displacement,
     static_displacement_at,
 )
+from pipeline.numerics import jacobi_table
 
 E = 8e3  # Pa
 
@@ -404,7 +405,7 @@ def test_motile_displacement_on_a_thin_gel_is_the_layer_field_of_its_traction(w)
 
     half = synth.contact_displacement_1d(x, traction, L_M, eps, E_M, rule=synth._TWO_SIDED_RULE)
     t, wq = special.roots_jacobi(80, sol.theta, -sol.theta)
-    t_over_weight = sol.coefficients @ contact._jacobi_table(len(sol.coefficients), sol.theta, -sol.theta, t)
+    t_over_weight = sol.coefficients @ jacobi_table(len(sol.coefficients), sol.theta, -sol.theta, t)
     r = synth.LayerCorrection.build(H, E_M, 2 * L_M).width_averaged((x[:, None] - t) * L_M / 2, D_M)
     ref = half - 0.5 * L_M * 3 / (2 * np.pi * E_M) * (r @ (wq * t_over_weight))
     peak = np.abs(ref).max()

@@ -9,10 +9,11 @@ from scipy.integrate import quad
 from pipeline.config import FitSettings
 from pipeline.model import contact, crawling, motile
 from pipeline.model.friction import fit_friction
+from pipeline.numerics import jacobi_table
 
 
 def _jacobi_weighted(k, theta):
-    return lambda t: (1 - t) ** theta * (1 + t) ** (-theta) * contact._jacobi_table(k + 1, theta, -theta, np.array([t]))[k, 0]
+    return lambda t: (1 - t) ** theta * (1 + t) ** (-theta) * jacobi_table(k + 1, theta, -theta, np.array([t]))[k, 0]
 
 
 @pytest.mark.parametrize("theta", [-0.4, 0.0, 0.3, 0.499])

@@ -35,12 +35,12 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Callable
 
 import numpy as np
-from numpy.polynomial.legendre import leggauss
 from scipy import special
+
+from ..numerics import gauss_legendre, graded_rule_offsets, jacobi_table
 
 __all__ = [
     "phi",
@@ -227,12 +227,6 @@ def m1(x, eps):
     return -np.sign(x) * _F_diff(a, a + d, d, eps)
 
 
-@lru_cache(maxsize=4)
-def _gauss01(n):
-    t, w = leggauss(n)
-    return 0.5 * (t + 1.0), 0.5 * w
-
-
 def first_moment(x, eps):
     """``N1(x) = int_{-1}^{1} x' arcsch(|x' - x|/eps) dx' = x M0(x) + M1(x)``.
 
@@ -273,7 +267,7 @@ def first_moment(x, eps):
     out = np.where(inside, n_in, np.where(near, n_near, 0.0))
     if np.any(far):
         xf, ef = ax[far][:, None], eps[far][:, None]
-        t, w = _gauss01(_N_FAR)
+        t, w = gauss_legendre(_N_FAR, 0.0, 1.0)
         am, ap = xf - t, xf + t
         integrand = t * _asinh_ratio(4.0 * ef * xf * t, am * ap * (np.hypot(am, ef) + np.hypot(ap, ef)))
         out[far] = integrand @ w
@@ -401,7 +395,7 @@ def _panels(ell, e0, n):
     the distance of a point just outside the cell); each panel sees the
     singularity at ``s = 0`` from a Bernstein ratio >= 3.
     """
-    t, w = _gauss01(n)
+    t, w = gauss_legendre(n, 0.0, 1.0)
     n_geo = max(int(np.ceil(np.log(2.0 / e0.min()) / np.log(4.0))), 0) + 1
     edges = np.minimum(ell[:, None], e0[:, None] * 4.0 ** np.arange(n_geo + 1)[None, :])
     b0 = edges[:, :1]
@@ -487,27 +481,6 @@ def edge_exponent(coupling):
     return float(np.arctan(np.pi * coupling) / np.pi)
 
 
-def _jacobi_table(n, a, b, x):
-    """``P_k^(a, b)(x)`` for ``k < n``, shape ``(n, x.size)`` (three-term recurrence).
-
-    Hand-written: scipy's ``eval_jacobi`` evaluates one degree at a time
-    through hypergeometric series, ~50x slower for a whole table.
-    """
-    x = np.asarray(x, dtype=float).ravel()
-    out = np.empty((n, x.size))
-    if n == 0:
-        return out
-    out[0] = 1.0
-    if n > 1:
-        out[1] = 0.5 * (a - b) + 0.5 * (a + b + 2.0) * x
-    for k in range(2, n):
-        c = 2.0 * k + a + b
-        den = 2.0 * k * (k + a + b) * (c - 2.0)
-        out[k] = ((c - 1.0) * (c * (c - 2.0) * x + a * a - b * b) * out[k - 1]
-                  - 2.0 * (k + a - 1.0) * (k + b - 1.0) * c * out[k - 2]) / den
-    return out
-
-
 def _jacobi_antiderivative(n, theta, onep, onem):
     """``F_k(x) = int_{-1}^x (1-t)^theta (1+t)^-theta P_k^(theta,-theta)(t) dt``, exactly.
 
@@ -522,7 +495,7 @@ def _jacobi_antiderivative(n, theta, onep, onem):
     if n > 1:
         w1 = onem ** (theta + 1.0) * onep ** (1.0 - theta)
         k = np.arange(1, n)[:, None]
-        out[1:] = -w1 * _jacobi_table(n - 1, theta + 1.0, 1.0 - theta, onep - 1.0) / (2.0 * k)
+        out[1:] = -w1 * jacobi_table(n - 1, theta + 1.0, 1.0 - theta, onep - 1.0) / (2.0 * k)
     return out
 
 
@@ -532,21 +505,12 @@ def _r1(s, eps):
     return (s / eps**2) / (1.0 + q2 + np.sqrt(1.0 + q2))
 
 
-@lru_cache(maxsize=8)
-def _graded01(levels=28, ratio=0.25, order=12):
+def _graded01():
     """Composite Gauss-Legendre rule on ``[0, 1]`` graded geometrically toward
-    both ends (for log and algebraic end-point singularities): nodes measured
-    from 0 and from 1, and weights."""
-    g, gw = _gauss01(order)
-    inner = 0.5 * ratio ** np.arange(levels, 0, -1)
-    br = np.concatenate(([0.0], inner, [0.5]))
-    lo, hi = br[:-1], br[1:]
-    s = (lo[:, None] + (hi - lo)[:, None] * g).ravel()
-    ws = ((hi - lo)[:, None] * gw).ravel()
-    # the right half mirrored: distance from 1 given exactly
-    from0 = np.concatenate((s, 1.0 - s[::-1]))
-    from1 = np.concatenate((1.0 - s, s[::-1]))
-    return from0, from1, np.concatenate((ws, ws[::-1]))
+    both ends (log and algebraic end-point singularities): nodes measured
+    from 0 and from 1 (exact), and weights."""
+    _, w, from0, from1 = graded_rule_offsets(0.0, 1.0, sigma=0.25, levels=28, order=12)
+    return from0, from1, w
 
 
 #: Below this coupling w the traveling-wave solve is the static one (the
@@ -595,7 +559,7 @@ class MotileSolution:
         xs = x[inside]
         with np.errstate(divide="ignore"):
             wt = (1.0 - xs) ** self.theta * (1.0 + xs) ** (-self.theta)
-        out[inside] = wt * (self.coefficients @ _jacobi_table(len(self.coefficients), self.theta, -self.theta, xs))
+        out[inside] = wt * (self.coefficients @ jacobi_table(len(self.coefficients), self.theta, -self.theta, xs))
         return out
 
     def net_force(self):
@@ -714,11 +678,11 @@ class MotileProblem:
         th = edge_exponent(w)
         x = -np.cos(np.pi * (np.arange(n) + 0.5) / n)
         # dominant part: sqrt(1 + pi^2 w^2) P_k^(-th, th)(x) = (-1)^k P_k^(th, -th)(-x)
-        px = _jacobi_table(n, th, -th, x)
+        px = jacobi_table(n, th, -th, x)
         lhs = np.hypot(1.0, np.pi * w) * (px[:, ::-1] * ((-1.0) ** np.arange(n))[:, None]).T
         if w != 0.0:
             t, wq = special.roots_jacobi(self.n_quad, th, -th)
-            lhs -= w * (self.regular_kernel(x[:, None] - t[None, :]) * wq) @ _jacobi_table(n, th, -th, t).T
+            lhs -= w * (self.regular_kernel(x[:, None] - t[None, :]) * wq) @ jacobi_table(n, th, -th, t).T
         return lhs, th, x
 
     def solve(self, xi) -> MotileSolution:
@@ -773,7 +737,7 @@ class MotileProblem:
         if self.kernel_correction is not None:
             g = g - self.kernel_correction.correction(xv - (onep - 1.0))
         kernel = wts * onem**theta * onep ** (-theta) * g
-        return (_jacobi_table(coef.shape[0], theta, -theta, onep - 1.0) @ kernel) @ coef
+        return (jacobi_table(coef.shape[0], theta, -theta, onep - 1.0) @ kernel) @ coef
 
     def _potential(self, sol, x):
         """``int g(|x - t|/eps) T(t) dt`` by graded quadrature (x 1-D array)."""

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import interpolate, optimize, special, stats
 
+from ..numerics import jacobi_table
 from . import contact
 
 __all__ = ["MotileFitError", "FlowBins", "bin_flow", "CrawlingFlow", "MotileFit", "fit_crawling",
@@ -160,7 +161,7 @@ def _second_antiderivative(n, theta, x):
     if n > 2:
         w2 = onem ** (theta + 2.0) * onep ** (2.0 - theta)
         k = np.arange(2, n)[:, None]
-        out[1:] = w2 * contact._jacobi_table(n - 2, theta + 2.0, 2.0 - theta, x) / (4.0 * k * (k - 1.0))
+        out[1:] = w2 * jacobi_table(n - 2, theta + 2.0, 2.0 - theta, x) / (4.0 * k * (k - 1.0))
     return out
 
 
@@ -184,7 +185,7 @@ def _third_antiderivative(n, theta, x):
     if n > 3:
         w3 = onem ** (theta + 3.0) * onep ** (3.0 - theta)
         k = np.arange(3, n)[:, None]
-        out[2:] = -w3 * contact._jacobi_table(n - 3, theta + 3.0, 3.0 - theta, x) / (8.0 * k * (k - 1.0) * (k - 2.0))
+        out[2:] = -w3 * jacobi_table(n - 3, theta + 3.0, 3.0 - theta, x) / (8.0 * k * (k - 1.0) * (k - 2.0))
     return out
 
 
