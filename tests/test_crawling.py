@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize, special
 
-from pipeline.crawling import collocation, profiles, solver
+from pipeline.crawling import collocation, galerkin, profiles, solver
 from pipeline.crawling.galerkin import r1_kernel
 from pipeline.model import crawling as cr
 from pipeline.model.crawling import CrawlingParameters
@@ -208,8 +208,10 @@ def test_large_gamma_approaches_the_gamma_infinity_limit():
 def test_mirror_image_moves_backward_with_the_front_singularity():
     # x -> -x maps (Vm, dV) to (-Vm, dV): V -> -V, f(x) -> -f(-x), u(x) -> -u(-x);
     # exercises theta < 0 (singular front)
-    w1 = cr.solve_traveling_wave(PAPER)
-    w2 = cr.solve_traveling_wave(PAPER.replace(vm=-PAPER.vm))
+    # the same mode count on both sides (the symmetry is exact at any N; the automatic N may differ
+    # between the two when the error estimate is near tol, and f converges only algebraically)
+    w1 = cr.solve_traveling_wave(PAPER, n_modes=40)
+    w2 = cr.solve_traveling_wave(PAPER.replace(vm=-PAPER.vm), n_modes=40)
     assert w2.V == pytest.approx(-w1.V, abs=1e-12) and w2.theta == pytest.approx(-w1.theta, abs=1e-12)
     x = np.array([-0.5, 0.2, 0.9, 1.7])
     np.testing.assert_allclose(w2.traction(-x), -w1.traction(x), rtol=1e-9, atol=1e-12)
@@ -550,3 +552,98 @@ def test_a_failed_point_is_marked_and_the_curve_goes_on(monkeypatch):
     c = cr.exponential_velocity_curve(PAPER, "gamma", [0.01, 0.1, 1.0])
     assert list(c.failed) == [False, True, False]
     assert np.isnan(c.V[1]) and np.isfinite(c.V[0]) and np.isfinite(c.V[2])
+
+
+# ---------------------------------------------------------------------------
+# reuse of the V-independent matrices: the theta interpolant
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("eps", [0.2, 5.0])
+def test_interpolated_r1_r2_matrices_equal_the_direct_assembly_for_both_signs_of_theta(eps):
+    disc = galerkin.Discretisation(eps, 0.1, 40)
+    tables = galerkin._ThetaTables(disc)
+    for th in (-0.49, -0.2, 1e-7, 0.03, 0.25, 0.4999):
+        K1, K2s = tables(th, 40)
+        K2 = K2s + galerkin._rank_one_x(40, th) / 2
+        D1, D2 = disc._direct(th, True, True)
+        # 16 Chebyshev nodes in theta^2 give ~2e-15 of the largest entry (docs/crawling.md); the direct
+        # assembly itself obeys the reflection symmetry only to ~2e-14 at negative theta
+        assert np.abs(K1 - D1).max() < 1e-13 * np.abs(D1).max()
+        assert np.abs(K2 - D2).max() < 1e-13 * np.abs(D2).max()
+
+
+def test_matrices_at_n_modes_are_the_leading_blocks_of_those_at_more_modes():
+    small, large = galerkin.Discretisation(0.2, 0.1, 30), galerkin.Discretisation(0.2, 0.1, 44)
+    for th in (0.05, 0.46):
+        for a, b in zip(small._direct(th, True, True), large._direct(th, True, True)):
+            # the same integrals by rules exact (R2) or converged to rounding (R1) at both sizes
+            assert np.abs(a - b[:30, :30]).max() < 1e-14 * np.abs(a).max()
+
+
+def test_interpolated_and_direct_matrices_give_the_same_speed():
+    p = PAPER.replace(epsilon=0.37)        # an eps no other test uses: a fresh interpolant
+    galerkin._shared_tables.cache_clear()
+    direct = solver._solve_at(p, 40, 0.0, None, 1e-14)[0]
+    assert galerkin._shared_tables(p.epsilon)["tables"] is None
+    for _ in range(galerkin.THETA_NODES):  # pay for the interpolant
+        galerkin.discretisation(p.epsilon, p.alpha, 40).system(p.vm + direct, p.gamma)
+    interp = solver._solve_at(p, 40, 0.0, None, 1e-14)[0]
+    assert galerkin._shared_tables(p.epsilon)["tables"] is not None
+    # matrix entries agree to ~2e-15; V - Vm amplifies that by the conditioning (~1e3)
+    assert interp == pytest.approx(direct, rel=1e-11)
+
+
+@pytest.mark.parametrize("eps", [0.2, 1e3])
+def test_tiny_gamma_departure_is_the_paper_linear_theory_to_1e_10(eps):
+    # alpha = 1e3: gamma V / alpha^2 ~ 1e-14, so V - Vm = gamma Vm V1 up to a relative 1e-14;
+    # V1 by the paper's integral formula (quad, rel. 1e-12): an independent reference. Direct
+    # quadrature of the O(theta) matrix entries had left V - Vm off by 1e-8 here.
+    p = CrawlingParameters(epsilon=eps, alpha=1e3, gamma=1e-8, delta_v=1.0, vm=1.5)
+    linear = p.gamma * p.vm * cr.small_gamma_slope(eps, p.alpha, p.delta_v)
+    assert cr.crawling_speed(p).departure == pytest.approx(linear, rel=1e-10)
+
+
+def test_tiny_gamma_departure_at_moderate_alpha_has_no_round_off_plateau():
+    # alpha = 0.1: V - Vm = gamma Vm V1 (1 + c gamma), c ~ 0.3 (measured between gamma = 1e-6 and 1e-5),
+    # so at gamma = 1e-8 the linear theory holds to ~3e-9; direct quadrature had left 2e-7 of round-off
+    p = PAPER.replace(gamma=1e-8)
+    linear = p.gamma * p.vm * cr.small_gamma_slope(p.epsilon, p.alpha, p.delta_v)
+    assert cr.crawling_speed(p).departure == pytest.approx(linear, rel=1e-8)
+
+
+def _mp_low_block(th: float, dps: int = 25) -> list[list[float]]:
+    """K2[m, n], m, n < 2, by mpmath: incomplete-beta moments of w inside tanh-sinh quadrature."""
+    import mpmath as mp
+    with mp.workdps(dps):
+        t_ = mp.mpf(th)
+        ws = lambda x: (1 - x) ** (-t_) * (1 + x) ** t_   # noqa: E731
+        w = lambda x: (1 - x) ** t_ * (1 + x) ** (-t_)    # noqa: E731
+
+        def mom(x, k):  # int_-1^x w(t) t^k dt (t = 2s - 1)
+            z = (1 + x) / 2
+            m0 = 2 * mp.betainc(1 - t_, 1 + t_, 0, z)
+            m1 = 4 * mp.betainc(2 - t_, 1 + t_, 0, z) - m0
+            return (m0, m1, 8 * mp.betainc(3 - t_, 1 + t_, 0, z) - 2 * m1 - m0)[k]
+
+        def inner(x, n):  # int_-1^x (x - t) w(t) P_n(t) dt, P_0 = 1, P_1 = t + theta
+            if n == 0:
+                return x * mom(x, 0) - mom(x, 1)
+            return x * (mom(x, 1) + t_ * mom(x, 0)) - (mom(x, 2) + t_ * mom(x, 1))
+
+        out = []
+        for m, pm in enumerate((lambda x: 1, lambda x: x - t_)):
+            row = []
+            for n, pn in enumerate((lambda s: 1, lambda s: s + t_)):
+                tw = mp.quad(lambda s: s * w(s) * pn(s), [-1, 1])
+                row.append(float(mp.quad(lambda x: ws(x) * pm(x) * (inner(x, n) + (x + 1) / 2 * tw), [-1, 0, 1])))
+            out.append(row)
+    return out
+
+
+def test_low_block_of_the_r2_matrix_matches_mpmath_near_the_strongest_singularity():
+    th = 0.49
+    K = galerkin.Discretisation(0.2, 0.1, 4)._r2_matrix(th)[:2, :2]
+    ref = np.array(_mp_low_block(th))
+    # computed on the reflected side (singular end at x = -1): ~3e-14 of each entry (was 4e-13)
+    np.testing.assert_allclose(K, ref, rtol=1e-13, atol=0)

@@ -1,8 +1,12 @@
 """Speed and accuracy of the crawling solver, Petrov-Galerkin (new) beside collocation (old).
 
 Usage: ``python workflows/benchmark_crawling.py [OUT.md] [PLOT.png]``.
-Medians over repeats, both methods in the same process (the machine is
-shared: compare the ratios). The reference V - Vm at the paper's point
+Medians over repeats, all methods in the same process (the machine is
+shared: compare the ratios; the load average is printed beside them).
+Methods: the Petrov-Galerkin solver as shipped (matrices interpolated in
+theta once they pay, coarse resolution from the leading block), the same
+with the reuse switched off (every matrix assembled directly, as in the
+previous version), and the collocation (the original method). The reference V - Vm at the paper's point
 (eps 0.2, alpha 0.1, gamma 0.02, dV 1, Vm 1.5) is the Galerkin solution at
 96 modes (its own convergence is shown in the table: 2.5e-12 at 48 modes).
 PLOT gets the convergence plot (error of V - Vm against N, both methods).
@@ -16,6 +20,7 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import contextlib  # noqa: E402
 import logging  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
@@ -27,7 +32,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pipeline import crawling as cr  # noqa: E402
-from pipeline.crawling import collocation, solver  # noqa: E402
+from pipeline.crawling import collocation, galerkin, solver  # noqa: E402
 
 P = cr.CrawlingParameters()
 
@@ -39,6 +44,36 @@ def timed(fn, repeats: int) -> tuple[float, object]:
         out = fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times), out
+
+
+def fresh_caches() -> None:
+    """Forget every V-independent matrix and interpolant (a cold start, numba already compiled)."""
+    galerkin.discretisation.cache_clear()
+    galerkin._shared_tables.cache_clear()
+
+
+@contextlib.contextmanager
+def no_reuse():
+    """Every Galerkin matrix assembled directly (no theta interpolant): the previous version's cost."""
+    saved = galerkin.MAX_INTERPOLATED_MODES
+    galerkin.MAX_INTERPOLATED_MODES = 0
+    fresh_caches()
+    try:
+        yield
+    finally:
+        galerkin.MAX_INTERPOLATED_MODES = saved
+        fresh_caches()
+
+
+def cold(fn):
+    def run():
+        fresh_caches()
+        return fn()
+    return run
+
+
+def load() -> str:
+    return "load average %.1f %.1f %.1f" % os.getloadavg()
 
 
 def main(argv: list[str]) -> int:
@@ -59,23 +94,36 @@ def main(argv: list[str]) -> int:
         pg.append(e1)
         col.append(e2)
         lines.append(f"| {n} | {e1:.2e} | {1e3 * t1:.1f} | {e2:.2e} | {1e3 * t2:.1f} |")
-    t_new, s = timed(lambda: cr.crawling_speed(P), 7)
+    lines += ["", f"## Timings (median; {load()} on 2 cores at the start)", "",
+              "| task | new (as shipped, tol 1e-10) | new without reuse (direct assembly) | old (collocation) |",
+              "|---|---|---|---|"]
+    t_cold, s = timed(cold(lambda: cr.crawling_speed(P)), 5)
+    cr.crawling_speed(P), cr.crawling_speed(P), cr.crawling_speed(P)   # a fit's repeated calls: interpolant built
+    t_warm, s = timed(lambda: cr.crawling_speed(P), 9)
+    with no_reuse():
+        t_direct, sd = timed(lambda: cr.crawling_speed(P), 5)
     t_old, w = timed(lambda: collocation.solve_traveling_wave(P, profiles=False), 5)
-    lines += ["", "## Timings (median)", "", "| task | new (Galerkin, tol 1e-10) | old (collocation, default) |",
-              "|---|---|---|",
-              f"| one solve at the paper's point | {1e3 * t_new:.1f} ms, rel. error {abs(s.departure - ref) / ref:.1e} "
-              f"(estimate {s.error / ref:.1e}), N = {s.n_modes} | {1e3 * t_old:.1f} ms, rel. error "
-              f"{abs(w.V - P.vm - ref) / ref:.1e} |"]
+    rel = lambda d: abs(d - ref) / ref  # noqa: E731
+    lines.append(f"| one solve at the paper's point | cold {1e3 * t_cold:.1f} ms, warm {1e3 * t_warm:.2f} ms "
+                 f"(rel. error {rel(s.departure):.1e}, estimate {s.error / ref:.1e}, N = {s.n_modes}) | "
+                 f"{1e3 * t_direct:.1f} ms (rel. error {rel(sd.departure):.1e}) | {1e3 * t_old:.1f} ms "
+                 f"(rel. error {rel(w.V - P.vm):.1e}) |")
+    lines.append(f"| ratio to the new (warm) | 1 | {t_direct / t_warm:.0f} | {t_old / t_warm:.0f} |")
     g = np.logspace(-3, 1, 200)
-    t_c, c = timed(lambda: cr.velocity_curve(P, "gamma", g), 3)
+    t_c, c = timed(cold(lambda: cr.velocity_curve(P, "gamma", g)), 3)
+    with no_reuse():
+        t_cd, cd = timed(lambda: cr.velocity_curve(P, "gamma", g), 1)
     t_co, co = timed(lambda: collocation.velocity_curve(P, "gamma", g), 1)
     worst = float(np.nanmax(c.error / np.abs(c.V - P.vm)))
-    lines.append(f"| 200-point V(gamma) curve, 1e-3..1e1 | {t_c:.2f} s ({c.evaluations / len(g):.1f} assemblies "
-                 f"per point, worst estimated rel. error {worst:.1e}) | {t_co:.2f} s (old default modes, "
-                 f"rel. error ~1e-5) |")
+    diff = float(np.nanmax(np.abs(c.V - cd.V) / np.abs(cd.V - P.vm)))
+    lines.append(f"| 200-point V(gamma) curve, 1e-3..1e1 (cold caches) | {t_c:.2f} s ({c.evaluations / len(g):.1f} "
+                 f"evaluations per point, worst estimated rel. error {worst:.1e}) | {t_cd:.2f} s (max rel. "
+                 f"difference of V - Vm from the new {diff:.1e}) | {t_co:.2f} s (default modes, rel. error ~1e-5) |")
+    lines.append(f"| ratio to the new | 1 | {t_cd / t_c:.1f} | {t_co / t_c:.1f} |")
+    lines.append(f"| | | | {load()} at the end |")
     t_e, _ = timed(lambda: cr.exponential_velocity_curve(P.replace(alpha=0.03), "gamma", np.logspace(-3, 2, 50)), 1)
     lines.append(f"| exponential kernel, 50-point curve at alpha = 0.03, gamma 1e-3..1e2 | {t_e:.2f} s (exact "
-                 "eigenmode solution, no failure) | solve_bvp: fails for gamma >= 6.3 |")
+                 "eigenmode solution, no failure) | | solve_bvp (older): fails for gamma >= 6.3 |")
     text = "\n".join(lines) + "\n"
     print(text)
     if len(argv) > 1:

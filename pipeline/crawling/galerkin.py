@@ -18,6 +18,20 @@ as fast (in digits) as ``f`` itself.
 * R1 (analytic, branch points at ``x - x' = +-i eps``): tensor Gauss-Jacobi
   rule in both variables when eps is not small, otherwise a composite rule
   per outer node graded toward the near-singularity (see ``_r1_composite``).
+* Reuse: the matrices of R1 and R2 depend on V only through theta. Under
+  x -> -x, K1(-theta) = -S K1(theta) and K2s(-theta) = S K2s(theta), with
+  S = (-1)^(m+n) and K2s = K2 - X/2 (X: the rank-one image of the term -x
+  int f by which R2 differs from its reflection), so every entry is theta^0
+  or theta^1 times an analytic function of theta^2 (singular only at
+  theta^2 = 1). Once a discretisation has been assembled often enough
+  (curves, fits), or when |theta| is small (the parity structure then keeps
+  the O(theta) entries accurate relative to theta, which direct quadrature
+  does not), both are interpolated in theta^2 on [0, 1/4] from
+  ``THETA_NODES`` Chebyshev nodes (entries to ~2e-15 of the largest,
+  tests/test_crawling.py), which covers both signs of V. The matrices at N
+  modes are the leading blocks of those at N' > N (the same integrals; the
+  rules are exact or converged for both), so one interpolant per eps, built
+  at the next resolution's size, serves every N up to it and every alpha.
 
 Everything here is pure; errors are ``ValueError``/``ArithmeticError``.
 """
@@ -33,7 +47,16 @@ from scipy import special
 
 from .quadrature import end_weighted_rule, gauss_jacobi, leggauss, jacobi_norms, jacobi_table
 
-__all__ = ["Discretisation", "PGSystem", "discretisation", "edge_exponent", "r1_kernel"]
+__all__ = ["Discretisation", "PGSystem", "discretisation", "edge_exponent", "r1_kernel", "THETA_NODES"]
+
+#: Chebyshev nodes in theta^2 of the interpolated R1 and R2 matrices (14 give ~2e-14, 16 ~2e-15)
+THETA_NODES = 16
+#: largest mode count whose matrices are interpolated (memory: 2 THETA_NODES N^2 doubles)
+MAX_INTERPOLATED_MODES = 160
+#: below this |theta| (tiny gamma V / alpha^2) the matrices always come from the interpolant: its
+#: parity structure keeps the O(theta) entries accurate relative to theta, where direct quadrature
+#: leaves them an error of ~1e-16 of the largest entry (which bounded V - Vm at tiny gamma)
+SMALL_THETA = 0.05
 
 
 def edge_exponent(g_v: float, a2: float) -> float:
@@ -114,6 +137,8 @@ class Discretisation:
         g, gw = leggauss(self.n + 3)
         self._gl = (g, gw * ((1 - g) * (1 + g)) ** 2)  # weight (1-x^2)^2 folded in
         self._composite_cache: dict = {}
+        # shared by every alpha and N (K1 and K2 do not depend on alpha; N: leading blocks)
+        self._shared = _shared_tables(self.eps)
 
     # -- pieces --------------------------------------------------------
     def _r2_matrix(self, th: float) -> np.ndarray:
@@ -131,18 +156,30 @@ class Discretisation:
             Pn = np.vstack((np.ones_like(g), th + g))  # P_0, P_1^(th,-th)
             sgn = ((-1.0) ** np.arange(2, n))[:, None]
             K[2:, :2] = (sgn * Q[:, ::-1] * gw) @ Pn.T
-        x, wq, onep, onem = end_weighted_rule(-th, th, warm=self._warm)   # weights include w*
-        D = double_antiderivative_low(th, onep)
-        Pm2 = np.vstack((np.ones_like(x), x - th))     # P_0, P_1^(-th,th)
-        K[:2, :2] = (Pm2 * wq) @ D.T
-        # the (x + 1)/2 * int t f part: <w* P_m, (x+1)/2> and int t w P_n (t = P_1 - th P_0)
-        h = jacobi_norms(2, th)
-        left = np.zeros(n)
-        left[0], left[1] = (1 + th) * h[0] / 2, h[1] / 2
-        right = np.zeros(n)
-        right[0], right[1] = -th * h[0], h[1]
-        K[:2, :2] += np.outer(left[:2], right[:2])
+        K[:2, :2] = self._r2_low(th)
         return K
+
+    def _r2_low(self, th: float) -> np.ndarray:
+        """The block m, n < 2 of K2: incomplete-beta antiderivatives on an end-weighted rule.
+
+        Computed at -|theta| and reflected for theta > 0 (K2 - X/2 is
+        reflection-symmetric): with the test weight singular at x = -1, where
+        the antiderivatives are small, the entries agree with mpmath to ~3e-14;
+        with the singularity at x = +1 (betainc near 1) they lost up to 4e-13
+        (theta = 0.49).
+        """
+        t = -abs(th)
+        x, wq, onep, _ = end_weighted_rule(-t, t, warm=self._warm)   # weights include w*
+        D = double_antiderivative_low(t, onep)
+        Pm2 = np.vstack((np.ones_like(x), x - t))     # P_0, P_1^(-t,t)
+        # the (x + 1)/2 * int t f part: <w* P_m, (x+1)/2> and int t w P_n (t = P_1 - th P_0)
+        h = jacobi_norms(2, t)
+        left = np.array([(1 + t) * h[0] / 2, h[1] / 2])
+        right = np.array([-t * h[0], h[1]])
+        low = (Pm2 * wq) @ D.T + np.outer(left, right)
+        if th > 0:
+            low = np.array([[1.0, -1.0], [-1.0, 1.0]]) * (low - _rank_one_x(2, t) / 2) + _rank_one_x(2, th) / 2
+        return low
 
     def _r1_tensor(self, th: float) -> np.ndarray:
         y, wy = gauss_jacobi(self.n_quad, th, -th, self._last_nodes)   # trial side, weight w
@@ -179,6 +216,24 @@ class Discretisation:
         Pm = jacobi_table(self.n, -th, th, x) * wx
         return Pm @ inner
 
+    def _direct(self, th: float, need_r1: bool, need_r2: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
+        self._shared["assemblies"] += 1
+        K1 = (self._r1_composite(th) if self.composite else self._r1_tensor(th)) if need_r1 else None
+        return K1, (self._r2_matrix(th) if need_r2 else None)
+
+    def _matrices(self, th: float, need_r1: bool, need_r2: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """K1(theta), K2(theta): direct, or from the interpolant once it pays for itself."""
+        shared = self._shared
+        tables = shared["tables"]
+        if tables is None or tables.n < self.n:
+            pays = shared["assemblies"] >= THETA_NODES or 0.0 < abs(th) < SMALL_THETA
+            if not pays or self.n > MAX_INTERPOLATED_MODES:
+                return self._direct(th, need_r1, need_r2)
+            n_build = min(MAX_INTERPOLATED_MODES, self.n + max(8, self.n // 3))   # the solver's next resolution
+            tables = shared["tables"] = _ThetaTables(discretisation(self.eps, self.alpha, n_build))
+        K1, K2s = tables(th, self.n)
+        return (K1 if need_r1 else None), (K2s + _rank_one_x(self.n, th) / 2 if need_r2 else None)
+
     # -- system ---------------------------------------------------------
     def system(self, V: float, gamma: float) -> PGSystem:
         """Galerkin matrix and right-hand side at speed V and softness gamma (``math.inf``: the limit).
@@ -194,14 +249,67 @@ class Discretisation:
         h = jacobi_norms(n, th)
         rho = math.hypot(a2, math.pi * g_v)           # = pi g_v / sin(pi theta)
         A = np.diag(rho * h)
-        if g_v != 0.0:
-            K1 = self._r1_composite(th) if self.composite else self._r1_tensor(th)
+        K1, K2 = self._matrices(th, g_v != 0.0, not inf)
+        if K1 is not None:
             A -= g_v * K1
-        if not inf:
-            A -= self._r2_matrix(th)
+        if K2 is not None:
+            A -= K2
         rhs = np.zeros(n)
         rhs[0], rhs[1] = -th * h[0] / 2, -h[1] / 2     # <w* P_m, -x/2>, x = P_1 + th P_0
         return PGSystem(V, th, A, rhs, float(h[0]))
+
+
+def _rank_one_x(n: int, th: float) -> np.ndarray:
+    """X[m, n] = <w* P_m, x> int w P_n: R2 of the reflected problem is R2 - x int f."""
+    h = jacobi_norms(2, th)
+    X = np.zeros((n, n))
+    X[0, 0], X[1, 0] = th * h[0] * h[0], h[1] * h[0]
+    return X
+
+
+class _ThetaTables:
+    """K1 and K2s = K2 - X/2 interpolated in t = theta^2 (barycentric, Chebyshev nodes on [0, 1/4]).
+
+    Entries of parity -1 under theta -> -theta (K1: m + n even; K2s: m + n
+    odd) are stored divided by theta.
+    """
+
+    def __init__(self, disc: "Discretisation"):
+        k = THETA_NODES
+        j = np.arange(k)
+        self.t = 0.125 * (1 - np.cos(np.pi * (j + 0.5) / k))
+        self.w = (-1.0) ** j * np.sin(np.pi * (j + 0.5) / k)
+        self.n = n = disc.n
+        even = ((np.arange(n)[:, None] + np.arange(n)[None, :]) % 2) == 0
+        self.odd1, self.odd2 = even, ~even
+        E1, E2 = np.empty((k, n, n)), np.empty((k, n, n))
+        for i, th in enumerate(np.sqrt(self.t)):
+            K1, K2 = disc._direct(float(th), True, True)
+            K2s = K2 - _rank_one_x(n, float(th)) / 2
+            E1[i] = np.where(self.odd1, K1 / th, K1)
+            E2[i] = np.where(self.odd2, K2s / th, K2s)
+        self.E1, self.E2 = E1, E2
+
+    def __call__(self, th: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """K1 and K2s at theta, leading n x n blocks."""
+        diff = th * th - self.t
+        hit = np.flatnonzero(diff == 0.0)
+        if hit.size:
+            c = np.zeros_like(diff)
+            c[hit[0]] = 1.0
+        else:
+            c = self.w / diff
+            c /= c.sum()
+        K1 = np.tensordot(c, self.E1[:, :n, :n], 1)
+        K2s = np.tensordot(c, self.E2[:, :n, :n], 1)
+        o1, o2 = self.odd1[:n, :n], self.odd2[:n, :n]
+        return np.where(o1, K1 * th, K1), np.where(o2, K2s * th, K2s)
+
+
+@functools.lru_cache(maxsize=8)
+def _shared_tables(epsilon: float) -> dict:
+    """Per eps: direct assemblies so far (any N, any alpha) and the interpolant (:class:`_ThetaTables`)."""
+    return {"assemblies": 0, "tables": None}
 
 
 @functools.lru_cache(maxsize=16)

@@ -23,25 +23,16 @@ def leggauss(order: int) -> tuple[np.ndarray, np.ndarray]:
     return gauss_legendre(int(order))
 
 
-def jacobi_sum(coef: np.ndarray, a: float, b: float, x: np.ndarray) -> np.ndarray:
-    """sum_k coef[k] P_k^(a, b)(x) with O(x.size) memory."""
+def jacobi_sum(coef: np.ndarray, a: float, b: float, x: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """sum_k coef[k] P_k^(a, b)(x) (compiled recurrence, in chunks of ``chunk`` points: bounded memory)."""
     x = np.asarray(x, dtype=float)
-    out = np.zeros_like(x)
-    n = len(coef)
-    if n == 0:
-        return out
-    p0 = np.ones_like(x)
-    out += coef[0] * p0
-    if n == 1:
-        return out
-    p1 = (a + 1) + (a + b + 2) * (x - 1) / 2
-    out += coef[1] * p1
-    for k in range(2, n):
-        c = 2 * k + a + b
-        p0, p1 = p1, ((c - 1) * (c * (c - 2) * x + a * a - b * b) * p1
-                      - 2 * (k + a - 1) * (k + b - 1) * c * p0) / (2 * k * (k + a + b) * (c - 2))
-        out += coef[k] * p1
-    return out
+    coef = np.asarray(coef, dtype=float)
+    flat = x.ravel()
+    out = np.zeros(flat.size)
+    if coef.size:
+        for s in range(0, flat.size, chunk):
+            out[s:s + chunk] = coef @ jacobi_table(coef.size, a, b, flat[s:s + chunk])
+    return out.reshape(x.shape)
 
 
 def jacobi_norms(n: int, theta: float) -> np.ndarray:

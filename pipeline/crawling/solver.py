@@ -12,8 +12,10 @@ Limit: ``a`` is O(gamma) while the solution is O(1/alpha^2); its round-off
 (~1e-16 of the solution) bounds the relative accuracy of V - Vm at tiny
 gamma (measured 5e-7 at gamma = 1e-8, alpha = 0.1; docs/crawling.md).
 
-The error estimate is the difference between two resolutions; the mode
-count is raised until it is below ``tol * |V - Vm|``.
+The error estimate is the difference between the roots at two resolutions
+N < N' (the matrix at N is the leading block of the one at N', so both come
+from one assembly); the mode count is raised until it is below
+``tol * |V - Vm|``.
 """
 
 from __future__ import annotations
@@ -97,9 +99,13 @@ def _initial_modes(p: CrawlingParameters, tol: float) -> int:
 class _Root:
     """Root search for one parameter set at one resolution."""
 
-    def __init__(self, p: CrawlingParameters, disc: Discretisation):
+    def __init__(self, p: CrawlingParameters, disc: Discretisation, n_coarse: int = 0):
         self.p, self.d = p, disc
         self.evaluations = 0
+        # the Galerkin matrix at fewer modes is the leading block of this one: G of the coarse
+        # discretisation comes with every evaluation for one more small solve (the error estimate)
+        self.n_coarse = n_coarse
+        self.coarse: dict[float, tuple[float, float]] = {}
 
     def residual(self, dep: float) -> tuple[float, np.ndarray, float]:
         """G(dep), the coefficients of f and theta at V = Vm + dep."""
@@ -108,14 +114,18 @@ class _Root:
         s = self.d.system(V, p.gamma)
         self.evaluations += 1
         n = s.A.shape[0]
-        e0 = np.zeros(n)
-        e0[0] = s.h0
-        sol = np.linalg.solve(s.A, np.column_stack((p.delta_v * s.rhs_x, e0)))
-        a, b = sol[0, 0], sol[0, 1]
-        G = dep + a / b
+        rhs = np.zeros((n, 2))
+        rhs[:, 0] = p.delta_v * s.rhs_x
+        rhs[0, 1] = s.h0
+        sol = np.linalg.solve(s.A, rhs)
+        G = dep + sol[0, 0] / sol[0, 1]
         coef = sol[:, 0] + dep * sol[:, 1]
         if not np.isfinite(G):
             raise NoTravelingWave(f"singular Galerkin system at V = {V:.6g}")
+        if self.n_coarse:
+            m = self.n_coarse
+            sc = np.linalg.solve(s.A[:m, :m], rhs[:m])
+            self.coarse[dep] = (float(G), float(dep + sc[0, 0] / sc[0, 1]))
         return float(G), coef, s.theta
 
     def _pole_free_slogdet(self, dep: float):
@@ -192,10 +202,15 @@ def _scale(p: CrawlingParameters) -> float:
     return max(abs(p.vm), abs(p.delta_v), 1e-3)
 
 
-def _solve_at(p: CrawlingParameters, n: int, d0: float, slope: float | None, tol: float) -> tuple[float, np.ndarray, float, float, int]:
-    """Root at N modes: (dep, coef, theta, slope, evaluations)."""
+def _solve_at(p: CrawlingParameters, n: int, d0: float, slope: float | None, tol: float,
+              n_coarse: int = 0) -> tuple[float, np.ndarray, float, float, int, float]:
+    """Root at N modes: (dep, coef, theta, slope, evaluations, error estimate).
+
+    The estimate is the distance to the root of the leading ``n_coarse``
+    block (``nan`` without it).
+    """
     disc = discretisation(p.epsilon, p.alpha, n)
-    root = _Root(p, disc)
+    root = _Root(p, disc, n_coarse)
     rtol = 1e-2 * tol
     floor = 2e-16 * _scale(p)          # round-off of G in the direct form
     res = root.secant(d0, slope, rtol, floor)
@@ -203,7 +218,11 @@ def _solve_at(p: CrawlingParameters, n: int, d0: float, slope: float | None, tol
         dep = root.bracket(d0, max(rtol * abs(d0), floor))
         res = root.secant(dep, None, rtol, floor) or (dep, *root.residual(dep)[1:], 1.0)
     dep, coef, th, sl = res
-    return dep, coef, th, sl, root.evaluations
+    err = float("nan")
+    if n_coarse:
+        G, G_coarse = root.coarse[dep]
+        err = abs(G_coarse - G) / abs(sl) if sl else float("inf")
+    return dep, coef, th, sl, root.evaluations, err
 
 
 def crawling_speed(p: CrawlingParameters, *, tol: float = DEFAULT_TOL, v_guess: float | None = None,
@@ -232,6 +251,9 @@ def crawling_speed(p: CrawlingParameters, *, tol: float = DEFAULT_TOL, v_guess: 
     Returns
     -------
     SpeedSolution
+        The root at the finer of two resolutions N and N + max(8, N/3); its
+        ``error`` is the distance to the root at N (whose Galerkin matrix is
+        the leading block of the finer one: no extra assembly).
 
     Raises
     ------
@@ -251,20 +273,14 @@ def crawling_speed(p: CrawlingParameters, *, tol: float = DEFAULT_TOL, v_guess: 
         d0 = p.delta_v / 4 if math.isinf(p.gamma) else 0.0
     n1 = _initial_modes(p, tol) if n_modes is None else int(n_modes)
     if n_modes is None and start_modes is not None:
-        n1 = min(max(n1, int(start_modes)), _max_modes(p))
+        n1 = min(max(n1, int(start_modes)), _max_modes(p) * 3 // 4)
     evals = 0
     while True:
-        d1, c1, th1, sl, e = _solve_at(p, n1, d0, slope, tol)
-        evals += e
-        # second resolution: one Newton step from the first root with its slope
-        # (the roots differ by the discretisation error, far inside the
-        # secant's basin); the difference is the error estimate of the first
         n2 = n1 + max(8, n1 // 3)
-        root2 = _Root(p, discretisation(p.epsilon, p.alpha, n2))
-        g2, c2, th2 = root2.residual(d1)
-        evals += root2.evaluations
-        d2 = d1 - g2 / sl
-        err = abs(d2 - d1)
+        if n_modes is None:
+            n2 = min(n2, _max_modes(p))
+        d2, c2, th2, sl, e, err = _solve_at(p, n2, d0, slope, tol, n_coarse=n1)
+        evals += e
         if err <= tol * abs(d2) or n_modes is not None or n2 >= _max_modes(p):
             break
         n1, d0, slope = n2, d2, sl
