@@ -428,6 +428,14 @@ class PIVSettings(_Section):
     #: inside the cell edge (px), so the static edge does not correlate (it
     #: pulls the flow at the cell ends ~6% towards zero); 0: no taper.
     edge_margin_px: float = 4.0
+    #: Subtract the expected correlation of the camera's static per-pixel
+    #: pattern (its variance estimated from the actin frames and the blank,
+    #: :func:`pipeline.stages.preprocess.fixed_pattern_variance`) in every
+    #: window, when that variance stands out of its standard error by
+    #: ``fixed_pattern_significance``: a 3 ADU pattern on dim texture pulls
+    #: v1 5-10 % towards zero (docs/actin.md). Needs the high-pass.
+    fixed_pattern: bool = True
+    fixed_pattern_significance: float = 3.0
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -223,3 +223,56 @@ def test_actin_flow_keeps_vectors_in_the_intersection_or_in_the_first_mask():
     assert cols_f.min() < 60 and cols_f.max() < 140
     # 0.5 px per 5 s at 0.2 um/px = 0.02 um/s; within 0.003 um/s (0.08 px).
     assert np.median(both["vx_um_per_s"]) == pytest.approx(0.02, abs=0.003)
+
+
+def test_correlation_pieces_give_openpivs_extended_search_area_piv_exactly():
+    from openpiv import pyprocess
+
+    from pipeline.stages.piv import _correlate
+
+    a, b = textured_frames((96, 160), (1.3, -0.7), seed=2)
+    a, b = a - ndi.gaussian_filter(a, 2.0), b - ndi.gaussian_filter(b, 2.0)
+    u, v, s2n = _correlate(a, b, 32, 16, PIVSettings())
+    ref = pyprocess.extended_search_area_piv(a, b, window_size=32, overlap=16, search_area_size=32,
+                                             sig2noise_method="peak2peak", subpixel_method="gaussian",
+                                             correlation_method="circular", normalized_correlation=False,
+                                             use_vectorized=True)
+    for got, want in zip((u, v, s2n), ref):
+        np.testing.assert_array_equal(np.reshape(got, want.shape), want)
+
+
+def _axial_gain(field, centre, axis, length):
+    """Slope of the axial displacement against x = 2 s / L (px)."""
+    i = field.inside
+    x = 2 * ((field.x[i] - centre[0]) * axis[0] + (field.y[i] - centre[1]) * axis[1]) / length
+    v = field.u[i] * axis[0] + field.v[i] * axis[1]
+    return np.dot(x, v) / np.dot(x, x)
+
+
+def test_a_static_camera_pattern_pulls_the_flow_and_its_modelled_correlation_removes_the_pull():
+    # Dim texture (60 photons/px) moving <= 1 px, plus a white per-pixel
+    # pattern of SD 3 ADU fixed in both frames; the model given to the PIV
+    # is another draw of white noise of that SD (the pattern itself is not
+    # known, only its variance).
+    shape, centre, length = (160, 300), (150.3, 80.6), 240.0
+    env, mask, axis, (dx, dy) = static_cell(shape, centre, 15.0, length, 50.0, 1.0)
+    clean, pulled, corrected = [], [], []
+    for seed in (0, 1):
+        a, b = textured_frames(shape, (dx, dy), envelope=env, photons=60.0, seed=seed)
+        pattern = np.random.default_rng(100 + seed).normal(0.0, 3.0, shape)
+        model = np.random.default_rng(200 + seed).normal(0.0, 3.0, shape)
+        clean.append(_axial_gain(piv_pair(a, b, mask=mask), centre, axis, length))
+        pulled.append(_axial_gain(piv_pair(a + pattern, b + pattern, mask=mask), centre, axis, length))
+        corrected.append(_axial_gain(piv_pair(a + pattern, b + pattern, mask=mask, static=(model, model)),
+                                     centre, axis, length))
+    clean, pulled, corrected = map(np.mean, (clean, pulled, corrected))
+    # paired with the same texture and noise: the pattern costs 6-8 % of
+    # the gain (measured, 3 seeds), the correction leaves +0.4 to +2 % from
+    # the clean one (the model's and the pattern's own draws differ window
+    # by window): at least 70 % of the pull removed
+    assert pulled < clean - 0.04
+    assert abs(corrected - clean) < 0.3 * (clean - pulled)
+    # a zero model changes nothing
+    a, b = textured_frames(shape, (dx, dy), envelope=env, photons=100.0, seed=0)
+    zero = np.zeros(shape)
+    np.testing.assert_array_equal(piv_pair(a, b, mask=mask, static=(zero, zero)).u, piv_pair(a, b, mask=mask).u)

@@ -154,3 +154,57 @@ def test_static_beads_are_not_taken_for_stripes():
     data, _ = _scene(4, n_hot=0)
     fixed, _ = preprocess.repair_sequence(data)
     np.testing.assert_array_equal(fixed.blank, data.blank)
+
+
+def _patterned_actin(seed, pattern_sd, frames=8, shape=(160, 200)):
+    """Actin frames (moving texture in a band = the cell, a static speck of
+    debris and a static glow outside it) and a blank, with a white per-pixel
+    camera pattern."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[: shape[0], : shape[1]].astype(float)
+    cell = np.abs(yy - shape[0] / 2) < 25
+    speck = 800.0 * np.exp(-((xx - 30) ** 2 + (yy - 20) ** 2) / 4.0)
+    speck += 150.0 * np.exp(-((xx - 150) ** 2 + (yy - 25) ** 2) / 50.0)  # glow, SD 5 px
+    base = ndi.gaussian_filter(np.random.default_rng(seed + 1).standard_normal((shape[0], shape[1] + 64)), 1.5)
+    base /= base.std()
+    pattern = rng.normal(0.0, pattern_sd, shape) if pattern_sd else np.zeros(shape)
+    light = 100.0 * (1.0 + 0.3 * xx / shape[1])  # uneven illumination: smooth, common to all images
+    actin = []
+    for t in range(frames):
+        tex = ndi.shift(base, (0, 1.5 * t), order=1)[:, 32: 32 + shape[1]]
+        actin.append(rng.poisson(light + speck + cell * (200.0 + 60.0 * tex)) + 100.0 + pattern)
+    blank = rng.poisson(light).astype(float) + 100.0 + pattern
+    return np.stack(actin), blank, cell
+
+
+@pytest.mark.parametrize("with_blank", [True, False])
+def test_fixed_pattern_variance_is_the_pattern_s_and_zero_without_one(with_blank):
+    for sd in (3.0, 0.0):
+        actin, blank, cell = _patterned_actin(5, sd)
+        var, se = preprocess.fixed_pattern_variance(actin, blank if with_blank else None, cell)
+        # se from the scatter over the 8 (4) pairs: ~0.4 ADU^2 here (noise
+        # ~11-13 ADU per pixel, 10^4 background pixels)
+        assert se < 1.0
+        # the speck of debris and the glow (static, absent from the blank)
+        # would add ~100 ADU^2 to a plain mean over the frame pairs (measured)
+        assert var == pytest.approx(sd**2, abs=max(4 * se, 0.05 * sd**2))
+
+
+def test_stripes_found_from_the_actin_frames_when_the_bead_field_is_dense():
+    # 0.1 beads/px^2 in bead frames that barely move: their per-column
+    # estimate disagrees with the blank's (correlation 0.33), the actin
+    # frames' agrees (0.94)
+    data, _ = _scene(4, n_hot=0)
+    rng = np.random.default_rng(3)
+    _, dense = _beads(rng, n=1200)
+    beads = np.stack([_camera(rng, dense((0.1 * t, 0.0))) for t in range(len(data.beads))])
+    col = np.round(rng.normal(0.0, 3.0, SHAPE[1]))
+    pattern = np.broadcast_to(col[None, :], SHAPE).astype(np.float32)
+    clean = SequenceData(data.actin, beads, data.rest, data.blank)
+    striped = SequenceData(data.actin + pattern, beads + pattern, data.rest + pattern, data.blank + pattern)
+    assert preprocess._stripes([beads + pattern], [data.blank + pattern], PreprocessSettings()) is None
+    fixed, _ = preprocess.repair_sequence(striped)
+    # what is left of the pattern: below half of it (each offset from 6 actin
+    # frames and one blank, pixel noise 6-16 ADU)
+    for got, want in ((fixed.blank, clean.blank), (fixed.actin[2], clean.actin[2])):
+        assert np.std(got - want) < 0.5 * np.std(pattern)

@@ -256,3 +256,38 @@ def test_a_linear_rescaling_of_the_images_gives_the_same_result(sample_sequence,
     # bead and flow fits by up to ~1e-5 relative; a threshold effect is >= 1e-3
     assert row["xi_pa_s_per_m"] == pytest.approx(sample_reference["xi_pa_s_per_m"], rel=1e-4)
     assert row["v1_um_per_s"] == pytest.approx(sample_reference["v1_um_per_s"], rel=1e-4)
+
+
+def test_the_fixed_pattern_model_follows_the_registration_and_only_when_the_pattern_is_significant():
+    from types import SimpleNamespace
+
+    from pipeline.config import PIVSettings
+    from pipeline.io import SequenceData
+    from pipeline.run.sequence import _fixed_pattern_frames
+
+    rng = np.random.default_rng(1)
+    shape, frames = (120, 160), 6
+    cell = np.zeros(shape, bool)
+    cell[50:70, 30:130] = True
+    shifts = np.array([[0.0, 0.0], [0.4, -0.2], [1.0, 0.3], [1.5, 0.1], [1.2, -0.6], [2.0, 0.0]])
+    drift = SimpleNamespace(frames_xy=shifts)
+    cells = [SimpleNamespace(mask=cell, distractors=None)] * frames
+    for sd in (3.0, 0.0):
+        pattern = rng.normal(0.0, sd, shape) if sd else 0.0
+        actin = rng.poisson(150.0, (frames, *shape)) + 100.0 + pattern
+        blank = rng.poisson(150.0, shape) + 100.0 + pattern
+        data = SequenceData(actin, actin, blank, blank)
+        model = _fixed_pattern_frames(data, cells, drift, PIVSettings())
+        if not sd:
+            assert model is None  # nothing to correct: the PIV is unchanged
+            continue
+        assert model.shape == actin.shape
+        # the model's variance is the pattern's (10 % : the estimate's
+        # scatter at this size), its frames the registered copies of one
+        # image: frame 5 (an integer drift, 2 px) shifted back is frame 0
+        # (float32 rounding; the border took the edge values)
+        assert np.var(model[0]) == pytest.approx(9.0, rel=0.1)
+        from pipeline.stages.registration import shift_image
+        back = shift_image(model[5], -shifts[5])
+        np.testing.assert_allclose(back[10:-10, 10:-10], model[0][10:-10, 10:-10], atol=1e-5)
+        assert _fixed_pattern_frames(data, cells, drift, PIVSettings(fixed_pattern=False)) is None

@@ -187,6 +187,31 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float,
     return out
 
 
+def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) -> np.ndarray | None:
+    """A model of the camera's static per-pixel pattern in every registered actin frame, or None.
+
+    The pattern's variance is estimated in the camera's frame (the raw actin
+    frames and blank, away from the cell and the other objects); when it
+    stands out of its standard error by ``settings.fixed_pattern_significance``
+    the model is white noise of that variance (fixed seed: the run is
+    reproducible) shifted like each frame by the registration, for
+    :func:`pipeline.stages.piv.actin_flow`.
+    """
+    from ..stages import preprocess, registration
+
+    if not settings.fixed_pattern or not settings.highpass_px or settings.method != "openpiv":
+        return None
+    objects = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors for c in raw_cells])
+    var, se = preprocess.fixed_pattern_variance(data.actin, data.blank, objects)
+    if not np.isfinite(var) or var <= settings.fixed_pattern_significance * se:
+        log.info("camera fixed pattern: variance %.2g +- %.2g ADU^2, not significant (no correction)", var, se)
+        return None
+    log.info("camera fixed pattern: variance %.3g +- %.2g ADU^2 (SD %.2f ADU), its correlation subtracted in the PIV",
+             var, se, np.sqrt(var))
+    pattern = np.random.default_rng(0).standard_normal(data.actin.shape[1:]) * np.sqrt(var)
+    return np.stack([registration.shift_image(pattern, shift) for shift in drift.frames_xy]).astype(np.float32)
+
+
 def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
                      timer: Timer | None = None) -> SequenceAnalysis:
     """Run every stage on the images of one sequence.
@@ -245,8 +270,9 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         bead_table = beads_mod.bead_displacements(data.rest, data.beads, drift, pixel_size_um=px,
                                                   settings=settings.beads)
     with timer("piv"):
+        static = _fixed_pattern_frames(data, raw_cells, drift, settings.piv)
         flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
-                                  settings=settings.piv)
+                                  settings=settings.piv, static=static)
     with timer("project"):
         flow_proj = projection.project_table(flow, cells).rename(columns={"axial": "v_um_per_s"})
         points = beads_under_cell(bead_table, cells, px,

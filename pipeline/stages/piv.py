@@ -144,8 +144,13 @@ def _fill_nearest(a: np.ndarray) -> np.ndarray:
     return a[tuple(idx)]
 
 
-def _openpiv_pair(a, b, windows, settings, mask, weight):
-    """Multi-pass OpenPIV with window deformation: ``(x, y, u, v, valid, inside)`` on the last grid."""
+def _openpiv_pair(a, b, windows, settings, mask, weight, static=None):
+    """Multi-pass OpenPIV with window deformation: ``(x, y, u, v, valid, inside)`` on the last grid.
+
+    ``static``: the camera's fixed pattern in frames a and b (see
+    :func:`piv_pair`), deformed and correlated like them; its correlation is
+    subtracted from theirs at every pass.
+    """
     from openpiv import pyprocess
 
     overlaps = [int(round(w * settings.overlap)) for w in windows]
@@ -156,10 +161,12 @@ def _openpiv_pair(a, b, windows, settings, mask, weight):
             raise AnalysisError(f"the image ({a.shape[1]}x{a.shape[0]} px) is smaller than the {w} px PIV window")
         x, y = pyprocess.get_rect_coordinates(a.shape, w, ov)  # OpenPIV centres (start + w/2)
         if k == 0:
-            u_pre, v_pre, fa, fb = np.zeros(x.shape), np.zeros(x.shape), a, b
+            u_pre, v_pre = np.zeros(x.shape), np.zeros(x.shape)
+            fa, fb, fs = a, b, static
         else:
-            u_pre, v_pre, fa, fb = _deformed_pair(a, b, x, y, x_old, y_old, u, v)
-        du, dv, s2n = _correlate(fa, fb, w, ov, settings)
+            u_pre, v_pre, deformed = _deformed_pair(a, b, x, y, x_old, y_old, u, v, static)
+            (fa, fb), fs = deformed[:2], (deformed[2:] or None)
+        du, dv, s2n = _correlate(fa, fb, w, ov, settings, fs)
         shape = x.shape
         u = np.reshape(du, shape) + u_pre
         v = np.reshape(dv, shape) + v_pre
@@ -173,8 +180,12 @@ def _openpiv_pair(a, b, windows, settings, mask, weight):
     return x, y, u, v, valid, inside
 
 
-def _deformed_pair(a, b, x, y, x_old, y_old, u, v):
-    """The predictor of a pass on its grid and the frames deformed by it: ``(u_pre, v_pre, a', b')``."""
+def _deformed_pair(a, b, x, y, x_old, y_old, u, v, static=None):
+    """The predictor of a pass on its grid and the frames deformed by it.
+
+    Returns ``(u_pre, v_pre, [a', b'] + [static a', static b'])`` (the
+    static pair only when given).
+    """
     from openpiv import windef
 
     # Predictor interpolated from the previous grid (spline, as OpenPIV).
@@ -189,35 +200,56 @@ def _deformed_pair(a, b, x, y, x_old, y_old, u, v):
         yd, xd = np.mgrid[: a.shape[0], : a.shape[1]].astype(float)
         ut = _grid_interp(y[:, 0], x[0, :], u_pre, yd[:, 0], xd[0, :])
         vt = _grid_interp(y[:, 0], x[0, :], v_pre, yd[:, 0], xd[0, :])
-    fa = ndi.map_coordinates(a, (yd - vt / 2, xd - ut / 2), order=3, mode="nearest")
-    fb = ndi.map_coordinates(b, (yd + vt / 2, xd + ut / 2), order=3, mode="nearest")
-    return u_pre, v_pre, fa, fb
+    back, ahead = (yd - vt / 2, xd - ut / 2), (yd + vt / 2, xd + ut / 2)
+    pairs = [(a, back), (b, ahead)] + ([] if static is None else [(static[0], back), (static[1], ahead)])
+    return u_pre, v_pre, [ndi.map_coordinates(im, at, order=3, mode="nearest") for im, at in pairs]
 
 
-def _correlate(fa, fb, w, ov, settings):
-    """OpenPIV's correlation of one pass: displacements and signal-to-noise, flat."""
+def _window_correlation(fa, fb, w, ov, normalized):
+    """OpenPIV's FFT cross-correlation of every w x w window pair (circular), as in its
+    ``extended_search_area_piv`` with the search area equal to the window."""
     from openpiv import pyprocess
 
-    kwargs = dict(
-        window_size=w,
-        overlap=ov,
-        search_area_size=w,
-        sig2noise_method=settings.sig2noise_method,
-        subpixel_method="gaussian",
-        correlation_method="circular",
-        # Without the high-pass the windows keep their mean, whose
-        # flat correlation swamps the texture's peak: normalise.
-        normalized_correlation=settings.highpass_px is None,
-    )
+    aa = pyprocess.sliding_window_array(fa, (w, w), (ov, ov), backend="auto")
+    bb = pyprocess.sliding_window_array(fb, (w, w), (ov, ov), backend="auto")
+    return pyprocess.fft_correlate_images(aa, bb, correlation_method="circular",
+                                          normalized_correlation=normalized, backend="auto")
+
+
+def _correlate(fa, fb, w, ov, settings, static=None):
+    """One pass's correlation peaks: displacements and signal-to-noise, flat.
+
+    OpenPIV's pieces, in the order of its ``extended_search_area_piv``
+    (identical results without ``static``). With ``static`` (the fixed
+    pattern's two frames, processed like ``fa, fb``), its correlation is
+    subtracted from the frames' before the peak search: a static pattern
+    correlates at its own (near-zero) displacement and pulls the texture's
+    peak towards it; what is subtracted is its expected contribution, so the
+    texture's peak is left where it is.
+    """
+    from openpiv import pyprocess
+
+    # Without the high-pass the windows keep their mean, whose flat
+    # correlation swamps the texture's peak: normalise.
+    normalized = settings.highpass_px is None
+    n_rows, n_cols = pyprocess.get_field_shape(fa.shape, (w, w), (ov, ov))
+    corr = _window_correlation(fa, fb, w, ov, normalized)
+    if static is not None:
+        corr = corr - _window_correlation(static[0], static[1], w, ov, normalized)
+    method = settings.sig2noise_method
     with _quiet():
         try:
-            return pyprocess.extended_search_area_piv(fa, fb, use_vectorized=True, **kwargs)
+            u, v = pyprocess.vectorized_correlation_to_displacements(corr, n_rows, n_cols, subpixel_method="gaussian")
+            s2n = pyprocess.vectorized_sig2noise_ratio(corr, sig2noise_method=method, width=2)
         except ValueError:
             # OpenPIV 0.26's vectorised peak finder counts a corner peak
             # twice and, when the count reaches the number of windows
             # (many blank windows outside the tapered cell), returns an
             # array of the wrong shape; the scalar path is robust.
-            return pyprocess.extended_search_area_piv(fa, fb, use_vectorized=False, **kwargs)
+            u, v = pyprocess.correlation_to_displacement(corr, n_rows, n_cols, subpixel_method="gaussian",
+                                                         backend="auto")
+            s2n = pyprocess.sig2noise_ratio(corr, sig2noise_method=method, width=2, backend="auto")
+    return u, v, np.reshape(s2n, (n_rows, n_cols))
 
 
 def _validated(u, v, s2n, x, y, mask, image_shape, settings):
@@ -358,44 +390,61 @@ def _pair_windows(shape, mask, settings: PIVSettings, max_displacement_px) -> tu
     return windows
 
 
-def _prepared_pair(a, b, mask, largest_window: int, settings: PIVSettings):
-    """The frames cropped, high-passed and tapered for the PIV: ``(a, b, mask, weight, (y0, x0))``.
+def _crop_box(mask, shape, margin: int):
+    """The rows and columns of the cell plus ``margin`` px, inside the frame: ``(slice, slice)``."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    return (slice(max(rows[0] - margin, 0), min(rows[-1] + margin + 1, shape[0])),
+            slice(max(cols[0] - margin, 0), min(cols[-1] + margin + 1, shape[1])))
+
+
+def _filtered(images, settings: PIVSettings):
+    """The high- and low-pass filters of the settings applied to each image."""
+    out = []
+    for im in images:
+        if settings.highpass_px:
+            im = im - ndi.gaussian_filter(im, settings.highpass_px)
+        if settings.lowpass_px:
+            im = ndi.gaussian_filter(im, settings.lowpass_px)
+        out.append(im)
+    return out
+
+
+def _edge_taper(mask_c, settings: PIVSettings):
+    """Weight that tapers the images to zero over ``edge_margin_px`` inside the cell edge, or None.
+
+    The cell's edge is static while its texture moves: in a window that
+    holds both, the edge pulls the correlation peak towards zero (-6% at the
+    cell ends). Only on high-passed images: tapering an image that keeps its
+    mean would draw a new static edge.
+    """
+    if mask_c is None or not settings.edge_margin_px or not settings.highpass_px:
+        return None
+    inner = ndi.binary_erosion(mask_c, iterations=int(round(settings.edge_margin_px)))
+    return ndi.gaussian_filter(inner.astype(float), 1.0) if inner.any() else None
+
+
+def _prepared_pair(a, b, mask, largest_window: int, settings: PIVSettings, static=None):
+    """The frames cropped, filtered and tapered for the PIV: ``(a, b, mask, weight, (y0, x0), static)``.
 
     Cropped to the cell plus one first window (the background far from the
     cell is never needed and costs most of the time); ``(y0, x0)`` is the
     crop's origin in the frame, ``weight`` the edge taper (or the cropped
-    mask, or None).
+    mask, or None). ``static`` (a pair or None) is processed exactly like
+    ``a, b``.
     """
-    y0, x0 = 0, 0
+    images = [a, b] + ([] if static is None else list(static))
+    y0, x0, mask_c = 0, 0, None
     if mask is not None:
-        rows = np.flatnonzero(mask.any(axis=1))
-        cols = np.flatnonzero(mask.any(axis=0))
-        m = largest_window
-        y0, y1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, a.shape[0])
-        x0, x1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, a.shape[1])
-        a, b, mask_c = a[y0:y1, x0:x1], b[y0:y1, x0:x1], mask[y0:y1, x0:x1]
-    else:
-        mask_c = None
-    if settings.highpass_px:
-        a = a - ndi.gaussian_filter(a, settings.highpass_px)
-        b = b - ndi.gaussian_filter(b, settings.highpass_px)
-    if settings.lowpass_px:
-        a = ndi.gaussian_filter(a, settings.lowpass_px)
-        b = ndi.gaussian_filter(b, settings.lowpass_px)
-    weight = mask_c
-    # (Only on high-passed images: tapering an image that keeps its mean
-    # would draw a new static edge.)
-    if mask_c is not None and settings.edge_margin_px and settings.highpass_px:
-        # The cell's edge is static while its texture moves: in a window that
-        # holds both, the edge pulls the correlation peak towards zero (-6% at
-        # the cell ends).  Taper the images to zero over a band inside the
-        # edge so only the texture correlates.
-        inner = ndi.binary_erosion(mask_c, iterations=int(round(settings.edge_margin_px)))
-        if inner.any():
-            weight = ndi.gaussian_filter(inner.astype(float), 1.0)
-            a = a * weight
-            b = b * weight
-    return a, b, mask_c, weight, (y0, x0)
+        box = _crop_box(mask, a.shape, largest_window)
+        y0, x0 = box[0].start, box[1].start
+        images, mask_c = [im[box] for im in images], mask[box]
+    images = _filtered(images, settings)
+    taper = _edge_taper(mask_c, settings)
+    weight = mask_c if taper is None else taper
+    if taper is not None:
+        images = [im * taper for im in images]
+    return images[0], images[1], mask_c, weight, (y0, x0), (tuple(images[2:]) or None)
 
 
 def piv_pair(
@@ -405,6 +454,7 @@ def piv_pair(
     settings: PIVSettings = PIVSettings(),
     mask: np.ndarray | None = None,
     max_displacement_px: float | None = None,
+    static: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> PIVField:
     """Displacement field from frame ``a`` to frame ``b``.
 
@@ -420,6 +470,12 @@ def piv_pair(
         ``inside`` flags the vectors in it.
     max_displacement_px : float, optional
         Largest expected displacement (px) for the window choice; default 4 px.
+    static : pair of ndarray, shape (Y, X), optional
+        A model of the camera's fixed pattern as it appears in ``a`` and
+        ``b`` (intensity units of the frames; registered like them), e.g.
+        white noise of the pattern's variance (see :func:`actin_flow`):
+        filtered and deformed like the frames, its correlation is
+        subtracted from theirs (OpenPIV method only).
 
     Returns
     -------
@@ -436,10 +492,14 @@ def piv_pair(
             raise InputError(f"the PIV mask has shape {mask.shape}, the frames {a.shape}")
         if not mask.any():
             raise AnalysisError("the PIV mask is empty: no cell to measure the flow in")
+    if static is not None:
+        static = tuple(np.asarray(z, dtype=float) for z in static)
+        if len(static) != 2 or any(z.shape != a.shape for z in static):
+            raise InputError(f"the PIV's static pattern needs two frames of shape {a.shape}")
     windows = _pair_windows(a.shape, mask, settings, max_displacement_px)
-    a, b, mask_c, weight, (y0, x0) = _prepared_pair(a, b, mask, max(windows), settings)
+    a, b, mask_c, weight, (y0, x0), static = _prepared_pair(a, b, mask, max(windows), settings, static)
     if settings.method == "openpiv":
-        x, y, u, v, valid, inside = _openpiv_pair(a, b, windows, settings, mask_c, weight)
+        x, y, u, v, valid, inside = _openpiv_pair(a, b, windows, settings, mask_c, weight, static)
     else:
         step = max(1, int(round(windows[-1] * (1 - settings.overlap))))
         x, y, u, v, valid, windows = _opencv_pair(a, b, settings, settings.method, step)
@@ -460,6 +520,7 @@ def actin_flow(
     frame_interval_s: float,
     pixel_size_um: float,
     settings: PIVSettings = PIVSettings(),
+    static: np.ndarray | None = None,
 ) -> pd.DataFrame:
     """Actin flow vectors inside the cell for consecutive frame pairs.
 
@@ -478,6 +539,16 @@ def actin_flow(
     pixel_size_um : float
         Pixel size (um).
     settings : PIVSettings
+    static : ndarray, shape (T, Y, X), optional
+        The camera's static per-pixel pattern as it appears in each
+        registered frame: one image of white noise with the pattern's
+        variance (ADU^2, :func:`pipeline.stages.preprocess.fixed_pattern_variance`)
+        shifted by each frame's registration. A pattern fixed to the camera
+        moves with the opposite of the drift in registered frames, and its
+        correlation peak pulls the texture's towards that near-zero
+        displacement (v1 5-10 % low on dim texture with a 3 ADU pattern,
+        docs/actin.md); its expected correlation is subtracted in every
+        window (:func:`piv_pair`).
 
     Returns
     -------
@@ -492,6 +563,8 @@ def actin_flow(
         raise InputError(f"actin flow needs a (T >= 2, Y, X) stack, got shape {stack.shape}")
     if len(masks) != len(stack):
         raise InputError(f"{len(masks)} masks for {len(stack)} actin frames")
+    if static is not None and np.shape(static) != stack.shape:
+        raise InputError(f"the static pattern has shape {np.shape(static)}, the actin stack {stack.shape}")
     arrays = [np.asarray(getattr(m, "mask", m), dtype=bool) for m in masks]
     max_disp_px = settings.max_displacement_um / pixel_size_um
     gap = settings.frame_separation
@@ -503,7 +576,9 @@ def actin_flow(
         m = arrays[k] & arrays[k + gap] if settings.mask_mode == "intersection" else arrays[k]
         if not m.any():
             raise AnalysisError(f"actin frames {k} and {k + 1}: the cell masks do not overlap")
-        field = piv_pair(stack[k], stack[k + gap], settings=settings, mask=m, max_displacement_px=gap * max_disp_px)
+        pattern = None if static is None else (static[k], static[k + gap])
+        field = piv_pair(stack[k], stack[k + gap], settings=settings, mask=m, max_displacement_px=gap * max_disp_px,
+                         static=pattern)
         sel = field.inside
         tables.append(pd.DataFrame({
             "frame": k,

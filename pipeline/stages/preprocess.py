@@ -251,7 +251,7 @@ def repair_sequence(data, settings: PreprocessSettings = PreprocessSettings()):
     # Stripes from the images without the cell (its long straight edges
     # would read as row or column offsets): the bead channel and the blank.
     # (one camera: the blank, without cell or beads, checks the bead frames)
-    bead_stripes = actin_stripes = _stripes(data.beads, blank, settings) if settings.same_camera else None
+    bead_stripes = actin_stripes = _stripes([data.beads, data.actin], blank, settings) if settings.same_camera else None
     if not hot.count and bead_stripes is None and actin_stripes is None:
         return data, hot
 
@@ -269,26 +269,132 @@ def repair_sequence(data, settings: PreprocessSettings = PreprocessSettings()):
     return repaired, hot
 
 
-def _stripes(frames: Sequence[np.ndarray], references: Sequence[np.ndarray],
+def _stripes(sets: Sequence[Sequence[np.ndarray]], references: Sequence[np.ndarray],
              settings: PreprocessSettings) -> np.ndarray | None:
     """The stripe pattern (rows, cols) to subtract, or None.
 
-    Estimated apart from the bead frames and from the reference images
-    (the blank, with neither cell nor beads): a camera pattern is the same
-    in both (correlation of the offsets above ``stripe_agreement``), rows or
-    columns crowded with static beads are not (the rest image shares them
-    when it drifted little).
+    Estimated apart from each set of frames (the bead frames, the actin
+    frames) and from the reference images (the blank, with neither cell nor
+    beads): a camera pattern is the same in all (correlation of the offsets
+    above ``stripe_agreement``), rows or columns crowded with static beads
+    or lined by the cell's edge are not. The offsets are the per-column
+    (per-row) median of the reference's and the agreeing sets' estimates:
+    a dense bead field (2 beads/um^2) blurs the bead frames' estimate
+    (agreement 0.4 with a 3 ADU pattern), and the actin frames' then carries
+    the pattern (0.93).
     """
-    if not settings.stripes or not len(frames) or not len(references):
+    if not settings.stripes or not len(references) or not any(len(f) for f in sets):
         return None
-    col_f, row_f, _ = stripe_offsets(frames)
-    col_r, row_r, _ = stripe_offsets(references)
-    agree = [np.corrcoef(a, b)[0, 1] if np.std(a) > 0 and np.std(b) > 0 else 0.0
-             for a, b in ((col_f, col_r), (row_f, row_r))]
-    col = (col_f + col_r) / 2 if agree[0] > settings.stripe_agreement else np.zeros_like(col_f)
-    row = (row_f + row_r) / 2 if agree[1] > settings.stripe_agreement else np.zeros_like(row_f)
+    ref = stripe_offsets(references)[:2]
+    estimates = [stripe_offsets(frames)[:2] for frames in sets if len(frames)]
+    out, agreements = [], []
+    for axis in (0, 1):
+        agree = [np.corrcoef(e[axis], ref[axis])[0, 1] if np.std(e[axis]) > 0 and np.std(ref[axis]) > 0 else 0.0
+                 for e in estimates]
+        agreeing = [e[axis] for e, a in zip(estimates, agree) if a > settings.stripe_agreement]
+        agreements.append(max(agree) if agree else 0.0)
+        out.append(np.median([ref[axis]] + agreeing, axis=0) if agreeing else np.zeros_like(ref[axis]))
+    col, row = out
     if not col.any() and not row.any():
         return None
     log.info("camera stripes: column offsets SD %.2f (agreement %.2f), row offsets SD %.2f (%.2f)",
-             np.std(col), agree[0], np.std(row), agree[1])
+             np.std(col), agreements[0], np.std(row), agreements[1])
     return (row[:, None] + col[None, :]).astype(np.float32)
+
+
+def fixed_pattern_variance(
+    frames: Sequence[np.ndarray],
+    reference: np.ndarray | None = None,
+    exclude: np.ndarray | None = None,
+    *,
+    sigma_px: float = 2.0,
+    margin_px: float = 10.0,
+) -> tuple[float, float]:
+    """Variance of a camera's static per-pixel offset, from images of one channel.
+
+    Two images taken at different times share the camera's fixed pattern
+    ``F`` but not their noise: at the pixels where nothing else is common to
+    both (the background away from the cell), the mean product of their
+    high-pass residuals ``r = I - G_sigma * I`` is the pattern's
+    autocovariance through the filter. Its excess at lag 0 over its mean at
+    lags of 1 px is ``c var(F)`` for a white (per-pixel) pattern, with ``c``
+    the same excess for white noise through the filter, and is nearly zero
+    for static structure smoother than a pixel (glow, illumination). The
+    pairs are the reference (blank) with every frame, or without it every
+    frame with the one half the stack later; the estimate is their mean and
+    its standard error their scatter over the pairs. No estimate of the pattern itself is made:
+    a pixel-by-pixel estimate carries the images' noise (a temporal median of
+    15 frames: 1.25 sigma / sqrt(15), several times a 3 ADU pattern under
+    dim actin), only its variance is needed (:func:`pipeline.stages.piv.actin_flow`).
+
+    Parameters
+    ----------
+    frames : sequence of (rows, cols) arrays
+        Images of the channel, in the camera's frame (not registered), ADU.
+    reference : (rows, cols) array, optional
+        An image of the channel without the cell (the blank), ADU.
+    exclude : (rows, cols) bool array, optional
+        Pixels to leave out (the cell in any frame, other objects); a band
+        of ``margin_px`` around them goes too (their blurred edge).
+    sigma_px : float
+        High-pass scale (px): removes the illumination and the background's
+        slow variations, which are common to the images too.
+    margin_px : float
+        Band around ``exclude`` left out (px).
+
+    Returns
+    -------
+    (variance, standard error) : float
+        ADU^2 (of the per-pixel pattern, before any filter). NaN when fewer
+        than two pairs or no background pixels are available.
+    """
+    frames = [np.asarray(f, dtype=float) for f in frames]
+    keep = np.ones(frames[0].shape, bool)
+    if exclude is not None:
+        keep = ~ndi.binary_dilation(exclude, iterations=max(1, int(round(margin_px))))
+    # keep off the border (the filter's edge handling)
+    b = int(np.ceil(3 * sigma_px))
+    keep[:b], keep[-b:], keep[:, :b], keep[:, -b:] = False, False, False, False
+    if keep.sum() < 100:
+        return float("nan"), float("nan")
+    res = [f - ndi.gaussian_filter(f, sigma_px) for f in frames]
+    # static specks outside the excluded objects (debris) would dominate the
+    # mean products: leave out pixels whose mean residual stands out
+    mean_res = np.mean(res, axis=0)
+    keep &= ~ndi.binary_dilation(np.abs(mean_res) > 5 * _robust_sd(mean_res[keep]), iterations=2)
+    # With a blank, only its pairs with the frames: whatever else is static in
+    # the frames alone (debris, a neighbour's glow) is not in the blank.
+    if reference is not None:
+        ref = np.asarray(reference, dtype=float)
+        first = [ref - ndi.gaussian_filter(ref, sigma_px)] * len(frames)
+        second = res
+    else:
+        half = len(frames) // 2
+        first, second = res[: len(frames) - half], res[half:]
+    # the pixel-scale part: the excess of the products at lag 0 over those
+    # at lag 1 px (a smooth static structure, e.g. out-of-focus glow, has
+    # both alike), in units of the same for white noise through the filter
+    h = _white_response(b, sigma_px)
+    gain = float(np.sum(h * h) - np.mean([np.sum(h * np.roll(h, 1, axis=ax)) for ax in (0, 1)]))
+    products = [_lag_excess(r1, r2, keep) / gain for r1, r2 in zip(first, second)]
+    if len(products) < 2:
+        return float("nan"), float("nan")
+    return float(np.mean(products)), float(np.std(products, ddof=1) / np.sqrt(len(products)))
+
+
+def _white_response(b: int, sigma_px: float) -> np.ndarray:
+    """The high-pass ``delta - G_sigma`` as a kernel (its response to a unit impulse)."""
+    delta = np.zeros((8 * b + 1, 8 * b + 1))
+    delta[4 * b, 4 * b] = 1.0
+    return delta - ndi.gaussian_filter(delta, sigma_px)
+
+
+def _lag_excess(r1: np.ndarray, r2: np.ndarray, keep: np.ndarray) -> float:
+    """Mean product of two images at lag 0 minus the mean of their products at
+    lags of 1 px along x and along y (both ways), over ``keep``."""
+    k = keep[1:-1, 1:-1]
+    c = r1[1:-1, 1:-1]
+    lag0 = np.mean(c[k] * r2[1:-1, 1:-1][k])
+    lag1 = np.mean([np.mean(c[k] * r2[1 + dy: r2.shape[0] - 1 + dy, 1 + dx: r2.shape[1] - 1 + dx][k])
+                    for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0))])
+    return float(lag0 - lag1)
