@@ -93,6 +93,33 @@ def calibrate(base: pd.DataFrame, check: pd.DataFrame, preset: str) -> tuple[flo
     return sd, line
 
 
+def bootstrap_halfwidths(results: pd.DataFrame, sd: float, confidence: float = 0.95) -> pd.DataFrame:
+    """The bootstrap-only log half-widths of intervals that were widened by ``sd`` (the inverse of
+    ``pipeline.model.friction._interval``; a side the widening set from zero stays zero)."""
+    z = stats.norm.ppf(0.5 + confidence / 2) * sd
+    out = results.copy()
+    for side in ("xi_log_halfwidth_low", "xi_log_halfwidth_high"):
+        out[side] = np.sqrt(np.maximum(results[side] ** 2 - z**2, 0.0))
+    return out
+
+
+def validate_benchmark(path: Path) -> str:
+    """Coverage per preset of the benchmark's reported intervals (widened by each preset's SD) and of
+    the bootstrap alone, from ``benchmark.py``'s results (e.g. run on seeds held out from the calibration)."""
+    from pipeline.config import preset as preset_settings
+
+    results = pd.read_csv(path).dropna(subset=["xi_log_err"])
+    lines = ["| preset | systematic_rel_sd | seeds | n | coverage (bootstrap alone) | coverage |", "|---|---|---|---|---|---|"]
+    for name, g in results.groupby("preset", sort=False):
+        if name == "baseline":
+            continue
+        sd = preset_settings(name).fit.systematic_rel_sd
+        alone = (needed_sd(bootstrap_halfwidths(g, sd)) <= 0).mean()
+        seeds = ",".join(str(v) for v in sorted(g["seed"].unique()))
+        lines.append(f"| {name} | {sd:g} | {seeds} | {len(g)} | {alone:.2f} | {g['xi_covered'].mean():.2f} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calibrate", type=int, nargs="+", default=[0, 1], help="calibration seeds")
@@ -101,7 +128,12 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=Path("/tmp/pipeline-benchmark"))
     parser.add_argument("--from-csv", type=Path, nargs="+", help="re-derive the table from earlier runs' CSVs")
     parser.add_argument("--out", type=Path, default=bm.ROOT / "workflows" / "benchmark")
+    parser.add_argument("--validate-benchmark", type=Path,
+                        help="print the coverage per preset of a benchmark.py results CSV, and stop")
     args = parser.parse_args()
+    if args.validate_benchmark:
+        print(validate_benchmark(args.validate_benchmark))
+        return
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     logging.getLogger("pipeline").setLevel(logging.ERROR)
     if not args.from_csv:
