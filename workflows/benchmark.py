@@ -503,6 +503,7 @@ def main() -> None:
                         help="grid: keep the scenes of an unfinished run (DATA/results.partial.csv), run the rest")
     parser.add_argument("--from-csv", type=Path, help="grid: summarise this results CSV instead of running")
     parser.add_argument("--load", default="", help="with --from-csv: the load averages 'START,END' of that run")
+    parser.add_argument("--note", default="", help="a sentence added to the README table's footnote")
     parser.add_argument("--first-seed", type=int, default=0,
                         help="grid: seeds FIRST..FIRST+SEEDS-1 (1: held out from the interval calibration on seed 0)")
     parser.add_argument("--presets", default="baseline," + ",".join(PRESETS))
@@ -583,7 +584,7 @@ def main() -> None:
                        f"`xi_coverage_95`: fraction of the scenes whose 95% interval holds the true xi. Measured "
                        f"{time.strftime('%Y-%m-%d')} on {machine}, load average {load[0]:.1f} at the start and "
                        f"{load[1]:.1f} at the end, commit {commit}. Per grid cell: `workflows/benchmark/summary.md`; "
-                       f"every run: `workflows/benchmark/results.csv`.*")
+                       f"every run: `workflows/benchmark/results.csv`.{' ' + args.note if args.note else ''}*")
 
 
 if __name__ == "__main__":
