@@ -599,8 +599,10 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "registration": {"upsample_factor": 100},
         "beads": {"fit_iterations": 12},
         "piv": {"method": "openpiv", "overlap": 0.75},
-        # its own systematic SD, calibrated like the others (workflows/calibrate_interval.py)
-        "fit": {"n_bootstrap": 1000, "systematic_rel_sd": 0.028},
+        # its own systematic SD: rms log error of xi over the 12 accurate analyses of the benchmark grid
+        # (seeds 0 and 1; seed 0 alone gave 0.028, which missed 1 of 4 held-out sequences:
+        # workflows/benchmark/interval_calibration.md)
+        "fit": {"n_bootstrap": 1000, "systematic_rel_sd": 0.054},
     },
 }
 

@@ -212,6 +212,26 @@ def bench(scenes: list[dict], presets: list[str], repeats: int, partial: Path | 
     return pd.DataFrame(rows)
 
 
+def rewiden(results: pd.DataFrame, run_sd: dict[str, float], confidence: float = 0.95) -> pd.DataFrame:
+    """The rows of presets whose runs widened xi's interval by ``run_sd[preset]``, as the preset's current
+    ``fit.systematic_rel_sd`` widens them: exact, the interval being a function of the bootstrap interval and
+    the SD (``pipeline.model.friction._interval``)."""
+    from scipy import stats
+
+    out = results.copy()
+    z = stats.norm.ppf(0.5 + confidence / 2)
+    for name, old in run_sd.items():
+        rows = out["preset"] == name
+        new = preset(name).fit.systematic_rel_sd
+        for side in ("xi_log_halfwidth_low", "xi_log_halfwidth_high"):
+            boot = np.sqrt(np.maximum(out.loc[rows, side] ** 2 - (z * old) ** 2, 0.0))
+            out.loc[rows, side] = np.hypot(boot, z * new)
+        err = out.loc[rows, "xi_log_err"]
+        out.loc[rows, "xi_covered"] = np.where(err > 0, err <= out.loc[rows, "xi_log_halfwidth_low"],
+                                               -err <= out.loc[rows, "xi_log_halfwidth_high"])
+    return out
+
+
 def summarise(results: pd.DataFrame) -> pd.DataFrame:
     """Per preset: medians over scenes and repeats, and ratios to the baseline."""
     df = results.copy()
@@ -503,6 +523,9 @@ def main() -> None:
                         help="grid: keep the scenes of an unfinished run (DATA/results.partial.csv), run the rest")
     parser.add_argument("--from-csv", type=Path, help="grid: summarise this results CSV instead of running")
     parser.add_argument("--load", default="", help="with --from-csv: the load averages 'START,END' of that run")
+    parser.add_argument("--run-sd", nargs="*", default=[], metavar="PRESET=SD",
+                        help="with --from-csv: the systematic SD a preset's run used, if not the current one "
+                             "(its intervals are re-widened with the current one)")
     parser.add_argument("--note", default="", help="a sentence added to the README table's footnote")
     parser.add_argument("--first-seed", type=int, default=0,
                         help="grid: seeds FIRST..FIRST+SEEDS-1 (1: held out from the interval calibration on seed 0)")
@@ -559,6 +582,7 @@ def main() -> None:
         scenes = results.drop_duplicates(["noise", "displacement", "eps", "seed"]).to_dict("records")
         seeds = sorted(results["seed"].unique().tolist())
         load = tuple(float(v) for v in args.load.split(",")) if args.load else (float("nan"), float("nan"))
+        results = rewiden(results, {k: float(v) for k, v in (kv.split("=") for kv in args.run_sd)})
     else:
         load_before = os.getloadavg()[0]
         results = bench(scenes, args.presets.split(","), repeats, partial=args.data / "results.partial.csv",

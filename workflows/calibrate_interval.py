@@ -103,9 +103,12 @@ def bootstrap_halfwidths(results: pd.DataFrame, sd: float, confidence: float = 0
     return out
 
 
-def validate_benchmark(path: Path) -> str:
-    """Coverage per preset of the benchmark's reported intervals (widened by each preset's SD) and of
-    the bootstrap alone, from ``benchmark.py``'s results (e.g. run on seeds held out from the calibration)."""
+def validate_benchmark(path: Path, run_sd: dict[str, float] | None = None) -> str:
+    """Coverage per preset of the intervals widened by each preset's SD (``pipeline.config``) and of the
+    bootstrap alone, from ``benchmark.py``'s results (e.g. run on seeds held out from the calibration).
+
+    ``run_sd``: the SD a preset's intervals in ``path`` were widened with, where it is not the current one.
+    """
     from pipeline.config import preset as preset_settings
 
     results = pd.read_csv(path).dropna(subset=["xi_log_err"])
@@ -114,9 +117,10 @@ def validate_benchmark(path: Path) -> str:
         if name == "baseline":
             continue
         sd = preset_settings(name).fit.systematic_rel_sd
-        alone = (needed_sd(bootstrap_halfwidths(g, sd)) <= 0).mean()
+        boot = bootstrap_halfwidths(g, (run_sd or {}).get(name, sd))
+        alone, widened = (needed_sd(boot) <= 0).mean(), (needed_sd(boot) <= sd + 1e-12).mean()
         seeds = ",".join(str(v) for v in sorted(g["seed"].unique()))
-        lines.append(f"| {name} | {sd:g} | {seeds} | {len(g)} | {alone:.2f} | {g['xi_covered'].mean():.2f} |")
+        lines.append(f"| {name} | {sd:g} | {seeds} | {len(g)} | {alone:.2f} | {widened:.2f} |")
     return "\n".join(lines)
 
 
@@ -130,9 +134,12 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=bm.ROOT / "workflows" / "benchmark")
     parser.add_argument("--validate-benchmark", type=Path,
                         help="print the coverage per preset of a benchmark.py results CSV, and stop")
+    parser.add_argument("--run-sd", nargs="*", default=[], metavar="PRESET=SD",
+                        help="with --validate-benchmark: the SD a preset's run used, if not the current one")
     args = parser.parse_args()
     if args.validate_benchmark:
-        print(validate_benchmark(args.validate_benchmark))
+        run_sd = {k: float(v) for k, v in (kv.split("=") for kv in args.run_sd)}
+        print(validate_benchmark(args.validate_benchmark, run_sd))
         return
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     logging.getLogger("pipeline").setLevel(logging.ERROR)
