@@ -103,11 +103,13 @@ def bootstrap_halfwidths(results: pd.DataFrame, sd: float, confidence: float = 0
     return out
 
 
-def validate_benchmark(path: Path, run_sd: dict[str, float] | None = None) -> str:
+def validate_benchmark(path: Path, run_sd: dict[str, float] | None = None,
+                       eval_sd: dict[str, float] | None = None) -> str:
     """Coverage per preset of the intervals widened by each preset's SD (``pipeline.config``) and of the
     bootstrap alone, from ``benchmark.py``'s results (e.g. run on seeds held out from the calibration).
 
-    ``run_sd``: the SD a preset's intervals in ``path`` were widened with, where it is not the current one.
+    ``run_sd``: the SD a preset's intervals in ``path`` were widened with, where it is not the current one;
+    ``eval_sd``: the SD to judge them with instead of the current one.
     """
     from pipeline.config import preset as preset_settings
 
@@ -116,8 +118,9 @@ def validate_benchmark(path: Path, run_sd: dict[str, float] | None = None) -> st
     for name, g in results.groupby("preset", sort=False):
         if name == "baseline":
             continue
-        sd = preset_settings(name).fit.systematic_rel_sd
-        boot = bootstrap_halfwidths(g, (run_sd or {}).get(name, sd))
+        current = preset_settings(name).fit.systematic_rel_sd
+        sd = (eval_sd or {}).get(name, current)
+        boot = bootstrap_halfwidths(g, (run_sd or {}).get(name, current))
         alone, widened = (needed_sd(boot) <= 0).mean(), (needed_sd(boot) <= sd + 1e-12).mean()
         seeds = ",".join(str(v) for v in sorted(g["seed"].unique()))
         lines.append(f"| {name} | {sd:g} | {seeds} | {len(g)} | {alone:.2f} | {widened:.2f} |")
@@ -136,10 +139,13 @@ def main() -> None:
                         help="print the coverage per preset of a benchmark.py results CSV, and stop")
     parser.add_argument("--run-sd", nargs="*", default=[], metavar="PRESET=SD",
                         help="with --validate-benchmark: the SD a preset's run used, if not the current one")
+    parser.add_argument("--sd", nargs="*", default=[], metavar="PRESET=SD",
+                        help="with --validate-benchmark: judge a preset's intervals with this SD instead")
     args = parser.parse_args()
     if args.validate_benchmark:
         run_sd = {k: float(v) for k, v in (kv.split("=") for kv in args.run_sd)}
-        print(validate_benchmark(args.validate_benchmark, run_sd))
+        eval_sd = {k: float(v) for k, v in (kv.split("=") for kv in args.sd)}
+        print(validate_benchmark(args.validate_benchmark, run_sd, eval_sd))
         return
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     logging.getLogger("pipeline").setLevel(logging.ERROR)
