@@ -121,3 +121,15 @@ def test_progress_is_one_plain_line_per_sequence_when_not_on_a_terminal(experime
     assert "[1/1] soft/cell1: failed: " in err and "\r" not in err  # no bar redrawn in place
     main(["run", str(experiment.path), "--out", str(out), "-q"])
     assert "[1/1]" not in capsys.readouterr().err
+
+
+def test_fingerprint_of_a_stack_changes_when_its_channels_are_swapped(tmp_path):
+    from pipeline import synth
+
+    root = synth.write_experiment(tmp_path / "e", seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2,
+                                  layout="ome-tiff")
+    base = fingerprint(load_experiment(root).sequences[0], Settings())
+    toml = root / "experiment.toml"
+    toml.write_text(toml.read_text().replace('actin = "FITC"\nbeads = "DAPI"', 'actin = "DAPI"\nbeads = "FITC"'))
+    # same files, same acquisition values: only the [channels] table says the analysis would differ
+    assert changes(base, fingerprint(load_experiment(root).sequences[0], Settings())) == ["channels changed"]

@@ -2,13 +2,15 @@
 
 What an analysis depends on (its *fingerprint*): the content (sha256) of every
 file of the sequence's folder, its acquisition values (from experiment.toml and
-sequence.toml), the stage settings and the package version. The fingerprint is
+sequence.toml), for a multi-channel file which channel is which (``[channels]``),
+the stage settings and the package version. The fingerprint is
 stored in the sequence's ``row.json``; a later run that finds the same
 fingerprint beside a successful row reuses that row instead of analysing again.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
@@ -52,13 +54,17 @@ def fingerprint(info: SequenceInfo, settings: Settings) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``files`` (relative path -> sha256), ``acquisition``, ``settings``,
-        ``version`` and ``digest``, the sha256 of the rest (what is compared).
+        ``files`` (relative path -> sha256), ``acquisition``, ``channels``
+        (multi-channel sequences only, so that the fingerprints of separate
+        TIFFs are those of earlier versions), ``settings``, ``version`` and
+        ``digest``, the sha256 of the rest (what is compared).
     """
     files = {p.relative_to(info.path).as_posix(): file_sha256(p) for p in sequence_files(info)}
     # the TOML's values; those a multi-channel file's metadata gives are in its hash
     parts = {"files": files, "acquisition": {k: v for k, (v, _) in info.declared.items()},
              "settings": settings.to_dict(), "version": __version__}
+    if info.channels is not None:  # which channel of the stack is which ([channels] of experiment.toml)
+        parts["channels"] = dataclasses.asdict(info.channels)
     return {**parts, "digest": _digest(parts)}
 
 
@@ -87,8 +93,9 @@ def changes(old: dict[str, Any] | None, new: dict[str, Any]) -> list[str]:
     if old["digest"] == new["digest"]:
         return []
     out = []
-    for key in ("files", "acquisition", "settings", "version"):
-        if json.dumps(old.get(key), sort_keys=True, default=str) != json.dumps(new[key], sort_keys=True, default=str):
+    for key in ("files", "acquisition", "channels", "settings", "version"):
+        if json.dumps(old.get(key), sort_keys=True, default=str) != json.dumps(new.get(key), sort_keys=True,
+                                                                                default=str):
             out.append(f"{key} changed")
     return out or ["fingerprint changed"]
 
