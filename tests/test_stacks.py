@@ -303,3 +303,15 @@ def test_check_and_load_warn_of_an_implausible_pixel_size_in_the_metadata(tmp_pa
     (warning,) = warnings
     assert "stack.ome.tif" in warning and "pixel_size_um = 0.01 is outside the plausible range" in warning
     assert load_sequence(only_sequence(root)).warnings == (warning,)
+
+
+def test_a_stack_without_a_channels_table_is_refused_listing_its_channels(tmp_path):
+    root = experiment(tmp_path / "e")
+    toml = root / "experiment.toml"
+    toml.write_text(toml.read_text().replace('[channels]\nactin = "FITC"\nbeads = "DAPI"\n', ""))
+    with pytest.raises(InputError, match=r"cell1: a multi-channel sequence needs a \[channels\] table in .*"
+                                         r"experiment\.toml .*; stack\.ome\.tif has channels 'DAPI', 'FITC'$"):
+        load_sequence(only_sequence(root))
+    ome(root / "soft" / "cell1" / "stack.ome.tif", np.stack([BEADS, ACTIN], axis=1), "TCYX", **PIXELS)
+    with pytest.raises(InputError, match=r"stack\.ome\.tif has 2 unnamed channels \(give their indices"):
+        load_sequence(only_sequence(root))

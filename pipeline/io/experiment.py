@@ -400,7 +400,8 @@ def _load_stack_sequence(info: SequenceInfo) -> SequenceData:
         raise InputError(f"{info.path}: holds a stack file and separate TIFFs ({', '.join(mixed)}); keep one layout")
     if info.channels is None:
         raise InputError(f"{info.path}: a multi-channel sequence needs a [channels] table in "
-                         f"{info.path.parent.parent / EXPERIMENT_FILE} (actin = ..., beads = ..., index or name)")
+                         f"{info.path.parent.parent / EXPERIMENT_FILE} (actin = ..., beads = ..., index or name)"
+                         f"{stacks.describe_channels(info.path)}")
     images = stacks.read_stack_sequence(info.path, info.channels)
     values = {k: v for k, (v, _) in info.declared.items()}
     sources = {k: str(where) for k, (_, where) in info.declared.items()}

@@ -86,6 +86,17 @@ def find_stack_files(folder: Path) -> StackFiles:
     return StackFiles(found[STACK], found[REST], found[BLANK])
 
 
+def describe_channels(folder: Path) -> str:
+    """``"; stack.ome.tif has channels 'FITC', 'DAPI'"`` (or how many), for a message; "" if unreadable."""
+    try:
+        image = read_image(find_stack_files(folder).stack)
+    except InputError:  # the message this adds to is about something else
+        return ""
+    if image.channel_names:
+        return f"; {image.path.name} has channels {', '.join(repr(name) for name in image.channel_names)}"
+    return f"; {image.path.name} has {image.data.shape[1]} unnamed channels (give their indices 0, 1, ...)"
+
+
 def channel_index(spec: int | str, image: ImageFile, names: tuple[str, ...] | None, n: int, role: str) -> int:
     """The index of channel ``spec`` (an index or a name) among the ``n`` channels of ``image``."""
     if isinstance(spec, int):
