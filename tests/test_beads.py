@@ -20,6 +20,7 @@ from pipeline.stages.beads import (
     estimate_psf_sigma,
     localization_crlb,
     locate_beads,
+    locate_sequence,
     render_spots,
 )
 from pipeline.config import BeadSettings, RegistrationSettings
@@ -134,9 +135,17 @@ def test_an_empty_bead_image_raises_a_clear_error():
 
 
 # ---------------------------------------------------------------- displacements
+def _located_run(scene, bead_settings=BeadSettings()):
+    """As the pipeline runs: beads located once, used by the registration and the displacements."""
+    located = locate_sequence(scene.stack, scene.rest, bead_settings)
+    drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG, located=located)
+    table = bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM, settings=bead_settings,
+                               rest_beads=located.rest, frame_beads=list(located.frames))
+    return located, drift, table
+
+
 def _run(scene, bead_settings=BeadSettings()):
-    drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG, bead_settings=bead_settings)
-    table = bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM, settings=bead_settings)
+    _, _, table = _located_run(scene, bead_settings)
     return table, score_displacements(scene, table)
 
 
@@ -211,14 +220,14 @@ def test_displacements_twice_the_bead_spacing_are_followed_in_a_smooth_field():
     assert np.max(np.hypot(table["dx_px"], table["dy_px"])) >= 7.5
 
 
-def _kept_under_cell(scene, drift, table):
+def _kept_under_cell(scene, located, drift, table):
     """(located, kept): true beads under the cell located in the rest image
     (within 1 px) and kept in the table (a row within 1 px of their rest
     position)."""
     H, W = scene.cell.shape
     q = scene.beads_xy
     under = scene.cell[np.clip(np.rint(q[:, 1]).astype(int), 0, H - 1), np.clip(np.rint(q[:, 0]).astype(int), 0, W - 1)]
-    located = drift.rest_located[["x", "y"]].to_numpy() - drift.rest_xy
+    located = located.rest[["x", "y"]].to_numpy() - drift.rest_xy
     is_located = cKDTree(located).query(q[under])[0] < 1.0
     kept_xy = table.groupby("bead")[["x_px", "y_px"]].first().to_numpy()
     is_kept = cKDTree(kept_xy).query(q[under])[0] < 1.0
@@ -233,10 +242,9 @@ def test_a_steep_field_of_2_to_3_bead_spacings_is_followed_without_wrong_links()
     # outlier floor) kept 5 of the 36 located beads under the cell and nothing
     # beyond 4.4 px; the lost beads are the largest displacements.
     scene = make_scene(shape=(256, 320), field="steep", half_axes=(90.0, 16.0), peak_px=10.0, density=0.012, seed=27)
-    drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG)
-    table = bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM)
+    found, drift, table = _located_run(scene)
     s = score_displacements(scene, table)
-    located, kept = _kept_under_cell(scene, drift, table)
+    located, kept = _kept_under_cell(scene, found, drift, table)
     # Measured 29 of 36 (0.81; 0.80-0.92 over seeds 27-30); most of the rest
     # are close pairs located as one blend, whose position jumps between
     # frames or whose partner is lost in one frame.
@@ -260,23 +268,45 @@ def test_no_bead_followed_raises_a_clear_error():
     scene = make_scene(seed=23, n_frames=2)
     drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG)
     # A drift 30 px off for the rest image: no rest bead finds its partner.
-    wrong = dataclasses.replace(drift, rest_xy=drift.rest_xy + 30.0, located=())
+    wrong = dataclasses.replace(drift, rest_xy=drift.rest_xy + 30.0)
     with pytest.raises(AnalysisError, match="incoherent|no bead could be followed"):
         bead_displacements(scene.rest, scene.stack, wrong, pixel_size_um=PX_UM)
 
 
-def test_beads_located_for_the_registration_are_reused_only_with_the_same_settings(monkeypatch):
+def test_beads_are_located_once_for_the_registration_and_the_displacements(monkeypatch):
     import pipeline.stages.beads as beads_mod
 
     scene = make_scene(shape=(128, 128), n_frames=2, half_axes=(30.0, 10.0), seed=24)
-    drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG)
+    located = locate_sequence(scene.stack, scene.rest)
     calls = []
     real = beads_mod.locate_beads
     monkeypatch.setattr(beads_mod, "locate_beads", lambda *a, **k: calls.append(1) or real(*a, **k))
+    drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG, located=located)
+    bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM, rest_beads=located.rest,
+                       frame_beads=list(located.frames))
+    assert calls == []  # given the located beads, neither stage locates again
+    # without them, each stage locates what it needs itself: the rest image and the 2 frames
     bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM)
-    assert calls == []  # same (default) settings: no second localisation
-    bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM, settings=BeadSettings(refine="centroid"))
-    assert len(calls) == 3  # other settings: rest image + 2 frames located again
+    assert len(calls) == 3
+
+
+def test_every_image_of_a_sequence_is_located_with_the_psf_of_frame_0():
+    scene = make_scene(shape=(128, 128), n_frames=2, half_axes=(30.0, 10.0), seed=24)
+    located = locate_sequence(scene.stack, scene.rest)
+    sigma = estimate_psf_sigma(scene.stack[0])
+    assert located.settings.psf_sigma_px == pytest.approx(sigma)
+    for found in (*located.frames, located.rest):
+        assert found.attrs["psf_sigma_px"] == pytest.approx(sigma)
+    # a given PSF is kept
+    assert locate_sequence(scene.stack, scene.rest, BeadSettings(psf_sigma_px=1.7)).rest.attrs["psf_sigma_px"] == 1.7
+
+
+def test_an_image_without_beads_is_named_in_the_error():
+    scene = make_scene(shape=(128, 128), n_frames=2, half_axes=(30.0, 10.0), seed=24)
+    with pytest.raises(AnalysisError, match="rest bead image"):
+        locate_sequence(scene.stack, np.full(scene.rest.shape, 100.0), BeadSettings(psf_sigma_px=1.5))
+    with pytest.raises(AnalysisError, match="bead frame 1"):
+        locate_sequence(np.stack([scene.stack[0], np.full(scene.rest.shape, 100.0)]), scene.rest)
 
 
 def test_defocused_beads_are_recognised_by_their_psf_width():

@@ -144,6 +144,44 @@ def errors(analysis, truth: dict, true_beads: pd.DataFrame, profile: pd.DataFram
     return out
 
 
+#: Name of the plain-library reference in the results: not a preset of the pipeline but the
+#: ten lines a user could string together from the field's libraries (:func:`library_baseline`).
+LIBRARY = "library"
+
+
+def library_baseline(data, diameter: int) -> float:
+    """Seconds of the plain-library analysis of one sequence: the time reference.
+
+    trackpy.locate on the rest image and on every bead frame, scikit-image's
+    phase correlation of every bead frame and of the rest image with frame 0
+    (drift), and one OpenPIV pass (32 px windows, 50% overlap) on every pair
+    of consecutive actin frames: what the pipeline's stages do, at the
+    libraries' defaults. No xi (the ``baseline`` preset is the pipeline with
+    such plain settings, for accuracy). ``diameter`` (px) is trackpy's feature
+    size, measured outside the timing.
+    """
+    import trackpy
+    from openpiv import pyprocess
+    from skimage.registration import phase_cross_correlation
+
+    logging.getLogger("trackpy").setLevel(logging.WARNING)
+    start = time.perf_counter()
+    trackpy.locate(data.rest, diameter)
+    for frame in data.beads:
+        trackpy.locate(frame, diameter)
+    for frame in [*data.beads[1:], data.rest]:
+        phase_cross_correlation(data.beads[0], frame, upsample_factor=10)
+    for a, b in zip(data.actin[:-1], data.actin[1:]):
+        pyprocess.extended_search_area_piv(a, b, window_size=32, overlap=16, search_area_size=32)
+    return time.perf_counter() - start
+
+
+def _library_diameter(data) -> int:
+    from pipeline.stages.beads import default_diameter, estimate_psf_sigma
+
+    return default_diameter(estimate_psf_sigma(data.rest.astype(float)))
+
+
 def settings_for(name: str):
     if name == "baseline":
         return apply_overrides(preset("balanced"), BASELINE, where="baseline")
@@ -157,7 +195,14 @@ def bench(scenes: list[dict], presets: list[str], repeats: int) -> pd.DataFrame:
         (info,) = exp.sequences
         data = load_sequence(info)
         truth, true_beads, profile = truth_of(scene["path"])
+        diameter = _library_diameter(data)
         for name in presets:
+            if name == LIBRARY:
+                times = [library_baseline(data, diameter) for _ in range(repeats)]
+                rows.append({**{k: v for k, v in scene.items() if k != "path"}, "preset": name,
+                             "seconds": float(np.median(times))})
+                log.info("%s %s: %.2f s", scene["path"].name, name, rows[-1]["seconds"])
+                continue
             settings = settings_for(name)
             times, analysis, failure = [], None, None
             for rep in range(repeats):
@@ -194,15 +239,16 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
     df = results.copy()
     for col in ("xi_rel_err", "v1_rel_err", "xi_m0_rel_err"):
         df[f"abs_{col}"] = df[col].abs()
-    base = df[df["preset"] == "baseline"].set_index(["path_name"])
+    base = df[df["preset"] == LIBRARY].set_index(["path_name"])
     out = []
     for name, g in df.groupby("preset", sort=False):
         gi = g.set_index("path_name")
+        # per scene, against the plain-library time of the same scene in the same process
         ratio = (gi["seconds"] / base["seconds"].reindex(gi.index)).median()
         out.append({
             "preset": name,
             "seconds_per_sequence": g["seconds"].median(),
-            "time_vs_baseline": ratio,
+            "time_vs_library": ratio,
             "peak_mb": g["peak_mb"].median(),
             "xi_abs_rel_err_median": g["abs_xi_rel_err"].median(),
             "xi_abs_rel_err_p90": g["abs_xi_rel_err"].quantile(0.9),
@@ -243,6 +289,9 @@ def plot_front(summary: pd.DataFrame, results: pd.DataFrame, path: Path) -> None
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, g in results.groupby("preset", sort=False):
+        if name == LIBRARY:  # a time reference without xi
+            ax.axvline(g["seconds"].median(), color="0.5", ls=":", label="plain libraries (time)")
+            continue
         dots = ax.scatter(g["seconds"], g["xi_rel_err"].abs() * 100, alpha=0.35, s=14)
         s = summary[summary["preset"] == name].iloc[0]
         ax.scatter(s["seconds_per_sequence"], s["xi_abs_rel_err_median"] * 100, s=90, marker="D",
@@ -476,7 +525,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="smaller grid, 1 seed, 1 repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seeds", type=int, default=1)
-    parser.add_argument("--presets", default="baseline," + ",".join(PRESETS))
+    parser.add_argument("--presets", default=f"{LIBRARY},baseline," + ",".join(PRESETS))
     parser.add_argument("--data", type=Path, default=Path("/tmp/pipeline-benchmark"),
                         help="where the synthetic scenes are written (reused if present)")
     parser.add_argument("--out", type=Path, default=ROOT / "workflows" / "benchmark")

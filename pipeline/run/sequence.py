@@ -233,9 +233,12 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         # neighbour cells deform the gel too: the far field keeps away from them
         exclude = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors
                                         for c in raw_cells])
+    with timer("beads"):
+        # once, for both the registration's far field and the displacements
+        located = beads_mod.locate_sequence(data.beads, data.rest, settings.beads)
     with timer("register"):
         drift = registration.estimate_drift(data.beads, data.rest, exclude, pixel_size_um=px,
-                                            settings=settings.registration, bead_settings=settings.beads)
+                                            settings=settings.registration, located=located)
         actin = np.stack([registration.shift_image(frame, shift) for frame, shift in zip(data.actin, drift.frames_xy)])
         blank = None if data.blank is None else registration.shift_image(data.blank, drift.rest_xy)
     with timer("segment"):
@@ -243,7 +246,8 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
                                                       **track))
     with timer("beads"):
         bead_table = beads_mod.bead_displacements(data.rest, data.beads, drift, pixel_size_um=px,
-                                                  settings=settings.beads)
+                                                  settings=settings.beads, rest_beads=located.rest,
+                                                  frame_beads=list(located.frames))
     with timer("piv"):
         flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
                                   settings=settings.piv)

@@ -51,6 +51,8 @@ __all__ = [
     "noise_minmass",
     "fit_gaussians",
     "locate_beads",
+    "LocatedBeads",
+    "locate_sequence",
     "localization_crlb",
     "drop_wide_beads",
     "predict_displacement_field",
@@ -465,6 +467,69 @@ def locate_beads(
             residual, d, minmass, separation, settings.max_iterations), settings)
     f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
     return f
+
+
+@dataclass(frozen=True)
+class LocatedBeads:
+    """The beads of every frame of a bead stack and of its rest image, located once.
+
+    Attributes
+    ----------
+    frames : tuple of DataFrame
+        :func:`locate_beads` of frames 0..T-1 (raw image coordinates).
+    rest : DataFrame
+        :func:`locate_beads` of the rest image.
+    settings : BeadSettings
+        The settings they were located with, the PSF measured on frame 0
+        filled in (``psf_sigma_px``).
+    """
+
+    frames: tuple
+    rest: pd.DataFrame
+    settings: BeadSettings
+
+
+def locate_sequence(beads: np.ndarray, rest: np.ndarray, settings: BeadSettings = BeadSettings()) -> LocatedBeads:
+    """Locate the beads of every frame and of the rest image, with one PSF.
+
+    The PSF (unless ``settings.psf_sigma_px`` is given) is measured on
+    frame 0 and used for every image, so that all are located alike. Both
+    the registration (far-field beads) and the bead stage (the displacements
+    from rest) use the result: the costly localisation is done once.
+
+    Parameters
+    ----------
+    beads : (T, rows, cols) array
+        Bead channel of the sequence.
+    rest : (rows, cols) array
+        Bead image at rest (after trypsin).
+    settings : BeadSettings
+
+    Returns
+    -------
+    LocatedBeads
+
+    Raises
+    ------
+    AnalysisError
+        No bead in an image (the message names it).
+    """
+    import dataclasses
+
+    stack = check_ndim(np.asarray(beads)[None] if np.ndim(beads) == 2 else beads, 3, "the bead stack")
+    frames = []
+    for t, frame in enumerate(stack):
+        try:
+            frames.append(locate_beads(frame, settings=settings))
+        except AnalysisError as e:
+            raise AnalysisError(f"bead frame {t}: {e}") from None
+        if t == 0 and settings.psf_sigma_px is None:
+            settings = dataclasses.replace(settings, psf_sigma_px=frames[0].attrs["psf_sigma_px"])
+    try:
+        found_rest = locate_beads(rest, settings=settings)
+    except AnalysisError as e:
+        raise AnalysisError(f"rest bead image (after trypsin): {e}") from None
+    return LocatedBeads(tuple(frames), found_rest, settings)
 
 
 def drop_wide_beads(image: np.ndarray, found: pd.DataFrame, sigma: float, max_ratio: float) -> pd.DataFrame:
@@ -956,7 +1021,9 @@ def bead_displacements(
         Pixel size (um).
     settings : BeadSettings
     rest_beads, frame_beads : DataFrame, list of DataFrame, optional
-        Already located beads (e.g. from the registration), to save time.
+        Already located beads (:func:`locate_sequence`, the ones the
+        registration used): located here, with the PSF of the rest image,
+        when not given.
 
     Returns
     -------
@@ -1009,9 +1076,6 @@ def bead_displacements(
     T = beads.shape[0]
     if len(drift.frames_xy) != T:
         raise AnalysisError(f"drift has {len(drift.frames_xy)} frames, the bead stack {T}")
-    if rest_beads is None and frame_beads is None and getattr(drift, "located", ()) and drift.located_with == settings:
-        # Reuse the beads located for the registration (same settings).
-        rest_beads, frame_beads = drift.rest_located, drift.frames_located
     if rest_beads is None:
         try:
             rest_beads = locate_beads(rest, settings=settings)

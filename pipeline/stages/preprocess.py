@@ -93,10 +93,14 @@ def spike_scores(images: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     residual : (n, rows, cols) array
         ``I - median3x3(I)`` of every image (image units).
     """
+    import cv2
+
     res, zs = [], []
     for im in images:
-        im = np.asarray(im, dtype=np.float32)
-        r = im - ndi.median_filter(im, size=3, mode="reflect")
+        im = np.ascontiguousarray(im, dtype=np.float32)
+        # OpenCV's 3x3 median equals scipy's median_filter(size=3, mode="reflect")
+        # (both repeat the edge pixel) at ~1/100 of its cost
+        r = im - cv2.medianBlur(im, 3)
         sd = _robust_sd(r[::2, ::2]) or 1.0  # a quarter of the pixels is plenty for a robust SD
         res.append(r)
         zs.append(r / sd)

@@ -16,8 +16,9 @@ errors do not accumulate):
    scikit-image's ``phase_cross_correlation`` with ``normalization=None``
    (plain cross-correlation; the default phase normalisation is off by
    0.05-0.1 px on sparse bead images) and up-sampling gives a sub-pixel shift.
-2. Refinement: beads are located in both images (:func:`pipeline.beads.
-   locate_beads`), the far-field beads of the reference are matched (mutual
+2. Refinement: with the beads located in both images (given, or located
+   here by :func:`pipeline.stages.beads.locate_sequence`, the same beads the
+   bead stage links), the far-field beads of the reference are matched (mutual
    nearest neighbour) to the beads of the image around the coarse shift, and
    the shift becomes the robust mean (median, then mean of the matches within
    3 robust SDs) of their displacements: a few 0.01 px with ~100 beads.
@@ -37,7 +38,9 @@ import pandas as pd
 from scipy import ndimage
 from skimage.registration import phase_cross_correlation
 
-from .beads import locate_beads
+from scipy.fft import fftn
+
+from .beads import LocatedBeads, locate_sequence
 from ..config import BeadSettings, RegistrationSettings
 from ..errors import AnalysisError, InputError, check_ndim
 from ..numerics import mutual_nearest, robust_sd
@@ -67,12 +70,6 @@ class Drift:
         "far-field" or "whole-frame".
     far_field : (rows, cols) bool array
         The far-field region used, in frame-0 coordinates.
-    located : tuple of DataFrame
-        Beads located in frames 0..T-1 then in the rest image (raw image
-        coordinates), reused by :func:`pipeline.beads.bead_displacements`
-        when it is called with the same ``located_with`` settings.
-    located_with : BeadSettings or None
-        The bead settings ``located`` was made with.
     """
 
     frames_xy: np.ndarray
@@ -81,16 +78,6 @@ class Drift:
     sem_px: np.ndarray
     method: str
     far_field: np.ndarray = field(repr=False, compare=False)
-    located: tuple = field(default=(), repr=False, compare=False)
-    located_with: BeadSettings | None = field(default=None, repr=False, compare=False)
-
-    @property
-    def rest_located(self) -> pd.DataFrame | None:
-        return self.located[-1] if self.located else None
-
-    @property
-    def frames_located(self) -> list[pd.DataFrame] | None:
-        return list(self.located[:-1]) if self.located else None
 
 
 def far_field_mask(shape: tuple[int, int], exclude: np.ndarray | None, margin_px: float) -> np.ndarray:
@@ -139,6 +126,29 @@ def _weights(far: np.ndarray, taper_px: float, border_px: float) -> np.ndarray:
             prof[-b:] = ramp[::-1]
             w = w * (prof[:, None] if axis == 0 else prof[None, :])
     return w
+
+
+class _FarWeights:
+    """:func:`_weights` of the far field and of its integer-shifted copies, each computed once.
+
+    Every image of a sequence is correlated against the same far field,
+    moved by its (integer-rounded) coarse shift; the weights' distance
+    transform is the costly part and most frames share one rounded shift.
+    """
+
+    def __init__(self, far: np.ndarray, taper_px: float = 8.0, border_px: float = 16) -> None:
+        self.far, self.taper_px, self.border_px = far, taper_px, border_px
+        self.everywhere = bool(far.all())
+        self._cache: dict[tuple[int, int], np.ndarray] = {}
+
+    def __call__(self, shift_xy=(0.0, 0.0)) -> np.ndarray:
+        key = (int(np.rint(shift_xy[0])), int(np.rint(shift_xy[1])))
+        if self.everywhere:
+            key = (0, 0)  # moving an all-far mask leaves it all far (see _shift_mask)
+        if key not in self._cache:
+            far = self.far if key == (0, 0) else _shift_mask(self.far, key)
+            self._cache[key] = _weights(far, self.taper_px, self.border_px)
+        return self._cache[key]
 
 
 def _prepare(image: np.ndarray, weight: np.ndarray) -> np.ndarray:
@@ -199,9 +209,15 @@ def estimate_shift(
     moving_far = far if moving_far is None else moving_far
     ref = _prepare(reference, _weights(far, taper_px, 16))
     mov = _prepare(moving, _weights(moving_far, taper_px, 16))
+    return _prepared_shift(fftn(ref), mov, upsample_factor)
+
+
+def _prepared_shift(ref_fft: np.ndarray, mov: np.ndarray, upsample_factor: int) -> np.ndarray:
+    """:func:`estimate_shift` of a prepared moving image against the FFT of the prepared reference."""
     # skimage returns the shift that registers moving onto reference, (row, col):
     # minus the content displacement.
-    s, _, _ = phase_cross_correlation(ref, mov, upsample_factor=upsample_factor, normalization=None)
+    s, _, _ = phase_cross_correlation(ref_fft, fftn(mov), upsample_factor=upsample_factor, normalization=None,
+                                      space="fourier")
     return np.array([-s[1], -s[0]], dtype=float)
 
 
@@ -239,6 +255,7 @@ def estimate_drift(
     pixel_size_um: float | None = None,
     settings: RegistrationSettings = RegistrationSettings(),
     bead_settings: BeadSettings = BeadSettings(),
+    located: LocatedBeads | None = None,
 ) -> Drift:
     """Drift of every bead frame and of the rest image relative to frame 0.
 
@@ -255,7 +272,12 @@ def estimate_drift(
         Pixel size (um); required with ``exclude``.
     settings : RegistrationSettings
     bead_settings : BeadSettings
-        Localisation settings of the far-field beads.
+        Localisation settings of the beads, when ``located`` is not given.
+    located : LocatedBeads, optional
+        The beads of every frame and of the rest image (raw image
+        coordinates, :func:`pipeline.stages.beads.locate_sequence`), for the
+        refinement; located here when not given. The bead stage links the
+        same beads: locate once, pass them to both.
 
     Returns
     -------
@@ -269,6 +291,44 @@ def estimate_drift(
     InputError
         Images or mask of different shapes.
     """
+    stack, rest = _checked_images(beads, rest)
+    T = stack.shape[0]
+    whole = settings.method == "whole-frame"
+    far, symmetric = _far_field_regions(stack.shape[1:], None if whole else exclude, pixel_size_um, settings)
+    refine = settings.refine_with_beads and not whole
+    nff = np.zeros(T + 1, int)
+    sem = np.full(T + 1, np.nan)
+    ref_far_xy, found = None, [None] * (T + 1)
+    if refine:
+        located = locate_sequence(stack, rest, bead_settings) if located is None else located
+        if len(located.frames) != T:
+            raise InputError(f"{len(located.frames)} located bead frames for a stack of {T}")
+        far, ref_far_xy = _far_field_beads(located.frames[0], far, symmetric, settings,
+                                           asymmetric=settings.symmetric_far_field and exclude is not None
+                                           and np.any(exclude) and not whole)
+        found = [f[["x", "y"]].to_numpy() for f in (*located.frames, located.rest)]
+        nff[0], sem[0] = len(ref_far_xy), 0.0
+    elif symmetric:
+        far = symmetric[0][1]
+    weights = _FarWeights(far)
+    ref_w = _prepare(stack[0], weights())
+    ref_fft = fftn(ref_w)
+    shifts = np.zeros((T + 1, 2))
+    images = [(stack[t], f"bead frame {t}") for t in range(1, T)] + [(rest, "the rest image (after trypsin)")]
+    for k, (image, name) in enumerate(images, start=1):
+        shifts[k], nff[k], sem[k] = _register_image(ref_w, ref_fft, image, name, weights, settings, ref_far_xy,
+                                                    found[k])
+    frames, rest_xy = shifts[:T], shifts[T]
+    logger.info(
+        "drift (%s): frames up to %.2f px, rest image (%.2f, %.2f) px", settings.method,
+        float(np.max(np.abs(frames))) if T else 0.0, rest_xy[0], rest_xy[1],
+    )
+    return Drift(frames_xy=frames, rest_xy=rest_xy, n_far_field=nff, sem_px=sem, method=settings.method,
+                 far_field=far)
+
+
+def _checked_images(beads, rest) -> tuple[np.ndarray, np.ndarray]:
+    """The bead stack as (T, rows, cols) and the rest image, checked to share the frame shape."""
     stack = np.asarray(beads)
     if stack.ndim == 2:
         stack = stack[None]
@@ -276,47 +336,7 @@ def estimate_drift(
     rest = np.asarray(rest)
     if rest.shape != stack.shape[1:]:
         raise InputError(f"rest bead image shape {rest.shape} differs from the bead frames {stack.shape[1:]}")
-    T = stack.shape[0]
-    whole = settings.method == "whole-frame"
-    far, symmetric = _far_field_regions(stack.shape[1:], None if whole else exclude, pixel_size_um, settings)
-    ref = stack[0]
-    refine = settings.refine_with_beads and not whole
-    located: list[pd.DataFrame] = []
-    ref_far_xy = None
-    frames = np.zeros((T, 2))
-    nff = np.zeros(T + 1, int)
-    sem = np.full(T + 1, np.nan)
-    if not refine and symmetric:
-        far = symmetric[0][1]
-    located_with = bead_settings
-    if refine:
-        ref_beads = locate_beads(ref, settings=bead_settings)
-        bead_settings = _with_psf(bead_settings, ref_beads)
-        far, ref_far_xy = _far_field_beads(ref_beads, far, symmetric, settings,
-                                           asymmetric=settings.symmetric_far_field and exclude is not None
-                                           and np.any(exclude) and not whole)
-        located.append(ref_beads)
-        nff[0], sem[0] = len(ref_far_xy), 0.0
-    ref_w = _prepare(ref, _weights(far, 8.0, 16))
-    images = [(stack[t], f"bead frame {t}") for t in range(1, T)] + [(rest, "the rest image (after trypsin)")]
-    for k, (image, name) in enumerate(images, start=1):
-        shift, nff[k], sem[k], found = _register_image(ref, ref_w, image, name, far, settings, ref_far_xy,
-                                                       bead_settings)
-        if k < T:
-            frames[k] = shift
-        else:
-            rest_xy = shift
-        if found is not None:
-            located.append(found)
-    logger.info(
-        "drift (%s): frames up to %.2f px, rest image (%.2f, %.2f) px", settings.method,
-        float(np.max(np.abs(frames))) if T else 0.0, rest_xy[0], rest_xy[1],
-    )
-    return Drift(
-        frames_xy=frames, rest_xy=np.asarray(rest_xy, float), n_far_field=nff, sem_px=sem,
-        method=settings.method, far_field=far, located=tuple(located),
-        located_with=located_with if located else None,
-    )
+    return stack, rest
 
 
 def _far_field_regions(shape, exclude, pixel_size_um, settings: RegistrationSettings):
@@ -389,47 +409,38 @@ def _far_field_beads(ref_beads: pd.DataFrame, far: np.ndarray, symmetric: list, 
     return far, ref_far_xy
 
 
-def _register_image(ref, ref_w, image, name: str, far, settings: RegistrationSettings, ref_far_xy,
-                    bead_settings: BeadSettings):
-    """Shift (dx, dy) px of one image onto the reference: ``(shift, n_beads, sem_px, located)``.
+def _register_image(ref_w, ref_fft, image, name: str, weights: _FarWeights, settings: RegistrationSettings,
+                    ref_far_xy, found_xy):
+    """Shift (dx, dy) px of one image onto the reference: ``(shift, n_beads, sem_px)``.
 
-    Pass 1 correlates the same far field in both images; pass 2 the moving
-    image's far field moved by the coarse shift (matters for the rest
-    image's large drift). With ``ref_far_xy`` (bead refinement) the beads
-    are located in ``image`` and the shift refined by the matched far-field
-    beads; else ``n_beads`` is 0, ``sem_px`` NaN and ``located`` None.
+    ``ref_w`` is the prepared reference, ``ref_fft`` its FFT. Pass 1
+    correlates the same far field in both images; pass 2 the moving image's
+    far field moved by the coarse shift (matters for the rest image's large
+    drift). With ``ref_far_xy`` (bead refinement) the shift is refined by the
+    image's beads ``found_xy`` (x, y px) matched to the far-field beads of
+    the reference; else ``n_beads`` is 0 and ``sem_px`` NaN.
     """
-    s = estimate_shift(ref, image, far, upsample_factor=settings.upsample_factor)
+    s = _prepared_shift(ref_fft, _prepare(image, weights()), settings.upsample_factor)
     # A mask misplaced by < 2 px changes a 15-um margin negligibly.
-    if not far.all() and np.max(np.abs(s)) >= 2.0:
-        s = estimate_shift(ref, image, far, upsample_factor=settings.upsample_factor, moving_far=_shift_mask(far, s))
-    overlap, corr = _correlation_quality(ref_w, _prepare(image, _weights(_shift_mask(far, s), 8.0, 16)), s)
+    if not weights.everywhere and np.max(np.abs(s)) >= 2.0:
+        s = _prepared_shift(ref_fft, _prepare(image, weights(s)), settings.upsample_factor)
+    overlap, corr = _correlation_quality(ref_w, _prepare(image, weights(s)), s)
     if overlap < settings.min_overlap or corr < settings.min_correlation:
         raise AnalysisError(
             f"{name} does not overlap bead frame 0: best shift ({s[0]:.1f}, {s[1]:.1f}) px leaves "
             f"{100 * overlap:.0f}% overlap (need {100 * settings.min_overlap:.0f}%) with correlation {corr:.2f} "
             f"(need {settings.min_correlation}); is it the same field of view?"
         )
-    n, sem, found = 0, np.nan, None
+    n, sem = 0, np.nan
     if ref_far_xy is not None:
-        found = locate_beads(image, settings=bead_settings)
-        s, n, sem = _refine_with_beads(ref_far_xy, found[["x", "y"]].to_numpy(), s, settings.match_radius_px)
+        s, n, sem = _refine_with_beads(ref_far_xy, found_xy, s, settings.match_radius_px)
         if n < settings.min_far_field_beads:
             raise AnalysisError(
                 f"too few beads far from the cell to register {name}: {n} far-field beads matched to bead "
                 f"frame 0 (need {settings.min_far_field_beads})"
             )
     logger.debug("drift of %s: (%.3f, %.3f) px from %d beads", name, s[0], s[1], n)
-    return s, n, sem, found
-
-
-def _with_psf(bs: BeadSettings, found: pd.DataFrame) -> BeadSettings:
-    """Settings with the PSF measured on the reference, so every frame uses the same."""
-    import dataclasses
-
-    if bs.psf_sigma_px is None and "psf_sigma_px" in found.attrs:
-        return dataclasses.replace(bs, psf_sigma_px=found.attrs["psf_sigma_px"])
-    return bs
+    return s, n, sem
 
 
 def shift_image(image: np.ndarray, shift_xy, *, order: int = 3, mode: str = "nearest") -> np.ndarray:
