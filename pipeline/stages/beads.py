@@ -302,9 +302,9 @@ def fit_gaussians(
     npar = 5 if fit_sigma else 4
     lam = np.full(n, 1e-3)
     for it in range(n_iter):
-        target = data - _other_spots(pt, im.shape, px, py, amp, sg) if (deblend and n > 1) else data
         ex = _edges_1d(pt.cols, px[:, None], sg[:, None])
         ey = _edges_1d(pt.rows, py[:, None], sg[:, None])
+        target = data - _other_spots(pt, im.shape, amp, ex, ey) if (deblend and n > 1) else data
         mu = bg[:, None, None] + amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
         res = (target - mu) * pt.w
         J = _spot_jacobian(pt, px, py, amp, sg, ex, ey, mu, fit_sigma)
@@ -352,15 +352,15 @@ def _patches(im: np.ndarray, xy0: np.ndarray, r: int) -> _Patches:
     return _Patches(cx, cy, cols, rows, ci, ri, data, inside, inside.astype(float))
 
 
-def _other_spots(pt: _Patches, shape, px, py, amp, sg) -> np.ndarray:
-    """In each patch, the model of every *other* spot (rendered into the frame, then read back)."""
-    full = np.zeros(shape)
-    ex = _edges_1d(pt.cols, px[:, None], sg[:, None])
-    ey = _edges_1d(pt.rows, py[:, None], sg[:, None])
+def _other_spots(pt: _Patches, shape, amp, ex, ey) -> np.ndarray:
+    """In each patch, the model of every *other* spot (rendered into the frame, then read back);
+    ``ex, ey`` are the spots' pixel fractions (:func:`_edges_1d`) along the patch columns and rows."""
     spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
     inside = pt.inside
-    np.add.at(full, (np.broadcast_to(pt.ri[:, :, None], spot.shape)[inside],
-                     np.broadcast_to(pt.ci[:, None, :], spot.shape)[inside]), spot[inside])
+    flat = (np.broadcast_to(pt.ri[:, :, None], spot.shape)[inside] * shape[1]
+            + np.broadcast_to(pt.ci[:, None, :], spot.shape)[inside])
+    # bincount adds in the same order as np.add.at (the same sums), several times faster
+    full = np.bincount(flat, weights=spot[inside], minlength=shape[0] * shape[1]).reshape(shape)
     return full[pt.ri[:, :, None], pt.ci[:, None, :]] - spot
 
 

@@ -203,16 +203,35 @@ def track_strip(
     return _sign_convention(axis), point, float(w[inside].sum())
 
 
-def _track_score(labels: np.ndarray, label: int, track_width_px: float | None, angle_deg: float | None) -> float:
+def _track_score(labels: np.ndarray, label: int, track_width_px: float | None, angle_deg: float | None,
+                 box: tuple[slice, slice] | None = None) -> float:
     """How much a component looks like a cell on the track: its area inside
     the best strip of the track's width times the fraction of its area there
     (a round neighbour as long as the cell scores a third of it); its area
-    without the track width."""
-    yy, xx = np.nonzero(labels == label)
+    without the track width. ``box``: the component's bounding box
+    (``ndimage.find_objects``), where it is looked for."""
+    box = box or (slice(None), slice(None))
+    yy, xx = np.nonzero(labels[box] == label)
     if track_width_px is None:
         return float(len(yy))
+    yy, xx = yy + (box[0].start or 0), xx + (box[1].start or 0)
     _, _, inside = track_strip(np.column_stack([xx, yy]), track_width_px, angle_deg=angle_deg, iterations=1)
     return inside * inside / len(yy)
+
+
+def _grown(box: tuple[slice, slice], margin: int, shape) -> tuple[slice, slice]:
+    """A bounding box grown by ``margin`` px on every side, clipped to the image."""
+    return tuple(slice(max(b.start - margin, 0), min(b.stop + margin, n)) for b, n in zip(box, shape))
+
+
+def _filled(component: np.ndarray, box: tuple[slice, slice]) -> np.ndarray:
+    """``ndimage.binary_fill_holes`` of a component lying in ``box``, computed
+    in the box grown by one pixel (the same result: the background outside a
+    box is connected to the image border) at the cost of the box."""
+    out = np.zeros(component.shape, bool)
+    box = _grown(box, 1, component.shape)
+    out[box] = ndi.binary_fill_holes(component[box])
+    return out
 
 
 def _background_corrected(image: np.ndarray, blank: np.ndarray | None) -> np.ndarray:
@@ -269,21 +288,35 @@ def _refine_half_level(smooth, mask, sigma, threshold):
     blur leaves a straight edge, i.e. the boundary ``l-, l+`` itself.
     """
     band = max(2.0, 2.0 * sigma)  # beyond the blur of the edge
-    d_in = ndi.distance_transform_edt(mask)
-    d_out = ndi.distance_transform_edt(~mask)
+    # Nothing farther than 3 bands from the cell is used: the distances are
+    # computed in the mask's box grown by that much (exactly the same values
+    # there as on the whole frame, at a fraction of the cost).
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    box = _grown((slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)), int(np.ceil(3 * band)) + 2,
+                 mask.shape)
+    m = mask[box]
+    d_in = ndi.distance_transform_edt(m)
+    d_out = ndi.distance_transform_edt(~m)
     inner = d_in > band
     ring = (d_out > band) & (d_out <= 3 * band)
     if not inner.any() or not ring.any():
         return mask, threshold
-    level = 0.5 * (np.median(smooth[inner]) + np.median(smooth[ring]))
+    level = 0.5 * (np.median(smooth[box][inner]) + np.median(smooth[box][ring]))
     labels, n = ndi.label(smooth > level)
     ids = labels[mask & (labels > 0)]
     if not ids.size:
         return mask, threshold
-    refined = ndi.binary_fill_holes(labels == np.bincount(ids).argmax())
+    chosen = int(np.bincount(ids).argmax())
+    cbox = ndi.find_objects(labels, max_label=chosen)[chosen - 1]
     # A much lower level can merge a neighbour into the cell: keep Otsu's cut
-    # if the refined mask grew beyond a blur-wide band around it.
-    if (refined & (d_out > 2 * band)).any():
+    # if the refined mask grew beyond a blur-wide band around it (a component
+    # leaving the box is more than 3 bands away).
+    outside = any(c.start < b.start or c.stop > b.stop for c, b in zip(cbox, box))
+    if outside:
+        log.debug("half-level refinement merged a neighbour; keeping the %s threshold", "first")
+        return mask, threshold
+    refined = _filled(labels == chosen, cbox)
+    if (refined[box] & (d_out > 2 * band)).any():
         log.debug("half-level refinement merged a neighbour; keeping the %s threshold", "first")
         return mask, threshold
     return refined, float(level)
@@ -357,8 +390,9 @@ def segment_cell(
             f"below the minimum cell area {settings.min_area_um2:g} um^2"
         )
     candidates = np.flatnonzero(areas >= min_area_px) + 1
+    boxes = ndi.find_objects(labels)
     width_px = track_width_um / pixel_size_um if (track_width_um and settings.choose_by_track) else None
-    scores = np.array([_track_score(labels, k, width_px, track_angle_deg) for k in candidates])
+    scores = np.array([_track_score(labels, k, width_px, track_angle_deg, boxes[k - 1]) for k in candidates])
     order = np.argsort(scores)[::-1]
     chosen = int(candidates[order[0]])
     if len(candidates) > 1:
@@ -372,7 +406,7 @@ def segment_cell(
                 f"more than {limit:g} of the first); crop the images around one cell"
             )
         log.debug("ignoring %d other bright components", n - 1)
-    mask = ndi.binary_fill_holes(labels == chosen)
+    mask = _filled(labels == chosen, boxes[chosen - 1])
     if settings.half_level:
         mask, threshold = _refine_half_level(smooth, mask, sigma, threshold)
     others = np.isin(labels, candidates[candidates != chosen]) & ~mask if len(candidates) > 1 else None
@@ -393,8 +427,11 @@ def segment_cell(
 
     # Outer contour at the half level between inside and outside pixel centres;
     # padding keeps it closed (the mask does not touch the border anyway).
-    contours = measure.find_contours(np.pad(mask, 1).astype(float), 0.5)
-    contour = max(contours, key=len)[:, ::-1] - 1.0  # (row, col) -> (x, y), undo pad
+    # (in the mask's box grown by a pixel: the same contour, shifted)
+    r0, c0 = yy.min() - 1, xx.min() - 1
+    crop = np.pad(mask, 1)[r0 + 1 : yy.max() + 3, c0 + 1 : xx.max() + 3]
+    contours = measure.find_contours(crop.astype(float), 0.5)
+    contour = max(contours, key=len)[:, ::-1] + np.array([c0, r0], float)  # (row, col) -> (x, y), undo crop
     s = (contour - centroid) @ axis
     t = (contour - centroid) @ normal
     length = float(s.max() - s.min())
