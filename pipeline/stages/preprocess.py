@@ -95,16 +95,26 @@ def spike_scores(images: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """
     import cv2
 
-    res, zs = [], []
-    for im in images:
+    images = list(images)
+    res = np.empty((len(images), *np.shape(images[0])), np.float32)
+    z = np.empty_like(res)
+    for k, im in enumerate(images):
         im = np.ascontiguousarray(im, dtype=np.float32)
         # OpenCV's 3x3 median equals scipy's median_filter(size=3, mode="reflect")
         # (both repeat the edge pixel) at ~1/100 of its cost
-        r = im - cv2.medianBlur(im, 3)
-        sd = _robust_sd(r[::2, ::2]) or 1.0  # a quarter of the pixels is plenty for a robust SD
-        res.append(r)
-        zs.append(r / sd)
-    return np.median(np.stack(zs), axis=0), np.stack(res)
+        res[k] = im - cv2.medianBlur(im, 3)
+        sd = _robust_sd(res[k][::2, ::2]) or 1.0  # a quarter of the pixels is plenty for a robust SD
+        np.divide(res[k], sd, out=z[k])
+    return _median_over_images(z), res
+
+
+def _median_over_images(stack: np.ndarray, rows_per_block: int = 64) -> np.ndarray:
+    """``np.median(stack, axis=0)`` computed a block of rows at a time (the same
+    values; np.median copies what it sorts, a whole stack at once)."""
+    out = np.empty(stack.shape[1:], np.result_type(stack.dtype, np.float32))
+    for r in range(0, stack.shape[1], rows_per_block):
+        out[r : r + rows_per_block] = np.median(stack[:, r : r + rows_per_block], axis=0)
+    return out
 
 
 def _sharpness(images: Sequence[np.ndarray], residual: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
