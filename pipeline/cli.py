@@ -50,6 +50,8 @@ def _load(args: argparse.Namespace):
     experiment = load_experiment(args.experiment)
     settings = experiment.settings(preset(args.preset))
     settings = apply_overrides(settings, _parse_set(args.set), where="--set")
+    if getattr(args, "no_figures", False):
+        settings = apply_overrides(settings, {"sequence": {"figures": False}}, where="--no-figures")
     out = Path(args.out) if args.out else experiment.path / "results"
     return experiment, settings, prepare_output_dir(out, force=getattr(args, "force", False))
 
@@ -227,6 +229,8 @@ def _experiment_arguments(parser: argparse.ArgumentParser, positional: bool = Tr
     parser.add_argument("--preset", default="balanced", choices=list(PRESETS), help="speed/accuracy preset")
     parser.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE",
                         help="override one setting, e.g. --set piv.method=farneback (repeatable)")
+    parser.add_argument("--no-figures", action="store_true",
+                        help="no QC figures per sequence (tables and reports only; as --set sequence.figures=false)")
 
 
 def build_parser() -> argparse.ArgumentParser:

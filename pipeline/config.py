@@ -506,6 +506,10 @@ class SequenceSettings(_Section):
     #: proportional to the frames; v1 and the displacement are averaged over
     #: fewer of them.
     max_frames: int | None = None
+    #: Write the QC figures (profile, overlay, beads) and their thumbnails.
+    #: Off (``pipeline run --no-figures``): the tables and reports only, for
+    #: a quick pass over many sequences; turning it back on analyses them again.
+    figures: bool = True
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -6,7 +6,7 @@ from scipy.special import erfc
 
 from pipeline.config import MaskSettings
 from pipeline.errors import AnalysisError
-from pipeline.stages.mask import axial_coordinate, segment_cell, segment_stack
+from pipeline.stages.mask import axial_coordinate, footprint, segment_cell, segment_stack
 
 PIXEL_UM = 0.2
 
@@ -237,3 +237,23 @@ def test_a_given_track_angle_is_used_as_is():
     assert all(c.angle_deg == pytest.approx(31.5) for c in cells)
     # L is the extent along that axis
     assert cells[0].length_px == pytest.approx(150.0, rel=0.03)
+
+
+def test_footprint_covers_the_cell_and_its_neighbour_in_every_frame_to_within_a_binned_pixel():
+    # a cell moving along the track and a round neighbour off it, 3 frames
+    shape = (200, 300)
+    frames = [actin_image(capsule(shape, (110.0 + 12 * k, 90.0), 5.0, 120.0, 24.0) + _disc(shape, (240.0, 150.0), 30.0),
+                          seed=k) for k in range(3)]
+    stack = np.stack(frames)
+    union = np.zeros(shape, bool)
+    for frame in stack:
+        cell = segment_cell(frame, pixel_size_um=PIXEL_UM, track_width_um=6.0)
+        union |= cell.mask | cell.distractors
+    coarse = footprint(stack, pixel_size_um=PIXEL_UM, track_width_um=6.0)
+    # the binned segmentation moves the outline by at most one binned pixel (2 px) ...
+    from scipy import ndimage as ndi
+
+    assert not (coarse & ~ndi.binary_dilation(union, iterations=2)).any()
+    assert not (union & ~ndi.binary_dilation(coarse, iterations=2)).any()
+    # ... and without binning it is the union itself
+    assert np.array_equal(footprint(stack, pixel_size_um=PIXEL_UM, track_width_um=6.0, factor=1), union)

@@ -185,6 +185,20 @@ def test_max_frames_limits_every_stage_to_the_first_frames(tiny, tmp_path):
     assert pd.read_csv(out / "sequences" / "5kPa" / "seq01" / "flow.csv")["frame"].max() == 1
 
 
+def test_no_figures_writes_the_same_tables_without_figures_and_figures_come_back_on_request(tiny, tmp_path):
+    exp, out_full, _ = tiny
+    out = tmp_path / "out"
+    assert main(["run", str(exp), "--out", str(out), "-q", "--no-figures"]) == EXIT_OK
+    seq = out / "sequences" / "5kPa" / "seq01"
+    assert not list(seq.rglob("*.png"))
+    # the analysis itself does not depend on it
+    pd.testing.assert_frame_equal(reports(out), reports(out_full))
+    assert json.loads((out / "run.json").read_text())["settings"]["sequence"]["figures"] is False
+    # the same command without the option draws them: the sequence is analysed again, not kept
+    assert main(["run", str(exp), "--out", str(out), "-q"]) == EXIT_OK
+    assert (seq / "profile.png").stat().st_size > 0 and (seq / "thumbs" / "profile.png").exists()
+
+
 def test_only_beads_inside_the_track_strip_enter_the_fit():
     from types import SimpleNamespace
 

@@ -228,18 +228,18 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         data, hot = preprocess.repair_sequence(data, settings.preprocess)
     with timer("segment"):
         track = dict(track_width_um=acq.track_width_um, track_angle_deg=acq.track_angle_deg)
-        raw_cells = mask_mod.segment_stack(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask,
-                                           **track)
-        # neighbour cells deform the gel too: the far field keeps away from them
-        exclude = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors
-                                        for c in raw_cells])
+        # where the cell and its neighbours (they deform the gel too) have been: the far field keeps away
+        # from it, by a margin so wide that the frames binned 2 x 2 tell it well enough
+        exclude = mask_mod.footprint(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask, **track)
     with timer("beads"):
         # once, for both the registration's far field and the displacements
         located = beads_mod.locate_sequence(data.beads, data.rest, settings.beads)
     with timer("register"):
         drift = registration.estimate_drift(data.beads, data.rest, exclude, pixel_size_um=px,
                                             settings=settings.registration, located=located)
-        actin = np.stack([registration.shift_image(frame, shift) for frame, shift in zip(data.actin, drift.frames_xy)])
+        actin = np.empty(data.actin.shape, np.float32)  # frame by frame, float32 like the images: no stack copies
+        for k, (frame, shift) in enumerate(zip(data.actin, drift.frames_xy)):
+            actin[k] = registration.shift_image(frame, shift)
         blank = None if data.blank is None else registration.shift_image(data.blank, drift.rest_xy)
     with timer("segment"):
         cells = _aligned_cells(mask_mod.segment_stack(actin, blank=blank, pixel_size_um=px, settings=settings.mask,
@@ -316,8 +316,9 @@ def sequence_dir(out_dir: Path, info: SequenceInfo) -> Path:
     return out_dir / "sequences" / info.condition / info.name
 
 
-def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path) -> None:
-    """Tables, QC figures and their thumbnails of one analysed sequence, written into ``out``."""
+def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path, *,
+                           draw: bool = True) -> None:
+    """Tables, QC figures and their thumbnails (unless not ``draw``) of one analysed sequence, written into ``out``."""
     from ..report import figures
     from ..report.html import write_thumbnails
 
@@ -329,8 +330,9 @@ def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: 
         frame=np.arange(len(analysis.drift.frames_xy)))
     write_csv(pd.concat([drift, pd.DataFrame({"frame": ["rest"], "dx_px": [analysis.drift.rest_xy[0]],
                                               "dy_px": [analysis.drift.rest_xy[1]]})]), out / "drift.csv")
-    figures.write_sequence_figures(analysis, data, acq, out)
-    write_thumbnails(out)
+    if draw:
+        figures.write_sequence_figures(analysis, data, acq, out)
+        write_thumbnails(out)
 
 
 def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
@@ -377,7 +379,7 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
                     data = load_sequence(info)
                 analysis = analyse_sequence(data, info.acquisition, settings, timer)
                 with timer("write"):
-                    write_sequence_outputs(analysis, data, info.acquisition, folder)
+                    write_sequence_outputs(analysis, data, info.acquisition, folder, draw=settings.sequence.figures)
                 row.update(analysis.row, status="ok")
             except (PipelineError, FitError) as exc:
                 row["status"] = f"failed: {exc}"

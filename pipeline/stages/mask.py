@@ -501,6 +501,58 @@ def sequence_track(cells: list[CellMask], track_width_px: float, angle_deg: floa
     return axis, point
 
 
+def _binned(image: np.ndarray, factor: int) -> np.ndarray:
+    """Mean of ``factor`` x ``factor`` pixel blocks (the last partial rows and columns dropped)."""
+    h, w = (np.asarray(image.shape) // factor) * factor
+    return np.asarray(image[:h, :w], dtype=np.float32).reshape(h // factor, factor, w // factor, factor).mean(axis=(1, 3))
+
+
+def _unbinned(mask: np.ndarray, factor: int, shape) -> np.ndarray:
+    """A mask of binned pixels back on the full grid (the dropped edge copies its neighbour)."""
+    full = np.repeat(np.repeat(mask, factor, axis=0), factor, axis=1)
+    return np.pad(full, [(0, n - m) for n, m in zip(shape, full.shape)], mode="edge")
+
+
+def footprint(
+    stack: np.ndarray,
+    *,
+    blank: np.ndarray | None = None,
+    pixel_size_um: float,
+    settings: MaskSettings = MaskSettings(),
+    track_width_um: float | None = None,
+    track_angle_deg: float | None = None,
+    factor: int = 2,
+) -> np.ndarray:
+    """Pixels covered by the cell or another bright object (neighbour cell,
+    debris) in any frame of an actin stack (bool, frame shape).
+
+    For the registration's exclusion zone, which is dilated by a far-field
+    margin of ~15 um: a pixel of precision is not needed, so each frame is
+    segmented (:func:`segment_cell`) binned ``factor`` x ``factor``, at
+    ``1 / factor**2`` of the pixels; a frame whose binned segmentation fails
+    is segmented at full resolution (and raises as :func:`segment_stack`).
+    """
+    stack = check_ndim(stack, 3, "an actin stack")
+    shape = stack.shape[1:]
+    kw = dict(settings=settings, track_width_um=track_width_um, track_angle_deg=track_angle_deg)
+    coarse_blank = None if blank is None or factor == 1 else _binned(blank, factor)
+    out = np.zeros(shape, bool)
+    for k, frame in enumerate(stack):
+        try:
+            if factor == 1:
+                raise AnalysisError("full resolution asked for")
+            cell = segment_cell(_binned(frame, factor), blank=coarse_blank, pixel_size_um=pixel_size_um * factor, **kw)
+            covered = _unbinned(cell.mask if cell.distractors is None else cell.mask | cell.distractors, factor, shape)
+        except AnalysisError:
+            try:
+                cell = segment_cell(frame, blank=blank, pixel_size_um=pixel_size_um, **kw)
+            except AnalysisError as exc:
+                raise AnalysisError(f"actin frame {k}: {exc}") from exc
+            covered = cell.mask if cell.distractors is None else cell.mask | cell.distractors
+        out |= covered
+    return out
+
+
 def segment_stack(
     stack: np.ndarray,
     *,

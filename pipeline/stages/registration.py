@@ -461,7 +461,8 @@ def shift_image(image: np.ndarray, shift_xy, *, order: int = 3, mode: str = "nea
 
     Returns
     -------
-    float array of the same shape
+    array of the same shape: float32 for a float32 image (the values are
+    interpolated in double precision either way), else float64
 
     Examples
     --------
@@ -471,5 +472,8 @@ def shift_image(image: np.ndarray, shift_xy, *, order: int = 3, mode: str = "nea
     (2, 3)
     """
     sx, sy = float(shift_xy[0]), float(shift_xy[1])
+    image = np.asarray(image)
+    out = np.float32 if image.dtype == np.float32 else float
     # ndimage.shift(in, s)(p) = in(p - s), hence the minus sign.
-    return ndimage.shift(np.asarray(image, dtype=float), (-sy, -sx), order=order, mode=mode)
+    return ndimage.shift(image if image.dtype == np.float32 else image.astype(float), (-sy, -sx), order=order,
+                         mode=mode, output=out)
