@@ -12,7 +12,6 @@ import dataclasses
 import json
 import math
 import pathlib
-import time
 import tomllib
 import warnings
 
@@ -398,12 +397,10 @@ def test_truth_is_complete_and_beside_the_experiment(tmp_path):
     assert (out / "5kPa" / "seq02" / "sequence.toml").exists()
 
 
-def test_tiny_preset_is_fast_and_small(tmp_path):
-    t0 = time.perf_counter()
+def test_tiny_preset_is_small(tmp_path):
+    # its speed (~0.7 s) is not asserted: wall-clock limits fail under load; timings belong in benchmarks
     out = synth.write_experiment(tmp_path / "tiny", seed=0, preset="tiny")
-    elapsed = time.perf_counter() - t0
     size = sum(f.stat().st_size for f in tmp_path.rglob("*") if f.is_file())
-    assert elapsed < 5.0  # ~0.7 s on the shared 2-core machine; 5 s leaves room for load
     assert size < 3e6
     assert out.exists()
 
@@ -845,3 +842,28 @@ def test_experiment_with_a_gel_thickness_records_it_and_moves_beads_less(tmp_pat
 def test_scene_rejects_a_non_positive_thickness():
     with pytest.raises(ValueError, match="gel_thickness_um"):
         synth.SceneParams(gel_thickness_um=0.0)
+
+
+@pytest.mark.parametrize("layout, interleaved, files", [
+    ("ome-tiff", False, {"stack.ome.tif", "rest.ome.tif", "blank.ome.tif"}),
+    ("imagej", True, {"stack.tif", "rest.tif", "blank.tif"}),
+])
+def test_multi_channel_layouts_put_the_acquisition_in_the_files_not_the_toml(tmp_path, layout, interleaved, files):
+    out = synth.write_experiment(tmp_path / "exp", seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2)
+    synth.write_experiment(out, seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2, layout=layout,
+                           interleaved=interleaved)  # rewritten in place: one layout left
+    assert {p.name for p in (out / "5kPa" / "seq01").iterdir()} == files
+    toml = tomllib.loads((out / "experiment.toml").read_text())
+    assert "pixel_size_um" not in toml and "frame_interval_s" not in toml
+    assert toml["channels"]["interleaved" if interleaved else "actin"] == (2 if interleaved else "FITC")
+    with tifffile.TiffFile(out / "5kPa" / "seq01" / next(f for f in files if f.startswith("stack"))) as tif:
+        assert tif.series[0].axes == ("TYX" if interleaved else "TCYX")
+        assert tif.series[0].shape[0] == (4 if interleaved else 2)  # 2 frames, 2 planes each when interleaved
+
+
+def test_unknown_layout_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(synth._errors(), match="unknown layout 'zarr'"):
+        synth.write_experiment(tmp_path / "exp", preset="tiny", layout="zarr")
+    with pytest.raises(synth._errors(), match="interleaved channels need a multi-channel layout"):
+        synth.write_experiment(tmp_path / "exp", preset="tiny", interleaved=True)
+    assert not (tmp_path / "exp").exists()
