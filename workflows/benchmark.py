@@ -466,10 +466,11 @@ sys.exit(code)
 """
 
 
-def _child_run(exp: Path, jobs: int) -> tuple[float, float]:
+def _child_run(exp: Path, jobs: int, preset_name: str = "balanced") -> tuple[float, float]:
     """Wall time and peak RSS (MB, the largest process) of one `pipeline run` in a child process."""
     start = time.perf_counter()
     out = subprocess.run([sys.executable, "-c", _CHILD, "run", str(exp), "-q", "--jobs", str(jobs),
+                          "--preset", preset_name, "--force",
                           "--out", str(exp.parent / (exp.name + ".results"))],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - start
@@ -477,24 +478,36 @@ def _child_run(exp: Path, jobs: int) -> tuple[float, float]:
     return wall, float(hwm[0]) / 1024 if hwm else float("nan")
 
 
-def scaling(folder: Path) -> pd.DataFrame:
+def scaling(folder: Path, sizes=(256, 512, 1024, 2048), groups=("frame size", "frames", "sequences"),
+            preset_name: str = "balanced") -> pd.DataFrame:
+    """One ``pipeline run`` per case in a child process: wall time, peak RSS, and the time per
+    million pixel-frames beyond the fixed cost (the intercept of a line through the frame-size cases)."""
     rows = []
     # the same 77 um field (a 50 um cell with room) sampled on more pixels
-    cases = [("frame size", dict(shape_yx=(n, n), pixel_size_um=round(76.8 / n, 5)), 1, 1)
-             for n in (256, 512, 1024, 2048)]
+    cases = [("frame size", dict(shape_yx=(n, n), pixel_size_um=round(76.8 / n, 5)), 1, 1) for n in sizes]
     cases += [("frames", dict(shape_yx=(320, 384), n_frames=t), 1, 1) for t in (5, 10, 15)]
     cases += [("sequences", dict(shape_yx=(320, 384)), n, j) for n in (1, 2, 4) for j in (1, 2)]
+    cases = [c for c in cases if c[0] in groups]
     for what, overrides, n_seq, jobs in cases:
         name = f"{what.replace(' ', '_')}_" + "_".join(f"{k}{v}" for k, v in overrides.items()) + f"_n{n_seq}"
         exp = folder / name.replace("(", "").replace(")", "").replace(", ", "x")
         if not (exp / "experiment.toml").exists():
             synth.write_experiment(exp, seed=1, preset="default", conditions={"E8kPa": 8.0},
                                    n_sequences=n_seq, cell_length_um=50.0, angle_deg=20.0, **overrides)
-        wall, rss = _child_run(exp, jobs)
+        wall, rss = _child_run(exp, jobs, preset_name)
+        shape = overrides.get("shape_yx", SCENE["shape_yx"])
+        mpx_frames = shape[0] * shape[1] * overrides.get("n_frames", SCENE["n_frames"]) * n_seq / 1e6
         rows.append({"what": what, **{k: str(v) for k, v in overrides.items()}, "sequences": n_seq, "jobs": jobs,
-                     "wall_s": wall, "peak_rss_mb": rss})
-        log.info("%s: %.1f s, %.0f MB", exp.name, wall, rss)
-    return pd.DataFrame(rows)
+                     "preset": preset_name, "mpx_frames": mpx_frames, "wall_s": wall, "peak_rss_mb": rss,
+                     "load_1min": os.getloadavg()[0]})
+        log.info("%s: %.1f s, %.0f MB (load %.1f)", exp.name, wall, rss, os.getloadavg()[0])
+    table = pd.DataFrame(rows)
+    sized = table[table["what"] == "frame size"]
+    if len(sized) >= 2:
+        slope, intercept = np.polyfit(sized["mpx_frames"], sized["wall_s"], 1)
+        table["fit_s"] = intercept + slope * table["mpx_frames"]
+        log.info("frame size: wall = %.1f s + %.2f s per million pixel-frames", intercept, slope)
+    return table
 
 
 def profile_one(scene: Path, out: Path) -> str:
@@ -530,6 +543,9 @@ def main() -> None:
                         help="where the synthetic scenes are written (reused if present)")
     parser.add_argument("--out", type=Path, default=ROOT / "workflows" / "benchmark")
     parser.add_argument("--scaling", action="store_true", help="run the scaling study instead")
+    parser.add_argument("--sizes", default="256,512,1024,2048", help="scaling: frame sizes (px, square)")
+    parser.add_argument("--groups", default="frame size,frames,sequences", help="scaling: which groups of cases")
+    parser.add_argument("--scaling-preset", default="balanced", help="scaling: the preset run")
     parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
     parser.add_argument("--profile", action="store_true", help="profile one balanced run instead")
     parser.add_argument("--realistic", action="store_true",
@@ -562,7 +578,8 @@ def main() -> None:
         realistic_main(args)
         return
     if args.scaling:
-        table = scaling(args.data / "scaling")
+        sizes = tuple(int(n) for n in args.sizes.split(","))
+        table = scaling(args.data / "scaling", sizes, tuple(args.groups.split(",")), args.scaling_preset)
         table.to_csv(args.out / "scaling.csv", index=False)
         print(markdown(table))
         return
