@@ -117,7 +117,7 @@ def _median_over_images(stack: np.ndarray, rows_per_block: int = 64) -> np.ndarr
     return out
 
 
-def _sharpness(images: Sequence[np.ndarray], residual: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+def _sharpness(images: Sequence[np.ndarray], residual: Sequence[np.ndarray], rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """Median over the images of ``(I - median3x3) / (I - ring median)`` at the given pixels."""
     out = np.empty((len(images), len(rows)))
     for k, im in enumerate(images):
@@ -165,7 +165,7 @@ def hot_pixel_map(channels: dict[str, tuple[Sequence[np.ndarray], np.ndarray | N
         if reference is not None:
             z_ref, res_ref = spike_scores(images[n:])
             z = np.minimum(z, z_ref)
-            residual = np.concatenate([residual, res_ref])
+            residual = [*residual, *res_ref]  # one residual image per image, not copied into one stack
         rows, cols = np.nonzero(z > settings.hot_pixel_sigma)
         hot = np.zeros(shape, bool)
         if len(rows):
@@ -273,10 +273,16 @@ def repair_sequence(data, settings: PreprocessSettings = PreprocessSettings()):
         im = np.asarray(im, np.float32)
         return repair_hot_pixels(im if stripes is None else im - stripes, hot.mask, settings.repair_radius_px)
 
+    def fix_stack(stack, stripes):
+        out = np.empty(np.shape(stack), np.float32)  # filled frame by frame: no list of copies to stack
+        for k, im in enumerate(stack):
+            out[k] = fix(im, stripes)
+        return out
+
     repaired = dataclasses.replace(
         data,
-        actin=np.stack([fix(im, actin_stripes) for im in data.actin]),
-        beads=np.stack([fix(im, bead_stripes) for im in data.beads]),
+        actin=fix_stack(data.actin, actin_stripes),
+        beads=fix_stack(data.beads, bead_stripes),
         rest=fix(data.rest, bead_stripes),
         blank=None if data.blank is None else fix(data.blank, actin_stripes),
     )
