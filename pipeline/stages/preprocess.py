@@ -83,41 +83,39 @@ def _robust_sd(a: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(a - np.median(a))))
 
 
-def spike_scores(images: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Per-pixel medians over ``images`` of the spike score and the residual.
+def _residual(im: np.ndarray) -> np.ndarray:
+    """``I - median3x3(I)`` of a float32 image.
 
-    Returns
-    -------
-    z : (rows, cols) array
-        Median over the images of ``(I - median3x3(I)) / noise`` (noise SDs).
-    residual : (n, rows, cols) array
-        ``I - median3x3(I)`` of every image (image units).
+    OpenCV's 3x3 median equals scipy's ``median_filter(size=3, mode="reflect")``
+    (both repeat the edge pixel) at ~1/100 of its cost.
     """
     import cv2
 
-    images = list(images)
-    res = np.empty((len(images), *np.shape(images[0])), np.float32)
-    z = np.empty_like(res)
-    for k, im in enumerate(images):
-        im = np.ascontiguousarray(im, dtype=np.float32)
-        # OpenCV's 3x3 median equals scipy's median_filter(size=3, mode="reflect")
-        # (both repeat the edge pixel) at ~1/100 of its cost
-        res[k] = im - cv2.medianBlur(im, 3)
-        sd = _robust_sd(res[k][::2, ::2]) or 1.0  # a quarter of the pixels is plenty for a robust SD
-        np.divide(res[k], sd, out=z[k])
-    return _median_over_images(z), res
+    return im - cv2.medianBlur(np.ascontiguousarray(im, dtype=np.float32), 3)
 
 
-def _median_over_images(stack: np.ndarray, rows_per_block: int = 64) -> np.ndarray:
-    """``np.median(stack, axis=0)`` computed a block of rows at a time (the same
-    values; np.median copies what it sorts, a whole stack at once)."""
-    out = np.empty(stack.shape[1:], np.result_type(stack.dtype, np.float32))
-    for r in range(0, stack.shape[1], rows_per_block):
-        out[r : r + rows_per_block] = np.median(stack[:, r : r + rows_per_block], axis=0)
-    return out
+def spike_scores(images: Sequence[np.ndarray], rows_per_block: int = 64) -> np.ndarray:
+    """Per-pixel median over ``images`` of the spike score ``(I - median3x3(I)) / noise``
+    (noise SDs; ``noise`` the robust SD of that residual in each image).
+
+    Computed a block of rows at a time (a one-row halo for the 3x3 median):
+    the memory of one block of every image, not of whole stacks, for the
+    same values.
+    """
+    images = [np.asarray(im, dtype=np.float32) for im in images]
+    # a quarter of the pixels is plenty for a robust SD
+    sds = [_robust_sd(_residual(im)[::2, ::2]) or 1.0 for im in images]
+    height = images[0].shape[0]
+    z = np.empty(images[0].shape, np.float32)
+    for r0 in range(0, height, rows_per_block):
+        r1 = min(r0 + rows_per_block, height)
+        a, b = max(r0 - 1, 0), min(r1 + 1, height)
+        block = np.stack([_residual(im[a:b])[r0 - a : r1 - a] / sd for im, sd in zip(images, sds)])
+        z[r0:r1] = np.median(block, axis=0)
+    return z
 
 
-def _sharpness(images: Sequence[np.ndarray], residual: Sequence[np.ndarray], rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+def _sharpness(images: Sequence[np.ndarray], rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """Median over the images of ``(I - median3x3) / (I - ring median)`` at the given pixels."""
     out = np.empty((len(images), len(rows)))
     for k, im in enumerate(images):
@@ -125,7 +123,7 @@ def _sharpness(images: Sequence[np.ndarray], residual: Sequence[np.ndarray], row
         pad = np.pad(im, 2, mode="reflect")
         ring = np.median(pad[rows[:, None] + 2 + _RING[:, 0], cols[:, None] + 2 + _RING[:, 1]], axis=1)
         height = im[rows, cols] - ring
-        out[k] = residual[k][rows, cols] / np.where(np.abs(height) > 0, height, np.inf)
+        out[k] = _residual(im)[rows, cols] / np.where(np.abs(height) > 0, height, np.inf)
     return np.median(out, axis=0)
 
 
@@ -161,15 +159,13 @@ def hot_pixel_map(channels: dict[str, tuple[Sequence[np.ndarray], np.ndarray | N
         if any(im.shape != shape for im in images):
             raise InputError(f"hot-pixel map: the {name} images do not all have the same size")
         n = len(images) - (reference is not None)
-        z, residual = spike_scores(images[:n]) if n else (np.full(shape, np.inf), np.empty((0, *shape)))
+        z = spike_scores(images[:n]) if n else np.full(shape, np.inf)
         if reference is not None:
-            z_ref, res_ref = spike_scores(images[n:])
-            z = np.minimum(z, z_ref)
-            residual = [*residual, *res_ref]  # one residual image per image, not copied into one stack
+            z = np.minimum(z, spike_scores(images[n:]))
         rows, cols = np.nonzero(z > settings.hot_pixel_sigma)
         hot = np.zeros(shape, bool)
         if len(rows):
-            sharp = _sharpness(images, residual, rows, cols) > settings.hot_pixel_sharpness
+            sharp = _sharpness(images, rows, cols) > settings.hot_pixel_sharpness
             hot[rows[sharp], cols[sharp]] = True
         found[name], scores[name] = hot, z
     if not found:
