@@ -519,6 +519,8 @@ def profile_one(scene: Path, out: Path) -> str:
     exp = load_experiment(scene)
     (info,) = exp.sequences
     data = load_sequence(info)
+    analyse_sequence(data, info.acquisition, preset("balanced"), Timer())  # warm: imports, numba
+    library = library_baseline(data, _library_diameter(data))
     timer = Timer()
     prof = cProfile.Profile()
     prof.enable()
@@ -526,11 +528,14 @@ def profile_one(scene: Path, out: Path) -> str:
     prof.disable()
     text = io.StringIO()
     total = sum(timer.seconds.values())
+    shape = "x".join(str(n) for n in data.actin.shape[::-1])
+    text.write(f"{scene.name} ({shape} px x frames), load {os.getloadavg()[0]:.1f}: balanced {total:.2f} s "
+               f"(under cProfile), plain libraries {library:.2f} s (same process)\n")
     text.write("stage seconds (balanced): " + ", ".join(f"{k} {v:.2f} ({100 * v / total:.0f}%)"
                                                          for k, v in timer.seconds.items()) + "\n\n")
     pstats.Stats(prof, stream=text).sort_stats("cumulative").print_stats(30)
     out.write_text(text.getvalue())
-    return text.getvalue().splitlines()[0]
+    return "\n".join(text.getvalue().splitlines()[:2])
 
 
 def main() -> None:
@@ -548,6 +553,8 @@ def main() -> None:
     parser.add_argument("--scaling-preset", default="balanced", help="scaling: the preset run")
     parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
     parser.add_argument("--profile", action="store_true", help="profile one balanced run instead")
+    parser.add_argument("--profile-scene", type=Path, default=None,
+                        help="profile: this single-sequence experiment (default: the first grid scene)")
     parser.add_argument("--realistic", action="store_true",
                         help="the realistic axis instead: each nuisance alone, then all (issue 11)")
     parser.add_argument("--families", default="", help="realistic: comma-separated subset of "
@@ -588,7 +595,8 @@ def main() -> None:
     repeats = 1 if args.quick else args.repeats
     scenes = make_scenes(args.data / "grid", grid, seeds)
     if args.profile:
-        print(profile_one(scenes[0]["path"], args.out / "profile.txt"))
+        scene = args.profile_scene or scenes[0]["path"]
+        print(profile_one(scene, args.out / "profile.txt"))
         return
     results = bench(scenes, args.presets.split(","), repeats)
     results.insert(0, "path_name", [f"{r.noise}_{r.displacement}_{r.eps}_{r.seed}" for r in results.itertuples()])
