@@ -187,12 +187,13 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float,
     return out
 
 
-def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) -> np.ndarray | None:
+def _fixed_pattern_frames(data: SequenceData, objects: np.ndarray, drift, settings) -> np.ndarray | None:
     """A model of the camera's static per-pixel pattern in every registered actin frame, or None.
 
     The pattern's variance is estimated in the camera's frame (the raw actin
     frames and blank, away from the cell and the other objects); when it
     stands out of its standard error by ``settings.fixed_pattern_significance``
+    (``objects``: the cell and other objects in any frame, :func:`pipeline.stages.mask.footprint`),
     the model is white noise of that variance (fixed seed: the run is
     reproducible) shifted like each frame by the registration, for
     :func:`pipeline.stages.piv.actin_flow`.
@@ -201,7 +202,6 @@ def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) 
 
     if not settings.fixed_pattern or not settings.highpass_px or settings.method != "openpiv":
         return None
-    objects = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors for c in raw_cells])
     var, se = preprocess.fixed_pattern_variance(data.actin, data.blank, objects)
     if not np.isfinite(var) or var <= settings.fixed_pattern_significance * se:
         log.info("camera fixed pattern: variance %.2g +- %.2g ADU^2, not significant (no correction)", var, se)
@@ -209,7 +209,10 @@ def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) 
     log.info("camera fixed pattern: variance %.3g +- %.2g ADU^2 (SD %.2f ADU), its correlation subtracted in the PIV",
              var, se, np.sqrt(var))
     pattern = np.random.default_rng(0).standard_normal(data.actin.shape[1:]) * np.sqrt(var)
-    return np.stack([registration.shift_image(pattern, shift) for shift in drift.frames_xy]).astype(np.float32)
+    out = np.empty(data.actin.shape, np.float32)  # frame by frame: no float64 stack
+    for k, shift in enumerate(drift.frames_xy):
+        out[k] = registration.shift_image(pattern, shift)
+    return out
 
 
 def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
@@ -274,7 +277,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
                                                   settings=settings.beads, rest_beads=located.rest,
                                                   frame_beads=list(located.frames))
     with timer("piv"):
-        static = _fixed_pattern_frames(data, raw_cells, drift, settings.piv)
+        static = _fixed_pattern_frames(data, exclude, drift, settings.piv)
         flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
                                   settings=settings.piv, static=static)
     with timer("project"):

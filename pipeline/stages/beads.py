@@ -1076,85 +1076,17 @@ def bead_displacements(
     T = beads.shape[0]
     if len(drift.frames_xy) != T:
         raise AnalysisError(f"drift has {len(drift.frames_xy)} frames, the bead stack {T}")
-    if rest_beads is None:
-        try:
-            rest_beads = locate_beads(rest, settings=settings)
-        except AnalysisError as e:
-            raise AnalysisError(f"rest bead image (after trypsin): {e}") from None
-    sigma = rest_beads.attrs.get("psf_sigma_px", settings.psf_sigma_px or 1.5)
-    if settings.max_width_ratio is not None:
-        rest_beads = drop_wide_beads(rest, rest_beads, sigma, settings.max_width_ratio)
-    s = BeadSettings(**{**settings.__dict__, "psf_sigma_px": sigma})
-    if frame_beads is None:
-        frame_beads = []
-        for t in range(T):
-            try:
-                frame_beads.append(locate_beads(beads[t], settings=s))
-            except AnalysisError as e:
-                raise AnalysisError(f"bead frame {t}: {e}") from None
+    rest_beads, frame_beads, sigma = _located_inputs(rest, beads, settings, rest_beads, frame_beads)
     rest_shift = np.asarray(drift.rest_xy, float)
     # Rest positions in frame-0 coordinates (registering subtracts the shift).
     rxy = rest_beads[["x", "y"]].to_numpy() - rest_shift
     n_rest = len(rxy)
-    max_disp_px = settings.max_displacement_um / pixel_size_um
-    search = max(3.0, 1.5 * sigma)
-    H, W = beads.shape[1:]
-    disp = np.full((T, n_rest, 2), np.nan)
     counts = {"rest_beads": n_rest, "unlinked": 0, "outliers": 0, "outside": 0}
     frames_xy = [frame_beads[t][["x", "y"]].to_numpy() - np.asarray(drift.frames_xy[t], float) for t in range(T)]
-    inside = np.empty((T, n_rest), bool)
-    for t in range(T):
-        # A rest bead whose position falls outside this frame cannot be seen.
-        q = rxy + np.asarray(drift.frames_xy[t], float)
-        inside[t] = (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
-    piv: dict[int, np.ndarray] = {}
-    bases: dict[int, np.ndarray] = {}
-    # Finest correlation window: prediction_window_px, or larger where beads
-    # are sparse (a window needs several beads, else its peak is noise).
-    window = _prediction_window(n_rest, (H, W), settings)
-
-    def piv_for(t):
-        """Correlation prediction of frame t (drift-free displacement at the rest beads)."""
-        if t not in piv:
-            # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
-            rel = np.asarray(drift.frames_xy[t], float) - rest_shift
-            field = predict_displacement_field(rest, beads[t], tuple(rel), window=window,
-                                               max_displacement_px=max_disp_px + 1)
-            piv[t] = field(rest_beads[["x", "y"]].to_numpy()) - rel
-        return piv[t]
-
-    def link_frame(t, prior):
-        """Link frame t; beads with a finite prior (their displacement in a
-        neighbouring frame, small incremental change) are predicted by it."""
-        has = np.all(np.isfinite(prior), axis=1)
-        # The correlation field (the costly part) is computed for the frames
-        # where most beads lack a prior; the others borrow the nearest one for
-        # their few unlinked beads (the local fit then corrects them).
-        if has.mean() < 0.5 or t in piv:
-            base = piv_for(t)
-        else:
-            base = piv[min(piv, key=lambda k: abs(k - t))]
-        bases[t] = base
-        pred0 = np.where(has[:, None], prior, base)
-        link, _ = link_to_rest(rxy, frames_xy[t], pred0, search_radius_px=search,
-                               n_neighbours=settings.n_neighbours, n_iter=settings.link_iterations,
-                               order=settings.field_order, fixed=has, base=base)
-        d = np.full((n_rest, 2), np.nan)
-        ok = (link >= 0) & inside[t]
-        d[ok] = frames_xy[t][link[ok]] - rxy[ok]
-        # Rule 1b: a displacement beyond the largest plausible one is a wrong link.
-        d[np.hypot(d[:, 0], d[:, 1]) > max_disp_px] = np.nan
-        return d
-
-    # Forward then backward sweep: a frame's links seed the prediction of the
-    # next (static or slow cells), which follows the steep displacement near
-    # the tips better than the correlation field.
-    for t in range(T):
-        disp[t] = link_frame(t, disp[t - 1] if t > 0 else np.full((n_rest, 2), np.nan))
-    for t in range(T - 2, -1, -1):
-        prior = np.where(np.isfinite(disp[t]), disp[t], disp[t + 1])
-        disp[t] = link_frame(t, prior)
-    linkd = _reject_outliers(disp, bases, rxy, inside, sigma, settings, counts)
+    inside = _visible(rxy, drift.frames_xy, beads.shape[1:])
+    linker = _Linker(rest, beads, drift, rest_beads, rxy, frames_xy, inside, sigma, pixel_size_um, settings)
+    disp = linker.sweep()
+    linkd = _reject_outliers(disp, linker.bases, rxy, inside, sigma, settings, counts)
     n_frames_linked = np.sum(np.isfinite(disp[..., 0]), axis=0)
     keep = n_frames_linked >= np.ceil(settings.min_track_fraction * T - 1e-9)
     if not keep.any():
@@ -1171,6 +1103,109 @@ def bead_displacements(
         n_rest, counts["kept_beads"], 100 * settings.min_track_fraction, T, counts["unlinked"], counts["outliers"], counts["outside"],
     )
     return table
+
+
+def _located_inputs(rest, beads, settings: BeadSettings, rest_beads, frame_beads):
+    """The rest image's and the frames' beads (located here when not given, with the
+    rest image's PSF), the rest beads' wide ones dropped: ``(rest_beads, frame_beads, sigma)``."""
+    if rest_beads is None:
+        try:
+            rest_beads = locate_beads(rest, settings=settings)
+        except AnalysisError as e:
+            raise AnalysisError(f"rest bead image (after trypsin): {e}") from None
+    sigma = rest_beads.attrs.get("psf_sigma_px", settings.psf_sigma_px or 1.5)
+    if settings.max_width_ratio is not None:
+        rest_beads = drop_wide_beads(rest, rest_beads, sigma, settings.max_width_ratio)
+    s = BeadSettings(**{**settings.__dict__, "psf_sigma_px": sigma})
+    if frame_beads is None:
+        frame_beads = []
+        for t in range(beads.shape[0]):
+            try:
+                frame_beads.append(locate_beads(beads[t], settings=s))
+            except AnalysisError as e:
+                raise AnalysisError(f"bead frame {t}: {e}") from None
+    return rest_beads, frame_beads, sigma
+
+
+def _visible(rxy: np.ndarray, frames_shift_xy, shape) -> np.ndarray:
+    """(T, N) bool: the rest bead's position (frame-0 coordinates) falls inside frame t,
+    moved by that frame's drift (a bead outside a frame cannot be seen there)."""
+    H, W = shape
+    inside = np.empty((len(frames_shift_xy), len(rxy)), bool)
+    for t, shift in enumerate(frames_shift_xy):
+        q = rxy + np.asarray(shift, float)
+        inside[t] = (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
+    return inside
+
+
+class _Linker:
+    """Links the rest beads to every frame's beads (rule 1 of :func:`bead_displacements`).
+
+    Holds the correlation predictions computed so far (``bases``: the one
+    each frame was linked on) so that frames without one borrow the nearest.
+    """
+
+    def __init__(self, rest, beads, drift, rest_beads, rxy, frames_xy, inside, sigma: float, pixel_size_um: float,
+                 settings: BeadSettings) -> None:
+        self.rest, self.beads, self.drift = rest, beads, drift
+        self.rest_xy_raw = rest_beads[["x", "y"]].to_numpy()
+        self.rxy, self.frames_xy, self.inside, self.settings = rxy, frames_xy, inside, settings
+        self.max_disp_px = settings.max_displacement_um / pixel_size_um
+        self.search = max(3.0, 1.5 * sigma)
+        # Finest correlation window: prediction_window_px, or larger where beads
+        # are sparse (a window needs several beads, else its peak is noise).
+        self.window = _prediction_window(len(rxy), beads.shape[1:], settings)
+        self.piv: dict[int, np.ndarray] = {}
+        self.bases: dict[int, np.ndarray] = {}
+
+    def prediction(self, t: int) -> np.ndarray:
+        """Correlation prediction of frame t (drift-free displacement at the rest beads)."""
+        if t not in self.piv:
+            # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
+            rel = np.asarray(self.drift.frames_xy[t], float) - np.asarray(self.drift.rest_xy, float)
+            field = predict_displacement_field(self.rest, self.beads[t], tuple(rel), window=self.window,
+                                               max_displacement_px=self.max_disp_px + 1)
+            self.piv[t] = field(self.rest_xy_raw) - rel
+        return self.piv[t]
+
+    def link(self, t: int, prior: np.ndarray) -> np.ndarray:
+        """Displacements (N, 2) px of frame t; beads with a finite prior (their displacement in a
+        neighbouring frame, small incremental change) are predicted by it."""
+        has = np.all(np.isfinite(prior), axis=1)
+        # The correlation field (the costly part) is computed for the frames
+        # where most beads lack a prior; the others borrow the nearest one for
+        # their few unlinked beads (the local fit then corrects them).
+        if has.mean() < 0.5 or t in self.piv:
+            base = self.prediction(t)
+        else:
+            base = self.piv[min(self.piv, key=lambda k: abs(k - t))]
+        self.bases[t] = base
+        pred0 = np.where(has[:, None], prior, base)
+        st = self.settings
+        link, _ = link_to_rest(self.rxy, self.frames_xy[t], pred0, search_radius_px=self.search,
+                               n_neighbours=st.n_neighbours, n_iter=st.link_iterations, order=st.field_order,
+                               fixed=has, base=base)
+        d = np.full((len(self.rxy), 2), np.nan)
+        ok = (link >= 0) & self.inside[t]
+        d[ok] = self.frames_xy[t][link[ok]] - self.rxy[ok]
+        # Rule 1b: a displacement beyond the largest plausible one is a wrong link.
+        d[np.hypot(d[:, 0], d[:, 1]) > self.max_disp_px] = np.nan
+        return d
+
+    def sweep(self) -> np.ndarray:
+        """(T, N, 2) displacements: a forward then a backward sweep over the frames.
+
+        A frame's links seed the prediction of the next (static or slow
+        cells), which follows the steep displacement near the tips better
+        than the correlation field.
+        """
+        T, n = len(self.frames_xy), len(self.rxy)
+        disp = np.full((T, n, 2), np.nan)
+        for t in range(T):
+            disp[t] = self.link(t, disp[t - 1] if t > 0 else np.full((n, 2), np.nan))
+        for t in range(T - 2, -1, -1):
+            disp[t] = self.link(t, np.where(np.isfinite(disp[t]), disp[t], disp[t + 1]))
+        return disp
 
 
 def _prediction_window(n_rest: int, shape, settings: BeadSettings) -> int:
