@@ -23,6 +23,9 @@ What it does:
 
 Time is the wall time of :func:`pipeline.run.analyse_sequence` (loading and
 figures excluded: they cost the same for every preset), median over repeats;
+``time_vs_library`` the median over repeats of each run's time over that of
+the plain libraries (:func:`library_baseline`) run just before it on the
+same frames in the same process;
 peak memory is the traced peak of numpy allocations (tracemalloc) of one run.
 """
 
@@ -200,12 +203,14 @@ def bench(scenes: list[dict], presets: list[str], repeats: int) -> pd.DataFrame:
             if name == LIBRARY:
                 times = [library_baseline(data, diameter) for _ in range(repeats)]
                 rows.append({**{k: v for k, v in scene.items() if k != "path"}, "preset": name,
-                             "seconds": float(np.median(times))})
+                             "seconds": float(np.median(times)), "load_1min": os.getloadavg()[0]})
                 log.info("%s %s: %.2f s", scene["path"].name, name, rows[-1]["seconds"])
                 continue
             settings = settings_for(name)
-            times, analysis, failure = [], None, None
+            times, ratios, analysis, failure = [], [], None, None
             for rep in range(repeats):
+                # the plain libraries just before, for a ratio of two runs under the same load
+                library = library_baseline(data, diameter)
                 timer = Timer()
                 if rep == 0:
                     tracemalloc.start()
@@ -215,6 +220,7 @@ def bench(scenes: list[dict], presets: list[str], repeats: int) -> pd.DataFrame:
                 except PipelineError as exc:
                     failure = str(exc)
                 times.append(time.perf_counter() - start)
+                ratios.append(times[-1] / library)
                 if rep == 0:
                     peak = tracemalloc.get_traced_memory()[1]
                     tracemalloc.stop()
@@ -222,7 +228,8 @@ def bench(scenes: list[dict], presets: list[str], repeats: int) -> pd.DataFrame:
                 if failure:
                     break
             row = {**{k: v for k, v in scene.items() if k != "path"}, "preset": name,
-                   "seconds": float(np.median(times)), "peak_mb": peak / 2**20,
+                   "seconds": float(np.median(times)), "time_vs_library": float(np.median(ratios)),
+                   "load_1min": os.getloadavg()[0], "peak_mb": peak / 2**20,
                    **{f"t_{k}": v for k, v in stages.items()}}
             if failure:
                 row["failure"] = failure
@@ -243,8 +250,12 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
     out = []
     for name, g in df.groupby("preset", sort=False):
         gi = g.set_index("path_name")
-        # per scene, against the plain-library time of the same scene in the same process
-        ratio = (gi["seconds"] / base["seconds"].reindex(gi.index)).median()
+        # per run, against the plain libraries run just before it on the same scene (paired: the load of a
+        # shared machine changes by more than 2x within minutes); the library rows are the reference itself
+        if name == LIBRARY or "time_vs_library" not in gi:
+            ratio = (gi["seconds"] / base["seconds"].reindex(gi.index)).median()
+        else:
+            ratio = gi["time_vs_library"].median()
         out.append({
             "preset": name,
             "seconds_per_sequence": g["seconds"].median(),
@@ -256,6 +267,7 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
             "bead_rms_err_um": g["bead_rms_err_um"].median(),
             "flow_rms_err_um_per_s": g["flow_rms_err_um_per_s"].median(),
             "xi_coverage_95": g["xi_covered"].astype(float).mean() if "xi_covered" in g else np.nan,
+            "load_1min": g["load_1min"].median() if "load_1min" in g else np.nan,
             "failed": int(g["failure"].notna().sum()) if "failure" in g else 0,
             "n": len(g),
         })
