@@ -52,7 +52,7 @@ def test_a_failed_sequence_is_retried_and_an_ok_one_is_kept(experiment, tmp_path
         return sequence_mod.SequenceAnalysis({"xi_pa_s_per_m": 1.0}, *[None] * 10)
 
     monkeypatch.setattr(sequence_mod, "analyse_sequence", ok)
-    monkeypatch.setattr(sequence_mod, "write_sequence_outputs", lambda *a: None)
+    monkeypatch.setattr(sequence_mod, "write_sequence_outputs", lambda *a, **k: None)
     assert run_sequence(info, Settings(), out)["status"] == "ok"
     stored = (sequence_dir(out, info) / ROW_FILE).stat().st_mtime_ns
     again = run_sequence(info, Settings(), out)

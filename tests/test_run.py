@@ -285,13 +285,12 @@ def test_the_fixed_pattern_model_follows_the_registration_and_only_when_the_patt
     cell[50:70, 30:130] = True
     shifts = np.array([[0.0, 0.0], [0.4, -0.2], [1.0, 0.3], [1.5, 0.1], [1.2, -0.6], [2.0, 0.0]])
     drift = SimpleNamespace(frames_xy=shifts)
-    cells = [SimpleNamespace(mask=cell, distractors=None)] * frames
     for sd in (3.0, 0.0):
         pattern = rng.normal(0.0, sd, shape) if sd else 0.0
         actin = rng.poisson(150.0, (frames, *shape)) + 100.0 + pattern
         blank = rng.poisson(150.0, shape) + 100.0 + pattern
         data = SequenceData(actin, actin, blank, blank)
-        model = _fixed_pattern_frames(data, cells, drift, PIVSettings())
+        model = _fixed_pattern_frames(data, cell, drift, PIVSettings())  # objects: the cell in any frame
         if not sd:
             assert model is None  # nothing to correct: the PIV is unchanged
             continue
@@ -304,4 +303,4 @@ def test_the_fixed_pattern_model_follows_the_registration_and_only_when_the_patt
         from pipeline.stages.registration import shift_image
         back = shift_image(model[5], -shifts[5])
         np.testing.assert_allclose(back[10:-10, 10:-10], model[0][10:-10, 10:-10], atol=1e-5)
-        assert _fixed_pattern_frames(data, cells, drift, PIVSettings(fixed_pattern=False)) is None
+        assert _fixed_pattern_frames(data, cell, drift, PIVSettings(fixed_pattern=False)) is None
