@@ -221,18 +221,17 @@ class Discretisation:
         K1 = (self._r1_composite(th) if self.composite else self._r1_tensor(th)) if need_r1 else None
         return K1, (self._r2_matrix(th) if need_r2 else None)
 
-    def _matrices(self, th: float, need_r1: bool, need_r2: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """K1(theta), K2(theta): direct, or from the interpolant once it pays for itself."""
+    def _tables(self, th: float) -> _ThetaTables | None:
+        """The interpolant covering N modes, built here once it pays for itself; None: assemble directly."""
         shared = self._shared
         tables = shared["tables"]
         if tables is None or tables.n < self.n:
             pays = shared["assemblies"] >= THETA_NODES or 0.0 < abs(th) < SMALL_THETA
             if not pays or self.n > MAX_INTERPOLATED_MODES:
-                return self._direct(th, need_r1, need_r2)
+                return None
             n_build = min(MAX_INTERPOLATED_MODES, self.n + max(8, self.n // 3))   # the solver's next resolution
             tables = shared["tables"] = _ThetaTables(discretisation(self.eps, self.alpha, n_build))
-        K1, K2s = tables(th, self.n)
-        return (K1 if need_r1 else None), (K2s + _rank_one_x(self.n, th) / 2 if need_r2 else None)
+        return tables
 
     # -- system ---------------------------------------------------------
     def system(self, V: float, gamma: float) -> PGSystem:
@@ -249,19 +248,25 @@ class Discretisation:
         h = jacobi_norms(n, th)
         rho = math.hypot(a2, math.pi * g_v)           # = pi g_v / sin(pi theta)
         A = np.diag(rho * h)
-        K1, K2 = self._matrices(th, g_v != 0.0, not inf)
-        if K1 is not None:
-            A -= g_v * K1
-        if K2 is not None:
-            A -= K2
+        tables = self._tables(th)
+        if tables is not None:
+            A -= tables.combination(th, n, g_v, 0.0 if inf else 1.0)
+            if not inf:
+                A[:2, 0] -= _rank_one_x(2, th, h)[:, 0] / 2
+        else:
+            K1, K2 = self._direct(th, g_v != 0.0, not inf)
+            if K1 is not None:
+                A -= g_v * K1
+            if K2 is not None:
+                A -= K2
         rhs = np.zeros(n)
         rhs[0], rhs[1] = -th * h[0] / 2, -h[1] / 2     # <w* P_m, -x/2>, x = P_1 + th P_0
         return PGSystem(V, th, A, rhs, float(h[0]))
 
 
-def _rank_one_x(n: int, th: float) -> np.ndarray:
-    """X[m, n] = <w* P_m, x> int w P_n: R2 of the reflected problem is R2 - x int f."""
-    h = jacobi_norms(2, th)
+def _rank_one_x(n: int, th: float, h: np.ndarray | None = None) -> np.ndarray:
+    """X[m, n] = <w* P_m, x> int w P_n: R2 of the reflected problem is R2 - x int f (h: the norms)."""
+    h = jacobi_norms(2, th) if h is None else h
     X = np.zeros((n, n))
     X[0, 0], X[1, 0] = th * h[0] * h[0], h[1] * h[0]
     return X
@@ -271,27 +276,38 @@ class _ThetaTables:
     """K1 and K2s = K2 - X/2 interpolated in t = theta^2 (barycentric, Chebyshev nodes on [0, 1/4]).
 
     Entries of parity -1 under theta -> -theta (K1: m + n even; K2s: m + n
-    odd) are stored divided by theta.
+    odd) are stored divided by theta; both tables sit side by side in one
+    (THETA_NODES, 2 N^2) array, so the interpolation of both is one
+    vector-matrix product (:meth:`combination`).
     """
 
-    def __init__(self, disc: "Discretisation"):
+    def __init__(self, disc: Discretisation):
         k = THETA_NODES
         j = np.arange(k)
         self.t = 0.125 * (1 - np.cos(np.pi * (j + 0.5) / k))
         self.w = (-1.0) ** j * np.sin(np.pi * (j + 0.5) / k)
         self.n = n = disc.n
-        even = ((np.arange(n)[:, None] + np.arange(n)[None, :]) % 2) == 0
-        self.odd1, self.odd2 = even, ~even
-        E1, E2 = np.empty((k, n, n)), np.empty((k, n, n))
+        self._odd = ((np.arange(n)[:, None] + np.arange(n)[None, :]) % 2) == 0   # of K1; of K2s: the others
+        F = np.empty((k, 2, n, n))
         for i, th in enumerate(np.sqrt(self.t)):
             K1, K2 = disc._direct(float(th), True, True)
             K2s = K2 - _rank_one_x(n, float(th)) / 2
-            E1[i] = np.where(self.odd1, K1 / th, K1)
-            E2[i] = np.where(self.odd2, K2s / th, K2s)
-        self.E1, self.E2 = E1, E2
+            F[i, 0] = np.where(self._odd, K1 / th, K1)
+            F[i, 1] = np.where(self._odd, K2s, K2s / th)
+        self._F = F
+        self._flat: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
-    def __call__(self, th: float, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """K1 and K2s at theta, leading n x n blocks."""
+    def _stack(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Leading n x n blocks as one contiguous (THETA_NODES, 2 n^2) array, and the parity mask (cached)."""
+        if n not in self._flat:
+            if len(self._flat) >= 3:
+                self._flat.pop(next(iter(self._flat)))
+            self._flat[n] = (np.ascontiguousarray(self._F[:, :, :n, :n]).reshape(len(self.t), -1),
+                             self._odd[:n, :n])
+        return self._flat[n]
+
+    def combination(self, th: float, n: int, a1: float, a2: float) -> np.ndarray:
+        """a1 K1(theta) + a2 K2s(theta), leading n x n block."""
         diff = th * th - self.t
         hit = np.flatnonzero(diff == 0.0)
         if hit.size:
@@ -300,10 +316,13 @@ class _ThetaTables:
         else:
             c = self.w / diff
             c /= c.sum()
-        K1 = np.tensordot(c, self.E1[:, :n, :n], 1)
-        K2s = np.tensordot(c, self.E2[:, :n, :n], 1)
-        o1, o2 = self.odd1[:n, :n], self.odd2[:n, :n]
-        return np.where(o1, K1 * th, K1), np.where(o2, K2s * th, K2s)
+        F, odd = self._stack(n)
+        K1, K2s = (c @ F).reshape(2, n, n)
+        return np.where(odd, (a1 * th) * K1 + a2 * K2s, a1 * K1 + (a2 * th) * K2s)
+
+    def __call__(self, th: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """K1 and K2s at theta, leading n x n blocks."""
+        return self.combination(th, n, 1.0, 0.0), self.combination(th, n, 0.0, 1.0)
 
 
 @functools.lru_cache(maxsize=8)

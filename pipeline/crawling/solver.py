@@ -90,9 +90,11 @@ def _max_modes(p: CrawlingParameters) -> int:
 def _initial_modes(p: CrawlingParameters, tol: float) -> int:
     # boundary layers of the flow exp(-(1-|x|)/alpha) and the edge layers of
     # width eps of the traction both need ~1/sqrt(scale) modes; more digits
-    # need proportionally more (measured convergence, docs/crawling.md)
+    # need proportionally more (measured convergence, docs/crawling.md); the
+    # estimate is the coarse root's error, so the coarse N itself must meet tol
+    # (1.2 per digit left the paper's point at the threshold: escalations)
     digits = max(-math.log10(tol), 4.0)
-    n = 8 + digits * (1.2 + 0.25 / math.sqrt(p.alpha) + 0.25 / math.sqrt(p.epsilon))
+    n = 8 + digits * (1.6 + 0.25 / math.sqrt(p.alpha) + 0.25 / math.sqrt(p.epsilon))
     return int(min(max(n, 12), _max_modes(p) * 3 // 4))
 
 
@@ -103,9 +105,9 @@ class _Root:
         self.p, self.d = p, disc
         self.evaluations = 0
         # the Galerkin matrix at fewer modes is the leading block of this one: G of the coarse
-        # discretisation comes with every evaluation for one more small solve (the error estimate)
+        # discretisation at the root costs one more small solve, no assembly (the error estimate)
         self.n_coarse = n_coarse
-        self.coarse: dict[float, tuple[float, float]] = {}
+        self.last: tuple | None = None
 
     def residual(self, dep: float) -> tuple[float, np.ndarray, float]:
         """G(dep), the coefficients of f and theta at V = Vm + dep."""
@@ -122,11 +124,17 @@ class _Root:
         coef = sol[:, 0] + dep * sol[:, 1]
         if not np.isfinite(G):
             raise NoTravelingWave(f"singular Galerkin system at V = {V:.6g}")
-        if self.n_coarse:
-            m = self.n_coarse
-            sc = np.linalg.solve(s.A[:m, :m], rhs[:m])
-            self.coarse[dep] = (float(G), float(dep + sc[0, 0] / sc[0, 1]))
+        self.last = (dep, float(G), s.A, rhs)
         return float(G), coef, s.theta
+
+    def coarse_residual(self, dep: float) -> tuple[float, float]:
+        """G at N and at the leading n_coarse block, at dep (reusing the last system when it is there)."""
+        if self.last is None or self.last[0] != dep:
+            self.residual(dep)
+        _, G, A, rhs = self.last
+        m = self.n_coarse
+        sc = np.linalg.solve(A[:m, :m], rhs[:m])
+        return G, float(dep + sc[0, 0] / sc[0, 1])
 
     def _pole_free_slogdet(self, dep: float):
         """The system at V = Vm + dep, and slogdet of its pole-free matrix."""
@@ -220,7 +228,7 @@ def _solve_at(p: CrawlingParameters, n: int, d0: float, slope: float | None, tol
     dep, coef, th, sl = res
     err = float("nan")
     if n_coarse:
-        G, G_coarse = root.coarse[dep]
+        G, G_coarse = root.coarse_residual(dep)
         err = abs(G_coarse - G) / abs(sl) if sl else float("inf")
     return dep, coef, th, sl, root.evaluations, err
 
@@ -416,15 +424,20 @@ def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
 
 
 def _predict(hist: list, val: float, q: CrawlingParameters) -> float | None:
-    """Quadratic extrapolation of V in the (log of the) parameter from the last three points."""
+    """Quadratic extrapolation of V in the (log of the) parameter from the last three points (Lagrange)."""
     if not hist:
         return None
     pts = hist[-3:]
     use_log = all(h[0] > 0 for h in pts) and val > 0
-    xs = np.array([math.log(h[0]) if use_log else h[0] for h in pts])
-    ys = np.array([h[1] for h in pts])
+    xs = [math.log(h[0]) if use_log else h[0] for h in pts]
     x = math.log(val) if use_log else val
-    if len(pts) == 1 or np.ptp(xs) == 0:
-        return float(ys[-1])
-    coef = np.polyfit(xs, ys, len(pts) - 1)
-    return float(np.polyval(coef, x))
+    if len(set(xs)) < len(xs):
+        return float(pts[-1][1])
+    out = 0.0
+    for i, (xi, (_, yi)) in enumerate(zip(xs, pts)):
+        li = 1.0
+        for j, xj in enumerate(xs):
+            if j != i:
+                li *= (x - xj) / (xi - xj)
+        out += li * yi
+    return float(out)
