@@ -38,12 +38,19 @@ P = cr.CrawlingParameters()
 
 
 def timed(fn, repeats: int) -> tuple[float, object]:
-    times, out = [], None
+    """Median wall time over ``repeats`` calls, and the last result."""
+    return timed_both(fn, repeats)[0::2]
+
+
+def timed_both(fn, repeats: int) -> tuple[float, float, object]:
+    """Median wall and median CPU time of this process (less sensitive to the load of others)."""
+    walls, cpus, out = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), statistics.median(cpus), out
 
 
 def fresh_caches() -> None:
@@ -97,29 +104,33 @@ def main(argv: list[str]) -> int:
     lines += ["", f"## Timings (median; {load()} on 2 cores at the start)", "",
               "| task | new (as shipped, tol 1e-10) | new without reuse (direct assembly) | old (collocation) |",
               "|---|---|---|---|"]
-    t_cold, s = timed(cold(lambda: cr.crawling_speed(P)), 5)
+    t_cold, c_cold, s = timed_both(cold(lambda: cr.crawling_speed(P)), 5)
     cr.crawling_speed(P), cr.crawling_speed(P), cr.crawling_speed(P)   # a fit's repeated calls: interpolant built
-    t_warm, s = timed(lambda: cr.crawling_speed(P), 9)
+    t_warm, c_warm, s = timed_both(lambda: cr.crawling_speed(P), 9)
     with no_reuse():
-        t_direct, sd = timed(lambda: cr.crawling_speed(P), 5)
-    t_old, w = timed(lambda: collocation.solve_traveling_wave(P, profiles=False), 5)
+        t_direct, c_direct, sd = timed_both(lambda: cr.crawling_speed(P), 5)
+    t_old, c_old, w = timed_both(lambda: collocation.solve_traveling_wave(P, profiles=False), 5)
     rel = lambda d: abs(d - ref) / ref  # noqa: E731
-    lines.append(f"| one solve at the paper's point | cold {1e3 * t_cold:.1f} ms, warm {1e3 * t_warm:.2f} ms "
-                 f"(rel. error {rel(s.departure):.1e}, estimate {s.error / ref:.1e}, N = {s.n_modes}) | "
-                 f"{1e3 * t_direct:.1f} ms (rel. error {rel(sd.departure):.1e}) | {1e3 * t_old:.1f} ms "
-                 f"(rel. error {rel(w.V - P.vm):.1e}) |")
-    lines.append(f"| ratio to the new (warm) | 1 | {t_direct / t_warm:.0f} | {t_old / t_warm:.0f} |")
+    lines.append(f"| one solve at the paper's point, wall (CPU) | cold {1e3 * t_cold:.1f} ({1e3 * c_cold:.1f}) ms, "
+                 f"warm {1e3 * t_warm:.2f} ({1e3 * c_warm:.2f}) ms (rel. error {rel(s.departure):.1e}, estimate "
+                 f"{s.error / ref:.1e}, N = {s.n_modes}) | {1e3 * t_direct:.1f} ({1e3 * c_direct:.1f}) ms (rel. error "
+                 f"{rel(sd.departure):.1e}) | {1e3 * t_old:.1f} ({1e3 * c_old:.1f}) ms (rel. error "
+                 f"{rel(w.V - P.vm):.1e}) |")
+    lines.append(f"| ratio to the new, wall: cold / warm | 1 / 1 | {t_direct / t_cold:.1f} / {t_direct / t_warm:.0f} | "
+                 f"{t_old / t_cold:.1f} / {t_old / t_warm:.0f} |")
     g = np.logspace(-3, 1, 200)
-    t_c, c = timed(cold(lambda: cr.velocity_curve(P, "gamma", g)), 3)
+    t_c, c_c, c = timed_both(cold(lambda: cr.velocity_curve(P, "gamma", g)), 3)
     with no_reuse():
-        t_cd, cd = timed(lambda: cr.velocity_curve(P, "gamma", g), 1)
-    t_co, co = timed(lambda: collocation.velocity_curve(P, "gamma", g), 1)
+        t_cd, c_cd, cd = timed_both(lambda: cr.velocity_curve(P, "gamma", g), 1)
+    t_co, c_co, co = timed_both(lambda: collocation.velocity_curve(P, "gamma", g), 1)
     worst = float(np.nanmax(c.error / np.abs(c.V - P.vm)))
     diff = float(np.nanmax(np.abs(c.V - cd.V) / np.abs(cd.V - P.vm)))
-    lines.append(f"| 200-point V(gamma) curve, 1e-3..1e1 (cold caches) | {t_c:.2f} s ({c.evaluations / len(g):.1f} "
-                 f"evaluations per point, worst estimated rel. error {worst:.1e}) | {t_cd:.2f} s (max rel. "
-                 f"difference of V - Vm from the new {diff:.1e}) | {t_co:.2f} s (default modes, rel. error ~1e-5) |")
-    lines.append(f"| ratio to the new | 1 | {t_cd / t_c:.1f} | {t_co / t_c:.1f} |")
+    lines.append(f"| 200-point V(gamma) curve, 1e-3..1e1 (cold caches), wall (CPU) | {t_c:.2f} ({c_c:.2f}) s "
+                 f"({c.evaluations / len(g):.1f} evaluations per point, worst estimated rel. error {worst:.1e}) | "
+                 f"{t_cd:.2f} ({c_cd:.2f}) s (max rel. difference of V - Vm from the new {diff:.1e}) | "
+                 f"{t_co:.2f} ({c_co:.2f}) s (default modes, rel. error ~1e-5) |")
+    lines.append(f"| ratio to the new, wall (CPU) | 1 | {t_cd / t_c:.1f} ({c_cd / c_c:.1f}) | "
+                 f"{t_co / t_c:.1f} ({c_co / c_c:.1f}) |")
     lines.append(f"| | | | {load()} at the end |")
     t_e, _ = timed(lambda: cr.exponential_velocity_curve(P.replace(alpha=0.03), "gamma", np.logspace(-3, 2, 50)), 1)
     lines.append(f"| exponential kernel, 50-point curve at alpha = 0.03, gamma 1e-3..1e2 | {t_e:.2f} s (exact "
