@@ -256,3 +256,54 @@ def test_a_linear_rescaling_of_the_images_gives_the_same_result(sample_sequence,
     # bead and flow fits by up to ~1e-5 relative; a threshold effect is >= 1e-3
     assert row["xi_pa_s_per_m"] == pytest.approx(sample_reference["xi_pa_s_per_m"], rel=1e-4)
     assert row["v1_um_per_s"] == pytest.approx(sample_reference["v1_um_per_s"], rel=1e-4)
+
+
+@pytest.mark.slow
+def test_a_cell_of_the_crawling_model_is_fitted_by_the_crawling_model(tmp_path):
+    """Issue 12 end to end: a traveling wave of the paper's model (5 kPa, tip layers ~ the PIV window)."""
+    exp = synth.write_experiment(tmp_path / "exp", seed=0, preset="crawling", shape_yx=(256, 512), n_frames=8,
+                                 angle_deg=8.0, conditions={"5kPa": 5.0}, n_sequences=1)
+    assert main(["run", str(exp), "-q"]) == EXIT_OK
+    (row,) = joined(exp, exp / "results").to_dict("records")
+    truth = truth_of(exp)["conditions"]["5kPa"]["sequences"]["seq01"]["crawling"]
+    assert row["model"] == "motile" and row["motile_model"] == "crawling"
+    assert row["xi_identifiability"] == "determined"
+    assert row["xi_pa_s_per_m"] == pytest.approx(row["true_xi_pa_s_per_m"], rel=0.10)  # the issue's tolerance
+    assert abs(row["predicted_speed_um_per_s"]) == pytest.approx(abs(row["cell_speed_um_per_s"]), rel=0.05)
+    assert abs(row["cell_speed_um_per_s"]) == pytest.approx(abs(truth["speed_um_per_s"]), rel=0.05)
+    assert row["alpha"] == pytest.approx(truth["alpha"], rel=0.3)
+
+
+def test_the_fixed_pattern_model_follows_the_registration_and_only_when_the_pattern_is_significant():
+    from types import SimpleNamespace
+
+    from pipeline.config import PIVSettings
+    from pipeline.io import SequenceData
+    from pipeline.run.sequence import _fixed_pattern_frames
+
+    rng = np.random.default_rng(1)
+    shape, frames = (120, 160), 6
+    cell = np.zeros(shape, bool)
+    cell[50:70, 30:130] = True
+    shifts = np.array([[0.0, 0.0], [0.4, -0.2], [1.0, 0.3], [1.5, 0.1], [1.2, -0.6], [2.0, 0.0]])
+    drift = SimpleNamespace(frames_xy=shifts)
+    cells = [SimpleNamespace(mask=cell, distractors=None)] * frames
+    for sd in (3.0, 0.0):
+        pattern = rng.normal(0.0, sd, shape) if sd else 0.0
+        actin = rng.poisson(150.0, (frames, *shape)) + 100.0 + pattern
+        blank = rng.poisson(150.0, shape) + 100.0 + pattern
+        data = SequenceData(actin, actin, blank, blank)
+        model = _fixed_pattern_frames(data, cells, drift, PIVSettings())
+        if not sd:
+            assert model is None  # nothing to correct: the PIV is unchanged
+            continue
+        assert model.shape == actin.shape
+        # the model's variance is the pattern's (10 % : the estimate's
+        # scatter at this size), its frames the registered copies of one
+        # image: frame 5 (an integer drift, 2 px) shifted back is frame 0
+        # (float32 rounding; the border took the edge values)
+        assert np.var(model[0]) == pytest.approx(9.0, rel=0.1)
+        from pipeline.stages.registration import shift_image
+        back = shift_image(model[5], -shifts[5])
+        np.testing.assert_allclose(back[10:-10, 10:-10], model[0][10:-10, 10:-10], atol=1e-5)
+        assert _fixed_pattern_frames(data, cells, drift, PIVSettings(fixed_pattern=False)) is None

@@ -38,7 +38,9 @@ REPORT_COLUMNS = [
     "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
     "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "rear_speed_um_per_s", "front_speed_um_per_s",
     "translating", "xi_pa_s_per_m", "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "xi_static_pa_s_per_m", "r2",
-    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px",
+    "xi_identifiability", "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval",
+    "motile_model", "motile_fallback_reason", "alpha", "alpha_low", "alpha_high", "eta_h_pa_s_m", "gamma",
+    "delta_v_um_per_s", "vm_um_per_s", "predicted_speed_um_per_s", "drift_max_px",
     "gel_thickness_um", "substrate", "thickness_effect", "substrate_reason", "warnings",
 ]
 #: The report row of a sequence, written last into its output folder.
@@ -187,6 +189,31 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float,
     return out
 
 
+def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) -> np.ndarray | None:
+    """A model of the camera's static per-pixel pattern in every registered actin frame, or None.
+
+    The pattern's variance is estimated in the camera's frame (the raw actin
+    frames and blank, away from the cell and the other objects); when it
+    stands out of its standard error by ``settings.fixed_pattern_significance``
+    the model is white noise of that variance (fixed seed: the run is
+    reproducible) shifted like each frame by the registration, for
+    :func:`pipeline.stages.piv.actin_flow`.
+    """
+    from ..stages import preprocess, registration
+
+    if not settings.fixed_pattern or not settings.highpass_px or settings.method != "openpiv":
+        return None
+    objects = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors for c in raw_cells])
+    var, se = preprocess.fixed_pattern_variance(data.actin, data.blank, objects)
+    if not np.isfinite(var) or var <= settings.fixed_pattern_significance * se:
+        log.info("camera fixed pattern: variance %.2g +- %.2g ADU^2, not significant (no correction)", var, se)
+        return None
+    log.info("camera fixed pattern: variance %.3g +- %.2g ADU^2 (SD %.2f ADU), its correlation subtracted in the PIV",
+             var, se, np.sqrt(var))
+    pattern = np.random.default_rng(0).standard_normal(data.actin.shape[1:]) * np.sqrt(var)
+    return np.stack([registration.shift_image(pattern, shift) for shift in drift.frames_xy]).astype(np.float32)
+
+
 def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
                      timer: Timer | None = None) -> SequenceAnalysis:
     """Run every stage on the images of one sequence.
@@ -245,8 +272,9 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         bead_table = beads_mod.bead_displacements(data.rest, data.beads, drift, pixel_size_um=px,
                                                   settings=settings.beads)
     with timer("piv"):
+        static = _fixed_pattern_frames(data, raw_cells, drift, settings.piv)
         flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
-                                  settings=settings.piv)
+                                  settings=settings.piv, static=static)
     with timer("project"):
         flow_proj = projection.project_table(flow, cells).rename(columns={"axial": "v_um_per_s"})
         points = beads_under_cell(bead_table, cells, px,
@@ -273,6 +301,8 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             # a bead's rest-image localisation error is shared by all its frames: resample beads
             groups=points["bead"].to_numpy(), group_name="beads", settings=settings.fit,
             gel_thickness_m=None if acq.gel_thickness_um is None else acq.gel_thickness_um * 1e-6,
+            flow_window_m=(float(np.median(flow["window_px"])) * px * 1e-6 if "window_px" in flow and len(flow)
+                           else None),
         )
     row = {
         "young_modulus_kpa": acq.young_modulus_kpa,
@@ -290,6 +320,17 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         "xi_high_pa_s_per_m": fit.xi_high,
         "xi_m0_pa_s_per_m": fit.xi_m0,
         "xi_static_pa_s_per_m": fit.xi_static,
+        "xi_identifiability": fit.identifiability,
+        "motile_model": fit.motile_model,
+        "motile_fallback_reason": fit.fallback_reason,
+        "alpha": fit.alpha,
+        "alpha_low": fit.alpha_low,
+        "alpha_high": fit.alpha_high,
+        "eta_h_pa_s_m": fit.eta_h,
+        "gamma": fit.gamma,
+        "delta_v_um_per_s": fit.delta_v * 1e6,
+        "vm_um_per_s": fit.vm * 1e6,
+        "predicted_speed_um_per_s": fit.predicted_speed * 1e6,
         "r2": fit.r2,
         "n_beads": int(points["bead"].nunique()),
         "n_points": int(len(points)),
