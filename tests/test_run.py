@@ -186,6 +186,20 @@ def test_max_frames_limits_every_stage_to_the_first_frames(tiny, tmp_path):
     assert pd.read_csv(out / "sequences" / "5kPa" / "seq01" / "flow.csv")["frame"].max() == 1
 
 
+def test_no_figures_writes_the_same_tables_without_figures_and_figures_come_back_on_request(tiny, tmp_path):
+    exp, out_full, _ = tiny
+    out = tmp_path / "out"
+    assert main(["run", str(exp), "--out", str(out), "-q", "--no-figures"]) == EXIT_OK
+    seq = out / "sequences" / "5kPa" / "seq01"
+    assert not list(seq.rglob("*.png"))
+    # the analysis itself does not depend on it
+    pd.testing.assert_frame_equal(reports(out), reports(out_full))
+    assert json.loads((out / "run.json").read_text())["settings"]["sequence"]["figures"] is False
+    # the same command without the option draws them: the sequence is analysed again, not kept
+    assert main(["run", str(exp), "--out", str(out), "-q"]) == EXIT_OK
+    assert (seq / "profile.png").stat().st_size > 0 and (seq / "thumbs" / "profile.png").exists()
+
+
 def test_only_beads_inside_the_track_strip_enter_the_fit():
     from types import SimpleNamespace
 
@@ -268,17 +282,6 @@ def _bar_cell(frame_shape=(60, 100)):
     mask[20:40, 10:90] = True
     return SimpleNamespace(mask=mask, distractors=None, centre_xy=np.array([49.5, 29.5]),
                            axis_xy=np.array([1.0, 0.0]), length_px=80.0)
-
-
-def test_the_far_field_keeps_away_from_the_cell_and_its_neighbours_in_every_frame():
-    from pipeline.run.sequence import _neighbourhood
-
-    first, second = _bar_cell(), _bar_cell()
-    second.mask = np.roll(second.mask, 5, axis=1)  # the cell moved 5 px
-    second.distractors = np.zeros_like(second.mask)
-    second.distractors[50:55, 0:5] = True  # a neighbour cell in the corner
-    excluded = _neighbourhood([first, second])
-    assert np.array_equal(excluded, first.mask | second.mask | second.distractors)
 
 
 def test_the_actin_frames_are_registered_by_their_own_drift_the_blank_and_rest_image_by_the_rest_drift():
@@ -366,13 +369,12 @@ def test_the_fixed_pattern_model_follows_the_registration_and_only_when_the_patt
     cell[50:70, 30:130] = True
     shifts = np.array([[0.0, 0.0], [0.4, -0.2], [1.0, 0.3], [1.5, 0.1], [1.2, -0.6], [2.0, 0.0]])
     drift = SimpleNamespace(frames_xy=shifts)
-    cells = [SimpleNamespace(mask=cell, distractors=None)] * frames
     for sd in (3.0, 0.0):
         pattern = rng.normal(0.0, sd, shape) if sd else 0.0
         actin = rng.poisson(150.0, (frames, *shape)) + 100.0 + pattern
         blank = rng.poisson(150.0, shape) + 100.0 + pattern
         data = SequenceData(actin, actin, blank, blank)
-        model = _fixed_pattern_frames(data, cells, drift, PIVSettings())
+        model = _fixed_pattern_frames(data, cell, drift, PIVSettings())  # objects: the cell in any frame
         if not sd:
             assert model is None  # nothing to correct: the PIV is unchanged
             continue
@@ -385,4 +387,4 @@ def test_the_fixed_pattern_model_follows_the_registration_and_only_when_the_patt
         from pipeline.stages.registration import shift_image
         back = shift_image(model[5], -shifts[5])
         np.testing.assert_allclose(back[10:-10, 10:-10], model[0][10:-10, 10:-10], atol=1e-5)
-        assert _fixed_pattern_frames(data, cells, drift, PIVSettings(fixed_pattern=False)) is None
+        assert _fixed_pattern_frames(data, cell, drift, PIVSettings(fixed_pattern=False)) is None

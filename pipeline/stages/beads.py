@@ -53,6 +53,8 @@ __all__ = [
     "noise_minmass",
     "fit_gaussians",
     "locate_beads",
+    "LocatedBeads",
+    "locate_sequence",
     "localization_crlb",
     "drop_wide_beads",
     "predict_displacement_field",
@@ -336,9 +338,9 @@ def fit_gaussians(
     npar = 5 if fit_sigma else 4
     lam = np.full(n, 1e-3)
     for it in range(n_iter):
-        target = data - _other_spots(pt, im.shape, px, py, amp, sg) if (deblend and n > 1) else data
         ex = _edges_1d(pt.cols, px[:, None], sg[:, None])
         ey = _edges_1d(pt.rows, py[:, None], sg[:, None])
+        target = data - _other_spots(pt, im.shape, amp, ex, ey) if (deblend and n > 1) else data
         mu = bg[:, None, None] + amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
         res = (target - mu) * pt.w
         J = _spot_jacobian(pt, px, py, amp, sg, ex, ey, mu, fit_sigma)
@@ -386,15 +388,15 @@ def _patches(im: np.ndarray, xy0: np.ndarray, r: int) -> _Patches:
     return _Patches(cx, cy, cols, rows, ci, ri, data, inside, inside.astype(float))
 
 
-def _other_spots(pt: _Patches, shape, px, py, amp, sg) -> np.ndarray:
-    """In each patch, the model of every *other* spot (rendered into the frame, then read back)."""
-    full = np.zeros(shape)
-    ex = _edges_1d(pt.cols, px[:, None], sg[:, None])
-    ey = _edges_1d(pt.rows, py[:, None], sg[:, None])
+def _other_spots(pt: _Patches, shape, amp, ex, ey) -> np.ndarray:
+    """In each patch, the model of every *other* spot (rendered into the frame, then read back);
+    ``ex, ey`` are the spots' pixel fractions (:func:`_edges_1d`) along the patch columns and rows."""
     spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
     inside = pt.inside
-    np.add.at(full, (np.broadcast_to(pt.ri[:, :, None], spot.shape)[inside],
-                     np.broadcast_to(pt.ci[:, None, :], spot.shape)[inside]), spot[inside])
+    flat = (np.broadcast_to(pt.ri[:, :, None], spot.shape)[inside] * shape[1]
+            + np.broadcast_to(pt.ci[:, None, :], spot.shape)[inside])
+    # bincount adds in the same order as np.add.at (the same sums), several times faster
+    full = np.bincount(flat, weights=spot[inside], minlength=shape[0] * shape[1]).reshape(shape)
     return full[pt.ri[:, :, None], pt.ci[:, None, :]] - spot
 
 
@@ -501,6 +503,68 @@ def locate_beads(
             residual, d, minmass, separation, settings.max_iterations), settings)
     f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
     return f
+
+
+@dataclass(frozen=True)
+class LocatedBeads:
+    """The beads of every frame of a bead stack and of its rest image, located once.
+
+    Attributes
+    ----------
+    frames : tuple of DataFrame
+        :func:`locate_beads` of frames 0..T-1 (raw image coordinates).
+    rest : DataFrame
+        :func:`locate_beads` of the rest image.
+    settings : BeadSettings
+        The settings they were located with, the PSF measured on frame 0
+        filled in (``psf_sigma_px``).
+    """
+
+    frames: tuple
+    rest: pd.DataFrame
+    settings: BeadSettings
+
+
+def locate_sequence(beads: np.ndarray, rest: np.ndarray, settings: BeadSettings = BeadSettings()) -> LocatedBeads:
+    """Locate the beads of every frame and of the rest image, with one PSF.
+
+    The PSF (unless ``settings.psf_sigma_px`` is given) is measured on
+    frame 0 and used for every image, so that all are located alike. Both
+    the registration (far-field beads) and the bead stage (the displacements
+    from rest) use the result: the costly localisation is done once.
+
+    Parameters
+    ----------
+    beads : (T, rows, cols) array
+        Bead channel of the sequence.
+    rest : (rows, cols) array
+        Bead image at rest (after trypsin).
+    settings : BeadSettings
+
+    Returns
+    -------
+    LocatedBeads
+
+    Raises
+    ------
+    AnalysisError
+        No bead in an image (the message names it).
+    """
+
+    stack = check_ndim(np.asarray(beads)[None] if np.ndim(beads) == 2 else beads, 3, "the bead stack")
+    frames = []
+    for t, frame in enumerate(stack):
+        try:
+            frames.append(locate_beads(frame, settings=settings))
+        except AnalysisError as e:
+            raise AnalysisError(f"bead frame {t}: {e}") from None
+        if t == 0:
+            settings = with_psf_of(settings, frames[0])
+    try:
+        found_rest = locate_beads(rest, settings=settings)
+    except AnalysisError as e:
+        raise AnalysisError(f"rest bead image (after trypsin): {e}") from None
+    return LocatedBeads(tuple(frames), found_rest, settings)
 
 
 def drop_wide_beads(image: np.ndarray, found: pd.DataFrame, sigma: float, max_ratio: float) -> pd.DataFrame:
@@ -992,7 +1056,9 @@ def bead_displacements(
         Pixel size (um).
     settings : BeadSettings
     rest_beads, frame_beads : DataFrame, list of DataFrame, optional
-        Already located beads (e.g. from the registration), to save time.
+        Already located beads (:func:`locate_sequence`, the ones the
+        registration used): located here, with the PSF of the rest image,
+        when not given.
 
     Returns
     -------
@@ -1045,88 +1111,17 @@ def bead_displacements(
     T = beads.shape[0]
     if len(drift.frames_xy) != T:
         raise AnalysisError(f"drift has {len(drift.frames_xy)} frames, the bead stack {T}")
-    if rest_beads is None and frame_beads is None and getattr(drift, "located", ()) and drift.located_with == settings:
-        # Reuse the beads located for the registration (same settings).
-        rest_beads, frame_beads = drift.rest_located, drift.frames_located
-    if rest_beads is None:
-        try:
-            rest_beads = locate_beads(rest, settings=settings)
-        except AnalysisError as e:
-            raise AnalysisError(f"rest bead image (after trypsin): {e}") from None
-    s = with_psf_of(settings, rest_beads, default=1.5)
-    sigma = s.psf_sigma_px
-    if settings.max_width_ratio is not None:
-        rest_beads = drop_wide_beads(rest, rest_beads, sigma, settings.max_width_ratio)
-    if frame_beads is None:
-        frame_beads = []
-        for t in range(T):
-            try:
-                frame_beads.append(locate_beads(beads[t], settings=s))
-            except AnalysisError as e:
-                raise AnalysisError(f"bead frame {t}: {e}") from None
+    rest_beads, frame_beads, sigma = _located_inputs(rest, beads, settings, rest_beads, frame_beads)
     rest_shift = np.asarray(drift.rest_xy, float)
     # Rest positions in frame-0 coordinates (registering subtracts the shift).
     rxy = rest_beads[["x", "y"]].to_numpy() - rest_shift
     n_rest = len(rxy)
-    max_disp_px = settings.max_displacement_um / pixel_size_um
-    search = max(3.0, 1.5 * sigma)
-    H, W = beads.shape[1:]
-    disp = np.full((T, n_rest, 2), np.nan)
     counts = {"rest_beads": n_rest, "unlinked": 0, "outliers": 0, "outside": 0}
     frames_xy = [frame_beads[t][["x", "y"]].to_numpy() - np.asarray(drift.frames_xy[t], float) for t in range(T)]
-    inside = np.empty((T, n_rest), bool)
-    for t in range(T):
-        # A rest bead whose position falls outside this frame cannot be seen.
-        q = rxy + np.asarray(drift.frames_xy[t], float)
-        inside[t] = (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
-    piv: dict[int, np.ndarray] = {}
-    bases: dict[int, np.ndarray] = {}
-    # Finest correlation window: prediction_window_px, or larger where beads
-    # are sparse (a window needs several beads, else its peak is noise).
-    window = _prediction_window(n_rest, (H, W), settings)
-
-    def piv_for(t):
-        """Correlation prediction of frame t (drift-free displacement at the rest beads)."""
-        if t not in piv:
-            # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
-            rel = np.asarray(drift.frames_xy[t], float) - rest_shift
-            field = predict_displacement_field(rest, beads[t], tuple(rel), window=window,
-                                               max_displacement_px=max_disp_px + 1)
-            piv[t] = field(rest_beads[["x", "y"]].to_numpy()) - rel
-        return piv[t]
-
-    def link_frame(t, prior):
-        """Link frame t; beads with a finite prior (their displacement in a
-        neighbouring frame, small incremental change) are predicted by it."""
-        has = np.all(np.isfinite(prior), axis=1)
-        # The correlation field (the costly part) is computed for the frames
-        # where most beads lack a prior; the others borrow the nearest one for
-        # their few unlinked beads (the local fit then corrects them).
-        if has.mean() < 0.5 or t in piv:
-            base = piv_for(t)
-        else:
-            base = piv[min(piv, key=lambda k: abs(k - t))]
-        bases[t] = base
-        pred0 = np.where(has[:, None], prior, base)
-        link, _ = link_to_rest(rxy, frames_xy[t], pred0, search_radius_px=search,
-                               n_neighbours=settings.n_neighbours, n_iter=settings.link_iterations,
-                               order=settings.field_order, fixed=has, base=base)
-        d = np.full((n_rest, 2), np.nan)
-        ok = (link >= 0) & inside[t]
-        d[ok] = frames_xy[t][link[ok]] - rxy[ok]
-        # Rule 1b: a displacement beyond the largest plausible one is a wrong link.
-        d[np.hypot(d[:, 0], d[:, 1]) > max_disp_px] = np.nan
-        return d
-
-    # Forward then backward sweep: a frame's links seed the prediction of the
-    # next (static or slow cells), which follows the steep displacement near
-    # the tips better than the correlation field.
-    for t in range(T):
-        disp[t] = link_frame(t, disp[t - 1] if t > 0 else np.full((n_rest, 2), np.nan))
-    for t in range(T - 2, -1, -1):
-        prior = np.where(np.isfinite(disp[t]), disp[t], disp[t + 1])
-        disp[t] = link_frame(t, prior)
-    linkd = _reject_outliers(disp, bases, rxy, inside, sigma, settings, counts)
+    inside = _visible(rxy, drift.frames_xy, beads.shape[1:])
+    linker = _Linker(rest, beads, drift, rest_beads, rxy, frames_xy, inside, sigma, pixel_size_um, settings)
+    disp = linker.sweep()
+    linkd = _reject_outliers(disp, linker.bases, rxy, inside, sigma, settings, counts)
     n_frames_linked = np.sum(np.isfinite(disp[..., 0]), axis=0)
     keep = n_frames_linked >= np.ceil(settings.min_track_fraction * T - 1e-9)
     if not keep.any():
@@ -1143,6 +1138,109 @@ def bead_displacements(
         n_rest, counts["kept_beads"], 100 * settings.min_track_fraction, T, counts["unlinked"], counts["outliers"], counts["outside"],
     )
     return table
+
+
+def _located_inputs(rest, beads, settings: BeadSettings, rest_beads, frame_beads):
+    """The rest image's and the frames' beads (located here when not given, with the
+    rest image's PSF), the rest beads' wide ones dropped: ``(rest_beads, frame_beads, sigma)``."""
+    if rest_beads is None:
+        try:
+            rest_beads = locate_beads(rest, settings=settings)
+        except AnalysisError as e:
+            raise AnalysisError(f"rest bead image (after trypsin): {e}") from None
+    s = with_psf_of(settings, rest_beads, default=1.5)
+    sigma = s.psf_sigma_px
+    if settings.max_width_ratio is not None:
+        rest_beads = drop_wide_beads(rest, rest_beads, sigma, settings.max_width_ratio)
+    if frame_beads is None:
+        frame_beads = []
+        for t in range(beads.shape[0]):
+            try:
+                frame_beads.append(locate_beads(beads[t], settings=s))
+            except AnalysisError as e:
+                raise AnalysisError(f"bead frame {t}: {e}") from None
+    return rest_beads, frame_beads, sigma
+
+
+def _visible(rxy: np.ndarray, frames_shift_xy, shape) -> np.ndarray:
+    """(T, N) bool: the rest bead's position (frame-0 coordinates) falls inside frame t,
+    moved by that frame's drift (a bead outside a frame cannot be seen there)."""
+    H, W = shape
+    inside = np.empty((len(frames_shift_xy), len(rxy)), bool)
+    for t, shift in enumerate(frames_shift_xy):
+        q = rxy + np.asarray(shift, float)
+        inside[t] = (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
+    return inside
+
+
+class _Linker:
+    """Links the rest beads to every frame's beads (rule 1 of :func:`bead_displacements`).
+
+    Holds the correlation predictions computed so far (``bases``: the one
+    each frame was linked on) so that frames without one borrow the nearest.
+    """
+
+    def __init__(self, rest, beads, drift, rest_beads, rxy, frames_xy, inside, sigma: float, pixel_size_um: float,
+                 settings: BeadSettings) -> None:
+        self.rest, self.beads, self.drift = rest, beads, drift
+        self.rest_xy_raw = rest_beads[["x", "y"]].to_numpy()
+        self.rxy, self.frames_xy, self.inside, self.settings = rxy, frames_xy, inside, settings
+        self.max_disp_px = settings.max_displacement_um / pixel_size_um
+        self.search = max(3.0, 1.5 * sigma)
+        # Finest correlation window: prediction_window_px, or larger where beads
+        # are sparse (a window needs several beads, else its peak is noise).
+        self.window = _prediction_window(len(rxy), beads.shape[1:], settings)
+        self.piv: dict[int, np.ndarray] = {}
+        self.bases: dict[int, np.ndarray] = {}
+
+    def prediction(self, t: int) -> np.ndarray:
+        """Correlation prediction of frame t (drift-free displacement at the rest beads)."""
+        if t not in self.piv:
+            # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
+            rel = np.asarray(self.drift.frames_xy[t], float) - np.asarray(self.drift.rest_xy, float)
+            field = predict_displacement_field(self.rest, self.beads[t], tuple(rel), window=self.window,
+                                               max_displacement_px=self.max_disp_px + 1)
+            self.piv[t] = field(self.rest_xy_raw) - rel
+        return self.piv[t]
+
+    def link(self, t: int, prior: np.ndarray) -> np.ndarray:
+        """Displacements (N, 2) px of frame t; beads with a finite prior (their displacement in a
+        neighbouring frame, small incremental change) are predicted by it."""
+        has = np.all(np.isfinite(prior), axis=1)
+        # The correlation field (the costly part) is computed for the frames
+        # where most beads lack a prior; the others borrow the nearest one for
+        # their few unlinked beads (the local fit then corrects them).
+        if has.mean() < 0.5 or t in self.piv:
+            base = self.prediction(t)
+        else:
+            base = self.piv[min(self.piv, key=lambda k: abs(k - t))]
+        self.bases[t] = base
+        pred0 = np.where(has[:, None], prior, base)
+        st = self.settings
+        link, _ = link_to_rest(self.rxy, self.frames_xy[t], pred0, search_radius_px=self.search,
+                               n_neighbours=st.n_neighbours, n_iter=st.link_iterations, order=st.field_order,
+                               fixed=has, base=base)
+        d = np.full((len(self.rxy), 2), np.nan)
+        ok = (link >= 0) & self.inside[t]
+        d[ok] = self.frames_xy[t][link[ok]] - self.rxy[ok]
+        # Rule 1b: a displacement beyond the largest plausible one is a wrong link.
+        d[np.hypot(d[:, 0], d[:, 1]) > self.max_disp_px] = np.nan
+        return d
+
+    def sweep(self) -> np.ndarray:
+        """(T, N, 2) displacements: a forward then a backward sweep over the frames.
+
+        A frame's links seed the prediction of the next (static or slow
+        cells), which follows the steep displacement near the tips better
+        than the correlation field.
+        """
+        T, n = len(self.frames_xy), len(self.rxy)
+        disp = np.full((T, n, 2), np.nan)
+        for t in range(T):
+            disp[t] = self.link(t, disp[t - 1] if t > 0 else np.full((n, 2), np.nan))
+        for t in range(T - 2, -1, -1):
+            disp[t] = self.link(t, np.where(np.isfinite(disp[t]), disp[t], disp[t + 1]))
+        return disp
 
 
 def _prediction_window(n_rest: int, shape, settings: BeadSettings) -> int:

@@ -83,27 +83,39 @@ def _robust_sd(a: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(a - np.median(a))))
 
 
-def spike_scores(images: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Per-pixel medians over ``images`` of the spike score and the residual.
+def _residual(im: np.ndarray) -> np.ndarray:
+    """``I - median3x3(I)`` of a float32 image.
 
-    Returns
-    -------
-    z : (rows, cols) array
-        Median over the images of ``(I - median3x3(I)) / noise`` (noise SDs).
-    residual : (n, rows, cols) array
-        ``I - median3x3(I)`` of every image (image units).
+    OpenCV's 3x3 median equals scipy's ``median_filter(size=3, mode="reflect")``
+    (both repeat the edge pixel) at ~1/100 of its cost.
     """
-    res, zs = [], []
-    for im in images:
-        im = np.asarray(im, dtype=np.float32)
-        r = im - ndi.median_filter(im, size=3, mode="reflect")
-        sd = _robust_sd(r[::2, ::2]) or 1.0  # a quarter of the pixels is plenty for a robust SD
-        res.append(r)
-        zs.append(r / sd)
-    return np.median(np.stack(zs), axis=0), np.stack(res)
+    import cv2
+
+    return im - cv2.medianBlur(np.ascontiguousarray(im, dtype=np.float32), 3)
 
 
-def _sharpness(images: Sequence[np.ndarray], residual: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+def spike_scores(images: Sequence[np.ndarray], rows_per_block: int = 64) -> np.ndarray:
+    """Per-pixel median over ``images`` of the spike score ``(I - median3x3(I)) / noise``
+    (noise SDs; ``noise`` the robust SD of that residual in each image).
+
+    Computed a block of rows at a time (a one-row halo for the 3x3 median):
+    the memory of one block of every image, not of whole stacks, for the
+    same values.
+    """
+    images = [np.asarray(im, dtype=np.float32) for im in images]
+    # a quarter of the pixels is plenty for a robust SD
+    sds = [_robust_sd(_residual(im)[::2, ::2]) or 1.0 for im in images]
+    height = images[0].shape[0]
+    z = np.empty(images[0].shape, np.float32)
+    for r0 in range(0, height, rows_per_block):
+        r1 = min(r0 + rows_per_block, height)
+        a, b = max(r0 - 1, 0), min(r1 + 1, height)
+        block = np.stack([_residual(im[a:b])[r0 - a : r1 - a] / sd for im, sd in zip(images, sds)])
+        z[r0:r1] = np.median(block, axis=0)
+    return z
+
+
+def _sharpness(images: Sequence[np.ndarray], rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """Median over the images of ``(I - median3x3) / (I - ring median)`` at the given pixels."""
     out = np.empty((len(images), len(rows)))
     for k, im in enumerate(images):
@@ -111,7 +123,7 @@ def _sharpness(images: Sequence[np.ndarray], residual: np.ndarray, rows: np.ndar
         pad = np.pad(im, 2, mode="reflect")
         ring = np.median(pad[rows[:, None] + 2 + _RING[:, 0], cols[:, None] + 2 + _RING[:, 1]], axis=1)
         height = im[rows, cols] - ring
-        out[k] = residual[k][rows, cols] / np.where(np.abs(height) > 0, height, np.inf)
+        out[k] = _residual(im)[rows, cols] / np.where(np.abs(height) > 0, height, np.inf)
     return np.median(out, axis=0)
 
 
@@ -147,15 +159,13 @@ def hot_pixel_map(channels: dict[str, tuple[Sequence[np.ndarray], np.ndarray | N
         if any(im.shape != shape for im in images):
             raise InputError(f"hot-pixel map: the {name} images do not all have the same size")
         n = len(images) - (reference is not None)
-        z, residual = spike_scores(images[:n]) if n else (np.full(shape, np.inf), np.empty((0, *shape)))
+        z = spike_scores(images[:n]) if n else np.full(shape, np.inf)
         if reference is not None:
-            z_ref, res_ref = spike_scores(images[n:])
-            z = np.minimum(z, z_ref)
-            residual = np.concatenate([residual, res_ref])
+            z = np.minimum(z, spike_scores(images[n:]))
         rows, cols = np.nonzero(z > settings.hot_pixel_sigma)
         hot = np.zeros(shape, bool)
         if len(rows):
-            sharp = _sharpness(images, residual, rows, cols) > settings.hot_pixel_sharpness
+            sharp = _sharpness(images, rows, cols) > settings.hot_pixel_sharpness
             hot[rows[sharp], cols[sharp]] = True
         found[name], scores[name] = hot, z
     if not found:
@@ -259,10 +269,16 @@ def repair_sequence(data, settings: PreprocessSettings = PreprocessSettings()):
         im = np.asarray(im, np.float32)
         return repair_hot_pixels(im if stripes is None else im - stripes, hot.mask, settings.repair_radius_px)
 
+    def fix_stack(stack, stripes):
+        out = np.empty(np.shape(stack), np.float32)  # filled frame by frame: no list of copies to stack
+        for k, im in enumerate(stack):
+            out[k] = fix(im, stripes)
+        return out
+
     repaired = dataclasses.replace(
         data,
-        actin=np.stack([fix(im, actin_stripes) for im in data.actin]),
-        beads=np.stack([fix(im, bead_stripes) for im in data.beads]),
+        actin=fix_stack(data.actin, actin_stripes),
+        beads=fix_stack(data.beads, bead_stripes),
         rest=fix(data.rest, bead_stripes),
         blank=None if data.blank is None else fix(data.blank, actin_stripes),
     )
