@@ -381,6 +381,14 @@ class MaskSettings(_Section):
     #: interior and the background around it (the edge position a symmetric
     #: blur preserves), so that L does not depend on the threshold method.
     half_level: bool = True
+    #: ... then at the half level between the interior and the background
+    #: next to each part of the edge (Gaussian-weighted local means within
+    #: ``local_level_radius_um``, on the frame smoothed at
+    #: ``edge_smoothing_um``): one level for the whole cell cuts a dim
+    #: tapered tail short (L -2.5 to -3.4 % on realistic scenes, docs/actin.md).
+    local_level: bool = True
+    edge_smoothing_um: float = 0.4
+    local_level_radius_um: float = 3.0
     #: Choose the cell among the bright components by how well it fills a
     #: strip of the track's width (area in the strip x fraction of its area
     #: there), not by area alone: a neighbour cell or debris off the track is

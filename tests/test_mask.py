@@ -154,14 +154,39 @@ def test_segment_stack_names_the_failing_frame():
 @pytest.mark.parametrize("method", ["otsu", "li", "triangle"])
 def test_length_does_not_depend_on_the_threshold_method(method):
     img = actin_image(capsule((200, 260), (131.3, 97.6), 27.0, 150.0, 30.0))
-    cut = segment_cell(img, pixel_size_um=PIXEL_UM, settings=MaskSettings(threshold=method, half_level=False))
+    raw = MaskSettings(threshold=method, half_level=False, local_level=False)
+    cut = segment_cell(img, pixel_size_um=PIXEL_UM, settings=raw)
     cell = segment_cell(img, pixel_size_um=PIXEL_UM, settings=MaskSettings(threshold=method))
-    # Re-cut at the half level between interior and surroundings: within 1.5%
-    # for every method (measured -0.7 to +0.5%), while the raw cut moves the
-    # blurred edge by +0.5% (Otsu), +6.5% (Li), +16% (triangle).
+    local = segment_cell(img, pixel_size_um=PIXEL_UM, settings=MaskSettings(threshold=method, half_level=False))
+    # Re-cut at the half level between interior and surroundings (global,
+    # then local, or local alone): within 1.5% for every method (measured
+    # -0.7 to +0.5%), while the raw cut moves the blurred edge by +0.5%
+    # (Otsu), +6.5% (Li), +16% (triangle).
     assert cell.length_px == pytest.approx(150.0, rel=0.015)
+    assert local.length_px == pytest.approx(150.0, rel=0.015)
     if method != "otsu":
         assert abs(cut.length_px / 150.0 - 1) > 0.03
+
+
+def test_a_dim_tapered_tail_is_inside_the_length():
+    # A wide body (50 px) with a narrow (16 px) tail to the rear, and an
+    # out-of-focus glow of the body (blur 20 px, 0.6 of the cell's own
+    # brightness, hardly over the tail's tip): true extent 150 px from the
+    # tail's tip to the front.
+    from scipy import ndimage as ndi
+
+    shape, centre = (200, 300), (150.0, 100.0)
+    body = capsule(shape, (centre[0] + 25.0, centre[1]), 0.0, 100.0, 50.0)
+    tail = capsule(shape, (centre[0] - 35.0, centre[1]), 0.0, 80.0, 16.0)
+    env = np.maximum(body, tail) + 0.6 * ndi.gaussian_filter(body, 20.0)
+    img = actin_image(env, seed=3)
+    local = segment_cell(img, pixel_size_um=PIXEL_UM)
+    one_level = segment_cell(img, pixel_size_um=PIXEL_UM, settings=MaskSettings(local_level=False))
+    # one level for the whole cell (half of the glowing body's) cuts the tail
+    # short: measured -4.0 % (seeds 3, 4); the local level reads it within
+    # 1.5 % (measured 0.0 and -0.7 %)
+    assert one_level.length_px < 0.97 * 150.0
+    assert local.length_px == pytest.approx(150.0, rel=0.015)
 
 
 # --- realistic scenes: distractors, irregular outlines, one axis per sequence ---

@@ -289,6 +289,116 @@ def _refine_half_level(smooth, mask, sigma, threshold):
     return refined, float(level)
 
 
+def _local_half_level(corrected, mask, sigma_px, radius_px, iterations=2):
+    """Re-cut the cell at the half level between its interior and the
+    background *next to each part of its edge*.
+
+    One level for the whole cell cuts a dim part short: a tapered tail
+    (narrower than the smoothing, and with less out-of-focus glow than the
+    body), a part in a darker corner of uneven illumination. Here the
+    interior and background levels are Gaussian-weighted local means
+    (``radius_px``) of the interior beyond the blur band and of a ring
+    outside it, on the image smoothed at ``sigma_px`` (finer than the
+    detection's smoothing, so that a narrow tail keeps its plateau); the cell
+    is re-cut where the image crosses their mean, within three blur bands of
+    the previous edge (it cannot grow into a neighbour farther away), twice.
+    Returns the new mask (the input's when a re-cut loses the cell).
+    """
+    smooth = ndi.gaussian_filter(corrected, sigma_px) if sigma_px > 0 else corrected
+    band = max(2.0, 2.0 * sigma_px)
+
+    def local_mean(where):
+        weight = ndi.gaussian_filter(where.astype(float), radius_px)
+        return ndi.gaussian_filter(smooth * where, radius_px) / np.maximum(weight, 1e-12), weight > 1e-3
+
+    for _ in range(iterations):
+        d_in = ndi.distance_transform_edt(mask)
+        d_out = ndi.distance_transform_edt(~mask)
+        (inside, ok_in), (outside, ok_out) = local_mean(d_in > band), local_mean((d_out > band) & (d_out <= 3 * band))
+        candidate = (smooth > 0.5 * (inside + outside)) & ok_in & ok_out & (d_out <= 3 * band)
+        labels, _ = ndi.label(candidate)
+        ids = labels[mask & (labels > 0)]
+        if not ids.size:
+            log.debug("local half-level refinement lost the cell; keeping the global level")
+            return mask
+        mask = ndi.binary_fill_holes(labels == np.bincount(ids).argmax())
+    return mask
+
+
+def _smoothed(image, blank, sigma_px):
+    """The background-corrected frame and its smoothed copy: ``(corrected, smooth)``."""
+    corrected = _background_corrected(image, blank)
+    smooth = ndi.gaussian_filter(corrected, sigma_px) if sigma_px > 0 else corrected
+    if np.ptp(smooth) <= 0:
+        raise AnalysisError("no cell in the actin frame: the image is uniform")
+    return corrected, smooth
+
+
+def _bright_components(smooth, settings: MaskSettings, pixel_size_um: float):
+    """Threshold, contrast test and the components at least the minimum area: ``(labels, candidates, threshold)``."""
+    threshold = float(_THRESHOLDS[settings.threshold](smooth))
+    above = smooth > threshold
+    # A threshold always splits the image; a cell is a bright region well
+    # separated from the background (smoothed pure noise splits at ~3 SDs).
+    bg = smooth[~above]
+    contrast = (smooth[above].mean() - bg.mean()) / max(bg.std(), 1e-12 * np.ptp(smooth))
+    if contrast < settings.min_contrast:
+        raise AnalysisError(
+            f"no cell in the actin frame: the bright region is only {contrast:.1f} background SDs "
+            f"above the background (min_contrast {settings.min_contrast:g})"
+        )
+    labels, n = ndi.label(above)
+    min_area_px = settings.min_area_um2 / pixel_size_um**2
+    areas = np.bincount(labels.ravel())[1:] if n else np.zeros(0, int)
+    if n == 0 or areas.max() < min_area_px:
+        largest = 0.0 if n == 0 else areas.max() * pixel_size_um**2
+        raise AnalysisError(
+            f"no cell in the actin frame: the largest bright component is {largest:.0f} um^2, "
+            f"below the minimum cell area {settings.min_area_um2:g} um^2"
+        )
+    return labels, np.flatnonzero(areas >= min_area_px) + 1, threshold
+
+
+def _choose_cell(labels, candidates, settings: MaskSettings, pixel_size_um, width_px, angle_deg) -> int:
+    """The label of the cell among the candidate components (:func:`_track_score`); ambiguity is an error."""
+    scores = np.array([_track_score(labels, k, width_px, angle_deg) for k in candidates])
+    order = np.argsort(scores)[::-1]
+    if len(candidates) > 1:
+        second = scores[order[1]]
+        limit = settings.max_second_fraction if width_px is None else settings.max_second_score
+        if second >= limit * scores[order[0]]:
+            what = "areas" if width_px is None else "track scores (area in a track-wide strip x its fraction)"
+            raise AnalysisError(
+                f"several cells in the actin frame: components with {what} of "
+                f"{scores[order[0]] * pixel_size_um**2:.0f} and {second * pixel_size_um**2:.0f} um^2 (the second is "
+                f"more than {limit:g} of the first); crop the images around one cell"
+            )
+        log.debug("ignoring %d other bright components", len(candidates) - 1)
+    return int(candidates[order[0]])
+
+
+def _outline(mask, track_angle_deg):
+    """Contour, centroid, axis, length, width and centre of a mask (px)."""
+    yy, xx = np.nonzero(mask)
+    pts = np.column_stack([xx, yy]).astype(float)
+    centroid = pts.mean(axis=0)
+    if track_angle_deg is None:
+        axis = _principal_axis(pts, np.ones(len(pts)))
+    else:
+        axis = np.array([np.cos(np.radians(track_angle_deg)), np.sin(np.radians(track_angle_deg))])
+    # Fixed sign convention (the physics, v = v1 x, does not depend on it).
+    axis = _sign_convention(axis)
+    normal = np.array([-axis[1], axis[0]])
+    # Outer contour at the half level between inside and outside pixel centres;
+    # padding keeps it closed (the mask does not touch the border anyway).
+    contours = measure.find_contours(np.pad(mask, 1).astype(float), 0.5)
+    contour = max(contours, key=len)[:, ::-1] - 1.0  # (row, col) -> (x, y), undo pad
+    s = (contour - centroid) @ axis
+    t = (contour - centroid) @ normal
+    centre = centroid + 0.5 * (s.max() + s.min()) * axis
+    return contour, centroid, axis, float(s.max() - s.min()), float(t.max() - t.min()), centre
+
+
 def segment_cell(
     image: np.ndarray,
     *,
@@ -331,76 +441,21 @@ def segment_cell(
         the cell touching the image border (cut cell).
     """
     image = check_ndim(image, 2, "an actin frame")
-    corrected = _background_corrected(image, blank)
     sigma = settings.smoothing_um / pixel_size_um
-    smooth = ndi.gaussian_filter(corrected, sigma) if sigma > 0 else corrected
-    if np.ptp(smooth) <= 0:
-        raise AnalysisError("no cell in the actin frame: the image is uniform")
-    threshold = float(_THRESHOLDS[settings.threshold](smooth))
-    above = smooth > threshold
-    # A threshold always splits the image; a cell is a bright region well
-    # separated from the background (smoothed pure noise splits at ~3 SDs).
-    bg = smooth[~above]
-    contrast = (smooth[above].mean() - bg.mean()) / max(bg.std(), 1e-12 * np.ptp(smooth))
-    if contrast < settings.min_contrast:
-        raise AnalysisError(
-            f"no cell in the actin frame: the bright region is only {contrast:.1f} background SDs "
-            f"above the background (min_contrast {settings.min_contrast:g})"
-        )
-    labels, n = ndi.label(above)
-    min_area_px = settings.min_area_um2 / pixel_size_um**2
-    areas = np.bincount(labels.ravel())[1:] if n else np.zeros(0, int)
-    if n == 0 or areas.max() < min_area_px:
-        largest = 0.0 if n == 0 else areas.max() * pixel_size_um**2
-        raise AnalysisError(
-            f"no cell in the actin frame: the largest bright component is {largest:.0f} um^2, "
-            f"below the minimum cell area {settings.min_area_um2:g} um^2"
-        )
-    candidates = np.flatnonzero(areas >= min_area_px) + 1
+    corrected, smooth = _smoothed(image, blank, sigma)
+    labels, candidates, threshold = _bright_components(smooth, settings, pixel_size_um)
     width_px = track_width_um / pixel_size_um if (track_width_um and settings.choose_by_track) else None
-    scores = np.array([_track_score(labels, k, width_px, track_angle_deg) for k in candidates])
-    order = np.argsort(scores)[::-1]
-    chosen = int(candidates[order[0]])
-    if len(candidates) > 1:
-        second = scores[order[1]]
-        limit = settings.max_second_fraction if width_px is None else settings.max_second_score
-        if second >= limit * scores[order[0]]:
-            what = "areas" if width_px is None else "track scores (area in a track-wide strip x its fraction)"
-            raise AnalysisError(
-                f"several cells in the actin frame: components with {what} of "
-                f"{scores[order[0]] * pixel_size_um**2:.0f} and {second * pixel_size_um**2:.0f} um^2 (the second is "
-                f"more than {limit:g} of the first); crop the images around one cell"
-            )
-        log.debug("ignoring %d other bright components", n - 1)
+    chosen = _choose_cell(labels, candidates, settings, pixel_size_um, width_px, track_angle_deg)
     mask = ndi.binary_fill_holes(labels == chosen)
     if settings.half_level:
         mask, threshold = _refine_half_level(smooth, mask, sigma, threshold)
+    if settings.local_level:
+        mask = _local_half_level(corrected, mask, settings.edge_smoothing_um / pixel_size_um,
+                                 settings.local_level_radius_um / pixel_size_um)
     others = np.isin(labels, candidates[candidates != chosen]) & ~mask if len(candidates) > 1 else None
-
     if mask[0, :].any() or mask[-1, :].any() or mask[:, 0].any() or mask[:, -1].any():
         raise AnalysisError("the cell is cut by the image border: its mask touches the edge of the frame")
-
-    yy, xx = np.nonzero(mask)
-    pts = np.column_stack([xx, yy]).astype(float)
-    centroid = pts.mean(axis=0)
-    if track_angle_deg is None:
-        axis = _principal_axis(pts, np.ones(len(pts)))
-    else:
-        axis = np.array([np.cos(np.radians(track_angle_deg)), np.sin(np.radians(track_angle_deg))])
-    # Fixed sign convention (the physics, v = v1 x, does not depend on it).
-    axis = _sign_convention(axis)
-    normal = np.array([-axis[1], axis[0]])
-
-    # Outer contour at the half level between inside and outside pixel centres;
-    # padding keeps it closed (the mask does not touch the border anyway).
-    contours = measure.find_contours(np.pad(mask, 1).astype(float), 0.5)
-    contour = max(contours, key=len)[:, ::-1] - 1.0  # (row, col) -> (x, y), undo pad
-    s = (contour - centroid) @ axis
-    t = (contour - centroid) @ normal
-    length = float(s.max() - s.min())
-    width = float(t.max() - t.min())
-    centre = centroid + 0.5 * (s.max() + s.min()) * axis
-
+    contour, centroid, axis, length, width, centre = _outline(mask, track_angle_deg)
     if settings.min_neck_ratio is not None:
         # 2 px smoothing of the profile: removes the pixelisation of an oblique
         # edge without filling a neck.
@@ -410,19 +465,9 @@ def segment_cell(
                 f"several touching cells in the actin frame: the mask narrows to {ratio:.2f} of its "
                 f"width between two wide parts (below min_neck_ratio {settings.min_neck_ratio:g})"
             )
-
-    return CellMask(
-        mask=mask,
-        contour_xy=contour,
-        centre_xy=centre,
-        centroid_xy=centroid,
-        axis_xy=axis,
-        length_px=length,
-        width_px=width,
-        area_px=int(mask.sum()),
-        threshold=threshold,
-        distractors=others,
-    )
+    return CellMask(mask=mask, contour_xy=contour, centre_xy=centre, centroid_xy=centroid, axis_xy=axis,
+                    length_px=length, width_px=width, area_px=int(mask.sum()), threshold=threshold,
+                    distractors=others)
 
 
 def on_axis(cell: CellMask, axis: np.ndarray, point: np.ndarray | None = None) -> CellMask:
