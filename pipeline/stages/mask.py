@@ -1,8 +1,11 @@
 """Cell segmentation on the actin channel: mask, contour, centre, major axis, length.
 
-The cell is the largest bright component of the background-corrected,
-smoothed actin image above a threshold chosen from the image (Otsu by default),
-with its holes filled.  Its major axis is the principal axis of the mask's
+The cell is the bright component of the background-corrected, smoothed actin
+image above a threshold chosen from the image (Otsu by default) that fits the
+track best (or the largest), with its holes filled, then re-cut at the half
+level between its interior and the background: globally, then locally along
+its edge (so that a dim tapered tail or a part in a darker corner is not cut
+short).  Its major axis is the principal axis of the mask's
 second moments; its length ``L`` and centre ``c`` follow the paper's definition
 ``L = l+ - l-``, ``C = (l+ + l-) / 2`` where ``l-, l+`` are the two ends of the
 cell along the axis: ``L`` is the extent of the mask contour projected on the

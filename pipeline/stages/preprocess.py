@@ -28,14 +28,16 @@ image, before registration, segmentation, bead localisation and PIV.
 
 An sCMOS camera's fixed pattern also has per-column (and per-row) offsets:
 static stripes that correlate at zero displacement in the PIV like hot
-pixels. They are estimated from the images without the cell, the bead
-channel and the blank (:func:`stripe_offsets`), separately from the bead
-frames and from the blank, and subtracted from all images where the two
-estimates agree (a camera's pattern is in both; static beads are not). Only
-with a blank image and both channels on one camera. The per-pixel part of the fixed pattern cannot be estimated
-better than the noise of the images (subtracting a temporal median adds its
-own static noise, ~1.25 sigma / sqrt(T), larger than a 3 ADU pattern); it is
-left to the PIV's filters.
+pixels. They are estimated apart from the bead frames, from the actin frames
+and from the blank (:func:`stripe_offsets`), and those of the frames that
+agree with the blank's (a camera's pattern is in all; static beads or a
+cell's straight edge are not) are combined with it and subtracted from all
+images. Only with a blank image and both channels on one camera. The
+per-pixel part of the fixed pattern cannot be estimated better than the
+noise of the images (subtracting a temporal median adds its own static
+noise, ~1.25 sigma / sqrt(T), larger than a 3 ADU pattern); its variance
+can (:func:`fixed_pattern_variance`), and the PIV subtracts the correlation
+that a pattern of that variance has (:func:`pipeline.stages.piv.actin_flow`).
 """
 
 from __future__ import annotations
