@@ -23,6 +23,9 @@ What it does:
 
 Time is the wall time of :func:`pipeline.run.analyse_sequence` (loading and
 figures excluded: they cost the same for every preset), median over repeats;
+``time_vs_library`` the median over repeats of each run's time over that of
+the plain libraries (:func:`library_baseline`) run just before it on the
+same frames in the same process;
 peak memory is the traced peak of numpy allocations (tracemalloc) of one run.
 """
 
@@ -144,6 +147,44 @@ def errors(analysis, truth: dict, true_beads: pd.DataFrame, profile: pd.DataFram
     return out
 
 
+#: Name of the plain-library reference in the results: not a preset of the pipeline but the
+#: ten lines a user could string together from the field's libraries (:func:`library_baseline`).
+LIBRARY = "library"
+
+
+def library_baseline(data, diameter: int) -> float:
+    """Seconds of the plain-library analysis of one sequence: the time reference.
+
+    trackpy.locate on the rest image and on every bead frame, scikit-image's
+    phase correlation of every bead frame and of the rest image with frame 0
+    (drift), and one OpenPIV pass (32 px windows, 50% overlap) on every pair
+    of consecutive actin frames: what the pipeline's stages do, at the
+    libraries' defaults. No xi (the ``baseline`` preset is the pipeline with
+    such plain settings, for accuracy). ``diameter`` (px) is trackpy's feature
+    size, measured outside the timing.
+    """
+    import trackpy
+    from openpiv import pyprocess
+    from skimage.registration import phase_cross_correlation
+
+    logging.getLogger("trackpy").setLevel(logging.WARNING)
+    start = time.perf_counter()
+    trackpy.locate(data.rest, diameter)
+    for frame in data.beads:
+        trackpy.locate(frame, diameter)
+    for frame in [*data.beads[1:], data.rest]:
+        phase_cross_correlation(data.beads[0], frame, upsample_factor=10)
+    for a, b in zip(data.actin[:-1], data.actin[1:]):
+        pyprocess.extended_search_area_piv(a, b, window_size=32, overlap=16, search_area_size=32)
+    return time.perf_counter() - start
+
+
+def _library_diameter(data) -> int:
+    from pipeline.stages.beads import default_diameter, estimate_psf_sigma
+
+    return default_diameter(estimate_psf_sigma(data.rest.astype(float)))
+
+
 def settings_for(name: str):
     if name == "baseline":
         return apply_overrides(preset("balanced"), BASELINE, where="baseline")
@@ -157,10 +198,19 @@ def bench(scenes: list[dict], presets: list[str], repeats: int) -> pd.DataFrame:
         (info,) = exp.sequences
         data = load_sequence(info)
         truth, true_beads, profile = truth_of(scene["path"])
+        diameter = _library_diameter(data)
         for name in presets:
+            if name == LIBRARY:
+                times = [library_baseline(data, diameter) for _ in range(repeats)]
+                rows.append({**{k: v for k, v in scene.items() if k != "path"}, "preset": name,
+                             "seconds": float(np.median(times)), "load_1min": os.getloadavg()[0]})
+                log.info("%s %s: %.2f s", scene["path"].name, name, rows[-1]["seconds"])
+                continue
             settings = settings_for(name)
-            times, analysis, failure = [], None, None
+            times, ratios, analysis, failure = [], [], None, None
             for rep in range(repeats):
+                # the plain libraries just before, for a ratio of two runs under the same load
+                library = library_baseline(data, diameter)
                 timer = Timer()
                 if rep == 0:
                     tracemalloc.start()
@@ -170,6 +220,7 @@ def bench(scenes: list[dict], presets: list[str], repeats: int) -> pd.DataFrame:
                 except PipelineError as exc:
                     failure = str(exc)
                 times.append(time.perf_counter() - start)
+                ratios.append(times[-1] / library)
                 if rep == 0:
                     peak = tracemalloc.get_traced_memory()[1]
                     tracemalloc.stop()
@@ -177,7 +228,8 @@ def bench(scenes: list[dict], presets: list[str], repeats: int) -> pd.DataFrame:
                 if failure:
                     break
             row = {**{k: v for k, v in scene.items() if k != "path"}, "preset": name,
-                   "seconds": float(np.median(times)), "peak_mb": peak / 2**20,
+                   "seconds": float(np.median(times)), "time_vs_library": float(np.median(ratios)),
+                   "load_1min": os.getloadavg()[0], "peak_mb": peak / 2**20,
                    **{f"t_{k}": v for k, v in stages.items()}}
             if failure:
                 row["failure"] = failure
@@ -194,15 +246,20 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
     df = results.copy()
     for col in ("xi_rel_err", "v1_rel_err", "xi_m0_rel_err"):
         df[f"abs_{col}"] = df[col].abs()
-    base = df[df["preset"] == "baseline"].set_index(["path_name"])
+    base = df[df["preset"] == LIBRARY].set_index(["path_name"])
     out = []
     for name, g in df.groupby("preset", sort=False):
         gi = g.set_index("path_name")
-        ratio = (gi["seconds"] / base["seconds"].reindex(gi.index)).median()
+        # per run, against the plain libraries run just before it on the same scene (paired: the load of a
+        # shared machine changes by more than 2x within minutes); the library rows are the reference itself
+        if name == LIBRARY or "time_vs_library" not in gi:
+            ratio = (gi["seconds"] / base["seconds"].reindex(gi.index)).median()
+        else:
+            ratio = gi["time_vs_library"].median()
         out.append({
             "preset": name,
             "seconds_per_sequence": g["seconds"].median(),
-            "time_vs_baseline": ratio,
+            "time_vs_library": ratio,
             "peak_mb": g["peak_mb"].median(),
             "xi_abs_rel_err_median": g["abs_xi_rel_err"].median(),
             "xi_abs_rel_err_p90": g["abs_xi_rel_err"].quantile(0.9),
@@ -210,6 +267,7 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
             "bead_rms_err_um": g["bead_rms_err_um"].median(),
             "flow_rms_err_um_per_s": g["flow_rms_err_um_per_s"].median(),
             "xi_coverage_95": g["xi_covered"].astype(float).mean() if "xi_covered" in g else np.nan,
+            "load_1min": g["load_1min"].median() if "load_1min" in g else np.nan,
             "failed": int(g["failure"].notna().sum()) if "failure" in g else 0,
             "n": len(g),
         })
@@ -243,6 +301,9 @@ def plot_front(summary: pd.DataFrame, results: pd.DataFrame, path: Path) -> None
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, g in results.groupby("preset", sort=False):
+        if name == LIBRARY:  # a time reference without xi
+            ax.axvline(g["seconds"].median(), color="0.5", ls=":", label="plain libraries (time)")
+            continue
         dots = ax.scatter(g["seconds"], g["xi_rel_err"].abs() * 100, alpha=0.35, s=14)
         s = summary[summary["preset"] == name].iloc[0]
         ax.scatter(s["seconds_per_sequence"], s["xi_abs_rel_err_median"] * 100, s=90, marker="D",
@@ -417,10 +478,11 @@ sys.exit(code)
 """
 
 
-def _child_run(exp: Path, jobs: int) -> tuple[float, float]:
+def _child_run(exp: Path, jobs: int, preset_name: str = "balanced") -> tuple[float, float]:
     """Wall time and peak RSS (MB, the largest process) of one `pipeline run` in a child process."""
     start = time.perf_counter()
     out = subprocess.run([sys.executable, "-c", _CHILD, "run", str(exp), "-q", "--jobs", str(jobs),
+                          "--preset", preset_name, "--force",
                           "--out", str(exp.parent / (exp.name + ".results"))],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - start
@@ -428,24 +490,36 @@ def _child_run(exp: Path, jobs: int) -> tuple[float, float]:
     return wall, float(hwm[0]) / 1024 if hwm else float("nan")
 
 
-def scaling(folder: Path) -> pd.DataFrame:
+def scaling(folder: Path, sizes=(256, 512, 1024, 2048), groups=("frame size", "frames", "sequences"),
+            preset_name: str = "balanced") -> pd.DataFrame:
+    """One ``pipeline run`` per case in a child process: wall time, peak RSS, and the time per
+    million pixel-frames beyond the fixed cost (the intercept of a line through the frame-size cases)."""
     rows = []
     # the same 77 um field (a 50 um cell with room) sampled on more pixels
-    cases = [("frame size", dict(shape_yx=(n, n), pixel_size_um=round(76.8 / n, 5)), 1, 1)
-             for n in (256, 512, 1024, 2048)]
+    cases = [("frame size", dict(shape_yx=(n, n), pixel_size_um=round(76.8 / n, 5)), 1, 1) for n in sizes]
     cases += [("frames", dict(shape_yx=(320, 384), n_frames=t), 1, 1) for t in (5, 10, 15)]
     cases += [("sequences", dict(shape_yx=(320, 384)), n, j) for n in (1, 2, 4) for j in (1, 2)]
+    cases = [c for c in cases if c[0] in groups]
     for what, overrides, n_seq, jobs in cases:
         name = f"{what.replace(' ', '_')}_" + "_".join(f"{k}{v}" for k, v in overrides.items()) + f"_n{n_seq}"
         exp = folder / name.replace("(", "").replace(")", "").replace(", ", "x")
         if not (exp / "experiment.toml").exists():
             synth.write_experiment(exp, seed=1, preset="default", conditions={"E8kPa": 8.0},
                                    n_sequences=n_seq, cell_length_um=50.0, angle_deg=20.0, **overrides)
-        wall, rss = _child_run(exp, jobs)
+        wall, rss = _child_run(exp, jobs, preset_name)
+        shape = overrides.get("shape_yx", SCENE["shape_yx"])
+        mpx_frames = shape[0] * shape[1] * overrides.get("n_frames", SCENE["n_frames"]) * n_seq / 1e6
         rows.append({"what": what, **{k: str(v) for k, v in overrides.items()}, "sequences": n_seq, "jobs": jobs,
-                     "wall_s": wall, "peak_rss_mb": rss})
-        log.info("%s: %.1f s, %.0f MB", exp.name, wall, rss)
-    return pd.DataFrame(rows)
+                     "preset": preset_name, "mpx_frames": mpx_frames, "wall_s": wall, "peak_rss_mb": rss,
+                     "load_1min": os.getloadavg()[0]})
+        log.info("%s: %.1f s, %.0f MB (load %.1f)", exp.name, wall, rss, os.getloadavg()[0])
+    table = pd.DataFrame(rows)
+    sized = table[table["what"] == "frame size"]
+    if len(sized) >= 2:
+        slope, intercept = np.polyfit(sized["mpx_frames"], sized["wall_s"], 1)
+        table["fit_s"] = intercept + slope * table["mpx_frames"]
+        log.info("frame size: wall = %.1f s + %.2f s per million pixel-frames", intercept, slope)
+    return table
 
 
 def profile_one(scene: Path, out: Path) -> str:
@@ -457,6 +531,8 @@ def profile_one(scene: Path, out: Path) -> str:
     exp = load_experiment(scene)
     (info,) = exp.sequences
     data = load_sequence(info)
+    analyse_sequence(data, info.acquisition, preset("balanced"), Timer())  # warm: imports, numba
+    library = library_baseline(data, _library_diameter(data))
     timer = Timer()
     prof = cProfile.Profile()
     prof.enable()
@@ -464,11 +540,14 @@ def profile_one(scene: Path, out: Path) -> str:
     prof.disable()
     text = io.StringIO()
     total = sum(timer.seconds.values())
+    shape = "x".join(str(n) for n in data.actin.shape[::-1])
+    text.write(f"{scene.name} ({shape} px x frames), load {os.getloadavg()[0]:.1f}: balanced {total:.2f} s "
+               f"(under cProfile), plain libraries {library:.2f} s (same process)\n")
     text.write("stage seconds (balanced): " + ", ".join(f"{k} {v:.2f} ({100 * v / total:.0f}%)"
                                                          for k, v in timer.seconds.items()) + "\n\n")
     pstats.Stats(prof, stream=text).sort_stats("cumulative").print_stats(30)
     out.write_text(text.getvalue())
-    return text.getvalue().splitlines()[0]
+    return "\n".join(text.getvalue().splitlines()[:2])
 
 
 def main() -> None:
@@ -476,13 +555,18 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="smaller grid, 1 seed, 1 repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seeds", type=int, default=1)
-    parser.add_argument("--presets", default="baseline," + ",".join(PRESETS))
+    parser.add_argument("--presets", default=f"{LIBRARY},baseline," + ",".join(PRESETS))
     parser.add_argument("--data", type=Path, default=Path("/tmp/pipeline-benchmark"),
                         help="where the synthetic scenes are written (reused if present)")
     parser.add_argument("--out", type=Path, default=ROOT / "workflows" / "benchmark")
     parser.add_argument("--scaling", action="store_true", help="run the scaling study instead")
+    parser.add_argument("--sizes", default="256,512,1024,2048", help="scaling: frame sizes (px, square)")
+    parser.add_argument("--groups", default="frame size,frames,sequences", help="scaling: which groups of cases")
+    parser.add_argument("--scaling-preset", default="balanced", help="scaling: the preset run")
     parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
     parser.add_argument("--profile", action="store_true", help="profile one balanced run instead")
+    parser.add_argument("--profile-scene", type=Path, default=None,
+                        help="profile: this single-sequence experiment (default: the first grid scene)")
     parser.add_argument("--realistic", action="store_true",
                         help="the realistic axis instead: each nuisance alone, then all (issue 11)")
     parser.add_argument("--families", default="", help="realistic: comma-separated subset of "
@@ -513,7 +597,8 @@ def main() -> None:
         realistic_main(args)
         return
     if args.scaling:
-        table = scaling(args.data / "scaling")
+        sizes = tuple(int(n) for n in args.sizes.split(","))
+        table = scaling(args.data / "scaling", sizes, tuple(args.groups.split(",")), args.scaling_preset)
         table.to_csv(args.out / "scaling.csv", index=False)
         print(markdown(table))
         return
@@ -522,7 +607,8 @@ def main() -> None:
     repeats = 1 if args.quick else args.repeats
     scenes = make_scenes(args.data / "grid", grid, seeds)
     if args.profile:
-        print(profile_one(scenes[0]["path"], args.out / "profile.txt"))
+        scene = args.profile_scene or scenes[0]["path"]
+        print(profile_one(scene, args.out / "profile.txt"))
         return
     results = bench(scenes, args.presets.split(","), repeats)
     results.insert(0, "path_name", [f"{r.noise}_{r.displacement}_{r.eps}_{r.seed}" for r in results.itertuples()])

@@ -38,7 +38,9 @@ REPORT_COLUMNS = [
     "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
     "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "rear_speed_um_per_s", "front_speed_um_per_s",
     "translating", "xi_pa_s_per_m", "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "xi_static_pa_s_per_m", "r2",
-    "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval", "drift_max_px",
+    "xi_identifiability", "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval",
+    "motile_model", "motile_fallback_reason", "alpha", "alpha_low", "alpha_high", "eta_h_pa_s_m", "gamma",
+    "delta_v_um_per_s", "vm_um_per_s", "predicted_speed_um_per_s", "drift_max_px",
     "gel_thickness_um", "substrate", "thickness_effect", "substrate_reason", "warnings",
 ]
 #: The report row of a sequence, written last into its output folder.
@@ -187,12 +189,13 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float,
     return out
 
 
-def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) -> np.ndarray | None:
+def _fixed_pattern_frames(data: SequenceData, objects: np.ndarray, drift, settings) -> np.ndarray | None:
     """A model of the camera's static per-pixel pattern in every registered actin frame, or None.
 
     The pattern's variance is estimated in the camera's frame (the raw actin
     frames and blank, away from the cell and the other objects); when it
     stands out of its standard error by ``settings.fixed_pattern_significance``
+    (``objects``: the cell and other objects in any frame, :func:`pipeline.stages.mask.footprint`),
     the model is white noise of that variance (fixed seed: the run is
     reproducible) shifted like each frame by the registration, for
     :func:`pipeline.stages.piv.actin_flow`.
@@ -201,7 +204,6 @@ def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) 
 
     if not settings.fixed_pattern or not settings.highpass_px or settings.method != "openpiv":
         return None
-    objects = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors for c in raw_cells])
     var, se = preprocess.fixed_pattern_variance(data.actin, data.blank, objects)
     if not np.isfinite(var) or var <= settings.fixed_pattern_significance * se:
         log.info("camera fixed pattern: variance %.2g +- %.2g ADU^2, not significant (no correction)", var, se)
@@ -209,7 +211,10 @@ def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) 
     log.info("camera fixed pattern: variance %.3g +- %.2g ADU^2 (SD %.2f ADU), its correlation subtracted in the PIV",
              var, se, np.sqrt(var))
     pattern = np.random.default_rng(0).standard_normal(data.actin.shape[1:]) * np.sqrt(var)
-    return np.stack([registration.shift_image(pattern, shift) for shift in drift.frames_xy]).astype(np.float32)
+    out = np.empty(data.actin.shape, np.float32)  # frame by frame: no float64 stack
+    for k, shift in enumerate(drift.frames_xy):
+        out[k] = registration.shift_image(pattern, shift)
+    return out
 
 
 def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
@@ -253,24 +258,28 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         data, hot = preprocess.repair_sequence(data, settings.preprocess)
     with timer("segment"):
         track = dict(track_width_um=acq.track_width_um, track_angle_deg=acq.track_angle_deg)
-        raw_cells = mask_mod.segment_stack(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask,
-                                           **track)
-        # neighbour cells deform the gel too: the far field keeps away from them
-        exclude = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors
-                                        for c in raw_cells])
+        # where the cell and its neighbours (they deform the gel too) have been: the far field keeps away
+        # from it, by a margin so wide that the frames binned 2 x 2 tell it well enough
+        exclude = mask_mod.footprint(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask, **track)
+    with timer("beads"):
+        # once, for both the registration's far field and the displacements
+        located = beads_mod.locate_sequence(data.beads, data.rest, settings.beads)
     with timer("register"):
         drift = registration.estimate_drift(data.beads, data.rest, exclude, pixel_size_um=px,
-                                            settings=settings.registration, bead_settings=settings.beads)
-        actin = np.stack([registration.shift_image(frame, shift) for frame, shift in zip(data.actin, drift.frames_xy)])
+                                            settings=settings.registration, located=located)
+        actin = np.empty(data.actin.shape, np.float32)  # frame by frame, float32 like the images: no stack copies
+        for k, (frame, shift) in enumerate(zip(data.actin, drift.frames_xy)):
+            actin[k] = registration.shift_image(frame, shift)
         blank = None if data.blank is None else registration.shift_image(data.blank, drift.rest_xy)
     with timer("segment"):
         cells = _aligned_cells(mask_mod.segment_stack(actin, blank=blank, pixel_size_um=px, settings=settings.mask,
                                                       **track))
     with timer("beads"):
         bead_table = beads_mod.bead_displacements(data.rest, data.beads, drift, pixel_size_um=px,
-                                                  settings=settings.beads)
+                                                  settings=settings.beads, rest_beads=located.rest,
+                                                  frame_beads=list(located.frames))
     with timer("piv"):
-        static = _fixed_pattern_frames(data, raw_cells, drift, settings.piv)
+        static = _fixed_pattern_frames(data, exclude, drift, settings.piv)
         flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
                                   settings=settings.piv, static=static)
     with timer("project"):
@@ -299,6 +308,8 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             # a bead's rest-image localisation error is shared by all its frames: resample beads
             groups=points["bead"].to_numpy(), group_name="beads", settings=settings.fit,
             gel_thickness_m=None if acq.gel_thickness_um is None else acq.gel_thickness_um * 1e-6,
+            flow_window_m=(float(np.median(flow["window_px"])) * px * 1e-6 if "window_px" in flow and len(flow)
+                           else None),
         )
     row = {
         "young_modulus_kpa": acq.young_modulus_kpa,
@@ -316,6 +327,17 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         "xi_high_pa_s_per_m": fit.xi_high,
         "xi_m0_pa_s_per_m": fit.xi_m0,
         "xi_static_pa_s_per_m": fit.xi_static,
+        "xi_identifiability": fit.identifiability,
+        "motile_model": fit.motile_model,
+        "motile_fallback_reason": fit.fallback_reason,
+        "alpha": fit.alpha,
+        "alpha_low": fit.alpha_low,
+        "alpha_high": fit.alpha_high,
+        "eta_h_pa_s_m": fit.eta_h,
+        "gamma": fit.gamma,
+        "delta_v_um_per_s": fit.delta_v * 1e6,
+        "vm_um_per_s": fit.vm * 1e6,
+        "predicted_speed_um_per_s": fit.predicted_speed * 1e6,
         "r2": fit.r2,
         "n_beads": int(points["bead"].nunique()),
         "n_points": int(len(points)),
@@ -338,8 +360,9 @@ def sequence_dir(out_dir: Path, info: SequenceInfo) -> Path:
     return out_dir / "sequences" / info.condition / info.name
 
 
-def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path) -> None:
-    """Tables, QC figures and their thumbnails of one analysed sequence, written into ``out``."""
+def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path, *,
+                           draw: bool = True) -> None:
+    """Tables, QC figures and their thumbnails (unless not ``draw``) of one analysed sequence, written into ``out``."""
     from ..report import figures
     from ..report.html import write_thumbnails
 
@@ -351,8 +374,9 @@ def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: 
         frame=np.arange(len(analysis.drift.frames_xy)))
     write_csv(pd.concat([drift, pd.DataFrame({"frame": ["rest"], "dx_px": [analysis.drift.rest_xy[0]],
                                               "dy_px": [analysis.drift.rest_xy[1]]})]), out / "drift.csv")
-    figures.write_sequence_figures(analysis, data, acq, out)
-    write_thumbnails(out)
+    if draw:
+        figures.write_sequence_figures(analysis, data, acq, out)
+        write_thumbnails(out)
 
 
 def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
@@ -404,7 +428,7 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
                                       for k, v in dataclasses.asdict(data.acquisition).items() if k in data.sources}
                 analysis = analyse_sequence(data, data.acquisition, settings, timer)
                 with timer("write"):
-                    write_sequence_outputs(analysis, data, data.acquisition, folder)
+                    write_sequence_outputs(analysis, data, data.acquisition, folder, draw=settings.sequence.figures)
                 row.update(analysis.row, status="ok")
             except (PipelineError, FitError) as exc:
                 row["status"] = f"failed: {exc}"
