@@ -57,7 +57,8 @@ class SpeedSolution:
     departure : float
         V - Vm, solved for directly.
     error : float
-        Estimated absolute error of V (and of V - Vm).
+        Estimated absolute error of V (and of V - Vm); never below 4 ulp of
+        V - Vm (its own rounding), even where two resolutions agree to the bit.
     theta : float
         Edge exponent of the basis.
     n_modes : int
@@ -230,6 +231,8 @@ def _solve_at(p: CrawlingParameters, n: int, d0: float, slope: float | None, tol
     if n_coarse:
         G, G_coarse = root.coarse_residual(dep)
         err = abs(G_coarse - G) / abs(sl) if sl else float("inf")
+        # both resolutions may agree to the bit: the departure's own rounding is the floor
+        err = max(err, 4 * np.finfo(float).eps * abs(dep))
     return dep, coef, th, sl, root.evaluations, err
 
 
