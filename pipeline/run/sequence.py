@@ -189,12 +189,13 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float,
     return out
 
 
-def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) -> np.ndarray | None:
+def _fixed_pattern_frames(data: SequenceData, objects: np.ndarray, drift, settings) -> np.ndarray | None:
     """A model of the camera's static per-pixel pattern in every registered actin frame, or None.
 
     The pattern's variance is estimated in the camera's frame (the raw actin
     frames and blank, away from the cell and the other objects); when it
     stands out of its standard error by ``settings.fixed_pattern_significance``
+    (``objects``: the cell and other objects in any frame, :func:`pipeline.stages.mask.footprint`),
     the model is white noise of that variance (fixed seed: the run is
     reproducible) shifted like each frame by the registration, for
     :func:`pipeline.stages.piv.actin_flow`.
@@ -203,7 +204,6 @@ def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) 
 
     if not settings.fixed_pattern or not settings.highpass_px or settings.method != "openpiv":
         return None
-    objects = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors for c in raw_cells])
     var, se = preprocess.fixed_pattern_variance(data.actin, data.blank, objects)
     if not np.isfinite(var) or var <= settings.fixed_pattern_significance * se:
         log.info("camera fixed pattern: variance %.2g +- %.2g ADU^2, not significant (no correction)", var, se)
@@ -211,7 +211,10 @@ def _fixed_pattern_frames(data: SequenceData, raw_cells: list, drift, settings) 
     log.info("camera fixed pattern: variance %.3g +- %.2g ADU^2 (SD %.2f ADU), its correlation subtracted in the PIV",
              var, se, np.sqrt(var))
     pattern = np.random.default_rng(0).standard_normal(data.actin.shape[1:]) * np.sqrt(var)
-    return np.stack([registration.shift_image(pattern, shift) for shift in drift.frames_xy]).astype(np.float32)
+    out = np.empty(data.actin.shape, np.float32)  # frame by frame: no float64 stack
+    for k, shift in enumerate(drift.frames_xy):
+        out[k] = registration.shift_image(pattern, shift)
+    return out
 
 
 def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
@@ -255,24 +258,28 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         data, hot = preprocess.repair_sequence(data, settings.preprocess)
     with timer("segment"):
         track = dict(track_width_um=acq.track_width_um, track_angle_deg=acq.track_angle_deg)
-        raw_cells = mask_mod.segment_stack(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask,
-                                           **track)
-        # neighbour cells deform the gel too: the far field keeps away from them
-        exclude = np.logical_or.reduce([c.mask if c.distractors is None else c.mask | c.distractors
-                                        for c in raw_cells])
+        # where the cell and its neighbours (they deform the gel too) have been: the far field keeps away
+        # from it, by a margin so wide that the frames binned 2 x 2 tell it well enough
+        exclude = mask_mod.footprint(data.actin, blank=data.blank, pixel_size_um=px, settings=settings.mask, **track)
+    with timer("beads"):
+        # once, for both the registration's far field and the displacements
+        located = beads_mod.locate_sequence(data.beads, data.rest, settings.beads)
     with timer("register"):
         drift = registration.estimate_drift(data.beads, data.rest, exclude, pixel_size_um=px,
-                                            settings=settings.registration, bead_settings=settings.beads)
-        actin = np.stack([registration.shift_image(frame, shift) for frame, shift in zip(data.actin, drift.frames_xy)])
+                                            settings=settings.registration, located=located)
+        actin = np.empty(data.actin.shape, np.float32)  # frame by frame, float32 like the images: no stack copies
+        for k, (frame, shift) in enumerate(zip(data.actin, drift.frames_xy)):
+            actin[k] = registration.shift_image(frame, shift)
         blank = None if data.blank is None else registration.shift_image(data.blank, drift.rest_xy)
     with timer("segment"):
         cells = _aligned_cells(mask_mod.segment_stack(actin, blank=blank, pixel_size_um=px, settings=settings.mask,
                                                       **track))
     with timer("beads"):
         bead_table = beads_mod.bead_displacements(data.rest, data.beads, drift, pixel_size_um=px,
-                                                  settings=settings.beads)
+                                                  settings=settings.beads, rest_beads=located.rest,
+                                                  frame_beads=list(located.frames))
     with timer("piv"):
-        static = _fixed_pattern_frames(data, raw_cells, drift, settings.piv)
+        static = _fixed_pattern_frames(data, exclude, drift, settings.piv)
         flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
                                   settings=settings.piv, static=static)
     with timer("project"):
@@ -353,8 +360,9 @@ def sequence_dir(out_dir: Path, info: SequenceInfo) -> Path:
     return out_dir / "sequences" / info.condition / info.name
 
 
-def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path) -> None:
-    """Tables, QC figures and their thumbnails of one analysed sequence, written into ``out``."""
+def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: Acquisition, out: Path, *,
+                           draw: bool = True) -> None:
+    """Tables, QC figures and their thumbnails (unless not ``draw``) of one analysed sequence, written into ``out``."""
     from ..report import figures
     from ..report.html import write_thumbnails
 
@@ -366,8 +374,9 @@ def write_sequence_outputs(analysis: SequenceAnalysis, data: SequenceData, acq: 
         frame=np.arange(len(analysis.drift.frames_xy)))
     write_csv(pd.concat([drift, pd.DataFrame({"frame": ["rest"], "dx_px": [analysis.drift.rest_xy[0]],
                                               "dy_px": [analysis.drift.rest_xy[1]]})]), out / "drift.csv")
-    figures.write_sequence_figures(analysis, data, acq, out)
-    write_thumbnails(out)
+    if draw:
+        figures.write_sequence_figures(analysis, data, acq, out)
+        write_thumbnails(out)
 
 
 def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
@@ -419,7 +428,7 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
                                       for k, v in dataclasses.asdict(data.acquisition).items() if k in data.sources}
                 analysis = analyse_sequence(data, data.acquisition, settings, timer)
                 with timer("write"):
-                    write_sequence_outputs(analysis, data, data.acquisition, folder)
+                    write_sequence_outputs(analysis, data, data.acquisition, folder, draw=settings.sequence.figures)
                 row.update(analysis.row, status="ok")
             except (PipelineError, FitError) as exc:
                 row["status"] = f"failed: {exc}"
