@@ -322,3 +322,34 @@ def test_substrate_choice_rules():
     x = np.linspace(-0.9, 0.9, 40)
     with pytest.raises(ValueError, match="gel thickness must be positive"):
         fit_friction(x, static_displacement(x, V1, XI, L, DELTA, E), V1, L, DELTA, E, gel_thickness_m=-1e-6)
+
+
+# --------------------------------------------------------------------------- the parts of fit_friction
+
+def test_static_estimates_and_fit_static_are_the_static_branch_of_fit_friction():
+    """fit_friction = bead data -> static_estimates -> model choice -> fit_static: the parts
+    called alone give the same xi, interval and substrate (bit for bit)."""
+    from pipeline.model import friction
+
+    x, u, g = _static_scene(np.random.default_rng(7))
+    fit = fit_friction(x, u, V1, L, DELTA, E, groups=g)
+    gidx = np.unique(g, return_inverse=True)[1]
+    est = friction.static_estimates(x, u, None, gidx, V1, L, DELTA, E)
+    assert est.xi == fit.xi_static and est.xi_m0 == fit.xi_m0 and est.substrate == fit.substrate
+    assert est.kernel_correction is None  # no gel thickness: the half-space
+    common = {f: getattr(fit, f) for f in ("xi_m0", "xi_static", "n_points", "choice", "eps", "length_m",
+                                           "track_width_m", "young_modulus_pa", "v1", "cell_speed",
+                                           "flow_coefficients", "motile_modes", "substrate")}
+    alone = friction.fit_static(u, gidx, "frames", est, None, common, FitSettings())
+    assert (alone.xi, alone.xi_low, alone.xi_high, alone.interval) == (fit.xi, fit.xi_low, fit.xi_high,
+                                                                      fit.interval)
+
+
+def test_static_estimates_need_a_flow_when_v1_is_zero():
+    from pipeline.model import friction
+
+    x = np.linspace(-0.9, 0.9, 20)
+    with pytest.raises(FitError, match="v1 is 0"):
+        friction.static_estimates(x, 0 * x, None, np.arange(20), 0.0, L, DELTA, E)
+    est = friction.static_estimates(x, 0 * x, None, np.arange(20), 0.0, L, DELTA, E, has_flow=True)
+    assert np.isnan(est.xi) and np.isnan(est.xi_m0)

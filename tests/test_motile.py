@@ -182,3 +182,58 @@ def test_crawling_fit_over_seeds_and_directions(seed):
     if fit.identifiability == "determined":
         width = fit.xi_high - fit.xi_low
         assert fit.xi_low - width <= XI_C <= fit.xi_high + width
+
+
+def test_window_average_rule_uses_the_measured_support_of_each_vector():
+    spread = np.array([[-0.95, -0.9], [0.2, 0.3]])
+    support = np.array([[0.02, 0.05], [0.1, 0.1]])
+    bins = motile.FlowBins(spread.mean(axis=1), np.zeros(2), np.ones(2), 0.1, spread, support)
+    nodes, weights = bins.averaging_rule()
+    np.testing.assert_allclose(nodes.min(axis=-1), spread - support, atol=0.02 * support.max())  # Gauss nodes
+    np.testing.assert_allclose(np.sum(nodes * weights, axis=-1), spread, atol=1e-12)  # centred on the vector
+    np.testing.assert_allclose(weights.sum(axis=-1), 1.0)
+
+
+def test_bin_flow_takes_the_support_of_the_vectors_at_its_quantiles_and_ignores_a_partial_one():
+    fx = np.linspace(-0.99, 0.99, 400)
+    sup = 0.1 - 0.05 * np.abs(fx)  # shrinks toward the tips
+    bins = motile.bin_flow(fx, 0 * fx, None, 20, 0.1, support=sup)
+    np.testing.assert_allclose(bins.support, 0.1 - 0.05 * np.abs(bins.spread), atol=1e-3)
+    sup[3] = np.nan  # one vector without a support: the window rule for all
+    assert motile.bin_flow(fx, 0 * fx, None, 20, 0.1, support=sup).support is None
+
+
+def _short_support_piv(rng, cell, end=0.95):
+    """PIV vectors of a crawling cell whose windows average only the texture up to
+    |x| = ``end`` (an edge taper and a moving cell end), placed at the middle of
+    the averaged part, with the half-length of that part."""
+    sol = motile.CrawlingFlow.build(cell["speed"], L_C, D_C, E_C).solve(XI_C, ALPHA_C)
+    h = WINDOW / L_C
+    centre = rng.uniform(-1, 1, 2000)
+    lo, hi = np.maximum(centre - h, -end), np.minimum(centre + h, end)
+    keep = hi > lo + 0.2 * h
+    lo, hi = lo[keep], hi[keep]
+    g, gw = np.polynomial.legendre.leggauss(16)
+    fv = np.sum(DV_C * sol.flow(0.5 * (lo + hi)[:, None] + 0.5 * (hi - lo)[:, None] * g) * gw / 2, axis=1)
+    return 0.5 * (lo + hi), fv + rng.normal(0, 0.005e-6, fv.shape), 0.5 * (hi - lo)
+
+
+def test_crawling_fit_models_the_flow_where_the_piv_windows_saw_texture():
+    """The support (pipeline.stages.projection.axial_support) puts the model's average
+    where the PIV's was; the window rule, which averages up to the tip, reads the
+    tip flow too high there and xi high."""
+    rng = np.random.default_rng(8)
+    cell = _crawling_cell(rng)
+    fx, fv, sup = _short_support_piv(rng, cell)
+    fg = np.arange(fx.size) % 6
+    v1 = np.polyfit(fx, fv, 1)[0]
+    kw = dict(flow_x=fx, flow_v=fv, flow_groups=fg, cell_speed=cell["speed"], groups=cell["groups"],
+              group_name="beads", flow_window_m=WINDOW)
+    with_support = fit_friction(cell["x"], cell["u"], v1, L_C, D_C, E_C, flow_support=sup, **kw)
+    window_rule = fit_friction(cell["x"], cell["u"], v1, L_C, D_C, E_C, **kw)
+    assert with_support.motile_model == "crawling"
+    assert with_support.xi == pytest.approx(XI_C, rel=0.05)  # as the full-support fit above
+    assert with_support.delta_v == pytest.approx(DV_C, rel=0.05)
+    # texture up to |x| = 0.95: the window rule reads xi 2.3-2.4 % higher than the
+    # support over seeds 8-10 (xi/true 1.010-1.029 against 0.986-1.006)
+    assert window_rule.xi / with_support.xi > 1.01

@@ -276,3 +276,27 @@ def test_a_static_camera_pattern_pulls_the_flow_and_its_modelled_correlation_rem
     a, b = textured_frames(shape, (dx, dy), envelope=env, photons=100.0, seed=0)
     zero = np.zeros(shape)
     np.testing.assert_array_equal(piv_pair(a, b, mask=mask, static=(zero, zero)).u, piv_pair(a, b, mask=mask).u)
+
+
+def test_window_support_moments_are_those_of_the_weight_in_each_window():
+    """The second moments (about the vector's position) of the weight inside each
+    final window, against a direct sum over its pixels."""
+    from pipeline.stages.piv import _mask_centroids
+
+    w = 16
+    yy, xx = np.mgrid[:80, :120]
+    weight = ndi.gaussian_filter(((xx > 30) & (xx < 95) & (yy > 20)).astype(float), 1.0)
+    gx, gy = np.meshgrid(np.arange(7.5, 112, 8.0), np.arange(7.5, 72, 8.0))  # window centres
+    x, y, cov = _mask_centroids(weight, gx, gy, w)
+    for i, j in [(3, 0), (3, 4), (0, 6), (5, 11), (8, 13)]:
+        r0, c0 = int(gy[i, j] - (w - 1) / 2), int(gx[i, j] - (w - 1) / 2)
+        m = weight[r0:r0 + w, c0:c0 + w]
+        px, py = xx[r0:r0 + w, c0:c0 + w], yy[r0:r0 + w, c0:c0 + w]
+        if m.sum() < 1e-6:
+            assert np.isnan(cov[i, j]).all()
+            continue
+        dx, dy = px - x[i, j], py - y[i, j]
+        ref = [np.sum(m * dx * dx) / m.sum(), np.sum(m * dx * dy) / m.sum(), np.sum(m * dy * dy) / m.sum()]
+        if m.min() > 1 - 1e-6:
+            ref = [(w * w - 1) / 12, 0.0, (w * w - 1) / 12]  # a whole window: the box
+        np.testing.assert_allclose(cov[i, j], ref, rtol=1e-9, atol=1e-9)

@@ -121,3 +121,31 @@ def test_project_table_uses_each_frames_own_cell():
     np.testing.assert_allclose(out["axial"], [np.cos(np.radians(30.0)), 1.0, 2.0], atol=1e-12)
     with pytest.raises(ValueError, match="no cell"):
         project_table(table.assign(frame=[0, 1, 2]), cells)
+
+
+def test_midway_cells_put_a_pair_on_the_cell_of_its_mid_time():
+    from pipeline.stages.projection import midway_cells
+
+    cells = [make_cell(centre=(100.0 + 6 * k, 60.0), length=120.0 + k, angle_deg=30.0 + k) for k in range(4)]
+    cells[2] = make_cell(centre=(112.0, 60.0), length=122.0, angle_deg=32.0, sign=-1.0)  # a flipped axis
+    mid = midway_cells(cells, gap=1)
+    np.testing.assert_allclose(mid[0].centre_xy, (103.0, 60.0))
+    assert mid[0].length_px == 120.5
+    ang = np.degrees(np.arctan2(mid[1].axis_xy[1], mid[1].axis_xy[0]))
+    assert ang == pytest.approx(31.5, abs=1e-3) or ang == pytest.approx(31.5 - 180, abs=1e-3)
+    assert mid[-1] is cells[-1]  # no later frame: its own cell
+    # a static cell: the same cell
+    still = midway_cells([make_cell()] * 3)
+    np.testing.assert_allclose(still[0].centre_xy, make_cell().centre_xy)
+
+
+def test_axial_support_is_half_the_window_inside_and_what_the_texture_fills_at_an_end():
+    from pipeline.stages.projection import axial_support
+
+    cell = make_cell(angle_deg=0.0, length=200.0)
+    box = (32**2 - 1) / 12
+    cut = (12**2 - 1) / 12  # 12 of the 32 columns carry texture
+    table = pd.DataFrame({"frame": [0, 0], "support_sxx_px2": [box, cut], "support_sxy_px2": [0.0, 0.0],
+                          "support_syy_px2": [box, box]})
+    np.testing.assert_allclose(axial_support(table, [cell]), [16 / 100, 6 / 100])  # (n/2) / (L/2)
+    assert np.isnan(axial_support(table.drop(columns="support_sxx_px2"), [cell])).all()

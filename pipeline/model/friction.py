@@ -509,6 +509,7 @@ def fit_friction(
     substrate_speed=None,
     gel_thickness_m=None,
     flow_window_m=None,
+    flow_support=None,
     settings: FitSettings = FitSettings(),
 ) -> FrictionFit:
     """Fit the friction coefficient xi of one sequence.
@@ -559,6 +560,11 @@ def fit_friction(
     flow_window_m : float, optional
         Final PIV interrogation window (m): the crawling model's flow is
         averaged over it before it is compared with the PIV samples.
+    flow_support : array_like, optional
+        Per PIV sample, the half-length (normalised like ``flow_x``) of the
+        texture its window averaged along the axis
+        (:func:`pipeline.stages.projection.axial_support`); where given and
+        finite it replaces ``flow_window_m`` for the crawling model.
     settings : FitSettings
         Model choice, bootstrap and discretisation settings.
 
@@ -576,121 +582,178 @@ def fit_friction(
         Arrays of different lengths, non-positive geometry or modulus,
         non-finite transverse offsets.
     """
-    x_all = np.asarray(x, dtype=float).ravel()
-    x, u, ok = _validate(x_all, u, length_m, track_width_m, young_modulus_pa, settings)
-    gidx, what = _group_index(groups, x_all.size, ok, group_name)
-    x, u = x[ok], u[ok]
+    geometry = (float(length_m), float(track_width_m), float(young_modulus_pa))
+    x, u, y, gidx, what = _bead_data(x, u, y, groups, group_name, *geometry, settings)
     n_groups = int(gidx.max()) + 1
-    eps = 2.0 * track_width_m / length_m
-    pref = contact.prefactor(length_m, young_modulus_pa)
     v1 = float(v1)
-
-    # static fits (exact and paper's form): u = xi * basis
-    if y is None:
-        basis = pref * v1 * contact.first_moment(x, eps)
-    else:
-        y = np.asarray(y, dtype=float).ravel()
-        if y.size != x_all.size:
-            raise ValueError(f"fit of xi: {y.size} transverse offsets for {x_all.size} displacements")
-        if not np.all(np.isfinite(y[ok])):
-            raise ValueError("fit of xi: non-finite transverse offsets y")
-        basis = contact.static_displacement_at(x, y[ok], v1, 1.0, length_m, track_width_m, young_modulus_pa)
-    basis_m0 = pref * v1 * x * contact.m0(x, eps)
-    if v1 != 0:
-        xi_static = _static_ls(basis, u, gidx, settings)
-        xi_m0 = _static_ls(basis_m0, u, gidx, settings)
-    elif flow_x is None:
-        raise FitError("fit of xi: the flow slope v1 is 0 and no flow profile was given")
-    else:
-        xi_static = xi_m0 = float("nan")
-    substrate, basis, xi_static = _layer_static(
-        x, None if y is None else y[ok] / track_width_m, basis, u, v1, xi_static, eps, pref, length_m,
-        gel_thickness_m, gidx, settings)
-    kernel_corr = None
-    if substrate.model == "layer":
-        from . import layer
-
-        kernel_corr = layer.LayerKernel.build(
-            eps, substrate.thickness_m / length_m, x_range=max(float(np.max(np.abs(x))) + 1.0, 2.0))
-
+    static = static_estimates(x, u, y, gidx, v1, *geometry, gel_thickness_m, flow_x is not None, settings)
     if flow_x is not None and flow_v is not None:
         flow_fit = _fit_flow(flow_x, flow_v, flow_groups, settings.flow_degree)
         flow_c = flow_fit.coefficients
     else:
         flow_fit, flow_c = None, (0.0, v1)
-    guess = xi_static
-    if not np.isfinite(guess) or guess <= 0:
-        # static model with the whole flow profile (w = 0), linear in xi
-        prof = pref * contact.flow_integral(x, _polynomial(flow_c), eps)
-        if kernel_corr is not None:
-            prof = prof - pref * kernel_corr.flow_integral(x, _polynomial(flow_c))
-        guess = float(prof @ u) / float(prof @ prof) if prof @ prof > 0 else float("nan")
-    choice = choose_model(
-        v1,
-        cell_speed,
-        guess if np.isfinite(guess) else 0.0,
-        length_m,
-        track_width_m,
-        young_modulus_pa,
-        flow_v=flow_v,
-        substrate_speed=substrate_speed,
-        settings=settings,
-    )
+    guess = _motile_start(x, u, static, flow_c, *geometry)
+    choice = choose_model(v1, cell_speed, guess if np.isfinite(guess) else 0.0, *geometry, flow_v=flow_v,
+                          substrate_speed=substrate_speed, settings=settings)
     common = dict(
-        xi_m0=xi_m0,
-        xi_static=xi_static,
-        n_points=int(x.size),
-        choice=choice,
-        eps=eps,
-        length_m=float(length_m),
-        track_width_m=float(track_width_m),
-        young_modulus_pa=float(young_modulus_pa),
-        v1=v1,
-        cell_speed=float(cell_speed),
-        flow_coefficients=flow_c,
-        motile_modes=settings.motile_modes,
-        substrate=substrate,
+        xi_m0=static.xi_m0, xi_static=static.xi, n_points=int(x.size), choice=choice,
+        eps=2.0 * geometry[1] / geometry[0], length_m=geometry[0], track_width_m=geometry[1],
+        young_modulus_pa=geometry[2], v1=v1, cell_speed=float(cell_speed), flow_coefficients=flow_c,
+        motile_modes=settings.motile_modes, substrate=static.substrate,
     )
-    counts = _resample_counts(n_groups, settings)
-    flow_counts = None if flow_fit is None else _resample_counts(flow_fit.n_groups, settings, stream=1)
-
     if choice.model == "static":
-        if v1 == 0:
-            raise FitError("fit of xi: the static model needs a non-zero flow slope v1")
-        if not xi_static > 0:
-            raise FitError(
-                f"fit of xi: the fitted xi = {xi_static:.3g} Pa*s/m is not positive: the bead displacement "
-                "is anti-correlated with the flow-predicted one (check the sign of v1 and of the axis)"
-            )
-        # bootstrap: xi_b = sum_g c_g (b.u)_g / sum_g c_g (b.b)_g, and xi ~ 1/v1:
-        # a resampled PIV slope scales it by slope / slope_b
-        bu = np.bincount(gidx, basis * u, n_groups)
-        bb = np.bincount(gidx, basis * basis, n_groups)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            boot = (counts @ bu) / (counts @ bb)
-            use_flow = flow_fit is not None and len(flow_c) > 1 and flow_c[1] != 0
-            if use_flow:
-                boot = boot * flow_c[1] / flow_fit.resample(flow_counts)[:, 1]
-        lo, hi, text = _interval(boot[np.isfinite(boot)], settings, what, n_groups, xi_static,
-                                 flow_fit if use_flow else None)
-        r2, rms = _r2(u, xi_static * basis)
-        log.info("static fit: xi = %.3g Pa*s/m (paper's x M0 form: %.3g), r2 = %.3f", xi_static, xi_m0, r2)
-        return FrictionFit(
-            xi=xi_static, xi_low=lo, xi_high=hi, interval=text, r2=r2, rms_residual=rms,
-            model="static", coupling=0.0, **common,
+        return fit_static(u, gidx, what, static, flow_fit, common, settings)
+    return _fit_motile(x, u, n_groups, guess, (flow_x, flow_v, flow_groups, flow_window_m, flow_support), common,
+                       settings, static.kernel_correction)
+
+
+@dataclass(frozen=True)
+class StaticEstimates:
+    """The static closed-form fits of one sequence (the first step of :func:`fit_friction`).
+
+    Attributes
+    ----------
+    basis : ndarray
+        Exact-form static displacement per unit xi at the beads (m per Pa s/m),
+        on the chosen substrate.
+    xi, xi_m0 : float
+        Least-squares xi of the exact form and of the paper's printed
+        ``x M0`` form (Pa s/m); NaN when ``v1 = 0``.
+    substrate : SubstrateChoice
+        Half-space or layer, and why.
+    kernel_correction : LayerKernel or None
+        The layer's kernel correction for the motile model (None: half-space).
+    """
+
+    basis: np.ndarray
+    xi: float
+    xi_m0: float
+    substrate: SubstrateChoice
+    kernel_correction: object = None
+
+
+def _bead_data(x, u, y, groups, group_name, length_m, track_width_m, young_modulus_pa, settings):
+    """Validated finite bead data: ``x, u``, transverse offsets ``y`` (m, or
+    None), compact bootstrap group index and what a group is."""
+    x_all = np.asarray(x, dtype=float).ravel()
+    x, u, ok = _validate(x_all, u, length_m, track_width_m, young_modulus_pa, settings)
+    gidx, what = _group_index(groups, x_all.size, ok, group_name)
+    if y is not None:
+        y = np.asarray(y, dtype=float).ravel()
+        if y.size != x_all.size:
+            raise ValueError(f"fit of xi: {y.size} transverse offsets for {x_all.size} displacements")
+        if not np.all(np.isfinite(y[ok])):
+            raise ValueError("fit of xi: non-finite transverse offsets y")
+        y = y[ok]
+    return x[ok], u[ok], y, gidx, what
+
+
+def static_estimates(x, u, y, gidx, v1, length_m, track_width_m, young_modulus_pa, gel_thickness_m=None,
+                     has_flow=False, settings: FitSettings = FitSettings()) -> StaticEstimates:
+    """Static exact-form and paper's-form xi, and the substrate the scene needs.
+
+    Parameters
+    ----------
+    x, u : ndarray
+        Normalised bead positions and displacements (m), finite.
+    y : ndarray or None
+        Transverse offsets from the track axis (m): the point-wise strip
+        field; None: its width average.
+    gidx : ndarray
+        Bootstrap group of each displacement (0..G-1).
+    v1 : float
+        Flow slope (m/s); 0 only with a flow profile (``has_flow``).
+    length_m, track_width_m, young_modulus_pa : float
+        ``L``, ``delta`` (m), ``E_s`` (Pa).
+    gel_thickness_m : float, optional
+        Gel thickness ``H`` (m); None: semi-infinite.
+    """
+    eps = 2.0 * track_width_m / length_m
+    pref = contact.prefactor(length_m, young_modulus_pa)
+    if y is None:
+        basis = pref * v1 * contact.first_moment(x, eps)
+    else:
+        basis = contact.static_displacement_at(x, y, v1, 1.0, length_m, track_width_m, young_modulus_pa)
+    if v1 != 0:
+        xi_static = _static_ls(basis, u, gidx, settings)
+        xi_m0 = _static_ls(pref * v1 * x * contact.m0(x, eps), u, gidx, settings)
+    elif not has_flow:
+        raise FitError("fit of xi: the flow slope v1 is 0 and no flow profile was given")
+    else:
+        xi_static = xi_m0 = float("nan")
+    substrate, basis, xi_static = _layer_static(
+        x, None if y is None else y / track_width_m, basis, u, v1, xi_static, eps, pref, length_m,
+        gel_thickness_m, gidx, settings)
+    corr = None
+    if substrate.model == "layer":
+        from . import layer
+
+        corr = layer.LayerKernel.build(eps, substrate.thickness_m / length_m,
+                                       x_range=max(float(np.max(np.abs(x))) + 1.0, 2.0))
+    return StaticEstimates(basis, xi_static, xi_m0, substrate, corr)
+
+
+def _motile_start(x, u, static: StaticEstimates, flow_c, length_m, track_width_m, young_modulus_pa):
+    """The xi that starts the motile fit (and enters the model choice): the
+    static exact-form one, else the static model with the whole flow profile
+    (w = 0, linear in xi)."""
+    if np.isfinite(static.xi) and static.xi > 0:
+        return static.xi
+    eps = 2.0 * track_width_m / length_m
+    pref = contact.prefactor(length_m, young_modulus_pa)
+    prof = pref * contact.flow_integral(x, _polynomial(flow_c), eps)
+    if static.kernel_correction is not None:
+        prof = prof - pref * static.kernel_correction.flow_integral(x, _polynomial(flow_c))
+    return float(prof @ u) / float(prof @ prof) if prof @ prof > 0 else float("nan")
+
+
+def fit_static(u, gidx, what, static: StaticEstimates, flow_fit, common, settings: FitSettings) -> FrictionFit:
+    """The static branch of :func:`fit_friction`: the exact-form xi and its bootstrap interval.
+
+    The bootstrap is ``xi_b = sum_g c_g (b.u)_g / sum_g c_g (b.b)_g`` over
+    resampled bead groups, and ``xi ~ 1/v1``: a resampled PIV slope scales it
+    by ``slope / slope_b``.  ``common``: the :class:`FrictionFit` fields shared
+    by both branches.
+    """
+    v1, flow_c, xi_static = common["v1"], common["flow_coefficients"], static.xi
+    if v1 == 0:
+        raise FitError("fit of xi: the static model needs a non-zero flow slope v1")
+    if not xi_static > 0:
+        raise FitError(
+            f"fit of xi: the fitted xi = {xi_static:.3g} Pa*s/m is not positive: the bead displacement "
+            "is anti-correlated with the flow-predicted one (check the sign of v1 and of the axis)"
         )
+    n_groups = int(gidx.max()) + 1
+    counts = _resample_counts(n_groups, settings)
+    basis = static.basis
+    bu = np.bincount(gidx, basis * u, n_groups)
+    bb = np.bincount(gidx, basis * basis, n_groups)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        boot = (counts @ bu) / (counts @ bb)
+        use_flow = flow_fit is not None and len(flow_c) > 1 and flow_c[1] != 0
+        if use_flow:
+            boot = boot * flow_c[1] / flow_fit.resample(_resample_counts(flow_fit.n_groups, settings, stream=1))[:, 1]
+    lo, hi, text = _interval(boot[np.isfinite(boot)], settings, what, n_groups, xi_static,
+                             flow_fit if use_flow else None)
+    r2, rms = _r2(u, xi_static * basis)
+    log.info("static fit: xi = %.3g Pa*s/m (paper's x M0 form: %.3g), r2 = %.3f", xi_static, static.xi_m0, r2)
+    return FrictionFit(
+        xi=xi_static, xi_low=lo, xi_high=hi, interval=text, r2=r2, rms_residual=rms,
+        model="static", coupling=0.0, **common,
+    )
 
-    return _fit_motile(x, u, n_groups, guess, flow_x, flow_v, flow_groups, flow_window_m, common, settings,
-                       kernel_corr)
 
+def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=None):
+    """The motile branch of :func:`fit_friction`: crawling model, else the measured flow.
 
-def _fit_motile(x, u, n_groups, guess, flow_x, flow_v, flow_groups, flow_window_m, common, settings,
-                kernel_correction=None):
-    """The motile branch of :func:`fit_friction`: crawling model, else the measured flow."""
+    ``piv``: ``(flow_x, flow_v, flow_groups, flow_window_m, flow_support)`` as
+    given to :func:`fit_friction`.
+    """
+    flow_x, flow_v, flow_groups, flow_window_m, flow_support = piv
     length_m, v1 = common["length_m"], common["v1"]
     if flow_x is not None and flow_v is not None:
         window = 0.0 if flow_window_m is None else float(flow_window_m) / length_m
-        bins = motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window)
+        bins = motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window, support=flow_support)
     else:  # no PIV samples: the linear flow v1 x as the "measured" profile
         grid = np.linspace(-1, 1, settings.n_bins)
         bins = motile.FlowBins(grid, v1 * grid, np.zeros_like(grid), 0.0)  # taken as exact

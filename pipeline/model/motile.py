@@ -55,6 +55,8 @@ class MotileFitError(RuntimeError):
 _N_WINDOW = 12
 #: Positions (quantiles of its vectors) at which a bin's window average is taken.
 _N_SPREAD = 4
+#: Fewest fraction of its window (along the axis) that a PIV vector's texture must fill.
+_MIN_FILL = 0.5
 #: Chebyshev interpolation degree of the model flow handed to the displacement solve.
 _N_FLOW = 128
 
@@ -82,27 +84,36 @@ class FlowBins:
     #: (B, Q) positions of the vectors of each bin (quantiles), over which the
     #: model's window average is averaged like the data; None: the bin mean.
     spread: np.ndarray | None = None
+    #: (B, Q) half-lengths (normalised) of the texture the vectors at
+    #: ``spread`` averaged (the PIV's own window weights); None: from the window.
+    support: np.ndarray | None = None
 
     def averaging_rule(self):
         """Nodes (B, G) and weights (B, G) of the window average at each bin.
 
-        A window that reaches past a tip only sees the cell, and PIV places
-        its vector at the centroid of the part inside (pipeline.piv): the
-        averaged interval is then the one, ending at the tip, whose middle is
-        the vector's position.
+        With the PIV's measured support, the interval of that half-length
+        centred at the vector (the window weight's first two moments along
+        the axis).  Without it: a window that reaches past a tip only sees
+        the cell, and PIV places its vector at the centroid of the part
+        inside (pipeline.piv), so the averaged interval is the one, ending at
+        the tip, whose middle is the vector's position.
         """
         h = self.half_window
         x = self.x[:, None] if self.spread is None else self.spread  # (B, Q)
-        lo = np.maximum(x - h, -1.0)
-        hi = np.minimum(x + h, 1.0)
-        lo = np.where(x + h > 1.0, np.maximum(2.0 * x - 1.0, -1.0), lo)
-        hi = np.where(x - h < -1.0, np.minimum(2.0 * x + 1.0, 1.0), hi)
+        if self.support is not None:
+            lo = np.maximum(x - self.support, -1.0)
+            hi = np.minimum(x + self.support, 1.0)
+        else:
+            lo = np.maximum(x - h, -1.0)
+            hi = np.minimum(x + h, 1.0)
+            lo = np.where(x + h > 1.0, np.maximum(2.0 * x - 1.0, -1.0), lo)
+            hi = np.where(x - h < -1.0, np.minimum(2.0 * x + 1.0, 1.0), hi)
         g, gw = np.polynomial.legendre.leggauss(_N_WINDOW)
         mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         return mid[..., None] + half[..., None] * g, np.broadcast_to(gw / 2.0, x.shape + g.shape)
 
 
-def bin_flow(flow_x, flow_v, flow_groups=None, n_bins=40, window=0.0) -> FlowBins:
+def bin_flow(flow_x, flow_v, flow_groups=None, n_bins=40, window=0.0, support=None) -> FlowBins:
     """Bin the PIV samples under the cell.
 
     Parameters
@@ -115,14 +126,27 @@ def bin_flow(flow_x, flow_v, flow_groups=None, n_bins=40, window=0.0) -> FlowBin
         Bins over ``[-1, 1]``.
     window : float
         PIV window, normalised half-width ``window_m / L``.
+    support : array_like, optional
+        Per vector, the half-length (normalised) of the texture its window
+        averaged; used when finite for every vector (else ``window``).
+        Vectors whose support is under half of ``window`` are left out.
     """
     fx = np.asarray(flow_x, dtype=float).ravel()
     fv = np.asarray(flow_v, dtype=float).ravel()
     g = np.zeros(fx.size, int) if flow_groups is None else np.unique(np.asarray(flow_groups).ravel(), return_inverse=True)[1]
     ok = np.isfinite(fx) & np.isfinite(fv) & (np.abs(fx) <= 1.0)
+    sup = None if support is None else np.asarray(support, dtype=float).ravel()
+    if sup is not None and (sup.shape != ok.shape or not np.all(np.isfinite(sup[ok]) & (sup[ok] > 0))):
+        sup = None
+    if sup is not None and window > 0:
+        # a window whose texture fills less than half of it along the axis is
+        # dominated by the cell end (taper, edge): measured 27 % off at a tip
+        # of a synthetic crawling cell, 40 standard errors (docs/contact_model.md)
+        ok &= sup >= _MIN_FILL * window
     fx, fv, g = fx[ok], fv[ok], g[ok]
+    sup = None if sup is None else sup[ok]
     k = np.clip(((fx + 1.0) * 0.5 * n_bins).astype(int), 0, n_bins - 1)
-    xs, vs, ses, qs = [], [], [], []
+    xs, vs, ses, qs, hs = [], [], [], [], []
     scale = float(np.sqrt(np.mean(fv * fv))) if fv.size else 0.0
     for b in range(n_bins):
         sel = k == b
@@ -135,11 +159,15 @@ def bin_flow(flow_x, flow_v, flow_groups=None, n_bins=40, window=0.0) -> FlowBin
             se = fv[sel].std(ddof=1) / math.sqrt(sel.sum())
         xs.append(fx[sel].mean())
         qs.append(np.quantile(fx[sel], (np.arange(_N_SPREAD) + 0.5) / _N_SPREAD))
+        if sup is not None:  # the support of the vectors at those quantiles (it shrinks toward a tip)
+            order = np.argsort(fx[sel])
+            hs.append(np.interp(qs[-1], fx[sel][order], sup[sel][order]))
         vs.append(fv[sel].mean())
         ses.append(max(se, 1e-3 * scale, 1e-15))
     if len(xs) < 4:
         raise MotileFitError(f"motile fit: PIV vectors in only {len(xs)} of {n_bins} bins along the cell")
-    return FlowBins(np.array(xs), np.array(vs), np.array(ses), float(window), np.array(qs))
+    return FlowBins(np.array(xs), np.array(vs), np.array(ses), float(window), np.array(qs),
+                    None if sup is None else np.array(hs))
 
 
 # --------------------------------------------------------------------------

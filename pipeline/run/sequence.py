@@ -275,8 +275,13 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         static = _fixed_pattern_frames(data, raw_cells, drift, settings.piv)
         flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
                                   settings=settings.piv, static=static)
+    motion = cell_motion(cells, acq.frame_interval_s, px, significance=settings.fit.translation_significance)
     with timer("project"):
-        flow_proj = projection.project_table(flow, cells).rename(columns={"axial": "v_um_per_s"})
+        # a crawling cell moves between the two frames of a PIV pair: its vectors are
+        # placed on the cell of the pair's mid-time (a static cell needs no such step)
+        flow_cells = projection.midway_cells(cells, settings.piv.frame_separation) if motion.translating else cells
+        flow_proj = projection.project_table(flow, flow_cells).rename(columns={"axial": "v_um_per_s"})
+        flow_support = projection.axial_support(flow, flow_cells)
         points = beads_under_cell(bead_table, cells, px,
                                   acq.track_width_um if settings.fit.beads_in_strip else None)
         slope = projection.flow_slope(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(),
@@ -289,7 +294,6 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             .assign(quantity="displacement_um"),
         ], ignore_index=True)
     length_um = float(np.median([c.length_px for c in cells])) * px
-    motion = cell_motion(cells, acq.frame_interval_s, px, significance=settings.fit.translation_significance)
     with timer("fit"):
         fit = friction.fit_friction(
             points["x"].to_numpy(float), points["u_um"].to_numpy(float) * 1e-6, slope.v1 * 1e-6,
@@ -303,6 +307,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
             gel_thickness_m=None if acq.gel_thickness_um is None else acq.gel_thickness_um * 1e-6,
             flow_window_m=(float(np.median(flow["window_px"])) * px * 1e-6 if "window_px" in flow and len(flow)
                            else None),
+            flow_support=flow_support,
         )
     row = {
         "young_modulus_kpa": acq.young_modulus_kpa,

@@ -62,6 +62,12 @@ class PIVField:
     windows : tuple of int
         Window sizes of the passes (px) (OpenCV methods: the averaging window).
     method : str
+    support_cov : ndarray, shape (ny, nx, 3), or None
+        Second central moments ``(sxx, sxy, syy)`` (px^2) of the weight (the
+        mask or the edge taper) inside each final window, about the vector's
+        position: the extent of the texture the vector averages (``w^2/12``
+        on the diagonal for a window wholly inside).  None without a mask or
+        for the OpenCV methods.
     """
 
     x: np.ndarray
@@ -72,6 +78,7 @@ class PIVField:
     inside: np.ndarray
     windows: tuple[int, ...]
     method: str
+    support_cov: np.ndarray | None = None
 
 
 def _pow2_ceil(n: float) -> int:
@@ -145,7 +152,8 @@ def _fill_nearest(a: np.ndarray) -> np.ndarray:
 
 
 def _openpiv_pair(a, b, windows, settings, mask, weight, static=None):
-    """Multi-pass OpenPIV with window deformation: ``(x, y, u, v, valid, inside)`` on the last grid.
+    """Multi-pass OpenPIV with window deformation: ``(x, y, u, v, valid, inside, support_cov)`` on the
+    last grid (``support_cov`` as in :class:`PIVField`).
 
     ``static``: the camera's fixed pattern in frames a and b (see
     :func:`piv_pair`), deformed and correlated like them; its correlation is
@@ -175,9 +183,10 @@ def _openpiv_pair(a, b, windows, settings, mask, weight, static=None):
         log.debug("pass %d (window %d): %d/%d vectors inside, %d replaced", k, w,
                   inside.sum(), inside.size, (flags & inside).sum())
     x, y = x - 0.5, y - 0.5
+    cov = None
     if weight is not None:
-        x, y = _mask_centroids(weight, x, y, windows[-1])
-    return x, y, u, v, valid, inside
+        x, y, cov = _mask_centroids(weight, x, y, windows[-1])
+    return x, y, u, v, valid, inside, cov
 
 
 def _deformed_pair(a, b, x, y, x_old, y_old, u, v, static=None):
@@ -320,12 +329,18 @@ def _quiet():
 
 def _mask_centroids(weight, x, y, w):
     """Weighted centroid (weight: the mask or the edge taper) of each w x w
-    window centred at (x, y)."""
+    window centred at (x, y), and the weight's second central moments
+    ``(sxx, sxy, syy)`` (px^2) in the window about the returned position."""
     m = np.asarray(weight, dtype=float)
     yy, xx = np.mgrid[: m.shape[0], : m.shape[1]]
     frac = ndi.uniform_filter(m, w, mode="constant")
     cx = ndi.uniform_filter(m * xx, w, mode="constant")
     cy = ndi.uniform_filter(m * yy, w, mode="constant")
+    # second moments about each window's own centre (small numbers: no cancellation)
+    dx, dy = xx - np.round(xx.mean()), yy - np.round(yy.mean())
+    cxx = ndi.uniform_filter(m * dx * dx, w, mode="constant")
+    cxy = ndi.uniform_filter(m * dx * dy, w, mode="constant")
+    cyy = ndi.uniform_filter(m * dy * dy, w, mode="constant")
     # Window centres sit at half-integers for even w; scipy's even-size box at
     # output index i covers [i - w/2, i + w/2 - 1], centred at i - 1/2.
     off = 0.5 if w % 2 == 0 else 0.0
@@ -336,7 +351,19 @@ def _mask_centroids(weight, x, y, w):
     xc = np.where(ok, cx[r, c] / np.where(ok, f, 1), x)
     yc = np.where(ok, cy[r, c] / np.where(ok, f, 1), y)
     full = f > 1 - 1e-6  # windows wholly inside: keep the exact centre
-    return np.where(full, x, xc), np.where(full, y, yc)
+    xo, yo = np.where(full, x, xc), np.where(full, y, yc)
+    fs = np.where(ok, f, 1.0)
+    # moments about the position (xo, yo), from those about the image's fixed origin
+    mx, my = cx[r, c] / fs - np.round(xx.mean()), cy[r, c] / fs - np.round(yy.mean())
+    ax, ay = xo - np.round(xx.mean()), yo - np.round(yy.mean())
+    sxx = cxx[r, c] / fs - 2 * ax * mx + ax * ax
+    sxy = cxy[r, c] / fs - ax * my - ay * mx + ax * ay
+    syy = cyy[r, c] / fs - 2 * ay * my + ay * ay
+    cov = np.stack([sxx, sxy, syy], axis=-1)
+    box = (w * w - 1) / 12.0  # a full window of w pixels: the discrete variance
+    cov[full] = (box, 0.0, box)
+    cov[~ok] = np.nan
+    return xo, yo, cov
 
 
 def _opencv_pair(a, b, settings, method, grid_step):
@@ -498,8 +525,9 @@ def piv_pair(
             raise InputError(f"the PIV's static pattern needs two frames of shape {a.shape}")
     windows = _pair_windows(a.shape, mask, settings, max_displacement_px)
     a, b, mask_c, weight, (y0, x0), static = _prepared_pair(a, b, mask, max(windows), settings, static)
+    cov = None
     if settings.method == "openpiv":
-        x, y, u, v, valid, inside = _openpiv_pair(a, b, windows, settings, mask_c, weight, static)
+        x, y, u, v, valid, inside, cov = _openpiv_pair(a, b, windows, settings, mask_c, weight, static)
     else:
         step = max(1, int(round(windows[-1] * (1 - settings.overlap))))
         x, y, u, v, valid, windows = _opencv_pair(a, b, settings, settings.method, step)
@@ -509,7 +537,7 @@ def piv_pair(
             inside = np.ones(x.shape, bool)
     return PIVField(
         x=x + x0, y=y + y0, u=u, v=v, valid=valid, inside=inside,
-        windows=tuple(windows), method=settings.method,
+        windows=tuple(windows), method=settings.method, support_cov=cov,
     )
 
 
@@ -555,7 +583,9 @@ def actin_flow(
     pandas.DataFrame
         Columns ``frame`` (k for the pair k, k+n), ``x_px``, ``y_px`` (vector
         position), ``vx_um_per_s``, ``vy_um_per_s`` (image axes, y down),
-        ``valid`` (passed validation), ``window_px`` (final window); only vectors inside the mask of frame k
+        ``valid`` (passed validation), ``window_px`` (final window), ``support_sxx_px2``,
+        ``support_sxy_px2``, ``support_syy_px2`` (second moments of the window's weight, see
+        :class:`PIVField`; OpenPIV with a mask only); only vectors inside the mask of frame k
         (``mask_mode="first"``) or of frames k and k+1 (``"intersection"``).
     """
     stack = np.asarray(stack)
@@ -588,6 +618,10 @@ def actin_flow(
             "vy_um_per_s": field.v[sel] * to_um_per_s,
             "valid": field.valid[sel],
             "window_px": field.windows[-1],  # final window: the model flow is averaged over it
+            # the extent of the texture each vector averages (px^2): a crawling cell's
+            # model flow is averaged over the same support (pipeline.model.motile)
+            **({} if field.support_cov is None else
+               {f"support_{k}_px2": field.support_cov[..., i][sel] for i, k in enumerate(("sxx", "sxy", "syy"))}),
         }))
         log.info("actin frames %d-%d: %d vectors in the cell (%d replaced), windows %s", k, k + 1,
                  sel.sum(), (~field.valid[sel]).sum(), field.windows)

@@ -9,6 +9,7 @@ and fits v = v1 x to the flow of every frame, averaging v1 over the frames.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -93,6 +94,50 @@ def project_table(
         sel = frames == k
         x[sel], axial[sel] = project_on_axis(pts[sel], vec[sel], cells[int(k)])
     return pd.DataFrame({"frame": frames, "x": x, "axial": axial})
+
+
+def midway_cells(cells: Sequence[CellMask], gap: int = 1) -> list[CellMask]:
+    """The cell half-way between frames k and k + ``gap``, for every k.
+
+    A PIV vector of the pair (k, k + gap) is the displacement of the texture
+    between the two frames, centred in time between them (symmetric window
+    deformation): on a crawling cell, whose ends move ``V * gap * dt``
+    between the frames, it belongs at the position it has relative to the
+    cell at that mid-time.  Centre, axis and length are averaged (the mask
+    is frame k's); the last ``gap`` frames keep their own cell.
+    """
+    out = list(cells)
+    for k in range(len(cells) - gap):
+        a, b = cells[k], cells[k + gap]
+        axis = np.asarray(a.axis_xy, float) + np.asarray(b.axis_xy, float) * np.sign(a.axis_xy @ b.axis_xy)
+        out[k] = dataclasses.replace(
+            a, centre_xy=0.5 * (np.asarray(a.centre_xy, float) + np.asarray(b.centre_xy, float)),
+            axis_xy=axis / np.linalg.norm(axis), length_px=0.5 * (a.length_px + b.length_px))
+    return out
+
+
+def axial_support(table: pd.DataFrame, cells: Sequence[CellMask], frame: str = "frame") -> np.ndarray:
+    """Half-length (normalised like ``x``) along each frame's cell axis of the
+    texture each PIV vector averages, from the window-weight moments of
+    :func:`pipeline.stages.piv.actin_flow` (NaN where the table has none).
+
+    The weight's axial variance ``e^T S e`` is matched by a box of
+    ``sqrt(12 var + 1)`` pixels (a box of n pixels has variance ``(n^2 - 1)/12``):
+    a whole window gives half its size; one cut by a cell end, the part of it
+    that the texture fills.
+    """
+    cols = ("support_sxx_px2", "support_sxy_px2", "support_syy_px2")
+    out = np.full(len(table), np.nan)
+    if not all(c in table for c in cols):
+        return out
+    sxx, sxy, syy = (table[c].to_numpy(float) for c in cols)
+    frames = table[frame].to_numpy()
+    for k in np.unique(frames):
+        sel = frames == k
+        ex, ey = cells[int(k)].axis_xy
+        var = sxx[sel] * ex * ex + 2.0 * sxy[sel] * ex * ey + syy[sel] * ey * ey
+        out[sel] = np.sqrt(12.0 * np.maximum(var, 0.0) + 1.0) / cells[int(k)].length_px  # (n/2) / (L/2)
+    return out
 
 
 def bin_profile(
