@@ -753,7 +753,7 @@ def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=
     length_m, v1 = common["length_m"], common["v1"]
     if flow_x is not None and flow_v is not None:
         window = 0.0 if flow_window_m is None else float(flow_window_m) / length_m
-        bins = motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window, support=flow_support)
+        bins = motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window)
     else:  # no PIV samples: the linear flow v1 x as the "measured" profile
         grid = np.linspace(-1, 1, settings.n_bins)
         bins = motile.FlowBins(grid, v1 * grid, np.zeros_like(grid), 0.0)  # taken as exact
@@ -774,7 +774,12 @@ def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=
         reason = "no PIV samples"
     elif settings.motile_model != "measured flow":
         try:
-            result = motile.fit_crawling(prob, u, n_groups, bins, fallback.xi, settings)
+            # the crawling model averages its flow where each PIV window saw texture; the
+            # measured-flow profile keeps every vector (on those bins it read xi 140x low on
+            # a translating cell with a linear flow, tests/test_run.py; cause not found yet)
+            crawl_bins = (bins if flow_support is None else
+                          motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window, support=flow_support))
+            result = motile.fit_crawling(prob, u, n_groups, crawl_bins, fallback.xi, settings)
         except motile.MotileFitError as exc:
             if settings.motile_model == "crawling":
                 raise FitError(str(exc)) from None
