@@ -185,6 +185,20 @@ def test_max_frames_limits_every_stage_to_the_first_frames(tiny, tmp_path):
     assert pd.read_csv(out / "sequences" / "5kPa" / "seq01" / "flow.csv")["frame"].max() == 1
 
 
+def test_no_figures_writes_the_same_tables_without_figures_and_figures_come_back_on_request(tiny, tmp_path):
+    exp, out_full, _ = tiny
+    out = tmp_path / "out"
+    assert main(["run", str(exp), "--out", str(out), "-q", "--no-figures"]) == EXIT_OK
+    seq = out / "sequences" / "5kPa" / "seq01"
+    assert not list(seq.rglob("*.png"))
+    # the analysis itself does not depend on it
+    pd.testing.assert_frame_equal(reports(out), reports(out_full))
+    assert json.loads((out / "run.json").read_text())["settings"]["sequence"]["figures"] is False
+    # the same command without the option draws them: the sequence is analysed again, not kept
+    assert main(["run", str(exp), "--out", str(out), "-q"]) == EXIT_OK
+    assert (seq / "profile.png").stat().st_size > 0 and (seq / "thumbs" / "profile.png").exists()
+
+
 def test_only_beads_inside_the_track_strip_enter_the_fit():
     from types import SimpleNamespace
 
@@ -287,13 +301,12 @@ def test_the_fixed_pattern_model_follows_the_registration_and_only_when_the_patt
     cell[50:70, 30:130] = True
     shifts = np.array([[0.0, 0.0], [0.4, -0.2], [1.0, 0.3], [1.5, 0.1], [1.2, -0.6], [2.0, 0.0]])
     drift = SimpleNamespace(frames_xy=shifts)
-    cells = [SimpleNamespace(mask=cell, distractors=None)] * frames
     for sd in (3.0, 0.0):
         pattern = rng.normal(0.0, sd, shape) if sd else 0.0
         actin = rng.poisson(150.0, (frames, *shape)) + 100.0 + pattern
         blank = rng.poisson(150.0, shape) + 100.0 + pattern
         data = SequenceData(actin, actin, blank, blank)
-        model = _fixed_pattern_frames(data, cells, drift, PIVSettings())
+        model = _fixed_pattern_frames(data, cell, drift, PIVSettings())  # objects: the cell in any frame
         if not sd:
             assert model is None  # nothing to correct: the PIV is unchanged
             continue
@@ -306,4 +319,4 @@ def test_the_fixed_pattern_model_follows_the_registration_and_only_when_the_patt
         from pipeline.stages.registration import shift_image
         back = shift_image(model[5], -shifts[5])
         np.testing.assert_allclose(back[10:-10, 10:-10], model[0][10:-10, 10:-10], atol=1e-5)
-        assert _fixed_pattern_frames(data, cells, drift, PIVSettings(fixed_pattern=False)) is None
+        assert _fixed_pattern_frames(data, cell, drift, PIVSettings(fixed_pattern=False)) is None
