@@ -317,7 +317,7 @@ def test_flow_and_beads_are_projected_on_the_cell_axis_and_binned():
     beads = pd.DataFrame({"bead": np.arange(3), "frame": 0, "x_px": [20.0, 50.0, 80.0], "y_px": [29.0, 30.0, 31.0],
                           "dx_um": [0.1, 0.0, -0.1], "dy_um": 0.0})
     acq = SimpleNamespace(pixel_size_um=0.5, track_width_um=10.0)
-    flow_proj, points, slope, profile = _projected(flow, beads, [cell], acq, Settings())
+    flow_proj, points, slope, profile, _ = _projected(flow, beads, [cell], [cell], acq, Settings())
     assert np.allclose(flow_proj["x"], x_norm) and np.allclose(flow_proj["v_um_per_s"], v1 * x_norm)
     assert slope.v1 == pytest.approx(v1, rel=1e-12)  # exact linear data through the origin
     assert sorted(points["bead"]) == [0, 1, 2] and np.allclose(points.sort_values("bead")["u_um"], [0.1, 0.0, -0.1])

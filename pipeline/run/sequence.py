@@ -216,9 +216,10 @@ def _registered_images(data: SequenceData, drift: Any) -> tuple[np.ndarray, np.n
     return actin, blank, registration.shift_image(data.rest, drift.rest_xy)
 
 
-def _projected(flow: pd.DataFrame, bead_table: pd.DataFrame, cells: list, acq: Acquisition,
-               settings: Settings) -> tuple[pd.DataFrame, pd.DataFrame, Any, pd.DataFrame]:
-    """Flow and bead displacements on the cell's axis, the flow's slope v1 and the binned profiles.
+def _projected(flow: pd.DataFrame, bead_table: pd.DataFrame, cells: list, flow_cells: list, acq: Acquisition,
+               settings: Settings) -> tuple[pd.DataFrame, pd.DataFrame, Any, pd.DataFrame, Any]:
+    """Flow (on ``flow_cells``) and bead displacements (on ``cells``) on the cell's axis, the flow's slope v1,
+    the binned profiles and the flow's axial support (:func:`pipeline.stages.projection.axial_support`).
 
     Returns
     -------
@@ -231,10 +232,13 @@ def _projected(flow: pd.DataFrame, bead_table: pd.DataFrame, cells: list, acq: A
         :func:`pipeline.stages.projection.flow_slope` of the flow.
     profile : DataFrame
         Binned flow and displacement profiles (column ``quantity``).
+    flow_support
+        :func:`pipeline.stages.projection.axial_support` of the flow on ``flow_cells``.
     """
     from ..stages import projection
 
-    flow_proj = projection.project_table(flow, cells).rename(columns={"axial": "v_um_per_s"})
+    flow_proj = projection.project_table(flow, flow_cells).rename(columns={"axial": "v_um_per_s"})
+    flow_support = projection.axial_support(flow, flow_cells)
     points = beads_under_cell(bead_table, cells, acq.pixel_size_um,
                               acq.track_width_um if settings.fit.beads_in_strip else None)
     slope = projection.flow_slope(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(),
@@ -246,7 +250,7 @@ def _projected(flow: pd.DataFrame, bead_table: pd.DataFrame, cells: list, acq: A
         projection.bin_profile(points["x"].to_numpy(), points["u_um"].to_numpy(), n_bins=nb)
         .assign(quantity="displacement_um"),
     ], ignore_index=True)
-    return flow_proj, points, slope, profile
+    return flow_proj, points, slope, profile, flow_support
 
 
 def _fixed_pattern_frames(data: SequenceData, objects: np.ndarray, drift, settings) -> np.ndarray | None:
@@ -306,7 +310,7 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
     from ..stages import beads as beads_mod
     from ..stages import mask as mask_mod
     from ..stages import piv as piv_mod
-    from ..stages import preprocess, registration
+    from ..stages import preprocess, projection, registration
 
     timer = timer or Timer()
     px = acq.pixel_size_um
@@ -337,20 +341,24 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         static = _fixed_pattern_frames(data, exclude, drift, settings.piv)
         flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
                                   settings=settings.piv, static=static)
-    with timer("project"):
-        flow_proj, points, slope, profile = _projected(flow, bead_table, cells, acq, settings)
-    length_um = float(np.median([c.length_px for c in cells])) * px
     motion = cell_motion(cells, acq.frame_interval_s, px, significance=settings.fit.translation_significance)
+    with timer("project"):
+        # a crawling cell moves between the two frames of a PIV pair: its vectors are
+        # placed on the cell of the pair's mid-time (a static cell needs no such step)
+        flow_cells = projection.midway_cells(cells, settings.piv.frame_separation) if motion.translating else cells
+        flow_proj, points, slope, profile, flow_support = _projected(flow, bead_table, cells, flow_cells, acq,
+                                                                     settings)
+    length_um = float(np.median([c.length_px for c in cells])) * px
     with timer("fit"):
-        fit = _fit(points, flow, flow_proj, slope, length_um, motion, acq, settings)
+        fit = _fit(points, flow, flow_proj, flow_support, slope, length_um, motion, acq, settings)
     row = _report_row(acq, length_um, slope, motion, fit, points, data.actin.shape[0], drift)
     return SequenceAnalysis(row=row, cells=cells, drift=drift, beads=bead_table, piv=flow, flow=flow_proj,
                             points=points, profile=profile, fit=fit, slope=slope, actin0=actin[0],
                             rest=rest, timings=dict(timer.seconds))
 
 
-def _fit(points: pd.DataFrame, flow: pd.DataFrame, flow_proj: pd.DataFrame, slope: Any, length_um: float,
-         motion: CellMotion, acq: Acquisition, settings: Settings) -> Any:
+def _fit(points: pd.DataFrame, flow: pd.DataFrame, flow_proj: pd.DataFrame, flow_support: Any, slope: Any,
+         length_um: float, motion: CellMotion, acq: Acquisition, settings: Settings) -> Any:
     """The fit of xi (:func:`pipeline.model.friction.fit_friction`) to the beads under the cell, in SI units."""
     from ..model import friction
 
@@ -366,6 +374,7 @@ def _fit(points: pd.DataFrame, flow: pd.DataFrame, flow_proj: pd.DataFrame, slop
         gel_thickness_m=None if acq.gel_thickness_um is None else acq.gel_thickness_um * 1e-6,
         flow_window_m=(float(np.median(flow["window_px"])) * acq.pixel_size_um * 1e-6
                        if "window_px" in flow and len(flow) else None),
+        flow_support=flow_support,
     )
 
 
