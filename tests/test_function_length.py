@@ -25,8 +25,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pipeline"
 #: Lines of code (docstring excluded) above which a function must say why it is long.
 MAX_LINES = 80
 #: While False, offenders make the test xfail with their list (shown by ``-ra``) instead of failing:
-#: the check was written before the package passed it (issue 18). Set True once it passes.
-ENFORCED = False
+#: the check was written before the package passed it (issue 18); enforced since it does (15:13, session 3).
+ENFORCED = True
 _WHY = re.compile(r"#\s*long:\s*\S")
 
 
