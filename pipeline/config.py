@@ -340,9 +340,14 @@ class BeadSettings(_Section):
     #: field), the threshold capped at 2 PSF sigma (a jump to another bead);
     #: "global": the frame's robust SD only.
     outlier_rule: Literal["local", "global"] = "local"
-    #: Above this robust SD of the residuals (px) the links of a frame are
-    #: deemed random and the analysis stops.
+    #: Above this robust SD of the residuals (px), or above
+    #: ``max_residual_sd_psf`` PSF sigmas if that is larger, the links of a
+    #: frame are deemed random and the analysis stops. Both scale with the
+    #: sampling: correct links scatter by up to ~0.27 sigma (0.1-0.35 px at
+    #: sigma 1.3 px, 1.08 px at 5.3 px), random links within the search
+    #: radius (max(3 px, 1.5 sigma)) by ~1 px or ~0.5 sigma.
     max_residual_sd_px: float = 0.7
+    max_residual_sd_psf: float = 0.35
     #: Keep beads linked in at least this fraction of the frames.
     min_track_fraction: float = 1.0
     #: Drop rest beads whose fitted PSF SD exceeds this multiple of the

@@ -349,3 +349,32 @@ def test_every_frame_is_located_with_the_psf_found_on_the_reference():
     assert with_psf_of(BeadSettings(psf_sigma_px=2.0), bare, default=1.5).psf_sigma_px == 2.0
     assert with_psf_of(BeadSettings(), bare, default=1.5).psf_sigma_px == 1.5
     assert with_psf_of(BeadSettings(), bare).psf_sigma_px is None
+
+
+def _scattered_links(scatter_px, n=400, seed=0):
+    """One frame of links: a smooth field plus isotropic scatter (px) per axis."""
+    rng = np.random.default_rng(seed)
+    rxy = rng.uniform(0, 2000, size=(n, 2))
+    field = 1e-3 * rxy  # a gentle stretch, well followed by the local fit
+    disp = (field + rng.normal(0, scatter_px, size=(n, 2)))[None]
+    return disp, np.zeros_like(disp), rxy, np.ones((1, n), bool)
+
+
+def _counts():
+    return {"outside": 0, "unlinked": 0, "outliers": 0}
+
+
+@pytest.mark.parametrize("sigma_px", [1.3, 5.3])
+def test_the_coherence_limit_follows_the_sampling(sigma_px):
+    # Correct links scatter in proportion to the PSF (0.2 sigma here, as
+    # measured on a 4x finely sampled scene: 1.08 px at sigma 5.3 px); random
+    # links within the search radius by ~0.5 sigma or more. The first pass at
+    # both samplings, the second is refused at both.
+    from pipeline.stages.beads import _reject_outliers
+
+    settings = BeadSettings()
+    disp, bases, rxy, inside = _scattered_links(0.2 * sigma_px)
+    _reject_outliers(disp, bases, rxy, inside, sigma_px, settings, _counts())
+    disp, bases, rxy, inside = _scattered_links(max(1.0, 0.6 * sigma_px))
+    with pytest.raises(AnalysisError, match="incoherent"):
+        _reject_outliers(disp, bases, rxy, inside, sigma_px, settings, _counts())

@@ -1274,10 +1274,11 @@ def _reject_outliers(disp, bases, rxy, inside, sigma: float, settings: BeadSetti
             r = np.linalg.norm(d[ok] - fit, axis=1)
             # The median radius of a 2-D Gaussian of per-axis SD s is 1.1774 s.
             scale = max(0.05, float(np.nanmedian(r)) / 1.1774)
-            if scale > settings.max_residual_sd_px:
+            limit = max(settings.max_residual_sd_px, settings.max_residual_sd_psf * sigma)
+            if scale > limit:
                 raise AnalysisError(
                     f"bead frame {t}: displacements from the rest image are incoherent (robust residual SD "
-                    f"{scale:.2f} px > {settings.max_residual_sd_px} px over {int(ok.sum())} links): is the rest "
+                    f"{scale:.2f} px > {limit:.2f} px over {int(ok.sum())} links): is the rest "
                     "image registered to the sequence, or do beads move more than "
                     f"BeadSettings.max_displacement_um = {settings.max_displacement_um} um?"
                 )
