@@ -1263,6 +1263,7 @@ def _reject_outliers(disp, bases, rxy, inside, sigma: float, settings: BeadSetti
     """
     T, n_rest = disp.shape[:2]
     linkd = np.full((T, n_rest), np.nan)
+    limit = max(settings.max_residual_sd_px, settings.max_residual_sd_psf * sigma)
     for t in range(T):
         d = disp[t]
         ok = np.isfinite(d[:, 0])
@@ -1274,7 +1275,6 @@ def _reject_outliers(disp, bases, rxy, inside, sigma: float, settings: BeadSetti
             r = np.linalg.norm(d[ok] - fit, axis=1)
             # The median radius of a 2-D Gaussian of per-axis SD s is 1.1774 s.
             scale = max(0.05, float(np.nanmedian(r)) / 1.1774)
-            limit = max(settings.max_residual_sd_px, settings.max_residual_sd_psf * sigma)
             if scale > limit:
                 raise AnalysisError(
                     f"bead frame {t}: displacements from the rest image are incoherent (robust residual SD "
