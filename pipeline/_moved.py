@@ -39,8 +39,9 @@ class _MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 
     def create_module(self, spec):
         new = MOVED[spec.name]
-        warnings.warn(f"{spec.name} moved to {new}; the old name goes in the next release",
-                      DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            f"{spec.name} moved to {new}; the old name goes in the next release", DeprecationWarning, stacklevel=2
+        )
         module = importlib.import_module(new)
         self._specs[new] = module.__spec__
         return module

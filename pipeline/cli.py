@@ -34,7 +34,7 @@ def _parse_set(items: Sequence[str]) -> dict[str, dict[str, Any]]:
         key, sep, raw = item.partition("=")
         stage, dot, name = key.strip().partition(".")
         if not sep or not dot or not name:
-            raise PipelineError(f"--set {item!r}: expected STAGE.KEY=VALUE, e.g. piv.method=\"farneback\"")
+            raise PipelineError(f'--set {item!r}: expected STAGE.KEY=VALUE, e.g. piv.method="farneback"')
         try:
             value = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:
@@ -77,8 +77,9 @@ class _Progress:
         if self.bar is not None:
             self.bar.update(1)
         elif not self.quiet:
-            print(f"[{self.count}/{self.total}] {row['condition']}/{row['sequence']}: {what}", file=sys.stderr,
-                  flush=True)
+            print(
+                f"[{self.count}/{self.total}] {row['condition']}/{row['sequence']}: {what}", file=sys.stderr, flush=True
+            )
 
     def close(self) -> None:
         if self.bar is not None:
@@ -98,12 +99,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
     jobs = args.jobs or 1
     progress = _Progress(len(experiment.sequences), args.quiet)
     try:
-        rows = run_experiment(experiment, settings, out_dir, jobs=jobs, preset=args.preset, force=args.force,
-                              progress=progress.done, on_stage=progress.stage)
+        rows = run_experiment(
+            experiment,
+            settings,
+            out_dir,
+            jobs=jobs,
+            preset=args.preset,
+            force=args.force,
+            progress=progress.done,
+            on_stage=progress.stage,
+        )
     except KeyboardInterrupt:
         progress.close()
-        print(f"interrupted: the {progress.count} finished sequence(s) are kept in {out_dir}; "
-              "run the same command again to analyse the rest", file=sys.stderr)
+        print(
+            f"interrupted: the {progress.count} finished sequence(s) are kept in {out_dir}; "
+            "run the same command again to analyse the rest",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
     progress.close()
     return _finish(rows, out_dir, experiment.empty_conditions)
@@ -188,8 +200,15 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
     try:
         knobs = _synth_knobs(args.set)
-        path = synth.write_experiment(Path(args.out), seed=args.seed, preset=args.preset, force=args.force,
-                                      layout=args.format, interleaved=args.interleaved, **knobs)
+        path = synth.write_experiment(
+            Path(args.out),
+            seed=args.seed,
+            preset=args.preset,
+            force=args.force,
+            layout=args.format,
+            interleaved=args.interleaved,
+            **knobs,
+        )
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
@@ -233,10 +252,18 @@ def _experiment_arguments(parser: argparse.ArgumentParser, positional: bool = Tr
         parser.add_argument("experiment", help="experiment folder (with experiment.toml)")
     parser.add_argument("--out", help="output folder (default: EXPERIMENT/results)")
     parser.add_argument("--preset", default="balanced", choices=list(PRESETS), help="speed/accuracy preset")
-    parser.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE",
-                        help="override one setting, e.g. --set piv.method=farneback (repeatable)")
-    parser.add_argument("--no-figures", action="store_true",
-                        help="no QC figures per sequence (tables and reports only; as --set sequence.figures=false)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="STAGE.KEY=VALUE",
+        help="override one setting, e.g. --set piv.method=farneback (repeatable)",
+    )
+    parser.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="no QC figures per sequence (tables and reports only; as --set sequence.figures=false)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -245,59 +272,83 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log messages (-vv: debug)")
     # -v is also accepted after the subcommand (SUPPRESS: absent there, the top-level count stays)
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
-                        help="more log messages (-vv: debug)")
+    common.add_argument(
+        "-v", "--verbose", action="count", default=argparse.SUPPRESS, help="more log messages (-vv: debug)"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    force_help = ("analyse again even the sequences that did not change, and write into a non-empty --out "
-                  "folder that pipeline did not make")
-    run = sub.add_parser("run", parents=[common],
-                         help="analyse every sequence of an experiment folder, then write the reports")
+    force_help = (
+        "analyse again even the sequences that did not change, and write into a non-empty --out "
+        "folder that pipeline did not make"
+    )
+    run = sub.add_parser(
+        "run", parents=[common], help="analyse every sequence of an experiment folder, then write the reports"
+    )
     _experiment_arguments(run)
     run.add_argument("--jobs", type=int, default=1, help="sequences analysed in parallel (default 1)")
     run.add_argument("--force", action="store_true", help=force_help)
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
     run.set_defaults(func=_cmd_run)
 
-    one = sub.add_parser("run-sequence", parents=[common],
-                         help="analyse one sequence (a unit of work for a workflow engine)")
+    one = sub.add_parser(
+        "run-sequence", parents=[common], help="analyse one sequence (a unit of work for a workflow engine)"
+    )
     one.add_argument("experiment", help="experiment folder (with experiment.toml)")
     one.add_argument("sequence", help="CONDITION/SEQUENCE, e.g. 5kPa/seq01")
     _experiment_arguments(one, positional=False)
     one.add_argument("--force", action="store_true", help=force_help)
     one.set_defaults(func=_cmd_run_sequence)
 
-    rep = sub.add_parser("report", parents=[common],
-                         help="write reports, summary, run.json and report.html from the sequences done")
+    rep = sub.add_parser(
+        "report", parents=[common], help="write reports, summary, run.json and report.html from the sequences done"
+    )
     _experiment_arguments(rep)
     rep.set_defaults(func=_cmd_report)
 
-    chk = sub.add_parser("check", parents=[common],
-                         help="validate every input of an experiment (files, shapes, metadata, settings), no analysis")
+    chk = sub.add_parser(
+        "check",
+        parents=[common],
+        help="validate every input of an experiment (files, shapes, metadata, settings), no analysis",
+    )
     chk.add_argument("experiment", help="experiment folder (with experiment.toml)")
     chk.add_argument("--preset", default="balanced", choices=list(PRESETS), help="preset the settings go over")
     chk.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE", help="as for run")
     chk.set_defaults(func=_cmd_check)
 
-    syn = sub.add_parser("synth", parents=[common],
-                         help="write a synthetic experiment with known xi (truth beside it)")
+    syn = sub.add_parser("synth", parents=[common], help="write a synthetic experiment with known xi (truth beside it)")
     syn.add_argument("out", help="folder to create")
     syn.add_argument("--seed", type=int, default=0)
-    syn.add_argument("--preset", default="default", choices=list(synth_presets()),
-                     help="scene preset (see docs/synthetic.md)")
-    syn.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                     help="fix one scene parameter for every sequence, e.g. --set hot_pixel_fraction=0.001 "
-                          "(repeatable; names in docs/synthetic.md)")
-    syn.add_argument("--force", action="store_true",
-                     help="write into an existing non-empty folder that pipeline did not make")
-    syn.add_argument("--format", default="separate", choices=list(synth_layouts()),
-                     help="image layout: separate single-channel TIFFs, OME-TIFF or ImageJ hyperstacks "
-                          "(see the README's input contract)")
-    syn.add_argument("--interleaved", action="store_true",
-                     help="with --format ome-tiff|imagej: the two channels alternate in time in the stack")
+    syn.add_argument(
+        "--preset", default="default", choices=list(synth_presets()), help="scene preset (see docs/synthetic.md)"
+    )
+    syn.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="fix one scene parameter for every sequence, e.g. --set hot_pixel_fraction=0.001 "
+        "(repeatable; names in docs/synthetic.md)",
+    )
+    syn.add_argument(
+        "--force", action="store_true", help="write into an existing non-empty folder that pipeline did not make"
+    )
+    syn.add_argument(
+        "--format",
+        default="separate",
+        choices=list(synth_layouts()),
+        help="image layout: separate single-channel TIFFs, OME-TIFF or ImageJ hyperstacks "
+        "(see the README's input contract)",
+    )
+    syn.add_argument(
+        "--interleaved",
+        action="store_true",
+        help="with --format ome-tiff|imagej: the two channels alternate in time in the stack",
+    )
     syn.set_defaults(func=_cmd_synth)
 
-    pre = sub.add_parser("predict", parents=[common], help="crawling speed and profiles of a motile cell (traveling waves)")
+    pre = sub.add_parser(
+        "predict", parents=[common], help="crawling speed and profiles of a motile cell (traveling waves)"
+    )
     predict.add_arguments(pre)
     pre.set_defaults(func=predict.main)
     return parser

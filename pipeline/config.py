@@ -46,8 +46,9 @@ class _Section:
             value = getattr(self, f.name)
             checked = _coerce(value, hints[f.name])
             if checked is _INVALID:
-                raise InputError(f"{self.section or type(self).__name__}.{f.name} must be "
-                                 f"{_describe(hints[f.name])}; got {value!r}")
+                raise InputError(
+                    f"{self.section or type(self).__name__}.{f.name} must be {_describe(hints[f.name])}; got {value!r}"
+                )
             if checked is not value:
                 object.__setattr__(self, f.name, checked)
 
@@ -68,8 +69,9 @@ def _coerce(value: Any, tp: Any) -> Any:
         ok = any(value == a and type(value) is type(a) for a in args)
         return value if ok else _INVALID
     if origin in (Union, types.UnionType):
-        if type(None) in args and (value is None or (isinstance(value, str) and value.lower() == "none"
-                                                     and str not in args)):
+        if type(None) in args and (
+            value is None or (isinstance(value, str) and value.lower() == "none" and str not in args)
+        ):
             return None
         for arg in (a for a in args if a is not type(None)):
             out = _coerce(value, arg)
@@ -83,8 +85,11 @@ def _coerce(value: Any, tp: Any) -> Any:
         if len(items) != len(value):
             return _INVALID
         out = tuple(_coerce(v, a) for v, a in zip(value, items))
-        return _INVALID if any(o is _INVALID for o in out) else (value if out == value and
-                                                                  isinstance(value, tuple) else out)
+        return (
+            _INVALID
+            if any(o is _INVALID for o in out)
+            else (value if out == value and isinstance(value, tuple) else out)
+        )
     if tp is bool:
         return value if isinstance(value, bool) else _INVALID
     if tp is int:
@@ -109,10 +114,14 @@ def _describe(tp: Any) -> str:
     if origin in (Union, types.UnionType):
         return " or ".join(_describe(a) for a in args)
     if origin is tuple:
-        return (f"a list of {_describe(args[0]).removeprefix('an ').removeprefix('a ')}s"
-                if len(args) == 2 and args[1] is Ellipsis else f"a list of {len(args)} values")
-    return {bool: "true or false", int: "an integer", float: "a number", str: "a string",
-            type(None): "none"}.get(tp, getattr(tp, "__name__", str(tp)))
+        return (
+            f"a list of {_describe(args[0]).removeprefix('an ').removeprefix('a ')}s"
+            if len(args) == 2 and args[1] is Ellipsis
+            else f"a list of {len(args)} values"
+        )
+    return {bool: "true or false", int: "an integer", float: "a number", str: "a string", type(None): "none"}.get(
+        tp, getattr(tp, "__name__", str(tp))
+    )
 
 
 @dataclass(frozen=True)
@@ -219,8 +228,10 @@ def check_plausible(key: str, value: float, where: str) -> str | None:
     lo, hi = PLAUSIBLE_RANGES[key]
     unit = _UNIT_NAMES[key.rsplit("_", 1)[-1]]
     if value < lo / IMPLAUSIBLE_FACTOR or value > hi * IMPLAUSIBLE_FACTOR:
-        raise InputError(f"{where}: {key} = {value:g} is not plausible; the value must be in {unit} "
-                         f"(plausible range {lo:g}-{hi:g}): is it in another unit?")
+        raise InputError(
+            f"{where}: {key} = {value:g} is not plausible; the value must be in {unit} "
+            f"(plausible range {lo:g}-{hi:g}): is it in another unit?"
+        )
     if value < lo or value > hi:
         return f"{where}: {key} = {value:g} is outside the plausible range {lo:g}-{hi:g} {unit}"
     return None
@@ -628,8 +639,9 @@ def _replace_section(section: Any, overrides: Mapping[str, Any], where: str) -> 
     known = {f.name for f in dataclasses.fields(section)}
     unknown = [key for key in overrides if key not in known]
     if unknown:
-        raise InputError(f"{where} [{section.section}]: unknown setting '{unknown[0]}' "
-                         f"(known: {', '.join(sorted(known))})")
+        raise InputError(
+            f"{where} [{section.section}]: unknown setting '{unknown[0]}' (known: {', '.join(sorted(known))})"
+        )
     try:
         return dataclasses.replace(section, **overrides)  # checked and coerced by _Section
     except InputError as exc:

@@ -23,8 +23,17 @@ import numpy as np
 from scipy import special
 from scipy.spatial import cKDTree
 
-__all__ = ["MAD_TO_SD", "gauss_jacobi", "gauss_legendre", "graded_rule", "graded_rule_offsets", "jacobi_table",
-           "mutual_nearest", "normalised_median_residuals", "robust_sd"]
+__all__ = [
+    "MAD_TO_SD",
+    "gauss_jacobi",
+    "gauss_legendre",
+    "graded_rule",
+    "graded_rule_offsets",
+    "jacobi_table",
+    "mutual_nearest",
+    "normalised_median_residuals",
+    "robust_sd",
+]
 
 #: The median absolute deviation of a normal sample times this is its SD
 #: (1 / Phi^-1(3/4), to the 5 digits the stages have always used).
@@ -91,8 +100,15 @@ def normalised_median_residuals(field: np.ndarray, eps: float) -> tuple[np.ndarr
     d = np.asarray(field, dtype=float)
     ny, nx, _ = d.shape
     pad = np.pad(d, ((1, 1), (1, 1), (0, 0)), mode="constant", constant_values=np.nan)
-    nb = np.stack([pad[1 + dy: 1 + dy + ny, 1 + dx: 1 + dx + nx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)
-                   if (dy, dx) != (0, 0)], axis=2)  # (ny, nx, 8, k)
+    nb = np.stack(
+        [
+            pad[1 + dy : 1 + dy + ny, 1 + dx : 1 + dx + nx]
+            for dy in (-1, 0, 1)
+            for dx in (-1, 0, 1)
+            if (dy, dx) != (0, 0)
+        ],
+        axis=2,
+    )  # (ny, nx, 8, k)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN neighbourhoods
         med = np.nanmedian(nb, axis=2)
@@ -163,6 +179,7 @@ def gauss_legendre(n: int, a: float = -1.0, b: float = 1.0) -> tuple[np.ndarray,
 
 # -- Jacobi polynomials and Gauss-Jacobi rules ----------------------------------
 
+
 def _jacobi_table_py(n, a, b, x):
     m = x.size
     P = np.empty((n, m))
@@ -175,8 +192,9 @@ def _jacobi_table_py(n, a, b, x):
             P[1, j] = p1
         for k in range(2, n):
             c = 2 * k + a + b
-            p2 = ((c - 1) * (c * (c - 2) * x[j] + a * a - b * b) * p1
-                  - 2 * (k + a - 1) * (k + b - 1) * c * p0) / (2 * k * (k + a + b) * (c - 2))
+            p2 = ((c - 1) * (c * (c - 2) * x[j] + a * a - b * b) * p1 - 2 * (k + a - 1) * (k + b - 1) * c * p0) / (
+                2 * k * (k + a + b) * (c - 2)
+            )
             P[k, j] = p2
             p0, p1 = p1, p2
     return P
@@ -194,16 +212,19 @@ def _jacobi_pair_py(n, a, b, x):
             continue
         for k in range(2, n + 1):
             c = 2 * k + a + b
-            p2 = ((c - 1) * (c * (c - 2) * x[j] + a * a - b * b) * p1
-                  - 2 * (k + a - 1) * (k + b - 1) * c * p0) / (2 * k * (k + a + b) * (c - 2))
+            p2 = ((c - 1) * (c * (c - 2) * x[j] + a * a - b * b) * p1 - 2 * (k + a - 1) * (k + b - 1) * c * p0) / (
+                2 * k * (k + a + b) * (c - 2)
+            )
             p0, p1 = p1, p2
         pn[j], pm[j] = p1, p0
     return pn, pm
+
 
 @functools.cache
 def _compiled(name: str):
     """The numba-compiled recurrence ``name`` (numba is imported on first use: it costs ~1 s)."""
     import numba
+
     return numba.njit(cache=True)({"table": _jacobi_table_py, "pair": _jacobi_pair_py}[name])
 
 
@@ -263,13 +284,13 @@ def gauss_jacobi(n: int, a: float, b: float, x0: np.ndarray | None = None) -> tu
     # the classical constant from log-gammas of size ~n log n carries their
     # rounding (4e-13 at n = 400); the weights are positive, so scaling them
     # to the exact zeroth moment fixes it to a few ulps
-    mu0 = 2.0 ** (a + b + 1) * math.exp(special.gammaln(a + 1) + special.gammaln(b + 1)
-                                        - special.gammaln(a + b + 2))
+    mu0 = 2.0 ** (a + b + 1) * math.exp(special.gammaln(a + 1) + special.gammaln(b + 1) - special.gammaln(a + b + 2))
     return x, w * (mu0 / math.fsum(w))
 
 
-def graded_rule(a: float, b: float, *, sigma: float = 0.3, levels: int = 30,
-                order: int = 12) -> tuple[np.ndarray, np.ndarray]:
+def graded_rule(
+    a: float, b: float, *, sigma: float = 0.3, levels: int = 30, order: int = 12
+) -> tuple[np.ndarray, np.ndarray]:
     """Composite Gauss-Legendre rule on [a, b] graded geometrically toward both ends.
 
     Exponentially convergent (in ``levels``) for integrands with algebraic or
@@ -279,8 +300,9 @@ def graded_rule(a: float, b: float, *, sigma: float = 0.3, levels: int = 30,
     return x, w
 
 
-def graded_rule_offsets(a: float, b: float, *, sigma: float = 0.3, levels: int = 30,
-                        order: int = 12) -> tuple[np.ndarray, ...]:
+def graded_rule_offsets(
+    a: float, b: float, *, sigma: float = 0.3, levels: int = 30, order: int = 12
+) -> tuple[np.ndarray, ...]:
     """:func:`graded_rule` plus the exact distances ``x - a`` and ``b - x`` of its nodes.
 
     Near a singular end the integrand must be evaluated from the distance,
@@ -288,13 +310,13 @@ def graded_rule_offsets(a: float, b: float, *, sigma: float = 0.3, levels: int =
     """
     h = (b - a) / 2
     r = sigma ** np.arange(levels, 0, -1)
-    br = np.concatenate(([0.0], h * r, [h]))           # offsets of the left half from a
+    br = np.concatenate(([0.0], h * r, [h]))  # offsets of the left half from a
     lo, hi = br[:-1], br[1:]
     g, gw = _leggauss(int(order))
     half = (hi - lo)[:, None] / 2
-    off = (lo[:, None] + half * (g + 1)).ravel()        # distance from the nearer end
+    off = (lo[:, None] + half * (g + 1)).ravel()  # distance from the nearer end
     wt = (half * gw).ravel()
-    da = np.concatenate((off, 2 * h - off[::-1]))       # x - a
-    db = np.concatenate((2 * h - off, off[::-1]))       # b - x
+    da = np.concatenate((off, 2 * h - off[::-1]))  # x - a
+    db = np.concatenate((2 * h - off, off[::-1]))  # b - x
     x = np.concatenate((a + off, b - off[::-1]))
     return x, np.concatenate((wt, wt[::-1])), da, db

@@ -57,31 +57,56 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     nd.add_argument("--delta-v", type=float, default=None, help="turnover asymmetry dV (1)")
     nd.add_argument("--vm", type=float, default=None, help="mean turnover Vm (1.5)")
     dim = parser.add_argument_group("dimensional parameters (default: the paper's Table 1)")
-    dim.add_argument("--dimensional", action="store_true",
-                     help="use dimensional parameters (implied by any of the options below)")
+    dim.add_argument(
+        "--dimensional", action="store_true", help="use dimensional parameters (implied by any of the options below)"
+    )
     defaults = cr.DimensionalParameters()
     for name, help_ in _DIM_OPTIONS.items():
-        dim.add_argument("--" + name.replace("_", "-"), type=float, default=None,
-                         help=f"{help_} [{getattr(defaults, name):g}]")
-    parser.add_argument("--kernel", choices=("elastic", "exponential"), default="elastic",
-                        help="substrate kernel: elastic thin track (paper) or exponential (appendix A)")
-    dim.add_argument("--xi-pa-s-per-m", type=float, default=None,
-                     help="friction coefficient xi in SI (Pa s/m, the unit of 'pipeline run' reports); "
-                          "alternative to --xi-kpa-s-per-um (1 kPa s/um = 1e9 Pa s/m)")
-    parser.add_argument("--modes", type=int, default=None,
-                        help=f"fixed number of Jacobi modes, 2..{cr.MAX_MODES} (default: automatic from --tol)")
-    parser.add_argument("--tol", type=float, default=cr.DEFAULT_TOL,
-                        help="target relative error of V - Vm (default 1e-10); the estimate is reported")
+        dim.add_argument(
+            "--" + name.replace("_", "-"), type=float, default=None, help=f"{help_} [{getattr(defaults, name):g}]"
+        )
+    parser.add_argument(
+        "--kernel",
+        choices=("elastic", "exponential"),
+        default="elastic",
+        help="substrate kernel: elastic thin track (paper) or exponential (appendix A)",
+    )
+    dim.add_argument(
+        "--xi-pa-s-per-m",
+        type=float,
+        default=None,
+        help="friction coefficient xi in SI (Pa s/m, the unit of 'pipeline run' reports); "
+        "alternative to --xi-kpa-s-per-um (1 kPa s/um = 1e9 Pa s/m)",
+    )
+    parser.add_argument(
+        "--modes",
+        type=int,
+        default=None,
+        help=f"fixed number of Jacobi modes, 2..{cr.MAX_MODES} (default: automatic from --tol)",
+    )
+    parser.add_argument(
+        "--tol",
+        type=float,
+        default=cr.DEFAULT_TOL,
+        help="target relative error of V - Vm (default 1e-10); the estimate is reported",
+    )
     parser.add_argument("--json", action="store_true", help="print a JSON object (V, I, W, parameters)")
-    parser.add_argument("--scan", metavar="NAME=START:STOP:NUM",
-                        help="scan a parameter (gamma, alpha, epsilon, delta_v, vm); log spacing when "
-                             "START, STOP > 0, append ':lin' for linear; writes scan_NAME.csv/png to --out")
-    parser.add_argument("--branch", action="store_true",
-                        help="with Vm = 0: search motile waves bifurcating from V = 0 over gamma "
-                             "(range from --scan gamma=..., default 1e-2:1e2:41)")
+    parser.add_argument(
+        "--scan",
+        metavar="NAME=START:STOP:NUM",
+        help="scan a parameter (gamma, alpha, epsilon, delta_v, vm); log spacing when "
+        "START, STOP > 0, append ':lin' for linear; writes scan_NAME.csv/png to --out",
+    )
+    parser.add_argument(
+        "--branch",
+        action="store_true",
+        help="with Vm = 0: search motile waves bifurcating from V = 0 over gamma "
+        "(range from --scan gamma=..., default 1e-2:1e2:41)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="folder for profiles, scans and plots")
-    parser.add_argument("--force", action="store_true",
-                        help="write into an existing non-empty --out folder that pipeline did not make")
+    parser.add_argument(
+        "--force", action="store_true", help="write into an existing non-empty --out folder that pipeline did not make"
+    )
 
 
 _MAX_SCAN_POINTS = 5000
@@ -90,8 +115,10 @@ _MAX_SCAN_POINTS = 5000
 def _check_limits(args: argparse.Namespace) -> None:
     """Refuse resource-hungry or meaningless requests before anything is allocated."""
     if args.modes is not None and not (2 <= args.modes <= cr.MAX_MODES):
-        raise InputError(f"--modes must be between 2 and {cr.MAX_MODES} (memory and time grow like "
-                         f"modes^2 x quadrature nodes), got {args.modes}")
+        raise InputError(
+            f"--modes must be between 2 and {cr.MAX_MODES} (memory and time grow like "
+            f"modes^2 x quadrature nodes), got {args.modes}"
+        )
     if not (1e-14 <= args.tol <= 1e-2):
         raise InputError(f"--tol must be between 1e-14 (double precision) and 1e-2, got {args.tol:g}")
     if args.kernel == "exponential" and args.modes is not None:
@@ -104,12 +131,17 @@ def _parameters(args: argparse.Namespace) -> tuple[cr.CrawlingParameters, cr.Dim
         if "xi_kpa_s_per_um" in dim_given:
             raise InputError("give --xi-pa-s-per-m or --xi-kpa-s-per-um, not both")
         dim_given["xi_kpa_s_per_um"] = args.xi_pa_s_per_m / 1e9
-    nd_given = {k: getattr(args, k) for k in ("epsilon", "alpha", "gamma", "delta_v", "vm")
-                if getattr(args, k, None) is not None}
+    nd_given = {
+        k: getattr(args, k)
+        for k in ("epsilon", "alpha", "gamma", "delta_v", "vm")
+        if getattr(args, k, None) is not None
+    }
     if dim_given or args.dimensional:
         if nd_given:
-            raise InputError("give either non-dimensional (--epsilon ...) or dimensional (--eta-kpa-s ...) "
-                             f"parameters, not both (got {sorted(nd_given)} and dimensional ones)")
+            raise InputError(
+                "give either non-dimensional (--epsilon ...) or dimensional (--eta-kpa-s ...) "
+                f"parameters, not both (got {sorted(nd_given)} and dimensional ones)"
+            )
         dim = cr.DimensionalParameters(**dim_given)
         return dim.to_dimensionless(), dim
     base = cr.CrawlingParameters()
@@ -149,8 +181,7 @@ def _solve(p: cr.CrawlingParameters, args: argparse.Namespace) -> cr.TravelingWa
 def _trivial_note(p: cr.CrawlingParameters) -> str | None:
     """Why an answer is trivial, when it is."""
     if p.delta_v == 0:
-        return ("dV = 0 (v+ = v-): pure treadmilling, no actin flow: f = u = 0, I = W = 0 and V = Vm "
-                "exactly")
+        return "dV = 0 (v+ = v-): pure treadmilling, no actin flow: f = u = 0, I = W = 0 and V = Vm exactly"
     if p.gamma == 0:
         return "gamma = 0: rigid substrate: V = Vm, f = f0 (static traction), u = 0 and W = 0 exactly"
     return None
@@ -160,13 +191,19 @@ def _si(w: cr.TravelingWave, dim: cr.DimensionalParameters) -> dict:
     """SI values (units in the key names, as in 'pipeline run' reports)."""
     vs = dim.velocity_scale_um_per_s * 1e-6
     return {
-        "V_m_per_s": w.V * vs, "V_minus_Vm_m_per_s": w.departure * vs,
+        "V_m_per_s": w.V * vs,
+        "V_minus_Vm_m_per_s": w.departure * vs,
         "V_error_m_per_s": w.error * vs if math.isfinite(w.error) else None,
-        "eta_pa_s": dim.eta_kpa_s * 1e3, "contractility_pa": dim.contractility_kpa * 1e3,
-        "xi_pa_s_per_m": dim.xi_kpa_s_per_um * 1e9, "height_m": dim.height_um * 1e-6,
-        "length_m": dim.length_um * 1e-6, "v_plus_m_per_s": dim.v_plus_um_per_s * 1e-6,
-        "v_minus_m_per_s": dim.v_minus_um_per_s * 1e-6, "young_modulus_pa": dim.young_modulus_kpa * 1e3,
-        "track_width_m": dim.track_width_um * 1e-6, "traction_scale_pa": dim.traction_scale_kpa * 1e3,
+        "eta_pa_s": dim.eta_kpa_s * 1e3,
+        "contractility_pa": dim.contractility_kpa * 1e3,
+        "xi_pa_s_per_m": dim.xi_kpa_s_per_um * 1e9,
+        "height_m": dim.height_um * 1e-6,
+        "length_m": dim.length_um * 1e-6,
+        "v_plus_m_per_s": dim.v_plus_um_per_s * 1e-6,
+        "v_minus_m_per_s": dim.v_minus_um_per_s * 1e-6,
+        "young_modulus_pa": dim.young_modulus_kpa * 1e3,
+        "track_width_m": dim.track_width_um * 1e-6,
+        "traction_scale_pa": dim.traction_scale_kpa * 1e3,
         # int |T| dx and int T u dx (T = traction_scale f, x = (L/2) x~, u = (L/2) u~)
         "traction_magnitude_pa_m": w.I * dim.traction_scale_kpa * 1e3 * dim.length_scale_um * 1e-6,
         "work_pa_m2": w.W * dim.traction_scale_kpa * 1e3 * (dim.length_scale_um * 1e-6) ** 2,
@@ -184,8 +221,12 @@ def _write_profiles(w: cr.TravelingWave, out: Path, dim: cr.DimensionalParameter
     cols = [x_all, f_all, u_all, v_all]
     if dim is not None:
         header += ["x_um", "traction_kpa", "displacement_um", "actin_flow_um_per_s"]
-        cols += [x_all * dim.length_scale_um, f_all * dim.traction_scale_kpa,
-                 u_all * dim.length_scale_um, v_all * dim.velocity_scale_um_per_s]
+        cols += [
+            x_all * dim.length_scale_um,
+            f_all * dim.traction_scale_kpa,
+            u_all * dim.length_scale_um,
+            v_all * dim.velocity_scale_um_per_s,
+        ]
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(header)
@@ -193,8 +234,10 @@ def _write_profiles(w: cr.TravelingWave, out: Path, dim: cr.DimensionalParameter
             wr.writerow([f"{v:.12g}" for v in row])
     png = out / "profiles.png"
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
     ax[0].plot(w.x, w.f)
     ax[0].set(xlabel="x", ylabel="traction f", title=f"V = {w.V:.6g}")
@@ -208,8 +251,9 @@ def _write_profiles(w: cr.TravelingWave, out: Path, dim: cr.DimensionalParameter
     return [path, png]
 
 
-def _scan(p: cr.CrawlingParameters, name: str, values: np.ndarray, args: argparse.Namespace,
-          out: Path) -> tuple[list[Path], cr.VelocityCurve]:
+def _scan(
+    p: cr.CrawlingParameters, name: str, values: np.ndarray, args: argparse.Namespace, out: Path
+) -> tuple[list[Path], cr.VelocityCurve]:
     if args.kernel == "exponential":
         curve = cr.exponential_velocity_curve(p, name, values, tol=max(args.tol, 1e-13))
     else:
@@ -224,8 +268,10 @@ def _scan(p: cr.CrawlingParameters, name: str, values: np.ndarray, args: argpars
         for row, bad in zip(zip(curve.values, curve.V, dep, err, curve.I, curve.W), failed):
             wr.writerow([f"{v:.15g}" for v in row] + ["failed" if bad else "ok"])
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     fig, ax = plt.subplots(figsize=(5, 3.5))
     ax.plot(curve.values, curve.V)
     if values.min() > 0 and values.max() / values.min() > 20:
@@ -245,26 +291,34 @@ def _branch(p: cr.CrawlingParameters, args: argparse.Namespace, out: Path | None
         raise InputError("--branch scans gamma: give the range with --scan gamma=START:STOP:NUM, not --gamma")
     vm_given = getattr(args, "vm", None) is not None or dim_given(args)
     if vm_given and p.vm != 0:
-        raise InputError(f"--branch solves the symmetric cell Vm = 0 (v+ = -v-); got Vm = {p.vm:g}: "
-                         "drop --vm (or give --vm 0, or v+ = -v-)")
-    p = p.replace(vm=0.0)   # the default Vm (1.5) does not apply: the search is at Vm = 0
+        raise InputError(
+            f"--branch solves the symmetric cell Vm = 0 (v+ = -v-); got Vm = {p.vm:g}: "
+            "drop --vm (or give --vm 0, or v+ = -v-)"
+        )
+    p = p.replace(vm=0.0)  # the default Vm (1.5) does not apply: the search is at Vm = 0
     name, values = ("gamma", np.logspace(-2, 2, 41))
     if args.scan:
         name, values = _parse_scan(args.scan)
         if name != "gamma":
             raise InputError("--branch scans gamma: use --scan gamma=START:STOP:NUM")
     res = cr.find_motile_branches(p, values, n_modes=args.modes, tol=args.tol)
-    payload = {"params": dataclasses.asdict(res.params), "gamma": res.gamma.tolist(),
-               "V": [r.tolist() for r in res.roots],
-               "pitchfork_gamma": list(res.bifurcations), "bifurcations_gamma": list(res.bifurcations),
-               "folds": [{"gamma": g, "V": v} for g, v in res.folds],
-               "static_wave": "V = 0 (f = f0) is a solution at every gamma; mirror waves have -V",
-               "stability": "not computed"}
+    payload = {
+        "params": dataclasses.asdict(res.params),
+        "gamma": res.gamma.tolist(),
+        "V": [r.tolist() for r in res.roots],
+        "pitchfork_gamma": list(res.bifurcations),
+        "bifurcations_gamma": list(res.bifurcations),
+        "folds": [{"gamma": g, "V": v} for g, v in res.folds],
+        "static_wave": "V = 0 (f = f0) is a solution at every gamma; mirror waves have -V",
+        "stability": "not computed",
+    }
     if args.json:
         print(json.dumps(payload))
     else:
-        print(f"pitchfork (static wave V = 0 loses uniqueness) at gamma = "
-              f"{', '.join(f'{g:.6g}' for g in res.bifurcations) or 'none in range'}")
+        print(
+            f"pitchfork (static wave V = 0 loses uniqueness) at gamma = "
+            f"{', '.join(f'{g:.6g}' for g in res.bifurcations) or 'none in range'}"
+        )
         for g, v in res.folds:
             print(f"fold (saddle-node) at gamma = {g:.6g}, V = {v:.6g}")
         for g, r in zip(res.gamma, res.roots):
@@ -272,14 +326,17 @@ def _branch(p: cr.CrawlingParameters, args: argparse.Namespace, out: Path | None
             print(f"gamma = {g:.6g}: V = 0" + (f", {speeds}" if r.size else " only"))
         print("linear stability of the branches: not computed")
     if out is not None:
-            write_json(payload, out / "branches.json")
+        write_json(payload, out / "branches.json")
     return 0
 
 
 def dim_given(args: argparse.Namespace) -> bool:
     """Whether any dimensional option was given."""
-    return bool(args.dimensional or getattr(args, "xi_pa_s_per_m", None) is not None
-                or any(getattr(args, k, None) is not None for k in _DIM_OPTIONS))
+    return bool(
+        args.dimensional
+        or getattr(args, "xi_pa_s_per_m", None) is not None
+        or any(getattr(args, k, None) is not None for k in _DIM_OPTIONS)
+    )
 
 
 def _refuse_scan_conflicts(name: str, args: argparse.Namespace) -> None:
@@ -303,16 +360,28 @@ def main(args: argparse.Namespace) -> int:
             files, curve = _scan(p, name, values, args, out if out is not None else Path("."))
             if args.json:
                 nan_none = lambda a: [None if not np.isfinite(v) else float(v) for v in a]  # noqa: E731
-                print(json.dumps({"name": name, "values": curve.values.tolist(), "V": nan_none(curve.V),
-                                  "V_error": nan_none(curve.error) if curve.error is not None else None,
-                                  "I": nan_none(curve.I), "W": nan_none(curve.W),
-                                  "failed": [bool(b) for b in curve.failed] if curve.failed is not None else None,
-                                  "tol": args.tol, "files": [str(f) for f in files]}))
+                print(
+                    json.dumps(
+                        {
+                            "name": name,
+                            "values": curve.values.tolist(),
+                            "V": nan_none(curve.V),
+                            "V_error": nan_none(curve.error) if curve.error is not None else None,
+                            "I": nan_none(curve.I),
+                            "W": nan_none(curve.W),
+                            "failed": [bool(b) for b in curve.failed] if curve.failed is not None else None,
+                            "tol": args.tol,
+                            "files": [str(f) for f in files],
+                        }
+                    )
+                )
             else:
                 n_bad = int(np.sum(curve.failed)) if curve.failed is not None else 0
-                print(f"scanned {name} over {len(values)} points: V in [{np.nanmin(curve.V):.6g}, "
-                      f"{np.nanmax(curve.V):.6g}]" + (f"; {n_bad} points failed (status 'failed' in the CSV)"
-                                                      if n_bad else ""))
+                print(
+                    f"scanned {name} over {len(values)} points: V in [{np.nanmin(curve.V):.6g}, "
+                    f"{np.nanmax(curve.V):.6g}]"
+                    + (f"; {n_bad} points failed (status 'failed' in the CSV)" if n_bad else "")
+                )
                 for f in files:
                     print(f"wrote {f}")
             return 0
@@ -326,8 +395,9 @@ def main(args: argparse.Namespace) -> int:
             result["gamma"] = "inf"
             result["note"] = "gamma = inf: f and W are gamma*f and gamma*W"
         if dim is not None:
-            result.update(V_um_per_s=w.V * dim.velocity_scale_um_per_s,
-                          dimensional=dataclasses.asdict(dim), si=_si(w, dim))
+            result.update(
+                V_um_per_s=w.V * dim.velocity_scale_um_per_s, dimensional=dataclasses.asdict(dim), si=_si(w, dim)
+            )
         files = _write_profiles(w, out, dim) if out is not None else []
         if args.json:
             result["files"] = [str(f) for f in files]

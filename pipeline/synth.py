@@ -169,8 +169,16 @@ class SceneParams:
             raise ValueError(f"profile must be 'linear', 'sinh' or 'crawling', not {self.profile!r}")
         if self.n_frames < 2:
             raise ValueError("n_frames must be >= 2")
-        for name in ("pixel_size_um", "cell_length_um", "track_width_um", "young_modulus_kpa",
-                     "xi_pa_s_per_m", "frame_interval_s", "bead_psf_sigma_um", "actin_psf_sigma_um"):
+        for name in (
+            "pixel_size_um",
+            "cell_length_um",
+            "track_width_um",
+            "young_modulus_kpa",
+            "xi_pa_s_per_m",
+            "frame_interval_s",
+            "bead_psf_sigma_um",
+            "actin_psf_sigma_um",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
         if self.gel_thickness_um is not None and not self.gel_thickness_um > 0:
@@ -417,17 +425,17 @@ def strip_displacement(
     out_b = np.empty_like(a)
     pref = 3.0 / (4.0 * np.pi * young_modulus_pa)
     for i in range(0, a.size, chunk):
-        aa, bb = a[i:i + chunk], b[i:i + chunk]
+        aa, bb = a[i : i + chunk], b[i : i + chunk]
         p = np.clip(aa, -h, h)
         s, d, ws = _axial_nodes(p, h, rule)
         X = (aa - p)[:, None] - d
         # X is 0 only on a zero-length side (weight 0, a bead at a tip): keep
         # the kernel finite there.
         X = np.where(X == 0.0, h, X)
-        kx, ky = strip_kernel(X, bb[:, None], track_width, z[i:i + chunk, None])
+        kx, ky = strip_kernel(X, bb[:, None], track_width, z[i : i + chunk, None])
         tw = traction(s) * ws
-        out_a[i:i + chunk] = pref * np.sum(tw * kx, axis=1)
-        out_b[i:i + chunk] = pref * np.sum(tw * ky, axis=1)
+        out_a[i : i + chunk] = pref * np.sum(tw * kx, axis=1)
+        out_b[i : i + chunk] = pref * np.sum(tw * ky, axis=1)
     return out_a.reshape(shape), out_b.reshape(shape)
 
 
@@ -588,9 +596,16 @@ def _crawling_wave(length_um, track_um, e_kpa, xi, eta_h, dv_um, vm_um, tension)
 
 def crawling_wave(params: SceneParams) -> CrawlingWave:
     """The traveling wave of a ``profile="crawling"`` scene (cached)."""
-    return _crawling_wave(params.cell_length_um, params.track_width_um, params.young_modulus_kpa,
-                          params.xi_pa_s_per_m, params.eta_h_pa_s_m, params.delta_v_um_per_s,
-                          params.vm_um_per_s, params.contractile_tension_n_per_m)
+    return _crawling_wave(
+        params.cell_length_um,
+        params.track_width_um,
+        params.young_modulus_kpa,
+        params.xi_pa_s_per_m,
+        params.eta_h_pa_s_m,
+        params.delta_v_um_per_s,
+        params.vm_um_per_s,
+        params.contractile_tension_n_per_m,
+    )
 
 
 def with_crawling_speed(params: SceneParams) -> SceneParams:
@@ -655,12 +670,12 @@ class LayerCorrection:
         a0 = np.empty_like(r)
         a2 = np.empty_like(r)
         for i in range(0, r.size, 256):
-            kr = k[None, :] * r[i:i + 256, None]
+            kr = k[None, :] * r[i : i + 256, None]
             j0 = special.j0(kr)
             with np.errstate(invalid="ignore", divide="ignore"):  # J2 = 2 J1(x)/x - J0 (jv is ~20x slower)
                 j2 = np.where(kr > 1e-3, 2.0 * special.j1(kr) / kr - j0, kr * kr / 8.0)
-            a0[i:i + 256] = j0 @ f0
-            a2[i:i + 256] = j2 @ f2
+            a0[i : i + 256] = j0 @ f0
+            a2[i : i + 256] = j2 @ f2
         return cls(H, float(young_modulus_pa), CubicSpline(r, a0), CubicSpline(r, a2))
 
     def tensor(self, dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -681,8 +696,10 @@ class LayerCorrection:
 
         def rule(lo, hi, n):
             e = np.linspace(lo, hi, n + 1)
-            return ((0.5 * (e[:-1, None] + e[1:, None]) + 0.5 * np.diff(e)[:, None] * g).ravel(),
-                    (0.5 * np.diff(e)[:, None] * gw).ravel())
+            return (
+                (0.5 * (e[:-1, None] + e[1:, None]) + 0.5 * np.diff(e)[:, None] * g).ravel(),
+                (0.5 * np.diff(e)[:, None] * gw).ravel(),
+            )
 
         hl, hw = 0.5 * cell_length, 0.5 * track_width
         s, ws = rule(-hl, hl, max(int(np.ceil(cell_length / (0.5 * H))), 16))
@@ -694,9 +711,9 @@ class LayerCorrection:
         b = np.asarray(b, dtype=float).ravel()
         out_a, out_b = np.empty_like(a), np.empty_like(a)
         for i in range(0, a.size, chunk):
-            gxx, gyx = self.tensor(a[i:i + chunk, None] - src_s[None, :], b[i:i + chunk, None] - src_t[None, :])
-            out_a[i:i + chunk] = gxx @ w
-            out_b[i:i + chunk] = gyx @ w
+            gxx, gyx = self.tensor(a[i : i + chunk, None] - src_s[None, :], b[i : i + chunk, None] - src_t[None, :])
+            out_a[i : i + chunk] = gxx @ w
+            out_b[i : i + chunk] = gyx @ w
         return out_a, out_b
 
     def width_averaged(self, X: np.ndarray, track_width: float) -> np.ndarray:
@@ -833,11 +850,27 @@ def _camera(
 #: SceneParams fields of the nuisances: in the truth's "nuisances" block
 #: (present when one is on), not in its "params".
 NUISANCE_FIELDS = (
-    "camera_seed", "hot_pixel_fraction", "hot_pixel_adu", "fixed_pattern_adu",
-    "illumination_offcentre", "illumination_tilt", "illumination_hotspot", "illumination_hotspot_sigma",
-    "actin_haze_photons", "actin_haze_sigma_um", "edge_wave_um", "tail_taper", "tail_length_frac",
-    "fan_width_um", "fan_length_frac", "distractor", "distractor_brightness",
-    "bead_depth_fraction", "bead_surface_layer_um", "bead_depth_max_um", "bead_defocus_um",
+    "camera_seed",
+    "hot_pixel_fraction",
+    "hot_pixel_adu",
+    "fixed_pattern_adu",
+    "illumination_offcentre",
+    "illumination_tilt",
+    "illumination_hotspot",
+    "illumination_hotspot_sigma",
+    "actin_haze_photons",
+    "actin_haze_sigma_um",
+    "edge_wave_um",
+    "tail_taper",
+    "tail_length_frac",
+    "fan_width_um",
+    "fan_length_frac",
+    "distractor",
+    "distractor_brightness",
+    "bead_depth_fraction",
+    "bead_surface_layer_um",
+    "bead_depth_max_um",
+    "bead_defocus_um",
 )
 
 
@@ -845,8 +878,7 @@ def nuisances_on(params: SceneParams) -> dict[str, bool]:
     """Which of the nuisance families a scene renders."""
     return {
         "camera": params.hot_pixel_fraction > 0 or params.fixed_pattern_adu > 0,
-        "illumination": bool(params.illumination_offcentre or params.illumination_tilt
-                             or params.illumination_hotspot),
+        "illumination": bool(params.illumination_offcentre or params.illumination_tilt or params.illumination_hotspot),
         "haze": params.actin_haze_photons > 0,
         "outline": bool(params.edge_wave_um or params.tail_taper or params.fan_width_um),
         "distractor": params.distractor != "none",
@@ -891,8 +923,9 @@ def camera_defects(params: SceneParams) -> CameraDefects | None:
     dark = np.zeros(ny * nx)
     dark[flat] = excess / params.gain_adu_per_e
     hot_xy = np.stack([flat % nx, flat // nx], axis=1)
-    return CameraDefects(hot_xy=hot_xy, hot_excess_adu=excess, fixed_pattern_adu=pattern,
-                         dark_electrons=dark.reshape(ny, nx))
+    return CameraDefects(
+        hot_xy=hot_xy, hot_excess_adu=excess, fixed_pattern_adu=pattern, dark_electrons=dark.reshape(ny, nx)
+    )
 
 
 @dataclass(frozen=True)
@@ -926,8 +959,10 @@ def illumination_geometry(params: SceneParams, channel: str) -> IlluminationGeom
     return IlluminationGeometry(
         vignetting=params.vignetting,
         centre_xy_px=(cx + off * nx / 2 * math.cos(phi), cy + off * ny / 2 * math.sin(phi)),
-        tilt=params.illumination_tilt, tilt_angle_deg=math.degrees(psi),
-        hotspot=params.illumination_hotspot, hotspot_xy_px=(hx * (nx - 1), hy * (ny - 1)),
+        tilt=params.illumination_tilt,
+        tilt_angle_deg=math.degrees(psi),
+        hotspot=params.illumination_hotspot,
+        hotspot_xy_px=(hx * (nx - 1), hy * (ny - 1)),
         hotspot_sigma_px=params.illumination_hotspot_sigma * max(nx, ny),
     )
 
@@ -941,7 +976,7 @@ def illumination_field(shape_yx: tuple[int, int], geom: IlluminationGeometry) ->
     c, s = math.cos(math.radians(geom.tilt_angle_deg)), math.sin(math.radians(geom.tilt_angle_deg))
     u = ((xx - (nx - 1) / 2) * c + (yy - (ny - 1) / 2) * s) / (nx * abs(c) + ny * abs(s))
     hx, hy = geom.hotspot_xy_px
-    spot = np.exp(-((xx - hx) ** 2 + (yy - hy) ** 2) / (2 * geom.hotspot_sigma_px ** 2))
+    spot = np.exp(-((xx - hx) ** 2 + (yy - hy) ** 2) / (2 * geom.hotspot_sigma_px**2))
     return (1.0 - geom.vignetting * r2 / 2.0) * (1.0 + geom.tilt * u) * (1.0 + geom.hotspot * spot)
 
 
@@ -1036,8 +1071,9 @@ class OutlineSDF:
         self.h = spacing_um
         self.pad = pad_um
         na, nb = np.ceil((hi - self.lo) / spacing_um).astype(int) + 1
-        ga, gb = np.meshgrid(self.lo[0] + spacing_um * np.arange(na), self.lo[1] + spacing_um * np.arange(nb),
-                             indexing="ij")
+        ga, gb = np.meshgrid(
+            self.lo[0] + spacing_um * np.arange(na), self.lo[1] + spacing_um * np.arange(nb), indexing="ij"
+        )
         pts = np.stack([ga.ravel(), gb.ravel()], axis=1)
         self.grid = _polygon_signed_distance(pts, self.outline_um).reshape(na, nb)
 
@@ -1046,8 +1082,9 @@ class OutlineSDF:
 
         ia = (np.asarray(a_um, float) - self.lo[0]) / self.h
         ib = (np.asarray(b_um, float) - self.lo[1]) / self.h
-        return ndimage.map_coordinates(self.grid, [np.ravel(ia), np.ravel(ib)], order=1, mode="constant",
-                                       cval=self.pad).reshape(np.shape(a_um))
+        return ndimage.map_coordinates(
+            self.grid, [np.ravel(ia), np.ravel(ib)], order=1, mode="constant", cval=self.pad
+        ).reshape(np.shape(a_um))
 
 
 def outline_mask_at(a_um: np.ndarray, b_um: np.ndarray, sdf: OutlineSDF, edge_um: float) -> np.ndarray:
@@ -1056,8 +1093,12 @@ def outline_mask_at(a_um: np.ndarray, b_um: np.ndarray, sdf: OutlineSDF, edge_um
 
 
 def outline_mask(
-    shape_yx: tuple[int, int], centre_xy: np.ndarray, angle_deg: float, sdf: OutlineSDF,
-    pixel_size_um: float, edge_um: float,
+    shape_yx: tuple[int, int],
+    centre_xy: np.ndarray,
+    angle_deg: float,
+    sdf: OutlineSDF,
+    pixel_size_um: float,
+    edge_um: float,
 ) -> np.ndarray:
     """:func:`outline_mask_at` at the pixel centres (outline frame centred at ``centre_xy`` px)."""
     ny, nx = shape_yx
@@ -1070,9 +1111,9 @@ def outline_mask(
     out = np.zeros(shape_yx)
     if x1 < x0 or y1 < y0:
         return out
-    yy, xx = np.mgrid[y0:y1 + 1, x0:x1 + 1].astype(float)
+    yy, xx = np.mgrid[y0 : y1 + 1, x0 : x1 + 1].astype(float)
     dx, dy = (xx - centre_xy[0]) * pixel_size_um, (yy - centre_xy[1]) * pixel_size_um
-    out[y0:y1 + 1, x0:x1 + 1] = outline_mask_at(dx * e[0] + dy * e[1], dx * n[0] + dy * n[1], sdf, edge_um)
+    out[y0 : y1 + 1, x0 : x1 + 1] = outline_mask_at(dx * e[0] + dy * e[1], dx * n[0] + dy * n[1], sdf, edge_um)
     return out
 
 
@@ -1111,9 +1152,14 @@ class Distractor:
 
     def truth(self) -> dict[str, Any]:
         r = np.hypot(*self.outline_um.T)
-        return {"kind": self.kind, "centre_xy_px": self.centre_xy_px.tolist(), "angle_deg": self.angle_deg,
-                "radius_um": [float(r.min()), float(r.max())], "photons_per_px": self.photons,
-                "n_speckles": int(len(self.speckle_xy_px))}
+        return {
+            "kind": self.kind,
+            "centre_xy_px": self.centre_xy_px.tolist(),
+            "angle_deg": self.angle_deg,
+            "radius_um": [float(r.min()), float(r.max())],
+            "photons_per_px": self.photons,
+            "n_speckles": int(len(self.speckle_xy_px)),
+        }
 
 
 def place_distractor(params: SceneParams, rng: np.random.Generator) -> Distractor | None:
@@ -1150,17 +1196,28 @@ def place_distractor(params: SceneParams, rng: np.random.Generator) -> Distracto
     ed, nd = _axis_frame(angle)
     loc = (rr * ax[0] * np.cos(th))[:, None] * ed + (rr * ax[1] * np.sin(th))[:, None] * nd
     amp = params.speckle_photons * rng.lognormal(0.0, 0.3, k)[None, :] * rng.lognormal(0.0, 0.3, (params.n_frames, k))
-    return Distractor(kind=params.distractor, centre_xy_px=centre, angle_deg=float(angle), outline_um=outline,
-                      sdf=OutlineSDF(outline, spacing_um=0.05, pad_um=2.0),
-                      photons=float(photons), speckle_xy_px=centre + loc / p, speckle_photons=amp)
+    return Distractor(
+        kind=params.distractor,
+        centre_xy_px=centre,
+        angle_deg=float(angle),
+        outline_um=outline,
+        sdf=OutlineSDF(outline, spacing_um=0.05, pad_um=2.0),
+        photons=float(photons),
+        speckle_xy_px=centre + loc / p,
+        speckle_photons=amp,
+    )
 
 
 def render_distractor(params: SceneParams, d: Distractor, frame: int, shift_xy: np.ndarray) -> np.ndarray:
     """Photons (Y, X) of the distractor in one actin frame (before bleaching and illumination)."""
     c = d.centre_xy_px + shift_xy
     m = outline_mask(params.shape_yx, c, d.angle_deg, d.sdf, params.pixel_size_um, params.cell_edge_um)
-    sp = render_spots(params.shape_yx, d.speckle_xy_px + shift_xy, d.speckle_photons[frame],
-                      params.actin_psf_sigma_um / params.pixel_size_um)
+    sp = render_spots(
+        params.shape_yx,
+        d.speckle_xy_px + shift_xy,
+        d.speckle_photons[frame],
+        params.actin_psf_sigma_um / params.pixel_size_um,
+    )
     return d.photons * m + sp * np.minimum(1.0, 2.0 * m)
 
 
@@ -1168,8 +1225,9 @@ def bead_depths_um(n: int, params: SceneParams, rng: np.random.Generator) -> np.
     """Depth of each bead below the surface (um): uniform in the surface layer, a fraction deeper."""
     z = rng.uniform(0.0, params.bead_surface_layer_um, n)
     deep = rng.random(n) < params.bead_depth_fraction
-    z[deep] = rng.uniform(params.bead_surface_layer_um, max(params.bead_depth_max_um, params.bead_surface_layer_um),
-                          int(deep.sum()))
+    z[deep] = rng.uniform(
+        params.bead_surface_layer_um, max(params.bead_depth_max_um, params.bead_surface_layer_um), int(deep.sum())
+    )
     return z
 
 
@@ -1219,7 +1277,7 @@ def _blur(img: np.ndarray, sigma_px: float) -> np.ndarray:
     pad = int(math.ceil(4 * sigma_px))
     big = np.pad(img, pad)
     out = fft.irfft2(ndimage.fourier_gaussian(fft.rfft2(big), sigma_px, n=big.shape[1]), s=big.shape)
-    return out[pad:pad + img.shape[0], pad:pad + img.shape[1]]
+    return out[pad : pad + img.shape[0], pad : pad + img.shape[1]]
 
 
 def _actin_extras(
@@ -1236,17 +1294,25 @@ def _actin_extras(
 
 
 def _nuisance_truth(
-    params: SceneParams, on: Mapping[str, bool], illum: Mapping[str, Any], shape: Mapping[str, Any],
-    distractor: Distractor | None, defects: CameraDefects | None, depth_um: np.ndarray,
+    params: SceneParams,
+    on: Mapping[str, bool],
+    illum: Mapping[str, Any],
+    shape: Mapping[str, Any],
+    distractor: Distractor | None,
+    defects: CameraDefects | None,
+    depth_um: np.ndarray,
 ) -> dict[str, Any]:
     # JSON-able record of every nuisance of a scene ({} for a clean one)
     if not any(on.values()):
         return {}
     out: dict[str, Any] = {"on": dict(on), "knobs": _jsonable({k: getattr(params, k) for k in NUISANCE_FIELDS})}
     if defects is not None:
-        out["camera"] = {"n_hot_pixels": int(len(defects.hot_xy)), "hot_pixels_file": "hot_pixels.csv",
-                         "fixed_pattern_file": "fixed_pattern_adu.tif",
-                         "fixed_pattern_std_adu": float(defects.fixed_pattern_adu.std())}
+        out["camera"] = {
+            "n_hot_pixels": int(len(defects.hot_xy)),
+            "hot_pixels_file": "hot_pixels.csv",
+            "fixed_pattern_file": "fixed_pattern_adu.tif",
+            "fixed_pattern_std_adu": float(defects.fixed_pattern_adu.std()),
+        }
     if illum:
         out["illumination"] = _jsonable(illum)
     if shape:
@@ -1255,8 +1321,11 @@ def _nuisance_truth(
         out["distractor"] = None if distractor is None else distractor.truth()
     if on["depth"]:
         deep = depth_um > params.bead_surface_layer_um
-        out["beads_at_depth"] = {"n_below_surface_layer": int(deep.sum()), "fraction_below": float(deep.mean()),
-                                 "max_depth_um": float(depth_um.max()) if len(depth_um) else 0.0}
+        out["beads_at_depth"] = {
+            "n_below_surface_layer": int(deep.sum()),
+            "fraction_below": float(deep.mean()),
+            "max_depth_um": float(depth_um.max()) if len(depth_um) else 0.0,
+        }
     return out
 
 
@@ -1337,10 +1406,15 @@ def _traction_fn(params: SceneParams, layer: "LayerCorrection | None" = None) ->
         from scipy.interpolate import CubicSpline
 
         grid = np.linspace(0.0, 2.0, 2001)
-        corr = CubicSpline(grid, layer.width_averaged(grid * 0.5 * params.cell_length_um * 1e-6,
-                                                      params.track_width_um * 1e-6))
+        corr = CubicSpline(
+            grid, layer.width_averaged(grid * 0.5 * params.cell_length_um * 1e-6, params.track_width_um * 1e-6)
+        )
     return solve_traveling_wave_traction(
-        v_norm, xi, params.cell_speed_um_per_s * 1e-6, params.epsilon, params.young_modulus_kpa * 1e3,
+        v_norm,
+        xi,
+        params.cell_speed_um_per_s * 1e-6,
+        params.epsilon,
+        params.young_modulus_kpa * 1e3,
         kernel_correction=corr,
     )
 
@@ -1351,15 +1425,13 @@ def _layer_for(params: SceneParams, r_max_m: float) -> "LayerCorrection | None":
     return LayerCorrection.build(params.gel_thickness_um * 1e-6, params.young_modulus_kpa * 1e3, r_max_m)
 
 
-def _bead_positions(
-    params: SceneParams, margin_px: float, rng: np.random.Generator
-) -> np.ndarray:
+def _bead_positions(params: SceneParams, margin_px: float, rng: np.random.Generator) -> np.ndarray:
     # Poisson process with a hard core (random sequential addition) over the
     # field plus a margin, so that drifting frames stay filled.
     ny, nx = params.shape_yx
     lo = np.array([-margin_px, -margin_px])
     hi = np.array([nx - 1 + margin_px, ny - 1 + margin_px])
-    area_um2 = float(np.prod(hi - lo)) * params.pixel_size_um ** 2
+    area_um2 = float(np.prod(hi - lo)) * params.pixel_size_um**2
     target = rng.poisson(params.bead_density_per_um2 * area_um2)
     dmin = params.bead_min_distance_um / params.pixel_size_um
     pts = np.empty((0, 2))
@@ -1437,8 +1509,9 @@ def _speckle_tracks(
     return _advected_speckles(params, centres_px, times, x_birth, birth, life, b, amp0)
 
 
-def _speckle_births(params: SceneParams, times: np.ndarray, rng: np.random.Generator,
-                    W: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _speckle_births(
+    params: SceneParams, times: np.ndarray, rng: np.random.Generator, W: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Birth place (normalised x), birth time (s) and lifetime (s) of every speckle of a band ``W`` um wide.
 
     The population alive at ``times[0]`` first, then the volumetric births
@@ -1477,9 +1550,16 @@ def _speckle_births(params: SceneParams, times: np.ndarray, rng: np.random.Gener
     return x_birth, birth, life
 
 
-def _advected_speckles(params: SceneParams, centres_px: np.ndarray, times: np.ndarray, x_birth: np.ndarray,
-                       birth: np.ndarray, life: np.ndarray, b: np.ndarray,
-                       amp0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _advected_speckles(
+    params: SceneParams,
+    centres_px: np.ndarray,
+    times: np.ndarray,
+    x_birth: np.ndarray,
+    birth: np.ndarray,
+    life: np.ndarray,
+    b: np.ndarray,
+    amp0: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Positions (T, K, 2) px and amplitudes (T, K) of speckles carried by the flow (RK4 on a fine clock).
 
     ``b`` is each speckle's offset across the axis (um) and ``amp0`` its peak
@@ -1572,25 +1652,45 @@ def make_sequence(params: SceneParams, rng: np.random.Generator) -> SyntheticSeq
 
     illum_actin, illum, illum_truth = _channel_illumination(params)
     defects = camera_defects(params)
-    beads, rest = _bead_images(params, rest_xy, disp, shifts, rest_shift, photons, sig_bead_px, on["depth"],
-                               illum, defects, rng)
-    actin, blank, shape_truth, distractor = _actin_images(params, centres, shifts, times, on, illum_actin, defects,
-                                                          rng, nrng)
+    beads, rest = _bead_images(
+        params, rest_xy, disp, shifts, rest_shift, photons, sig_bead_px, on["depth"], illum, defects, rng
+    )
+    actin, blank, shape_truth, distractor = _actin_images(
+        params, centres, shifts, times, on, illum_actin, defects, rng, nrng
+    )
 
     profile = _truth_profile(params, traction_x, gel_layer)
     return SyntheticSequence(
-        params=params, actin=actin, beads=beads, rest=rest, blank=blank, times_s=times,
-        shift_xy=shifts, rest_shift_xy=rest_shift, bead_rest_xy=rest_xy, bead_disp_um=disp,
-        bead_photons=photons, centre_xy_px=centres, axis_angle_deg=params.angle_deg,
-        cell_length_um=np.full(T, params.cell_length_um), profile=profile,
+        params=params,
+        actin=actin,
+        beads=beads,
+        rest=rest,
+        blank=blank,
+        times_s=times,
+        shift_xy=shifts,
+        rest_shift_xy=rest_shift,
+        bead_rest_xy=rest_xy,
+        bead_disp_um=disp,
+        bead_photons=photons,
+        centre_xy_px=centres,
+        axis_angle_deg=params.angle_deg,
+        cell_length_um=np.full(T, params.cell_length_um),
+        profile=profile,
         bead_depth_um=depth_um if on["depth"] else None,
-        bead_sigma_um=sig_bead_px * p if on["depth"] else None, camera=defects,
+        bead_sigma_um=sig_bead_px * p if on["depth"] else None,
+        camera=defects,
         nuisances=_nuisance_truth(params, on, illum_truth, shape_truth, distractor, defects, depth_um),
     )
 
 
-def _bead_displacements_um(params: SceneParams, rest_xy: np.ndarray, centres: np.ndarray, traction_x: Callable,
-                           gel_layer: Any, depth_um: np.ndarray) -> np.ndarray:
+def _bead_displacements_um(
+    params: SceneParams,
+    rest_xy: np.ndarray,
+    centres: np.ndarray,
+    traction_x: Callable,
+    gel_layer: Any,
+    depth_um: np.ndarray,
+) -> np.ndarray:
     """Displacement (T, N, 2) um of every bead from its rest position, frame by frame.
 
     Static cell: computed once; motile: the wave follows the cell's centre
@@ -1625,9 +1725,19 @@ def _bead_displacements_um(params: SceneParams, rest_xy: np.ndarray, centres: np
     return disp
 
 
-def _bead_images(params: SceneParams, rest_xy: np.ndarray, disp: np.ndarray, shifts: np.ndarray,
-                 rest_shift: np.ndarray, photons: np.ndarray, sig_bead_px: Any, grouped: bool, illum: Any,
-                 defects: CameraDefects | None, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def _bead_images(
+    params: SceneParams,
+    rest_xy: np.ndarray,
+    disp: np.ndarray,
+    shifts: np.ndarray,
+    rest_shift: np.ndarray,
+    photons: np.ndarray,
+    sig_bead_px: Any,
+    grouped: bool,
+    illum: Any,
+    defects: CameraDefects | None,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
     """The bead frames (T, Y, X) and the rest image (after trypsin), bleached and through the camera.
 
     ``grouped``: beads at several depths, each with its own PSF width.
@@ -1643,15 +1753,24 @@ def _bead_images(params: SceneParams, rest_xy: np.ndarray, disp: np.ndarray, shi
         xy = rest_xy + disp[i] / p + shifts[i]
         ph = render_beads(params.shape_yx, xy, photons * bead_bleach[i], sig_bead_px)
         beads[i] = _camera(illum * (ph + params.bead_background_photons), params, rng, defects)
-    ph = render_beads(params.shape_yx, rest_xy + rest_shift,
-                      photons * math.exp(-rest_time / params.bead_bleach_time_s), sig_bead_px)
+    ph = render_beads(
+        params.shape_yx, rest_xy + rest_shift, photons * math.exp(-rest_time / params.bead_bleach_time_s), sig_bead_px
+    )
     rest = _camera(illum * (ph + params.bead_background_photons), params, rng, defects)
     return beads, rest
 
 
-def _actin_images(params: SceneParams, centres: np.ndarray, shifts: np.ndarray, times: np.ndarray,
-                  on: dict[str, bool], illum_actin: Any, defects: CameraDefects | None, rng: np.random.Generator,
-                  nrng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray, Any, Any]:
+def _actin_images(
+    params: SceneParams,
+    centres: np.ndarray,
+    shifts: np.ndarray,
+    times: np.ndarray,
+    on: dict[str, bool],
+    illum_actin: Any,
+    defects: CameraDefects | None,
+    rng: np.random.Generator,
+    nrng: np.random.Generator | None,
+) -> tuple[np.ndarray, np.ndarray, Any, Any]:
     """The actin frames (T, Y, X) and the blank, with the truth of the cell's shape and of a neighbour cell.
 
     Diffuse actin in the cell's mask plus speckles carried by the flow
@@ -1670,8 +1789,15 @@ def _actin_images(params: SceneParams, centres: np.ndarray, shifts: np.ndarray, 
     for i in range(len(times)):
         c_img = centres[i] + shifts[i]
         if outline is None:
-            m = cell_mask(params.shape_yx, tuple(c_img), params.angle_deg, params.cell_length_um / p,
-                          params.track_width_um / p, params.cell_edge_um / p, params.cell_corner_radius_um / p)
+            m = cell_mask(
+                params.shape_yx,
+                tuple(c_img),
+                params.angle_deg,
+                params.cell_length_um / p,
+                params.track_width_um / p,
+                params.cell_edge_um / p,
+                params.cell_corner_radius_um / p,
+            )
         else:
             m = outline_mask(params.shape_yx, c_img, params.angle_deg, outline, p, params.cell_edge_um)
         live = ~np.isnan(sp_xy[i, :, 0])
@@ -1680,8 +1806,15 @@ def _actin_images(params: SceneParams, centres: np.ndarray, shifts: np.ndarray, 
         # half-maximum boundary; inside they keep their brightness so that
         # the texture's edge coincides with the diffuse mask's
         rel = (xy - c_img) * p
-        mval = np.minimum(1.0, 2.0 * (_mask_at(rel @ e, rel @ nrm, params) if outline is None
-                                      else outline_mask_at(rel @ e, rel @ nrm, outline, params.cell_edge_um)))
+        mval = np.minimum(
+            1.0,
+            2.0
+            * (
+                _mask_at(rel @ e, rel @ nrm, params)
+                if outline is None
+                else outline_mask_at(rel @ e, rel @ nrm, outline, params.cell_edge_um)
+            ),
+        )
         sp = render_spots(params.shape_yx, xy, sp_amp[i, live] * mval, sig_a)
         signal = actin_bleach[i] * (params.actin_diffuse_photons * m + sp)
         if on["haze"] or distractor is not None:
@@ -1700,8 +1833,9 @@ def _mask_at(a_um: np.ndarray, b_um: np.ndarray, params: SceneParams) -> np.ndar
     return 0.5 * (1.0 - np.tanh(sd / max(params.cell_edge_um, 1e-6)))
 
 
-def _truth_profile(params: SceneParams, traction_x: Callable,
-                   gel_layer: "LayerCorrection | None" = None) -> dict[str, np.ndarray]:
+def _truth_profile(
+    params: SceneParams, traction_x: Callable, gel_layer: "LayerCorrection | None" = None
+) -> dict[str, np.ndarray]:
     x = np.linspace(-1.5, 1.5, 301)
     inside = np.abs(x) <= 1.0
     L_m = params.cell_length_um * 1e-6
@@ -1710,8 +1844,9 @@ def _truth_profile(params: SceneParams, traction_x: Callable,
     v = np.where(inside, flow_profile_um_per_s(x, params), np.nan)
     tr = np.where(inside, traction_x(np.clip(x, -1, 1)), 0.0)
     u_mean = contact_displacement_1d(x, traction_x, L_m, params.epsilon, E_pa, rule=_rule(params))
-    ua, _ = strip_displacement(x * L_m / 2, np.zeros_like(x), lambda s: traction_x(2 * s / L_m), L_m, d_m, E_pa,
-                               rule=_rule(params))
+    ua, _ = strip_displacement(
+        x * L_m / 2, np.zeros_like(x), lambda s: traction_x(2 * s / L_m), L_m, d_m, E_pa, rule=_rule(params)
+    )
     if gel_layer is not None:
         # the layer's correction is smooth: plain Gauss over the cell
         g, gw = np.polynomial.legendre.leggauss(64)
@@ -1764,53 +1899,96 @@ _RIGIDITIES = {"5kPa": 5.0, "8kPa": 8.0, "28kPa": 28.0}
 PRESETS: dict[str, Preset] = {
     "default": Preset(
         "Realistic: 512x512 px at 0.16 um, 15 frames at 5 s, 3 rigidities x 2 sequences.",
-        base={}, conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+        base={},
+        conditions=_RIGIDITIES,
+        n_sequences=2,
+        track_widths_um=(13.0, 10.0),
     ),
     "sample": Preset(
         "Committed sample_data: small frames (160x256 px at 0.3 um), 10 frames, 3 rigidities x 1 sequence.",
-        base=dict(pixel_size_um=0.3, shape_yx=(160, 256), n_frames=10, bead_density_per_um2=0.35,
-                  bead_psf_sigma_um=0.25, actin_psf_sigma_um=0.3),
-        conditions=_RIGIDITIES, n_sequences=1, length_um=(40.0, 46.0),
-        track_widths_um=(10.0,), angle_deg=(-12.0, 12.0),
+        base=dict(
+            pixel_size_um=0.3,
+            shape_yx=(160, 256),
+            n_frames=10,
+            bead_density_per_um2=0.35,
+            bead_psf_sigma_um=0.25,
+            actin_psf_sigma_um=0.3,
+        ),
+        conditions=_RIGIDITIES,
+        n_sequences=1,
+        length_um=(40.0, 46.0),
+        track_widths_um=(10.0,),
+        angle_deg=(-12.0, 12.0),
         xi_pa_s_per_m=(1e10, 3e10),
     ),
     "tiny": Preset(
         "Fast end-to-end tests: 128x224 px at 0.3 um, 4 frames, 2 rigidities x 1 sequence.",
-        base=dict(pixel_size_um=0.3, shape_yx=(128, 224), n_frames=4, bead_density_per_um2=0.5,
-                  bead_psf_sigma_um=0.25, actin_psf_sigma_um=0.3, speckle_lifetime_s=30.0),
-        conditions={"5kPa": 5.0, "28kPa": 28.0}, n_sequences=1, length_um=(40.0, 44.0),
-        track_widths_um=(8.0, 10.0), angle_deg=(-8.0, 8.0), xi_pa_s_per_m=(1e10, 3e10),
+        base=dict(
+            pixel_size_um=0.3,
+            shape_yx=(128, 224),
+            n_frames=4,
+            bead_density_per_um2=0.5,
+            bead_psf_sigma_um=0.25,
+            actin_psf_sigma_um=0.3,
+            speckle_lifetime_s=30.0,
+        ),
+        conditions={"5kPa": 5.0, "28kPa": 28.0},
+        n_sequences=1,
+        length_um=(40.0, 44.0),
+        track_widths_um=(8.0, 10.0),
+        angle_deg=(-8.0, 8.0),
+        xi_pa_s_per_m=(1e10, 3e10),
         edge_margin_um=3.0,
     ),
     "high-snr": Preset(
         "As default with 10x the photons and little read noise.",
-        base=dict(bead_photons=20000.0, bead_background_photons=30.0, read_noise_e=1.0,
-                  actin_diffuse_photons=1000.0, speckle_photons=12000.0),
-        conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+        base=dict(
+            bead_photons=20000.0,
+            bead_background_photons=30.0,
+            read_noise_e=1.0,
+            actin_diffuse_photons=1000.0,
+            speckle_photons=12000.0,
+        ),
+        conditions=_RIGIDITIES,
+        n_sequences=2,
+        track_widths_um=(13.0, 10.0),
     ),
     "large-drift": Preset(
         "As default with a 3 px drift step between frames and a ~40 px drift of the rest image.",
         base=dict(drift_step_px=3.0, rest_drift_px=40.0),
-        conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+        conditions=_RIGIDITIES,
+        n_sequences=2,
+        track_widths_um=(13.0, 10.0),
     ),
     "sparse-beads": Preset(
         "As default with 0.05 bead/um^2 (a few tens of beads under the cell).",
         base=dict(bead_density_per_um2=0.05),
-        conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
+        conditions=_RIGIDITIES,
+        n_sequences=2,
+        track_widths_um=(13.0, 10.0),
     ),
     "crawling": Preset(
         "Crawling cells: traveling waves of the paper's crawling model (flow concentrated in tip layers "
         "2-5 um wide, ~the PIV window, over a nearly still interior; V 0.1-0.25 um/s in both directions); "
         "xi 1e10-2.5e10 Pa s/m, so that the coupling 3 xi V / (2 E) reaches ~1.5 at 5 kPa and ~0.2 at 28 kPa.",
-        base=dict(profile="crawling"), conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
-        xi_pa_s_per_m=(1e10, 2.5e10), tip_layer_um=(2.0, 5.0), delta_v_um_per_s=(0.1, 0.2),
+        base=dict(profile="crawling"),
+        conditions=_RIGIDITIES,
+        n_sequences=2,
+        track_widths_um=(13.0, 10.0),
+        xi_pa_s_per_m=(1e10, 2.5e10),
+        tip_layer_um=(2.0, 5.0),
+        delta_v_um_per_s=(0.1, 0.2),
         vm_um_per_s=(0.12, 0.2),
     ),
     "motile": Preset(
         "As default with the cell translating at 0.02-0.05 um/s (traveling-wave substrate field) and "
         "xi 1e10-3e10 Pa s/m, so that xi V / E (the size of the motile correction) reaches 0.1-0.3 at 5 kPa.",
-        base={}, conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
-        cell_speed_um_per_s=(0.02, 0.05), xi_pa_s_per_m=(1e10, 3e10),
+        base={},
+        conditions=_RIGIDITIES,
+        n_sequences=2,
+        track_widths_um=(13.0, 10.0),
+        cell_speed_um_per_s=(0.02, 0.05),
+        xi_pa_s_per_m=(1e10, 3e10),
     ),
 }
 
@@ -1819,11 +1997,11 @@ PRESETS: dict[str, Preset] = {
 #: the ``realistic`` preset sets together. Values: docs/synthetic.md.
 REALISTIC_NUISANCES: dict[str, dict[str, Any]] = {
     "camera": dict(hot_pixel_fraction=5e-4, fixed_pattern_adu=3.0),
-    "illumination": dict(vignetting=0.3, illumination_offcentre=0.35, illumination_tilt=0.3,
-                         illumination_hotspot=0.4),
+    "illumination": dict(vignetting=0.3, illumination_offcentre=0.35, illumination_tilt=0.3, illumination_hotspot=0.4),
     "bleaching": dict(actin_bleach_time_s=150.0, bead_bleach_time_s=1500.0),
-    "dim-actin": dict(actin_background_photons=250.0, actin_diffuse_photons=300.0, speckle_photons=500.0,
-                      actin_haze_photons=150.0),
+    "dim-actin": dict(
+        actin_background_photons=250.0, actin_diffuse_photons=300.0, speckle_photons=500.0, actin_haze_photons=150.0
+    ),
     "shape": dict(edge_wave_um=1.0, tail_taper=0.7, fan_width_um=3.0),
     "distractor": dict(distractor="cell"),
     "depth": dict(bead_depth_fraction=0.25, bead_surface_layer_um=0.3),
@@ -1842,18 +2020,31 @@ def _realistic_presets() -> dict[str, Preset]:
     out = {}
     for name, knobs in REALISTIC_NUISANCES.items():
         out[f"realistic-{name}"] = Preset(
-            f"As default with one realistic nuisance, {name}: " + ", ".join(f"{k}={v}" for k, v in knobs.items())
-            + ".", base=dict(knobs), conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
-            **_REALISTIC_OPTIONS.get(name, {}))
-    every = {k: v for name, knobs in REALISTIC_NUISANCES.items() if name not in ("crowded", "sparse")
-             for k, v in knobs.items()}
+            f"As default with one realistic nuisance, {name}: " + ", ".join(f"{k}={v}" for k, v in knobs.items()) + ".",
+            base=dict(knobs),
+            conditions=_RIGIDITIES,
+            n_sequences=2,
+            track_widths_um=(13.0, 10.0),
+            **_REALISTIC_OPTIONS.get(name, {}),
+        )
+    every = {
+        k: v
+        for name, knobs in REALISTIC_NUISANCES.items()
+        if name not in ("crowded", "sparse")
+        for k, v in knobs.items()
+    }
     out["realistic"] = Preset(
         "Every realistic nuisance at once: hot pixels and fixed pattern, uneven illumination per channel, fast "
         "bleaching, dim actin with haze, irregular cells (eps up to ~0.8), a neighbour cell or debris, beads at "
         "depth, bead density log-uniform 0.08-2 /um^2 (sparse to crowded).",
-        base=every, conditions=_RIGIDITIES, n_sequences=2, track_widths_um=(13.0, 10.0),
-        length_um=(32.0, 55.0), cycle={"distractor": ("cell", "debris")},
-        log_uniform={"bead_density_per_um2": (0.08, 2.0)})
+        base=every,
+        conditions=_RIGIDITIES,
+        n_sequences=2,
+        track_widths_um=(13.0, 10.0),
+        length_um=(32.0, 55.0),
+        cycle={"distractor": ("cell", "debris")},
+        log_uniform={"bead_density_per_um2": (0.08, 2.0)},
+    )
     return out
 
 
@@ -1869,9 +2060,7 @@ def _errors():
     return InputError
 
 
-def experiment_plan(
-    seed: int = 0, preset: str = "default", **overrides: Any
-) -> dict[str, dict[str, SceneParams]]:
+def experiment_plan(seed: int = 0, preset: str = "default", **overrides: Any) -> dict[str, dict[str, SceneParams]]:
     """Scene parameters of every sequence of a synthetic experiment.
 
     Parameters
@@ -1938,17 +2127,21 @@ def experiment_plan(
     return plan
 
 
-def _crawling_draw(values: dict, spec: Preset, overrides: Mapping[str, Any], rng: np.random.Generator,
-                   k: int) -> dict:
+def _crawling_draw(values: dict, spec: Preset, overrides: Mapping[str, Any], rng: np.random.Generator, k: int) -> dict:
     # crawling parameters of one sequence, then its speed (the wave's own)
     layer = rng.uniform(*(spec.tip_layer_um or (3.0, 3.0)))
     dv, vm = rng.uniform(*spec.delta_v_um_per_s), rng.uniform(*spec.vm_um_per_s)
     sign = 1.0 if k % 2 == 0 else -1.0  # mirrored cell: front at -L/2
-    draw = {"eta_h_pa_s_m": values["xi_pa_s_per_m"] * (layer * 1e-6) ** 2,
-            "delta_v_um_per_s": sign * dv, "vm_um_per_s": sign * vm}
+    draw = {
+        "eta_h_pa_s_m": values["xi_pa_s_per_m"] * (layer * 1e-6) ** 2,
+        "delta_v_um_per_s": sign * dv,
+        "vm_um_per_s": sign * vm,
+    }
     values = {**values, **{key: v for key, v in draw.items() if key not in overrides}}
     speed = crawling_wave(SceneParams(**{**values, "centre_xy_px": None})).speed * 1e6
     return {**values, "cell_speed_um_per_s": speed}
+
+
 def _nuisance_draws(
     spec: Preset, k: int, rng: np.random.Generator, overrides: Mapping[str, Any], seed: int
 ) -> dict[str, Any]:
@@ -1969,8 +2162,11 @@ def _random_centre(values: Mapping[str, Any], margin_um: float, frac: np.ndarray
     ny, nx = values.get("shape_yx", SceneParams.shape_yx)
     th = math.radians(values["angle_deg"])
     L, d = values["cell_length_um"], values["track_width_um"]
-    travel = abs(values.get("cell_speed_um_per_s", 0.0)) * values.get(
-        "n_frames", SceneParams.n_frames) * values.get("frame_interval_s", SceneParams.frame_interval_s)
+    travel = (
+        abs(values.get("cell_speed_um_per_s", 0.0))
+        * values.get("n_frames", SceneParams.n_frames)
+        * values.get("frame_interval_s", SceneParams.frame_interval_s)
+    )
     hx = (0.5 * L + travel) * abs(math.cos(th)) + 0.5 * d * abs(math.sin(th)) + margin_um
     hy = (0.5 * L + travel) * abs(math.sin(th)) + 0.5 * d * abs(math.cos(th)) + margin_um
     cx, cy = (nx - 1) / 2.0, (ny - 1) / 2.0
@@ -2091,13 +2287,21 @@ def crawling_truth(p: SceneParams) -> dict[str, Any]:
     d = cw.dimensionless
     V = cw.speed
     return {
-        "xi_pa_s_per_m": p.xi_pa_s_per_m, "eta_h_pa_s_m": p.eta_h_pa_s_m,
+        "xi_pa_s_per_m": p.xi_pa_s_per_m,
+        "eta_h_pa_s_m": p.eta_h_pa_s_m,
         "tip_layer_um": math.sqrt(p.eta_h_pa_s_m / p.xi_pa_s_per_m) * 1e6,
-        "delta_v_um_per_s": p.delta_v_um_per_s, "vm_um_per_s": p.vm_um_per_s,
+        "delta_v_um_per_s": p.delta_v_um_per_s,
+        "vm_um_per_s": p.vm_um_per_s,
         "contractile_tension_n_per_m": p.contractile_tension_n_per_m,
-        "speed_um_per_s": V * 1e6, "velocity_unit_um_per_s": cw.velocity_unit * 1e6,
-        "epsilon": d.epsilon, "alpha": d.alpha, "gamma": d.gamma, "delta_v": d.delta_v, "vm": d.vm,
-        "speed": cw.wave.V, "theta": cw.wave.theta,
+        "speed_um_per_s": V * 1e6,
+        "velocity_unit_um_per_s": cw.velocity_unit * 1e6,
+        "epsilon": d.epsilon,
+        "alpha": d.alpha,
+        "gamma": d.gamma,
+        "delta_v": d.delta_v,
+        "vm": d.vm,
+        "speed": cw.wave.V,
+        "theta": cw.wave.theta,
         # 3 xi V / (2 E) (the issue's coupling number) and w = 3 xi V / (2 pi E) = gamma V / alpha^2
         "coupling_number": 3 * p.xi_pa_s_per_m * V / (2 * p.young_modulus_kpa * 1e3),
         "w": 3 * p.xi_pa_s_per_m * V / (2 * math.pi * p.young_modulus_kpa * 1e3),
@@ -2132,11 +2336,29 @@ def _write_sequence_truth(seq: SyntheticSequence, folder: pathlib.Path) -> None:
     rel = (rest - np.repeat(seq.centre_xy_px, n, axis=0)) * p.pixel_size_um
     under = (np.abs(rel @ e) <= 0.5 * p.cell_length_um) & (np.abs(rel @ nrm) <= 0.5 * p.track_width_um)
     pos, um = "%.3f", "%.5f"  # 1e-3 px, 1e-5 um: far below any localisation error
-    cols = {"bead": np.tile(idx, T), "frame": frame, "x_rest_px": rest[:, 0], "y_rest_px": rest[:, 1],
-            "dx_um": disp[:, 0], "dy_um": disp[:, 1], "u_axial_um": disp @ e, "u_transverse_um": disp @ nrm,
-            "x_img_px": img[:, 0], "y_img_px": img[:, 1], "under_cell": under.astype(int)}
-    fmts = {"x_rest_px": pos, "y_rest_px": pos, "x_img_px": pos, "y_img_px": pos,
-            "dx_um": um, "dy_um": um, "u_axial_um": um, "u_transverse_um": um}
+    cols = {
+        "bead": np.tile(idx, T),
+        "frame": frame,
+        "x_rest_px": rest[:, 0],
+        "y_rest_px": rest[:, 1],
+        "dx_um": disp[:, 0],
+        "dy_um": disp[:, 1],
+        "u_axial_um": disp @ e,
+        "u_transverse_um": disp @ nrm,
+        "x_img_px": img[:, 0],
+        "y_img_px": img[:, 1],
+        "under_cell": under.astype(int),
+    }
+    fmts = {
+        "x_rest_px": pos,
+        "y_rest_px": pos,
+        "x_img_px": pos,
+        "y_img_px": pos,
+        "dx_um": um,
+        "dy_um": um,
+        "u_axial_um": um,
+        "u_transverse_um": um,
+    }
     if seq.bead_depth_um is not None:
         cols |= {"z_um": np.tile(seq.bead_depth_um[idx], T), "psf_sigma_um": np.tile(seq.bead_sigma_um[idx], T)}
         fmts |= {"z_um": "%.4f", "psf_sigma_um": "%.4f"}
@@ -2146,21 +2368,33 @@ def _write_sequence_truth(seq: SyntheticSequence, folder: pathlib.Path) -> None:
     pr = seq.profile
     _write_csv(
         folder / "profiles.csv",
-        {"x_norm": pr["x"], "s_um": pr["x"] * p.cell_length_um / 2, "v_um_per_s": pr["v_um_per_s"],
-         "traction_pa": pr["traction_pa"], "u_mean_um": pr["u_mean_um"], "u_centre_um": pr["u_centre_um"]},
+        {
+            "x_norm": pr["x"],
+            "s_um": pr["x"] * p.cell_length_um / 2,
+            "v_um_per_s": pr["v_um_per_s"],
+            "traction_pa": pr["traction_pa"],
+            "u_mean_um": pr["u_mean_um"],
+            "u_centre_um": pr["u_centre_um"],
+        },
     )
     _write_csv(
         folder / "drift.csv",
-        {"image": ["frame"] * T + ["rest"], "frame": np.r_[np.arange(T), -1],
-         "t_s": np.r_[seq.times_s, seq.times_s[-1] + p.rest_delay_s],
-         "dx_px": np.r_[seq.shift_xy[:, 0], seq.rest_shift_xy[0]],
-         "dy_px": np.r_[seq.shift_xy[:, 1], seq.rest_shift_xy[1]]},
+        {
+            "image": ["frame"] * T + ["rest"],
+            "frame": np.r_[np.arange(T), -1],
+            "t_s": np.r_[seq.times_s, seq.times_s[-1] + p.rest_delay_s],
+            "dx_px": np.r_[seq.shift_xy[:, 0], seq.rest_shift_xy[0]],
+            "dy_px": np.r_[seq.shift_xy[:, 1], seq.rest_shift_xy[1]],
+        },
     )
 
 
 def _write_camera_truth(cam: CameraDefects, folder: pathlib.Path) -> None:
-    _write_csv(folder / "hot_pixels.csv", {"x_px": cam.hot_xy[:, 0], "y_px": cam.hot_xy[:, 1],
-                                           "excess_adu": cam.hot_excess_adu}, {"excess_adu": "%.1f"})
+    _write_csv(
+        folder / "hot_pixels.csv",
+        {"x_px": cam.hot_xy[:, 0], "y_px": cam.hot_xy[:, 1], "excess_adu": cam.hot_excess_adu},
+        {"excess_adu": "%.1f"},
+    )
     _imwrite(folder / "fixed_pattern_adu.tif", cam.fixed_pattern_adu, compression="zlib", photometric="minisblack")
 
 
@@ -2171,8 +2405,14 @@ def truth_dir(out_dir: str | pathlib.Path) -> pathlib.Path:
 
 
 def write_experiment(
-    out_dir: str | pathlib.Path, *, seed: int = 0, preset: str = "default", force: bool = False,
-    layout: str = "separate", interleaved: bool = False, **overrides: Any
+    out_dir: str | pathlib.Path,
+    *,
+    seed: int = 0,
+    preset: str = "default",
+    force: bool = False,
+    layout: str = "separate",
+    interleaved: bool = False,
+    **overrides: Any,
 ) -> pathlib.Path:
     """Write a synthetic experiment in the input contract and its truth beside it.
 
@@ -2249,8 +2489,13 @@ def write_experiment(
             t = sequence_truth(seq)
             t["files"] = {k: f"{cname}/{sname}/{k}.csv" for k in ("beads", "profiles", "drift")}
             truth["conditions"][cname]["sequences"][sname] = t
-            log.info("synthetic %s/%s: xi=%.3g Pa s/m, max |u| under cell %.3f um",
-                     cname, sname, params.xi_pa_s_per_m, t["bead_displacement_under_cell_um"]["max"])
+            log.info(
+                "synthetic %s/%s: xi=%.3g Pa s/m, max |u| under cell %.3f um",
+                cname,
+                sname,
+                params.xi_pa_s_per_m,
+                t["bead_displacement_under_cell_um"]["max"],
+            )
     _write_text(out_dir / "experiment.toml", "\n".join(lines) + "\n")
     _write_text(tdir / "truth.json", json.dumps(truth, indent=1) + "\n")
     return out_dir
@@ -2263,7 +2508,8 @@ def _experiment_keys(plan: dict[str, dict[str, SceneParams]], preset: str, overr
         "pixel_size_um": first.pixel_size_um,
         "frame_interval_s": first.frame_interval_s,
         "track_width_um": PRESETS[preset].track_widths_um[0]
-        if "track_width_um" not in overrides else first.track_width_um,
+        if "track_width_um" not in overrides
+        else first.track_width_um,
     }
     if first.gel_thickness_um is not None:
         keys["gel_thickness_um"] = first.gel_thickness_um
@@ -2275,8 +2521,9 @@ def _keys_in_files(layout: str) -> tuple[str, ...]:
     return () if layout == "separate" else ("pixel_size_um", "frame_interval_s")
 
 
-def _write_sequence_inputs(seq: SyntheticSequence, folder: pathlib.Path, exp_keys: dict[str, Any], layout: str,
-                           interleaved: bool) -> None:
+def _write_sequence_inputs(
+    seq: SyntheticSequence, folder: pathlib.Path, exp_keys: dict[str, Any], layout: str, interleaved: bool
+) -> None:
     """The images of one sequence (:func:`write_images`) and, where its acquisition differs from the
     experiment's, sequence.toml."""
     params = seq.params
@@ -2290,8 +2537,9 @@ def _write_sequence_inputs(seq: SyntheticSequence, folder: pathlib.Path, exp_key
     }
     if params.gel_thickness_um is not None:
         own["gel_thickness_um"] = params.gel_thickness_um
-    diff = {k: v for k, v in own.items()
-            if k not in in_files and (k not in exp_keys or not math.isclose(v, exp_keys[k]))}
+    diff = {
+        k: v for k, v in own.items() if k not in in_files and (k not in exp_keys or not math.isclose(v, exp_keys[k]))
+    }
     seq_toml = folder / "sequence.toml"
     if diff:
         _write_text(seq_toml, "".join(f"{k} = {_toml_value(v)}\n" for k, v in diff.items()))
@@ -2344,8 +2592,9 @@ def channels_toml(layout: str, interleaved: bool) -> list[str]:
     return ["", "[channels]", "actin = 0", "beads = 1"]
 
 
-def write_images(folder: pathlib.Path, seq: SyntheticSequence, layout: str = "separate",
-                 interleaved: bool = False) -> None:
+def write_images(
+    folder: pathlib.Path, seq: SyntheticSequence, layout: str = "separate", interleaved: bool = False
+) -> None:
     """Write the images of one sequence in one layout of the input contract.
 
     ``separate``: actin.tif, beads.tif (T, Y, X), beads_rest.tif, actin_blank.tif.
@@ -2364,29 +2613,46 @@ def write_images(folder: pathlib.Path, seq: SyntheticSequence, layout: str = "se
     # minisblack: a (3, Y, X) stack is 3 frames, not an RGB image
     opts = dict(compression="zlib", compressionargs={"level": 6}, photometric="minisblack")
     if layout == "separate":
-        for name, image in (("actin.tif", seq.actin), ("beads.tif", seq.beads), ("beads_rest.tif", seq.rest),
-                            ("actin_blank.tif", seq.blank)):
+        for name, image in (
+            ("actin.tif", seq.actin),
+            ("beads.tif", seq.beads),
+            ("beads_rest.tif", seq.rest),
+            ("actin_blank.tif", seq.blank),
+        ):
             _imwrite(folder / name, image, **opts)
         return
     stack = np.stack([seq.actin, seq.beads], axis=1)  # (T, C, Y, X)
     if interleaved:
         stack = stack.reshape(-1, *stack.shape[2:])  # actin, beads, actin, beads, ...
     if layout == "ome-tiff":
-        px = {"PhysicalSizeX": p.pixel_size_um, "PhysicalSizeXUnit": "µm",
-              "PhysicalSizeY": p.pixel_size_um, "PhysicalSizeYUnit": "µm"}
+        px = {
+            "PhysicalSizeX": p.pixel_size_um,
+            "PhysicalSizeXUnit": "µm",
+            "PhysicalSizeY": p.pixel_size_um,
+            "PhysicalSizeYUnit": "µm",
+        }
         if interleaved:
             stamps = (seq.times_s[:, None] + np.array([0.0, INTERLEAVE_DELAY_S])).ravel()
             meta = {"axes": "TYX", **px, "Plane": {"DeltaT": stamps.tolist(), "DeltaTUnit": ["s"] * len(stamps)}}
         else:
-            meta = {"axes": "TCYX", **px, "TimeIncrement": p.frame_interval_s, "TimeIncrementUnit": "s",
-                    "Channel": {"Name": list(CHANNEL_NAMES)}}
+            meta = {
+                "axes": "TCYX",
+                **px,
+                "TimeIncrement": p.frame_interval_s,
+                "TimeIncrementUnit": "s",
+                "Channel": {"Name": list(CHANNEL_NAMES)},
+            }
         _imwrite(folder / "stack.ome.tif", stack, metadata=meta, **opts)
         for name, image in (("rest.ome.tif", seq.rest), ("blank.ome.tif", seq.blank)):
             _imwrite(folder / name, image, metadata={"axes": "YX", **px}, **opts)
         return
     ij = dict(imagej=True, resolution=(1 / p.pixel_size_um, 1 / p.pixel_size_um), compression="zlib")
     interval = p.frame_interval_s / 2 if interleaved else p.frame_interval_s
-    _imwrite(folder / "stack.tif", stack, metadata={"axes": "TYX" if interleaved else "TCYX",
-                                                           "unit": "um", "finterval": interval}, **ij)
+    _imwrite(
+        folder / "stack.tif",
+        stack,
+        metadata={"axes": "TYX" if interleaved else "TCYX", "unit": "um", "finterval": interval},
+        **ij,
+    )
     for name, image in (("rest.tif", seq.rest), ("blank.tif", seq.blank)):
         _imwrite(folder / name, image, metadata={"axes": "YX", "unit": "um"}, **ij)

@@ -146,9 +146,19 @@ def score_displacements(scene: Scene, table, *, wrong_px=1.0, margin_px=6.0, iso
     inside = np.ones(len(q), bool)
     for d in scene.drift_xy:
         p = moved + d
-        inside &= (p[:, 0] >= margin_px) & (p[:, 0] <= W - 1 - margin_px) & (p[:, 1] >= margin_px) & (p[:, 1] <= H - 1 - margin_px)
+        inside &= (
+            (p[:, 0] >= margin_px)
+            & (p[:, 0] <= W - 1 - margin_px)
+            & (p[:, 1] >= margin_px)
+            & (p[:, 1] <= H - 1 - margin_px)
+        )
     p = q + scene.rest_xy
-    inside &= (p[:, 0] >= margin_px) & (p[:, 0] <= W - 1 - margin_px) & (p[:, 1] >= margin_px) & (p[:, 1] <= H - 1 - margin_px)
+    inside &= (
+        (p[:, 0] >= margin_px)
+        & (p[:, 0] <= W - 1 - margin_px)
+        & (p[:, 1] >= margin_px)
+        & (p[:, 1] <= H - 1 - margin_px)
+    )
     trackable = inside & (nn_rest >= iso) & (nn_moved >= iso)
     good_rows = ~wrong
     counts = np.bincount(j[good_rows], minlength=len(q))

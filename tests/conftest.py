@@ -27,7 +27,6 @@ def make_experiment(root: Path, toml: str = TOML, frames: int = 3, shape=(32, 40
     seq.mkdir(parents=True)
     rng = np.random.default_rng(0)
     for name in ("actin.tif", "beads.tif"):
-        tifffile.imwrite(seq / name, rng.integers(0, 1000, (frames, *shape), dtype=np.uint16),
-                         photometric="minisblack")
+        tifffile.imwrite(seq / name, rng.integers(0, 1000, (frames, *shape), dtype=np.uint16), photometric="minisblack")
     tifffile.imwrite(seq / "beads_rest.tif", rng.integers(0, 1000, shape, dtype=np.uint16))
     return root

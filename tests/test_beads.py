@@ -36,7 +36,9 @@ REG = RegistrationSettings(cell_margin_um=3.0)
 def test_render_spots_integrates_the_gaussian_over_each_pixel():
     xy, sigma, amp = np.array([[5.3, 4.8]]), 1.2, 1000.0
     img = render_spots((10, 10), xy, amp, sigma)
-    g = lambda y, x: amp * np.exp(-((x - xy[0, 0]) ** 2 + (y - xy[0, 1]) ** 2) / (2 * sigma**2)) / (2 * np.pi * sigma**2)  # noqa: E731
+    g = lambda y, x: (
+        amp * np.exp(-((x - xy[0, 0]) ** 2 + (y - xy[0, 1]) ** 2) / (2 * sigma**2)) / (2 * np.pi * sigma**2)
+    )  # noqa: E731
     for r, c in [(5, 5), (4, 6), (7, 3), (0, 0)]:
         ref, _ = integrate.dblquad(g, c - 0.5, c + 0.5, r - 0.5, r + 0.5, epsabs=1e-12, epsrel=1e-12)
         # erf-based pixel integral vs adaptive quadrature: same to 1e-9 relative.
@@ -140,8 +142,15 @@ def _located_run(scene, bead_settings=BeadSettings()):
     """As the pipeline runs: beads located once, used by the registration and the displacements."""
     located = locate_sequence(scene.stack, scene.rest, bead_settings)
     drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG, located=located)
-    table = bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM, settings=bead_settings,
-                               rest_beads=located.rest, frame_beads=list(located.frames))
+    table = bead_displacements(
+        scene.rest,
+        scene.stack,
+        drift,
+        pixel_size_um=PX_UM,
+        settings=bead_settings,
+        rest_beads=located.rest,
+        frame_beads=list(located.frames),
+    )
     return located, drift, table
 
 
@@ -283,8 +292,9 @@ def test_beads_are_located_once_for_the_registration_and_the_displacements(monke
     real = beads_mod.locate_beads
     monkeypatch.setattr(beads_mod, "locate_beads", lambda *a, **k: calls.append(1) or real(*a, **k))
     drift = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=REG, located=located)
-    bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM, rest_beads=located.rest,
-                       frame_beads=list(located.frames))
+    bead_displacements(
+        scene.rest, scene.stack, drift, pixel_size_um=PX_UM, rest_beads=located.rest, frame_beads=list(located.frames)
+    )
     assert calls == []  # given the located beads, neither stage locates again
     # without them, each stage locates what it needs itself: the rest image and the 2 frames
     bead_displacements(scene.rest, scene.stack, drift, pixel_size_um=PX_UM)
@@ -319,7 +329,7 @@ def test_defocused_beads_are_recognised_by_their_psf_width():
     shape = (160, 160)
     focus = rng.uniform(6, 154, (120, 2))
     deep = rng.uniform(6, 154, (40, 2))  # a quarter of the beads below the surface
-    img = (render_spots(shape, focus, 3000.0, 1.2, 30.0) + render_spots(shape, deep, 3000.0, 2.2, 0.0))
+    img = render_spots(shape, focus, 3000.0, 1.2, 30.0) + render_spots(shape, deep, 3000.0, 2.2, 0.0)
     img = rng.poisson(img).astype(float) + 100.0
     found = locate_beads(img, settings=BeadSettings(psf_sigma_px=1.2))
     kept = drop_wide_beads(img, found, 1.2, 1.3)

@@ -55,8 +55,7 @@ def test_check_lists_all_problems_of_a_broken_copy_of_the_sample_data(tmp_path, 
     from pathlib import Path
 
     root = tmp_path / "demo"
-    shutil.copytree(Path(__file__).parents[1] / "sample_data" / "demo", root,
-                    ignore=shutil.ignore_patterns("results"))
+    shutil.copytree(Path(__file__).parents[1] / "sample_data" / "demo", root, ignore=shutil.ignore_patterns("results"))
     first, second, third = sorted(p for p in root.glob("*/*") if p.is_dir())
     (first / "beads.tif").write_bytes((first / "beads.tif").read_bytes()[:5000])  # truncated
     (second / "actin_blank.tif").write_bytes(b"not a tiff")

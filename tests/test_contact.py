@@ -27,8 +27,30 @@ E = 8e3  # Pa
 
 EPS_RANGE = [1e-4, 1e-3, 1e-2, 0.2, 1.0, 10.0, 1e2, 1e4]
 X_RANGE = [
-    0.0, 1e-12, 1e-6, 0.1, 0.5, 0.9, 1 - 1e-9, 1 - 1e-15, 1.0, 1 + 1e-15, 1 + 1e-9, 1.1, 1.5, 1.999,
-    2.0, 2.5, 5.0, 30.0, 1e3, 1e5, 1e8, -0.3, -1.0, -3.0,
+    0.0,
+    1e-12,
+    1e-6,
+    0.1,
+    0.5,
+    0.9,
+    1 - 1e-9,
+    1 - 1e-15,
+    1.0,
+    1 + 1e-15,
+    1 + 1e-9,
+    1.1,
+    1.5,
+    1.999,
+    2.0,
+    2.5,
+    5.0,
+    30.0,
+    1e3,
+    1e5,
+    1e8,
+    -0.3,
+    -1.0,
+    -3.0,
 ]
 
 
@@ -55,6 +77,7 @@ def _rel(value, ref):
 
 # --------------------------------------------------------------------------- kernels
 
+
 def test_kernel_tends_to_plane_strain_near_zero_and_plane_stress_far_away():
     s_small = np.array([1e-8, 1e-5, 1e-3])
     # phi - phi_0 = 3/(2 pi E) [log((1+sqrt(1+s^2))/2)] ~ s^2/4 in units of 3/(2 pi E)
@@ -76,6 +99,7 @@ def test_kernel_is_the_track_width_average_of_the_boussinesq_cerruti_displacemen
     delta, h = 1.0, 0.5
 
     for s in [0.02, 0.3, 1.0, 4.0, 50.0]:
+
         def gxx(yp, y):
             t2 = (y - yp) ** 2
             return 3 / (4 * np.pi * E) * (2 * s * s + t2) / (s * s + t2) ** 1.5
@@ -95,6 +119,7 @@ def test_kernel_is_the_track_width_average_of_the_boussinesq_cerruti_displacemen
 
 
 # --------------------------------------------------------------------------- closed forms
+
 
 def test_closed_forms_equal_adaptive_high_precision_quadrature():
     """The closed forms themselves (50 digits) against mpmath tanh-sinh quadrature."""
@@ -158,7 +183,8 @@ def test_paper_printed_m0_agrees_inside_and_is_undefined_outside():
     def printed(x, eps):
         with np.errstate(invalid="ignore", divide="ignore"):
             return (
-                eps * np.arcsinh((1 - x) / eps) + eps * np.arcsinh((1 + x) / eps)
+                eps * np.arcsinh((1 - x) / eps)
+                + eps * np.arcsinh((1 + x) / eps)
                 + (1 - x) * np.log((eps + np.sqrt((1 - x) ** 2 + eps**2)) / (1 - x))
                 + (1 + x) * np.log((eps + np.sqrt((1 + x) ** 2 + eps**2)) / (1 + x))
             )
@@ -191,6 +217,7 @@ def test_segment_integrals_add_up_to_m0():
 
 # --------------------------------------------------------------------------- static displacement
 
+
 def test_exact_static_displacement_is_x_m0_plus_m1_and_the_printed_form_overpredicts():
     L, delta, xi, v1 = 50e-6, 5e-6, 1e10, -0.05e-6  # eps = 0.2
     x = np.linspace(-1, 1, 2001)
@@ -220,7 +247,9 @@ def test_pointwise_displacement_is_the_boussinesq_cerruti_strip_field():
             X = s0 - sp
             f = lambda yp: (2 * X * X + (y0 - yp) ** 2) / (X * X + (y0 - yp) ** 2) ** 1.5  # noqa: E731
             pts = [y0] if abs(y0) < delta / 2 else None
-            return quad(f, -delta / 2, delta / 2, points=pts, epsabs=0, epsrel=1e-12, limit=200)[0] * xi * v1 * 2 * sp / L
+            return (
+                quad(f, -delta / 2, delta / 2, points=pts, epsabs=0, epsrel=1e-12, limit=200)[0] * xi * v1 * 2 * sp / L
+            )
 
         pts = [s0] if abs(s0) < L / 2 else None
         ref = 3 / (4 * np.pi * E) * quad(inner, -L / 2, L / 2, points=pts, epsabs=0, epsrel=1e-10, limit=400)[0]
@@ -231,8 +260,17 @@ def test_pointwise_displacement_is_the_boussinesq_cerruti_strip_field():
 def test_pointwise_displacement_averages_to_the_width_averaged_model():
     L, delta, xi, v1 = 50e-6, 5e-6, 1e10, -0.05e-6
     for x0 in [0.3, 0.9, 1 - 1e-6, 1.2]:
-        avg = quad(lambda y: static_displacement_at(x0, y, v1, xi, L, delta, E), -delta / 2, delta / 2,
-                   epsabs=0, epsrel=1e-13, limit=400)[0] / delta
+        avg = (
+            quad(
+                lambda y: static_displacement_at(x0, y, v1, xi, L, delta, E),
+                -delta / 2,
+                delta / 2,
+                epsabs=0,
+                epsrel=1e-13,
+                limit=400,
+            )[0]
+            / delta
+        )
         assert avg == pytest.approx(static_displacement(x0, v1, xi, L, delta, E), rel=1e-12)
     # beads on the centreline move more than the width average (eps = 0.2)
     x = np.linspace(0.01, 0.9, 90)
@@ -302,7 +340,9 @@ def test_motile_first_order_in_the_coupling_matches_adaptive_quadrature():
 
     for xe, got in zip(xe_all, du_dw):
         pts = [xe] if -1 < xe < 1 else None
-        ref, err = quad(lambda t: np.arcsinh(eps / abs(t - xe)) * dn1(t), -1, 1, points=pts, limit=400, epsabs=0, epsrel=1e-10)
+        ref, err = quad(
+            lambda t: np.arcsinh(eps / abs(t - xe)) * dn1(t), -1, 1, points=pts, limit=400, epsabs=0, epsrel=1e-10
+        )
         # O(w) = 2e-5 of the second-order term and the 1e-10 quadrature: 1e-4
         assert got / (k * v1) == pytest.approx(ref, rel=1e-4, abs=1e-4 * abs(dn1(0.5)))
 
@@ -350,8 +390,10 @@ def test_motile_displacement_at_w_100_is_the_limit_of_the_galerkin_solves(sign):
     V = 0.3e-6 * sign
     x = np.linspace(-1.3, 1.3, 27)
     u = motile_displacement(x, _cubic_flow, V, _xi_for(100, V), L_M, D_M, E_M)
-    errs = [np.abs(_galerkin_reference(x, _cubic_flow, V, _xi_for(100, V), L_M, D_M, E_M, n) - u).max()
-            for n in (400, 800, 1600)]
+    errs = [
+        np.abs(_galerkin_reference(x, _cubic_flow, V, _xi_for(100, V), L_M, D_M, E_M, n) - u).max()
+        for n in (400, 800, 1600)
+    ]
     scale = np.abs(u).max()
     assert errs[0] > 2.5 * errs[1] > 6 * errs[2]  # measured ratios 7 and 4
     assert errs[2] < 0.01 * scale  # measured 4.4e-3
@@ -362,7 +404,8 @@ def _crawling_case(gamma, alpha=0.1, eps=0.4):
     L = 2 (unit L/2), E_s = 3 / (2 pi gamma), xi = 1 / alpha^2 (then w = gamma V / alpha^2)."""
     crawling = pytest.importorskip("pipeline.model.crawling")
     wave = crawling.solve_traveling_wave(
-        crawling.CrawlingParameters(epsilon=eps, alpha=alpha, gamma=gamma, delta_v=1.0, vm=1.0), n_profile=401)
+        crawling.CrawlingParameters(epsilon=eps, alpha=alpha, gamma=gamma, delta_v=1.0, vm=1.0), n_profile=401
+    )
     series = np.polynomial.chebyshev.chebfit(wave.x, wave.v, len(wave.x) - 1)
     flow = lambda t: np.polynomial.chebyshev.chebval(t, series)  # noqa: E731
     return wave, flow, (wave.V, 1 / alpha**2, 2.0, eps, 3 / (2 * np.pi * gamma))

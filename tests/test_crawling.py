@@ -50,10 +50,13 @@ def brute_force_velocity(p: CrawlingParameters, n: int) -> float:
     return optimize.brentq(total_force, p.vm - 0.2, p.vm + 0.2, xtol=1e-14)
 
 
-@pytest.mark.parametrize("params", [
-    PAPER,
-    PAPER.replace(gamma=0.2, alpha=0.3, epsilon=0.5),
-])
+@pytest.mark.parametrize(
+    "params",
+    [
+        PAPER,
+        PAPER.replace(gamma=0.2, alpha=0.3, epsilon=0.5),
+    ],
+)
 def test_spectral_velocity_agrees_with_brute_force_discretisation(params):
     v_spec = cr.solve_traveling_wave(params, profiles=False, n_modes=120).V
     v1 = brute_force_velocity(params, 200)
@@ -128,8 +131,12 @@ def test_static_displacement_is_gamma_u0_and_odd():
     np.testing.assert_allclose(w.u, -w.u[::-1], atol=1e-12)
     x = np.array([-0.5, 0.8])
     f0 = lambda t: cr.static_traction(t, p.alpha, p.delta_v)
-    u0 = [integrate.quad(lambda t: cr.phi((xx - t) / p.epsilon) * f0(t), -1, 1, points=[xx],
-                         limit=400, epsabs=1e-13, epsrel=1e-12)[0] for xx in x]
+    u0 = [
+        integrate.quad(
+            lambda t: cr.phi((xx - t) / p.epsilon) * f0(t), -1, 1, points=[xx], limit=400, epsabs=1e-13, epsrel=1e-12
+        )[0]
+        for xx in x
+    ]
     np.testing.assert_allclose(w.displacement(x), p.gamma * np.array(u0), rtol=1e-8)
 
 
@@ -248,11 +255,13 @@ def test_cauchy_transform_of_weighted_jacobi_polynomials(theta):
     for n in (0, 1, 4):
         g = lambda s: special.eval_jacobi(n, theta, -theta, s)
         # PV by subtraction of the singular value
-        val = integrate.quad(lambda s: (w(s) * g(s) - w(x) * g(x)) / (s - x), -1, 1, points=[x],
-                             limit=400, epsabs=1e-12, epsrel=1e-12)[0]
+        val = integrate.quad(
+            lambda s: (w(s) * g(s) - w(x) * g(x)) / (s - x), -1, 1, points=[x], limit=400, epsabs=1e-12, epsrel=1e-12
+        )[0]
         val += w(x) * g(x) * math.log((1 - x) / (1 + x))
-        ref = (math.cos(math.pi * theta) * w(x) * g(x) - special.eval_jacobi(n, -theta, theta, x)) \
-            / math.sin(math.pi * theta)
+        ref = (math.cos(math.pi * theta) * w(x) * g(x) - special.eval_jacobi(n, -theta, theta, x)) / math.sin(
+            math.pi * theta
+        )
         assert val / math.pi == pytest.approx(ref, rel=1e-8, abs=1e-10)
 
 
@@ -263,10 +272,16 @@ def test_exact_double_antiderivatives_of_the_kinked_r2_part(theta):
     for n in range(5):
         for i, xx in enumerate(x):
             # QAWS: the (1 + t)^-theta end-point weight is integrated exactly
-            ref = integrate.quad(lambda t: (xx - t) * (1 - t) ** theta
-                                 * special.eval_jacobi(n, theta, -theta, t), -1, xx,
-                                 weight="alg", wvar=(-theta, 0.0),
-                                 limit=200, epsabs=1e-14, epsrel=1e-12)[0]
+            ref = integrate.quad(
+                lambda t: (xx - t) * (1 - t) ** theta * special.eval_jacobi(n, theta, -theta, t),
+                -1,
+                xx,
+                weight="alg",
+                wvar=(-theta, 0.0),
+                limit=200,
+                epsabs=1e-14,
+                epsrel=1e-12,
+            )[0]
             assert D[n, i] == pytest.approx(ref, rel=1e-10, abs=1e-13)
 
 
@@ -284,8 +299,7 @@ def test_galerkin_converges_much_faster_than_collocation():
     ref = galerkin_departure(PAPER, 96)
     ns = (16, 32, 48)
     pg = [abs(galerkin_departure(PAPER, n) - ref) / ref for n in ns]
-    col = [abs(collocation.solve_traveling_wave(PAPER, profiles=False, n_modes=n).V - PAPER.vm - ref) / ref
-           for n in ns]
+    col = [abs(collocation.solve_traveling_wave(PAPER, profiles=False, n_modes=n).V - PAPER.vm - ref) / ref for n in ns]
     # measured: PG 3.5e-8, 8.8e-11, 2.5e-12 (adjoint consistency: the functional
     # converges about twice as fast in digits as f); collocation 3.5e-4, 5.2e-6, 4.6e-7
     assert pg[0] > pg[1] > pg[2] and pg[1] < 2e-10 and pg[2] < 1e-11
@@ -314,8 +328,9 @@ def test_displacement_satisfies_the_traveling_wave_relation_on_the_cell():
     w = cr.solve_traveling_wave(p, n_modes=120)
     x = np.linspace(-0.9, 0.9, 7)
     h = 1e-4
-    du = (-w.displacement(x + 2 * h) + 8 * w.displacement(x + h) - 8 * w.displacement(x - h)
-          + w.displacement(x - 2 * h)) / (12 * h)
+    du = (
+        -w.displacement(x + 2 * h) + 8 * w.displacement(x + h) - 8 * w.displacement(x - h) + w.displacement(x - 2 * h)
+    ) / (12 * h)
     vx = profiles._actin_flow(p, w.V, w.theta, w.coefficients, x)
     # 4th-order difference error ~ h^4 u^(5) and spectral error
     np.testing.assert_allclose(w.V * du, p.alpha**2 * w.traction(x) - vx, atol=1e-8)
@@ -406,8 +421,16 @@ def test_exponential_bvp_solves_the_integral_form_and_balances_forces():
     w = cr.solve_exponential_kernel(p)
     A = cr.exponential_kernel_amplitude(p.epsilon)
     for x in (-0.7, 0.3, 1.5):
-        val = p.gamma * integrate.quad(lambda t: A * math.exp(-abs(x - t) / p.epsilon) * w.traction(np.array(t)),
-                                       -1, 1, points=[x] if abs(x) < 1 else None, limit=400)[0]
+        val = (
+            p.gamma
+            * integrate.quad(
+                lambda t: A * math.exp(-abs(x - t) / p.epsilon) * w.traction(np.array(t)),
+                -1,
+                1,
+                points=[x] if abs(x) < 1 else None,
+                limit=400,
+            )[0]
+        )
         # exact solution of the ODE form; quad's tolerance
         assert w.displacement(np.array(x)) == pytest.approx(val, abs=1e-9)
     assert abs(integrate.quad(lambda t: w.traction(np.array(t)), -1, 1, limit=400)[0]) < 1e-8
@@ -427,8 +450,12 @@ def brute_force_exponential_velocity(p: CrawlingParameters, n: int) -> float:
     X, A, B = x[:, None], a[None, :], b[None, :]
     e = p.epsilon
     # int_a^b d/dx exp(-|x - t|/e) dt, split at t = x
-    K = (np.exp(-(X - np.minimum(A, X)) / e) - np.exp(-(X - np.minimum(B, X)) / e)
-         + np.exp(-(np.maximum(A, X) - X) / e) - np.exp(-(np.maximum(B, X) - X) / e))
+    K = (
+        np.exp(-(X - np.minimum(A, X)) / e)
+        - np.exp(-(X - np.minimum(B, X)) / e)
+        + np.exp(-(np.maximum(A, X) - X) / e)
+        - np.exp(-(np.maximum(B, X) - X) / e)
+    )
     top = np.minimum(B, X)
     r2 = np.where(A < X, ((X - A) ** 2 - (X - top) ** 2) / 2, 0.0) + (X + 1) / 2 * (B**2 - A**2) / 2
     amp = cr.exponential_kernel_amplitude(e)
@@ -481,10 +508,19 @@ def test_invalid_parameters_are_rejected_with_their_name():
 # ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("change", [
-    dict(gamma=1e-8), dict(gamma=1e4), dict(alpha=1e-3), dict(alpha=1e3),
-    dict(epsilon=1e-3), dict(epsilon=1e3), dict(alpha=1e-3, gamma=1e4), dict(alpha=1e3, gamma=1e-8),
-])
+@pytest.mark.parametrize(
+    "change",
+    [
+        dict(gamma=1e-8),
+        dict(gamma=1e4),
+        dict(alpha=1e-3),
+        dict(alpha=1e3),
+        dict(epsilon=1e-3),
+        dict(epsilon=1e3),
+        dict(alpha=1e-3, gamma=1e4),
+        dict(alpha=1e3, gamma=1e-8),
+    ],
+)
 def test_extreme_parameters_give_a_finite_wave_or_a_clear_error(change):
     p = PAPER.replace(**change)
     try:
@@ -531,9 +567,11 @@ def test_exponential_kernel_curve_completes_over_the_hard_box_and_matches_the_fo
     c = cr.exponential_velocity_curve(PAPER.replace(alpha=0.03), "gamma", np.logspace(-3, 2, 12))
     assert not c.failed.any() and np.all(np.isfinite(c.V))
     assert cr.solve_exponential_kernel(PAPER.replace(alpha=0.03, gamma=1.0)).V == pytest.approx(
-        1.6877444085767, abs=1e-8)
+        1.6877444085767, abs=1e-8
+    )
     assert cr.solve_exponential_kernel(PAPER.replace(alpha=0.03, gamma=6.3)).V == pytest.approx(
-        1.6972721239359, abs=1e-8)
+        1.6972721239359, abs=1e-8
+    )
     for a in (0.03, 0.3, 10.0):
         curve = cr.exponential_velocity_curve(PAPER.replace(alpha=a), "gamma", [1e-3, 1e-1, 1e2])
         assert not curve.failed.any()
@@ -541,6 +579,7 @@ def test_exponential_kernel_curve_completes_over_the_hard_box_and_matches_the_fo
 
 def test_a_failed_point_is_marked_and_the_curve_goes_on(monkeypatch):
     from pipeline.crawling import exponential
+
     real = exponential._exp_solve
 
     def flaky(p, v0, tol):
@@ -582,7 +621,7 @@ def test_matrices_at_n_modes_are_the_leading_blocks_of_those_at_more_modes():
 
 
 def test_interpolated_and_direct_matrices_give_the_same_speed():
-    p = PAPER.replace(epsilon=0.37)        # an eps no other test uses: a fresh interpolant
+    p = PAPER.replace(epsilon=0.37)  # an eps no other test uses: a fresh interpolant
     galerkin._shared_tables.cache_clear()
     direct = solver._solve_at(p, 40, 0.0, None, 1e-14)[0]
     assert galerkin._shared_tables(p.epsilon)["tables"] is None
@@ -615,10 +654,11 @@ def test_tiny_gamma_departure_at_moderate_alpha_has_no_round_off_plateau():
 def _mp_low_block(th: float, dps: int = 25) -> list[list[float]]:
     """K2[m, n], m, n < 2, by mpmath: incomplete-beta moments of w inside tanh-sinh quadrature."""
     import mpmath as mp
+
     with mp.workdps(dps):
         t_ = mp.mpf(th)
-        ws = lambda x: (1 - x) ** (-t_) * (1 + x) ** t_   # noqa: E731
-        w = lambda x: (1 - x) ** t_ * (1 + x) ** (-t_)    # noqa: E731
+        ws = lambda x: (1 - x) ** (-t_) * (1 + x) ** t_  # noqa: E731
+        w = lambda x: (1 - x) ** t_ * (1 + x) ** (-t_)  # noqa: E731
 
         def mom(x, k):  # int_-1^x w(t) t^k dt (t = 2s - 1)
             z = (1 + x) / 2

@@ -25,8 +25,11 @@ def mp_gauss_jacobi_node(n: int, a: float, b: float, x0: float, dps: int = 40):
             p0, p1 = mp.mpf(1), (a_ + 1) + (a_ + b_ + 2) * (x - 1) / 2
             for k in range(2, n + 1):
                 c = 2 * k + a_ + b_
-                p0, p1 = p1, ((c - 1) * (c * (c - 2) * x + a_ * a_ - b_ * b_) * p1
-                              - 2 * (k + a_ - 1) * (k + b_ - 1) * c * p0) / (2 * k * (k + a_ + b_) * (c - 2))
+                p0, p1 = (
+                    p1,
+                    ((c - 1) * (c * (c - 2) * x + a_ * a_ - b_ * b_) * p1 - 2 * (k + a_ - 1) * (k + b_ - 1) * c * p0)
+                    / (2 * k * (k + a_ + b_) * (c - 2)),
+                )
             c = 2 * n + a_ + b_
             return p1, (n * (a_ - b_ - c * x) * p1 + 2 * (n + a_) * (n + b_) * p0) / (c * (1 - x) * (1 + x))
 
@@ -35,8 +38,12 @@ def mp_gauss_jacobi_node(n: int, a: float, b: float, x0: float, dps: int = 40):
             p, dp = p_and_dp(x)
             x -= p / dp
         _, dp = p_and_dp(x)
-        C = 2 ** (a_ + b_ + 1) * mp.gamma(n + a_ + 1) * mp.gamma(n + b_ + 1) / (
-            mp.gamma(n + a_ + b_ + 1) * mp.factorial(n))
+        C = (
+            2 ** (a_ + b_ + 1)
+            * mp.gamma(n + a_ + 1)
+            * mp.gamma(n + b_ + 1)
+            / (mp.gamma(n + a_ + b_ + 1) * mp.factorial(n))
+        )
         # weight of the rule at the double-precision node (isolates the rounding of the node)
         xd = mp.mpf(float(x))
         _, dpd = p_and_dp(xd)
@@ -48,7 +55,7 @@ def test_gauss_jacobi_nodes_and_weights_match_mpmath(n, theta):
     x, w = numerics.gauss_jacobi(n, theta, -theta)
     for i in sorted({0, 1, n // 3, n // 2, n - 2, n - 1}):
         xr, wr = mp_gauss_jacobi_node(n, theta, -theta, x[i])
-        assert abs(float(xr) - x[i]) <= 4e-16          # nodes to a few ulps
+        assert abs(float(xr) - x[i]) <= 4e-16  # nodes to a few ulps
         # weights: 5e-14 relative inside; the extreme nodes lie within 1/n^2 of
         # the ends, where evaluating P' in double costs up to 1.3e-12 relative
         # (measured at n = 400); scipy's roots_jacobi: 3e-11 at 125, 2.4e-9 at 400
@@ -60,8 +67,9 @@ def test_gauss_jacobi_nodes_and_weights_match_mpmath(n, theta):
 def test_gauss_jacobi_integrates_an_analytic_function_to_rounding(theta):
     x, w = numerics.gauss_jacobi(60, theta, -theta)
     with mp.workdps(30):
-        ref = mp.quad(lambda t: mp.cos(3 * t) * mp.exp(t) * (1 - t) ** theta * (1 + t) ** (-theta),
-                      [-1, -0.9, 0, 0.9, 1])
+        ref = mp.quad(
+            lambda t: mp.cos(3 * t) * mp.exp(t) * (1 - t) ** theta * (1 + t) ** (-theta), [-1, -0.9, 0, 0.9, 1]
+        )
     assert abs(np.sum(w * np.cos(3 * x) * np.exp(x)) - float(ref)) < 1e-14 * abs(float(ref)) + 1e-15
 
 
@@ -86,6 +94,7 @@ def test_end_weighted_rule_carries_strong_end_singularities(theta):
 
 def test_jacobi_table_matches_scipy():
     from scipy import special
+
     x = np.linspace(-1, 1, 11)
     P = numerics.jacobi_table(30, 0.3, -0.3, x)
     for k in (0, 1, 7, 29):

@@ -24,12 +24,11 @@ def _id(pt):
 
 def _params(pt):
     g = math.inf if pt["gamma"] == "inf" else pt["gamma"]
-    return cr.CrawlingParameters(epsilon=pt["epsilon"], alpha=pt["alpha"], gamma=g,
-                                 delta_v=pt["delta_v"], vm=pt["vm"])
+    return cr.CrawlingParameters(epsilon=pt["epsilon"], alpha=pt["alpha"], gamma=g, delta_v=pt["delta_v"], vm=pt["vm"])
 
 
 def _marks(pt):
-    return [pytest.mark.slow] if pt["alpha"] < 0.01 else []   # ~150 modes: seconds per solve
+    return [pytest.mark.slow] if pt["alpha"] < 0.01 else []  # ~150 modes: seconds per solve
 
 
 @pytest.mark.parametrize("pt", [pytest.param(p, id=_id(p), marks=_marks(p)) for p in POINTS])
@@ -40,7 +39,7 @@ def test_departure_matches_the_reference_at_the_default_tolerance(pt):
     if spread <= 1e-11 * abs(ref):
         # the reference resolves V - Vm to 1e-11: the 1e-10 holds here
         assert rel < 1e-10
-        assert s.error < 1e-10 * abs(ref) * 10   # the estimate is of the right size (it bounds the coarser root)
+        assert s.error < 1e-10 * abs(ref) * 10  # the estimate is of the right size (it bounds the coarser root)
     else:
         # tiny gamma at small alpha: the round-off of the O(gamma) mean of an O(1/alpha^2)
         # solution (~1e-16 of it) dominates both; documented limit (docs/crawling.md)

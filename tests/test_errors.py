@@ -14,12 +14,15 @@ def test_input_errors_are_value_errors_and_analysis_errors_runtime_errors():
     assert issubclass(AnalysisError, RuntimeError) and issubclass(AnalysisError, PipelineError)
 
 
-@pytest.mark.parametrize("call", [
-    lambda: segment_cell(np.zeros(5), pixel_size_um=0.2),
-    lambda: segment_stack(np.zeros((4, 4)), pixel_size_um=0.2),
-    lambda: locate_beads(np.zeros((2, 4, 4))),
-    lambda: estimate_drift(np.zeros((2, 2, 4, 4)), np.zeros((4, 4))),
-])
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: segment_cell(np.zeros(5), pixel_size_um=0.2),
+        lambda: segment_stack(np.zeros((4, 4)), pixel_size_um=0.2),
+        lambda: locate_beads(np.zeros((2, 4, 4))),
+        lambda: estimate_drift(np.zeros((2, 2, 4, 4)), np.zeros((4, 4))),
+    ],
+)
 def test_an_array_of_the_wrong_shape_is_the_same_input_error_in_every_stage(call):
     with pytest.raises(InputError, match=r"must be a \((T, )?Y, X\) (image|stack), got shape"):
         call()

@@ -24,7 +24,9 @@ def test_importing_the_figures_leaves_the_users_matplotlib_backend_alone():
     import subprocess
     import sys
 
-    code = ("import matplotlib, sys; matplotlib.use('template'); import pipeline.report.figures; "
-            "print(matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules)")
+    code = (
+        "import matplotlib, sys; matplotlib.use('template'); import pipeline.report.figures; "
+        "print(matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["template", "False"]

@@ -37,8 +37,15 @@ BOOTSTRAP_ONLY = FitSettings(systematic_rel_sd=0.0)
 
 
 def test_static_fit_with_noise_is_within_its_bootstrap_interval_and_2_percent():
-    fit = fit_friction(*_static_scene(np.random.default_rng(3))[:2], V1, L, DELTA, E,
-                       groups=_static_scene(np.random.default_rng(3))[2], settings=BOOTSTRAP_ONLY)
+    fit = fit_friction(
+        *_static_scene(np.random.default_rng(3))[:2],
+        V1,
+        L,
+        DELTA,
+        E,
+        groups=_static_scene(np.random.default_rng(3))[2],
+        settings=BOOTSTRAP_ONLY,
+    )
     # 900 points with 5 % noise: the standard error of xi is ~0.3 %
     assert fit.xi == pytest.approx(XI, rel=0.02)
     assert fit.xi_low < XI < fit.xi_high
@@ -107,8 +114,7 @@ def test_motile_cell_is_fitted_by_the_motile_model_and_not_by_the_static_formula
     # the static closed form on the same data fails visibly: wrong sign here
     assert not abs(fit.xi_static / XIM - 1) < 0.5
     with pytest.raises(FitError, match="not positive"):
-        fit_friction(x, u, v1, LM, DM, EM, flow_x=fx, flow_v=fv, cell_speed=VM,
-                     settings=FitSettings(model="static"))
+        fit_friction(x, u, v1, LM, DM, EM, flow_x=fx, flow_v=fv, cell_speed=VM, settings=FitSettings(model="static"))
     # the fitted curve is the motile model
     assert np.allclose(fit.curve(x[:5]), motile_displacement(x[:5], _flow, VM, fit.xi, LM, DM, EM), rtol=0.05)
 
@@ -134,6 +140,7 @@ def test_motile_fit_of_a_cell_at_rest_agrees_with_the_static_fit():
 
 
 # --------------------------------------------------------------------------- model choice
+
 
 def test_model_choice_is_static_for_a_still_cell_and_motile_for_a_fast_one():
     args = (XI, L, DELTA, E)
@@ -164,6 +171,7 @@ def test_model_choice_can_be_forced_and_rejects_unknown_models():
 
 
 # --------------------------------------------------------------------------- degenerate input
+
 
 def test_degenerate_data_raise_fit_errors_and_bad_arguments_value_errors_that_name_the_problem():
     x = np.linspace(-0.9, 0.9, 30)
@@ -197,8 +205,7 @@ def test_bootstrap_includes_the_flow_uncertainty_when_piv_samples_are_given():
     fv = V1 * fx + rng.normal(0, 0.5 * abs(V1), fx.shape)  # noisy PIV: slope known to ~5 %
     fg = np.repeat(np.arange(15), 20)
     beads_only = fit_friction(x, u, V1, L, DELTA, E, groups=g, settings=BOOTSTRAP_ONLY)
-    both = fit_friction(x, u, V1, L, DELTA, E, groups=g, flow_x=fx, flow_v=fv, flow_groups=fg,
-                        settings=BOOTSTRAP_ONLY)
+    both = fit_friction(x, u, V1, L, DELTA, E, groups=g, flow_x=fx, flow_v=fv, flow_groups=fg, settings=BOOTSTRAP_ONLY)
     assert "flow taken as exact" in beads_only.interval and "15 PIV frame pairs" in both.interval
     assert both.xi == beads_only.xi  # the static estimate uses the given v1
     # the slope's ~5 % standard error now dominates the width of the interval
@@ -238,14 +245,21 @@ def test_the_interval_adds_the_systematic_error_in_quadrature_in_log_xi():
 # finite-thickness gel (issue 19)
 # --------------------------------------------------------------------------
 
+
 def _layer_scene(thickness_um, n=1200, length_um=50.0, width_um=10.0, speed_um_s=0.0, seed=5):
     """Exact bead displacements of the generator's own bonded-layer field (real-space
     Hankel route, independent of pipeline.model.layer), beads spread over the track."""
     from pipeline import synth
 
-    params = synth.SceneParams(cell_length_um=length_um, track_width_um=width_um, gel_thickness_um=thickness_um,
-                               young_modulus_kpa=E / 1e3, xi_pa_s_per_m=XI, v1_um_per_s=V1 * 1e6,
-                               cell_speed_um_per_s=speed_um_s)
+    params = synth.SceneParams(
+        cell_length_um=length_um,
+        track_width_um=width_um,
+        gel_thickness_um=thickness_um,
+        young_modulus_kpa=E / 1e3,
+        xi_pa_s_per_m=XI,
+        v1_um_per_s=V1 * 1e6,
+        cell_speed_um_per_s=speed_um_s,
+    )
     rng = np.random.default_rng(seed)
     Lm, dm = length_um * 1e-6, width_um * 1e-6
     a, b = rng.uniform(-Lm / 2, Lm / 2, n), rng.uniform(-dm / 2, dm / 2, n)
@@ -286,8 +300,9 @@ def test_paper_case_thickness_effect_is_below_half_a_percent():
     fit = fit_friction(x, u, V1, Lm, dm, E, y=y, gel_thickness_m=70e-6, settings=FitSettings(n_bootstrap=20))
     assert 1.002 < fit.substrate.thickness_effect < 1.006
     assert fit.substrate.model == "half-space"
-    forced = fit_friction(x, u, V1, Lm, dm, E, y=y, gel_thickness_m=70e-6,
-                          settings=FitSettings(n_bootstrap=20, substrate="layer"))
+    forced = fit_friction(
+        x, u, V1, Lm, dm, E, y=y, gel_thickness_m=70e-6, settings=FitSettings(n_bootstrap=20, substrate="layer")
+    )
     assert forced.substrate.model == "layer" and "forced" in forced.substrate.reason
     assert forced.xi == pytest.approx(XI, rel=1e-6)
 
@@ -326,6 +341,7 @@ def test_substrate_choice_rules():
 
 # --------------------------------------------------------------------------- the parts of fit_friction
 
+
 def test_static_estimates_and_fit_static_are_the_static_branch_of_fit_friction():
     """fit_friction = bead data -> static_estimates -> model choice -> fit_static: the parts
     called alone give the same xi, interval and substrate (bit for bit)."""
@@ -337,12 +353,26 @@ def test_static_estimates_and_fit_static_are_the_static_branch_of_fit_friction()
     est = friction.static_estimates(x, u, None, gidx, V1, L, DELTA, E)
     assert est.xi == fit.xi_static and est.xi_m0 == fit.xi_m0 and est.substrate == fit.substrate
     assert est.kernel_correction is None  # no gel thickness: the half-space
-    common = {f: getattr(fit, f) for f in ("xi_m0", "xi_static", "n_points", "choice", "eps", "length_m",
-                                           "track_width_m", "young_modulus_pa", "v1", "cell_speed",
-                                           "flow_coefficients", "motile_modes", "substrate")}
+    common = {
+        f: getattr(fit, f)
+        for f in (
+            "xi_m0",
+            "xi_static",
+            "n_points",
+            "choice",
+            "eps",
+            "length_m",
+            "track_width_m",
+            "young_modulus_pa",
+            "v1",
+            "cell_speed",
+            "flow_coefficients",
+            "motile_modes",
+            "substrate",
+        )
+    }
     alone = friction.fit_static(u, gidx, "frames", est, None, common, FitSettings())
-    assert (alone.xi, alone.xi_low, alone.xi_high, alone.interval) == (fit.xi, fit.xi_low, fit.xi_high,
-                                                                      fit.interval)
+    assert (alone.xi, alone.xi_low, alone.xi_high, alone.interval) == (fit.xi, fit.xi_low, fit.xi_high, fit.interval)
 
 
 def test_static_estimates_need_a_flow_when_v1_is_zero():

@@ -41,8 +41,8 @@ def _code_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
 def _says_why(node: ast.FunctionDef | ast.AsyncFunctionDef, lines: list[str]) -> bool:
     top = min([node.lineno, *(d.lineno for d in node.decorator_list)])
     signature_end = node.body[0].lineno - 1  # the line before the body holds the signature's end
-    candidates = lines[top - 2:top - 1] if top >= 2 else []
-    candidates += lines[node.lineno - 1:max(signature_end, node.lineno)]
+    candidates = lines[top - 2 : top - 1] if top >= 2 else []
+    candidates += lines[node.lineno - 1 : max(signature_end, node.lineno)]
     return any(_WHY.search(line) for line in candidates)
 
 
@@ -71,8 +71,10 @@ def _listing(offenders) -> str:
 
 def _function(body_lines: int, *, docstring_lines: int = 0, def_comment: str = "", above: str = "") -> str:
     doc = ['    """' + "doc", *["    text"] * max(docstring_lines - 2, 0), '    """'] if docstring_lines else []
-    return "\n".join([*([above] if above else []), f"def f(x):{def_comment}", *doc,
-                      *["    x = x + 1"] * (body_lines - 1)]) + "\n"
+    return (
+        "\n".join([*([above] if above else []), f"def f(x):{def_comment}", *doc, *["    x = x + 1"] * (body_lines - 1)])
+        + "\n"
+    )
 
 
 def test_a_long_function_is_found_and_its_docstring_is_not_counted():

@@ -93,8 +93,12 @@ def _csv_records(path: Path) -> list[dict]:
     table = table.drop(columns=[c for c in UNPINNED if c in table])
     rows = []
     for rec in table.to_dict(orient="records"):
-        rows.append({k: (None if isinstance(v, float) and math.isnan(v) else
-                         v.item() if isinstance(v, np.generic) else v) for k, v in rec.items()})
+        rows.append(
+            {
+                k: (None if isinstance(v, float) and math.isnan(v) else v.item() if isinstance(v, np.generic) else v)
+                for k, v in rec.items()
+            }
+        )
     return rows
 
 
@@ -155,8 +159,9 @@ def _table_differences(name: str, got: list[dict], want: list[dict]) -> list[str
             out.append(f"{name} row {i}: columns {sorted(set(w) - set(g))} removed")
         for col in sorted(set(g) & set(w)):
             if not _same(g[col], w[col]):
-                out.append(f"{name} row {i} ({g.get('sequence', g.get('condition'))}) {col}: {g[col]!r}, "
-                           f"golden {w[col]!r}")
+                out.append(
+                    f"{name} row {i} ({g.get('sequence', g.get('condition'))}) {col}: {g[col]!r}, golden {w[col]!r}"
+                )
     return out
 
 
@@ -178,8 +183,10 @@ def _golden(case: str) -> dict:
 
 def _hint(case: str, result: dict, golden: dict) -> str:
     if result["input_sha256"] != golden["input_sha256"]:
-        return (" (the input images differ from the golden run's: pipeline.synth or sample_data changed; "
-                "if on purpose, regenerate, see this module's docstring)")
+        return (
+            " (the input images differ from the golden run's: pipeline.synth or sample_data changed; "
+            "if on purpose, regenerate, see this module's docstring)"
+        )
     return " (same inputs: the pipeline's output changed)"
 
 
@@ -239,5 +246,10 @@ if __name__ == "__main__":
     # `python -m pytest` from the checkout's root, so that this checkout's
     # package (not an installed one) makes the golden files
     env = {**os.environ, "PIPELINE_REGENERATE_GOLDEN": "1"}
-    sys.exit(subprocess.call([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                              str(Path(__file__).relative_to(ROOT))], cwd=ROOT, env=env))
+    sys.exit(
+        subprocess.call(
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(Path(__file__).relative_to(ROOT))],
+            cwd=ROOT,
+            env=env,
+        )
+    )

@@ -37,17 +37,22 @@ def test_gel_thickness_is_optional_and_may_be_given_at_every_level(tmp_path):
     assert seq.acquisition.gel_thickness_um is None  # absent: semi-infinite gel
     root = make_experiment(tmp_path / "top", toml="gel_thickness_um = 70\n" + TOML)
     assert load_experiment(root).sequences[0].acquisition.gel_thickness_um == 70.0
-    root = make_experiment(tmp_path / "cond", toml=TOML.replace("[conditions.soft]", "[conditions.soft]\ngel_thickness_um = 25.0"))
+    root = make_experiment(
+        tmp_path / "cond", toml=TOML.replace("[conditions.soft]", "[conditions.soft]\ngel_thickness_um = 25.0")
+    )
     assert load_experiment(root).sequences[0].acquisition.gel_thickness_um == 25.0
     (root / "soft" / "cell1" / "sequence.toml").write_text("gel_thickness_um = 12.5\n")
     assert load_experiment(root).sequences[0].acquisition.gel_thickness_um == 12.5
 
 
-@pytest.mark.parametrize("value, message", [
-    ("-10", "'gel_thickness_um' must be positive"),
-    ("0", "'gel_thickness_um' must be positive"),
-    ('"thin"', "'gel_thickness_um' must be a number"),
-])
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        ("-10", "'gel_thickness_um' must be positive"),
+        ("0", "'gel_thickness_um' must be positive"),
+        ('"thin"', "'gel_thickness_um' must be a number"),
+    ],
+)
 def test_bad_gel_thickness_is_named_in_the_message(tmp_path, value, message):
     root = make_experiment(tmp_path / "exp", toml=f"gel_thickness_um = {value}\n" + TOML)
     with pytest.raises(InputError, match=message):
@@ -60,17 +65,20 @@ def test_results_folder_is_not_a_condition(tmp_path):
     assert load_experiment(root).conditions == ("soft",)
 
 
-@pytest.mark.parametrize("toml, message", [
-    (TOML.replace("pixel_size_um = 0.2\n", ""), "missing required key(s) pixel_size_um"),
-    (TOML.replace("frame_interval_s = 5.0", "frame_interval_s = -5.0"), "'frame_interval_s' must be positive"),
-    (TOML.replace("young_modulus_kpa = 5.0", "young_modulus_kpa = 0"), "'young_modulus_kpa' must be positive"),
-    (TOML.replace("track_width_um = 10.0", 'track_width_um = "wide"'), "'track_width_um' must be a number"),
-    (TOML.replace("[conditions.soft]", "[conditions.hard]"), "folder(s) soft not declared"),
-    (TOML + "[conditions.stiff]\nyoung_modulus_kpa = 28.0\n", "condition(s) stiff have no folder"),
-    ("colour = 1\n" + TOML, "unknown key(s) colour"),
-    (TOML + "pixel_size = 3\n", "[conditions.soft] has unknown key(s) pixel_size"),
-    ("pixel_size_um = = 1", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "toml, message",
+    [
+        (TOML.replace("pixel_size_um = 0.2\n", ""), "missing required key(s) pixel_size_um"),
+        (TOML.replace("frame_interval_s = 5.0", "frame_interval_s = -5.0"), "'frame_interval_s' must be positive"),
+        (TOML.replace("young_modulus_kpa = 5.0", "young_modulus_kpa = 0"), "'young_modulus_kpa' must be positive"),
+        (TOML.replace("track_width_um = 10.0", 'track_width_um = "wide"'), "'track_width_um' must be a number"),
+        (TOML.replace("[conditions.soft]", "[conditions.hard]"), "folder(s) soft not declared"),
+        (TOML + "[conditions.stiff]\nyoung_modulus_kpa = 28.0\n", "condition(s) stiff have no folder"),
+        ("colour = 1\n" + TOML, "unknown key(s) colour"),
+        (TOML + "pixel_size = 3\n", "[conditions.soft] has unknown key(s) pixel_size"),
+        ("pixel_size_um = = 1", "not valid TOML"),
+    ],
+)
 def test_bad_metadata_is_named_in_the_message(tmp_path, toml, message):
     root = make_experiment(tmp_path / "exp", toml=toml)
     with pytest.raises(InputError) as err:
@@ -181,8 +189,12 @@ def test_interrupted_csv_write_leaves_the_previous_file_intact(tmp_path, monkeyp
 @pytest.mark.parametrize("keep", [0.3, 0.6, 0.9])
 def test_a_stack_cut_anywhere_is_reported_truncated_not_short(tmp_path, compression, keep):
     path = tmp_path / "actin.tif"
-    tifffile.imwrite(path, np.arange(4 * 64 * 64, dtype=np.uint16).reshape(4, 64, 64), photometric="minisblack",
-                     compression=compression)
+    tifffile.imwrite(
+        path,
+        np.arange(4 * 64 * 64, dtype=np.uint16).reshape(4, 64, 64),
+        photometric="minisblack",
+        compression=compression,
+    )
     data = path.read_bytes()
     path.write_bytes(data[: int(len(data) * keep)])
     with pytest.raises(InputError, match="unreadable or truncated TIFF"):
@@ -243,6 +255,7 @@ def test_a_users_non_empty_folder_is_refused_as_output(tmp_path):
 
 def test_outputs_are_readable_as_the_umask_allows(tmp_path):
     import os
+
     old = os.umask(0o022)
     try:
         write_csv(pd.DataFrame({"a": [1]}), tmp_path / "t.csv")
@@ -252,8 +265,9 @@ def test_outputs_are_readable_as_the_umask_allows(tmp_path):
 
 
 def test_check_lists_every_problem_at_once(tmp_path):
-    root = make_experiment(tmp_path / "exp", toml=TOML + "[conditions.stiff]\nyoung_modulus_kpa = 28.0\n"
-                           + "[settings.piv]\nbogus = 5\n")
+    root = make_experiment(
+        tmp_path / "exp", toml=TOML + "[conditions.stiff]\nyoung_modulus_kpa = 28.0\n" + "[settings.piv]\nbogus = 5\n"
+    )
     (root / "stiff" / "a").mkdir(parents=True)
     (root / "stiff" / "a" / "sequence.toml").write_text("colour = 1\n")
     (root / "stray").mkdir()
@@ -261,8 +275,12 @@ def test_check_lists_every_problem_at_once(tmp_path):
     exp, problems, warnings = check_experiment(root, Settings())
     text = "\n".join(problems)
     assert len(problems) == 4, text
-    for part in ("stray not declared", "sequence.toml: unknown key(s) colour", "beads_rest.tif: file not found",
-                 "unknown setting 'bogus'"):
+    for part in (
+        "stray not declared",
+        "sequence.toml: unknown key(s) colour",
+        "beads_rest.tif: file not found",
+        "unknown setting 'bogus'",
+    ):
         assert part in text
     assert warnings == []
 

@@ -94,17 +94,32 @@ def test_report_lists_sequences_not_yet_analysed(reference, tmp_path):
     assert "seq01,stale: " in (out / "reports" / "5kPa.csv").read_text()
 
 
-@pytest.mark.skipif(importlib.util.find_spec("snakemake") is None,
-                    reason="Snakemake is not installed: pip install -e '.[workflow]' (.ci/run installs it)")
+@pytest.mark.skipif(
+    importlib.util.find_spec("snakemake") is None,
+    reason="Snakemake is not installed: pip install -e '.[workflow]' (.ci/run installs it)",
+)
 def test_snakemake_workflow_equals_run(reference, tmp_path):
     """Two cores, started from an unrelated folder with --directory: relative paths are the workdir's."""
     work = tmp_path / "work"
     work.mkdir()
     shutil.copytree(SAMPLE, work / "demo")
     sets = "[" + ",".join(OPTIONS[3::2]) + "]"
-    cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "workflows" / "Snakefile"), "--cores", "2",
-           "--directory", str(work), "--config", "experiment=demo", "out=results", f"preset={OPTIONS[1]}",
-           f"set={sets}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "-s",
+        str(ROOT / "workflows" / "Snakefile"),
+        "--cores",
+        "2",
+        "--directory",
+        str(work),
+        "--config",
+        "experiment=demo",
+        "out=results",
+        f"preset={OPTIONS[1]}",
+        f"set={sets}",
+    ]
     done = subprocess.run(cmd, cwd=tmp_path, env=child_env(), capture_output=True, text=True, timeout=1800)
     assert done.returncode == 0, done.stderr[-3000:]
     assert report_files(work / "results") == report_files(reference)
@@ -121,8 +136,12 @@ def _wait_for(path: Path, proc: subprocess.Popen, timeout_s: float) -> None:
 
 def test_a_killed_run_rerun_analyses_only_the_rest(reference, tmp_path, capsys):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(SAMPLE), "--out", str(out), "-q",
-                             *OPTIONS], env=child_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pipeline", "run", str(SAMPLE), "--out", str(out), "-q", *OPTIONS],
+        env=child_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     first = out / "sequences" / SEQUENCES[0] / "row.json"
     try:
         _wait_for(first, proc, timeout_s=900)
@@ -164,19 +183,24 @@ def browse(url: str) -> dict:
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.on("requestfailed", lambda r: errors.append(f"request failed: {r.url}"))
             page.goto(url, wait_until="load")
-            images = page.evaluate("Array.from(document.images, i => [i.getAttribute('src'), "
-                                   "i.complete && i.naturalWidth > 0])")
+            images = page.evaluate(
+                "Array.from(document.images, i => [i.getAttribute('src'), i.complete && i.naturalWidth > 0])"
+            )
             links = page.evaluate("Array.from(document.links, a => a.getAttribute('href'))")
-            rows = page.evaluate("Array.from(document.querySelectorAll('tr[data-sequence]'), "
-                                 "r => [r.dataset.sequence, r.dataset.status])")
+            rows = page.evaluate(
+                "Array.from(document.querySelectorAll('tr[data-sequence]'), "
+                "r => [r.dataset.sequence, r.dataset.status])"
+            )
         finally:
             browser.close()
     return {"errors": errors, "images": images, "links": links, "rows": rows}
 
 
-@pytest.mark.skipif(importlib.util.find_spec("playwright") is None or _chromium() is None,
-                    reason="no headless browser: needs the playwright package and Debian's chromium "
-                           "(apt-get install chromium; .ci/run installs both)")
+@pytest.mark.skipif(
+    importlib.util.find_spec("playwright") is None or _chromium() is None,
+    reason="no headless browser: needs the playwright package and Debian's chromium "
+    "(apt-get install chromium; .ci/run installs both)",
+)
 def test_html_report_loads_in_headless_chromium(reference):
     page = browse((reference / "report.html").as_uri())
     assert page["errors"] == []

@@ -67,8 +67,7 @@ def test_centre_is_the_midpoint_of_the_ends_and_x_spans_minus_one_to_one():
     # A tear drop (a wide disc joined to a thin tail) has its centroid near
     # the wide end; the paper's centre is the midpoint of the two ends.
     shape = (160, 300)
-    env = np.maximum(capsule(shape, (110.0, 80.0), 0.0, 180.0, 20.0),
-                     capsule(shape, (60.0, 80.0), 0.0, 80.0, 80.0))
+    env = np.maximum(capsule(shape, (110.0, 80.0), 0.0, 180.0, 20.0), capsule(shape, (60.0, 80.0), 0.0, 80.0, 80.0))
     cell = segment_cell(actin_image(env), pixel_size_um=PIXEL_UM)
     ends = (20.0, 200.0)  # x of the ends: disc from 20, tail to 110 + 90
     assert cell.length_px == pytest.approx(ends[1] - ends[0], rel=0.03)
@@ -239,8 +238,9 @@ def _wavy_cell(shape, centre, angle_deg, length, width, rng, fan=0.0):
 def test_one_track_axis_for_the_sequence_despite_irregular_outlines():
     rng = np.random.default_rng(3)
     shape, angle, width = (240, 320), 17.0, 30.0
-    stack = np.stack([actin_image(_wavy_cell(shape, (160.0, 120.0), angle, 200.0, width, rng, fan=12.0), seed=k)
-                      for k in range(6)])
+    stack = np.stack(
+        [actin_image(_wavy_cell(shape, (160.0, 120.0), angle, 200.0, width, rng, fan=12.0), seed=k) for k in range(6)]
+    )
     per_frame = segment_stack(stack, pixel_size_um=PIXEL_UM)
     cells = segment_stack(stack, pixel_size_um=PIXEL_UM, track_width_um=width * PIXEL_UM)
     angles = np.array([c.angle_deg for c in cells])
@@ -267,8 +267,12 @@ def test_a_given_track_angle_is_used_as_is():
 def test_footprint_covers_the_cell_and_its_neighbour_in_every_frame_to_within_a_binned_pixel():
     # a cell moving along the track and a round neighbour off it, 3 frames
     shape = (200, 300)
-    frames = [actin_image(capsule(shape, (110.0 + 12 * k, 90.0), 5.0, 120.0, 24.0) + _disc(shape, (240.0, 150.0), 30.0),
-                          seed=k) for k in range(3)]
+    frames = [
+        actin_image(
+            capsule(shape, (110.0 + 12 * k, 90.0), 5.0, 120.0, 24.0) + _disc(shape, (240.0, 150.0), 30.0), seed=k
+        )
+        for k in range(3)
+    ]
     stack = np.stack(frames)
     union = np.zeros(shape, bool)
     for frame in stack:

@@ -31,10 +31,13 @@ def test_second_and_third_antiderivatives_of_the_basis_match_quadrature(theta):
             assert d3[k - 1, j] == pytest.approx(r3, rel=1e-9, abs=1e-11)
 
 
-@pytest.mark.parametrize("p", [
-    crawling.CrawlingParameters(epsilon=0.4, alpha=0.15, gamma=0.02, delta_v=1.0, vm=1.0),  # w = 0.9
-    crawling.CrawlingParameters(epsilon=0.5, alpha=0.12, gamma=0.3, delta_v=-0.8, vm=-1.2),  # w = -22
-])
+@pytest.mark.parametrize(
+    "p",
+    [
+        crawling.CrawlingParameters(epsilon=0.4, alpha=0.15, gamma=0.02, delta_v=1.0, vm=1.0),  # w = 0.9
+        crawling.CrawlingParameters(epsilon=0.5, alpha=0.12, gamma=0.3, delta_v=-0.8, vm=-1.2),  # w = -22
+    ],
+)
 def test_crawling_flow_at_the_wave_speed_is_the_crawling_solver_s_wave(p):
     """In the crawling solver's units (L = 2, E = 3/(2 pi gamma), xi = 1/alpha^2) the
     fixed-speed model gives the solver's flow, and the mean turnover Vm back."""
@@ -90,15 +93,37 @@ def _crawling_cell(rng, speed=0.18e-6, xi=XI_C, e_pa=E_C, alpha=ALPHA_C, noise_u
     fv = np.sum(flow(0.5 * (lo + hi)[:, None] + 0.5 * (hi - lo)[:, None] * g) * gw / 2, axis=1)
     fv = fv + rng.normal(0, 0.005e-6, fv.shape)
     vm = speed - 0.5 * DV_C * sum(sol.tip_flows())
-    return dict(x=x, u=u, groups=np.tile(np.arange(n_beads), n_frames), fx=0.5 * (lo + hi), fv=fv,
-                fg=np.repeat(np.arange(n_frames), 2000 // n_frames + 1)[:2000], speed=speed, vm=vm, w=sol.coupling)
+    return dict(
+        x=x,
+        u=u,
+        groups=np.tile(np.arange(n_beads), n_frames),
+        fx=0.5 * (lo + hi),
+        fv=fv,
+        fg=np.repeat(np.arange(n_frames), 2000 // n_frames + 1)[:2000],
+        speed=speed,
+        vm=vm,
+        w=sol.coupling,
+    )
 
 
 def _fit(cell, e_pa=E_C, **kw):
     v1 = np.polyfit(cell["fx"], cell["fv"], 1)[0]
-    return fit_friction(cell["x"], cell["u"], v1, L_C, D_C, e_pa, flow_x=cell["fx"], flow_v=cell["fv"],
-                        flow_groups=cell["fg"], cell_speed=cell["speed"], groups=cell["groups"],
-                        group_name="beads", flow_window_m=WINDOW, **kw)
+    return fit_friction(
+        cell["x"],
+        cell["u"],
+        v1,
+        L_C,
+        D_C,
+        e_pa,
+        flow_x=cell["fx"],
+        flow_v=cell["fv"],
+        flow_groups=cell["fg"],
+        cell_speed=cell["speed"],
+        groups=cell["groups"],
+        group_name="beads",
+        flow_window_m=WINDOW,
+        **kw,
+    )
 
 
 def test_crawling_cell_is_fitted_by_the_crawling_model_with_all_its_parameters():
@@ -131,8 +156,18 @@ def test_a_flow_without_tip_layers_falls_back_to_the_measured_flow_profile():
     assert fit.xi == pytest.approx(2e10, rel=0.05) and fit.xi_low < 2e10 < fit.xi_high
     assert np.isnan(fit.alpha) and np.isnan(fit.predicted_speed)
     with pytest.raises(Exception, match="alpha"):
-        fit_friction(x, u, -0.05e-6, 40e-6, 8e-6, 5e3, flow_x=fx, flow_v=fv, cell_speed=0.3e-6,
-                     settings=FitSettings(motile_model="crawling"))
+        fit_friction(
+            x,
+            u,
+            -0.05e-6,
+            40e-6,
+            8e-6,
+            5e3,
+            flow_x=fx,
+            flow_v=fv,
+            cell_speed=0.3e-6,
+            settings=FitSettings(motile_model="crawling"),
+        )
 
 
 def test_saturated_displacement_gives_a_lower_bound_and_a_flag_not_a_tight_interval():
@@ -147,8 +182,18 @@ def test_saturated_displacement_gives_a_lower_bound_and_a_flag_not_a_tight_inter
     u_true = contact.motile_displacement(x, flow, speed, xi, 40e-6, 8e-6, e_pa)
     u = u_true + rng.normal(0, 0.05 * np.abs(u_true).max(), x.size)
     fx = np.linspace(-0.99, 0.99, 400)
-    fit = fit_friction(x, u, -0.05e-6, 40e-6, 8e-6, e_pa, flow_x=fx, flow_v=flow(fx), cell_speed=speed,
-                       settings=FitSettings(motile_model="measured flow"))
+    fit = fit_friction(
+        x,
+        u,
+        -0.05e-6,
+        40e-6,
+        8e-6,
+        e_pa,
+        flow_x=fx,
+        flow_v=flow(fx),
+        cell_speed=speed,
+        settings=FitSettings(motile_model="measured flow"),
+    )
     assert fit.identifiability == "lower bound only"
     assert math.isinf(fit.xi_high) and 0 < fit.xi_low < xi
 
@@ -227,8 +272,15 @@ def test_crawling_fit_models_the_flow_where_the_piv_windows_saw_texture():
     fx, fv, sup = _short_support_piv(rng, cell)
     fg = np.arange(fx.size) % 6
     v1 = np.polyfit(fx, fv, 1)[0]
-    kw = dict(flow_x=fx, flow_v=fv, flow_groups=fg, cell_speed=cell["speed"], groups=cell["groups"],
-              group_name="beads", flow_window_m=WINDOW)
+    kw = dict(
+        flow_x=fx,
+        flow_v=fv,
+        flow_groups=fg,
+        cell_speed=cell["speed"],
+        groups=cell["groups"],
+        group_name="beads",
+        flow_window_m=WINDOW,
+    )
     with_support = fit_friction(cell["x"], cell["u"], v1, L_C, D_C, E_C, flow_support=sup, **kw)
     window_rule = fit_friction(cell["x"], cell["u"], v1, L_C, D_C, E_C, **kw)
     assert with_support.motile_model == "crawling"

@@ -140,8 +140,13 @@ def test_pair_step_analyses_every_nth_pair_only():
     table = actin_flow(stack, [mask] * 5, frame_interval_s=DT_S, pixel_size_um=PIXEL_UM, settings=settings)
     assert sorted(table["frame"].unique()) == [0, 2]
     with pytest.raises(InputError, match="pair_step"):
-        actin_flow(stack, [mask] * 5, frame_interval_s=DT_S, pixel_size_um=PIXEL_UM,
-                   settings=dataclasses.replace(PIVSettings(), pair_step=0))
+        actin_flow(
+            stack,
+            [mask] * 5,
+            frame_interval_s=DT_S,
+            pixel_size_um=PIXEL_UM,
+            settings=dataclasses.replace(PIVSettings(), pair_step=0),
+        )
 
 
 def test_choose_windows_follows_the_displacement_and_the_cell_width():
@@ -191,15 +196,18 @@ def test_end_to_end_on_a_pipeline_synth_sequence_recovers_v1_and_L():
     from pipeline.stages.mask import segment_stack
     from pipeline.stages.projection import project_on_axis
 
-    p = synth.SceneParams(n_frames=5, drift_step_px=0.0, shape_yx=(200, 360), pixel_size_um=0.2,
-                          cell_length_um=50.0, angle_deg=12.0)
+    p = synth.SceneParams(
+        n_frames=5, drift_step_px=0.0, shape_yx=(200, 360), pixel_size_um=0.2, cell_length_um=50.0, angle_deg=12.0
+    )
     seq = synth.make_sequence(p, np.random.default_rng(1))
     cells = segment_stack(seq.actin, blank=seq.blank, pixel_size_um=p.pixel_size_um)
     # L within 3% (the requirement); measured +0.6%.
     assert cells[0].length_px * p.pixel_size_um == pytest.approx(p.cell_length_um, rel=0.03)
     table = actin_flow(seq.actin, cells, frame_interval_s=p.frame_interval_s, pixel_size_um=p.pixel_size_um)
-    parts = [project_on_axis(g[["x_px", "y_px"]].to_numpy(), g[["vx_um_per_s", "vy_um_per_s"]].to_numpy(), cells[k])
-             for k, g in table.groupby("frame")]
+    parts = [
+        project_on_axis(g[["x_px", "y_px"]].to_numpy(), g[["vx_um_per_s", "vy_um_per_s"]].to_numpy(), cells[k])
+        for k, g in table.groupby("frame")
+    ]
     x = np.concatenate([q[0] for q in parts])
     v = np.concatenate([q[1] for q in parts])
     slope = flow_slope(x, v, table["frame"].to_numpy())
@@ -215,8 +223,9 @@ def test_actin_flow_keeps_vectors_in_the_intersection_or_in_the_first_mask():
     m1 = np.zeros_like(m0)
     m1[20:108, 60:172] = True  # the cell moved right
     both = actin_flow(stack, [m0, m1], frame_interval_s=DT_S, pixel_size_um=PIXEL_UM)
-    first = actin_flow(stack, [m0, m1], frame_interval_s=DT_S, pixel_size_um=PIXEL_UM,
-                       settings=PIVSettings(mask_mode="first"))
+    first = actin_flow(
+        stack, [m0, m1], frame_interval_s=DT_S, pixel_size_um=PIXEL_UM, settings=PIVSettings(mask_mode="first")
+    )
     cols_b = np.floor(both["x_px"] + 0.5).astype(int)
     cols_f = np.floor(first["x_px"] + 0.5).astype(int)
     assert cols_b.min() >= 60 and cols_b.max() < 140
@@ -233,10 +242,18 @@ def test_correlation_pieces_give_openpivs_extended_search_area_piv_exactly():
     a, b = textured_frames((96, 160), (1.3, -0.7), seed=2)
     a, b = a - ndi.gaussian_filter(a, 2.0), b - ndi.gaussian_filter(b, 2.0)
     u, v, s2n = _correlate(a, b, 32, 16, PIVSettings())
-    ref = pyprocess.extended_search_area_piv(a, b, window_size=32, overlap=16, search_area_size=32,
-                                             sig2noise_method="peak2peak", subpixel_method="gaussian",
-                                             correlation_method="circular", normalized_correlation=False,
-                                             use_vectorized=True)
+    ref = pyprocess.extended_search_area_piv(
+        a,
+        b,
+        window_size=32,
+        overlap=16,
+        search_area_size=32,
+        sig2noise_method="peak2peak",
+        subpixel_method="gaussian",
+        correlation_method="circular",
+        normalized_correlation=False,
+        use_vectorized=True,
+    )
     for got, want in zip((u, v, s2n), ref):
         np.testing.assert_array_equal(np.reshape(got, want.shape), want)
 
@@ -263,8 +280,9 @@ def test_a_static_camera_pattern_pulls_the_flow_and_its_modelled_correlation_rem
         model = np.random.default_rng(200 + seed).normal(0.0, 3.0, shape)
         clean.append(_axial_gain(piv_pair(a, b, mask=mask), centre, axis, length))
         pulled.append(_axial_gain(piv_pair(a + pattern, b + pattern, mask=mask), centre, axis, length))
-        corrected.append(_axial_gain(piv_pair(a + pattern, b + pattern, mask=mask, static=(model, model)),
-                                     centre, axis, length))
+        corrected.append(
+            _axial_gain(piv_pair(a + pattern, b + pattern, mask=mask, static=(model, model)), centre, axis, length)
+        )
     clean, pulled, corrected = map(np.mean, (clean, pulled, corrected))
     # paired with the same texture and noise: the pattern costs 6-8 % of
     # the gain (measured, 3 seeds), the correction leaves +0.4 to +2 % from
@@ -290,8 +308,8 @@ def test_window_support_moments_are_those_of_the_weight_in_each_window():
     x, y, cov = _mask_centroids(weight, gx, gy, w)
     for i, j in [(3, 0), (3, 4), (0, 6), (5, 11), (8, 13)]:
         r0, c0 = int(gy[i, j] - (w - 1) / 2), int(gx[i, j] - (w - 1) / 2)
-        m = weight[r0:r0 + w, c0:c0 + w]
-        px, py = xx[r0:r0 + w, c0:c0 + w], yy[r0:r0 + w, c0:c0 + w]
+        m = weight[r0 : r0 + w, c0 : c0 + w]
+        px, py = xx[r0 : r0 + w, c0 : c0 + w], yy[r0 : r0 + w, c0 : c0 + w]
         if m.sum() < 1e-6:
             assert np.isnan(cov[i, j]).all()
             continue

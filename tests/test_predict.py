@@ -107,16 +107,19 @@ def test_branch_search_reports_motile_waves_of_a_symmetric_cell(capsys):
     assert [round(f["gamma"], 2) for f in res["folds"]] == [2.08, 26.66]
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--branch", "--vm", "1.5"], "Vm = 0"),
-    (["--branch", "--gamma", "5"], "--scan gamma"),
-    (["--branch", "--kernel", "exponential"], "elastic"),
-    (["--scan", "gamma=1e-3:1:5", "--gamma", "0.1"], "both given"),
-    (["--modes", "100000"], "between 2 and"),
-    (["--scan", "gamma=1e-3:1:1000000"], "at most"),
-    (["--tol", "0"], "--tol"),
-    (["--kernel", "exponential", "--modes", "40"], "elastic kernel only"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--branch", "--vm", "1.5"], "Vm = 0"),
+        (["--branch", "--gamma", "5"], "--scan gamma"),
+        (["--branch", "--kernel", "exponential"], "elastic"),
+        (["--scan", "gamma=1e-3:1:5", "--gamma", "0.1"], "both given"),
+        (["--modes", "100000"], "between 2 and"),
+        (["--scan", "gamma=1e-3:1:1000000"], "at most"),
+        (["--tol", "0"], "--tol"),
+        (["--kernel", "exponential", "--modes", "40"], "elastic kernel only"),
+    ],
+)
 def test_every_option_is_used_or_refused_clearly(argv, message, capsys):
     code, _, err = run(argv, capsys)
     assert code == 2 and message in err
@@ -132,11 +135,12 @@ def test_trivial_answers_say_why(capsys):
 
 
 def test_json_reports_the_error_estimate_and_si_units(capsys):
-    code, out, _ = run(["--json", "--xi-pa-s-per-m", "1e10", "--v-plus-um-per-s", "0.4",
-                        "--v-minus-um-per-s", "0.1"], capsys)
+    code, out, _ = run(
+        ["--json", "--xi-pa-s-per-m", "1e10", "--v-plus-um-per-s", "0.4", "--v-minus-um-per-s", "0.1"], capsys
+    )
     assert code == 0
     res = json.loads(out)
-    assert res["si"]["xi_pa_s_per_m"] == pytest.approx(1e10)       # 10 kPa s/um
+    assert res["si"]["xi_pa_s_per_m"] == pytest.approx(1e10)  # 10 kPa s/um
     assert res["si"]["V_m_per_s"] == pytest.approx(res["V_um_per_s"] * 1e-6, rel=1e-12)
     assert 0 <= res["V_error"] < 1e-9 and res["tol"] == 1e-10
 

@@ -171,7 +171,7 @@ def _patterned_actin(seed, pattern_sd, frames=8, shape=(160, 200)):
     light = 100.0 * (1.0 + 0.3 * xx / shape[1])  # uneven illumination: smooth, common to all images
     actin = []
     for t in range(frames):
-        tex = ndi.shift(base, (0, 1.5 * t), order=1)[:, 32: 32 + shape[1]]
+        tex = ndi.shift(base, (0, 1.5 * t), order=1)[:, 32 : 32 + shape[1]]
         actin.append(rng.poisson(light + speck + cell * (200.0 + 60.0 * tex)) + 100.0 + pattern)
     blank = rng.poisson(light).astype(float) + 100.0 + pattern
     return np.stack(actin), blank, cell

@@ -7,15 +7,28 @@ from matplotlib import cbook
 
 from pipeline.errors import AnalysisError
 from pipeline.stages.mask import CellMask
-from pipeline.stages.projection import PROFILE_COLUMNS, bin_profile, bxp_stats, flow_slope, project_on_axis, project_table
+from pipeline.stages.projection import (
+    PROFILE_COLUMNS,
+    bin_profile,
+    bxp_stats,
+    flow_slope,
+    project_on_axis,
+    project_table,
+)
 
 
 def make_cell(centre=(100.0, 60.0), angle_deg=30.0, length=120.0, sign=1.0):
     axis = sign * np.array([np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))])
     return CellMask(
-        mask=np.zeros((1, 1), bool), contour_xy=np.zeros((0, 2)), centre_xy=np.asarray(centre),
-        centroid_xy=np.asarray(centre), axis_xy=axis, length_px=length, width_px=20.0,
-        area_px=0, threshold=0.0,
+        mask=np.zeros((1, 1), bool),
+        contour_xy=np.zeros((0, 2)),
+        centre_xy=np.asarray(centre),
+        centroid_xy=np.asarray(centre),
+        axis_xy=axis,
+        length_px=length,
+        width_px=20.0,
+        area_px=0,
+        threshold=0.0,
     )
 
 
@@ -63,8 +76,14 @@ def test_bin_profile_matches_matplotlib_boxplot_statistics_bin_by_bin():
         ref = cbook.boxplot_stats(values[sel], whis=1.5)[0]
         assert row.n == sel.sum()
         # Exact up to rounding: the same order statistics.
-        for ours, theirs in [("q1", "q1"), ("median", "med"), ("q3", "q3"),
-                             ("whisker_lo", "whislo"), ("whisker_hi", "whishi"), ("mean", "mean")]:
+        for ours, theirs in [
+            ("q1", "q1"),
+            ("median", "med"),
+            ("q3", "q3"),
+            ("whisker_lo", "whislo"),
+            ("whisker_hi", "whishi"),
+            ("mean", "mean"),
+        ]:
             assert getattr(row, ours) == pytest.approx(ref[theirs], rel=1e-12, abs=1e-15)
 
 
@@ -114,8 +133,15 @@ def test_flow_slope_accepts_pandas_columns():
 
 def test_project_table_uses_each_frames_own_cell():
     cells = [make_cell(centre=(100.0, 60.0)), make_cell(centre=(110.0, 60.0), angle_deg=0.0)]
-    table = pd.DataFrame({"frame": [0, 1, 1], "x_px": [100.0, 110.0, 170.0], "y_px": [60.0, 60.0, 60.0],
-                          "vx_um_per_s": [1.0, 1.0, 2.0], "vy_um_per_s": [0.0, 0.0, 0.0]})
+    table = pd.DataFrame(
+        {
+            "frame": [0, 1, 1],
+            "x_px": [100.0, 110.0, 170.0],
+            "y_px": [60.0, 60.0, 60.0],
+            "vx_um_per_s": [1.0, 1.0, 2.0],
+            "vy_um_per_s": [0.0, 0.0, 0.0],
+        }
+    )
     out = project_table(table, cells)
     np.testing.assert_allclose(out["x"], [0.0, 0.0, 1.0], atol=1e-12)  # frame 1: centre 110, L 120
     np.testing.assert_allclose(out["axial"], [np.cos(np.radians(30.0)), 1.0, 2.0], atol=1e-12)
@@ -145,7 +171,8 @@ def test_axial_support_is_half_the_window_inside_and_what_the_texture_fills_at_a
     cell = make_cell(angle_deg=0.0, length=200.0)
     box = (32**2 - 1) / 12
     cut = (12**2 - 1) / 12  # 12 of the 32 columns carry texture
-    table = pd.DataFrame({"frame": [0, 0], "support_sxx_px2": [box, cut], "support_sxy_px2": [0.0, 0.0],
-                          "support_syy_px2": [box, box]})
+    table = pd.DataFrame(
+        {"frame": [0, 0], "support_sxx_px2": [box, cut], "support_sxy_px2": [0.0, 0.0], "support_syy_px2": [box, box]}
+    )
     np.testing.assert_allclose(axial_support(table, [cell]), [16 / 100, 6 / 100])  # (n/2) / (L/2)
     assert np.isnan(axial_support(table.drop(columns="support_sxx_px2"), [cell])).all()

@@ -23,9 +23,18 @@ def write_ome(path, data, **meta):
 
 
 def test_ome_tiff_axes_channel_names_pixel_size_and_interval(tmp_path):
-    path = write_ome(tmp_path / "s.ome.tif", TCYX, axes="TCYX", PhysicalSizeX=160.0, PhysicalSizeXUnit="nm",
-                     PhysicalSizeY=160.0, PhysicalSizeYUnit="nm", TimeIncrement=5000.0, TimeIncrementUnit="ms",
-                     Channel={"Name": ["FITC", "DAPI"]})
+    path = write_ome(
+        tmp_path / "s.ome.tif",
+        TCYX,
+        axes="TCYX",
+        PhysicalSizeX=160.0,
+        PhysicalSizeXUnit="nm",
+        PhysicalSizeY=160.0,
+        PhysicalSizeYUnit="nm",
+        TimeIncrement=5000.0,
+        TimeIncrementUnit="ms",
+        Channel={"Name": ["FITC", "DAPI"]},
+    )
     image = read_image(path)
     assert np.array_equal(image.data, TCYX) and image.data.dtype == np.uint16
     assert image.channel_names == ("FITC", "DAPI")
@@ -49,8 +58,13 @@ def test_ome_plane_time_stamps_are_read(tmp_path):
 
 def test_imagej_hyperstack_calibration_is_read(tmp_path):
     path = tmp_path / "s.tif"
-    tifffile.imwrite(path, TCYX, imagej=True, resolution=(1 / 0.16, 1 / 0.16),
-                     metadata={"axes": "TCYX", "unit": "micron", "finterval": 5.0})
+    tifffile.imwrite(
+        path,
+        TCYX,
+        imagej=True,
+        resolution=(1 / 0.16, 1 / 0.16),
+        metadata={"axes": "TCYX", "unit": "micron", "finterval": 5.0},
+    )
     image = read_image(path)
     assert np.array_equal(image.data, TCYX)
     assert image.pixel_size_um == pytest.approx(0.16, rel=1e-6)  # resolution is stored as a rational
@@ -76,8 +90,11 @@ def test_a_single_z_plane_is_accepted_and_a_z_stack_refused(tmp_path):
 def test_a_time_series_labelled_z_says_how_to_relabel_it(tmp_path):
     path = tmp_path / "stack.tif"
     tifffile.imwrite(path, TCYX, imagej=True, metadata={"axes": "ZCYX"})  # Fiji: 3 slices, 1 frame
-    with pytest.raises(InputError, match=r"stack\.tif: a Z stack \(3 planes\).*set them as frames with "
-                                         r"Image > Properties"):
+    with pytest.raises(
+        InputError,
+        match=r"stack\.tif: a Z stack \(3 planes\).*set them as frames with "
+        r"Image > Properties",
+    ):
         read_image(path)
 
 
@@ -90,8 +107,9 @@ def test_axes_the_file_does_not_name_are_refused_not_guessed(tmp_path):
 
 def test_rgb_samples_are_refused(tmp_path):
     path = tmp_path / "rgb.tif"
-    tifffile.imwrite(path, RNG.integers(0, 255, (2, 12, 16, 3), dtype=np.uint8), photometric="rgb",
-                     metadata={"axes": "TYXS"})
+    tifffile.imwrite(
+        path, RNG.integers(0, 255, (2, 12, 16, 3), dtype=np.uint8), photometric="rgb", metadata={"axes": "TYXS"}
+    )
     with pytest.raises(InputError, match="S = 3"):
         read_image(path)
 
@@ -140,15 +158,17 @@ def test_vendor_format_without_bioio_names_the_extra(tmp_path, monkeypatch):
 
 
 def write_czi(path, data, names, pixel_size_um):
-    pyczi = pytest.importorskip("pylibCZIrw.czi", reason="the optional extra is not installed "
-                                "(pip install -e '.[formats]'): no CZI writer")
+    pyczi = pytest.importorskip(
+        "pylibCZIrw.czi", reason="the optional extra is not installed (pip install -e '.[formats]'): no CZI writer"
+    )
     with pyczi.create_czi(str(path), exist_ok=True) as czi:
         for t in range(data.shape[0]):
             for c in range(data.shape[1]):
                 czi.write(data[t, c], plane={"T": t, "C": c, "Z": 0})
         # libCZI's scale is in metres, whatever its docstring says (bioio reads it back in um)
-        czi.write_metadata("test", channel_names=dict(enumerate(names)), scale_x=pixel_size_um * 1e-6,
-                           scale_y=pixel_size_um * 1e-6)
+        czi.write_metadata(
+            "test", channel_names=dict(enumerate(names)), scale_x=pixel_size_um * 1e-6, scale_y=pixel_size_um * 1e-6
+        )
     return path
 
 
@@ -169,12 +189,15 @@ def test_damaged_czi_is_reported(tmp_path):
         read_image(path)
 
 
-@pytest.mark.parametrize("direct, standard, expected", [
-    (datetime.timedelta(seconds=5), None, 5.0),        # bioio-nd2, bioio-czi (aicspylibczi)
-    (None, datetime.timedelta(milliseconds=2500), 2.5),  # bioio-lif: only its reader's timelapse_interval
-    (None, None, None),
-    (7.0, None, None),                                 # a bare number: its unit is not known
-])
+@pytest.mark.parametrize(
+    "direct, standard, expected",
+    [
+        (datetime.timedelta(seconds=5), None, 5.0),  # bioio-nd2, bioio-czi (aicspylibczi)
+        (None, datetime.timedelta(milliseconds=2500), 2.5),  # bioio-lif: only its reader's timelapse_interval
+        (None, None, None),
+        (7.0, None, None),  # a bare number: its unit is not known
+    ],
+)
 def test_bioio_time_interval_from_either_place_the_plugins_put_it(caplog, direct, standard, expected):
     image = SimpleNamespace(time_interval=direct, reader=SimpleNamespace(timelapse_interval=standard))
     interval = readers._bioio_interval(image, Path("stack.lif"))

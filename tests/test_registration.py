@@ -70,7 +70,10 @@ def test_reported_standard_error_matches_the_actual_error(patch_scene, patch_dri
 
 def test_whole_frame_registration_of_the_rest_image_is_biased_by_the_cell(patch_scene, patch_drift):
     whole = estimate_drift(
-        patch_scene.stack, patch_scene.rest, patch_scene.cell, pixel_size_um=PX_UM,
+        patch_scene.stack,
+        patch_scene.rest,
+        patch_scene.cell,
+        pixel_size_um=PX_UM,
         settings=RegistrationSettings(method="whole-frame"),
     )
     far = patch_drift
@@ -85,7 +88,10 @@ def test_whole_frame_registration_of_the_rest_image_is_biased_by_the_cell(patch_
 
 def test_correlation_only_far_field_is_coarser_than_the_bead_refinement(patch_scene):
     coarse = estimate_drift(
-        patch_scene.stack, patch_scene.rest, patch_scene.cell, pixel_size_um=PX_UM,
+        patch_scene.stack,
+        patch_scene.rest,
+        patch_scene.cell,
+        pixel_size_um=PX_UM,
         settings=RegistrationSettings(cell_margin_um=3.0, refine_with_beads=False),
     )
     ef, er = drift_errors(patch_scene, coarse)
@@ -148,7 +154,7 @@ def _smooth_image(shape, shift_xy):
     """Sum of broad Gaussians, content displaced by shift (exactly known)."""
     yy, xx = np.mgrid[: shape[0], : shape[1]].astype(float)
     out = np.zeros(shape)
-    for (cx, cy, s, a) in [(20.3, 30.1, 4.0, 1.0), (40.7, 25.2, 3.0, 0.7), (31.0, 44.4, 5.0, 0.5)]:
+    for cx, cy, s, a in [(20.3, 30.1, 4.0, 1.0), (40.7, 25.2, 3.0, 0.7), (31.0, 44.4, 5.0, 0.5)]:
         out += a * np.exp(-((xx - cx - shift_xy[0]) ** 2 + (yy - cy - shift_xy[1]) ** 2) / (2 * s**2))
     return out
 
@@ -171,9 +177,14 @@ def test_point_symmetric_far_field_cancels_the_residual_dipole_field_of_an_off_c
     # ~0.7 px at 15 um from the cell: the far field is not at rest in the
     # frames, and the one-sided far field of an off-centre cell biases the
     # rest image's registration towards the cell.
-    scene = make_scene(half_axes=(40.0, 12.0), centre_xy=(80.0, 100.0), dipole_px=3.0, density=0.012, n_frames=2, seed=31)
+    scene = make_scene(
+        half_axes=(40.0, 12.0), centre_xy=(80.0, 100.0), dipole_px=3.0, density=0.012, n_frames=2, seed=31
+    )
     one_sided = estimate_drift(
-        scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM,
+        scene.stack,
+        scene.rest,
+        scene.cell,
+        pixel_size_um=PX_UM,
         settings=RegistrationSettings(cell_margin_um=3.0, symmetric_far_field=False),
     )
     sym = estimate_drift(scene.stack, scene.rest, scene.cell, pixel_size_um=PX_UM, settings=SETTINGS)

@@ -28,19 +28,39 @@ class Page(HTMLParser):
 
 
 def ok_row(condition, sequence, e_kpa, xi):
-    return {"condition": condition, "sequence": sequence, "status": "ok", "young_modulus_kpa": e_kpa,
-            "xi_pa_s_per_m": xi, "xi_low_pa_s_per_m": 0.9 * xi, "xi_high_pa_s_per_m": 1.1 * xi,
-            "xi_m0_pa_s_per_m": 0.6 * xi, "v1_um_per_s": -0.06, "cell_length_um": 45.0, "epsilon": 0.44,
-            "model": "motile", "model_reason": "the cell crawls", "translating": True,
-            "warnings": "young_modulus_kpa = 5000 is outside the plausible range"}
+    return {
+        "condition": condition,
+        "sequence": sequence,
+        "status": "ok",
+        "young_modulus_kpa": e_kpa,
+        "xi_pa_s_per_m": xi,
+        "xi_low_pa_s_per_m": 0.9 * xi,
+        "xi_high_pa_s_per_m": 1.1 * xi,
+        "xi_m0_pa_s_per_m": 0.6 * xi,
+        "v1_um_per_s": -0.06,
+        "cell_length_um": 45.0,
+        "epsilon": 0.44,
+        "model": "motile",
+        "model_reason": "the cell crawls",
+        "translating": True,
+        "warnings": "young_modulus_kpa = 5000 is outside the plausible range",
+    }
 
 
 def rows_and_folder(tmp_path):
     out = tmp_path / "out"
-    rows = [ok_row("5kPa", "seq<1>", 5.0, 1e10), ok_row("28kPa", "a", 28.0, 2e10),
-            {"condition": "28kPa", "sequence": "b", "status": "failed: actin.tif: truncated TIFF",
-             "young_modulus_kpa": 28.0, "traceback": "Traceback (most recent call last): ..."},
-            {"condition": "28kPa", "sequence": "c", "status": "missing: not analysed", "young_modulus_kpa": 28.0}]
+    rows = [
+        ok_row("5kPa", "seq<1>", 5.0, 1e10),
+        ok_row("28kPa", "a", 28.0, 2e10),
+        {
+            "condition": "28kPa",
+            "sequence": "b",
+            "status": "failed: actin.tif: truncated TIFF",
+            "young_modulus_kpa": 28.0,
+            "traceback": "Traceback (most recent call last): ...",
+        },
+        {"condition": "28kPa", "sequence": "c", "status": "missing: not analysed", "young_modulus_kpa": 28.0},
+    ]
     for r in rows[:2]:
         folder = out / "sequences" / r["condition"] / r["sequence"]
         (folder / THUMBS).mkdir(parents=True)

@@ -73,8 +73,7 @@ def test_a_failing_rerun_leaves_no_stale_figures(experiment, tmp_path):
     assert json.loads((folder / ROW_FILE).read_text())["status"].startswith("failed: ")
 
 
-def test_an_interrupt_keeps_the_previous_results_and_leaves_no_partial_file(experiment, tmp_path, monkeypatch,
-                                                                             capsys):
+def test_an_interrupt_keeps_the_previous_results_and_leaves_no_partial_file(experiment, tmp_path, monkeypatch, capsys):
     info, out = experiment.sequences[0], tmp_path / "out"
     folder = sequence_dir(prepare_output_dir(out), info)
     folder.mkdir(parents=True)
@@ -128,8 +127,9 @@ def test_progress_is_one_plain_line_per_sequence_when_not_on_a_terminal(experime
 def test_fingerprint_of_a_stack_changes_when_its_channels_are_swapped(tmp_path):
     from pipeline import synth
 
-    root = synth.write_experiment(tmp_path / "e", seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2,
-                                  layout="ome-tiff")
+    root = synth.write_experiment(
+        tmp_path / "e", seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2, layout="ome-tiff"
+    )
     base = fingerprint(load_experiment(root).sequences[0], Settings())
     toml = root / "experiment.toml"
     toml.write_text(toml.read_text().replace('actin = "FITC"\nbeads = "DAPI"', 'actin = "DAPI"\nbeads = "FITC"'))

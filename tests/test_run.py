@@ -22,8 +22,9 @@ def truth_of(exp):
 
 
 def reports(out):
-    return pd.concat([pd.read_csv(p).assign(condition=p.stem) for p in sorted((out / "reports").glob("*.csv"))],
-                     ignore_index=True)
+    return pd.concat(
+        [pd.read_csv(p).assign(condition=p.stem) for p in sorted((out / "reports").glob("*.csv"))], ignore_index=True
+    )
 
 
 def joined(exp, out):
@@ -32,8 +33,12 @@ def joined(exp, out):
     rows = []
     for _, r in reports(out).iterrows():
         t = truth["conditions"][r["condition"]]["sequences"][r["sequence"]]
-        rows.append({**r.to_dict(), **{f"true_{k}": t[k] for k in (
-            "xi_pa_s_per_m", "v1_fit_um_per_s", "cell_length_um", "epsilon")}})
+        rows.append(
+            {
+                **r.to_dict(),
+                **{f"true_{k}": t[k] for k in ("xi_pa_s_per_m", "v1_fit_um_per_s", "cell_length_um", "epsilon")},
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -49,8 +54,14 @@ def tiny(tmp_path_factory):
 def oblique(tmp_path_factory):
     """A cell at 40 degrees off the image axes, off-centre, wide track (large eps), 8 kPa."""
     exp = synth.write_experiment(
-        tmp_path_factory.mktemp("oblique") / "exp", seed=5, preset="tiny", angle_deg=40.0,
-        shape_yx=(176, 176), track_width_um=13.0, conditions={"8kPa": 8.0})
+        tmp_path_factory.mktemp("oblique") / "exp",
+        seed=5,
+        preset="tiny",
+        angle_deg=40.0,
+        shape_yx=(176, 176),
+        track_width_um=13.0,
+        conditions={"8kPa": 8.0},
+    )
     out = exp.parent / "out"
     code = main(["run", str(exp), "--out", str(out), "-q"])
     return exp, out, code
@@ -143,10 +154,13 @@ def test_parallel_jobs_give_the_same_reports(tiny, tmp_path):
     pd.testing.assert_frame_equal(reports(out)[cols], reports(tmp_path / "par")[cols])
 
 
-@pytest.mark.parametrize("overrides, what", [
-    (dict(rest_drift_px=25.0, drift_step_px=2.0), "large drift"),
-    (dict(bead_density_per_um2=0.03), "sparse beads"),
-])
+@pytest.mark.parametrize(
+    "overrides, what",
+    [
+        (dict(rest_drift_px=25.0, drift_step_px=2.0), "large drift"),
+        (dict(bead_density_per_um2=0.03), "sparse beads"),
+    ],
+)
 def test_hard_scenes_give_a_sensible_answer_or_a_clear_refusal(tmp_path, overrides, what):
     exp = synth.write_experiment(tmp_path / "exp", seed=11, preset="tiny", conditions={"8kPa": 8.0}, **overrides)
     main(["run", str(exp), "-q"])
@@ -162,9 +176,19 @@ def test_hard_scenes_give_a_sensible_answer_or_a_clear_refusal(tmp_path, overrid
 
 def test_a_crawling_cell_is_fitted_by_the_motile_model(tmp_path):
     """A cell translating at V: the run detects it and the traveling-wave model recovers xi."""
-    exp = synth.write_experiment(tmp_path / "exp", seed=2, preset="motile", pixel_size_um=0.2,
-                                 shape_yx=(208, 400), n_frames=8, conditions={"5kPa": 5.0}, n_sequences=1,
-                                 cell_length_um=42.0, angle_deg=5.0, cell_speed_um_per_s=0.15)
+    exp = synth.write_experiment(
+        tmp_path / "exp",
+        seed=2,
+        preset="motile",
+        pixel_size_um=0.2,
+        shape_yx=(208, 400),
+        n_frames=8,
+        conditions={"5kPa": 5.0},
+        n_sequences=1,
+        cell_length_um=42.0,
+        angle_deg=5.0,
+        cell_speed_um_per_s=0.15,
+    )
     assert main(["run", str(exp), "-q"]) == EXIT_OK
     (row,) = joined(exp, exp / "results").to_dict("records")
     truth = truth_of(exp)["conditions"]["5kPa"]["sequences"]["seq01"]
@@ -261,10 +285,18 @@ def test_a_linear_rescaling_of_the_images_gives_the_same_result(sample_sequence,
     # counts scaled by 1e-3 or 1e3, or to [0, 1] as a 32-bit conversion of a
     # 16-bit image leaves them, must give the same analysis
     info, data = sample_sequence
-    f = {"x1e-3": lambda a: a * np.float32(1e-3), "x1e3": lambda a: a * np.float32(1e3),
-         "unit": lambda a: a / np.float32(65535)}[scale]
-    scaled = dataclasses.replace(data, actin=f(data.actin), beads=f(data.beads), rest=f(data.rest),
-                                 blank=None if data.blank is None else f(data.blank))
+    f = {
+        "x1e-3": lambda a: a * np.float32(1e-3),
+        "x1e3": lambda a: a * np.float32(1e3),
+        "unit": lambda a: a / np.float32(65535),
+    }[scale]
+    scaled = dataclasses.replace(
+        data,
+        actin=f(data.actin),
+        beads=f(data.beads),
+        rest=f(data.rest),
+        blank=None if data.blank is None else f(data.blank),
+    )
     row = analyse_sequence(scaled, info.acquisition, Settings()).row
     assert row["n_beads"] == sample_reference["n_beads"]
     assert row["cell_length_um"] == pytest.approx(sample_reference["cell_length_um"], rel=1e-6)
@@ -280,8 +312,9 @@ def _bar_cell(frame_shape=(60, 100)):
 
     mask = np.zeros(frame_shape, bool)
     mask[20:40, 10:90] = True
-    return SimpleNamespace(mask=mask, distractors=None, centre_xy=np.array([49.5, 29.5]),
-                           axis_xy=np.array([1.0, 0.0]), length_px=80.0)
+    return SimpleNamespace(
+        mask=mask, distractors=None, centre_xy=np.array([49.5, 29.5]), axis_xy=np.array([1.0, 0.0]), length_px=80.0
+    )
 
 
 def test_the_actin_frames_are_registered_by_their_own_drift_the_blank_and_rest_image_by_the_rest_drift():
@@ -314,8 +347,16 @@ def test_flow_and_beads_are_projected_on_the_cell_axis_and_binned():
     x_norm = (xs - 49.5) / 40.0
     v1 = -0.05  # um/s: the flow v = v1 x of the paper, along +x in the image
     flow = pd.DataFrame({"frame": 0, "x_px": xs, "y_px": 29.5, "vx_um_per_s": v1 * x_norm, "vy_um_per_s": 0.0})
-    beads = pd.DataFrame({"bead": np.arange(3), "frame": 0, "x_px": [20.0, 50.0, 80.0], "y_px": [29.0, 30.0, 31.0],
-                          "dx_um": [0.1, 0.0, -0.1], "dy_um": 0.0})
+    beads = pd.DataFrame(
+        {
+            "bead": np.arange(3),
+            "frame": 0,
+            "x_px": [20.0, 50.0, 80.0],
+            "y_px": [29.0, 30.0, 31.0],
+            "dx_um": [0.1, 0.0, -0.1],
+            "dy_um": 0.0,
+        }
+    )
     acq = SimpleNamespace(pixel_size_um=0.5, track_width_um=10.0)
     flow_proj, points, slope, profile, _ = _projected(flow, beads, [cell], [cell], acq, Settings())
     assert np.allclose(flow_proj["x"], x_norm) and np.allclose(flow_proj["v_um_per_s"], v1 * x_norm)
@@ -343,8 +384,16 @@ def test_every_number_in_the_reports_names_its_unit():
 @pytest.mark.slow
 def test_a_cell_of_the_crawling_model_is_fitted_by_the_crawling_model(tmp_path):
     """Issue 12 end to end: a traveling wave of the paper's model (5 kPa, tip layers ~ the PIV window)."""
-    exp = synth.write_experiment(tmp_path / "exp", seed=0, preset="crawling", shape_yx=(256, 512), n_frames=8,
-                                 angle_deg=8.0, conditions={"5kPa": 5.0}, n_sequences=1)
+    exp = synth.write_experiment(
+        tmp_path / "exp",
+        seed=0,
+        preset="crawling",
+        shape_yx=(256, 512),
+        n_frames=8,
+        angle_deg=8.0,
+        conditions={"5kPa": 5.0},
+        n_sequences=1,
+    )
     assert main(["run", str(exp), "-q"]) == EXIT_OK
     (row,) = joined(exp, exp / "results").to_dict("records")
     truth = truth_of(exp)["conditions"]["5kPa"]["sequences"]["seq01"]["crawling"]
@@ -385,6 +434,7 @@ def test_the_fixed_pattern_model_follows_the_registration_and_only_when_the_patt
         # (float32 rounding; the border took the edge values)
         assert np.var(model[0]) == pytest.approx(9.0, rel=0.1)
         from pipeline.stages.registration import shift_image
+
         back = shift_image(model[5], -shifts[5])
         np.testing.assert_allclose(back[10:-10, 10:-10], model[0][10:-10, 10:-10], atol=1e-5)
         assert _fixed_pattern_frames(data, cell, drift, PIVSettings(fixed_pattern=False)) is None

@@ -37,8 +37,7 @@ def experiment(root, channels='actin = "FITC"\nbeads = "DAPI"', top="", stack_me
     seq = root / "soft" / "cell1"
     seq.mkdir(parents=True)
     (root / "experiment.toml").write_text(top + TOML.format(channels=channels))
-    meta = {"Channel": {"Name": ["DAPI", "FITC"]}, "TimeIncrement": 5.0, **PIXELS} if stack_meta is None \
-        else stack_meta
+    meta = {"Channel": {"Name": ["DAPI", "FITC"]}, "TimeIncrement": 5.0, **PIXELS} if stack_meta is None else stack_meta
     ome(seq / "stack.ome.tif", np.stack([BEADS, ACTIN], axis=1), "TCYX", **meta)
     if rest is None:
         ome(seq / "rest.ome.tif", REST, "YX", **PIXELS)
@@ -69,8 +68,11 @@ def test_channels_picked_by_index(tmp_path):
 
 def test_unknown_channel_name_lists_the_file_s_channels(tmp_path):
     info = only_sequence(experiment(tmp_path / "e", channels='actin = "GFP"\nbeads = "DAPI"'))
-    with pytest.raises(InputError, match=r"stack\.ome\.tif: no channel named 'GFP' \(\[channels\] actin\); "
-                                         r"its channels are: 'DAPI', 'FITC'"):
+    with pytest.raises(
+        InputError,
+        match=r"stack\.ome\.tif: no channel named 'GFP' \(\[channels\] actin\); "
+        r"its channels are: 'DAPI', 'FITC'",
+    ):
         load_sequence(info)
 
 
@@ -92,10 +94,13 @@ def test_toml_and_metadata_within_1_percent_use_the_toml_value(tmp_path):
     assert "agrees with the metadata of" in data.sources["pixel_size_um"]
 
 
-@pytest.mark.parametrize("top, message", [
-    ("pixel_size_um = 0.2\n", r"pixel size 0\.16 um in its metadata disagrees with pixel_size_um = 0\.2 in "),
-    ("frame_interval_s = 4.9\n", r"frame interval 5 s in its metadata disagrees with frame_interval_s = 4\.9 in "),
-])
+@pytest.mark.parametrize(
+    "top, message",
+    [
+        ("pixel_size_um = 0.2\n", r"pixel size 0\.16 um in its metadata disagrees with pixel_size_um = 0\.2 in "),
+        ("frame_interval_s = 4.9\n", r"frame interval 5 s in its metadata disagrees with frame_interval_s = 4\.9 in "),
+    ],
+)
 def test_toml_and_metadata_that_disagree_are_an_error_naming_both(tmp_path, top, message):
     root = experiment(tmp_path / "e", top=top)
     with pytest.raises(InputError, match=message) as err:
@@ -119,8 +124,13 @@ def test_separate_tiffs_still_need_the_pixel_size_in_the_toml(tmp_path):
 
 def test_interleaved_stack_is_dealt_into_channels_with_one_channel_s_interval(tmp_path):
     def planes(seq):  # actin, beads, actin, beads, ... with time stamps; rest as one cycle (2 planes)
-        ome(seq / "stack.ome.tif", np.stack([ACTIN, BEADS], axis=1).reshape(2 * T, Y, X), "TYX", **PIXELS,
-            Plane={"DeltaT": [0.0, 0.4, 5.0, 5.4, 10.0, 10.4]})
+        ome(
+            seq / "stack.ome.tif",
+            np.stack([ACTIN, BEADS], axis=1).reshape(2 * T, Y, X),
+            "TYX",
+            **PIXELS,
+            Plane={"DeltaT": [0.0, 0.4, 5.0, 5.4, 10.0, 10.4]},
+        )
         ome(seq / "rest.ome.tif", np.stack([ACTIN[0], REST]), "TYX", **PIXELS)
 
     root = experiment(tmp_path / "e", channels="actin = 0\nbeads = 1\ninterleaved = 2", rest=planes)
@@ -157,8 +167,11 @@ def test_rest_image_of_another_pixel_size_is_refused(tmp_path):
     def rest(seq):
         ome(seq / "rest.ome.tif", REST, "YX", PhysicalSizeX=0.32, PhysicalSizeY=0.32)
 
-    with pytest.raises(InputError, match=r"rest\.ome\.tif: pixel size 0\.32 um in its metadata differs from that "
-                                         r"of .*stack\.ome\.tif \(0\.16 um\)"):
+    with pytest.raises(
+        InputError,
+        match=r"rest\.ome\.tif: pixel size 0\.32 um in its metadata differs from that "
+        r"of .*stack\.ome\.tif \(0\.16 um\)",
+    ):
         load_sequence(only_sequence(experiment(tmp_path / "e", rest=rest)))
 
 
@@ -206,14 +219,17 @@ def test_czi_stack_sequence_is_read_through_bioio(tmp_path):
     assert re.search(r"\(read by bioio \d[^,]*, bioio-czi \d", data.sources["pixel_size_um"])
 
 
-@pytest.mark.parametrize("channels, message", [
-    ('actin = "FITC"', "needs 'beads'"),
-    ("actin = 0\nbeads = 0", "same channel"),
-    ("actin = -1\nbeads = 0", "must be a channel index"),
-    ("actin = 0\nbeads = 1\ninterleaved = true", "interleaved is the number of channels"),
-    ('actin = "FITC"\nbeads = "DAPI"\ninterleaved = 2', "positions in the cycle"),
-    ("actin = 0\nbeads = 1\ncolour = 2", "unknown key"),
-])
+@pytest.mark.parametrize(
+    "channels, message",
+    [
+        ('actin = "FITC"', "needs 'beads'"),
+        ("actin = 0\nbeads = 0", "same channel"),
+        ("actin = -1\nbeads = 0", "must be a channel index"),
+        ("actin = 0\nbeads = 1\ninterleaved = true", "interleaved is the number of channels"),
+        ('actin = "FITC"\nbeads = "DAPI"\ninterleaved = 2', "positions in the cycle"),
+        ("actin = 0\nbeads = 1\ncolour = 2", "unknown key"),
+    ],
+)
 def test_bad_channels_table_is_refused_with_the_toml_named(tmp_path, channels, message):
     root = experiment(tmp_path / "e", channels=channels)
     with pytest.raises(InputError, match=message) as err:
@@ -230,10 +246,18 @@ LAYOUTS = [("ome-tiff", False), ("imagej", False), ("ome-tiff", True), ("imagej"
 def written(tmp_path_factory):
     """One small synthetic experiment written in every layout (3 frames, one sequence)."""
     root = tmp_path_factory.mktemp("layouts")
-    return {(layout, inter): synth.write_experiment(root / f"{layout}-{inter}", seed=3, preset="tiny",
-                                                    conditions={"8kPa": 8.0}, n_frames=3, layout=layout,
-                                                    interleaved=inter)
-            for layout, inter in [("separate", False), *LAYOUTS]}
+    return {
+        (layout, inter): synth.write_experiment(
+            root / f"{layout}-{inter}",
+            seed=3,
+            preset="tiny",
+            conditions={"8kPa": 8.0},
+            n_frames=3,
+            layout=layout,
+            interleaved=inter,
+        )
+        for layout, inter in [("separate", False), *LAYOUTS]
+    }
 
 
 @pytest.mark.parametrize("layout, interleaved", LAYOUTS)
@@ -256,15 +280,18 @@ def report(written):
             exp = load_experiment(written[key])
             run_experiment(exp, exp.settings(preset("fast")), written[key] / "results")
             done[key] = written[key] / "results"
-        return pd.read_csv(done[key] / "reports" / "8kPa.csv").drop(columns="seconds", errors="ignore"), done[key] / "run.json"
+        return pd.read_csv(done[key] / "reports" / "8kPa.csv").drop(columns="seconds", errors="ignore"), done[
+            key
+        ] / "run.json"
 
     return get
 
 
 # One multi-channel layout runs by default (ImageJ metadata, channel indices, interleaving: the others'
 # images and acquisition are shown identical above); all of them with -m slow.
-@pytest.mark.parametrize("layout, interleaved", [pytest.param(*k, marks=[] if k == ("imagej", True)
-                                                              else pytest.mark.slow) for k in LAYOUTS])
+@pytest.mark.parametrize(
+    "layout, interleaved", [pytest.param(*k, marks=[] if k == ("imagej", True) else pytest.mark.slow) for k in LAYOUTS]
+)
 def test_every_layout_gives_the_same_report(report, layout, interleaved):
     ref, _ = report(("separate", False))
     assert ref["status"].tolist() == ["ok"]  # a report of failures would compare equal too easily
@@ -295,9 +322,11 @@ def test_check_validates_the_channels_and_the_metadata_of_stacks(tmp_path):
 def test_check_and_load_warn_of_an_implausible_pixel_size_in_the_metadata(tmp_path):
     # 0.01 um: below the plausible 0.02-5 um, but not by the factor that would call it a unit slip
     small = {"PhysicalSizeX": 0.01, "PhysicalSizeY": 0.01}
-    root = experiment(tmp_path / "e", stack_meta={"Channel": {"Name": ["DAPI", "FITC"]}, "TimeIncrement": 5.0,
-                                                  **small},
-                      rest=lambda seq: ome(seq / "rest.ome.tif", REST, "YX", **small))
+    root = experiment(
+        tmp_path / "e",
+        stack_meta={"Channel": {"Name": ["DAPI", "FITC"]}, "TimeIncrement": 5.0, **small},
+        rest=lambda seq: ome(seq / "rest.ome.tif", REST, "YX", **small),
+    )
     _, problems, warnings = check_experiment(root, preset("fast"))
     assert problems == []
     (warning,) = warnings
@@ -309,8 +338,11 @@ def test_a_stack_without_a_channels_table_is_refused_listing_its_channels(tmp_pa
     root = experiment(tmp_path / "e")
     toml = root / "experiment.toml"
     toml.write_text(toml.read_text().replace('[channels]\nactin = "FITC"\nbeads = "DAPI"\n', ""))
-    with pytest.raises(InputError, match=r"cell1: a multi-channel sequence needs a \[channels\] table in .*"
-                                         r"experiment\.toml .*; stack\.ome\.tif has channels 'DAPI', 'FITC'$"):
+    with pytest.raises(
+        InputError,
+        match=r"cell1: a multi-channel sequence needs a \[channels\] table in .*"
+        r"experiment\.toml .*; stack\.ome\.tif has channels 'DAPI', 'FITC'$",
+    ):
         load_sequence(only_sequence(root))
     ome(root / "soft" / "cell1" / "stack.ome.tif", np.stack([BEADS, ACTIN], axis=1), "TCYX", **PIXELS)
     with pytest.raises(InputError, match=r"stack\.ome\.tif has 2 unnamed channels \(give their indices"):

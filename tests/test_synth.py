@@ -36,6 +36,7 @@ def _paper_1d_law(x, v_norm, eps, xi=XI, L=L_M, E=E_PA, epsrel=1e-11):
 
     Independent of the generator: scipy quad, split at the log singularity.
     """
+
     def f(xp):
         return 3.0 * np.arcsinh(eps / abs(xp - x)) / (2 * np.pi * E) * v_norm(xp)
 
@@ -53,6 +54,7 @@ def _paper_1d_law(x, v_norm, eps, xi=XI, L=L_M, E=E_PA, epsrel=1e-11):
 
 def _width_average(a, traction_s, delta):
     """(1/delta) int_{-delta/2}^{delta/2} u_a(a, b) db of the generator's 3-D field (quad in b)."""
+
     def f(b):
         ua, _ = synth.strip_displacement(np.array([a]), np.array([b]), traction_s, L_M, delta, E_PA)
         return ua[0]
@@ -153,10 +155,14 @@ def test_paper_closed_form_m0_omits_a_term_and_biases_xi_low():
     H(t) = t^2/2 asinh(eps/|t|) + eps/2 sqrt(t^2 + eps^2): the paper keeps only
     x M0 (as if v(x') = v(x) under the kernel).
     """
+
     def m0(x, eps):
-        return (eps * np.arcsinh((1 - x) / eps) + eps * np.arcsinh((1 + x) / eps)
-                + (1 - x) * np.log((eps + np.sqrt((1 - x) ** 2 + eps ** 2)) / (1 - x))
-                + (1 + x) * np.log((eps + np.sqrt((1 + x) ** 2 + eps ** 2)) / (1 + x)))
+        return (
+            eps * np.arcsinh((1 - x) / eps)
+            + eps * np.arcsinh((1 + x) / eps)
+            + (1 - x) * np.log((eps + np.sqrt((1 - x) ** 2 + eps**2)) / (1 - x))
+            + (1 + x) * np.log((eps + np.sqrt((1 + x) ** 2 + eps**2)) / (1 + x))
+        )
 
     def H(t, eps):
         return 0.5 * t * t * np.arcsinh(eps / np.abs(t)) + 0.5 * eps * np.sqrt(t * t + eps * eps)
@@ -249,19 +255,34 @@ def test_spot_is_rendered_at_its_exact_subpixel_position():
 def _bright_sparse_scene(**kw):
     # Few bright beads, no background, read noise or vignetting: each spot's
     # centroid locates it to ~1e-3 px (shot noise of ~5e5 photons)
-    base = dict(shape_yx=(160, 200), pixel_size_um=0.2, n_frames=4, cell_length_um=24.0,
-                track_width_um=6.0, bead_density_per_um2=0.02, bead_min_distance_um=4.0,
-                bead_photons=5e5, bead_photons_spread=0.0, bead_background_photons=0.0,
-                read_noise_e=0.0, offset_adu=0.0, vignetting=0.0, bead_bleach_time_s=1e12,
-                drift_step_px=1.5, rest_drift_px=6.0, xi_pa_s_per_m=3e10, young_modulus_kpa=2.0)
+    base = dict(
+        shape_yx=(160, 200),
+        pixel_size_um=0.2,
+        n_frames=4,
+        cell_length_um=24.0,
+        track_width_um=6.0,
+        bead_density_per_um2=0.02,
+        bead_min_distance_um=4.0,
+        bead_photons=5e5,
+        bead_photons_spread=0.0,
+        bead_background_photons=0.0,
+        read_noise_e=0.0,
+        offset_adu=0.0,
+        vignetting=0.0,
+        bead_bleach_time_s=1e12,
+        drift_step_px=1.5,
+        rest_drift_px=6.0,
+        xi_pa_s_per_m=3e10,
+        young_modulus_kpa=2.0,
+    )
     base.update(kw)
     return synth.SceneParams(**base)
 
 
 def _centroid(img, x, y, r=4):
     x0, y0 = int(round(x)), int(round(y))
-    win = img[y0 - r:y0 + r + 1, x0 - r:x0 + r + 1].astype(float)
-    yy, xx = np.mgrid[y0 - r:y0 + r + 1, x0 - r:x0 + r + 1]
+    win = img[y0 - r : y0 + r + 1, x0 - r : x0 + r + 1].astype(float)
+    yy, xx = np.mgrid[y0 - r : y0 + r + 1, x0 - r : x0 + r + 1]
     return (win * xx).sum() / win.sum(), (win * yy).sum() / win.sum()
 
 
@@ -293,9 +314,17 @@ def test_beads_appear_where_the_truth_says_with_drift_as_stated():
 
 
 def test_actin_speckles_move_with_the_flow_and_the_cell_is_where_stated():
-    p = _bright_sparse_scene(speckle_lifetime_s=1e6, actin_diffuse_photons=0.0, speckle_photons=2e4,
-                             speckle_density_per_um2=0.3, actin_background_photons=0.0, drift_step_px=0.0,
-                             v1_um_per_s=-0.08, n_frames=3, frame_interval_s=10.0)
+    p = _bright_sparse_scene(
+        speckle_lifetime_s=1e6,
+        actin_diffuse_photons=0.0,
+        speckle_photons=2e4,
+        speckle_density_per_um2=0.3,
+        actin_background_photons=0.0,
+        drift_step_px=0.0,
+        v1_um_per_s=-0.08,
+        n_frames=3,
+        frame_interval_s=10.0,
+    )
     rng = np.random.default_rng(5)
     centres = np.array([p.centre0_xy_px] * p.n_frames)
     xy, amp = synth._speckle_tracks(p, centres, np.arange(p.n_frames) * p.frame_interval_s, rng)
@@ -320,10 +349,21 @@ def test_actin_speckles_move_with_the_flow_and_the_cell_is_where_stated():
 def test_actin_texture_stays_uniform_under_converging_or_diverging_flow(v1):
     # A texture emptied at the tips (or piled up) would shift the apparent
     # cell ends; the births compensate the compression and the tip inflow.
-    p = synth.SceneParams(cell_length_um=40.0, track_width_um=10.0, v1_um_per_s=v1, speckle_lifetime_s=40.0,
-                          speckle_density_per_um2=4.0, n_frames=13, frame_interval_s=10.0)
-    xy, amp = synth._speckle_tracks(p, np.array([p.centre0_xy_px] * p.n_frames),
-                                    np.arange(p.n_frames) * p.frame_interval_s, np.random.default_rng(2))
+    p = synth.SceneParams(
+        cell_length_um=40.0,
+        track_width_um=10.0,
+        v1_um_per_s=v1,
+        speckle_lifetime_s=40.0,
+        speckle_density_per_um2=4.0,
+        n_frames=13,
+        frame_interval_s=10.0,
+    )
+    xy, amp = synth._speckle_tracks(
+        p,
+        np.array([p.centre0_xy_px] * p.n_frames),
+        np.arange(p.n_frames) * p.frame_interval_s,
+        np.random.default_rng(2),
+    )
     last = ~np.isnan(xy[-1, :, 0])  # 120 s = 3 lifetimes after the start
     x = 2 * (xy[-1, last, 0] - p.centre0_xy_px[0]) * p.pixel_size_um / p.cell_length_um
     inside = np.abs(x) <= 1
@@ -377,9 +417,20 @@ def test_truth_is_complete_and_beside_the_experiment(tmp_path):
         assert isinstance(toml[key], float)
     truth = json.loads((truth_dir / "truth.json").read_text())
     assert set(truth["conditions"]) == set(toml["conditions"]) == {"5kPa", "28kPa"}
-    required = ["xi_pa_s_per_m", "v1_um_per_s", "cell_length_um", "track_width_um", "epsilon",
-                "young_modulus_kpa", "angle_deg", "centre_xy_px", "cell_speed_um_per_s",
-                "drift_shift_xy_px", "rest_shift_xy_px", "params"]
+    required = [
+        "xi_pa_s_per_m",
+        "v1_um_per_s",
+        "cell_length_um",
+        "track_width_um",
+        "epsilon",
+        "young_modulus_kpa",
+        "angle_deg",
+        "centre_xy_px",
+        "cell_speed_um_per_s",
+        "drift_shift_xy_px",
+        "rest_shift_xy_px",
+        "params",
+    ]
     for cname, cond in truth["conditions"].items():
         assert cond["young_modulus_kpa"] == toml["conditions"][cname]["young_modulus_kpa"]
         assert set(cond["sequences"]) == {d.name for d in (out / cname).iterdir()} == {"seq01", "seq02"}
@@ -406,8 +457,9 @@ def test_truth_is_complete_and_beside_the_experiment(tmp_path):
             bead_rows = pd.read_csv(tdir / "beads.csv")
             assert len(bead_rows) == T * bead_rows["bead"].nunique()
             drift = pd.read_csv(tdir / "drift.csv")
-            np.testing.assert_allclose(drift[drift.image == "frame"][["dx_px", "dy_px"]].to_numpy(),
-                                       t["drift_shift_xy_px"], atol=1e-5)  # CSV keeps 6 digits
+            np.testing.assert_allclose(
+                drift[drift.image == "frame"][["dx_px", "dy_px"]].to_numpy(), t["drift_shift_xy_px"], atol=1e-5
+            )  # CSV keeps 6 digits
             prof = pd.read_csv(tdir / "profiles.csv")
             assert {"x_norm", "v_um_per_s", "u_mean_um", "u_centre_um", "traction_pa"} <= set(prof)
     # sequences with another track width say so in their sequence.toml
@@ -448,8 +500,7 @@ def test_every_preset_gives_realistic_displacements_under_the_cell(name):
         for p in cond.values():
             x = np.linspace(-1, 1, 41)
             tr = synth._traction_fn(p)
-            u = synth.contact_displacement_1d(x, tr, p.cell_length_um * 1e-6, p.epsilon,
-                                              p.young_modulus_kpa * 1e3)
+            u = synth.contact_displacement_1d(x, tr, p.cell_length_um * 1e-6, p.epsilon, p.young_modulus_kpa * 1e3)
             umax_px = np.abs(u).max() * 1e6 / p.pixel_size_um
             assert 0.2 < umax_px < 20, (name, p.young_modulus_kpa, umax_px)  # <= ~3 um at 0.16 um/px
             # 32 um: the realistic presets' barely elongated cells (eps up to ~0.8)
@@ -481,8 +532,15 @@ def test_overrides_fix_a_parameter_without_changing_the_other_draws():
 # ---------------------------------------------------------------------------
 
 #: a small scene for the nuisance checks: 0.3 um pixels, 4 frames
-SMALL = dict(pixel_size_um=0.3, shape_yx=(128, 224), n_frames=4, cell_length_um=40.0, track_width_um=10.0,
-             bead_psf_sigma_um=0.25, actin_psf_sigma_um=0.3)
+SMALL = dict(
+    pixel_size_um=0.3,
+    shape_yx=(128, 224),
+    n_frames=4,
+    cell_length_um=40.0,
+    track_width_um=10.0,
+    bead_psf_sigma_um=0.25,
+    actin_psf_sigma_um=0.3,
+)
 
 
 def _green_at_depth(a, b, z, traction, delta, half_length, epsrel=1e-11):
@@ -494,6 +552,7 @@ def _green_at_depth(a, b, z, traction, delta, half_length, epsrel=1e-11):
             X, Y = a - xp, b - yp
             R3 = (X * X + Y * Y + z * z) ** 1.5
             return (2 * X * X + Y * Y + z * z) / R3 if comp == 0 else X * Y / R3
+
         pts = [b] if -delta / 2 < b < delta / 2 else None
         return integrate.quad(f, -delta / 2, delta / 2, points=pts, limit=400, epsabs=0, epsrel=epsrel)[0]
 
@@ -502,8 +561,18 @@ def _green_at_depth(a, b, z, traction, delta, half_length, epsrel=1e-11):
         warnings.simplefilter("ignore", integrate.IntegrationWarning)
         for comp in (0, 1):
             pts = [a] if -half_length < a < half_length else None
-            out.append(pref * integrate.quad(lambda xp: traction(xp) * inner(xp, comp), -half_length, half_length,
-                                             points=pts, limit=400, epsabs=0, epsrel=epsrel)[0])
+            out.append(
+                pref
+                * integrate.quad(
+                    lambda xp: traction(xp) * inner(xp, comp),
+                    -half_length,
+                    half_length,
+                    points=pts,
+                    limit=400,
+                    epsabs=0,
+                    epsrel=epsrel,
+                )[0]
+            )
     return out
 
 
@@ -538,8 +607,9 @@ def test_field_at_depth_joins_the_surface_field_and_the_paper_s_far_field():
     # O((L/z)^2) = 2.5e-3 at z = 20 L
     T0 = 100.0
     z = 20 * L_M
-    ux, _ = synth.strip_displacement(np.array([0.0]), np.array([0.0]), lambda s: np.full_like(s, T0),
-                                     L_M, delta, E_PA, depth=z)
+    ux, _ = synth.strip_displacement(
+        np.array([0.0]), np.array([0.0]), lambda s: np.full_like(s, T0), L_M, delta, E_PA, depth=z
+    )
     assert ux[0] == pytest.approx(3 * L_M * delta * T0 / (4 * np.pi * E_PA * z), rel=5e-3)
 
 
@@ -616,8 +686,15 @@ def _block_means(img, k=16):
 
 
 def test_each_channel_has_its_own_uneven_illumination_as_stated():
-    knobs = dict(vignetting=0.3, illumination_offcentre=0.4, illumination_tilt=0.4, illumination_hotspot=0.5,
-                 bead_density_per_um2=1e-4, actin_background_photons=400.0, bead_background_photons=400.0)
+    knobs = dict(
+        vignetting=0.3,
+        illumination_offcentre=0.4,
+        illumination_tilt=0.4,
+        illumination_hotspot=0.5,
+        bead_density_per_um2=1e-4,
+        actin_background_photons=400.0,
+        bead_background_photons=400.0,
+    )
     seq = _seq(**knobs)
     geo = seq.nuisances["illumination"]
     assert geo["actin"] != geo["beads"]
@@ -633,10 +710,17 @@ def test_each_channel_has_its_own_uneven_illumination_as_stated():
 
 def test_bleaching_dims_each_channel_with_its_time_constant():
     # diffuse actin only (no texture): the cell's mean is exactly bleach x 400
-    seq = _seq(actin_bleach_time_s=40.0, bead_bleach_time_s=100.0, n_frames=6, drift_step_px=0.0,
-               speckle_photons=0.0, actin_diffuse_photons=400.0)
-    inside = synth.cell_mask(seq.params.shape_yx, tuple(seq.centre_xy_px[0]), 0.0, 40 / 0.3, 10 / 0.3,
-                             0.4 / 0.3, 1.0) > 0.99
+    seq = _seq(
+        actin_bleach_time_s=40.0,
+        bead_bleach_time_s=100.0,
+        n_frames=6,
+        drift_step_px=0.0,
+        speckle_photons=0.0,
+        actin_diffuse_photons=400.0,
+    )
+    inside = (
+        synth.cell_mask(seq.params.shape_yx, tuple(seq.centre_xy_px[0]), 0.0, 40 / 0.3, 10 / 0.3, 0.4 / 0.3, 1.0) > 0.99
+    )
     bg = seq.blank[inside].astype(float).mean()  # same camera, background and illumination
     sig = [(f[inside].astype(float).mean() - bg) for f in seq.actin]
     t = seq.times_s
@@ -655,7 +739,7 @@ def test_haze_glows_beyond_the_cell_edge_and_not_in_the_blank():
     for d_um in (1.5, 3.0, 5.0):  # beside the cell, at mid-length
         y = int(round(c[1] + (5.0 + d_um) / 0.3))
         x0 = int(round(c[0]))
-        got = seq.actin[0, y, x0 - 10:x0 + 11].astype(float).mean() - seq.blank[y, x0 - 10:x0 + 11].mean()
+        got = seq.actin[0, y, x0 - 10 : x0 + 11].astype(float).mean() - seq.blank[y, x0 - 10 : x0 + 11].mean()
         # blur of a 10 um wide strip (the cell's middle), long axially: the
         # half-plane differences of the Gaussian; 10% covers the cell's
         # finite length, its soft edge and the noise of 21 px
@@ -707,16 +791,25 @@ def test_distractor_is_off_the_track_in_the_actin_frames_and_not_in_the_blank(ki
     assert off >= 5.0 + d["radius_um"][1] + 3.0  # clear of the track strip by 3 um
     for i, f in enumerate(seq.actin):
         x, y = np.rint(c + seq.shift_xy[i]).astype(int)
-        patch = f[y - 1:y + 2, x - 1:x + 2].astype(float).mean()
-        assert patch - seq.blank[y - 1:y + 2, x - 1:x + 2].mean() > 0.5 * d["photons_per_px"] * 0.95
+        patch = f[y - 1 : y + 2, x - 1 : x + 2].astype(float).mean()
+        assert patch - seq.blank[y - 1 : y + 2, x - 1 : x + 2].mean() > 0.5 * d["photons_per_px"] * 0.95
     x, y = np.rint(c + seq.rest_shift_xy).astype(int)
-    assert abs(seq.blank[y - 1:y + 2, x - 1:x + 2].astype(float).mean()
-               - seq.blank.astype(float).mean()) < 5 * np.sqrt(40 / 9)  # just background there
+    assert abs(
+        seq.blank[y - 1 : y + 2, x - 1 : x + 2].astype(float).mean() - seq.blank.astype(float).mean()
+    ) < 5 * np.sqrt(40 / 9)  # just background there
 
 
 def test_beads_at_depth_are_defocused_and_displaced_by_the_field_at_their_depth():
-    seq = _seq(bead_depth_fraction=0.6, bead_surface_layer_um=0.3, bead_depth_max_um=4.0, bead_defocus_um=0.8,
-               bead_density_per_um2=0.004, bead_photons=20000.0, bead_photons_spread=0.0, shape_yx=(300, 300))
+    seq = _seq(
+        bead_depth_fraction=0.6,
+        bead_surface_layer_um=0.3,
+        bead_depth_max_um=4.0,
+        bead_defocus_um=0.8,
+        bead_density_per_um2=0.004,
+        bead_photons=20000.0,
+        bead_photons_spread=0.0,
+        shape_yx=(300, 300),
+    )
     z, sig = seq.bead_depth_um, seq.bead_sigma_um
     deep = z > 0.3
     assert deep.mean() == pytest.approx(0.6, abs=4 * np.sqrt(0.6 * 0.4 / len(z)))  # binomial, 4 sigma
@@ -728,9 +821,15 @@ def test_beads_at_depth_are_defocused_and_displaced_by_the_field_at_their_depth(
     p = seq.params
     rel = (seq.bead_rest_xy - seq.centre_xy_px[0]) * p.pixel_size_um * 1e-6
     tr = synth._traction_fn(p)
-    ua, ub = synth.strip_displacement(rel[:, 0], rel[:, 1], lambda s: tr(2 * s / (p.cell_length_um * 1e-6)),
-                                      p.cell_length_um * 1e-6, p.track_width_um * 1e-6, p.young_modulus_kpa * 1e3,
-                                      depth=z * 1e-6)
+    ua, ub = synth.strip_displacement(
+        rel[:, 0],
+        rel[:, 1],
+        lambda s: tr(2 * s / (p.cell_length_um * 1e-6)),
+        p.cell_length_um * 1e-6,
+        p.track_width_um * 1e-6,
+        p.young_modulus_kpa * 1e3,
+        depth=z * 1e-6,
+    )
     np.testing.assert_allclose(seq.bead_disp_um[0], np.stack([ua, ub], 1) * 1e6, rtol=1e-12, atol=1e-15)
     # rendered wider: second moment of isolated deep beads in the (still) rest image
     from scipy.spatial import cKDTree
@@ -743,7 +842,7 @@ def test_beads_at_depth_are_defocused_and_displaced_by_the_field_at_their_depth(
         r = int(np.ceil(3 * sig[k] / 0.3))
         if not (r <= x < 300 - r - 1 and r <= y < 300 - r - 1) or d[k, 1] < 2 * r + 4:
             continue
-        yy, xx = np.mgrid[int(y) - r:int(y) + r + 1, int(x) - r:int(x) + r + 1]
+        yy, xx = np.mgrid[int(y) - r : int(y) + r + 1, int(x) - r : int(x) + r + 1]
         w = img[yy, xx]
         var = (w * ((xx - x) ** 2 + (yy - y) ** 2)).sum() / w.sum() / 2
         # moments inside 3 sigma of a pixelated Gaussian: sigma^2 ~ 0.92 s^2 +
@@ -773,8 +872,9 @@ def test_each_realistic_preset_sets_its_nuisance_alone(name):
 
 
 def test_realistic_experiment_writes_every_nuisance_into_the_truth(tmp_path):
-    out = synth.write_experiment(tmp_path / "r", seed=0, preset="realistic", n_sequences=1,
-                                 conditions={"5kPa": 5.0}, **SMALL)
+    out = synth.write_experiment(
+        tmp_path / "r", seed=0, preset="realistic", n_sequences=1, conditions={"5kPa": 5.0}, **SMALL
+    )
     t = json.loads((tmp_path / "r.truth" / "truth.json").read_text())
     seq = t["conditions"]["5kPa"]["sequences"]["seq01"]
     nz = seq["nuisances"]
@@ -794,8 +894,18 @@ def test_realistic_experiment_writes_every_nuisance_into_the_truth(tmp_path):
 def test_cli_synth_sets_a_knob(tmp_path):
     from pipeline.cli import main
 
-    rc = main(["synth", str(tmp_path / "e"), "--preset", "tiny", "--set", "hot_pixel_fraction=0.001",
-               "--set", "distractor=debris"])
+    rc = main(
+        [
+            "synth",
+            str(tmp_path / "e"),
+            "--preset",
+            "tiny",
+            "--set",
+            "hot_pixel_fraction=0.001",
+            "--set",
+            "distractor=debris",
+        ]
+    )
     assert rc == 0
     t = json.loads((tmp_path / "e.truth" / "truth.json").read_text())
     seq = next(iter(t["conditions"].values()))["sequences"]["seq01"]
@@ -807,6 +917,7 @@ def test_cli_synth_sets_a_knob(tmp_path):
 # --------------------------------------------------------------------------
 # finite-thickness gel bonded to glass (issue 19)
 # --------------------------------------------------------------------------
+
 
 def test_layer_field_is_stiffer_than_the_half_space_and_tends_to_it_for_thick_gels():
     L, d, E = 50e-6, 10e-6, 5e3
@@ -840,8 +951,9 @@ def test_layer_width_average_is_the_average_of_its_point_field():
 def test_experiment_with_a_gel_thickness_records_it_and_moves_beads_less(tmp_path):
     from pipeline.io import load_experiment
 
-    thin = synth.write_experiment(tmp_path / "thin", seed=3, preset="tiny", gel_thickness_um=12.0,
-                                  conditions={"5kPa": 5.0})
+    thin = synth.write_experiment(
+        tmp_path / "thin", seed=3, preset="tiny", gel_thickness_um=12.0, conditions={"5kPa": 5.0}
+    )
     half = synth.write_experiment(tmp_path / "half", seed=3, preset="tiny", conditions={"5kPa": 5.0})
     (seq,) = load_experiment(thin).sequences
     assert seq.acquisition.gel_thickness_um == 12.0
@@ -863,13 +975,15 @@ def test_scene_rejects_a_non_positive_thickness():
 
 def test_speckles_are_carried_by_the_flow_and_fade_in_and_out():
     # v = v1 x with x = 2 s / L (static cell): ds/dt = 2 v1 s / L, so s(t) = s0 exp(2 v1 t / L)
-    p = synth.SceneParams(profile="linear", v1_um_per_s=-0.05, cell_length_um=50.0, angle_deg=0.0,
-                          frame_interval_s=5.0, pixel_size_um=0.2)
+    p = synth.SceneParams(
+        profile="linear", v1_um_per_s=-0.05, cell_length_um=50.0, angle_deg=0.0, frame_interval_s=5.0, pixel_size_um=0.2
+    )
     times = np.arange(4) * p.frame_interval_s
     centre = np.array([[100.0, 50.0]])
     x_birth, birth, life = np.array([0.5, -0.2]), np.array([-100.0, 7.0]), np.array([1e3, 8.0])
-    xy, amp = synth._advected_speckles(p, centre, times, x_birth, birth, life, b=np.array([1.0, 0.0]),
-                                       amp0=np.array([10.0, 10.0]))
+    xy, amp = synth._advected_speckles(
+        p, centre, times, x_birth, birth, life, b=np.array([1.0, 0.0]), amp0=np.array([10.0, 10.0])
+    )
     s = 0.5 * 25.0 * np.exp(2 * p.v1_um_per_s * times / p.cell_length_um)  # um from the centre
     # RK4 with 4 steps per frame on a slowly varying flow: ~1e-9 um; 1e-6 px is far below any pixel effect
     assert np.allclose(xy[:, 0, 0], 100.0 + s / 0.2, atol=1e-6)
@@ -881,6 +995,7 @@ def test_speckles_are_carried_by_the_flow_and_fade_in_and_out():
 
 
 # --------------------------------------------------------------------------- crawling scenes
+
 
 def test_crawling_scene_is_a_traveling_wave_of_the_crawling_model():
     """Flow, traction and speed from pipeline.model.crawling: the bead field is the
@@ -914,14 +1029,18 @@ def test_crawling_preset_reaches_the_couplings_labs_see():
     assert all(0.05 < abs(t["speed_um_per_s"]) < 0.3 for t in truths)
 
 
-@pytest.mark.parametrize("layout, interleaved, files", [
-    ("ome-tiff", False, {"stack.ome.tif", "rest.ome.tif", "blank.ome.tif"}),
-    ("imagej", True, {"stack.tif", "rest.tif", "blank.tif"}),
-])
+@pytest.mark.parametrize(
+    "layout, interleaved, files",
+    [
+        ("ome-tiff", False, {"stack.ome.tif", "rest.ome.tif", "blank.ome.tif"}),
+        ("imagej", True, {"stack.tif", "rest.tif", "blank.tif"}),
+    ],
+)
 def test_multi_channel_layouts_put_the_acquisition_in_the_files_not_the_toml(tmp_path, layout, interleaved, files):
     out = synth.write_experiment(tmp_path / "exp", seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2)
-    synth.write_experiment(out, seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2, layout=layout,
-                           interleaved=interleaved)  # rewritten in place: one layout left
+    synth.write_experiment(
+        out, seed=1, preset="tiny", conditions={"5kPa": 5.0}, n_frames=2, layout=layout, interleaved=interleaved
+    )  # rewritten in place: one layout left
     assert {p.name for p in (out / "5kPa" / "seq01").iterdir()} == files
     toml = tomllib.loads((out / "experiment.toml").read_text())
     assert "pixel_size_um" not in toml and "frame_interval_s" not in toml
@@ -947,10 +1066,12 @@ def test_the_substrate_field_follows_a_moving_cell_and_stays_put_under_a_static_
         return np.where(np.abs(x) <= 1, -x, 0.0) * 100.0  # Pa, contractile
 
     for speed in (0.0, 0.02):
-        p = synth.SceneParams(cell_speed_um_per_s=speed, pixel_size_um=0.5, cell_length_um=20.0,
-                              track_width_um=5.0, angle_deg=0.0)
-        disp = synth._bead_displacements_um(p, rest_xy, centres if speed else centres[:1].repeat(3, 0),
-                                            traction, None, np.zeros(3))
+        p = synth.SceneParams(
+            cell_speed_um_per_s=speed, pixel_size_um=0.5, cell_length_um=20.0, track_width_um=5.0, angle_deg=0.0
+        )
+        disp = synth._bead_displacements_um(
+            p, rest_xy, centres if speed else centres[:1].repeat(3, 0), traction, None, np.zeros(3)
+        )
         # a contractile traction pulls the beads under the cell towards its centre
         assert disp[0, 0, 0] > 0 > disp[0, 2, 0]
         if speed:

@@ -44,8 +44,9 @@ def test_several_experiments_get_one_folder_each_and_may_not_share_one(tmp_path)
 
 
 def test_options_are_passed_on_quoted():
-    assert wf.options({"preset": "fast", "set": ["piv.windows=[64, 32]"]}) == \
-        "--preset fast --set 'piv.windows=[64, 32]'"
+    assert (
+        wf.options({"preset": "fast", "set": ["piv.windows=[64, 32]"]}) == "--preset fast --set 'piv.windows=[64, 32]'"
+    )
     assert wf.options({}) == "--preset balanced"
 
 
@@ -60,36 +61,70 @@ def test_memory_and_time_grow_with_the_stacks_and_double_on_a_retry(tmp_path):
     assert wf.runtime_min(small) == 10 and wf.runtime_min(large, attempt=3) >= 10
 
 
-@pytest.mark.skipif(importlib.util.find_spec("snakemake") is None,
-                    reason="Snakemake is not installed: pip install -e '.[workflow]' (.ci/run installs it)")
+@pytest.mark.skipif(
+    importlib.util.find_spec("snakemake") is None,
+    reason="Snakemake is not installed: pip install -e '.[workflow]' (.ci/run installs it)",
+)
 def test_snakemake_plans_one_job_per_sequence_and_one_report_per_experiment(tmp_path):
     work = tmp_path / "work"
     work.mkdir()
     shutil.copytree(SAMPLE, work / "demo")
     make_experiment(work / "small")
-    cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "workflows" / "Snakefile"), "--cores", "2",
-           "--dry-run", "--printshellcmds", "--directory", str(work),
-           "--config", "experiments=[demo,small]", "out=results", "preset=fast"]
-    done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "-s",
+        str(ROOT / "workflows" / "Snakefile"),
+        "--cores",
+        "2",
+        "--dry-run",
+        "--printshellcmds",
+        "--directory",
+        str(work),
+        "--config",
+        "experiments=[demo,small]",
+        "out=results",
+        "preset=fast",
+    ]
+    done = subprocess.run(
+        cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600, env={**os.environ, "PYTHONPATH": str(ROOT)}
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     lines = done.stdout.splitlines()
     jobs = sorted(line.split(" run-sequence ")[1].split(" --preset")[0] for line in lines if " run-sequence " in line)
-    assert jobs == ["demo 28kPa/seq01 --out results/demo", "demo 5kPa/seq01 --out results/demo",
-                    "demo 8kPa/seq01 --out results/demo", "small soft/cell1 --out results/small"]
+    assert jobs == [
+        "demo 28kPa/seq01 --out results/demo",
+        "demo 5kPa/seq01 --out results/demo",
+        "demo 8kPa/seq01 --out results/demo",
+        "small soft/cell1 --out results/small",
+    ]
     reports = sorted(line.split(" report ")[1].split(" --preset")[0] for line in lines if " report " in line)
     assert reports == ["demo --out results/demo", "small --out results/small"]
 
 
-@pytest.mark.skipif(importlib.util.find_spec("snakemake_executor_plugin_slurm") is None,
-                    reason="the SLURM executor plugin is not installed: pip install -e '.[workflow]'")
+@pytest.mark.skipif(
+    importlib.util.find_spec("snakemake_executor_plugin_slurm") is None,
+    reason="the SLURM executor plugin is not installed: pip install -e '.[workflow]'",
+)
 def test_the_slurm_profile_is_valid_and_sizes_each_job(tmp_path):
     """A dry run with the cluster profile (no SLURM needed to plan): its keys parse, each job gets its memory."""
-    cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "workflows" / "Snakefile"), "--dry-run",
-           "--profile", str(ROOT / "workflows" / "profiles" / "slurm"),
-           "--config", f"experiment={SAMPLE}", f"out={tmp_path / 'out'}"]
-    done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "-s",
+        str(ROOT / "workflows" / "Snakefile"),
+        "--dry-run",
+        "--profile",
+        str(ROOT / "workflows" / "profiles" / "slurm"),
+        "--config",
+        f"experiment={SAMPLE}",
+        f"out={tmp_path / 'out'}",
+    ]
+    done = subprocess.run(
+        cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600, env={**os.environ, "PYTHONPATH": str(ROOT)}
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     expected = wf.memory_mb(wf.plan({"experiment": str(SAMPLE)})[0].sequences[0])  # all three are 160 x 256 x 10
     sized = [line for line in done.stdout.splitlines() if f"mem_mb={expected}," in line and "cpus_per_task=1" in line]

@@ -69,13 +69,14 @@ BASELINE = {
 #: holds a 40-60 um cell with room around it.
 SCENE = dict(pixel_size_um=0.2, shape_yx=(320, 384), n_frames=15)
 GRID = {
-    "noise": {"default": {}, "low-light": dict(bead_photons=600.0, actin_diffuse_photons=40.0,
-                                               speckle_photons=130.0, read_noise_e=4.0)},
+    "noise": {
+        "default": {},
+        "low-light": dict(bead_photons=600.0, actin_diffuse_photons=40.0, speckle_photons=130.0, read_noise_e=4.0),
+    },
     "displacement": {"small": dict(xi_pa_s_per_m=4e9), "large": dict(xi_pa_s_per_m=2.5e10)},
     "eps": {"0.2": dict(track_width_um=5.0), "0.5": dict(track_width_um=12.5)},
 }
-QUICK_GRID = {k: dict(itertools.islice(v.items(), 1)) for k, v in GRID.items()} | {
-    "displacement": GRID["displacement"]}
+QUICK_GRID = {k: dict(itertools.islice(v.items(), 1)) for k, v in GRID.items()} | {"displacement": GRID["displacement"]}
 
 
 def make_scenes(folder: Path, grid: dict, seeds: list[int]) -> list[dict]:
@@ -87,8 +88,9 @@ def make_scenes(folder: Path, grid: dict, seeds: list[int]) -> list[dict]:
     (``results.partial.csv``) has already seen every level of every axis.
     """
     scenes = []
-    combos = sorted(itertools.product(*[list(enumerate(v.items())) for v in grid.values()]),
-                    key=lambda c: sum(i for i, _ in c) % 2)
+    combos = sorted(
+        itertools.product(*[list(enumerate(v.items())) for v in grid.values()]), key=lambda c: sum(i for i, _ in c) % 2
+    )
     for combo in ([kv for _, kv in c] for c in combos):
         labels = dict(zip(grid, [name for name, _ in combo]))
         overrides = {**SCENE}
@@ -98,9 +100,16 @@ def make_scenes(folder: Path, grid: dict, seeds: list[int]) -> list[dict]:
             name = "_".join(f"{k}-{v}" for k, v in labels.items()) + f"_s{seed}"
             exp = folder / name
             if not (exp / "experiment.toml").exists():
-                synth.write_experiment(exp, seed=seed, preset="default", conditions={"E8kPa": 8.0},
-                                       n_sequences=1, cell_length_um=50.0, angle_deg=15.0 + 40 * seed,
-                                       **overrides)
+                synth.write_experiment(
+                    exp,
+                    seed=seed,
+                    preset="default",
+                    conditions={"E8kPa": 8.0},
+                    n_sequences=1,
+                    cell_length_um=50.0,
+                    angle_deg=15.0 + 40 * seed,
+                    **overrides,
+                )
             scenes.append({"path": exp, "seed": seed, **labels})
     return scenes
 
@@ -140,8 +149,9 @@ def errors(analysis, truth: dict, true_beads: pd.DataFrame, profile: pd.DataFram
     true_id = t0["bead"].to_numpy()[idx[ok]]
     m = meas[ok].assign(true_bead=true_id)
     joined = m.merge(true_beads, left_on=["true_bead", "frame"], right_on=["bead", "frame"], suffixes=("", "_t"))
-    out["bead_rms_err_um"] = float(np.sqrt(np.mean((joined["dx_um"] - joined["dx_um_t"]) ** 2
-                                                   + (joined["dy_um"] - joined["dy_um_t"]) ** 2)))
+    out["bead_rms_err_um"] = float(
+        np.sqrt(np.mean((joined["dx_um"] - joined["dx_um_t"]) ** 2 + (joined["dy_um"] - joined["dy_um_t"]) ** 2))
+    )
     out["bead_median_um"] = float(np.median(np.hypot(joined["dx_um_t"], joined["dy_um_t"]))) if len(joined) else np.nan
     # scale of the measured displacements against the true ones (least squares through 0): a bias, not noise
     tt = (joined["dx_um_t"] ** 2 + joined["dy_um_t"] ** 2).sum()
@@ -199,8 +209,9 @@ def settings_for(name: str):
     return preset(name)
 
 
-def bench(scenes: list[dict], presets: list[str], repeats: int, partial: Path | None = None,
-          resume: bool = False) -> pd.DataFrame:
+def bench(
+    scenes: list[dict], presets: list[str], repeats: int, partial: Path | None = None, resume: bool = False
+) -> pd.DataFrame:
     """Every scene with every preset; with ``partial``, the rows so far are written there after each scene.
 
     ``resume``: the scenes already in ``partial`` (every preset) are taken from it, not run again.
@@ -223,8 +234,14 @@ def bench(scenes: list[dict], presets: list[str], repeats: int, partial: Path | 
         for name in presets:
             if name == LIBRARY:
                 times = [library_baseline(data, diameter) for _ in range(repeats)]
-                rows.append({**{k: v for k, v in scene.items() if k != "path"}, "preset": name,
-                             "seconds": float(np.median(times)), "load_1min": os.getloadavg()[0]})
+                rows.append(
+                    {
+                        **{k: v for k, v in scene.items() if k != "path"},
+                        "preset": name,
+                        "seconds": float(np.median(times)),
+                        "load_1min": os.getloadavg()[0],
+                    }
+                )
                 log.info("%s %s: %.2f s", scene["path"].name, name, rows[-1]["seconds"])
                 continue
             settings = settings_for(name)
@@ -248,16 +265,26 @@ def bench(scenes: list[dict], presets: list[str], repeats: int, partial: Path | 
                     stages = dict(timer.seconds)
                 if failure:
                     break
-            row = {**{k: v for k, v in scene.items() if k != "path"}, "preset": name,
-                   "seconds": float(np.median(times)), "time_vs_library": float(np.median(ratios)),
-                   "load_1min": os.getloadavg()[0], "peak_mb": peak / 2**20,
-                   **{f"t_{k}": v for k, v in stages.items()}}
+            row = {
+                **{k: v for k, v in scene.items() if k != "path"},
+                "preset": name,
+                "seconds": float(np.median(times)),
+                "time_vs_library": float(np.median(ratios)),
+                "load_1min": os.getloadavg()[0],
+                "peak_mb": peak / 2**20,
+                **{f"t_{k}": v for k, v in stages.items()},
+            }
             if failure:
                 row["failure"] = failure
             else:
                 row.update(errors(analysis, truth, true_beads, profile))
-            log.info("%s %s: %.2f s, xi err %s", scene["path"].name, name, row["seconds"],
-                     f"{row.get('xi_rel_err', float('nan')):+.3f}")
+            log.info(
+                "%s %s: %.2f s, xi err %s",
+                scene["path"].name,
+                name,
+                row["seconds"],
+                f"{row.get('xi_rel_err', float('nan')):+.3f}",
+            )
             rows.append(row)
         if partial is not None:
             pd.DataFrame(rows).to_csv(partial, index=False)
@@ -279,8 +306,9 @@ def rewiden(results: pd.DataFrame, run_sd: dict[str, float], confidence: float =
             boot = np.sqrt(np.maximum(out.loc[rows, side] ** 2 - (z * old) ** 2, 0.0))
             out.loc[rows, side] = np.hypot(boot, z * new)
         err = out.loc[rows, "xi_log_err"]
-        out.loc[rows, "xi_covered"] = np.where(err > 0, err <= out.loc[rows, "xi_log_halfwidth_low"],
-                                               -err <= out.loc[rows, "xi_log_halfwidth_high"])
+        out.loc[rows, "xi_covered"] = np.where(
+            err > 0, err <= out.loc[rows, "xi_log_halfwidth_low"], -err <= out.loc[rows, "xi_log_halfwidth_high"]
+        )
     return out
 
 
@@ -299,29 +327,30 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
             ratio = (gi["seconds"] / base["seconds"].reindex(gi.index)).median()
         else:
             ratio = gi["time_vs_library"].median()
-        out.append({
-            "preset": name,
-            "seconds_per_sequence": g["seconds"].median(),
-            "time_vs_library": ratio,
-            "peak_mb": g["peak_mb"].median(),
-            "xi_abs_rel_err_median": g["abs_xi_rel_err"].median(),
-            "xi_abs_rel_err_p90": g["abs_xi_rel_err"].quantile(0.9),
-            "v1_abs_rel_err_median": g["abs_v1_rel_err"].median(),
-            "bead_rms_err_um": g["bead_rms_err_um"].median(),
-            "flow_rms_err_um_per_s": g["flow_rms_err_um_per_s"].median(),
-            "xi_coverage_95": g["xi_covered"].astype(float).mean() if "xi_covered" in g else np.nan,
-            "load_1min": g["load_1min"].median() if "load_1min" in g else np.nan,
-            "failed": int(g["failure"].notna().sum()) if "failure" in g else 0,
-            "n": len(g),
-        })
+        out.append(
+            {
+                "preset": name,
+                "seconds_per_sequence": g["seconds"].median(),
+                "time_vs_library": ratio,
+                "peak_mb": g["peak_mb"].median(),
+                "xi_abs_rel_err_median": g["abs_xi_rel_err"].median(),
+                "xi_abs_rel_err_p90": g["abs_xi_rel_err"].quantile(0.9),
+                "v1_abs_rel_err_median": g["abs_v1_rel_err"].median(),
+                "bead_rms_err_um": g["bead_rms_err_um"].median(),
+                "flow_rms_err_um_per_s": g["flow_rms_err_um_per_s"].median(),
+                "xi_coverage_95": g["xi_covered"].astype(float).mean() if "xi_covered" in g else np.nan,
+                "load_1min": g["load_1min"].median() if "load_1min" in g else np.nan,
+                "failed": int(g["failure"].notna().sum()) if "failure" in g else 0,
+                "n": len(g),
+            }
+        )
     return pd.DataFrame(out)
 
 
 def by_scene(results: pd.DataFrame) -> pd.DataFrame:
     """|xi error| of each preset per grid cell: where the data, not the method, limit accuracy."""
     df = results.assign(abs_xi=results["xi_rel_err"].abs())
-    return df.pivot_table(index=["noise", "displacement", "eps"], columns="preset", values="abs_xi",
-                          aggfunc="median")
+    return df.pivot_table(index=["noise", "displacement", "eps"], columns="preset", values="abs_xi", aggfunc="median")
 
 
 def markdown(table: pd.DataFrame, floatfmt: dict | None = None) -> str:
@@ -349,8 +378,15 @@ def plot_front(summary: pd.DataFrame, results: pd.DataFrame, path: Path) -> None
             continue
         dots = ax.scatter(g["seconds"], g["xi_rel_err"].abs() * 100, alpha=0.35, s=14)
         s = summary[summary["preset"] == name].iloc[0]
-        ax.scatter(s["seconds_per_sequence"], s["xi_abs_rel_err_median"] * 100, s=90, marker="D",
-                   color=dots.get_facecolor()[0][:3], edgecolor="k", label=name)
+        ax.scatter(
+            s["seconds_per_sequence"],
+            s["xi_abs_rel_err_median"] * 100,
+            s=90,
+            marker="D",
+            color=dots.get_facecolor()[0][:3],
+            edgecolor="k",
+            label=name,
+        )
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("time per sequence (s)")
@@ -392,8 +428,9 @@ def _family_preset(family: str) -> str:
     return {"clean": "default", "all": "realistic"}.get(family, f"realistic-{family}")
 
 
-def make_realistic(folder: Path, families: list[str], seeds: list[int], all_seeds: list[int],
-                   sequences: set[str] | None = None) -> list[dict]:
+def make_realistic(
+    folder: Path, families: list[str], seeds: list[int], all_seeds: list[int], sequences: set[str] | None = None
+) -> list[dict]:
     """One experiment (3 rigidities x 2 sequences) per family and seed; one entry per sequence
     (only the named ``sequences``, e.g. {"seq01"}, for the single families when given)."""
     scenes = []
@@ -402,21 +439,33 @@ def make_realistic(folder: Path, families: list[str], seeds: list[int], all_seed
         for seed in all_seeds if every else seeds:
             exp = folder / f"{family}_s{seed}"
             if not (exp / "experiment.toml").exists():
-                synth.write_experiment(exp, seed=seed, preset=_family_preset(family), **SCENE,
-                                       **EXTRA_FAMILIES.get(family, {}))
+                synth.write_experiment(
+                    exp, seed=seed, preset=_family_preset(family), **SCENE, **EXTRA_FAMILIES.get(family, {})
+                )
             for info in load_experiment(exp).sequences:
                 if sequences and not every and info.name not in sequences:
                     continue
-                scenes.append({"path": exp, "info": info, "family": family, "seed": seed,
-                               "condition": info.condition, "sequence": info.name})
+                scenes.append(
+                    {
+                        "path": exp,
+                        "info": info,
+                        "family": family,
+                        "seed": seed,
+                        "condition": info.condition,
+                        "sequence": info.name,
+                    }
+                )
     return scenes
 
 
 def _sequence_truth(exp: Path, cond: str, seq: str) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
     truth = json.loads((synth.truth_dir(exp) / "truth.json").read_text())
     folder = synth.truth_dir(exp) / cond / seq
-    return (truth["conditions"][cond]["sequences"][seq], pd.read_csv(folder / "beads.csv"),
-            pd.read_csv(folder / "profiles.csv"))
+    return (
+        truth["conditions"][cond]["sequences"][seq],
+        pd.read_csv(folder / "beads.csv"),
+        pd.read_csv(folder / "profiles.csv"),
+    )
 
 
 def bench_realistic(scenes: list[dict], presets: list[str]) -> pd.DataFrame:
@@ -428,8 +477,12 @@ def bench_realistic(scenes: list[dict], presets: list[str]) -> pd.DataFrame:
         truth, true_beads, profile = _sequence_truth(scene["path"], info.condition, info.name)
         for name in presets:
             row = {k: v for k, v in scene.items() if k not in ("path", "info")} | {"preset": name}
-            row |= {"true_xi": truth["xi_pa_s_per_m"], "true_L_um": truth["cell_length_um"],
-                    "epsilon": truth["epsilon"], "bead_density": truth["params"]["bead_density_per_um2"]}
+            row |= {
+                "true_xi": truth["xi_pa_s_per_m"],
+                "true_L_um": truth["cell_length_um"],
+                "epsilon": truth["epsilon"],
+                "bead_density": truth["params"]["bead_density_per_um2"],
+            }
             start = time.perf_counter()
             try:
                 analysis = analyse_sequence(data, info.acquisition, settings_for(name), Timer())
@@ -438,8 +491,14 @@ def bench_realistic(scenes: list[dict], presets: list[str]) -> pd.DataFrame:
             except PipelineError as exc:
                 row["failure"] = str(exc)
             row["seconds"] = time.perf_counter() - start
-            log.info("%s/%s/%s %s: xi %s, v1 %s, L %s", scene["path"].name, info.condition, info.name, name,
-                     *(f"{row.get(k, float('nan')):+.3f}" for k in ("xi_rel_err", "v1_rel_err", "length_rel_err")))
+            log.info(
+                "%s/%s/%s %s: xi %s, v1 %s, L %s",
+                scene["path"].name,
+                info.condition,
+                info.name,
+                name,
+                *(f"{row.get(k, float('nan')):+.3f}" for k in ("xi_rel_err", "v1_rel_err", "length_rel_err")),
+            )
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -487,7 +546,8 @@ def realistic_main(args) -> None:
     if path.exists() and args.append:
         old = pd.read_csv(path)
         keep = ~old.set_index(["family", "seed", "condition", "sequence", "preset"]).index.isin(
-            results.set_index(["family", "seed", "condition", "sequence", "preset"]).index)
+            results.set_index(["family", "seed", "condition", "sequence", "preset"]).index
+        )
         results = pd.concat([old[keep], results], ignore_index=True)
     results.to_csv(path, index=False)
     print(write_realistic_summary(results, args.out / (args.tag + ".md")))
@@ -503,7 +563,8 @@ def write_realistic_summary(results: pd.DataFrame, path: Path) -> str:
         f"{SCENE['shape_yx'][0]}x{SCENE['shape_yx'][1]} px at {SCENE['pixel_size_um']} um, "
         f"{SCENE['n_frames']} frames; {n_all} sequences with everything on; errors in % of the truth "
         f"(signed: measured / true - 1); d.. vs clean: median paired change against the clean scene of the same "
-        f"seed and sequence. Measured {time.strftime('%Y-%m-%d %H:%M')}.\n\n{table}\n")
+        f"seed and sequence. Measured {time.strftime('%Y-%m-%d %H:%M')}.\n\n{table}\n"
+    )
     return table
 
 
@@ -524,17 +585,37 @@ sys.exit(code)
 def _child_run(exp: Path, jobs: int, preset_name: str = "balanced") -> tuple[float, float]:
     """Wall time and peak RSS (MB, the largest process) of one `pipeline run` in a child process."""
     start = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", _CHILD, "run", str(exp), "-q", "--jobs", str(jobs),
-                          "--preset", preset_name, "--force",
-                          "--out", str(exp.parent / (exp.name + ".results"))],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            _CHILD,
+            "run",
+            str(exp),
+            "-q",
+            "--jobs",
+            str(jobs),
+            "--preset",
+            preset_name,
+            "--force",
+            "--out",
+            str(exp.parent / (exp.name + ".results")),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     wall = time.perf_counter() - start
     hwm = [line.split()[1] for line in out.stderr.splitlines() if line.startswith("VmHWM_kB")]
     return wall, float(hwm[0]) / 1024 if hwm else float("nan")
 
 
-def scaling(folder: Path, sizes=(256, 512, 1024, 2048), groups=("frame size", "frames", "sequences"),
-            preset_name: str = "balanced") -> pd.DataFrame:
+def scaling(
+    folder: Path,
+    sizes=(256, 512, 1024, 2048),
+    groups=("frame size", "frames", "sequences"),
+    preset_name: str = "balanced",
+) -> pd.DataFrame:
     """One ``pipeline run`` per case in a child process: wall time, peak RSS, and the time per
     million pixel-frames beyond the fixed cost (the intercept of a line through the frame-size cases)."""
     rows = []
@@ -547,14 +628,32 @@ def scaling(folder: Path, sizes=(256, 512, 1024, 2048), groups=("frame size", "f
         name = f"{what.replace(' ', '_')}_" + "_".join(f"{k}{v}" for k, v in overrides.items()) + f"_n{n_seq}"
         exp = folder / name.replace("(", "").replace(")", "").replace(", ", "x")
         if not (exp / "experiment.toml").exists():
-            synth.write_experiment(exp, seed=1, preset="default", conditions={"E8kPa": 8.0},
-                                   n_sequences=n_seq, cell_length_um=50.0, angle_deg=20.0, **overrides)
+            synth.write_experiment(
+                exp,
+                seed=1,
+                preset="default",
+                conditions={"E8kPa": 8.0},
+                n_sequences=n_seq,
+                cell_length_um=50.0,
+                angle_deg=20.0,
+                **overrides,
+            )
         wall, rss = _child_run(exp, jobs, preset_name)
         shape = overrides.get("shape_yx", SCENE["shape_yx"])
         mpx_frames = shape[0] * shape[1] * overrides.get("n_frames", SCENE["n_frames"]) * n_seq / 1e6
-        rows.append({"what": what, **{k: str(v) for k, v in overrides.items()}, "sequences": n_seq, "jobs": jobs,
-                     "preset": preset_name, "mpx_frames": mpx_frames, "wall_s": wall, "peak_rss_mb": rss,
-                     "load_1min": os.getloadavg()[0]})
+        rows.append(
+            {
+                "what": what,
+                **{k: str(v) for k, v in overrides.items()},
+                "sequences": n_seq,
+                "jobs": jobs,
+                "preset": preset_name,
+                "mpx_frames": mpx_frames,
+                "wall_s": wall,
+                "peak_rss_mb": rss,
+                "load_1min": os.getloadavg()[0],
+            }
+        )
         log.info("%s: %.1f s, %.0f MB (load %.1f)", exp.name, wall, rss, os.getloadavg()[0])
     table = pd.DataFrame(rows)
     sized = table[table["what"] == "frame size"]
@@ -584,10 +683,15 @@ def profile_one(scene: Path, out: Path) -> str:
     text = io.StringIO()
     total = sum(timer.seconds.values())
     shape = "x".join(str(n) for n in data.actin.shape[::-1])
-    text.write(f"{scene.name} ({shape} px x frames), load {os.getloadavg()[0]:.1f}: balanced {total:.2f} s "
-               f"(under cProfile), plain libraries {library:.2f} s (same process)\n")
-    text.write("stage seconds (balanced): " + ", ".join(f"{k} {v:.2f} ({100 * v / total:.0f}%)"
-                                                         for k, v in timer.seconds.items()) + "\n\n")
+    text.write(
+        f"{scene.name} ({shape} px x frames), load {os.getloadavg()[0]:.1f}: balanced {total:.2f} s "
+        f"(under cProfile), plain libraries {library:.2f} s (same process)\n"
+    )
+    text.write(
+        "stage seconds (balanced): "
+        + ", ".join(f"{k} {v:.2f} ({100 * v / total:.0f}%)" for k, v in timer.seconds.items())
+        + "\n\n"
+    )
     pstats.Stats(prof, stream=text).sort_stats("cumulative").print_stats(30)
     out.write_text(text.getvalue())
     return "\n".join(text.getvalue().splitlines()[:2])
@@ -598,19 +702,35 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="smaller grid, 1 seed, 1 repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seeds", type=int, default=1)
-    parser.add_argument("--resume", action="store_true",
-                        help="grid: keep the scenes of an unfinished run (DATA/results.partial.csv), run the rest")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="grid: keep the scenes of an unfinished run (DATA/results.partial.csv), run the rest",
+    )
     parser.add_argument("--from-csv", type=Path, help="grid: summarise this results CSV instead of running")
     parser.add_argument("--load", default="", help="with --from-csv: the load averages 'START,END' of that run")
-    parser.add_argument("--run-sd", nargs="*", default=[], metavar="PRESET=SD",
-                        help="with --from-csv: the systematic SD a preset's run used, if not the current one "
-                             "(its intervals are re-widened with the current one)")
+    parser.add_argument(
+        "--run-sd",
+        nargs="*",
+        default=[],
+        metavar="PRESET=SD",
+        help="with --from-csv: the systematic SD a preset's run used, if not the current one "
+        "(its intervals are re-widened with the current one)",
+    )
     parser.add_argument("--note", default="", help="a sentence added to the README table's footnote")
-    parser.add_argument("--first-seed", type=int, default=0,
-                        help="grid: seeds FIRST..FIRST+SEEDS-1 (1: held out from the interval calibration on seed 0)")
+    parser.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        help="grid: seeds FIRST..FIRST+SEEDS-1 (1: held out from the interval calibration on seed 0)",
+    )
     parser.add_argument("--presets", default=f"{LIBRARY},baseline," + ",".join(PRESETS))
-    parser.add_argument("--data", type=Path, default=Path("/tmp/pipeline-benchmark"),
-                        help="where the synthetic scenes are written (reused if present)")
+    parser.add_argument(
+        "--data",
+        type=Path,
+        default=Path("/tmp/pipeline-benchmark"),
+        help="where the synthetic scenes are written (reused if present)",
+    )
     parser.add_argument("--out", type=Path, default=ROOT / "workflows" / "benchmark")
     parser.add_argument("--scaling", action="store_true", help="run the scaling study instead")
     parser.add_argument("--sizes", default="256,512,1024,2048", help="scaling: frame sizes (px, square)")
@@ -618,18 +738,28 @@ def main() -> None:
     parser.add_argument("--scaling-preset", default="balanced", help="scaling: the preset run")
     parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
     parser.add_argument("--profile", action="store_true", help="profile one balanced run instead")
-    parser.add_argument("--profile-scene", type=Path, default=None,
-                        help="profile: this single-sequence experiment (default: the first grid scene)")
-    parser.add_argument("--realistic", action="store_true",
-                        help="the realistic axis instead: each nuisance alone, then all (issue 11)")
-    parser.add_argument("--families", default="", help="realistic: comma-separated subset of "
-                        + ",".join(FAMILIES + list(EXTRA_FAMILIES)))
+    parser.add_argument(
+        "--profile-scene",
+        type=Path,
+        default=None,
+        help="profile: this single-sequence experiment (default: the first grid scene)",
+    )
+    parser.add_argument(
+        "--realistic", action="store_true", help="the realistic axis instead: each nuisance alone, then all (issue 11)"
+    )
+    parser.add_argument(
+        "--families",
+        default="",
+        help="realistic: comma-separated subset of " + ",".join(FAMILIES + list(EXTRA_FAMILIES)),
+    )
     parser.add_argument("--all-seeds", type=int, default=2, help="realistic: seeds of the all-on family (6 each)")
     parser.add_argument("--tag", default="realistic", help="realistic: output name (OUT/TAG.csv, OUT/TAG.md)")
-    parser.add_argument("--sequences", default="",
-                        help="realistic: analyse only these sequences of the single families, e.g. seq01")
-    parser.add_argument("--combine", default="",
-                        help="realistic: summarise OUT/<tag>.csv of these comma-separated tags into OUT/TAG.md")
+    parser.add_argument(
+        "--sequences", default="", help="realistic: analyse only these sequences of the single families, e.g. seq01"
+    )
+    parser.add_argument(
+        "--combine", default="", help="realistic: summarise OUT/<tag>.csv of these comma-separated tags into OUT/TAG.md"
+    )
     parser.add_argument("--append", action="store_true", help="realistic: replace matching rows of OUT/TAG.csv")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
@@ -640,9 +770,11 @@ def main() -> None:
         table = write_realistic_summary(pd.concat(frames, ignore_index=True), args.out / (args.tag + ".md"))
         print(table)
         if not args.no_readme:
-            rewrite_readme(f"{table}\n\n*Written by `python workflows/benchmark.py --realistic` (then `--combine`); "
-                           f"every sequence: `workflows/benchmark/{args.combine.split(',')[0]}*.csv`.*",
-                           marker="realistic-table")
+            rewrite_readme(
+                f"{table}\n\n*Written by `python workflows/benchmark.py --realistic` (then `--combine`); "
+                f"every sequence: `workflows/benchmark/{args.combine.split(',')[0]}*.csv`.*",
+                marker="realistic-table",
+            )
         return
     if args.realistic:
         if args.presets == parser.get_default("presets"):
@@ -671,8 +803,9 @@ def main() -> None:
         results = rewiden(results, {k: float(v) for k, v in (kv.split("=") for kv in args.run_sd)})
     else:
         load_before = os.getloadavg()[0]
-        results = bench(scenes, args.presets.split(","), repeats, partial=args.data / "results.partial.csv",
-                        resume=args.resume)
+        results = bench(
+            scenes, args.presets.split(","), repeats, partial=args.data / "results.partial.csv", resume=args.resume
+        )
         load = (load_before, os.getloadavg()[0])
     results.insert(0, "path_name", [f"{r.noise}_{r.displacement}_{r.eps}_{r.seed}" for r in results.itertuples()])
     results.to_csv(args.out / "results.csv", index=False)
@@ -687,14 +820,17 @@ def main() -> None:
     print(cell_table)
     if not args.no_readme:
         machine = f"{os.cpu_count()} cores (shared)"
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                                text=True).stdout.strip()
-        rewrite_readme(f"{table}\n\n*{len(scenes)} scenes (noise x displacement x eps, seed{'s' * (len(seeds) > 1)} "
-                       f"{', '.join(map(str, seeds))}) x {repeats} repeat{'s' * (repeats > 1)}; medians; "
-                       f"`xi_coverage_95`: fraction of the scenes whose 95% interval holds the true xi. Measured "
-                       f"{time.strftime('%Y-%m-%d')} on {machine}, load average {load[0]:.1f} at the start and "
-                       f"{load[1]:.1f} at the end, commit {commit}. Per grid cell: `workflows/benchmark/summary.md`; "
-                       f"every run: `workflows/benchmark/results.csv`.{' ' + args.note if args.note else ''}*")
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+        ).stdout.strip()
+        rewrite_readme(
+            f"{table}\n\n*{len(scenes)} scenes (noise x displacement x eps, seed{'s' * (len(seeds) > 1)} "
+            f"{', '.join(map(str, seeds))}) x {repeats} repeat{'s' * (repeats > 1)}; medians; "
+            f"`xi_coverage_95`: fraction of the scenes whose 95% interval holds the true xi. Measured "
+            f"{time.strftime('%Y-%m-%d')} on {machine}, load average {load[0]:.1f} at the start and "
+            f"{load[1]:.1f} at the end, commit {commit}. Per grid cell: `workflows/benchmark/summary.md`; "
+            f"every run: `workflows/benchmark/results.csv`.{' ' + args.note if args.note else ''}*"
+        )
 
 
 if __name__ == "__main__":

@@ -65,8 +65,15 @@ def mp_first_moment(x, eps):
 
 def quad_first_moment(x, eps):
     pts = [x] if -1 < x < 1 else None
-    return quad(lambda t: t * np.arcsinh(eps / abs(t - x)) if t != x else 0.0, -1, 1, points=pts, limit=200,
-                epsabs=0, epsrel=1e-12)[0]
+    return quad(
+        lambda t: t * np.arcsinh(eps / abs(t - x)) if t != x else 0.0,
+        -1,
+        1,
+        points=pts,
+        limit=200,
+        epsabs=0,
+        epsrel=1e-12,
+    )[0]
 
 
 def section_static(rng):
@@ -85,7 +92,9 @@ def section_static(rng):
         for n in (4, 8, 20):
             t_g = median_time(lambda: flow_integral(x, lambda t: t, eps, n), repeats=3)
             err_g = np.max(np.abs(flow_integral(x_ref, lambda t: t, eps, n) - ref) / np.abs(ref))
-            print(f"           panel Gauss n={n:2d} {t_g * 1e3:6.1f} ms  ({t_g / t_cf:7.0f} x)  max rel err {err_g:.1e}")
+            print(
+                f"           panel Gauss n={n:2d} {t_g * 1e3:6.1f} ms  ({t_g / t_cf:7.0f} x)  max rel err {err_g:.1e}"
+            )
 
 
 L, DELTA, E, XI = 40e-6, 8e-6, 5e3, 2e10
@@ -106,17 +115,23 @@ def section_motile(rng):
         scale = np.abs(ref).max()
         w = 3 * XI * V / (2 * np.pi * E)
         static = static_displacement(x, -0.05e-6, XI, L, DELTA, E)
-        print(f"  V = {V * 1e6:.2f} um/s (w = {w:.2f}); static closed form error {np.abs(static - ref).max() / scale:.2f} of peak")
+        print(
+            f"  V = {V * 1e6:.2f} um/s (w = {w:.2f}); static closed form error {np.abs(static - ref).max() / scale:.2f} of peak"
+        )
         for n in (8, 16, 24, 32, 48):
             t_b = median_time(lambda: MotileProblem.build(x, flow, V, L, DELTA, E, n), repeats=3)
             prob = MotileProblem.build(x, flow, V, L, DELTA, E, n)
             t_s = median_time(lambda: prob.displacement(XI))
             err = np.abs(prob.displacement(XI) - ref).max() / scale
-            print(f"    modes={n:3d}: build {t_b * 1e3:7.1f} ms, solve {t_s * 1e3:6.2f} ms ({t_s / t_cf:5.0f} x closed form)"
-                  f", max err {err:.1e} of peak")
+            print(
+                f"    modes={n:3d}: build {t_b * 1e3:7.1f} ms, solve {t_s * 1e3:6.2f} ms ({t_s / t_cf:5.0f} x closed form)"
+                f", max err {err:.1e} of peak"
+            )
         T = synth.solve_traveling_wave_traction(flow, XI, V, 2 * DELTA / L, E, n_cells=800)
         u_synth = prefactor(L, E) * flow_integral(x, T, 2 * DELTA / L)
-        print(f"    vs synth.solve_traveling_wave_traction (800 cells): max diff {np.abs(u_synth - ref).max() / scale:.1e} of peak")
+        print(
+            f"    vs synth.solve_traveling_wave_traction (800 cells): max diff {np.abs(u_synth - ref).max() / scale:.1e} of peak"
+        )
 
 
 def section_fit(rng):
@@ -128,8 +143,10 @@ def section_fit(rng):
     u += rng.normal(0, 0.05 * np.abs(u).max(), u.shape)
     t = median_time(lambda: fit_friction(x, u, -0.05e-6, 50e-6, 5e-6, 8e3, groups=g))
     f = fit_friction(x, u, -0.05e-6, 50e-6, 5e-6, 8e3, groups=g)
-    print(f"  static: {t * 1e3:7.1f} ms; xi/true = {f.xi / 1e10:.4f} [{f.xi_low / 1e10:.4f}, {f.xi_high / 1e10:.4f}],"
-          f" paper's M0 form {f.xi_m0 / 1e10:.3f}")
+    print(
+        f"  static: {t * 1e3:7.1f} ms; xi/true = {f.xi / 1e10:.4f} [{f.xi_low / 1e10:.4f}, {f.xi_high / 1e10:.4f}],"
+        f" paper's M0 form {f.xi_m0 / 1e10:.3f}"
+    )
     # motile cell, truth from 800 elements, 3 % noise
     for V in (0.03e-6, 0.3e-6):
         u = motile_displacement(x, flow, V, XI, L, DELTA, E)
@@ -140,8 +157,10 @@ def section_fit(rng):
         kw = dict(flow_x=fx, flow_v=fv, cell_speed=V, groups=g)
         t = median_time(lambda: fit_friction(x, u, v1, L, DELTA, E, **kw), repeats=3)
         f = fit_friction(x, u, v1, L, DELTA, E, **kw)
-        print(f"  motile V = {V * 1e6:.2f} um/s: {t * 1e3:7.1f} ms; model {f.model}, xi/true = {f.xi / XI:.4f}"
-              f" [{f.xi_low / XI:.4f}, {f.xi_high / XI:.4f}]; static closed form {f.xi_static / XI:+.3f}")
+        print(
+            f"  motile V = {V * 1e6:.2f} um/s: {t * 1e3:7.1f} ms; model {f.model}, xi/true = {f.xi / XI:.4f}"
+            f" [{f.xi_low / XI:.4f}, {f.xi_high / XI:.4f}]; static closed form {f.xi_static / XI:+.3f}"
+        )
 
 
 def main():

@@ -76,6 +76,7 @@ def cold(fn):
     def run():
         fresh_caches()
         return fn()
+
     return run
 
 
@@ -87,11 +88,16 @@ def main(argv: list[str]) -> int:
     logging.basicConfig(level=logging.ERROR)
     cr.crawling_speed(P)  # compile (numba) and warm the caches
     ref = solver._solve_at(P, 96, 0.0, None, 1e-14)[0]
-    lines = ["# Crawling solver benchmark: Petrov-Galerkin (new) and collocation (old)", "",
-             f"Reference V - Vm = {ref:.15e} (Galerkin, 96 modes).", "",
-             "## Error of V - Vm against the number of modes (paper's point)", "",
-             "| modes | Galerkin: rel. error | time (ms) | collocation (old): rel. error | time (ms) |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "# Crawling solver benchmark: Petrov-Galerkin (new) and collocation (old)",
+        "",
+        f"Reference V - Vm = {ref:.15e} (Galerkin, 96 modes).",
+        "",
+        "## Error of V - Vm against the number of modes (paper's point)",
+        "",
+        "| modes | Galerkin: rel. error | time (ms) | collocation (old): rel. error | time (ms) |",
+        "|---|---|---|---|---|",
+    ]
     ns = (8, 12, 16, 24, 32, 40, 48, 64, 80, 120, 160)
     pg, col = [], []
     for n in ns:
@@ -101,23 +107,31 @@ def main(argv: list[str]) -> int:
         pg.append(e1)
         col.append(e2)
         lines.append(f"| {n} | {e1:.2e} | {1e3 * t1:.1f} | {e2:.2e} | {1e3 * t2:.1f} |")
-    lines += ["", f"## Timings (median; {load()} on 2 cores at the start)", "",
-              "| task | new (as shipped, tol 1e-10) | new without reuse (direct assembly) | old (collocation) |",
-              "|---|---|---|---|"]
+    lines += [
+        "",
+        f"## Timings (median; {load()} on 2 cores at the start)",
+        "",
+        "| task | new (as shipped, tol 1e-10) | new without reuse (direct assembly) | old (collocation) |",
+        "|---|---|---|---|",
+    ]
     t_cold, c_cold, s = timed_both(cold(lambda: cr.crawling_speed(P)), 5)
-    cr.crawling_speed(P), cr.crawling_speed(P), cr.crawling_speed(P)   # a fit's repeated calls: interpolant built
+    cr.crawling_speed(P), cr.crawling_speed(P), cr.crawling_speed(P)  # a fit's repeated calls: interpolant built
     t_warm, c_warm, s = timed_both(lambda: cr.crawling_speed(P), 9)
     with no_reuse():
         t_direct, c_direct, sd = timed_both(lambda: cr.crawling_speed(P), 5)
     t_old, c_old, w = timed_both(lambda: collocation.solve_traveling_wave(P, profiles=False), 5)
     rel = lambda d: abs(d - ref) / ref  # noqa: E731
-    lines.append(f"| one solve at the paper's point, wall (CPU) | cold {1e3 * t_cold:.1f} ({1e3 * c_cold:.1f}) ms, "
-                 f"warm {1e3 * t_warm:.2f} ({1e3 * c_warm:.2f}) ms (rel. error {rel(s.departure):.1e}, estimate "
-                 f"{s.error / ref:.1e}, N = {s.n_modes}) | {1e3 * t_direct:.1f} ({1e3 * c_direct:.1f}) ms (rel. error "
-                 f"{rel(sd.departure):.1e}) | {1e3 * t_old:.1f} ({1e3 * c_old:.1f}) ms (rel. error "
-                 f"{rel(w.V - P.vm):.1e}) |")
-    lines.append(f"| ratio to the new, wall: cold / warm | 1 / 1 | {t_direct / t_cold:.1f} / {t_direct / t_warm:.0f} | "
-                 f"{t_old / t_cold:.1f} / {t_old / t_warm:.0f} |")
+    lines.append(
+        f"| one solve at the paper's point, wall (CPU) | cold {1e3 * t_cold:.1f} ({1e3 * c_cold:.1f}) ms, "
+        f"warm {1e3 * t_warm:.2f} ({1e3 * c_warm:.2f}) ms (rel. error {rel(s.departure):.1e}, estimate "
+        f"{s.error / ref:.1e}, N = {s.n_modes}) | {1e3 * t_direct:.1f} ({1e3 * c_direct:.1f}) ms (rel. error "
+        f"{rel(sd.departure):.1e}) | {1e3 * t_old:.1f} ({1e3 * c_old:.1f}) ms (rel. error "
+        f"{rel(w.V - P.vm):.1e}) |"
+    )
+    lines.append(
+        f"| ratio to the new, wall: cold / warm | 1 / 1 | {t_direct / t_cold:.1f} / {t_direct / t_warm:.0f} | "
+        f"{t_old / t_cold:.1f} / {t_old / t_warm:.0f} |"
+    )
     g = np.logspace(-3, 1, 200)
     t_c, c_c, c = timed_both(cold(lambda: cr.velocity_curve(P, "gamma", g)), 3)
     with no_reuse():
@@ -125,28 +139,38 @@ def main(argv: list[str]) -> int:
     t_co, c_co, co = timed_both(lambda: collocation.velocity_curve(P, "gamma", g), 1)
     worst = float(np.nanmax(c.error / np.abs(c.V - P.vm)))
     diff = float(np.nanmax(np.abs(c.V - cd.V) / np.abs(cd.V - P.vm)))
-    lines.append(f"| 200-point V(gamma) curve, 1e-3..1e1 (cold caches), wall (CPU) | {t_c:.2f} ({c_c:.2f}) s "
-                 f"({c.evaluations / len(g):.1f} evaluations per point, worst estimated rel. error {worst:.1e}) | "
-                 f"{t_cd:.2f} ({c_cd:.2f}) s (max rel. difference of V - Vm from the new {diff:.1e}) | "
-                 f"{t_co:.2f} ({c_co:.2f}) s (default modes, rel. error ~1e-5) |")
-    lines.append(f"| ratio to the new, wall (CPU) | 1 | {t_cd / t_c:.1f} ({c_cd / c_c:.1f}) | "
-                 f"{t_co / t_c:.1f} ({c_co / c_c:.1f}) |")
+    lines.append(
+        f"| 200-point V(gamma) curve, 1e-3..1e1 (cold caches), wall (CPU) | {t_c:.2f} ({c_c:.2f}) s "
+        f"({c.evaluations / len(g):.1f} evaluations per point, worst estimated rel. error {worst:.1e}) | "
+        f"{t_cd:.2f} ({c_cd:.2f}) s (max rel. difference of V - Vm from the new {diff:.1e}) | "
+        f"{t_co:.2f} ({c_co:.2f}) s (default modes, rel. error ~1e-5) |"
+    )
+    lines.append(
+        f"| ratio to the new, wall (CPU) | 1 | {t_cd / t_c:.1f} ({c_cd / c_c:.1f}) | "
+        f"{t_co / t_c:.1f} ({c_co / c_c:.1f}) |"
+    )
     lines.append(f"| | | | {load()} at the end |")
     t_e, _ = timed(lambda: cr.exponential_velocity_curve(P.replace(alpha=0.03), "gamma", np.logspace(-3, 2, 50)), 1)
-    lines.append(f"| exponential kernel, 50-point curve at alpha = 0.03, gamma 1e-3..1e2 | {t_e:.2f} s (exact "
-                 "eigenmode solution, no failure) | | solve_bvp (older): fails for gamma >= 6.3 |")
+    lines.append(
+        f"| exponential kernel, 50-point curve at alpha = 0.03, gamma 1e-3..1e2 | {t_e:.2f} s (exact "
+        "eigenmode solution, no failure) | | solve_bvp (older): fails for gamma >= 6.3 |"
+    )
     text = "\n".join(lines) + "\n"
     print(text)
     if len(argv) > 1:
         Path(argv[1]).write_text(text)
     if len(argv) > 2:
         import matplotlib
+
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+
         fig, ax = plt.subplots(figsize=(5, 3.6))
         ax.loglog(ns, np.maximum(pg, 1e-16), "o-", label="Petrov-Galerkin (new)")
         ax.loglog(ns, col, "s-", label="collocation (old)")
-        ax.set(xlabel="modes N", ylabel="relative error of V - Vm", title="paper's point (eps 0.2, alpha 0.1, gamma 0.02)")
+        ax.set(
+            xlabel="modes N", ylabel="relative error of V - Vm", title="paper's point (eps 0.2, alpha 0.1, gamma 0.02)"
+        )
         ax.axhline(1e-10, ls=":", c="k", lw=0.7)
         ax.legend()
         fig.tight_layout()

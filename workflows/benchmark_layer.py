@@ -54,9 +54,15 @@ E_PA, XI, V1 = 8e3, 1.5e10, -0.05e-6
 
 def physics_case(length_um, width_um, thickness_um, speed_um_s, seed, n=800):
     """Fit exact generator displacements with and without the thickness."""
-    params = synth.SceneParams(cell_length_um=length_um, track_width_um=width_um, gel_thickness_um=thickness_um,
-                               young_modulus_kpa=E_PA / 1e3, xi_pa_s_per_m=XI, v1_um_per_s=V1 * 1e6,
-                               cell_speed_um_per_s=speed_um_s)
+    params = synth.SceneParams(
+        cell_length_um=length_um,
+        track_width_um=width_um,
+        gel_thickness_um=thickness_um,
+        young_modulus_kpa=E_PA / 1e3,
+        xi_pa_s_per_m=XI,
+        v1_um_per_s=V1 * 1e6,
+        cell_speed_um_per_s=speed_um_s,
+    )
     rng = np.random.default_rng(seed)
     Lm, dm = length_um * 1e-6, width_um * 1e-6
     a, b = rng.uniform(-Lm / 2, Lm / 2, n), rng.uniform(-dm / 2, dm / 2, n)
@@ -76,11 +82,18 @@ def physics_case(length_um, width_um, thickness_um, speed_um_s, seed, n=800):
     t_fit = time.perf_counter() - t0
     half = fit_friction(x, u, V1, Lm, dm, E_PA, **kw)
     return {
-        "length_um": length_um, "track_width_um": width_um, "gel_thickness_um": thickness_um,
-        "l_over_h": length_um / thickness_um, "cell_speed_um_per_s": speed_um_s, "model": fit.model,
-        "substrate": fit.substrate.model, "thickness_effect": fit.substrate.thickness_effect,
-        "xi_rel_err_given": fit.xi / XI - 1, "xi_rel_err_half_space": half.xi / XI - 1,
-        "seconds_generator": t_gen, "seconds_fit": t_fit,
+        "length_um": length_um,
+        "track_width_um": width_um,
+        "gel_thickness_um": thickness_um,
+        "l_over_h": length_um / thickness_um,
+        "cell_speed_um_per_s": speed_um_s,
+        "model": fit.model,
+        "substrate": fit.substrate.model,
+        "thickness_effect": fit.substrate.thickness_effect,
+        "xi_rel_err_given": fit.xi / XI - 1,
+        "xi_rel_err_half_space": half.xi / XI - 1,
+        "seconds_generator": t_gen,
+        "seconds_fit": t_fit,
     }
 
 
@@ -97,10 +110,20 @@ def run_physics():
     return df
 
 
-IMAGE_SCENE = dict(pixel_size_um=0.2, shape_yx=(320, 448), n_frames=10, bead_photons=20000.0,
-                   read_noise_e=1.0, actin_diffuse_photons=1000.0, speckle_photons=12000.0,
-                   young_modulus_kpa=8.0, xi_pa_s_per_m=2e10, v1_um_per_s=-0.05, track_width_um=10.0,
-                   angle_deg=15.0)
+IMAGE_SCENE = dict(
+    pixel_size_um=0.2,
+    shape_yx=(320, 448),
+    n_frames=10,
+    bead_photons=20000.0,
+    read_noise_e=1.0,
+    actin_diffuse_photons=1000.0,
+    speckle_photons=12000.0,
+    young_modulus_kpa=8.0,
+    xi_pa_s_per_m=2e10,
+    v1_um_per_s=-0.05,
+    track_width_um=10.0,
+    angle_deg=15.0,
+)
 
 
 def run_images(folder: Path, seeds=(0,)):
@@ -111,23 +134,39 @@ def run_images(folder: Path, seeds=(0,)):
             for seed in seeds:
                 exp = folder / f"L{L:g}_H{H:g}_s{seed}"
                 if not (exp / "experiment.toml").exists():
-                    synth.write_experiment(exp, seed=seed, preset="default", conditions={"E8kPa": 8.0},
-                                           n_sequences=1, cell_length_um=L, gel_thickness_um=H, **IMAGE_SCENE)
+                    synth.write_experiment(
+                        exp,
+                        seed=seed,
+                        preset="default",
+                        conditions={"E8kPa": 8.0},
+                        n_sequences=1,
+                        cell_length_um=L,
+                        gel_thickness_um=H,
+                        **IMAGE_SCENE,
+                    )
                 (info,) = load_experiment(exp).sequences
                 truth = json.loads((synth.truth_dir(exp) / "truth.json").read_text())
                 t = next(iter(next(iter(truth["conditions"].values()))["sequences"].values()))
                 t0 = time.perf_counter()
                 row = analyse_sequence(load_sequence(info), info.acquisition, settings).row
                 effect = row["thickness_effect"]
-                rows.append({
-                    "length_um": L, "gel_thickness_um": H, "l_over_h": L / H, "seed": seed,
-                    "substrate": row["substrate"], "thickness_effect": effect, "model": row["model"],
-                    "xi_rel_err_given": row["xi_pa_s_per_m"] / t["xi_pa_s_per_m"] - 1,
-                    "xi_rel_err_half_space": row["xi_static_pa_s_per_m"] / effect / t["xi_pa_s_per_m"] - 1
-                    if row["substrate"] == "layer" else row["xi_static_pa_s_per_m"] / t["xi_pa_s_per_m"] - 1,
-                    "xi_in_interval": row["xi_low_pa_s_per_m"] <= t["xi_pa_s_per_m"] <= row["xi_high_pa_s_per_m"],
-                    "seconds": time.perf_counter() - t0,
-                })
+                rows.append(
+                    {
+                        "length_um": L,
+                        "gel_thickness_um": H,
+                        "l_over_h": L / H,
+                        "seed": seed,
+                        "substrate": row["substrate"],
+                        "thickness_effect": effect,
+                        "model": row["model"],
+                        "xi_rel_err_given": row["xi_pa_s_per_m"] / t["xi_pa_s_per_m"] - 1,
+                        "xi_rel_err_half_space": row["xi_static_pa_s_per_m"] / effect / t["xi_pa_s_per_m"] - 1
+                        if row["substrate"] == "layer"
+                        else row["xi_static_pa_s_per_m"] / t["xi_pa_s_per_m"] - 1,
+                        "xi_in_interval": row["xi_low_pa_s_per_m"] <= t["xi_pa_s_per_m"] <= row["xi_high_pa_s_per_m"],
+                        "seconds": time.perf_counter() - t0,
+                    }
+                )
                 log.info("images %s", rows[-1])
     df = pd.DataFrame(rows)
     df.to_csv(OUT / "layer_images.csv", index=False, float_format="%.6g")
@@ -145,25 +184,55 @@ def summarise(phys, imgs):
     parts = ["# xi on gels of finite thickness (workflows/benchmark_layer.py)", ""]
     if phys is not None:
         st = phys[phys["cell_speed_um_per_s"] == 0]
-        parts += ["## Exact displacements from the generator's layer field (no noise)", "",
-                  f"Static cells, {len(st)} scenes (L 30-60 um, delta 10/13 um, H 10-200 um): "
-                  f"|xi error| with the thickness given: max {st['xi_rel_err_given'].abs().max():.2g} "
-                  f"(layer kernel chosen: max {st.loc[st['substrate'] == 'layer', 'xi_rel_err_given'].abs().max():.2g}; "
-                  "half-space kept below the 1 % threshold otherwise); "
-                  f"half-space fit: from {100 * st['xi_rel_err_half_space'].max():+.2f} % to "
-                  f"{100 * st['xi_rel_err_half_space'].min():+.2f} %.", "",
-                  _md(phys.sort_values(["cell_speed_um_per_s", "l_over_h"]),
-                      ["length_um", "track_width_um", "gel_thickness_um", "cell_speed_um_per_s", "model",
-                       "substrate", "xi_rel_err_given", "xi_rel_err_half_space"]), ""]
+        parts += [
+            "## Exact displacements from the generator's layer field (no noise)",
+            "",
+            f"Static cells, {len(st)} scenes (L 30-60 um, delta 10/13 um, H 10-200 um): "
+            f"|xi error| with the thickness given: max {st['xi_rel_err_given'].abs().max():.2g} "
+            f"(layer kernel chosen: max {st.loc[st['substrate'] == 'layer', 'xi_rel_err_given'].abs().max():.2g}; "
+            "half-space kept below the 1 % threshold otherwise); "
+            f"half-space fit: from {100 * st['xi_rel_err_half_space'].max():+.2f} % to "
+            f"{100 * st['xi_rel_err_half_space'].min():+.2f} %.",
+            "",
+            _md(
+                phys.sort_values(["cell_speed_um_per_s", "l_over_h"]),
+                [
+                    "length_um",
+                    "track_width_um",
+                    "gel_thickness_um",
+                    "cell_speed_um_per_s",
+                    "model",
+                    "substrate",
+                    "xi_rel_err_given",
+                    "xi_rel_err_half_space",
+                ],
+            ),
+            "",
+        ]
     if imgs is not None:
-        parts += ["## Whole pipeline on clean rendered scenes (high-snr photons, accurate preset)", "",
-                  f"{len(imgs)} sequences: |xi error| with the thickness given: median "
-                  f"{imgs['xi_rel_err_given'].abs().median():.2g}, max {imgs['xi_rel_err_given'].abs().max():.2g}; "
-                  f"half-space fit of the same beads: median {imgs['xi_rel_err_half_space'].median():+.3f}, "
-                  f"worst {imgs['xi_rel_err_half_space'].min():+.3f}.", "",
-                  _md(imgs.sort_values(["l_over_h", "seed"]),
-                      ["length_um", "gel_thickness_um", "seed", "substrate", "thickness_effect",
-                       "xi_rel_err_given", "xi_rel_err_half_space", "xi_in_interval"]), ""]
+        parts += [
+            "## Whole pipeline on clean rendered scenes (high-snr photons, accurate preset)",
+            "",
+            f"{len(imgs)} sequences: |xi error| with the thickness given: median "
+            f"{imgs['xi_rel_err_given'].abs().median():.2g}, max {imgs['xi_rel_err_given'].abs().max():.2g}; "
+            f"half-space fit of the same beads: median {imgs['xi_rel_err_half_space'].median():+.3f}, "
+            f"worst {imgs['xi_rel_err_half_space'].min():+.3f}.",
+            "",
+            _md(
+                imgs.sort_values(["l_over_h", "seed"]),
+                [
+                    "length_um",
+                    "gel_thickness_um",
+                    "seed",
+                    "substrate",
+                    "thickness_effect",
+                    "xi_rel_err_given",
+                    "xi_rel_err_half_space",
+                    "xi_in_interval",
+                ],
+            ),
+            "",
+        ]
     (OUT / "layer_summary.md").write_text("\n".join(parts))
 
 
@@ -177,10 +246,16 @@ def main():
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     both = not (args.physics or args.images or args.summary)
     OUT.mkdir(parents=True, exist_ok=True)
-    phys = run_physics() if (both or args.physics) else (
-        pd.read_csv(OUT / "layer_physics.csv") if (OUT / "layer_physics.csv").exists() else None)
-    imgs = run_images(Path(args.work)) if (both or args.images) else (
-        pd.read_csv(OUT / "layer_images.csv") if (OUT / "layer_images.csv").exists() else None)
+    phys = (
+        run_physics()
+        if (both or args.physics)
+        else (pd.read_csv(OUT / "layer_physics.csv") if (OUT / "layer_physics.csv").exists() else None)
+    )
+    imgs = (
+        run_images(Path(args.work))
+        if (both or args.images)
+        else (pd.read_csv(OUT / "layer_images.csv") if (OUT / "layer_images.csv").exists() else None)
+    )
     summarise(phys, imgs)
 
 

@@ -70,27 +70,44 @@ def rows(exp: Path, out: Path, seed: int) -> list[dict]:
             c = t["crawling"]
             sign = math.copysign(1.0, r["cell_speed_um_per_s"]) * math.copysign(1.0, c["speed_um_per_s"])
             xi_t = t["xi_pa_s_per_m"]
-            result.append({
-                "seed": seed, "condition": report.stem, "sequence": r["sequence"], "status": r["status"],
-                "young_modulus_kpa": t["young_modulus_kpa"], "model": r.get("model"),
-                "motile_model": r.get("motile_model"), "identifiability": r.get("xi_identifiability"),
-                "true_xi": xi_t, "xi": r.get("xi_pa_s_per_m"), "xi_low": r.get("xi_low_pa_s_per_m"),
-                "xi_high": r.get("xi_high_pa_s_per_m"), "xi_static": r.get("xi_static_pa_s_per_m"),
-                "coupling_number": abs(c["coupling_number"]), "w": abs(c["w"]), "tip_layer_um": c["tip_layer_um"],
-                "true_speed_um_per_s": abs(c["speed_um_per_s"]),
-                "measured_speed_um_per_s": abs(r["cell_speed_um_per_s"]),
-                # positive when it has the measured speed's sign (the axis sign is the pipeline's own)
-                "predicted_speed_um_per_s": math.copysign(1.0, r["cell_speed_um_per_s"])
-                * r.get("predicted_speed_um_per_s", np.nan),
-                "true_alpha": c["alpha"], "alpha": r.get("alpha"),
-                "true_eta_h": c["eta_h_pa_s_m"], "eta_h": r.get("eta_h_pa_s_m"),
-                "true_gamma": c["gamma"], "gamma": r.get("gamma"),
-                "true_delta_v_um_per_s": abs(c["delta_v_um_per_s"]),
-                "delta_v_um_per_s": sign * math.copysign(1.0, c["delta_v_um_per_s"]) * r.get("delta_v_um_per_s", np.nan),
-                "true_vm_um_per_s": abs(c["vm_um_per_s"]),
-                "vm_um_per_s": sign * math.copysign(1.0, c["vm_um_per_s"]) * r.get("vm_um_per_s", np.nan),
-                "seconds": r.get("seconds"),
-            })
+            result.append(
+                {
+                    "seed": seed,
+                    "condition": report.stem,
+                    "sequence": r["sequence"],
+                    "status": r["status"],
+                    "young_modulus_kpa": t["young_modulus_kpa"],
+                    "model": r.get("model"),
+                    "motile_model": r.get("motile_model"),
+                    "identifiability": r.get("xi_identifiability"),
+                    "true_xi": xi_t,
+                    "xi": r.get("xi_pa_s_per_m"),
+                    "xi_low": r.get("xi_low_pa_s_per_m"),
+                    "xi_high": r.get("xi_high_pa_s_per_m"),
+                    "xi_static": r.get("xi_static_pa_s_per_m"),
+                    "coupling_number": abs(c["coupling_number"]),
+                    "w": abs(c["w"]),
+                    "tip_layer_um": c["tip_layer_um"],
+                    "true_speed_um_per_s": abs(c["speed_um_per_s"]),
+                    "measured_speed_um_per_s": abs(r["cell_speed_um_per_s"]),
+                    # positive when it has the measured speed's sign (the axis sign is the pipeline's own)
+                    "predicted_speed_um_per_s": math.copysign(1.0, r["cell_speed_um_per_s"])
+                    * r.get("predicted_speed_um_per_s", np.nan),
+                    "true_alpha": c["alpha"],
+                    "alpha": r.get("alpha"),
+                    "true_eta_h": c["eta_h_pa_s_m"],
+                    "eta_h": r.get("eta_h_pa_s_m"),
+                    "true_gamma": c["gamma"],
+                    "gamma": r.get("gamma"),
+                    "true_delta_v_um_per_s": abs(c["delta_v_um_per_s"]),
+                    "delta_v_um_per_s": sign
+                    * math.copysign(1.0, c["delta_v_um_per_s"])
+                    * r.get("delta_v_um_per_s", np.nan),
+                    "true_vm_um_per_s": abs(c["vm_um_per_s"]),
+                    "vm_um_per_s": sign * math.copysign(1.0, c["vm_um_per_s"]) * r.get("vm_um_per_s", np.nan),
+                    "seconds": r.get("seconds"),
+                }
+            )
     return result
 
 
@@ -147,11 +164,11 @@ def array_rows(seed: int) -> list[dict]:
             L, D, E = p.cell_length_um * 1e-6, p.track_width_um * 1e-6, p.young_modulus_kpa * 1e3
             n_beads, n_frames = int(0.5 * p.cell_length_um * p.track_width_um), 8
             xb, yb = rng.uniform(-1, 1, n_beads), rng.uniform(-0.5, 0.5, n_beads) * D
-            ua, _ = synth.strip_displacement(xb * L / 2, yb, lambda s: cw.traction(2 * s / L), L, D, E,
-                                             rule=synth._TWO_SIDED_RULE)
+            ua, _ = synth.strip_displacement(
+                xb * L / 2, yb, lambda s: cw.traction(2 * s / L), L, D, E, rule=synth._TWO_SIDED_RULE
+            )
             x = np.tile(xb, n_frames)
-            u = (np.tile(ua, n_frames) + np.tile(rng.normal(0, 30e-9, n_beads), n_frames)
-                 + rng.normal(0, 10e-9, x.size))
+            u = np.tile(ua, n_frames) + np.tile(rng.normal(0, 30e-9, n_beads), n_frames) + rng.normal(0, 10e-9, x.size)
             h = 5.12e-6 / L
             fx = rng.uniform(-1, 1, 3000)
             lo, hi = np.maximum(fx - h, -1), np.minimum(fx + h, 1)
@@ -161,30 +178,61 @@ def array_rows(seed: int) -> list[dict]:
             fv += rng.normal(0, 5e-9, fv.size)
             fx = 0.5 * (lo + hi)
             t0 = time.perf_counter()
-            fit = fit_friction(x, u, np.polyfit(fx, fv, 1)[0], L, D, E, flow_x=fx, flow_v=fv,
-                               flow_groups=np.arange(fx.size) % (n_frames - 1), cell_speed=cw.speed,
-                               groups=np.tile(np.arange(n_beads), n_frames), group_name="beads",
-                               flow_window_m=5.12e-6)
+            fit = fit_friction(
+                x,
+                u,
+                np.polyfit(fx, fv, 1)[0],
+                L,
+                D,
+                E,
+                flow_x=fx,
+                flow_v=fv,
+                flow_groups=np.arange(fx.size) % (n_frames - 1),
+                cell_speed=cw.speed,
+                groups=np.tile(np.arange(n_beads), n_frames),
+                group_name="beads",
+                flow_window_m=5.12e-6,
+            )
             c = synth.crawling_truth(p)
-            out.append({
-                "seed": seed, "condition": cname, "sequence": name, "status": "ok",
-                "young_modulus_kpa": p.young_modulus_kpa, "model": fit.model, "motile_model": fit.motile_model,
-                "identifiability": fit.identifiability, "true_xi": p.xi_pa_s_per_m, "xi": fit.xi,
-                "xi_low": fit.xi_low, "xi_high": fit.xi_high, "xi_static": fit.xi_static,
-                "coupling_number": abs(c["coupling_number"]), "w": abs(c["w"]), "tip_layer_um": c["tip_layer_um"],
-                "true_speed_um_per_s": abs(c["speed_um_per_s"]), "measured_speed_um_per_s": abs(cw.speed) * 1e6,
-                # same convention as the image benchmark: positive when it has the measured speed's sign
-                "predicted_speed_um_per_s": math.copysign(1.0, cw.speed) * fit.predicted_speed * 1e6,
-                "true_alpha": c["alpha"], "alpha": fit.alpha, "true_eta_h": c["eta_h_pa_s_m"], "eta_h": fit.eta_h,
-                "true_gamma": c["gamma"], "gamma": fit.gamma,
-                "true_delta_v_um_per_s": abs(c["delta_v_um_per_s"]),
-                "delta_v_um_per_s": math.copysign(1.0, c["delta_v_um_per_s"]) * fit.delta_v * 1e6,
-                "true_vm_um_per_s": abs(c["vm_um_per_s"]),
-                "vm_um_per_s": math.copysign(1.0, c["vm_um_per_s"]) * fit.vm * 1e6,
-                "seconds": time.perf_counter() - t0,
-            })
-            print(f"  {cname}/{name}: xi/true {fit.xi / p.xi_pa_s_per_m:.3f} ({fit.motile_model}, "
-                  f"{fit.identifiability})", flush=True)
+            out.append(
+                {
+                    "seed": seed,
+                    "condition": cname,
+                    "sequence": name,
+                    "status": "ok",
+                    "young_modulus_kpa": p.young_modulus_kpa,
+                    "model": fit.model,
+                    "motile_model": fit.motile_model,
+                    "identifiability": fit.identifiability,
+                    "true_xi": p.xi_pa_s_per_m,
+                    "xi": fit.xi,
+                    "xi_low": fit.xi_low,
+                    "xi_high": fit.xi_high,
+                    "xi_static": fit.xi_static,
+                    "coupling_number": abs(c["coupling_number"]),
+                    "w": abs(c["w"]),
+                    "tip_layer_um": c["tip_layer_um"],
+                    "true_speed_um_per_s": abs(c["speed_um_per_s"]),
+                    "measured_speed_um_per_s": abs(cw.speed) * 1e6,
+                    # same convention as the image benchmark: positive when it has the measured speed's sign
+                    "predicted_speed_um_per_s": math.copysign(1.0, cw.speed) * fit.predicted_speed * 1e6,
+                    "true_alpha": c["alpha"],
+                    "alpha": fit.alpha,
+                    "true_eta_h": c["eta_h_pa_s_m"],
+                    "eta_h": fit.eta_h,
+                    "true_gamma": c["gamma"],
+                    "gamma": fit.gamma,
+                    "true_delta_v_um_per_s": abs(c["delta_v_um_per_s"]),
+                    "delta_v_um_per_s": math.copysign(1.0, c["delta_v_um_per_s"]) * fit.delta_v * 1e6,
+                    "true_vm_um_per_s": abs(c["vm_um_per_s"]),
+                    "vm_um_per_s": math.copysign(1.0, c["vm_um_per_s"]) * fit.vm * 1e6,
+                    "seconds": time.perf_counter() - t0,
+                }
+            )
+            print(
+                f"  {cname}/{name}: xi/true {fit.xi / p.xi_pa_s_per_m:.3f} ({fit.motile_model}, {fit.identifiability})",
+                flush=True,
+            )
     return out
 
 
@@ -192,8 +240,11 @@ def main_(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--work", type=Path, default=ROOT / ".benchmark-motile")
-    parser.add_argument("--arrays", action="store_true",
-                        help="the fit alone on the synthetic truth (no images, minutes instead of hours)")
+    parser.add_argument(
+        "--arrays",
+        action="store_true",
+        help="the fit alone on the synthetic truth (no images, minutes instead of hours)",
+    )
     args = parser.parse_args(argv)
     table = []
     for seed in args.seeds:

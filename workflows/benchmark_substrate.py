@@ -61,7 +61,11 @@ REG = RegistrationSettings(cell_margin_um=3.0)
 
 def scene(condition: str, seed: int):
     return make_scene(
-        shape=SHAPE, n_frames=N_FRAMES, half_axes=(100.0, 26.0), patch_px=(3.0, 0.0), seed=seed,
+        shape=SHAPE,
+        n_frames=N_FRAMES,
+        half_axes=(100.0, 26.0),
+        patch_px=(3.0, 0.0),
+        seed=seed,
         **CONDITIONS[condition],
     )
 
@@ -86,14 +90,23 @@ def bench_registration(seeds):
                 d = estimate_drift(sc.stack, sc.rest, sc.cell, pixel_size_um=PX_UM, settings=st)
                 dt = time.perf_counter() - t0
                 err = np.vstack([d.frames_xy[1:] - sc.drift_xy[1:], (d.rest_xy - sc.rest_xy)[None]])
-                rows.append(dict(condition=cond, seed=seed, config=name, time_per_image_s=dt / (N_FRAMES),
-                                 rms_px=float(np.sqrt(np.mean(err**2))),
-                                 rest_err_px=float(np.hypot(*(d.rest_xy - sc.rest_xy)))))
+                rows.append(
+                    dict(
+                        condition=cond,
+                        seed=seed,
+                        config=name,
+                        time_per_image_s=dt / (N_FRAMES),
+                        rms_px=float(np.sqrt(np.mean(err**2))),
+                        rest_err_px=float(np.hypot(*(d.rest_xy - sc.rest_xy))),
+                    )
+                )
     df = pd.DataFrame(rows)
     med = df.groupby(["condition", "config"], sort=False)[["time_per_image_s", "rms_px", "rest_err_px"]].median()
     base = med.xs("whole-frame (baseline)", level="config")
     med["rms_vs_whole"] = med["rms_px"] / base["rms_px"].reindex(med.index.get_level_values(0)).to_numpy()
-    med["time_vs_whole"] = med["time_per_image_s"] / base["time_per_image_s"].reindex(med.index.get_level_values(0)).to_numpy()
+    med["time_vs_whole"] = (
+        med["time_per_image_s"] / base["time_per_image_s"].reindex(med.index.get_level_values(0)).to_numpy()
+    )
     return med
 
 
@@ -129,11 +142,16 @@ def trackpy_defaults_table(sc, drift, max_disp_px=5.0):
     full = later.groupby("particle")["frame"].nunique() == N_FRAMES
     later = later[later["particle"].isin(full[full].index)]
     r = rest.loc[later["particle"]].to_numpy()
-    return pd.DataFrame({
-        "bead": later["particle"].to_numpy(), "frame": later["frame"].to_numpy() - 1,
-        "x_px": r[:, 0], "y_px": r[:, 1],
-        "dx_px": later["x"].to_numpy() - r[:, 0], "dy_px": later["y"].to_numpy() - r[:, 1],
-    })
+    return pd.DataFrame(
+        {
+            "bead": later["particle"].to_numpy(),
+            "frame": later["frame"].to_numpy() - 1,
+            "x_px": r[:, 0],
+            "y_px": r[:, 1],
+            "dx_px": later["x"].to_numpy() - r[:, 0],
+            "dy_px": later["y"].to_numpy() - r[:, 1],
+        }
+    )
 
 
 def isolated_localisation(sc, found, frame=0):
@@ -163,19 +181,36 @@ def bench_beads(seeds):
                 found = [locate_beads(im, settings=bs) for im in [*sc.stack, sc.rest]]
                 t1 = time.perf_counter()
                 try:
-                    tab = bead_displacements(sc.rest, sc.stack, drift, pixel_size_um=PX_UM, settings=bs,
-                                             rest_beads=found[-1], frame_beads=found[:-1])
+                    tab = bead_displacements(
+                        sc.rest,
+                        sc.stack,
+                        drift,
+                        pixel_size_um=PX_UM,
+                        settings=bs,
+                        rest_beads=found[-1],
+                        frame_beads=found[:-1],
+                    )
                     s = score_displacements(sc, tab)
                 except Exception as e:  # a setting may fail outright on a condition: report it
                     logging.warning("%s / %s: %s", cond, name, e)
                     s = dict(rms=np.nan, rms_under=np.nan, completeness=0.0, mislinked=np.nan)
                 t2 = time.perf_counter()
-                rows.append(dict(condition=cond, seed=seed, config=name,
-                                 locate_s=(t1 - t0) / (N_FRAMES + 1), link_s=(t2 - t1) / N_FRAMES,
-                                 loc_vs_crb=isolated_localisation(sc, found[0]) / crb,
-                                 disp_rms_px=s["rms"], disp_vs_crb=s["rms"] / (np.sqrt(2) * crb),
-                                 disp_rms_under_px=s["rms_under"], n_under=s.get("n_under", 0),
-                                 completeness=s["completeness"], mislinked=s["mislinked"]))
+                rows.append(
+                    dict(
+                        condition=cond,
+                        seed=seed,
+                        config=name,
+                        locate_s=(t1 - t0) / (N_FRAMES + 1),
+                        link_s=(t2 - t1) / N_FRAMES,
+                        loc_vs_crb=isolated_localisation(sc, found[0]) / crb,
+                        disp_rms_px=s["rms"],
+                        disp_vs_crb=s["rms"] / (np.sqrt(2) * crb),
+                        disp_rms_under_px=s["rms_under"],
+                        n_under=s.get("n_under", 0),
+                        completeness=s["completeness"],
+                        mislinked=s["mislinked"],
+                    )
+                )
             # Baseline: trackpy defaults.
             t0 = time.perf_counter()
             tab = trackpy_defaults_table(sc, drift)
@@ -184,19 +219,40 @@ def bench_beads(seeds):
             import trackpy as tp
 
             f0 = tp.locate(sc.stack[0], 11)
-            rows.append(dict(condition=cond, seed=seed, config="trackpy defaults (baseline)",
-                             locate_s=(t2 - t0) / (N_FRAMES + 1), link_s=0.0,
-                             loc_vs_crb=isolated_localisation(sc, f0) / crb,
-                             disp_rms_px=s["rms"], disp_vs_crb=s["rms"] / (np.sqrt(2) * crb),
-                             disp_rms_under_px=s["rms_under"], n_under=s["n_under"],
-                             completeness=s["completeness"], mislinked=s["mislinked"]))
+            rows.append(
+                dict(
+                    condition=cond,
+                    seed=seed,
+                    config="trackpy defaults (baseline)",
+                    locate_s=(t2 - t0) / (N_FRAMES + 1),
+                    link_s=0.0,
+                    loc_vs_crb=isolated_localisation(sc, f0) / crb,
+                    disp_rms_px=s["rms"],
+                    disp_vs_crb=s["rms"] / (np.sqrt(2) * crb),
+                    disp_rms_under_px=s["rms_under"],
+                    n_under=s["n_under"],
+                    completeness=s["completeness"],
+                    mislinked=s["mislinked"],
+                )
+            )
     df = pd.DataFrame(rows)
-    cols = ["locate_s", "link_s", "loc_vs_crb", "disp_rms_px", "disp_vs_crb", "disp_rms_under_px", "n_under",
-            "completeness", "mislinked"]
+    cols = [
+        "locate_s",
+        "link_s",
+        "loc_vs_crb",
+        "disp_rms_px",
+        "disp_vs_crb",
+        "disp_rms_under_px",
+        "n_under",
+        "completeness",
+        "mislinked",
+    ]
     med = df.groupby(["condition", "config"], sort=False)[cols].median()
     base = med.xs("trackpy defaults (baseline)", level="config")
     lvl = med.index.get_level_values(0)
-    med["time_vs_trackpy"] = (med["locate_s"] + med["link_s"]) / (base["locate_s"] + base["link_s"]).reindex(lvl).to_numpy()
+    med["time_vs_trackpy"] = (med["locate_s"] + med["link_s"]) / (base["locate_s"] + base["link_s"]).reindex(
+        lvl
+    ).to_numpy()
     med["disp_rms_vs_trackpy"] = med["disp_rms_px"] / base["disp_rms_px"].reindex(lvl).to_numpy()
     med["completeness_vs_trackpy"] = med["completeness"] / base["completeness"].reindex(lvl).to_numpy()
     return med
@@ -221,16 +277,33 @@ def bench_synth(seed=1):
         P = synth.SceneParams(**kw)
         seq = synth.make_sequence(P, np.random.default_rng(seed))
         p = P.pixel_size_um
-        masks = [synth.cell_mask(P.shape_yx, tuple(c), seq.axis_angle_deg, seq.cell_length_um[i] / p,
-                                 P.track_width_um / p, P.cell_edge_um / p, P.cell_corner_radius_um / p) > 0.5
-                 for i, c in enumerate(seq.centre_xy_px)]
+        masks = [
+            synth.cell_mask(
+                P.shape_yx,
+                tuple(c),
+                seq.axis_angle_deg,
+                seq.cell_length_um[i] / p,
+                P.track_width_um / p,
+                P.cell_edge_um / p,
+                P.cell_corner_radius_um / p,
+            )
+            > 0.5
+            for i, c in enumerate(seq.centre_xy_px)
+        ]
         exclude = np.logical_or.reduce(masks)
-        for reg_name, reg in (("whole-frame", RegistrationSettings(method="whole-frame")),
-                              ("far-field", RegistrationSettings())):
+        for reg_name, reg in (
+            ("whole-frame", RegistrationSettings(method="whole-frame")),
+            ("far-field", RegistrationSettings()),
+        ):
             d = estimate_drift(seq.beads, seq.rest, exclude, pixel_size_um=p, settings=reg)
             err = np.vstack([d.frames_xy - seq.shift_xy, (d.rest_xy - seq.rest_shift_xy)[None]])
-            rows.append(dict(case=name, setting=f"registration {reg_name}", drift_rms_px=float(np.sqrt(np.mean(err**2)))))
-        for bname, bs in (("beads default", BeadSettings()), ("beads outlier_floor_px=2", BeadSettings(outlier_floor_px=2.0))):
+            rows.append(
+                dict(case=name, setting=f"registration {reg_name}", drift_rms_px=float(np.sqrt(np.mean(err**2))))
+            )
+        for bname, bs in (
+            ("beads default", BeadSettings()),
+            ("beads outlier_floor_px=2", BeadSettings(outlier_floor_px=2.0)),
+        ):
             t0 = time.perf_counter()
             tab = bead_displacements(seq.rest, seq.beads, d, pixel_size_um=p, settings=bs)
             dt = time.perf_counter() - t0
@@ -245,14 +318,25 @@ def bench_synth(seed=1):
             under = exclude[yi, xi]
             q = seq.bead_rest_xy
             qi = np.all((q >= 5) & (q <= np.array([W, H]) - 6), axis=1)
-            true_under = qi & exclude[np.clip(np.rint(q[:, 1]).astype(int), 0, H - 1), np.clip(np.rint(q[:, 0]).astype(int), 0, W - 1)]
+            true_under = (
+                qi
+                & exclude[
+                    np.clip(np.rint(q[:, 1]).astype(int), 0, H - 1), np.clip(np.rint(q[:, 0]).astype(int), 0, W - 1)
+                ]
+            )
             found = np.zeros(len(q), bool)
             found[j[dist < 1]] = True
-            rows.append(dict(case=name, setting=bname, time_per_frame_s=dt / P.n_frames,
-                             max_true_disp_px=float(np.abs(seq.bead_disp_um).max() / p),
-                             disp_rms_under_px=float(np.sqrt(np.mean(e[under & (en < 1)] ** 2))),
-                             mislinked_under=float(np.mean(en[under] > 1)),
-                             beads_under_found=float(np.mean(found[true_under]))))
+            rows.append(
+                dict(
+                    case=name,
+                    setting=bname,
+                    time_per_frame_s=dt / P.n_frames,
+                    max_true_disp_px=float(np.abs(seq.bead_disp_um).max() / p),
+                    disp_rms_under_px=float(np.sqrt(np.mean(e[under & (en < 1)] ** 2))),
+                    mislinked_under=float(np.mean(en[under] > 1)),
+                    beads_under_found=float(np.mean(found[true_under])),
+                )
+            )
     return pd.DataFrame(rows).set_index(["case", "setting"])
 
 

@@ -36,8 +36,10 @@ def main(argv: list[str]) -> int:
     for g in res.bifurcations:
         print(f"pitchfork at gamma = {g:.6g}")
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     ax.loglog(res.path_gamma, res.path_V, "-", c="C0", label="motile waves (+V; mirror -V)")
     ax.plot([g for g, _ in res.folds], [v for _, v in res.folds], "o", c="C3", label="folds")

@@ -57,22 +57,31 @@ log = logging.getLogger("calibrate_interval")
 
 def analyse(scenes: list[dict], preset: str, systematic_rel_sd: float) -> pd.DataFrame:
     """Errors and interval of every scene with one preset and one systematic SD."""
-    settings = apply_overrides(bm.settings_for(preset), {"fit": {"systematic_rel_sd": systematic_rel_sd}},
-                               where="calibration")
+    settings = apply_overrides(
+        bm.settings_for(preset), {"fit": {"systematic_rel_sd": systematic_rel_sd}}, where="calibration"
+    )
     rows = []
     for scene in scenes:
         (info,) = load_experiment(scene["path"]).sequences
         truth, true_beads, profile = bm.truth_of(scene["path"])
-        row = {k: v for k, v in scene.items() if k != "path"} | {"preset": preset,
-                                                                  "systematic_rel_sd": systematic_rel_sd}
+        row = {k: v for k, v in scene.items() if k != "path"} | {
+            "preset": preset,
+            "systematic_rel_sd": systematic_rel_sd,
+        }
         try:
             analysis = analyse_sequence(load_sequence(info), info.acquisition, settings)
         except PipelineError as exc:
             rows.append(row | {"failure": str(exc)})
             continue
         rows.append(row | bm.errors(analysis, truth, true_beads, profile))
-        log.info("%s %s s=%.3f: log err %+.3f, covered %s", scene["path"].name, preset, systematic_rel_sd,
-                 rows[-1]["xi_log_err"], rows[-1]["xi_covered"])
+        log.info(
+            "%s %s s=%.3f: log err %+.3f, covered %s",
+            scene["path"].name,
+            preset,
+            systematic_rel_sd,
+            rows[-1]["xi_log_err"],
+            rows[-1]["xi_covered"],
+        )
     return pd.DataFrame(rows)
 
 
@@ -88,8 +97,10 @@ def calibrate(base: pd.DataFrame, check: pd.DataFrame, preset: str) -> tuple[flo
     """The systematic SD from the calibration sequences, and the table line with both coverages."""
     sd = float(np.ceil(1000 * np.sqrt(np.mean(base["xi_log_err"] ** 2))) / 1000)
     covered = {name: float(np.mean(needed_sd(t) <= sd)) for name, t in (("calib", base), ("valid", check))}
-    line = (f"| {preset} | {sd:g} | {base['xi_covered'].mean():.2f} | {covered['calib']:.2f} | "
-            f"{check['xi_covered'].mean():.2f} | {covered['valid']:.2f} | {len(base)} | {len(check)} |")
+    line = (
+        f"| {preset} | {sd:g} | {base['xi_covered'].mean():.2f} | {covered['calib']:.2f} | "
+        f"{check['xi_covered'].mean():.2f} | {covered['valid']:.2f} | {len(base)} | {len(check)} |"
+    )
     return sd, line
 
 
@@ -103,8 +114,9 @@ def bootstrap_halfwidths(results: pd.DataFrame, sd: float, confidence: float = 0
     return out
 
 
-def validate_benchmark(path: Path, run_sd: dict[str, float] | None = None,
-                       eval_sd: dict[str, float] | None = None) -> str:
+def validate_benchmark(
+    path: Path, run_sd: dict[str, float] | None = None, eval_sd: dict[str, float] | None = None
+) -> str:
     """Coverage per preset of the intervals widened by each preset's SD (``pipeline.config``) and of the
     bootstrap alone, from ``benchmark.py``'s results (e.g. run on seeds held out from the calibration).
 
@@ -114,7 +126,10 @@ def validate_benchmark(path: Path, run_sd: dict[str, float] | None = None,
     from pipeline.config import preset as preset_settings
 
     results = pd.read_csv(path).dropna(subset=["xi_log_err"])
-    lines = ["| preset | systematic_rel_sd | seeds | n | coverage (bootstrap alone) | coverage |", "|---|---|---|---|---|---|"]
+    lines = [
+        "| preset | systematic_rel_sd | seeds | n | coverage (bootstrap alone) | coverage |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, g in results.groupby("preset", sort=False):
         if name == "baseline":
             continue
@@ -135,12 +150,23 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=Path("/tmp/pipeline-benchmark"))
     parser.add_argument("--from-csv", type=Path, nargs="+", help="re-derive the table from earlier runs' CSVs")
     parser.add_argument("--out", type=Path, default=bm.ROOT / "workflows" / "benchmark")
-    parser.add_argument("--validate-benchmark", type=Path,
-                        help="print the coverage per preset of a benchmark.py results CSV, and stop")
-    parser.add_argument("--run-sd", nargs="*", default=[], metavar="PRESET=SD",
-                        help="with --validate-benchmark: the SD a preset's run used, if not the current one")
-    parser.add_argument("--sd", nargs="*", default=[], metavar="PRESET=SD",
-                        help="with --validate-benchmark: judge a preset's intervals with this SD instead")
+    parser.add_argument(
+        "--validate-benchmark", type=Path, help="print the coverage per preset of a benchmark.py results CSV, and stop"
+    )
+    parser.add_argument(
+        "--run-sd",
+        nargs="*",
+        default=[],
+        metavar="PRESET=SD",
+        help="with --validate-benchmark: the SD a preset's run used, if not the current one",
+    )
+    parser.add_argument(
+        "--sd",
+        nargs="*",
+        default=[],
+        metavar="PRESET=SD",
+        help="with --validate-benchmark: judge a preset's intervals with this SD instead",
+    )
     args = parser.parse_args()
     if args.validate_benchmark:
         run_sd = {k: float(v) for k, v in (kv.split("=") for kv in args.run_sd)}
@@ -152,13 +178,20 @@ def main() -> None:
     if not args.from_csv:
         calib = bm.make_scenes(args.data / "grid", bm.GRID, args.calibrate)
         valid = bm.make_scenes(args.data / "grid", bm.GRID, args.validate)
-    tables, lines = [], ["| preset | systematic_rel_sd | calibration coverage (bootstrap alone) | "
-                         "calibration coverage | validation coverage (bootstrap alone) | validation coverage | "
-                         "n calibration | n validation |", "|---|---|---|---|---|---|---|---|"]
+    tables, lines = (
+        [],
+        [
+            "| preset | systematic_rel_sd | calibration coverage (bootstrap alone) | "
+            "calibration coverage | validation coverage (bootstrap alone) | validation coverage | "
+            "n calibration | n validation |",
+            "|---|---|---|---|---|---|---|---|",
+        ],
+    )
     if args.from_csv:
         earlier = pd.concat([pd.read_csv(f) for f in args.from_csv], ignore_index=True)
-        analysed = {p: (g[g["role"] == "calibration"], g[g["role"] == "validation"])
-                    for p, g in earlier.groupby("preset")}
+        analysed = {
+            p: (g[g["role"] == "calibration"], g[g["role"] == "validation"]) for p, g in earlier.groupby("preset")
+        }
     for preset in args.presets.split(","):
         if args.from_csv:
             base, check = analysed[preset]
@@ -177,7 +210,8 @@ def main() -> None:
     text = "\n".join(lines)
     (args.out / "interval_calibration.md").write_text(
         f"Coverage of the nominal 95% interval of xi on the benchmark grid (seeds {args.calibrate} calibrate, "
-        f"{args.validate} validate):\n\n{text}\n")
+        f"{args.validate} validate):\n\n{text}\n"
+    )
     print(text)
 
 

@@ -52,8 +52,13 @@ def main():
     for length in LENGTHS_UM:
         for width, style in zip(WIDTHS_UM, ("-", "--", ":")):
             bias = [half_space_bias(length, width, length / r) - 1 for r in l_over_h]
-            ax.plot(l_over_h, -100 * np.array(bias), style, color={30.0: "C0", 50.0: "C1", 60.0: "C2"}[length],
-                    label=f"L {length:g} um, delta {width:g} um")
+            ax.plot(
+                l_over_h,
+                -100 * np.array(bias),
+                style,
+                color={30.0: "C0", 50.0: "C1", 60.0: "C2"}[length],
+                label=f"L {length:g} um, delta {width:g} um",
+            )
     paper = [half_space_bias(50.0, w, 70.0) - 1 for w in (10.0, 13.0)]
     ax.plot([50 / 70] * 2, [-100 * b for b in paper], "ko", ms=5, label="paper: L 50, H 70, delta 10-13 um")
     ax.set_xscale("log")

@@ -70,8 +70,13 @@ def _hankel_pair(h, radii, kmax, panel, level):
         dp, dq = _layer_deficits(kk * h)
         f0.append(dp / 4 + dq / 2)
         f2.append(dp / 4 - dq / 2)
-    return [(mp.fsum(w * f * mp.besselj(0, kk * r) for kk, w, f in zip(ks, ws, f0)),
-             mp.fsum(w * f * mp.besselj(2, kk * r) for kk, w, f in zip(ks, ws, f2))) for r in radii]
+    return [
+        (
+            mp.fsum(w * f * mp.besselj(0, kk * r) for kk, w, f in zip(ks, ws, f0)),
+            mp.fsum(w * f * mp.besselj(2, kk * r) for kk, w, f in zip(ks, ws, f2)),
+        )
+        for r in radii
+    ]
 
 
 def correction(eps, ratio, X, refine=0):
@@ -109,8 +114,16 @@ def main():
         lo = correction(eps, ratio, X)
         hi = correction(eps, ratio, X, refine=1)
         kern = mp.asinh(mp.mpf(eps) / X) - hi
-        rows.append(dict(eps=eps, thickness_ratio=ratio, x=X, kernel=mp.nstr(kern, 20),
-                         correction=mp.nstr(hi, 20), ref_error=mp.nstr(abs(hi - lo), 3)))
+        rows.append(
+            dict(
+                eps=eps,
+                thickness_ratio=ratio,
+                x=X,
+                kernel=mp.nstr(kern, 20),
+                correction=mp.nstr(hi, 20),
+                ref_error=mp.nstr(abs(hi - lo), 3),
+            )
+        )
         print(rows[-1], f"{time.time() - t0:.1f} s", flush=True)
     if not args.quick:
         OUT.parent.mkdir(parents=True, exist_ok=True)

@@ -31,7 +31,7 @@ from pipeline.crawling import solver  # noqa: E402
 
 GAMMAS = (1e-8, 1e-2, 1e4, math.inf)
 ALPHAS = (1e-3, 0.1, 1e3)
-EPSILONS = (0.2, 1e3)   # eps = 1e-3 is not in the stored grid (see docs/crawling.md)
+EPSILONS = (0.2, 1e3)  # eps = 1e-3 is not in the stored grid (see docs/crawling.md)
 
 
 def reference(p: cr.CrawlingParameters) -> dict:
@@ -41,15 +41,24 @@ def reference(p: cr.CrawlingParameters) -> dict:
         d0 = p.delta_v / 4 if math.isinf(p.gamma) else 0.0
         dep = solver._solve_at(p, n, d0, None, 1e-14)[0]
         out.append((n, dep))
-    return {"epsilon": p.epsilon, "alpha": p.alpha, "gamma": "inf" if math.isinf(p.gamma) else p.gamma,
-            "delta_v": p.delta_v, "vm": p.vm, "departure": out[-1][1], "n_modes": out[-1][0],
-            "spread": abs(out[-1][1] - out[0][1])}
+    return {
+        "epsilon": p.epsilon,
+        "alpha": p.alpha,
+        "gamma": "inf" if math.isinf(p.gamma) else p.gamma,
+        "delta_v": p.delta_v,
+        "vm": p.vm,
+        "departure": out[-1][1],
+        "n_modes": out[-1][0],
+        "spread": abs(out[-1][1] - out[0][1]),
+    }
 
 
 def main(argv: list[str]) -> int:
-    path = Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parents[1] / "tests/data/crawling_reference.json"
+    path = (
+        Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parents[1] / "tests/data/crawling_reference.json"
+    )
     rows = []
-    for a in (0.1, 1e3, 1e-3):           # the slow (many-mode) alpha last
+    for a in (0.1, 1e3, 1e-3):  # the slow (many-mode) alpha last
         for e in EPSILONS:
             for g in GAMMAS:
                 p = cr.CrawlingParameters(epsilon=e, alpha=a, gamma=g, delta_v=1.0, vm=1.5)

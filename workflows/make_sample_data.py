@@ -37,9 +37,11 @@ def main() -> None:
         for sname, t in cond["sequences"].items():
             d = t["bead_displacement_under_cell_um"]
             px = t["params"]["pixel_size_um"]
-            print(f"  {cname}/{sname}: xi = {t['xi_pa_s_per_m']:.3g} Pa s/m, v1 = {t['v1_um_per_s']:.3f} um/s, "
-                  f"L = {t['cell_length_um']:.1f} um, eps = {t['epsilon']:.2f}, "
-                  f"|u| under cell median {d['median'] / px:.2f} px, max {d['max'] / px:.2f} px")
+            print(
+                f"  {cname}/{sname}: xi = {t['xi_pa_s_per_m']:.3g} Pa s/m, v1 = {t['v1_um_per_s']:.3f} um/s, "
+                f"L = {t['cell_length_um']:.1f} um, eps = {t['epsilon']:.2f}, "
+                f"|u| under cell median {d['median'] / px:.2f} px, max {d['max'] / px:.2f} px"
+            )
 
 
 if __name__ == "__main__":

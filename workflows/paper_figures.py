@@ -94,7 +94,7 @@ def fig_gamma_infinity(out: Path) -> dict:
     ax[0].set(xlabel=r"$\epsilon$", ylabel=r"$V$ ($\gamma\to\infty$)")
     for e in (0.05, 0.2, 1.0, 10.0):
         w = cr.solve_gamma_infinity(e, FIG.delta_v, FIG.vm)
-        ax[1].plot(w.x, w.f, label=fr"$\epsilon$={e:g}")
+        ax[1].plot(w.x, w.f, label=rf"$\epsilon$={e:g}")
         ax[2].plot(w.x, w.u)
     ax[1].set(xlabel="x", ylabel=r"$\gamma f$", ylim=(-3, 3))
     ax[1].legend()
@@ -116,7 +116,7 @@ def fig_v_gamma(out: Path) -> dict:
     ax[0].legend()
     for gg in (0.005, 0.01, 0.015, 0.02, 0.05):
         w = cr.solve_traveling_wave(FIG.replace(gamma=gg))
-        ax[1].plot(w.x, w.f, label=fr"$\gamma$={gg:g}")
+        ax[1].plot(w.x, w.f, label=rf"$\gamma$={gg:g}")
         xs = np.concatenate((w.x_out[w.x_out < -1], w.x, w.x_out[w.x_out > 1]))
         us = np.concatenate((w.u_out[w.x_out < -1], w.u, w.u_out[w.x_out > 1]))
         ax[2].plot(xs, us)
@@ -137,9 +137,13 @@ def fig_v_gamma(out: Path) -> dict:
     plt.close(fig)
     mx, mn = local_extrema(g, c.V)
     wmx, _ = local_extrema(g, c.W)
-    return {"V(gamma) local maxima": mx, "V(gamma) local minima": mn,
-            "I decreasing in gamma": bool(np.all(np.diff(c.I) < 0)), "W(gamma) local maxima": wmx,
-            "V(gamma=10) - Vm": float(c.V[-1] - FIG.vm)}
+    return {
+        "V(gamma) local maxima": mx,
+        "V(gamma) local minima": mn,
+        "I decreasing in gamma": bool(np.all(np.diff(c.I) < 0)),
+        "W(gamma) local maxima": wmx,
+        "V(gamma=10) - Vm": float(c.V[-1] - FIG.vm),
+    }
 
 
 def fig_v_alpha(out: Path) -> dict:
@@ -151,7 +155,7 @@ def fig_v_alpha(out: Path) -> dict:
     ax[0].set(xlabel=r"$\alpha$", ylabel=r"$V - V_m$", title=r"$\gamma = 0.02$")
     for aa in (0.05, 0.1, 0.3, 1.0):
         w = cr.solve_traveling_wave(FIG.replace(alpha=aa))
-        ax[1].plot(w.x, w.f, label=fr"$\alpha$={aa:g}")
+        ax[1].plot(w.x, w.f, label=rf"$\alpha$={aa:g}")
         ax[2].plot(w.x, w.u)
     ax[1].set(xlabel="x", ylabel="f", ylim=(-60, 60))
     ax[1].legend()
@@ -160,9 +164,12 @@ def fig_v_alpha(out: Path) -> dict:
     fig.savefig(out / "V_alpha.png", dpi=120)
     plt.close(fig)
     mx, mn = local_extrema(a, V)
-    return {"V(alpha) local maxima": mx, "V(alpha) local minima": mn,
-            "I decreasing in alpha": bool(np.all(np.diff(I) < 0)),
-            "W decreasing in alpha": bool(np.all(np.diff(W) < 0))}
+    return {
+        "V(alpha) local maxima": mx,
+        "V(alpha) local minima": mn,
+        "I decreasing in alpha": bool(np.all(np.diff(I) < 0)),
+        "W decreasing in alpha": bool(np.all(np.diff(W) < 0)),
+    }
 
 
 def fig_exponential(out: Path) -> dict:
@@ -192,8 +199,15 @@ def fig_exponential(out: Path) -> dict:
         q = FIG.replace(alpha=alpha)
         ve = cr.exponential_velocity_curve(q, "gamma", g).V
         vl = cr.velocity_curve(q, "gamma", g).V
-        rows.append((alpha, bool(np.all(np.diff(ve) > 0)), float(ve.min() - q.vm),
-                     bool(np.all(np.diff(vl) > 0)), float(vl.min() - q.vm)))
+        rows.append(
+            (
+                alpha,
+                bool(np.all(np.diff(ve) > 0)),
+                float(ve.min() - q.vm),
+                bool(np.all(np.diff(vl) > 0)),
+                float(vl.min() - q.vm),
+            )
+        )
     res["monotone V(gamma) by alpha (alpha, exp monotone, exp min V-Vm, elastic monotone, elastic min V-Vm)"] = rows
     return res
 
@@ -210,9 +224,15 @@ def main(argv: list[str]) -> int:
     claims.update(fig_v_gamma(out))
     claims.update(fig_v_alpha(out))
     claims.update(fig_exponential(out))
-    lines = ["# The paper's claims, checked by workflows/paper_figures.py", "",
-             f"Parameters: eps = {FIG.epsilon}, alpha = {FIG.alpha}, dV = {FIG.delta_v}, Vm = {FIG.vm} "
-             f"(gamma = {FIG.gamma} for the alpha scans).", "", "| quantity | value |", "|---|---|"]
+    lines = [
+        "# The paper's claims, checked by workflows/paper_figures.py",
+        "",
+        f"Parameters: eps = {FIG.epsilon}, alpha = {FIG.alpha}, dV = {FIG.delta_v}, Vm = {FIG.vm} "
+        f"(gamma = {FIG.gamma} for the alpha scans).",
+        "",
+        "| quantity | value |",
+        "|---|---|",
+    ]
     for k, v in claims.items():
         lines.append(f"| {k} | {v} |")
     (out / "claims.md").write_text("\n".join(lines) + "\n")

@@ -16,20 +16,51 @@ search raises :class:`NoTravelingWave` (an ``ArithmeticError``).
 
 from .asymptotics import small_gamma_slope, small_gamma_slope_asymptotes
 from .errors import NoTravelingWave
-from .parameters import (CrawlingParameters, DimensionalParameters, phi, phi_plane_strain, phi_plane_stress,
-                         static_traction, trailing_edge_exponent)
+from .parameters import (
+    CrawlingParameters,
+    DimensionalParameters,
+    phi,
+    phi_plane_strain,
+    phi_plane_stress,
+    static_traction,
+    trailing_edge_exponent,
+)
 from .profiles import TravelingWave, VelocityCurve
-from .solver import (DEFAULT_TOL, MAX_MODES, SpeedSolution, crawling_speed, solve_gamma_infinity,
-                     solve_traveling_wave, velocity_curve)
+from .solver import (
+    DEFAULT_TOL,
+    MAX_MODES,
+    SpeedSolution,
+    crawling_speed,
+    solve_gamma_infinity,
+    solve_traveling_wave,
+    velocity_curve,
+)
 from .exponential import exponential_kernel_amplitude, exponential_velocity_curve, solve_exponential_kernel
 from .branches import BranchSearch, find_motile_branches
 
 __all__ = [
-    "CrawlingParameters", "DimensionalParameters", "TravelingWave", "VelocityCurve", "SpeedSolution",
-    "NoTravelingWave", "DEFAULT_TOL", "MAX_MODES",
-    "phi", "phi_plane_strain", "phi_plane_stress", "trailing_edge_exponent",
-    "crawling_speed", "solve_traveling_wave", "solve_gamma_infinity", "velocity_curve",
-    "small_gamma_slope", "small_gamma_slope_asymptotes", "static_traction",
-    "solve_exponential_kernel", "exponential_velocity_curve", "exponential_kernel_amplitude",
-    "BranchSearch", "find_motile_branches",
+    "CrawlingParameters",
+    "DimensionalParameters",
+    "TravelingWave",
+    "VelocityCurve",
+    "SpeedSolution",
+    "NoTravelingWave",
+    "DEFAULT_TOL",
+    "MAX_MODES",
+    "phi",
+    "phi_plane_strain",
+    "phi_plane_stress",
+    "trailing_edge_exponent",
+    "crawling_speed",
+    "solve_traveling_wave",
+    "solve_gamma_infinity",
+    "velocity_curve",
+    "small_gamma_slope",
+    "small_gamma_slope_asymptotes",
+    "static_traction",
+    "solve_exponential_kernel",
+    "exponential_velocity_curve",
+    "exponential_kernel_amplitude",
+    "BranchSearch",
+    "find_motile_branches",
 ]

@@ -7,6 +7,7 @@ import warnings
 
 from scipy import integrate
 
+
 def small_gamma_slope(epsilon: float, alpha: float, delta_v: float = 1.0) -> float:
     """V1 / Vm of V = Vm + gamma V1 + O(gamma^2) (the paper's integral formula).
 
@@ -50,5 +51,3 @@ def small_gamma_slope_asymptotes(epsilon: float, alpha: float, delta_v: float = 
     small = delta_v * e / (4 * alpha * r)
     large = delta_v * e * (2 * math.log((r + 2) / e) + e - r) / (4 * alpha**2)
     return small, large
-
-

@@ -83,9 +83,15 @@ class _Reduced:
         return g / V
 
 
-def find_motile_branches(p: CrawlingParameters, gammas: Sequence[float], *, v_max: float | None = None,
-                         n_v: int | None = None, n_modes: int | None = None,
-                         tol: float = DEFAULT_TOL) -> BranchSearch:
+def find_motile_branches(
+    p: CrawlingParameters,
+    gammas: Sequence[float],
+    *,
+    v_max: float | None = None,
+    n_v: int | None = None,
+    n_modes: int | None = None,
+    tol: float = DEFAULT_TOL,
+) -> BranchSearch:
     """All motile waves (V > 0) of a cell with symmetric turnover (Vm = 0) over ``gammas``.
 
     Parameters
@@ -129,13 +135,21 @@ def find_motile_branches(p: CrawlingParameters, gammas: Sequence[float], *, v_ma
     folds = tuple(_refine_fold(H, path, i, sign) for i in _turns(path))
     pitch = []
     for i in np.nonzero(np.sign(slopes[:-1]) * np.sign(slopes[1:]) < 0)[0]:
-        pitch.append(optimize.brentq(lambda g: H(sign * 1e-7 * dv, g), gammas[i], gammas[i + 1],
-                                     xtol=1e-12, rtol=1e-10))
+        pitch.append(
+            optimize.brentq(lambda g: H(sign * 1e-7 * dv, g), gammas[i], gammas[i + 1], xtol=1e-12, rtol=1e-10)
+        )
     roots = tuple(_roots_at(H, path, g, sign) for g in gammas)
     logger.debug("branch search: %d points on the curve, %d evaluations", len(path), H.evaluations)
-    return BranchSearch(base, gammas, slopes, tuple(pitch), roots, folds,
-                        np.exp(np.array([q[0] for q in path])) if path else np.empty(0),
-                        np.array([q[1] for q in path]) * sign)
+    return BranchSearch(
+        base,
+        gammas,
+        slopes,
+        tuple(pitch),
+        roots,
+        folds,
+        np.exp(np.array([q[0] for q in path])) if path else np.empty(0),
+        np.array([q[1] for q in path]) * sign,
+    )
 
 
 def _start(base: CrawlingParameters, sign: float, g_hi: float) -> float:
@@ -144,8 +158,7 @@ def _start(base: CrawlingParameters, sign: float, g_hi: float) -> float:
     return crawling_speed(base.replace(gamma=g_hi), tol=1e-10, v_guess=v_inf).V * sign
 
 
-def _trace(H: _Reduced, base: CrawlingParameters, sign: float, g_lo: float, g_hi: float,
-           v_max: float) -> list:
+def _trace(H: _Reduced, base: CrawlingParameters, sign: float, g_lo: float, g_hi: float, v_max: float) -> list:
     """Pseudo-arclength continuation of H = 0 in (u = log gamma, z = log(V/dV)), from the fast wave at g_hi.
 
     Logarithmic coordinates: the speeds span 1e-5..0.2 dV and the second
@@ -183,8 +196,7 @@ def _trace(H: _Reduced, base: CrawlingParameters, sign: float, g_lo: float, g_hi
         h = min(h * 1.3, 0.15)
         # V -> 0: the curve meets the static wave (pitchfork); the curve may
         # leave the requested range of gamma and come back (folds beyond it)
-        if pt[1] < math.log(1e-4) or math.exp(pt[1]) * dv > v_max or pt[0] < u_lo \
-                or pt[0] > math.log(g_hi) + 3.0:
+        if pt[1] < math.log(1e-4) or math.exp(pt[1]) * dv > v_max or pt[0] < u_lo or pt[0] > math.log(g_hi) + 3.0:
             break
     return path
 
@@ -238,8 +250,8 @@ def _gamma_of_v(H: _Reduced, V: float, g0: float) -> float:
 
 def _refine_fold(H: _Reduced, path: list, i: int, sign: float) -> tuple:
     """Fold: extremum of gamma(V) along the branch near path point i."""
-    u = np.array([q[0] for q in path[i - 1:i + 2]])
-    v = np.array([q[1] for q in path[i - 1:i + 2]])
+    u = np.array([q[0] for q in path[i - 1 : i + 2]])
+    v = np.array([q[1] for q in path[i - 1 : i + 2]])
     is_min = u[1] < u[0]
     g_guess = math.exp(u[1])
 
@@ -248,8 +260,7 @@ def _refine_fold(H: _Reduced, path: list, i: int, sign: float) -> tuple:
         return g if is_min else -g
 
     lo, hi = float(v.min()), float(v.max())
-    res = optimize.minimize_scalar(obj, bounds=(lo, hi), method="bounded",
-                                   options={"xatol": 1e-9 * max(hi, 1e-12)})
+    res = optimize.minimize_scalar(obj, bounds=(lo, hi), method="bounded", options={"xatol": 1e-9 * max(hi, 1e-12)})
     return (abs(float(res.fun)), float(res.x) * sign)
 
 

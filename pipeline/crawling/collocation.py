@@ -17,7 +17,7 @@ import numpy as np
 from scipy import optimize
 
 from .parameters import CrawlingParameters, trailing_edge_exponent
-from .profiles import (TravelingWave, VelocityCurve, _antiderivatives2, _build_wave, _abs_integral, _work_auto)
+from .profiles import TravelingWave, VelocityCurve, _antiderivatives2, _build_wave, _abs_integral, _work_auto
 from .quadrature import gauss_jacobi, jacobi_norms, jacobi_table, leggauss
 from .galerkin import r1_kernel as _r1_kernel
 from .errors import NoTravelingWave
@@ -83,16 +83,16 @@ def _r1_matrix_composite(p: CrawlingParameters, grid: "_Grid", th: float) -> np.
         half = (hi - lo)[:, None] / 2
         return (lo[:, None] + half * (g + 1)).ravel(), (half * gw).ravel()
 
-    tl, wl = ref(30, near)   # [-1, x]: edge at 0, x at 1
-    tr, wr = ref(near, 30)   # [x, 1]: x at 0, edge at 1
+    tl, wl = ref(30, near)  # [-1, x]: edge at 0, x at 1
+    tr, wr = ref(near, 30)  # [x, 1]: x at 0, edge at 1
     Q = np.empty((n, n))
     for i, xi in enumerate(x):
         a, b = xi + 1, 1 - xi
-        onep = np.concatenate((a * tl, a + b * tr))          # 1 + t, from exact offsets
-        onem = np.concatenate((2 - a * tl, b * (1 - tr)))    # 1 - t
+        onep = np.concatenate((a * tl, a + b * tr))  # 1 + t, from exact offsets
+        onem = np.concatenate((2 - a * tl, b * (1 - tr)))  # 1 - t
         t = onep - 1
         wts = np.concatenate((a * wl, b * wr))
-        s_off = np.concatenate((a * (1 - tl), -b * tr))      # x - t
+        s_off = np.concatenate((a * (1 - tl), -b * tr))  # x - t
         wfun = onem**th * onep ** (-th)
         P = jacobi_table(n, th, -th, t)
         Q[i] = P @ (wts * wfun * _r1(s_off, eps))
@@ -143,7 +143,7 @@ def _assemble(p: CrawlingParameters, grid: _Grid, V: float, theta: float | None 
     if need_quad and not composite:
         t, wq = gauss_jacobi(grid.n_quad, th, -th)
         P_all = jacobi_table(n, th, -th, np.concatenate((t, x)))
-        Pt, Px = P_all[:, :t.size], P_all[:, t.size:]
+        Pt, Px = P_all[:, : t.size], P_all[:, t.size :]
     else:
         Px = jacobi_table(n, th, -th, x)
     if abs(th) < 1e-300:
@@ -203,8 +203,7 @@ def _pole_free_constraint(sys_: _System, log_ref: float) -> float:
 class _Problem:
     """One parameter set and one discretisation: evaluates the constraint."""
 
-    def __init__(self, p: CrawlingParameters, n_modes: int | None, n_quad: int | None,
-                 weight: str = "matched"):
+    def __init__(self, p: CrawlingParameters, n_modes: int | None, n_quad: int | None, weight: str = "matched"):
         if weight not in ("matched", "sqrt"):
             raise ValueError(f"weight must be 'matched' or 'sqrt', got {weight!r}")
         self.p = p
@@ -302,15 +301,13 @@ def _bracket_and_solve(prob: _Problem, v0: float, v_max: float, xtol: float) -> 
             prev_v, prev_g = (hi_v, hi_g) if side > 0 else (lo_v, lo_g)
             if np.sign(g) != np.sign(prev_g):
                 a, b = sorted((prev_v, v))
-                return optimize.brentq(prob.pole_free, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps,
-                                       maxiter=200)
+                return optimize.brentq(prob.pole_free, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)
             if side > 0:
                 hi_v, hi_g = v, g
             else:
                 lo_v, lo_g = v, g
         h *= 2.0
-    raise NoTravelingWave(
-        f"no traveling wave found for {prob.p} with |V - {v0:.4g}| < {4 * v_max:.3g}")
+    raise NoTravelingWave(f"no traveling wave found for {prob.p} with |V - {v0:.4g}| < {4 * v_max:.3g}")
 
 
 def _check_resolution(p: CrawlingParameters, c: np.ndarray, tol: float = 1e-5) -> None:
@@ -324,10 +321,17 @@ def _check_resolution(p: CrawlingParameters, c: np.ndarray, tol: float = 1e-5) -
         logger.warning("spectral tail %.1e > %.0e for %s: increase n_modes", tail, tol, p)
 
 
-def solve_traveling_wave(p: CrawlingParameters, *, v_guess: float | None = None,
-                         n_modes: int | None = None, n_quad: int | None = None,
-                         weight: str = "matched", profiles: bool = True, n_profile: int = 201,
-                         xtol: float = 1e-14) -> TravelingWave:
+def solve_traveling_wave(
+    p: CrawlingParameters,
+    *,
+    v_guess: float | None = None,
+    n_modes: int | None = None,
+    n_quad: int | None = None,
+    weight: str = "matched",
+    profiles: bool = True,
+    n_profile: int = 201,
+    xtol: float = 1e-14,
+) -> TravelingWave:
     """Solve the traveling-wave problem for the elastic kernel.
 
     Parameters
@@ -368,13 +372,11 @@ def solve_traveling_wave(p: CrawlingParameters, *, v_guess: float | None = None,
         V = _bracket_and_solve(prob, float(v0), v_max, xtol)
     _, c, s = prob.constraint(V)
     _check_resolution(p, c)
-    logger.debug("V=%.15g in %d evaluations (N=%d, M=%d)", V, prob.evaluations,
-                 prob.grid.n_modes, prob.grid.n_quad)
+    logger.debug("V=%.15g in %d evaluations (N=%d, M=%d)", V, prob.evaluations, prob.grid.n_modes, prob.grid.n_quad)
     return _build_wave(p, V, s.theta, c, n_profile, profiles)
 
 
-def solve_gamma_infinity(epsilon: float, delta_v: float = 1.0, vm: float = 1.5,
-                         **kwargs) -> TravelingWave:
+def solve_gamma_infinity(epsilon: float, delta_v: float = 1.0, vm: float = 1.5, **kwargs) -> TravelingWave:
     """The gamma -> infinity limit (first-kind Cauchy equation, alpha drops out).
 
     ``f`` and ``W`` of the result are gamma f and gamma W (finite in the limit).
@@ -383,9 +385,17 @@ def solve_gamma_infinity(epsilon: float, delta_v: float = 1.0, vm: float = 1.5,
     return solve_traveling_wave(p, **kwargs)
 
 
-def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
-                   n_modes: int | None = None, n_quad: int | None = None, work: bool = False,
-                   weight: str = "matched", xtol: float = 1e-12) -> VelocityCurve:
+def velocity_curve(
+    p: CrawlingParameters,
+    name: str,
+    values: Sequence[float],
+    *,
+    n_modes: int | None = None,
+    n_quad: int | None = None,
+    work: bool = False,
+    weight: str = "matched",
+    xtol: float = 1e-12,
+) -> VelocityCurve:
     """V along ``values`` of parameter ``name`` by continuation.
 
     Each point starts from the extrapolation of the previous ones and is
@@ -468,5 +478,3 @@ def _secant(prob: _Problem, v0: float, slope: float | None, xtol: float, maxiter
     except NoTravelingWave:
         return None
     return None
-
-

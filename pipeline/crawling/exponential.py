@@ -31,7 +31,7 @@ def _exp_matrix(p: CrawlingParameters, V: float) -> np.ndarray:
     c = 2 * e * exponential_kernel_amplitude(e) * p.gamma
     M = np.zeros((4, 4))
     M[0, 1] = 1.0
-    M[1, 0], M[1, 3] = 1 / a2, V / a2                   # alpha^2 v'' = v + V u'
+    M[1, 0], M[1, 3] = 1 / a2, V / a2  # alpha^2 v'' = v + V u'
     M[2, 3] = 1.0
     M[3, 0], M[3, 2], M[3, 3] = -c / (a2 * e * e), 1 / (e * e), -c * V / (a2 * e * e)  # eps^2 u'' = u - c v''
     return M
@@ -43,10 +43,14 @@ _BC_ROWS = 4
 def _bc_system(p: CrawlingParameters, ya: np.ndarray, yb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Boundary conditions as rows acting on (coefficient) vectors: y(-1) = ya @ c, y(1) = yb @ c."""
     e = p.epsilon
-    A = np.vstack((ya[1] - yb[1],                 # v'(-1) = v'(1)
-                   yb[0] - ya[0],                 # v(1) - v(-1) = -dV
-                   e * ya[3] - ya[2],             # eps u'(-1) - u(-1) = 0
-                   e * yb[3] + yb[2]))            # eps u'(1) + u(1) = 0 (paper: u(-1), a typo)
+    A = np.vstack(
+        (
+            ya[1] - yb[1],  # v'(-1) = v'(1)
+            yb[0] - ya[0],  # v(1) - v(-1) = -dV
+            e * ya[3] - ya[2],  # eps u'(-1) - u(-1) = 0
+            e * yb[3] + yb[2],
+        )
+    )  # eps u'(1) + u(1) = 0 (paper: u(-1), a typo)
     return A, np.array([0.0, -p.delta_v, 0.0, 0.0])
 
 
@@ -86,7 +90,7 @@ def _exp_shoot(p: CrawlingParameters, V: float) -> _ExpSolution:
         # defective (e.g. alpha = eps at V = 0): perturb within rounding of the coefficients
         lam, P = np.linalg.eig(M + 1e-12 * np.linalg.norm(M) * np.diag([1.0, -1.0, 0.5, -0.5]))
     s = np.where(lam.real > 0, 1.0, -1.0)
-    ya = P * np.exp(lam * (-1.0 - s))                  # columns: modes at x = -1
+    ya = P * np.exp(lam * (-1.0 - s))  # columns: modes at x = -1
     yb = P * np.exp(lam * (1.0 - s))
     A, rhs = _bc_system(p, ya, yb)
     try:
@@ -98,6 +102,7 @@ def _exp_shoot(p: CrawlingParameters, V: float) -> _ExpSolution:
 
 def _exp_solve(p: CrawlingParameters, v0: float, tol: float) -> _ExpSolution:
     """V from the front law V = Vm + (v(-1) + v(1))/2 (secant, then a bracket if needed)."""
+
     def F(V: float) -> float:
         ya, yb = _exp_shoot(p, V).ends
         return V - p.vm - (ya[0] + yb[0]) / 2
@@ -142,15 +147,35 @@ def _exp_wave(p: CrawlingParameters, sol: _ExpSolution, n_profile: int) -> Trave
     I = float(np.sum(wq * np.abs(fq)))
     W = float(np.sum(wq * fq * disp(xq)))
     x_out = np.concatenate((np.linspace(-3.0, -1.0 - 1e-6, 40), np.linspace(1.0 + 1e-6, 3.0, 40)))
-    return TravelingWave(V=V, params=p, x=x, f=traction(x), u=disp(x), v=sol(x)[0],
-                         x_out=x_out, u_out=disp(x_out), I=I, W=W, theta=0.0,
-                         coefficients=np.empty(0), kernel="exponential", departure=V - p.vm,
-                         _eval_u=disp, _eval_f=traction)
+    return TravelingWave(
+        V=V,
+        params=p,
+        x=x,
+        f=traction(x),
+        u=disp(x),
+        v=sol(x)[0],
+        x_out=x_out,
+        u_out=disp(x_out),
+        I=I,
+        W=W,
+        theta=0.0,
+        coefficients=np.empty(0),
+        kernel="exponential",
+        departure=V - p.vm,
+        _eval_u=disp,
+        _eval_f=traction,
+    )
 
 
-def solve_exponential_kernel(p: CrawlingParameters, *, steps: int | None = None, tol: float = 1e-12,
-                             n_profile: int = 201, v_guess: float | None = None,
-                             profiles: bool = True) -> TravelingWave:
+def solve_exponential_kernel(
+    p: CrawlingParameters,
+    *,
+    steps: int | None = None,
+    tol: float = 1e-12,
+    n_profile: int = 201,
+    v_guess: float | None = None,
+    profiles: bool = True,
+) -> TravelingWave:
     """Traveling wave with Phi_exp = A exp(-|x|): the 4th-order BVP of appendix A.
 
     At fixed V the system is linear with constant coefficients: it is solved
@@ -174,18 +199,32 @@ def solve_exponential_kernel(p: CrawlingParameters, *, steps: int | None = None,
     if math.isinf(p.gamma):
         raise ValueError("the exponential kernel has no gamma = inf limit implemented")
     if p.gamma == 0.0 or p.delta_v == 0.0:
-        sol = _exp_shoot(p, p.vm)       # rigid substrate or no flow: V = Vm exactly
+        sol = _exp_shoot(p, p.vm)  # rigid substrate or no flow: V = Vm exactly
     else:
         sol = _exp_solve(p, p.vm if v_guess is None else float(v_guess), tol)
     if not profiles:
-        return TravelingWave(V=sol.V, params=p, x=np.empty(0), f=np.empty(0), u=np.empty(0), v=np.empty(0),
-                             x_out=np.empty(0), u_out=np.empty(0), I=float("nan"), W=float("nan"), theta=0.0,
-                             coefficients=np.empty(0), kernel="exponential", departure=sol.V - p.vm)
+        return TravelingWave(
+            V=sol.V,
+            params=p,
+            x=np.empty(0),
+            f=np.empty(0),
+            u=np.empty(0),
+            v=np.empty(0),
+            x_out=np.empty(0),
+            u_out=np.empty(0),
+            I=float("nan"),
+            W=float("nan"),
+            theta=0.0,
+            coefficients=np.empty(0),
+            kernel="exponential",
+            departure=sol.V - p.vm,
+        )
     return _exp_wave(p, sol, n_profile)
 
 
-def exponential_velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
-                               tol: float = 1e-12) -> VelocityCurve:
+def exponential_velocity_curve(
+    p: CrawlingParameters, name: str, values: Sequence[float], *, tol: float = 1e-12
+) -> VelocityCurve:
     """V, I, W of the exponential kernel along ``values`` of ``name``.
 
     Each point starts from the previous speed; a point where no wave is

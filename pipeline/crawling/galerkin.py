@@ -147,10 +147,10 @@ class Discretisation:
         K = np.zeros((n, n))
         g, gw = self._gl
         # Gauss-Legendre nodes are symmetric: P(-g) is P(g) reversed
-        Pm = jacobi_table(n, -th, th, g)               # test polynomials
+        Pm = jacobi_table(n, -th, th, g)  # test polynomials
         if n > 2:
             k = np.arange(2, n)[:, None]
-            Q = jacobi_table(n - 2, th + 2, 2 - th, g) / (4 * k * (k - 1))   # D_n / ((1-x^2)^2 w*^-1)
+            Q = jacobi_table(n - 2, th + 2, 2 - th, g) / (4 * k * (k - 1))  # D_n / ((1-x^2)^2 w*^-1)
             K[:, 2:] = (Pm * gw) @ Q.T
             # n < 2, m >= 2 by Fubini: <w* P_m, D_n> = <W2*_m, w P_n>, W2*_m(x) = (-1)^m D_m(-x)
             Pn = np.vstack((np.ones_like(g), th + g))  # P_0, P_1^(th,-th)
@@ -169,9 +169,9 @@ class Discretisation:
         (theta = 0.49).
         """
         t = -abs(th)
-        x, wq, onep, _ = end_weighted_rule(-t, t, warm=self._warm)   # weights include w*
+        x, wq, onep, _ = end_weighted_rule(-t, t, warm=self._warm)  # weights include w*
         D = double_antiderivative_low(t, onep)
-        Pm2 = np.vstack((np.ones_like(x), x - t))     # P_0, P_1^(-t,t)
+        Pm2 = np.vstack((np.ones_like(x), x - t))  # P_0, P_1^(-t,t)
         # the (x + 1)/2 * int t f part: <w* P_m, (x+1)/2> and int t w P_n (t = P_1 - th P_0)
         h = jacobi_norms(2, t)
         left = np.array([(1 + t) * h[0] / 2, h[1] / 2])
@@ -182,7 +182,7 @@ class Discretisation:
         return low
 
     def _r1_tensor(self, th: float) -> np.ndarray:
-        y, wy = gauss_jacobi(self.n_quad, th, -th, self._last_nodes)   # trial side, weight w
+        y, wy = gauss_jacobi(self.n_quad, th, -th, self._last_nodes)  # trial side, weight w
         self._last_nodes = y
         # test side: weight w*, nodes -y; P_m^(-th,th)(-y) = (-1)^m P_m^(th,-th)(y)
         Tn = jacobi_table(self.n, th, -th, y) * wy
@@ -229,7 +229,7 @@ class Discretisation:
             pays = shared["assemblies"] >= THETA_NODES or 0.0 < abs(th) < SMALL_THETA
             if not pays or self.n > MAX_INTERPOLATED_MODES:
                 return None
-            n_build = min(MAX_INTERPOLATED_MODES, self.n + max(8, self.n // 3))   # the solver's next resolution
+            n_build = min(MAX_INTERPOLATED_MODES, self.n + max(8, self.n // 3))  # the solver's next resolution
             tables = shared["tables"] = _ThetaTables(discretisation(self.eps, self.alpha, n_build))
         return tables
 
@@ -246,7 +246,7 @@ class Discretisation:
         th = edge_exponent(g_v, a2)
         n = self.n
         h = jacobi_norms(n, th)
-        rho = math.hypot(a2, math.pi * g_v)           # = pi g_v / sin(pi theta)
+        rho = math.hypot(a2, math.pi * g_v)  # = pi g_v / sin(pi theta)
         A = np.diag(rho * h)
         tables = self._tables(th)
         if tables is not None:
@@ -260,7 +260,7 @@ class Discretisation:
             if K2 is not None:
                 A -= K2
         rhs = np.zeros(n)
-        rhs[0], rhs[1] = -th * h[0] / 2, -h[1] / 2     # <w* P_m, -x/2>, x = P_1 + th P_0
+        rhs[0], rhs[1] = -th * h[0] / 2, -h[1] / 2  # <w* P_m, -x/2>, x = P_1 + th P_0
         return PGSystem(V, th, A, rhs, float(h[0]))
 
 
@@ -287,7 +287,7 @@ class _ThetaTables:
         self.t = 0.125 * (1 - np.cos(np.pi * (j + 0.5) / k))
         self.w = (-1.0) ** j * np.sin(np.pi * (j + 0.5) / k)
         self.n = n = disc.n
-        self._odd = ((np.arange(n)[:, None] + np.arange(n)[None, :]) % 2) == 0   # of K1; of K2s: the others
+        self._odd = ((np.arange(n)[:, None] + np.arange(n)[None, :]) % 2) == 0  # of K1; of K2s: the others
         F = np.empty((k, 2, n, n))
         for i, th in enumerate(np.sqrt(self.t)):
             K1, K2 = disc._direct(float(th), True, True)
@@ -302,8 +302,7 @@ class _ThetaTables:
         if n not in self._flat:
             if len(self._flat) >= 3:
                 self._flat.pop(next(iter(self._flat)))
-            self._flat[n] = (np.ascontiguousarray(self._F[:, :, :n, :n]).reshape(len(self.t), -1),
-                             self._odd[:n, :n])
+            self._flat[n] = (np.ascontiguousarray(self._F[:, :, :n, :n]).reshape(len(self.t), -1), self._odd[:n, :n])
         return self._flat[n]
 
     def combination(self, th: float, n: int, a1: float, a2: float) -> np.ndarray:
@@ -337,8 +336,9 @@ def discretisation(epsilon: float, alpha: float, n_modes: int) -> Discretisation
     return Discretisation(epsilon, alpha, n_modes)
 
 
-def _inner_rules(a: np.ndarray, b: np.ndarray, eps: float, th: float, n_modes: int,
-                 cache: dict) -> tuple[np.ndarray, ...]:
+def _inner_rules(
+    a: np.ndarray, b: np.ndarray, eps: float, th: float, n_modes: int, cache: dict
+) -> tuple[np.ndarray, ...]:
     """Rules for int_-1^1 R1(x - t) w(t) g(t) dt at the points x = a - 1 = 1 - b (one row each).
 
     ``g`` is a polynomial of degree < ``n_modes``. Returns offsets s = x - t,
@@ -361,7 +361,7 @@ def _inner_rules(a: np.ndarray, b: np.ndarray, eps: float, th: float, n_modes: i
     k_near = int(math.ceil(math.log2(2 * W / max(float(h.min()), 1e-300)))) + 1
     out_s, out_w, out_p = [], [], []
     for length, sign, expo in ((a[:, None], 1.0, -th), (b[:, None], -1.0, th)):
-        short = length <= 2 * W           # else the edge singularity would sit next to the window
+        short = length <= 2 * W  # else the edge singularity would sit next to the window
         win = np.where(short, length / 2, W)
         near = np.minimum(h / 2 * 2.0 ** np.arange(k_near), win)
         br = np.concatenate((np.zeros_like(length), near, win), axis=1)
@@ -385,7 +385,7 @@ def _inner_rules(a: np.ndarray, b: np.ndarray, eps: float, th: float, n_modes: i
         d_far = span * (1 + tf) / 2
         w_far = wf * (span / 2) ** (1 + expo)
         s = np.concatenate((s_near, s_gr), axis=1)
-        d = np.concatenate((length - s, d_edge, d_far), axis=1)       # distance from the edge
+        d = np.concatenate((length - s, d_edge, d_far), axis=1)  # distance from the edge
         s = np.concatenate((s, length - d_edge, length - d_far), axis=1)
         ws = np.concatenate((w_near, w_gr), axis=1)
         nn = ws.shape[1]
@@ -395,5 +395,5 @@ def _inner_rules(a: np.ndarray, b: np.ndarray, eps: float, th: float, n_modes: i
         wfun = np.concatenate((ws * dpow, w_edge, w_far), axis=1) * (2 - d) ** (-expo)
         out_s.append(sign * s)
         out_w.append(wfun)
-        out_p.append(d if sign > 0 else 2 - d)   # left side: 1 + t = d; right side: 1 - t = d
+        out_p.append(d if sign > 0 else 2 - d)  # left side: 1 + t = d; right side: 1 - t = d
     return np.concatenate(out_s, axis=1), np.concatenate(out_w, axis=1), np.concatenate(out_p, axis=1)

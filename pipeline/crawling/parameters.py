@@ -8,8 +8,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CrawlingParameters", "DimensionalParameters", "phi", "phi_plane_strain", "phi_plane_stress",
-           "trailing_edge_exponent", "static_traction"]
+__all__ = [
+    "CrawlingParameters",
+    "DimensionalParameters",
+    "phi",
+    "phi_plane_strain",
+    "phi_plane_stress",
+    "trailing_edge_exponent",
+    "static_traction",
+]
 
 
 @dataclass(frozen=True)
@@ -174,5 +181,3 @@ def static_traction(x: np.ndarray, alpha: float, delta_v: float) -> np.ndarray:
     e = np.exp((np.abs(x) - 1) / alpha)
     ratio = np.sign(x) * e * (1 - np.exp(-2 * np.abs(x) / alpha)) / (1 - math.exp(-2 / alpha))
     return -delta_v * ratio / (2 * alpha**2)
-
-

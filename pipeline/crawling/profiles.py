@@ -17,6 +17,7 @@ from scipy import special
 from .parameters import CrawlingParameters
 from .quadrature import graded_rule, jacobi_norms, jacobi_sum, jacobi_table
 
+
 def _phi_scaled(s: np.ndarray, eps: float) -> np.ndarray:
     """Phi(s / eps) = arcsinh(eps / |s|), 0 at s = 0.
 
@@ -138,8 +139,16 @@ class TravelingWave:
     def to_dict(self) -> dict:
         """Scalars as a JSON-ready dict."""
         d = dataclasses.asdict(self.params)
-        d.update(V=self.V, V_minus_Vm=self.departure, V_error=self.error, I=self.I, W=self.W,
-                 theta=self.theta, kernel=self.kernel, n_modes=self.n_modes)
+        d.update(
+            V=self.V,
+            V_minus_Vm=self.departure,
+            V_error=self.error,
+            I=self.I,
+            W=self.W,
+            theta=self.theta,
+            kernel=self.kernel,
+            n_modes=self.n_modes,
+        )
         return d
 
 
@@ -151,11 +160,13 @@ def _make_traction(theta: float, coef: np.ndarray) -> Callable[[np.ndarray], np.
         xi = x[inside]
         out[inside] = (1 - xi) ** theta * (1 + xi) ** (-theta) * jacobi_sum(coef, theta, -theta, xi)
         return out
+
     return f
 
 
-def _log_potential(traction: Callable[[np.ndarray], np.ndarray], x: np.ndarray, eps: float,
-                   chunk: int = 32) -> np.ndarray:
+def _log_potential(
+    traction: Callable[[np.ndarray], np.ndarray], x: np.ndarray, eps: float, chunk: int = 32
+) -> np.ndarray:
     """int_{-1}^1 Phi((x - t)/eps) f(t) dt for arbitrary x (graded quadrature).
 
     Inside the cell the integral is split at t = x (log singularity); every
@@ -170,14 +181,14 @@ def _log_potential(traction: Callable[[np.ndarray], np.ndarray], x: np.ndarray, 
     xi = x[inside]
     res = np.empty(xi.size)
     for s in range(0, xi.size, chunk):
-        xs = xi[s:s + chunk, None]
+        xs = xi[s : s + chunk, None]
         T = np.concatenate((-1 + (xs + 1) * ref_t, xs + (1 - xs) * ref_t), axis=1)
         Wt = np.concatenate(((xs + 1) * ref_w, (1 - xs) * ref_w), axis=1)
         # offsets x - t from the rule itself: forming x - T would round the
         # nodes closest to x onto x (log singularity evaluated at 0)
         S = np.concatenate(((xs + 1) * (1 - ref_t), -(1 - xs) * ref_t), axis=1)
         vals = traction(T.ravel()).reshape(T.shape)
-        res[s:s + chunk] = np.sum(Wt * _phi_scaled(S, eps) * vals, axis=1)
+        res[s : s + chunk] = np.sum(Wt * _phi_scaled(S, eps) * vals, axis=1)
     out[inside] = res
     xo = x[~inside]
     if xo.size:
@@ -211,8 +222,7 @@ def _abs_integral(theta: float, coef: np.ndarray) -> float:
     return float(np.sum(np.abs(np.diff(F))))
 
 
-def _actin_flow(p: CrawlingParameters, V: float, theta: float, coef: np.ndarray,
-                x: np.ndarray) -> np.ndarray:
+def _actin_flow(p: CrawlingParameters, V: float, theta: float, coef: np.ndarray, x: np.ndarray) -> np.ndarray:
     """v_x(x) = V - Vm - dV x/2 + int R2 f (exact antiderivatives)."""
     n = len(coef)
     D = _antiderivatives2(n, theta, x)
@@ -221,8 +231,9 @@ def _actin_flow(p: CrawlingParameters, V: float, theta: float, coef: np.ndarray,
     return V - p.vm - p.delta_v * x / 2 + coef @ D + (x + 1) / 2 * m1
 
 
-def _build_wave(p: CrawlingParameters, V: float, theta: float, coef: np.ndarray,
-                n_profile: int, profiles: bool) -> TravelingWave:
+def _build_wave(
+    p: CrawlingParameters, V: float, theta: float, coef: np.ndarray, n_profile: int, profiles: bool
+) -> TravelingWave:
     traction = _make_traction(theta, coef)
     gam = 1.0 if math.isinf(p.gamma) else p.gamma
     eps = p.epsilon
@@ -250,9 +261,23 @@ def _build_wave(p: CrawlingParameters, V: float, theta: float, coef: np.ndarray,
         x_out = np.empty(0)
         u_out = np.empty(0)
         W = float("nan")
-    return TravelingWave(V=float(V), params=p, x=x, f=f, u=u, v=v, x_out=x_out, u_out=u_out,
-                         I=I, W=W, theta=float(theta), coefficients=coef, kernel="elastic",
-                         _eval_u=disp, _eval_f=traction)
+    return TravelingWave(
+        V=float(V),
+        params=p,
+        x=x,
+        f=f,
+        u=u,
+        v=v,
+        x_out=x_out,
+        u_out=u_out,
+        I=I,
+        W=W,
+        theta=float(theta),
+        coefficients=coef,
+        kernel="elastic",
+        _eval_u=disp,
+        _eval_f=traction,
+    )
 
 
 def _work_by_parts(p: CrawlingParameters, V: float, theta: float, coef: np.ndarray) -> float:
@@ -283,8 +308,6 @@ def _work(traction: Callable[[np.ndarray], np.ndarray], theta: float, eps: float
     t, wt = graded_rule(-1.0, 1.0, sigma=0.3, levels=26, order=10)
     u = gam * _log_potential(traction, t, eps)
     return float(np.sum(wt * traction(t) * u))
-
-
 
 
 @dataclass(frozen=True)
@@ -318,5 +341,3 @@ class VelocityCurve:
     evaluations: int
     error: np.ndarray | None = None
     failed: np.ndarray | None = None
-
-

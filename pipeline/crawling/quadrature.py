@@ -31,7 +31,7 @@ def jacobi_sum(coef: np.ndarray, a: float, b: float, x: np.ndarray, chunk: int =
     out = np.zeros(flat.size)
     if coef.size:
         for s in range(0, flat.size, chunk):
-            out[s:s + chunk] = coef @ jacobi_table(coef.size, a, b, flat[s:s + chunk])
+            out[s : s + chunk] = coef @ jacobi_table(coef.size, a, b, flat[s : s + chunk])
     return out.reshape(x.shape)
 
 
@@ -45,8 +45,16 @@ def jacobi_norms(n: int, theta: float) -> np.ndarray:
     return 2.0 / (2 * k + 1) * np.exp(lg)
 
 
-def end_weighted_rule(a: float, b: float, *, sigma: float = 0.3, levels: int = 15,
-                      order: int = 12, middle: int = 24, warm: dict | None = None) -> tuple[np.ndarray, ...]:
+def end_weighted_rule(
+    a: float,
+    b: float,
+    *,
+    sigma: float = 0.3,
+    levels: int = 15,
+    order: int = 12,
+    middle: int = 24,
+    warm: dict | None = None,
+) -> tuple[np.ndarray, ...]:
     """Rule for int_-1^1 (1-x)^a (1+x)^b g(x) dx with g smooth or with weaker end singularities.
 
     Panels graded geometrically toward both ends (ratio ``sigma``); the two end
@@ -59,28 +67,34 @@ def end_weighted_rule(a: float, b: float, *, sigma: float = 0.3, levels: int = 1
     iterations from the previous call's nodes.
     """
     g, gw = leggauss(order)
-    br = np.concatenate((sigma ** np.arange(levels, 0, -1), [0.5]))   # distances from the end
+    br = np.concatenate((sigma ** np.arange(levels, 0, -1), [0.5]))  # distances from the end
     lo, hi = br[:-1], br[1:]
     half = (hi - lo)[:, None] / 2
     d = (lo[:, None] + half * (g + 1)).ravel()
     wd = (half * gw).ravel()
     gm, gmw = leggauss(middle)
-    xm, wm = gm / 2, gmw / 2                                          # [-0.5, 0.5]
+    xm, wm = gm / 2, gmw / 2  # [-0.5, 0.5]
     e = br[0]
     warm = {} if warm is None else warm
-    tj, wj = gauss_jacobi(order, 0.0, b, warm.get("left"))            # weight (1+t)^b on [-1, 1]
+    tj, wj = gauss_jacobi(order, 0.0, b, warm.get("left"))  # weight (1+t)^b on [-1, 1]
     warm["left"] = tj
-    dl = e * (1 + tj) / 2                                             # distance from -1
+    dl = e * (1 + tj) / 2  # distance from -1
     wl = wj * (e / 2) ** (1 + b)
-    tj, wjr = gauss_jacobi(order, a, 0.0, warm.get("right"))          # weight (1-t)^a
+    tj, wjr = gauss_jacobi(order, a, 0.0, warm.get("right"))  # weight (1-t)^a
     warm["right"] = tj
-    dr = e * (1 - tj) / 2                                             # distance from +1
+    dr = e * (1 - tj) / 2  # distance from +1
     wr = wjr * (e / 2) ** (1 + a)
     onep = np.concatenate((dl, d, 1 + xm, 2 - d[::-1], 2 - dr))
     onem = np.concatenate((2 - dl, 2 - d, 1 - xm, d[::-1], dr))
     x = onep - 1
     wfun = onem**a * onep**b
-    w = np.concatenate((wl * (2 - dl) ** a, wd * wfun[dl.size:dl.size + d.size], wm * wfun[dl.size + d.size:
-                        dl.size + d.size + xm.size], wd[::-1] * wfun[-dr.size - d.size:-dr.size],
-                        wr * (2 - dr) ** b))
+    w = np.concatenate(
+        (
+            wl * (2 - dl) ** a,
+            wd * wfun[dl.size : dl.size + d.size],
+            wm * wfun[dl.size + d.size : dl.size + d.size + xm.size],
+            wd[::-1] * wfun[-dr.size - d.size : -dr.size],
+            wr * (2 - dr) ** b,
+        )
+    )
     return x, w, onep, onem

@@ -36,8 +36,15 @@ from .profiles import TravelingWave, VelocityCurve, _abs_integral, _build_wave, 
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["SpeedSolution", "crawling_speed", "solve_traveling_wave", "solve_gamma_infinity",
-           "velocity_curve", "DEFAULT_TOL", "MAX_MODES"]
+__all__ = [
+    "SpeedSolution",
+    "crawling_speed",
+    "solve_traveling_wave",
+    "solve_gamma_infinity",
+    "velocity_curve",
+    "DEFAULT_TOL",
+    "MAX_MODES",
+]
 
 DEFAULT_TOL = 1e-10
 #: largest mode count the automatic resolution may use (memory ~ N * quadrature nodes)
@@ -211,8 +218,9 @@ def _scale(p: CrawlingParameters) -> float:
     return max(abs(p.vm), abs(p.delta_v), 1e-3)
 
 
-def _solve_at(p: CrawlingParameters, n: int, d0: float, slope: float | None, tol: float,
-              n_coarse: int = 0) -> tuple[float, np.ndarray, float, float, int, float]:
+def _solve_at(
+    p: CrawlingParameters, n: int, d0: float, slope: float | None, tol: float, n_coarse: int = 0
+) -> tuple[float, np.ndarray, float, float, int, float]:
     """Root at N modes: (dep, coef, theta, slope, evaluations, error estimate).
 
     The estimate is the distance to the root of the leading ``n_coarse``
@@ -221,7 +229,7 @@ def _solve_at(p: CrawlingParameters, n: int, d0: float, slope: float | None, tol
     disc = discretisation(p.epsilon, p.alpha, n)
     root = _Root(p, disc, n_coarse)
     rtol = 1e-2 * tol
-    floor = 2e-16 * _scale(p)          # round-off of G in the direct form
+    floor = 2e-16 * _scale(p)  # round-off of G in the direct form
     res = root.secant(d0, slope, rtol, floor)
     if res is None:
         dep = root.bracket(d0, max(rtol * abs(d0), floor))
@@ -236,9 +244,15 @@ def _solve_at(p: CrawlingParameters, n: int, d0: float, slope: float | None, tol
     return dep, coef, th, sl, root.evaluations, err
 
 
-def crawling_speed(p: CrawlingParameters, *, tol: float = DEFAULT_TOL, v_guess: float | None = None,
-                   n_modes: int | None = None, slope: float | None = None,
-                   start_modes: int | None = None) -> SpeedSolution:
+def crawling_speed(
+    p: CrawlingParameters,
+    *,
+    tol: float = DEFAULT_TOL,
+    v_guess: float | None = None,
+    n_modes: int | None = None,
+    slope: float | None = None,
+    start_modes: int | None = None,
+) -> SpeedSolution:
     """Speed of the traveling wave (no profiles): the fast entry point for fits and scans.
 
     Parameters
@@ -296,18 +310,33 @@ def crawling_speed(p: CrawlingParameters, *, tol: float = DEFAULT_TOL, v_guess: 
             break
         n1, d0, slope = n2, d2, sl
     if err > tol * abs(d2) and n_modes is None:
-        logger.warning("crawling solver: estimated relative error %.1e of V - Vm above tol %.0e at %d modes "
-                       "for %s", err / abs(d2), tol, n2, p)
-    return SpeedSolution(V=p.vm + d2, departure=d2, error=err, theta=th2, n_modes=n2, coefficients=c2,
-                         evaluations=evals, slope=sl, n_coarse=n1)
+        logger.warning(
+            "crawling solver: estimated relative error %.1e of V - Vm above tol %.0e at %d modes for %s",
+            err / abs(d2),
+            tol,
+            n2,
+            p,
+        )
+    return SpeedSolution(
+        V=p.vm + d2,
+        departure=d2,
+        error=err,
+        theta=th2,
+        n_modes=n2,
+        coefficients=c2,
+        evaluations=evals,
+        slope=sl,
+        n_coarse=n1,
+    )
 
 
 def _trivial(p: CrawlingParameters, v_guess: float | None, tol: float) -> SpeedSolution | None:
     """Exact answers: dV = 0 (f = 0, V = Vm), gamma = 0 (V = Vm, f = f0),
     Vm = 0 without a guess (the static wave V = 0, f = f0)."""
     if p.delta_v == 0.0:
-        return SpeedSolution(V=p.vm, departure=0.0, error=0.0, theta=0.0, n_modes=2,
-                             coefficients=np.zeros(2), evaluations=0)
+        return SpeedSolution(
+            V=p.vm, departure=0.0, error=0.0, theta=0.0, n_modes=2, coefficients=np.zeros(2), evaluations=0
+        )
     if math.isinf(p.gamma):
         return None
     if p.gamma == 0.0 or (p.vm == 0.0 and (v_guess is None or v_guess == 0.0)):
@@ -315,15 +344,22 @@ def _trivial(p: CrawlingParameters, v_guess: float | None, tol: float) -> SpeedS
         s = discretisation(p.epsilon, p.alpha, n).system(p.vm, p.gamma)
         c = np.linalg.solve(s.A, p.delta_v * s.rhs_x)
         c[0] = 0.0  # f0 is odd: int f = 0 exactly
-        return SpeedSolution(V=p.vm, departure=0.0, error=0.0, theta=s.theta, n_modes=n,
-                             coefficients=c, evaluations=1)
+        return SpeedSolution(V=p.vm, departure=0.0, error=0.0, theta=s.theta, n_modes=n, coefficients=c, evaluations=1)
     return None
 
 
-def solve_traveling_wave(p: CrawlingParameters, *, v_guess: float | None = None,
-                         n_modes: int | None = None, n_quad: int | None = None,
-                         weight: str = "matched", profiles: bool = True, n_profile: int = 201,
-                         xtol: float | None = None, tol: float = DEFAULT_TOL) -> TravelingWave:
+def solve_traveling_wave(
+    p: CrawlingParameters,
+    *,
+    v_guess: float | None = None,
+    n_modes: int | None = None,
+    n_quad: int | None = None,
+    weight: str = "matched",
+    profiles: bool = True,
+    n_profile: int = 201,
+    xtol: float | None = None,
+    tol: float = DEFAULT_TOL,
+) -> TravelingWave:
     """Solve the traveling-wave problem for the elastic kernel.
 
     Parameters
@@ -359,9 +395,17 @@ def solve_traveling_wave(p: CrawlingParameters, *, v_guess: float | None = None,
     """
     if weight == "sqrt":
         from . import collocation
-        return collocation.solve_traveling_wave(p, v_guess=v_guess, n_modes=n_modes, n_quad=n_quad,
-                                                weight="sqrt", profiles=profiles, n_profile=n_profile,
-                                                xtol=xtol if xtol is not None else 1e-14)
+
+        return collocation.solve_traveling_wave(
+            p,
+            v_guess=v_guess,
+            n_modes=n_modes,
+            n_quad=n_quad,
+            weight="sqrt",
+            profiles=profiles,
+            n_profile=n_profile,
+            xtol=xtol if xtol is not None else 1e-14,
+        )
     if weight != "matched":
         raise ValueError(f"weight must be 'matched' or 'sqrt', got {weight!r}")
     if xtol is not None:
@@ -380,10 +424,18 @@ def solve_gamma_infinity(epsilon: float, delta_v: float = 1.0, vm: float = 1.5, 
     return solve_traveling_wave(p, **kwargs)
 
 
-def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
-                   n_modes: int | None = None, n_quad: int | None = None, work: bool = False,
-                   weight: str = "matched", xtol: float | None = None,
-                   tol: float = DEFAULT_TOL) -> VelocityCurve:
+def velocity_curve(
+    p: CrawlingParameters,
+    name: str,
+    values: Sequence[float],
+    *,
+    n_modes: int | None = None,
+    n_quad: int | None = None,
+    work: bool = False,
+    weight: str = "matched",
+    xtol: float | None = None,
+    tol: float = DEFAULT_TOL,
+) -> VelocityCurve:
     """V (and I, W) along ``values`` of parameter ``name`` by continuation.
 
     Each point starts from a predictor (polynomial extrapolation of the
@@ -397,8 +449,17 @@ def velocity_curve(p: CrawlingParameters, name: str, values: Sequence[float], *,
         raise ValueError(f"cannot scan parameter {name!r}")
     if weight == "sqrt":
         from . import collocation
-        return collocation.velocity_curve(p, name, values, n_modes=n_modes, n_quad=n_quad, work=work,
-                                          weight="sqrt", xtol=xtol if xtol is not None else 1e-12)
+
+        return collocation.velocity_curve(
+            p,
+            name,
+            values,
+            n_modes=n_modes,
+            n_quad=n_quad,
+            work=work,
+            weight="sqrt",
+            xtol=xtol if xtol is not None else 1e-12,
+        )
     if xtol is not None:
         tol = min(max(xtol, 1e-14), 0.5)
     n = len(values)

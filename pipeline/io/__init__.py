@@ -11,7 +11,9 @@ from . import experiment as _experiment
 from .experiment import *  # noqa: F403
 
 __all__ = [
-    name for name, obj in vars(_experiment).items()
-    if not name.startswith("_") and not isinstance(obj, _types.ModuleType)
+    name
+    for name, obj in vars(_experiment).items()
+    if not name.startswith("_")
+    and not isinstance(obj, _types.ModuleType)
     and getattr(obj, "__module__", _experiment.__name__) == _experiment.__name__
 ]

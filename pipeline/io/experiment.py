@@ -87,8 +87,9 @@ class SequenceInfo:
         """
         missing = [k for k in ACQUISITION_KEYS if k not in self.declared]
         if missing:
-            raise InputError(f"{self.path}: {', '.join(missing)} come(s) from the images' metadata; "
-                             "load the sequence to know them")
+            raise InputError(
+                f"{self.path}: {', '.join(missing)} come(s) from the images' metadata; load the sequence to know them"
+            )
         return Acquisition(**{k: v for k, (v, _) in self.declared.items()})
 
 
@@ -157,8 +158,9 @@ def _finite(value: Any, key: str, where: Path) -> float:
     return float(value)
 
 
-def _declared(values: Mapping[str, tuple[Any, Path]], where: Path, from_metadata: bool
-              ) -> tuple[dict[str, tuple[float, Path]], tuple[str, ...]]:
+def _declared(
+    values: Mapping[str, tuple[Any, Path]], where: Path, from_metadata: bool
+) -> tuple[dict[str, tuple[float, Path]], tuple[str, ...]]:
     """The acquisition values of the TOML files with their file, and warnings for the implausible ones.
 
     ``from_metadata``: a multi-channel sequence, whose files may give the
@@ -168,8 +170,10 @@ def _declared(values: Mapping[str, tuple[Any, Path]], where: Path, from_metadata
     missing = [k for k in ACQUISITION_KEYS if k not in values and k not in optional]
     if missing:
         raise InputError(f"{where}: missing required key(s) {', '.join(missing)}")
-    checked = {k: (_finite(v, k, src) if k in OPTIONAL_ACQUISITION_KEYS else _positive(v, k, src), src)
-               for k, (v, src) in values.items()}
+    checked = {
+        k: (_finite(v, k, src) if k in OPTIONAL_ACQUISITION_KEYS else _positive(v, k, src), src)
+        for k, (v, src) in values.items()
+    }
     warnings = (check_plausible(k, v, str(src)) for k, (v, src) in checked.items() if k in METADATA_KEYS)
     return checked, tuple(w for w in warnings if w)
 
@@ -187,17 +191,24 @@ def _channels(table: Any, where: Path) -> Channels | None:
         spec = table.get(role)
         if spec is None:
             raise InputError(f"{where}: [channels] needs '{role}' (a channel index or name)")
-        if isinstance(spec, bool) or not isinstance(spec, (int, str)) or spec == "" or \
-                (isinstance(spec, int) and spec < 0):
-            raise InputError(f"{where}: [channels] {role} must be a channel index (0, 1, ...) or a channel name, "
-                             f"got {spec!r}")
+        if (
+            isinstance(spec, bool)
+            or not isinstance(spec, (int, str))
+            or spec == ""
+            or (isinstance(spec, int) and spec < 0)
+        ):
+            raise InputError(
+                f"{where}: [channels] {role} must be a channel index (0, 1, ...) or a channel name, got {spec!r}"
+            )
     n = table.get("interleaved", 1)
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise InputError(f"{where}: [channels] interleaved is the number of channels that alternate in time "
-                         f"(e.g. 2), got {n!r}")
+        raise InputError(
+            f"{where}: [channels] interleaved is the number of channels that alternate in time (e.g. 2), got {n!r}"
+        )
     if n > 1 and not all(isinstance(table[r], int) for r in ("actin", "beads")):
-        raise InputError(f"{where}: with [channels] interleaved, actin and beads are positions in the cycle "
-                         f"(0..{n - 1}), not names")
+        raise InputError(
+            f"{where}: with [channels] interleaved, actin and beads are positions in the cycle (0..{n - 1}), not names"
+        )
     if table["actin"] == table["beads"]:
         raise InputError(f"{where}: [channels] actin and beads are the same channel ({table['actin']!r})")
     return Channels(table["actin"], table["beads"], n)
@@ -231,8 +242,10 @@ def check_output_dir(path: str | os.PathLike) -> None:
     present = sorted(p.name for p in out.iterdir() if not p.is_dir() or any(q.is_file() for q in p.rglob("*")))
     if present:
         shown = ", ".join(present[:8]) + (f" and {len(present) - 8} more" if len(present) > 8 else "")
-        raise InputError(f"{out}: not empty and not made by pipeline (holds {shown}); its files could be "
-                         "replaced: choose another folder or pass --force")
+        raise InputError(
+            f"{out}: not empty and not made by pipeline (holds {shown}); its files could be "
+            "replaced: choose another folder or pass --force"
+        )
 
 
 def prepare_output_dir(path: str | os.PathLike, *, force: bool = False) -> Path:
@@ -270,6 +283,7 @@ def load_experiment(path: str | os.PathLike, *, problems: list[str] | None = Non
         implausible metadata value, a condition folder not declared in it
         (or declared but absent), or an experiment without any sequence.
     """
+
     def problem(message: str) -> None:
         if problems is None:
             raise InputError(message)
@@ -324,8 +338,9 @@ def load_experiment(path: str | os.PathLike, *, problems: list[str] | None = Non
     return Experiment(root, tuple(sorted(conditions)), tuple(sequences), settings)
 
 
-def _sequence_info(condition: str, seq_dir: Path, values: dict[str, tuple[Any, Path]], toml_path: Path,
-                   channels: Channels | None) -> SequenceInfo:
+def _sequence_info(
+    condition: str, seq_dir: Path, values: dict[str, tuple[Any, Path]], toml_path: Path, channels: Channels | None
+) -> SequenceInfo:
     """One sequence's acquisition: the experiment's values (with their file) under its sequence.toml."""
     where = toml_path
     if (seq_dir / SEQUENCE_FILE).exists():
@@ -390,8 +405,9 @@ def load_sequence(info: SequenceInfo) -> SequenceData:
         raise InputError(f"{info.path / REST}: size {rest.shape} differs from the frames of {BEADS} {beads.shape[1:]}")
     if blank is not None and blank.shape != actin.shape[1:]:
         raise InputError(f"{blank_path}: size {blank.shape} differs from the frames of {ACTIN} {actin.shape[1:]}")
-    return SequenceData(actin, beads, rest, blank, info.acquisition,
-                        {k: str(where) for k, (_, where) in info.declared.items()})
+    return SequenceData(
+        actin, beads, rest, blank, info.acquisition, {k: str(where) for k, (_, where) in info.declared.items()}
+    )
 
 
 def _load_stack_sequence(info: SequenceInfo) -> SequenceData:
@@ -399,19 +415,29 @@ def _load_stack_sequence(info: SequenceInfo) -> SequenceData:
     if mixed:
         raise InputError(f"{info.path}: holds a stack file and separate TIFFs ({', '.join(mixed)}); keep one layout")
     if info.channels is None:
-        raise InputError(f"{info.path}: a multi-channel sequence needs a [channels] table in "
-                         f"{info.path.parent.parent / EXPERIMENT_FILE} (actin = ..., beads = ..., index or name)"
-                         f"{stacks.describe_channels(info.path)}")
+        raise InputError(
+            f"{info.path}: a multi-channel sequence needs a [channels] table in "
+            f"{info.path.parent.parent / EXPERIMENT_FILE} (actin = ..., beads = ..., index or name)"
+            f"{stacks.describe_channels(info.path)}"
+        )
     images = stacks.read_stack_sequence(info.path, info.channels)
     values = {k: v for k, (v, _) in info.declared.items()}
     sources = {k: str(where) for k, (_, where) in info.declared.items()}
     for key in FILE_METADATA_KEYS:
-        values[key], sources[key] = stacks.reconcile(key, info.declared.get(key), images.metadata[key],
-                                                     images.stack_path, images.reader)
+        values[key], sources[key] = stacks.reconcile(
+            key, info.declared.get(key), images.metadata[key], images.stack_path, images.reader
+        )
     # the TOML values were checked when the experiment was loaded
     warnings = (check_plausible(k, values[k], sources[k]) for k in FILE_METADATA_KEYS if k not in info.declared)
-    return SequenceData(images.actin, images.beads, images.rest, images.blank, Acquisition(**values), sources,
-                        tuple(w for w in warnings if w))
+    return SequenceData(
+        images.actin,
+        images.beads,
+        images.rest,
+        images.blank,
+        Acquisition(**values),
+        sources,
+        tuple(w for w in warnings if w),
+    )
 
 
 def check_experiment(path: str | os.PathLike, base: Settings) -> tuple[Experiment | None, list[str], list[str]]:

@@ -39,10 +39,33 @@ log = logging.getLogger(__name__)
 AXES = "TCYX"
 #: Extra to install for the formats read through bioio.
 FORMATS_EXTRA = "pip install 'pipeline[formats]'"
-_LENGTH_UM = {"m": 1e6, "cm": 1e4, "mm": 1e3, "µm": 1.0, "μm": 1.0, "um": 1.0, "micron": 1.0, "microns": 1.0,
-              "nm": 1e-3, "Å": 1e-4, "pm": 1e-6}
-_TIME_S = {"s": 1.0, "sec": 1.0, "second": 1.0, "seconds": 1.0, "ms": 1e-3, "msec": 1e-3, "µs": 1e-6, "μs": 1e-6,
-           "us": 1e-6, "min": 60.0, "h": 3600.0, "hour": 3600.0}
+_LENGTH_UM = {
+    "m": 1e6,
+    "cm": 1e4,
+    "mm": 1e3,
+    "µm": 1.0,
+    "μm": 1.0,
+    "um": 1.0,
+    "micron": 1.0,
+    "microns": 1.0,
+    "nm": 1e-3,
+    "Å": 1e-4,
+    "pm": 1e-6,
+}
+_TIME_S = {
+    "s": 1.0,
+    "sec": 1.0,
+    "second": 1.0,
+    "seconds": 1.0,
+    "ms": 1e-3,
+    "msec": 1e-3,
+    "µs": 1e-6,
+    "μs": 1e-6,
+    "us": 1e-6,
+    "min": 60.0,
+    "h": 3600.0,
+    "hour": 3600.0,
+}
 #: Two pixel sides (X, Y) further apart than this (relative) are not square pixels.
 SQUARE_TOLERANCE = 0.01
 
@@ -96,16 +119,25 @@ def to_tcyx(data: np.ndarray, axes: str, path: Path) -> np.ndarray:
     sizes = dict(zip(axes, data.shape))
     unmappable = f"{path}: axes '{axes}' (shape {'x'.join(map(str, data.shape))}) cannot be mapped to T, C, Y, X"
     # tifffile's codes for axes a file does not name (Q: unknown, I: ImageJ images of a plain stack)
-    hint = " (the file does not name its axes: save it as OME-TIFF or as an ImageJ hyperstack)" \
-        if set(axes) & set("QI") else ""
+    hint = (
+        " (the file does not name its axes: save it as OME-TIFF or as an ImageJ hyperstack)"
+        if set(axes) & set("QI")
+        else ""
+    )
     if len(axes) != data.ndim or len(sizes) != len(axes) or "Y" not in sizes or "X" not in sizes:
         raise InputError(unmappable + hint)
     if sizes.get("Z", 1) > 1:
         # a common slip in Fiji: a time series whose planes are labelled slices (Z) instead of frames (T)
-        swapped = " (if these planes are time points, the file calls them Z slices: in Fiji set them as frames " \
-            "with Image > Properties and save again)" if sizes.get("T", 1) == 1 else ""
-        raise InputError(f"{path}: a Z stack ({sizes['Z']} planes) where one plane per time point is expected; "
-                         f"project it or keep the focal plane first{swapped}")
+        swapped = (
+            " (if these planes are time points, the file calls them Z slices: in Fiji set them as frames "
+            "with Image > Properties and save again)"
+            if sizes.get("T", 1) == 1
+            else ""
+        )
+        raise InputError(
+            f"{path}: a Z stack ({sizes['Z']} planes) where one plane per time point is expected; "
+            f"project it or keep the focal plane first{swapped}"
+        )
     extra = [f"{a} = {n}" for a, n in sizes.items() if a not in AXES and n > 1]
     if extra:
         raise InputError(f"{unmappable}: {', '.join(extra)}{hint}")
@@ -134,8 +166,9 @@ def _scaled(value: Any, unit: Any, table: dict[str, float], what: str, path: Pat
 
 def _square(x: float | None, y: float | None, path: Path) -> float | None:
     if x is not None and y is not None and abs(x - y) > SQUARE_TOLERANCE * max(x, y):
-        raise InputError(f"{path}: pixels are not square ({x:g} um in X, {y:g} um in Y); "
-                         "the analysis needs one pixel size")
+        raise InputError(
+            f"{path}: pixels are not square ({x:g} um in X, {y:g} um in Y); the analysis needs one pixel size"
+        )
     return x if x is not None else y
 
 
@@ -156,16 +189,14 @@ def _ome_metadata(xml: str, path: Path) -> dict[str, Any]:
         return {}
     pixels = images[0].get("Pixels", {})
     names = [c.get("Name") for c in _as_list(pixels.get("Channel")) if isinstance(c, dict)]
-    size_x = _scaled(pixels.get("PhysicalSizeX"), pixels.get("PhysicalSizeXUnit", "µm"), _LENGTH_UM,
-                     "pixel size", path)
-    size_y = _scaled(pixels.get("PhysicalSizeY"), pixels.get("PhysicalSizeYUnit", "µm"), _LENGTH_UM,
-                     "pixel size", path)
-    interval = _scaled(pixels.get("TimeIncrement"), pixels.get("TimeIncrementUnit", "s"), _TIME_S,
-                       "time increment", path)
+    size_x = _scaled(pixels.get("PhysicalSizeX"), pixels.get("PhysicalSizeXUnit", "µm"), _LENGTH_UM, "pixel size", path)
+    size_y = _scaled(pixels.get("PhysicalSizeY"), pixels.get("PhysicalSizeYUnit", "µm"), _LENGTH_UM, "pixel size", path)
+    interval = _scaled(
+        pixels.get("TimeIncrement"), pixels.get("TimeIncrementUnit", "s"), _TIME_S, "time increment", path
+    )
     stamps = {}
     for plane in _as_list(pixels.get("Plane")):
-        if isinstance(plane, dict) and plane.get("TheC", 0) == 0 and plane.get("TheZ", 0) == 0 \
-                and "DeltaT" in plane:
+        if isinstance(plane, dict) and plane.get("TheC", 0) == 0 and plane.get("TheZ", 0) == 0 and "DeltaT" in plane:
             t = _scaled(plane["DeltaT"], plane.get("DeltaTUnit", "s"), _TIME_S, "time stamp", path)
             stamps[int(plane.get("TheT", 0))] = 0.0 if t is None else t
     n_t = int(pixels.get("SizeT", 1))
@@ -186,8 +217,11 @@ def _imagej_metadata(meta: dict[str, Any], page: tifffile.TiffPage, path: Path) 
         res = page.tags.get(tag)
         num, den = res.value if res is not None else (0, 1)
         # the tag holds pixels per unit; ImageJ leaves it 1 and the unit unset when uncalibrated
-        sizes.append(_scaled(den / num if num else None, unit, _LENGTH_UM, "pixel size", path)
-                     if unit not in (None, "", "pixel", "pixels") else None)
+        sizes.append(
+            _scaled(den / num if num else None, unit, _LENGTH_UM, "pixel size", path)
+            if unit not in (None, "", "pixel", "pixels")
+            else None
+        )
     interval = _scaled(meta.get("finterval"), meta.get("tunit", "sec"), _TIME_S, "frame interval", path)
     return {"pixel_size_um": _square(*sizes, path), "frame_interval_s": interval}
 
@@ -241,8 +275,10 @@ def read_tiff_image(path: Path) -> ImageFile:
     """Read an OME-TIFF, an ImageJ hyperstack or a TIFF whose axes are named (tifffile)."""
     with open_tiff(path) as tif:
         if tif.is_ome and len(tif.series) > 1:
-            raise InputError(f"{path}: holds {len(tif.series)} images (positions); a sequence is one position: "
-                             "save each position to its own sequence folder")
+            raise InputError(
+                f"{path}: holds {len(tif.series)} images (positions); a sequence is one position: "
+                "save each position to its own sequence folder"
+            )
         series = tif.series[0]
         data = series.asarray()
         axes = series.axes
@@ -294,13 +330,17 @@ def read_bioio_image(path: Path) -> ImageFile:
         from bioio import BioImage
         from bioio_base.exceptions import UnsupportedFileFormatError
     except ImportError:
-        raise InputError(f"{path}: '{path.suffix}' files are read through bioio, which is not installed; "
-                         f"install the optional extra: {FORMATS_EXTRA}") from None
+        raise InputError(
+            f"{path}: '{path.suffix}' files are read through bioio, which is not installed; "
+            f"install the optional extra: {FORMATS_EXTRA}"
+        ) from None
     try:
         image = BioImage(path)
         if len(image.scenes) > 1:
-            raise InputError(f"{path}: holds {len(image.scenes)} scenes (positions); a sequence is one position: "
-                             "export each position to its own sequence folder")
+            raise InputError(
+                f"{path}: holds {len(image.scenes)} scenes (positions); a sequence is one position: "
+                "export each position to its own sequence folder"
+            )
         order = image.dims.order
         data = np.asarray(image.get_image_data(order))
         names = tuple(str(n) for n in image.channel_names) if image.channel_names else None
@@ -310,15 +350,23 @@ def read_bioio_image(path: Path) -> ImageFile:
     except InputError:
         raise
     except UnsupportedFileFormatError:
-        raise InputError(f"{path}: no installed bioio plugin reads '{path.suffix}' files "
-                         f"(the extra installs those for .nd2, .czi and .lif: {FORMATS_EXTRA})") from None
+        raise InputError(
+            f"{path}: no installed bioio plugin reads '{path.suffix}' files "
+            f"(the extra installs those for .nd2, .czi and .lif: {FORMATS_EXTRA})"
+        ) from None
     except Exception as exc:  # each plugin raises its own types for damaged files
         raise InputError(f"{path}: unreadable or truncated file ({type(exc).__name__}: {exc})") from None
     size_x = _scaled(sizes.X, "µm", _LENGTH_UM, "pixel size", path)
     size_y = _scaled(sizes.Y, "µm", _LENGTH_UM, "pixel size", path)
     seconds = interval.total_seconds() if interval is not None else None
-    return ImageFile(path, to_tcyx(data, order, path), names, _square(size_x, size_y, path),
-                     _scaled(seconds, "s", _TIME_S, "time interval", path), reader=reader)
+    return ImageFile(
+        path,
+        to_tcyx(data, order, path),
+        names,
+        _square(size_x, size_y, path),
+        _scaled(seconds, "s", _TIME_S, "time interval", path),
+        reader=reader,
+    )
 
 
 #: Reader of each file-name ending, longest ending first; other endings go to bioio.

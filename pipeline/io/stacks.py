@@ -55,8 +55,11 @@ class StackImages:
 
 
 def _role_files(folder: Path, stem: str) -> list[Path]:
-    return sorted(p for p in folder.iterdir()
-                  if p.is_file() and not p.name.startswith(".") and p.name.split(".", 1)[0] == stem and "." in p.name)
+    return sorted(
+        p
+        for p in folder.iterdir()
+        if p.is_file() and not p.name.startswith(".") and p.name.split(".", 1)[0] == stem and "." in p.name
+    )
 
 
 def has_stack(folder: Path) -> bool:
@@ -81,8 +84,7 @@ def find_stack_files(folder: Path) -> StackFiles:
     if found[STACK] is None:
         raise InputError(f"{folder}: no {STACK}.<ext> file")
     if found[REST] is None:
-        raise InputError(f"{folder}: no {REST}.<ext> file (the bead channel after trypsin) beside "
-                         f"{found[STACK].name}")
+        raise InputError(f"{folder}: no {REST}.<ext> file (the bead channel after trypsin) beside {found[STACK].name}")
     return StackFiles(found[STACK], found[REST], found[BLANK])
 
 
@@ -104,8 +106,9 @@ def channel_index(spec: int | str, image: ImageFile, names: tuple[str, ...] | No
             raise InputError(f"{image.path}: has {n} channel(s); [channels] {role} = {spec} is not one of 0..{n - 1}")
         return spec
     if names is None:
-        raise InputError(f"{image.path}: its metadata names no channels; give [channels] {role} as an index "
-                         f"(0..{n - 1})")
+        raise InputError(
+            f"{image.path}: its metadata names no channels; give [channels] {role} as an index (0..{n - 1})"
+        )
     if spec not in names:
         listed = ", ".join(f"'{name}'" for name in names)
         raise InputError(f"{image.path}: no channel named '{spec}' ([channels] {role}); its channels are: {listed}")
@@ -119,11 +122,14 @@ def _channels_of(image: ImageFile, interleaved: int) -> tuple[np.ndarray, tuple[
         return data, image.channel_names
     t, c, y, x = data.shape
     if c != 1:
-        raise InputError(f"{image.path}: has a C axis of {c} channels, but [channels] interleaved = {interleaved} "
-                         "says the channels alternate along T")
+        raise InputError(
+            f"{image.path}: has a C axis of {c} channels, but [channels] interleaved = {interleaved} "
+            "says the channels alternate along T"
+        )
     if t % interleaved:
-        raise InputError(f"{image.path}: {t} planes are not a whole number of {interleaved}-channel cycles "
-                         "([channels] interleaved)")
+        raise InputError(
+            f"{image.path}: {t} planes are not a whole number of {interleaved}-channel cycles ([channels] interleaved)"
+        )
     return data.reshape(t // interleaved, interleaved, y, x), None
 
 
@@ -135,14 +141,17 @@ def _pixels(data: np.ndarray, path: Path) -> np.ndarray:
     return data.astype(np.float32, copy=False)
 
 
-def _one_plane(path: Path, spec: int | str, role: str, channels: Channels, stack: ImageFile,
-               shape_yx: tuple[int, int]) -> np.ndarray:
+def _one_plane(
+    path: Path, spec: int | str, role: str, channels: Channels, stack: ImageFile, shape_yx: tuple[int, int]
+) -> np.ndarray:
     """The ``role`` channel of a rest or blank file: (C, Y, X), or (Y, X) holding that channel alone."""
     image = read_image(path)
     a, b = image.pixel_size_um, stack.pixel_size_um
     if a is not None and b is not None and abs(a - b) > AGREEMENT * max(a, b):
-        raise InputError(f"{path}: pixel size {a:.6g} um in its metadata differs from that of {stack.path} "
-                         f"({b:.6g} um): not the same camera and objective")
+        raise InputError(
+            f"{path}: pixel size {a:.6g} um in its metadata differs from that of {stack.path} "
+            f"({b:.6g} um): not the same camera and objective"
+        )
     t, c = image.data.shape[:2]
     if t * c == 1:
         plane = image.data[0, 0]
@@ -189,8 +198,10 @@ def read_stack_sequence(folder: Path, channels: Channels) -> StackImages:
     data, names = _channels_of(image, channels.interleaved)
     n_frames, n_channels = data.shape[:2]
     if n_channels < 2:
-        raise InputError(f"{files.stack}: holds one channel; the actin and the bead channels are both needed "
-                         "(if they alternate in time, say so: [channels] interleaved = 2)")
+        raise InputError(
+            f"{files.stack}: holds one channel; the actin and the bead channels are both needed "
+            "(if they alternate in time, say so: [channels] interleaved = 2)"
+        )
     if n_frames < 2:
         raise InputError(f"{files.stack}: holds one frame; a sequence needs at least 2 frames")
     ia = channel_index(channels.actin, image, names, n_channels, "actin")
@@ -199,14 +210,21 @@ def read_stack_sequence(folder: Path, channels: Channels) -> StackImages:
         raise InputError(f"{files.stack}: [channels] actin and beads are the same channel ({ia})")
     shape_yx = data.shape[2:]
     rest = _one_plane(files.rest, channels.beads, "beads", channels, image, shape_yx)
-    blank = None if files.blank is None else _one_plane(files.blank, channels.actin, "actin", channels, image,
-                                                        shape_yx)
-    return StackImages(_pixels(data[:, ia], files.stack), _pixels(data[:, ib], files.stack), rest, blank,
-                       stack_metadata(image, channels.interleaved), files.stack, image.reader)
+    blank = None if files.blank is None else _one_plane(files.blank, channels.actin, "actin", channels, image, shape_yx)
+    return StackImages(
+        _pixels(data[:, ia], files.stack),
+        _pixels(data[:, ib], files.stack),
+        rest,
+        blank,
+        stack_metadata(image, channels.interleaved),
+        files.stack,
+        image.reader,
+    )
 
 
-def reconcile(key: str, declared: tuple[float, Path] | None, from_file: float | None,
-              path: Path, reader: str = "") -> tuple[float, str]:
+def reconcile(
+    key: str, declared: tuple[float, Path] | None, from_file: float | None, path: Path, reader: str = ""
+) -> tuple[float, str]:
     """The value of one acquisition key and its source, from the TOML and the file's metadata.
 
     The source names the file the value came from (and ``reader``, what read
@@ -227,6 +245,8 @@ def reconcile(key: str, declared: tuple[float, Path] | None, from_file: float | 
     if from_file is None:
         return value, str(where)
     if abs(value - from_file) > AGREEMENT * max(value, from_file):
-        raise InputError(f"{path}: {label} {from_file:.6g} {unit} in its metadata disagrees with "
-                         f"{key} = {value:.6g} in {where} (by more than {AGREEMENT:.0%})")
+        raise InputError(
+            f"{path}: {label} {from_file:.6g} {unit} in its metadata disagrees with "
+            f"{key} = {value:.6g} in {where} (by more than {AGREEMENT:.0%})"
+        )
     return value, f"{where} (agrees with the metadata of {path}{read_by})"

@@ -78,6 +78,7 @@ _CHUNK = 4096
 # kernels
 # --------------------------------------------------------------------------
 
+
 def _asinh_ratio(num, den):
     """``arcsinh(num/den)`` for ``num, den >= 0`` without overflow.
 
@@ -133,6 +134,7 @@ def phi_inf(s, young_modulus_pa):
 #   F(s) = int_0^s t g(t) dt = (s^2/2) g(s) + (eps/2) (sqrt(s^2+eps^2) - eps)
 # and their differences written without cancellation (docs/contact_model.md).
 # --------------------------------------------------------------------------
+
 
 def _sg(s, eps):
     """``s * g(s)`` with its limit 0 at ``s = 0``."""
@@ -296,6 +298,7 @@ def segment_m0(c, d, x, eps):
 # static displacement
 # --------------------------------------------------------------------------
 
+
 def prefactor(length_m, young_modulus_pa):
     """``3 L / (4 pi E_s)`` (m/Pa): ``u = xi * prefactor * int g v dx'``."""
     return 3.0 * length_m / (4.0 * np.pi * young_modulus_pa)
@@ -435,7 +438,7 @@ def flow_integral(x, flow: Callable[[np.ndarray], np.ndarray], eps, n_quad=20):
     x = x.ravel()
     if x.size > _CHUNK:  # bound the (points x nodes) temporaries
         return np.concatenate(
-            [flow_integral(x[i:i + _CHUNK], flow, eps, n_quad) for i in range(0, x.size, _CHUNK)]
+            [flow_integral(x[i : i + _CHUNK], flow, eps, n_quad) for i in range(0, x.size, _CHUNK)]
         ).reshape(shape)
     xc = np.clip(x, -1.0, 1.0)
     dist0 = np.abs(x - xc)
@@ -467,9 +470,11 @@ def flow_displacement(x, flow, xi, length_m, track_width_m, young_modulus_pa, n_
     eps = 2.0 * track_width_m / length_m
     return xi * prefactor(length_m, young_modulus_pa) * flow_integral(x, flow, eps, n_quad)
 
+
 # --------------------------------------------------------------------------
 # motile (traveling-wave) displacement: Jacobi spectral solve for the traction
 # --------------------------------------------------------------------------
+
 
 def edge_exponent(coupling):
     """``theta`` with ``tan(pi theta) = pi w``: the traction of a crawling cell
@@ -616,8 +621,18 @@ class MotileProblem:
     kernel_correction: object = None
 
     @classmethod
-    def build(cls, x_eval, flow, cell_speed, length_m, track_width_m, young_modulus_pa, n_modes=None, n_quad=None,
-              kernel_correction=None):
+    def build(
+        cls,
+        x_eval,
+        flow,
+        cell_speed,
+        length_m,
+        track_width_m,
+        young_modulus_pa,
+        n_modes=None,
+        n_quad=None,
+        kernel_correction=None,
+    ):
         """Set up the problem.
 
         Parameters
@@ -644,8 +659,17 @@ class MotileProblem:
         series = np.polynomial.chebyshev.Chebyshev.interpolate(flow, 128, domain=[-1, 1]).coef
         n = int(n_modes) if n_modes is not None else _auto_modes(eps, _chebyshev_length(series))
         m = int(n_quad) if n_quad is not None else int(n + np.ceil(10.0 / np.arcsinh(eps)) + 8)
-        return cls(eps, float(length_m), float(young_modulus_pa), float(cell_speed),
-                   np.asarray(x_eval, dtype=float).ravel(), series, n, m, kernel_correction)
+        return cls(
+            eps,
+            float(length_m),
+            float(young_modulus_pa),
+            float(cell_speed),
+            np.asarray(x_eval, dtype=float).ravel(),
+            series,
+            n,
+            m,
+            kernel_correction,
+        )
 
     def with_flow(self, flow):
         """The same problem with another flow profile."""
@@ -702,8 +726,9 @@ class MotileProblem:
         if series.ndim != 2:
             raise ValueError("flow_series must be 2-D (coefficients, flows)")
         if abs(self.coupling(xi)) < _W_STATIC or np.any(np.abs(self.points) > 1.0):
-            return np.stack([dataclasses.replace(self, flow_series=series[:, k]).displacement(xi)
-                             for k in range(series.shape[1])])
+            return np.stack(
+                [dataclasses.replace(self, flow_series=series[:, k]).displacement(xi) for k in range(series.shape[1])]
+            )
         n, w = self.n_modes, self.coupling(xi)
         lhs, th, x = self.operator(w)
         coef = np.linalg.solve(lhs, xi * np.polynomial.chebyshev.chebval(x, series).T)  # (n, P)
@@ -714,8 +739,9 @@ class MotileProblem:
         flow_anti = np.polynomial.chebyshev.chebval(xin, np.polynomial.chebyshev.chebint(series))
         rel = anti / xi - flow_anti
         u0 = self._potential_columns(th, coef, 0.0)
-        u_in = prefactor(self.length_m, self.young_modulus_pa) * u0[:, None] \
-            + 0.5 * self.length_m / self.cell_speed * (rel[:, :-1] - rel[:, -1:])
+        u_in = prefactor(self.length_m, self.young_modulus_pa) * u0[:, None] + 0.5 * self.length_m / self.cell_speed * (
+            rel[:, :-1] - rel[:, -1:]
+        )
         if not many:
             return u_in
         return np.stack([np.interp(self.points, xs, row) for row in u_in])
@@ -773,9 +799,7 @@ class MotileProblem:
         return out
 
 
-def motile_displacement(
-    x, flow, cell_speed, xi, length_m, track_width_m, young_modulus_pa, n_modes=None
-):
+def motile_displacement(x, flow, cell_speed, xi, length_m, track_width_m, young_modulus_pa, n_modes=None):
     """Traveling-wave substrate displacement (m) under and around a crawling cell.
 
     Solves ``T - w d/dx int g T = xi v`` and ``u = (L/2) int phi T`` (see

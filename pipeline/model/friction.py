@@ -32,7 +32,13 @@ from ..config import FitSettings
 from . import contact, motile
 
 __all__ = [
-    "FitError", "FrictionFit", "ModelChoice", "SubstrateChoice", "choose_model", "choose_substrate", "fit_friction",
+    "FitError",
+    "FrictionFit",
+    "ModelChoice",
+    "SubstrateChoice",
+    "choose_model",
+    "choose_substrate",
+    "fit_friction",
     "substrate_speed_ratio",
 ]
 
@@ -44,6 +50,7 @@ class FitError(RuntimeError):
     modulus, non-finite offsets) are :class:`ValueError`. The orchestration
     reports a :class:`FitError` as the failure of the sequence.
     """
+
 
 log = logging.getLogger(__name__)
 
@@ -206,11 +213,15 @@ class FrictionFit:
             return contact.static_displacement(x, self.v1, self.xi_m0, *args, form="m0")
         if form == "motile":
             series = np.asarray(self.motile_flow_series, dtype=float)
-            flow = ((lambda t: np.polynomial.chebyshev.chebval(np.clip(t, -1, 1), series)) if series.size
-                    else _polynomial(self.flow_coefficients))
+            flow = (
+                (lambda t: np.polynomial.chebyshev.chebval(np.clip(t, -1, 1), series))
+                if series.size
+                else _polynomial(self.flow_coefficients)
+            )
             x = np.asarray(x, dtype=float)
-            prob = contact.MotileProblem.build(x, flow, self.cell_speed, *args, n_modes=self.motile_modes,
-                                               kernel_correction=self._layer())
+            prob = contact.MotileProblem.build(
+                x, flow, self.cell_speed, *args, n_modes=self.motile_modes, kernel_correction=self._layer()
+            )
             return prob.displacement(self.xi).reshape(x.shape)
         raise ValueError(f"unknown form {form!r}")
 
@@ -353,10 +364,20 @@ def choose_substrate(xi_half_space, xi_layer, thickness_m, settings: FitSettings
         reason = f"forced by settings (substrate = {mode}); the {h_um} gel changes xi by {change}"
         return SubstrateChoice(mode, thickness_m, effect, thr, reason)
     if not np.isfinite(effect) or abs(effect - 1) > thr:
-        return SubstrateChoice("layer", thickness_m, effect, thr,
-                               f"the {h_um} gel changes xi by {change} (> {100 * thr:g}%): finite-thickness kernel")
-    return SubstrateChoice("half-space", thickness_m, effect, thr,
-                           f"the {h_um} gel changes xi by {change} (<= {100 * thr:g}%): half-space kernel")
+        return SubstrateChoice(
+            "layer",
+            thickness_m,
+            effect,
+            thr,
+            f"the {h_um} gel changes xi by {change} (> {100 * thr:g}%): finite-thickness kernel",
+        )
+    return SubstrateChoice(
+        "half-space",
+        thickness_m,
+        effect,
+        thr,
+        f"the {h_um} gel changes xi by {change} (<= {100 * thr:g}%): half-space kernel",
+    )
 
 
 def _layer_static(x, y_rel, basis, u, v1, xi_half, eps, pref, length_m, thickness_m, gidx, settings):
@@ -593,18 +614,42 @@ def fit_friction(
     else:
         flow_fit, flow_c = None, (0.0, v1)
     guess = _motile_start(x, u, static, flow_c, *geometry)
-    choice = choose_model(v1, cell_speed, guess if np.isfinite(guess) else 0.0, *geometry, flow_v=flow_v,
-                          substrate_speed=substrate_speed, settings=settings)
+    choice = choose_model(
+        v1,
+        cell_speed,
+        guess if np.isfinite(guess) else 0.0,
+        *geometry,
+        flow_v=flow_v,
+        substrate_speed=substrate_speed,
+        settings=settings,
+    )
     common = dict(
-        xi_m0=static.xi_m0, xi_static=static.xi, n_points=int(x.size), choice=choice,
-        eps=2.0 * geometry[1] / geometry[0], length_m=geometry[0], track_width_m=geometry[1],
-        young_modulus_pa=geometry[2], v1=v1, cell_speed=float(cell_speed), flow_coefficients=flow_c,
-        motile_modes=settings.motile_modes, substrate=static.substrate,
+        xi_m0=static.xi_m0,
+        xi_static=static.xi,
+        n_points=int(x.size),
+        choice=choice,
+        eps=2.0 * geometry[1] / geometry[0],
+        length_m=geometry[0],
+        track_width_m=geometry[1],
+        young_modulus_pa=geometry[2],
+        v1=v1,
+        cell_speed=float(cell_speed),
+        flow_coefficients=flow_c,
+        motile_modes=settings.motile_modes,
+        substrate=static.substrate,
     )
     if choice.model == "static":
         return fit_static(u, gidx, what, static, flow_fit, common, settings)
-    return _fit_motile(x, u, n_groups, guess, (flow_x, flow_v, flow_groups, flow_window_m, flow_support), common,
-                       settings, static.kernel_correction)
+    return _fit_motile(
+        x,
+        u,
+        n_groups,
+        guess,
+        (flow_x, flow_v, flow_groups, flow_window_m, flow_support),
+        common,
+        settings,
+        static.kernel_correction,
+    )
 
 
 @dataclass(frozen=True)
@@ -648,8 +693,19 @@ def _bead_data(x, u, y, groups, group_name, length_m, track_width_m, young_modul
     return x[ok], u[ok], y, gidx, what
 
 
-def static_estimates(x, u, y, gidx, v1, length_m, track_width_m, young_modulus_pa, gel_thickness_m=None,
-                     has_flow=False, settings: FitSettings = FitSettings()) -> StaticEstimates:
+def static_estimates(
+    x,
+    u,
+    y,
+    gidx,
+    v1,
+    length_m,
+    track_width_m,
+    young_modulus_pa,
+    gel_thickness_m=None,
+    has_flow=False,
+    settings: FitSettings = FitSettings(),
+) -> StaticEstimates:
     """Static exact-form and paper's-form xi, and the substrate the scene needs.
 
     Parameters
@@ -682,14 +738,26 @@ def static_estimates(x, u, y, gidx, v1, length_m, track_width_m, young_modulus_p
     else:
         xi_static = xi_m0 = float("nan")
     substrate, basis, xi_static = _layer_static(
-        x, None if y is None else y / track_width_m, basis, u, v1, xi_static, eps, pref, length_m,
-        gel_thickness_m, gidx, settings)
+        x,
+        None if y is None else y / track_width_m,
+        basis,
+        u,
+        v1,
+        xi_static,
+        eps,
+        pref,
+        length_m,
+        gel_thickness_m,
+        gidx,
+        settings,
+    )
     corr = None
     if substrate.model == "layer":
         from . import layer
 
-        corr = layer.LayerKernel.build(eps, substrate.thickness_m / length_m,
-                                       x_range=max(float(np.max(np.abs(x))) + 1.0, 2.0))
+        corr = layer.LayerKernel.build(
+            eps, substrate.thickness_m / length_m, x_range=max(float(np.max(np.abs(x))) + 1.0, 2.0)
+        )
     return StaticEstimates(basis, xi_static, xi_m0, substrate, corr)
 
 
@@ -733,13 +801,21 @@ def fit_static(u, gidx, what, static: StaticEstimates, flow_fit, common, setting
         use_flow = flow_fit is not None and len(flow_c) > 1 and flow_c[1] != 0
         if use_flow:
             boot = boot * flow_c[1] / flow_fit.resample(_resample_counts(flow_fit.n_groups, settings, stream=1))[:, 1]
-    lo, hi, text = _interval(boot[np.isfinite(boot)], settings, what, n_groups, xi_static,
-                             flow_fit if use_flow else None)
+    lo, hi, text = _interval(
+        boot[np.isfinite(boot)], settings, what, n_groups, xi_static, flow_fit if use_flow else None
+    )
     r2, rms = _r2(u, xi_static * basis)
     log.info("static fit: xi = %.3g Pa*s/m (paper's x M0 form: %.3g), r2 = %.3f", xi_static, static.xi_m0, r2)
     return FrictionFit(
-        xi=xi_static, xi_low=lo, xi_high=hi, interval=text, r2=r2, rms_residual=rms,
-        model="static", coupling=0.0, **common,
+        xi=xi_static,
+        xi_low=lo,
+        xi_high=hi,
+        interval=text,
+        r2=r2,
+        rms_residual=rms,
+        model="static",
+        coupling=0.0,
+        **common,
     )
 
 
@@ -757,9 +833,16 @@ def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=
     else:  # no PIV samples: the linear flow v1 x as the "measured" profile
         grid = np.linspace(-1, 1, settings.n_bins)
         bins = motile.FlowBins(grid, v1 * grid, np.zeros_like(grid), 0.0)  # taken as exact
-    prob = contact.MotileProblem.build(x, lambda t: 0.0 * t, common["cell_speed"], length_m,
-                                       common["track_width_m"], common["young_modulus_pa"], settings.motile_modes,
-                                       kernel_correction=kernel_correction)
+    prob = contact.MotileProblem.build(
+        x,
+        lambda t: 0.0 * t,
+        common["cell_speed"],
+        length_m,
+        common["track_width_m"],
+        common["young_modulus_pa"],
+        settings.motile_modes,
+        kernel_correction=kernel_correction,
+    )
     if not (np.isfinite(guess) and guess > 0):
         # the static estimate says nothing here (a fast cell on a soft gel can
         # move the beads against the static prediction): start from the best
@@ -777,8 +860,11 @@ def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=
             # the crawling model averages its flow where each PIV window saw texture; the
             # measured-flow profile keeps every vector (on those bins it read xi 140x low on
             # a translating cell with a linear flow, tests/test_run.py; cause not found yet)
-            crawl_bins = (bins if flow_support is None else
-                          motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window, support=flow_support))
+            crawl_bins = (
+                bins
+                if flow_support is None
+                else motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window, support=flow_support)
+            )
             result = motile.fit_crawling(prob, u, n_groups, crawl_bins, fallback.xi, settings)
         except motile.MotileFitError as exc:
             if settings.motile_model == "crawling":
@@ -792,14 +878,36 @@ def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=
         lo = result.xi * np.exp(-np.hypot(np.log(result.xi / lo), z)) if lo > 0 else lo
         hi = result.xi * np.exp(np.hypot(np.log(hi / result.xi), z)) if np.isfinite(hi) else hi
         text += f", plus a systematic {100 * settings.systematic_rel_sd:g}% (flow, mask, beads)"
-    log.info("motile fit (%s): xi = %.3g Pa*s/m [%.3g, %.3g] %s, w = %.3g, r2 = %.3f", result.model, result.xi,
-             lo, hi, result.identifiability, result.coupling, r2)
+    log.info(
+        "motile fit (%s): xi = %.3g Pa*s/m [%.3g, %.3g] %s, w = %.3g, r2 = %.3f",
+        result.model,
+        result.xi,
+        lo,
+        hi,
+        result.identifiability,
+        result.coupling,
+        r2,
+    )
     return FrictionFit(
-        xi=result.xi, xi_low=lo, xi_high=hi, interval=text, r2=r2,
-        rms_residual=rms, model="motile", coupling=result.coupling, identifiability=result.identifiability,
-        motile_model=result.model, fallback_reason=reason,
+        xi=result.xi,
+        xi_low=lo,
+        xi_high=hi,
+        interval=text,
+        r2=r2,
+        rms_residual=rms,
+        model="motile",
+        coupling=result.coupling,
+        identifiability=result.identifiability,
+        motile_model=result.model,
+        fallback_reason=reason,
         motile_flow_series=tuple(float(c) for c in result.flow_series),
-        alpha=result.alpha, alpha_low=result.alpha_low, alpha_high=result.alpha_high, eta_h=result.eta_h,
-        gamma=result.gamma, delta_v=result.delta_v, vm=result.vm, predicted_speed=result.predicted_speed,
+        alpha=result.alpha,
+        alpha_low=result.alpha_low,
+        alpha_high=result.alpha_high,
+        eta_h=result.eta_h,
+        gamma=result.gamma,
+        delta_v=result.delta_v,
+        vm=result.vm,
+        predicted_speed=result.predicted_speed,
         **common,
     )

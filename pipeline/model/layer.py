@@ -139,6 +139,7 @@ def thin_film_kernel_integral(thickness_ratio, eps):
 # spectrum rho(p) of the correction
 # --------------------------------------------------------------------------
 
+
 def _geometric_uniform(lo, top, width, n):
     """Nodes/weights on [0, top]: geometric panels (ratio 4) from ``lo`` up to
     ``width`` (log or 1/q-type features at 0), then uniform panels of at most
@@ -187,16 +188,17 @@ def kernel_spectrum(p, h, t=None):
     weight = (sinc * sinc)[:, None] if tt is None else sinc[:, None] * np.cos(nu[:, None] * tt[None, :])
     out = np.empty((p.size, 1 if tt is None else tt.size))
     for i in range(0, p.size, 256):
-        pp = p[i:i + 256, None]
+        pp = p[i : i + 256, None]
         q = np.hypot(pp, nu[None, :])
         f = (0.5 * deficit_parallel(q * h) * pp * pp + deficit_perpendicular(q * h) * nu * nu) / q**3
-        out[i:i + 256] = 2.0 * (f * wn) @ weight  # nu and -nu
+        out[i : i + 256] = 2.0 * (f * wn) @ weight  # nu and -nu
     return out[:, 0] if tt is None else out
 
 
 # --------------------------------------------------------------------------
 # stable small-argument helpers for the closed-form moments
 # --------------------------------------------------------------------------
+
 
 def _sin_over(k):
     """``sin(k)/k``."""
@@ -269,7 +271,7 @@ class LayerKernel:
         cols = self.amplitude.reshape(len(self.kappa), -1)
         out = np.empty((flat.size, cols.shape[1]))
         for i in range(0, flat.size, _CHUNK):
-            out[i:i + _CHUNK] = phase_fn(self.kappa[None, :], flat[i:i + _CHUNK, None]) @ cols
+            out[i : i + _CHUNK] = phase_fn(self.kappa[None, :], flat[i : i + _CHUNK, None]) @ cols
         return out.reshape(x.shape + ((cols.shape[1],) if self.offsets is not None else ()))
 
     def correction(self, X):
@@ -302,8 +304,8 @@ class LayerKernel:
         cm, sm = amp * np.cos(k * mid[None, :]), amp * np.sin(k * mid[None, :])
         out = np.empty((x.size, c.size))
         for i in range(0, x.size, _CHUNK):
-            kx = x[i:i + _CHUNK, None] * self.kappa[None, :]
-            out[i:i + _CHUNK] = np.cos(kx) @ cm + np.sin(kx) @ sm
+            kx = x[i : i + _CHUNK, None] * self.kappa[None, :]
+            out[i : i + _CHUNK] = np.cos(kx) @ cm + np.sin(kx) @ sm
         return out
 
     def m0(self, x):
@@ -334,14 +336,15 @@ class LayerKernel:
         flat = x.ravel()
         out = np.empty((flat.size, cols.shape[1]))
         for i in range(0, flat.size, _CHUNK):
-            kx = self.kappa[None, :] * flat[i:i + _CHUNK, None]
-            out[i:i + _CHUNK] = (np.cos(kx) * c_src + np.sin(kx) * s_src) @ cols
+            kx = self.kappa[None, :] * flat[i : i + _CHUNK, None]
+            out[i : i + _CHUNK] = (np.cos(kx) * c_src + np.sin(kx) * s_src) @ cols
         return out.reshape(x.shape + ((cols.shape[1],) if self.offsets is not None else ()))
 
 
 # --------------------------------------------------------------------------
 # beads: the static correction at known transverse offsets
 # --------------------------------------------------------------------------
+
 
 def _chebyshev_count(h, t_max):
     """Chebyshev points in ``|t| in [0, t_max]`` for ~1e-13: the correction is
@@ -410,7 +413,8 @@ def static_displacement(x, v1, xi, length_m, track_width_m, young_modulus_pa, th
     ratio = thickness_m / length_m
     k = xi * v1 * contact.prefactor(length_m, young_modulus_pa)
     if y_m is None:
-        return contact.static_displacement(x, v1, xi, length_m, track_width_m, young_modulus_pa) - k * static_correction(
-            x, eps, ratio)
+        return contact.static_displacement(
+            x, v1, xi, length_m, track_width_m, young_modulus_pa
+        ) - k * static_correction(x, eps, ratio)
     half = contact.static_displacement_at(x, y_m, v1, xi, length_m, track_width_m, young_modulus_pa)
     return half - k * static_correction(x, eps, ratio, np.asarray(y_m, dtype=float) / track_width_m)

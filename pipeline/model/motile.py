@@ -42,14 +42,23 @@ from scipy import interpolate, optimize, special, stats
 from ..numerics import jacobi_table
 from . import contact
 
-__all__ = ["MotileFitError", "FlowBins", "bin_flow", "CrawlingFlow", "MotileFit", "fit_crawling",
-           "fit_measured_flow", "predicted_speed"]
+__all__ = [
+    "MotileFitError",
+    "FlowBins",
+    "bin_flow",
+    "CrawlingFlow",
+    "MotileFit",
+    "fit_crawling",
+    "fit_measured_flow",
+    "predicted_speed",
+]
 
 log = logging.getLogger(__name__)
 
 
 class MotileFitError(RuntimeError):
     """A motile model cannot be fitted to these data (the caller falls back or reports the sequence)."""
+
 
 #: Gauss-Legendre points of the window average of the model flow per bin.
 _N_WINDOW = 12
@@ -133,7 +142,11 @@ def bin_flow(flow_x, flow_v, flow_groups=None, n_bins=40, window=0.0, support=No
     """
     fx = np.asarray(flow_x, dtype=float).ravel()
     fv = np.asarray(flow_v, dtype=float).ravel()
-    g = np.zeros(fx.size, int) if flow_groups is None else np.unique(np.asarray(flow_groups).ravel(), return_inverse=True)[1]
+    g = (
+        np.zeros(fx.size, int)
+        if flow_groups is None
+        else np.unique(np.asarray(flow_groups).ravel(), return_inverse=True)[1]
+    )
     ok = np.isfinite(fx) & np.isfinite(fv) & (np.abs(fx) <= 1.0)
     sup = None if support is None else np.asarray(support, dtype=float).ravel()
     if sup is not None and (sup.shape != ok.shape or not np.all(np.isfinite(sup[ok]) & (sup[ok] > 0))):
@@ -166,8 +179,9 @@ def bin_flow(flow_x, flow_v, flow_groups=None, n_bins=40, window=0.0, support=No
         ses.append(max(se, 1e-3 * scale, 1e-15))
     if len(xs) < 4:
         raise MotileFitError(f"motile fit: PIV vectors in only {len(xs)} of {n_bins} bins along the cell")
-    return FlowBins(np.array(xs), np.array(vs), np.array(ses), float(window), np.array(qs),
-                    None if sup is None else np.array(hs))
+    return FlowBins(
+        np.array(xs), np.array(vs), np.array(ses), float(window), np.array(qs), None if sup is None else np.array(hs)
+    )
 
 
 # --------------------------------------------------------------------------
@@ -280,8 +294,16 @@ class CrawlingFlow:
         """The crawling model for ``V`` (m/s), ``L``, ``delta`` (m), ``E_s`` (Pa);
         ``n_modes`` Jacobi modes (default from ``eps``); ``kernel_correction``
         as in :meth:`pipeline.model.contact.MotileProblem.build`."""
-        prob = contact.MotileProblem.build(np.zeros(0), lambda t: 0.0 * t, cell_speed, length_m, track_width_m,
-                                           young_modulus_pa, n_modes=n_modes, kernel_correction=kernel_correction)
+        prob = contact.MotileProblem.build(
+            np.zeros(0),
+            lambda t: 0.0 * t,
+            cell_speed,
+            length_m,
+            track_width_m,
+            young_modulus_pa,
+            n_modes=n_modes,
+            kernel_correction=kernel_correction,
+        )
         return cls.on(prob, prob.n_modes)
 
     @classmethod
@@ -433,15 +455,20 @@ def fit_measured_flow(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, x
         raise MotileFitError("motile fit: the traveling-wave displacement is not finite on the xi grid")
     cost = n_beads * np.log(ss / ss.min())
     xi, lo, hi, flag = _profile_interval(grid, cost, settings.confidence)
-    res = optimize.minimize_scalar(lambda t: float(np.sum((single.displacement(math.exp(t)) - u) ** 2)),
-                                   bounds=(math.log(xi) - 0.1, math.log(xi) + 0.1), method="bounded",
-                                   options={"xatol": 1e-6})
+    res = optimize.minimize_scalar(
+        lambda t: float(np.sum((single.displacement(math.exp(t)) - u) ** 2)),
+        bounds=(math.log(xi) - 0.1, math.log(xi) + 0.1),
+        method="bounded",
+        options={"xatol": 1e-6},
+    )
     if flag == "determined":
         xi = math.exp(res.x)
         lo, hi = _widen_by_flow(prob, u, bins, xi, lo, hi, settings.confidence)
     model_u = single.displacement(xi)
-    text = (f"{100 * settings.confidence:g}% profile-likelihood interval over {n_beads} beads, "
-            f"with the flow profile's standard errors (delta method)")
+    text = (
+        f"{100 * settings.confidence:g}% profile-likelihood interval over {n_beads} beads, "
+        f"with the flow profile's standard errors (delta method)"
+    )
     series = np.polynomial.chebyshev.Chebyshev.interpolate(profile, _N_FLOW, domain=[-1, 1]).coef
     return MotileFit("measured flow", xi, lo, hi, flag, text, float(prob.coupling(xi)), model_u, series)
 
@@ -463,8 +490,15 @@ def _widen_by_flow(prob, u, bins, xi, lo, hi, confidence, h=0.02):
     eye = np.eye(bins.x.size)
     # the profile is not linear in the bin values (shape-preserving slopes):
     # its response to each bin is taken from the linear-interpolation hats
-    hats = np.stack([np.polynomial.chebyshev.Chebyshev.interpolate(
-        lambda t, e=e: np.interp(t, bins.x, e), _N_FLOW, domain=[-1, 1]).coef for e in eye], axis=1)
+    hats = np.stack(
+        [
+            np.polynomial.chebyshev.Chebyshev.interpolate(
+                lambda t, e=e: np.interp(t, bins.x, e), _N_FLOW, domain=[-1, 1]
+            ).coef
+            for e in eye
+        ],
+        axis=1,
+    )
     t = math.log(xi)
     um, u0, up = (prob.displacement_basis(math.exp(t + d), hats) for d in (-h, 0.0, h))  # (B, n)
     m0 = bins.v @ u0
@@ -522,8 +556,12 @@ class _CrawlingCost:
 
     def profile(self, log_xi, log_alpha0, width=1.0):
         """min over log alpha near ``log_alpha0``: (cost, log alpha)."""
-        res = optimize.minimize_scalar(lambda a: self(log_xi, a), bounds=(log_alpha0 - width, log_alpha0 + width),
-                                       method="bounded", options={"xatol": 0.01})
+        res = optimize.minimize_scalar(
+            lambda a: self(log_xi, a),
+            bounds=(log_alpha0 - width, log_alpha0 + width),
+            method="bounded",
+            options={"xatol": 0.01},
+        )
         return float(res.fun), float(res.x)
 
 
@@ -583,22 +621,38 @@ def fit_crawling(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, xi0, s
         raise MotileFitError("motile fit: the crawling model cannot be solved on this sequence")
     i, j = np.unravel_index(np.argmin(table), table.shape)
     if j in (0, len(ga) - 1):
-        raise MotileFitError(f"motile fit: the crawling model's best alpha lies at the edge of the range "
-                            f"{settings.crawling_alpha_range}: the flow has no tip layers it can resolve")
-    res = optimize.minimize(lambda p: cost(p[0], p[1]), x0=[gx[i], ga[j]], method="Nelder-Mead",
-                            options={"xatol": 2e-4, "fatol": 1e-3, "maxiter": 150,
-                                     "initial_simplex": [[gx[i], ga[j]], [gx[i] + 0.1, ga[j]], [gx[i], ga[j] + 0.1]]})
+        raise MotileFitError(
+            f"motile fit: the crawling model's best alpha lies at the edge of the range "
+            f"{settings.crawling_alpha_range}: the flow has no tip layers it can resolve"
+        )
+    res = optimize.minimize(
+        lambda p: cost(p[0], p[1]),
+        x0=[gx[i], ga[j]],
+        method="Nelder-Mead",
+        options={
+            "xatol": 2e-4,
+            "fatol": 1e-3,
+            "maxiter": 150,
+            "initial_simplex": [[gx[i], ga[j]], [gx[i] + 0.1, ga[j]], [gx[i], ga[j] + 0.1]],
+        },
+    )
     t_best, a_best = float(res.x[0]), float(res.x[1])
     if not lo_a < a_best < hi_a:
-        raise MotileFitError(f"motile fit: the crawling model's alpha = {math.exp(a_best):.3g} leaves the range "
-                            f"{settings.crawling_alpha_range}")
+        raise MotileFitError(
+            f"motile fit: the crawling model's alpha = {math.exp(a_best):.3g} leaves the range "
+            f"{settings.crawling_alpha_range}"
+        )
     j_min, (sol, dv) = cost(t_best, a_best, full=True)
     thr = _threshold(settings.confidence)
     span = settings.xi_search_decades * math.log(10.0)
     hi_t = _profile_side(cost, t_best, a_best, j_min, +1, span, thr)
     lo_t = _profile_side(cost, t_best, a_best, j_min, -1, span, thr)
-    flag = {(True, True): "determined", (True, False): "upper bound only", (False, True): "lower bound only",
-            (False, False): "undetermined"}[(hi_t is not None, lo_t is not None)]
+    flag = {
+        (True, True): "determined",
+        (True, False): "upper bound only",
+        (False, True): "lower bound only",
+        (False, False): "undetermined",
+    }[(hi_t is not None, lo_t is not None)]
     lo = 0.0 if lo_t is None else math.exp(lo_t)
     hi = math.inf if hi_t is None else math.exp(hi_t)
     # alpha's interval: the same walk with xi profiled out (cheaper: xi from the best)
@@ -610,15 +664,42 @@ def fit_crawling(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, xi0, s
     tension = settings.contractile_tension_n_per_m
     gamma = 3.0 * tension / (math.pi * L * prob.young_modulus_pa)
     eta_h = xi * alpha**2 * L**2 / 4.0
-    log.info("crawling fit: xi = %.3g Pa s/m [%.3g, %.3g] (%s), alpha = %.3g, dV = %.3g um/s, Vm = %.3g um/s, "
-             "%d evaluations", xi, lo, hi, flag, alpha, dv * 1e6, vm * 1e6, cost.evaluations)
-    text = (f"{100 * settings.confidence:g}% profile-likelihood interval (crawling model; flow and "
-            f"{n_beads} beads, noise levels estimated)")
+    log.info(
+        "crawling fit: xi = %.3g Pa s/m [%.3g, %.3g] (%s), alpha = %.3g, dV = %.3g um/s, Vm = %.3g um/s, "
+        "%d evaluations",
+        xi,
+        lo,
+        hi,
+        flag,
+        alpha,
+        dv * 1e6,
+        vm * 1e6,
+        cost.evaluations,
+    )
+    text = (
+        f"{100 * settings.confidence:g}% profile-likelihood interval (crawling model; flow and "
+        f"{n_beads} beads, noise levels estimated)"
+    )
     series = dv * np.polynomial.chebyshev.Chebyshev.interpolate(sol.flow, _N_FLOW, domain=[-1, 1]).coef
-    return MotileFit("crawling", xi, lo, hi, flag, text, float(sol.coupling), dv * sol.displacement(prob.points, prob),
-                     series, alpha=alpha, alpha_low=a_int[0], alpha_high=a_int[1], eta_h=eta_h, delta_v=dv, vm=vm,
-                     gamma=gamma,
-                     predicted_speed=predicted_speed(alpha, gamma, dv, vm, V, L, eps, eta_h, tension))
+    return MotileFit(
+        "crawling",
+        xi,
+        lo,
+        hi,
+        flag,
+        text,
+        float(sol.coupling),
+        dv * sol.displacement(prob.points, prob),
+        series,
+        alpha=alpha,
+        alpha_low=a_int[0],
+        alpha_high=a_int[1],
+        eta_h=eta_h,
+        delta_v=dv,
+        vm=vm,
+        gamma=gamma,
+        predicted_speed=predicted_speed(alpha, gamma, dv, vm, V, L, eps, eta_h, tension),
+    )
 
 
 def _alpha_side(cost, t0, a0, j0, direction, threshold):

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
 # Figure objects, not pyplot: no global figure registry and no backend to switch (savefig renders
 # with Agg by the file's format), so importing this module leaves a user's matplotlib as it was.
 from matplotlib.figure import Figure
@@ -30,9 +31,17 @@ def _boxplots(ax, bins: pd.DataFrame, color: str) -> None:
         return
     bins = bins[bins["n"] > 0]
     width = 0.8 * float(np.median(bins["x_hi"] - bins["x_lo"]))
-    ax.bxp(stats, positions=bins["x_mid"].to_numpy(), widths=width, manage_ticks=False, patch_artist=True,
-           boxprops={"facecolor": color, "alpha": 0.35, "edgecolor": color},
-           medianprops={"color": color}, whiskerprops={"color": color}, capprops={"color": color})
+    ax.bxp(
+        stats,
+        positions=bins["x_mid"].to_numpy(),
+        widths=width,
+        manage_ticks=False,
+        patch_artist=True,
+        boxprops={"facecolor": color, "alpha": 0.35, "edgecolor": color},
+        medianprops={"color": color},
+        whiskerprops={"color": color},
+        capprops={"color": color},
+    )
 
 
 def profile_figure(profile: pd.DataFrame, v1_um_per_s: float, fit, title: str = ""):
@@ -57,8 +66,9 @@ def profile_figure(profile: pd.DataFrame, v1_um_per_s: float, fit, title: str = 
     ax_v.set_ylabel("actin velocity (um/s)", color="tab:blue")
     ax_u = ax_v.twinx()
     _boxplots(ax_u, profile[profile["quantity"] == "displacement_um"], "tab:red")
-    ax_u.plot(x, np.asarray(fit.curve(x)) * 1e6, color="tab:red", lw=2,
-              label=f"model ({fit.model}), xi = {fit.xi:.3g} Pa s/m")
+    ax_u.plot(
+        x, np.asarray(fit.curve(x)) * 1e6, color="tab:red", lw=2, label=f"model ({fit.model}), xi = {fit.xi:.3g} Pa s/m"
+    )
     ax_u.set_ylabel("bead displacement (um)", color="tab:red")
     # Share the zero of both axes so the two profiles read against one baseline.
     for ax in (ax_v, ax_u):
@@ -95,10 +105,21 @@ def overlay_figure(image: np.ndarray, cell, vectors: pd.DataFrame, title: str = 
         ref = float(np.percentile(speed, 95)) or 1.0
         # the fastest vectors span ~4% of the field, so neighbours do not overlap
         scale = ref / (0.04 * image.shape[1])
-        q = ax.quiver(vectors["x_px"], vectors["y_px"], vectors["vx_um_per_s"], vectors["vy_um_per_s"],
-                      color="cyan", angles="xy", scale_units="xy", scale=scale, pivot="mid", width=0.003)
-        ax.quiverkey(q, 0.75, 0.04, ref, f"{ref:.2g} um/s", labelpos="E", color="cyan", labelcolor="cyan",
-                     coordinates="axes")
+        q = ax.quiver(
+            vectors["x_px"],
+            vectors["y_px"],
+            vectors["vx_um_per_s"],
+            vectors["vy_um_per_s"],
+            color="cyan",
+            angles="xy",
+            scale_units="xy",
+            scale=scale,
+            pivot="mid",
+            width=0.003,
+        )
+        ax.quiverkey(
+            q, 0.75, 0.04, ref, f"{ref:.2g} um/s", labelpos="E", color="cyan", labelcolor="cyan", coordinates="axes"
+        )
     ax.set_axis_off()
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
@@ -112,9 +133,18 @@ def beads_figure(rest: np.ndarray, beads: pd.DataFrame, cell, pixel_size_um: flo
     if len(mean):
         size = np.hypot(mean["dx_um"], mean["dy_um"])
         scale = 10.0 / max(float(np.percentile(size, 99)) / pixel_size_um, 1e-9)  # longest arrows ~10 px
-        ax.quiver(mean["x_px"], mean["y_px"], mean["dx_um"] / pixel_size_um * scale,
-                  mean["dy_um"] / pixel_size_um * scale, color="red", angles="xy", scale_units="xy", scale=1,
-                  pivot="tail", width=0.003)
+        ax.quiver(
+            mean["x_px"],
+            mean["y_px"],
+            mean["dx_um"] / pixel_size_um * scale,
+            mean["dy_um"] / pixel_size_um * scale,
+            color="red",
+            angles="xy",
+            scale_units="xy",
+            scale=1,
+            pivot="tail",
+            width=0.003,
+        )
         ax.text(0.01, 0.99, f"arrows x{scale:.3g}", transform=ax.transAxes, va="top", color="red", fontsize=8)
     fig.tight_layout()
     return fig
@@ -132,17 +162,25 @@ def write_sequence_figures(analysis, acq, out: Path) -> None:
     out : Path
         The sequence's output folder.
     """
-    title = (f"E = {acq.young_modulus_kpa:g} kPa, L = {analysis.row['cell_length_um']:.1f} um, "
-             f"xi = {analysis.fit.xi:.3g} Pa s/m (M0 form {analysis.fit.xi_m0:.3g})")
+    title = (
+        f"E = {acq.young_modulus_kpa:g} kPa, L = {analysis.row['cell_length_um']:.1f} um, "
+        f"xi = {analysis.fit.xi:.3g} Pa s/m (M0 form {analysis.fit.xi_m0:.3g})"
+    )
     figs = {
         "profile.png": profile_figure(analysis.profile, analysis.slope.v1, analysis.fit, title),
-        "overlay.png": overlay_figure(analysis.actin0, analysis.cells[0],
-                                      analysis.piv[analysis.piv["frame"] == 0],
-                                      "actin frame 0 (registered), PIV 0 -> 1"),
-        "beads.png": beads_figure(analysis.rest, analysis.beads,
-                                  analysis.cells[0], acq.pixel_size_um,
-                                  "bead displacement from rest (mean over frames)"),
+        "overlay.png": overlay_figure(
+            analysis.actin0,
+            analysis.cells[0],
+            analysis.piv[analysis.piv["frame"] == 0],
+            "actin frame 0 (registered), PIV 0 -> 1",
+        ),
+        "beads.png": beads_figure(
+            analysis.rest,
+            analysis.beads,
+            analysis.cells[0],
+            acq.pixel_size_um,
+            "bead displacement from rest (mean over frames)",
+        ),
     }
     for name, fig in figs.items():
         save_figure(fig, Path(out) / name)
-

@@ -24,8 +24,11 @@ REPORT_FILE = "report.html"
 #: Figures of the whole run, beside the page.
 ASSETS = "report_files"
 #: QC figures of a sequence shown in the report, in this order, with their captions.
-QC_FIGURES = {"profile.png": "flow and displacement profiles", "overlay.png": "mask and PIV vectors",
-              "beads.png": "bead displacements"}
+QC_FIGURES = {
+    "profile.png": "flow and displacement profiles",
+    "overlay.png": "mask and PIV vectors",
+    "beads.png": "bead displacements",
+}
 #: Folder of the thumbnails inside a sequence's folder.
 THUMBS = "thumbs"
 
@@ -91,23 +94,41 @@ def _row_html(row: dict[str, Any]) -> str:
     cls = "status-ok" if kind == "ok" else "status-bad"
     cells = [
         f'<td class="text"><a href="#qc-{_e(row["condition"])}-{_e(row["sequence"])}">{_e(row["sequence"])}</a></td>'
-        if kind == "ok" else f'<td class="text">{_e(row["sequence"])}</td>',
+        if kind == "ok"
+        else f'<td class="text">{_e(row["sequence"])}</td>',
         f'<td class="text {cls}">{_e(status)}</td>',
         f"<td>{_e(_interval(row))}</td>",
-        f'<td>{_e(_num(row.get("xi_m0_pa_s_per_m")))}</td>',
-        f'<td>{_e(_num(row.get("v1_um_per_s")))}</td>',
-        f'<td>{_e(_num(row.get("cell_length_um"), ".1f"))}</td>',
-        f'<td>{_e(_num(row.get("epsilon"), ".2f"))}</td>',
+        f"<td>{_e(_num(row.get('xi_m0_pa_s_per_m')))}</td>",
+        f"<td>{_e(_num(row.get('v1_um_per_s')))}</td>",
+        f"<td>{_e(_num(row.get('cell_length_um'), '.1f'))}</td>",
+        f"<td>{_e(_num(row.get('epsilon'), '.2f'))}</td>",
         f'<td class="text" title="{_e(row.get("model_reason") or "")}">{_e(row.get("model") or "")}</td>',
         f'<td class="text">{_e(_flags(row))}</td>',
     ]
-    return (f'<tr class="{_e(kind)}" data-sequence="{_e(row["condition"])}/{_e(row["sequence"])}" '
-            f'data-status="{_e(kind)}">' + "".join(cells) + "</tr>")
+    return (
+        f'<tr class="{_e(kind)}" data-sequence="{_e(row["condition"])}/{_e(row["sequence"])}" '
+        f'data-status="{_e(kind)}">' + "".join(cells) + "</tr>"
+    )
 
 
-_HEAD = ("<tr>" + "".join(f'<th class="{c}">{h}</th>' for c, h in [
-    ("text", "sequence"), ("text", "status"), ("", "&xi; (Pa&middot;s/m) [interval]"), ("", "&xi; M0 form"),
-    ("", "v1 (&micro;m/s)"), ("", "L (&micro;m)"), ("", "&epsilon;"), ("text", "model"), ("text", "flags")]) + "</tr>")
+_HEAD = (
+    "<tr>"
+    + "".join(
+        f'<th class="{c}">{h}</th>'
+        for c, h in [
+            ("text", "sequence"),
+            ("text", "status"),
+            ("", "&xi; (Pa&middot;s/m) [interval]"),
+            ("", "&xi; M0 form"),
+            ("", "v1 (&micro;m/s)"),
+            ("", "L (&micro;m)"),
+            ("", "&epsilon;"),
+            ("text", "model"),
+            ("text", "flags"),
+        ]
+    )
+    + "</tr>"
+)
 
 
 def _qc_html(rows: Iterable[dict[str, Any]], out_dir: Path) -> str:
@@ -121,27 +142,38 @@ def _qc_html(rows: Iterable[dict[str, Any]], out_dir: Path) -> str:
                 continue
             thumb = folder / THUMBS / name
             src = thumb if thumb.exists() else full
-            links.append(f'<a href="{_url(full, out_dir)}"><img src="{_url(src, out_dir)}" '
-                         f'alt="{_e(row["sequence"])}: {_e(caption)}" title="{_e(caption)} (click: full size)"></a>')
+            links.append(
+                f'<a href="{_url(full, out_dir)}"><img src="{_url(src, out_dir)}" '
+                f'alt="{_e(row["sequence"])}: {_e(caption)}" title="{_e(caption)} (click: full size)"></a>'
+            )
         if links:
-            parts.append(f'<figure id="qc-{_e(row["condition"])}-{_e(row["sequence"])}">'
-                         f'<figcaption>{_e(row["sequence"])}</figcaption>{"".join(links)}</figure>')
+            parts.append(
+                f'<figure id="qc-{_e(row["condition"])}-{_e(row["sequence"])}">'
+                f"<figcaption>{_e(row['sequence'])}</figcaption>{''.join(links)}</figure>"
+            )
     return f'<div class="qc">{"".join(parts)}</div>' if parts else ""
 
 
 def _summary_html(rows: list[dict[str, Any]]) -> str:
     from .tables import summarise
 
-    out = ["<table><tr><th class='text'>condition</th><th>E (kPa)</th><th>ok / n</th>"
-           "<th>median &xi; [IQR] (Pa&middot;s/m)</th><th>median &xi; M0 form</th><th>median v1 (&micro;m/s)</th>"
-           "<th>median L (&micro;m)</th></tr>"]
+    out = [
+        "<table><tr><th class='text'>condition</th><th>E (kPa)</th><th>ok / n</th>"
+        "<th>median &xi; [IQR] (Pa&middot;s/m)</th><th>median &xi; M0 form</th><th>median v1 (&micro;m/s)</th>"
+        "<th>median L (&micro;m)</th></tr>"
+    ]
     for _, s in summarise(rows).iterrows():
-        xi = (f"{_num(s['xi_pa_s_per_m_median'])} [{_num(s['xi_pa_s_per_m_q1'])}, {_num(s['xi_pa_s_per_m_q3'])}]"
-              if s["n_ok"] else "")
-        out.append(f"<tr><td class='text'><a href='#condition-{_e(s['condition'])}'>{_e(s['condition'])}</a></td>"
-                   f"<td>{_num(s['young_modulus_kpa'])}</td><td>{int(s['n_ok'])} / {int(s['n'])}</td>"
-                   f"<td>{_e(xi)}</td><td>{_num(s['xi_m0_pa_s_per_m_median'])}</td>"
-                   f"<td>{_num(s['v1_um_per_s_median'])}</td><td>{_num(s['cell_length_um_median'], '.1f')}</td></tr>")
+        xi = (
+            f"{_num(s['xi_pa_s_per_m_median'])} [{_num(s['xi_pa_s_per_m_q1'])}, {_num(s['xi_pa_s_per_m_q3'])}]"
+            if s["n_ok"]
+            else ""
+        )
+        out.append(
+            f"<tr><td class='text'><a href='#condition-{_e(s['condition'])}'>{_e(s['condition'])}</a></td>"
+            f"<td>{_num(s['young_modulus_kpa'])}</td><td>{int(s['n_ok'])} / {int(s['n'])}</td>"
+            f"<td>{_e(xi)}</td><td>{_num(s['xi_m0_pa_s_per_m_median'])}</td>"
+            f"<td>{_num(s['v1_um_per_s_median'])}</td><td>{_num(s['cell_length_um_median'], '.1f')}</td></tr>"
+        )
     return "".join(out) + "</table>"
 
 
@@ -151,58 +183,84 @@ def _failures_html(rows: list[dict[str, Any]]) -> str:
         return "<p>Every sequence was analysed.</p>"
     items = []
     for r in bad:
-        trace = (f"<details><summary>traceback</summary><pre>{_e(r['traceback'])}</pre></details>"
-                 if r.get("traceback") else "")
-        items.append(f'<li data-sequence="{_e(r["condition"])}/{_e(r["sequence"])}"><b>{_e(r["condition"])}/'
-                     f'{_e(r["sequence"])}</b>: {_e(r["status"])}{trace}</li>')
+        trace = (
+            f"<details><summary>traceback</summary><pre>{_e(r['traceback'])}</pre></details>"
+            if r.get("traceback")
+            else ""
+        )
+        items.append(
+            f'<li data-sequence="{_e(r["condition"])}/{_e(r["sequence"])}"><b>{_e(r["condition"])}/'
+            f"{_e(r['sequence'])}</b>: {_e(r['status'])}{trace}</li>"
+        )
     return f"<ul>{''.join(items)}</ul>"
 
 
 def _settings_html(run: dict[str, Any]) -> str:
-    versions = "".join(f"<tr><td class='text'>{_e(k)}</td><td class='text'>{_e(v)}</td></tr>"
-                       for k, v in run.get("versions", {}).items())
-    meta = "".join(f"<tr><td class='text'>{_e(k)}</td><td class='text'>{_e(run.get(k))}</td></tr>"
-                   for k in ("experiment", "preset", "jobs", "started", "finished"))
+    versions = "".join(
+        f"<tr><td class='text'>{_e(k)}</td><td class='text'>{_e(v)}</td></tr>"
+        for k, v in run.get("versions", {}).items()
+    )
+    meta = "".join(
+        f"<tr><td class='text'>{_e(k)}</td><td class='text'>{_e(run.get(k))}</td></tr>"
+        for k in ("experiment", "preset", "jobs", "started", "finished")
+    )
     settings = json.dumps(run.get("settings", {}), indent=2, default=str)
-    return (f"<table>{meta}</table><h3>Versions</h3><table>{versions}</table>"
-            f"<h3>Settings</h3><pre>{_e(settings)}</pre>")
+    return f"<table>{meta}</table><h3>Versions</h3><table>{versions}</table><h3>Settings</h3><pre>{_e(settings)}</pre>"
 
 
-def render(rows: list[dict[str, Any]], run: dict[str, Any], out_dir: Path, overview: Path | None,
-           empty_conditions: Iterable[str] = ()) -> str:
+def render(
+    rows: list[dict[str, Any]],
+    run: dict[str, Any],
+    out_dir: Path,
+    overview: Path | None,
+    empty_conditions: Iterable[str] = (),
+) -> str:
     """The page's HTML for these report rows (``run``: the content of run.json)."""
     name = Path(run.get("experiment", "experiment")).name
     counts = pd.Series([_kind(r["status"]) for r in rows]).value_counts().to_dict()
     conditions = list(dict.fromkeys(r["condition"] for r in rows))
     nav = "".join(f'<a href="#condition-{_e(c)}">{_e(c)}</a>' for c in [*conditions, *empty_conditions])
-    body = [f"<header><h1>Cell&ndash;substrate friction: {_e(name)}</h1>",
-            f"<p class='meta'>{_e(run.get('experiment', ''))} &middot; finished {_e(run.get('finished', ''))} "
-            f"&middot; preset {_e(run.get('preset', ''))} &middot; pipeline "
-            f"{_e(run.get('versions', {}).get('pipeline', ''))}</p>",
-            f"<p class='meta'>{len(rows)} sequences: " + ", ".join(f"{n} {_e(k)}" for k, n in sorted(counts.items()))
-            + "</p>", f"<nav>{nav}<a href='#failures'>failures</a><a href='#settings'>settings</a></nav></header>",
-            "<section class='overview' id='overview'><h2>&xi; against gel rigidity</h2>"]
+    body = [
+        f"<header><h1>Cell&ndash;substrate friction: {_e(name)}</h1>",
+        f"<p class='meta'>{_e(run.get('experiment', ''))} &middot; finished {_e(run.get('finished', ''))} "
+        f"&middot; preset {_e(run.get('preset', ''))} &middot; pipeline "
+        f"{_e(run.get('versions', {}).get('pipeline', ''))}</p>",
+        f"<p class='meta'>{len(rows)} sequences: "
+        + ", ".join(f"{n} {_e(k)}" for k, n in sorted(counts.items()))
+        + "</p>",
+        f"<nav>{nav}<a href='#failures'>failures</a><a href='#settings'>settings</a></nav></header>",
+        "<section class='overview' id='overview'><h2>&xi; against gel rigidity</h2>",
+    ]
     if overview is not None:
-        body.append(f"<figure><a href='{_url(overview, out_dir)}'><img src='{_url(overview, out_dir)}' "
-                    "alt='xi against the gel Young modulus' width='900'></a><figcaption>One point per cell "
-                    "(bar: its interval), the condition's median as a line; the paper's M0 closed form beside "
-                    "(open markers).</figcaption></figure>")
+        body.append(
+            f"<figure><a href='{_url(overview, out_dir)}'><img src='{_url(overview, out_dir)}' "
+            "alt='xi against the gel Young modulus' width='900'></a><figcaption>One point per cell "
+            "(bar: its interval), the condition's median as a line; the paper's M0 closed form beside "
+            "(open markers).</figcaption></figure>"
+        )
     body.append(_summary_html(rows) + "</section>")
     for c in conditions:
         part = [r for r in rows if r["condition"] == c]
         e_kpa = _num(part[0].get("young_modulus_kpa"))
-        body.append(f"<section id='condition-{_e(c)}'><h2>{_e(c)} (E = {e_kpa} kPa)</h2>"
-                    f"<table>{_HEAD}{''.join(_row_html(r) for r in part)}</table>"
-                    f"{_qc_html([r for r in part if r['status'] == 'ok'], out_dir)}</section>")
+        body.append(
+            f"<section id='condition-{_e(c)}'><h2>{_e(c)} (E = {e_kpa} kPa)</h2>"
+            f"<table>{_HEAD}{''.join(_row_html(r) for r in part)}</table>"
+            f"{_qc_html([r for r in part if r['status'] == 'ok'], out_dir)}</section>"
+        )
     for c in empty_conditions:
-        body.append(f"<section id='condition-{_e(c)}'><h2>{_e(c)}</h2><p>Declared, but its folder holds no "
-                    "sequence.</p></section>")
+        body.append(
+            f"<section id='condition-{_e(c)}'><h2>{_e(c)}</h2><p>Declared, but its folder holds no "
+            "sequence.</p></section>"
+        )
     body.append(f"<section id='failures'><h2>Failures</h2>{_failures_html(rows)}</section>")
     body.append(f"<section id='settings'><h2>Settings and versions</h2>{_settings_html(run)}</section>")
-    return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
-            "<meta name='viewport' content='width=device-width, initial-scale=1'>"
-            f"<title>Friction report: {_e(name)}</title><style>{_CSS}</style></head><body>"
-            + "\n".join(body) + "</body></html>\n")
+    return (
+        "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+        "<meta name='viewport' content='width=device-width, initial-scale=1'>"
+        f"<title>Friction report: {_e(name)}</title><style>{_CSS}</style></head><body>"
+        + "\n".join(body)
+        + "</body></html>\n"
+    )
 
 
 def write_thumbnails(folder: Path, width_px: int = 360) -> None:
@@ -222,8 +280,9 @@ def write_thumbnails(folder: Path, width_px: int = 360) -> None:
                 image.save(folder / THUMBS / name)
 
 
-def write_report(rows: list[dict[str, Any]], run: dict[str, Any], out_dir: Path,
-                 empty_conditions: Iterable[str] = ()) -> Path:
+def write_report(
+    rows: list[dict[str, Any]], run: dict[str, Any], out_dir: Path, empty_conditions: Iterable[str] = ()
+) -> Path:
     """Write ``out_dir/report.html`` and its overview figure; returns the page's path."""
     from .overview import write_overview
 

@@ -32,10 +32,26 @@ def xi_rigidity_figure(rows: list[dict[str, Any]]) -> Figure | None:
     e = table["young_modulus_kpa"].to_numpy(float)
     xi = table["xi_pa_s_per_m"].to_numpy(float)
     err = np.abs(np.vstack([xi - table["xi_low_pa_s_per_m"], table["xi_high_pa_s_per_m"] - xi]))
-    ax.errorbar(e, xi, yerr=np.nan_to_num(err), fmt="o", color="tab:blue", ms=5, capsize=2, alpha=0.8,
-                label="xi, one point per cell (bar: interval)")
-    ax.plot(e * M0_OFFSET, table["xi_m0_pa_s_per_m"], "o", mfc="none", color="tab:gray", ms=5,
-            label="paper's M0 closed form")
+    ax.errorbar(
+        e,
+        xi,
+        yerr=np.nan_to_num(err),
+        fmt="o",
+        color="tab:blue",
+        ms=5,
+        capsize=2,
+        alpha=0.8,
+        label="xi, one point per cell (bar: interval)",
+    )
+    ax.plot(
+        e * M0_OFFSET,
+        table["xi_m0_pa_s_per_m"],
+        "o",
+        mfc="none",
+        color="tab:gray",
+        ms=5,
+        label="paper's M0 closed form",
+    )
     med = table.groupby("young_modulus_kpa")[["xi_pa_s_per_m", "xi_m0_pa_s_per_m"]].median()
     ax.plot(med.index, med["xi_pa_s_per_m"], "-", color="tab:blue", lw=1.5, label="median per condition")
     ax.plot(med.index * M0_OFFSET, med["xi_m0_pa_s_per_m"], "--", color="tab:gray", lw=1)

@@ -29,17 +29,27 @@ def summarise(rows: list[dict[str, Any]], empty_conditions: Sequence[str] = ()) 
 
 def _summary_entry(condition: str, group: pd.DataFrame) -> dict[str, Any]:
     ok = group[group["status"] == "ok"]
-    entry: dict[str, Any] = {"condition": condition, "young_modulus_kpa": group["young_modulus_kpa"].iloc[0],
-                             "n": len(group), "n_ok": len(ok), "n_failed": len(group) - len(ok)}
+    entry: dict[str, Any] = {
+        "condition": condition,
+        "young_modulus_kpa": group["young_modulus_kpa"].iloc[0],
+        "n": len(group),
+        "n_ok": len(ok),
+        "n_failed": len(group) - len(ok),
+    }
     for name in SUMMARISED:
         values = pd.to_numeric(ok[name], errors="coerce").dropna() if name in ok else pd.Series(dtype=float)
-        q1, med, q3 = (values.quantile([0.25, 0.5, 0.75]).tolist() if len(values) else [np.nan] * 3)
+        q1, med, q3 = values.quantile([0.25, 0.5, 0.75]).tolist() if len(values) else [np.nan] * 3
         entry.update({f"{name}_median": med, f"{name}_q1": q1, f"{name}_q3": q3})
     return entry
 
 
-def write_tables(rows: list[dict[str, Any]], conditions: Sequence[str], columns: Sequence[str],
-                 out_dir: Path, empty_conditions: Sequence[str] = ()) -> None:
+def write_tables(
+    rows: list[dict[str, Any]],
+    conditions: Sequence[str],
+    columns: Sequence[str],
+    out_dir: Path,
+    empty_conditions: Sequence[str] = (),
+) -> None:
     """``reports/<condition>.csv`` (``columns``, one row per sequence) and ``summary.csv``.
 
     Each value is written as it is in its row: a column is not converted to

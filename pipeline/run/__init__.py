@@ -16,11 +16,38 @@
 from ..report.tables import summarise
 from .experiment import _versions, collect_rows, dependencies, find_sequence, report_experiment, run_experiment  # noqa: F401 (_versions: tests)
 from .resume import fingerprint, run_sequence
-from .sequence import (REPORT_COLUMNS, ROW_FILE, CellMotion, SequenceAnalysis, Timer, analyse_sequence,
-                       beads_under_cell, cell_motion, process_sequence, sequence_dir, write_sequence_outputs)
+from .sequence import (
+    REPORT_COLUMNS,
+    ROW_FILE,
+    CellMotion,
+    SequenceAnalysis,
+    Timer,
+    analyse_sequence,
+    beads_under_cell,
+    cell_motion,
+    process_sequence,
+    sequence_dir,
+    write_sequence_outputs,
+)
 
 __all__ = [
-    "REPORT_COLUMNS", "ROW_FILE", "CellMotion", "SequenceAnalysis", "Timer", "analyse_sequence", "beads_under_cell",
-    "cell_motion", "collect_rows", "dependencies", "find_sequence", "fingerprint", "process_sequence",
-    "report_experiment", "run_experiment", "run_sequence", "sequence_dir", "summarise", "write_sequence_outputs",
+    "REPORT_COLUMNS",
+    "ROW_FILE",
+    "CellMotion",
+    "SequenceAnalysis",
+    "Timer",
+    "analyse_sequence",
+    "beads_under_cell",
+    "cell_motion",
+    "collect_rows",
+    "dependencies",
+    "find_sequence",
+    "fingerprint",
+    "process_sequence",
+    "report_experiment",
+    "run_experiment",
+    "run_sequence",
+    "sequence_dir",
+    "summarise",
+    "write_sequence_outputs",
 ]

@@ -33,6 +33,7 @@ from .sequence import REPORT_COLUMNS, sequence_dir
 
 log = logging.getLogger(__name__)
 
+
 def dependencies() -> list[str]:
     """Names of the package's run-time dependencies, from its metadata (pyproject.toml)."""
     try:
@@ -72,8 +73,9 @@ def find_sequence(experiment: Experiment, ref: str) -> SequenceInfo:
     raise KeyError(f"{experiment.path}: no sequence {ref!r} (known: {known})")
 
 
-def collect_rows(experiment: Experiment, settings: Settings, out_dir: Path,
-                 digests: dict[tuple[str, str], str] | None = None) -> list[dict[str, Any]]:
+def collect_rows(
+    experiment: Experiment, settings: Settings, out_dir: Path, digests: dict[tuple[str, str], str] | None = None
+) -> list[dict[str, Any]]:
     """The report row of every sequence of the experiment, in the experiment's order.
 
     Parameters
@@ -92,9 +94,14 @@ def collect_rows(experiment: Experiment, settings: Settings, out_dir: Path,
     rows = []
     for info in experiment.sequences:
         key = (info.condition, info.name)
-        base = {"condition": info.condition, "sequence": info.name,
-                "young_modulus_kpa": info.declared["young_modulus_kpa"][0],
-                "track_width_um": info.declared["track_width_um"][0], "seconds": None, "timings": {}}
+        base = {
+            "condition": info.condition,
+            "sequence": info.name,
+            "young_modulus_kpa": info.declared["young_modulus_kpa"][0],
+            "track_width_um": info.declared["track_width_um"][0],
+            "seconds": None,
+            "timings": {},
+        }
         row = read_row(sequence_dir(out_dir, info))
         if row is None:
             rows.append({**base, "status": f"missing: not analysed (no {sequence_dir(out_dir, info)}/row.json)"})
@@ -104,16 +111,28 @@ def collect_rows(experiment: Experiment, settings: Settings, out_dir: Path,
         else:
             why = changes(row.get("inputs"), fingerprint(info, settings))
         if why:
-            rows.append({**base, "status": f"stale: analysed with other inputs or settings ({', '.join(why)}); "
-                                           "analyse it again", "analysed_at": row.get("analysed_at")})
+            rows.append(
+                {
+                    **base,
+                    "status": f"stale: analysed with other inputs or settings ({', '.join(why)}); analyse it again",
+                    "analysed_at": row.get("analysed_at"),
+                }
+            )
             continue
         rows.append(row)
     return rows
 
 
-def report_experiment(experiment: Experiment, settings: Settings, out_dir: Path, *, preset: str = "balanced",
-                      jobs: int | None = None, started: str | None = None,
-                      digests: dict[tuple[str, str], str] | None = None) -> list[dict[str, Any]]:
+def report_experiment(
+    experiment: Experiment,
+    settings: Settings,
+    out_dir: Path,
+    *,
+    preset: str = "balanced",
+    jobs: int | None = None,
+    started: str | None = None,
+    digests: dict[tuple[str, str], str] | None = None,
+) -> list[dict[str, Any]]:
     """The reduce: reports, summary, run.json and report.html from the rows present.
 
     Returns
@@ -133,21 +152,37 @@ def report_experiment(experiment: Experiment, settings: Settings, out_dir: Path,
         "jobs": jobs,
         "versions": _versions(),
         "settings": settings.to_dict(),
-        "sequences": [{"condition": r["condition"], "sequence": r["sequence"], "status": r["status"],
-                       "seconds": r.get("seconds"), "timings": r.get("timings", {}),
-                       "analysed_at": r.get("analysed_at"), "warnings": r.get("warnings", ""),
-                       **({"acquisition": r["acquisition"]} if "acquisition" in r else {}),
-                       **({"traceback": r["traceback"]} if "traceback" in r else {})} for r in rows],
+        "sequences": [
+            {
+                "condition": r["condition"],
+                "sequence": r["sequence"],
+                "status": r["status"],
+                "seconds": r.get("seconds"),
+                "timings": r.get("timings", {}),
+                "analysed_at": r.get("analysed_at"),
+                "warnings": r.get("warnings", ""),
+                **({"acquisition": r["acquisition"]} if "acquisition" in r else {}),
+                **({"traceback": r["traceback"]} if "traceback" in r else {}),
+            }
+            for r in rows
+        ],
     }
     write_json(run, out_dir / "run.json")
     write_report(rows, run, out_dir, experiment.empty_conditions)
     return rows
 
 
-def run_experiment(experiment: Experiment, settings: Settings, out_dir: Path, *, jobs: int = 1,
-                   preset: str = "balanced", force: bool = False,
-                   progress: Callable[[dict[str, Any]], Any] | None = None,
-                   on_stage: Callable[[SequenceInfo, str], Any] | None = None) -> list[dict[str, Any]]:
+def run_experiment(
+    experiment: Experiment,
+    settings: Settings,
+    out_dir: Path,
+    *,
+    jobs: int = 1,
+    preset: str = "balanced",
+    force: bool = False,
+    progress: Callable[[dict[str, Any]], Any] | None = None,
+    on_stage: Callable[[SequenceInfo, str], Any] | None = None,
+) -> list[dict[str, Any]]:
     """Analyse every sequence that needs it, then write the reports (map, then reduce).
 
     Parameters
@@ -200,6 +235,7 @@ def run_experiment(experiment: Experiment, settings: Settings, out_dir: Path, *,
         if jobs > 1 and len(experiment.sequences) > 1:
             executors.processes(unit, experiment.sequences, finished, jobs=jobs)
         else:
+
             def staged(info: SequenceInfo) -> dict[str, Any]:
                 stage = functools.partial(on_stage, info) if on_stage else None
                 return _unit(info, settings=settings, out_dir=out_dir, force=force, on_stage=stage)
@@ -207,11 +243,13 @@ def run_experiment(experiment: Experiment, settings: Settings, out_dir: Path, *,
             executors.serial(staged, experiment.sequences, finished)
     finally:
         digests = {k: r["inputs"]["digest"] for k, r in done.items() if r.get("inputs")}
-        rows = report_experiment(experiment, settings, out_dir, preset=preset, jobs=jobs, started=started,
-                                 digests=digests)
+        rows = report_experiment(
+            experiment, settings, out_dir, preset=preset, jobs=jobs, started=started, digests=digests
+        )
     return [{**r, "reused": done.get((r["condition"], r["sequence"]), {}).get("reused", False)} for r in rows]
 
 
-def _unit(info: SequenceInfo, *, settings: Settings, out_dir: Path, force: bool,
-          on_stage: Callable[[str], Any] | None = None) -> dict[str, Any]:
+def _unit(
+    info: SequenceInfo, *, settings: Settings, out_dir: Path, force: bool, on_stage: Callable[[str], Any] | None = None
+) -> dict[str, Any]:
     return run_sequence(info, settings, out_dir, force=force, on_stage=on_stage)

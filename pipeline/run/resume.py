@@ -61,8 +61,12 @@ def fingerprint(info: SequenceInfo, settings: Settings) -> dict[str, Any]:
     """
     files = {p.relative_to(info.path).as_posix(): file_sha256(p) for p in sequence_files(info)}
     # the TOML's values; those a multi-channel file's metadata gives are in its hash
-    parts = {"files": files, "acquisition": {k: v for k, (v, _) in info.declared.items()},
-             "settings": settings.to_dict(), "version": __version__}
+    parts = {
+        "files": files,
+        "acquisition": {k: v for k, (v, _) in info.declared.items()},
+        "settings": settings.to_dict(),
+        "version": __version__,
+    }
     if info.channels is not None:  # which channel of the stack is which ([channels] of experiment.toml)
         parts["channels"] = dataclasses.asdict(info.channels)
     return {**parts, "digest": _digest(parts)}
@@ -94,14 +98,21 @@ def changes(old: dict[str, Any] | None, new: dict[str, Any]) -> list[str]:
         return []
     out = []
     for key in ("files", "acquisition", "channels", "settings", "version"):
-        if json.dumps(old.get(key), sort_keys=True, default=str) != json.dumps(new.get(key), sort_keys=True,
-                                                                                default=str):
+        if json.dumps(old.get(key), sort_keys=True, default=str) != json.dumps(
+            new.get(key), sort_keys=True, default=str
+        ):
             out.append(f"{key} changed")
     return out or ["fingerprint changed"]
 
 
-def run_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *, force: bool = False,
-                 on_stage: Callable[[str], Any] | None = None) -> dict[str, Any]:
+def run_sequence(
+    info: SequenceInfo,
+    settings: Settings,
+    out_dir: Path,
+    *,
+    force: bool = False,
+    on_stage: Callable[[str], Any] | None = None,
+) -> dict[str, Any]:
     """Analyse one sequence unless its last successful analysis is still current.
 
     Parameters
@@ -123,8 +134,12 @@ def run_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *, force
     if previous is not None and previous["status"] == "ok" and not force:
         why = changes(previous.get("inputs"), current)
         if not why:
-            log.info("%s/%s: unchanged since %s, not analysed again", info.condition, info.name,
-                     previous.get("analysed_at", "its last analysis"))
+            log.info(
+                "%s/%s: unchanged since %s, not analysed again",
+                info.condition,
+                info.name,
+                previous.get("analysed_at", "its last analysis"),
+            )
             return {**previous, "reused": True}
         log.info("%s/%s: analysed again (%s)", info.condition, info.name, ", ".join(why))
     return {**process_sequence(info, settings, out_dir, inputs=current, on_stage=on_stage), "reused": False}

@@ -35,13 +35,47 @@ log = logging.getLogger(__name__)
 #: Columns of reports/<condition>.csv, in order. Wall time is not a result: it is in run.json
 #: (a report must not change when nothing but the machine's load did).
 REPORT_COLUMNS = [
-    "sequence", "status", "young_modulus_kpa", "cell_length_um", "track_width_um", "epsilon",
-    "v1_um_per_s", "v1_std_um_per_s", "cell_speed_um_per_s", "rear_speed_um_per_s", "front_speed_um_per_s",
-    "translating", "xi_pa_s_per_m", "xi_low_pa_s_per_m", "xi_high_pa_s_per_m", "xi_m0_pa_s_per_m", "xi_static_pa_s_per_m", "r2",
-    "xi_identifiability", "n_beads", "n_points", "n_frames", "model", "model_reason", "xi_interval",
-    "motile_model", "motile_fallback_reason", "alpha", "alpha_low", "alpha_high", "eta_h_pa_s_m", "gamma",
-    "delta_v_um_per_s", "vm_um_per_s", "predicted_speed_um_per_s", "drift_max_px",
-    "gel_thickness_um", "substrate", "thickness_effect", "substrate_reason", "warnings",
+    "sequence",
+    "status",
+    "young_modulus_kpa",
+    "cell_length_um",
+    "track_width_um",
+    "epsilon",
+    "v1_um_per_s",
+    "v1_std_um_per_s",
+    "cell_speed_um_per_s",
+    "rear_speed_um_per_s",
+    "front_speed_um_per_s",
+    "translating",
+    "xi_pa_s_per_m",
+    "xi_low_pa_s_per_m",
+    "xi_high_pa_s_per_m",
+    "xi_m0_pa_s_per_m",
+    "xi_static_pa_s_per_m",
+    "r2",
+    "xi_identifiability",
+    "n_beads",
+    "n_points",
+    "n_frames",
+    "model",
+    "model_reason",
+    "xi_interval",
+    "motile_model",
+    "motile_fallback_reason",
+    "alpha",
+    "alpha_low",
+    "alpha_high",
+    "eta_h_pa_s_m",
+    "gamma",
+    "delta_v_um_per_s",
+    "vm_um_per_s",
+    "predicted_speed_um_per_s",
+    "drift_max_px",
+    "gel_thickness_um",
+    "substrate",
+    "thickness_effect",
+    "substrate_reason",
+    "warnings",
 ]
 #: The report row of a sequence, written last into its output folder.
 ROW_FILE = "row.json"
@@ -151,13 +185,13 @@ def cell_motion(cells: list, frame_interval_s: float, pixel_size_um: float, *, s
         speeds.append(float(fit.slope))
         errs.append(float(fit.stderr) if len(cells) > 2 else float("inf"))  # two points: no scatter
     rear, front = speeds
-    translating = bool(np.sign(rear) == np.sign(front)
-                       and all(abs(v) > significance * e for v, e in zip(speeds, errs)))
+    translating = bool(np.sign(rear) == np.sign(front) and all(abs(v) > significance * e for v, e in zip(speeds, errs)))
     return CellMotion((rear + front) / 2, rear, front, errs[0], errs[1], translating)
 
 
-def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float,
-                     track_width_um: float | None = None) -> pd.DataFrame:
+def beads_under_cell(
+    beads: pd.DataFrame, cells: list, pixel_size_um: float, track_width_um: float | None = None
+) -> pd.DataFrame:
     """Beads whose rest position lies inside the cell of each frame, on that cell's axis.
 
     With ``track_width_um``, only those inside the track strip too
@@ -187,8 +221,15 @@ def beads_under_cell(beads: pd.DataFrame, cells: list, pixel_size_um: float,
     centre = np.array([cells[k].centre_xy for k in b["frame"]]).reshape(-1, 2)
     normal = np.array([[-cells[k].axis_xy[1], cells[k].axis_xy[0]] for k in b["frame"]]).reshape(-1, 2)
     y_um = np.sum((b[["x_px", "y_px"]].to_numpy() - centre) * normal, axis=1) * pixel_size_um
-    out = pd.DataFrame({"bead": b["bead"].to_numpy(), "frame": proj["frame"].to_numpy(), "x": proj["x"].to_numpy(),
-                        "y_um": y_um, "u_um": proj["axial"].to_numpy()})
+    out = pd.DataFrame(
+        {
+            "bead": b["bead"].to_numpy(),
+            "frame": proj["frame"].to_numpy(),
+            "x": proj["x"].to_numpy(),
+            "y_um": y_um,
+            "u_um": proj["axial"].to_numpy(),
+        }
+    )
     if track_width_um is not None:
         out = out[np.abs(out["y_um"]) <= 0.5 * track_width_um].reset_index(drop=True)
     return out
@@ -198,8 +239,14 @@ def _segment(actin: np.ndarray, blank: np.ndarray | None, acq: Acquisition, sett
     """The cell of every actin frame (:func:`pipeline.stages.mask.segment_stack`) on the sequence's track."""
     from ..stages import mask
 
-    return mask.segment_stack(actin, blank=blank, pixel_size_um=acq.pixel_size_um, settings=settings.mask,
-                              track_width_um=acq.track_width_um, track_angle_deg=acq.track_angle_deg)
+    return mask.segment_stack(
+        actin,
+        blank=blank,
+        pixel_size_um=acq.pixel_size_um,
+        settings=settings.mask,
+        track_width_um=acq.track_width_um,
+        track_angle_deg=acq.track_angle_deg,
+    )
 
 
 def _registered_images(data: SequenceData, drift: Any) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
@@ -216,8 +263,9 @@ def _registered_images(data: SequenceData, drift: Any) -> tuple[np.ndarray, np.n
     return actin, blank, registration.shift_image(data.rest, drift.rest_xy)
 
 
-def _projected(flow: pd.DataFrame, bead_table: pd.DataFrame, cells: list, flow_cells: list, acq: Acquisition,
-               settings: Settings) -> tuple[pd.DataFrame, pd.DataFrame, Any, pd.DataFrame, Any]:
+def _projected(
+    flow: pd.DataFrame, bead_table: pd.DataFrame, cells: list, flow_cells: list, acq: Acquisition, settings: Settings
+) -> tuple[pd.DataFrame, pd.DataFrame, Any, pd.DataFrame, Any]:
     """Flow (on ``flow_cells``) and bead displacements (on ``cells``) on the cell's axis, the flow's slope v1,
     the binned profiles and the flow's axial support (:func:`pipeline.stages.projection.axial_support`).
 
@@ -239,17 +287,24 @@ def _projected(flow: pd.DataFrame, bead_table: pd.DataFrame, cells: list, flow_c
 
     flow_proj = projection.project_table(flow, flow_cells).rename(columns={"axial": "v_um_per_s"})
     flow_support = projection.axial_support(flow, flow_cells)
-    points = beads_under_cell(bead_table, cells, acq.pixel_size_um,
-                              acq.track_width_um if settings.fit.beads_in_strip else None)
-    slope = projection.flow_slope(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(),
-                                  flow_proj["frame"].to_numpy())
+    points = beads_under_cell(
+        bead_table, cells, acq.pixel_size_um, acq.track_width_um if settings.fit.beads_in_strip else None
+    )
+    slope = projection.flow_slope(
+        flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(), flow_proj["frame"].to_numpy()
+    )
     nb = settings.fit.n_bins
-    profile = pd.concat([
-        projection.bin_profile(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(), n_bins=nb)
-        .assign(quantity="flow_um_per_s"),
-        projection.bin_profile(points["x"].to_numpy(), points["u_um"].to_numpy(), n_bins=nb)
-        .assign(quantity="displacement_um"),
-    ], ignore_index=True)
+    profile = pd.concat(
+        [
+            projection.bin_profile(flow_proj["x"].to_numpy(), flow_proj["v_um_per_s"].to_numpy(), n_bins=nb).assign(
+                quantity="flow_um_per_s"
+            ),
+            projection.bin_profile(points["x"].to_numpy(), points["u_um"].to_numpy(), n_bins=nb).assign(
+                quantity="displacement_um"
+            ),
+        ],
+        ignore_index=True,
+    )
     return flow_proj, points, slope, profile, flow_support
 
 
@@ -272,8 +327,12 @@ def _fixed_pattern_frames(data: SequenceData, objects: np.ndarray, drift, settin
     if not np.isfinite(var) or var <= settings.fixed_pattern_significance * se:
         log.info("camera fixed pattern: variance %.2g +- %.2g ADU^2, not significant (no correction)", var, se)
         return None
-    log.info("camera fixed pattern: variance %.3g +- %.2g ADU^2 (SD %.2f ADU), its correlation subtracted in the PIV",
-             var, se, np.sqrt(var))
+    log.info(
+        "camera fixed pattern: variance %.3g +- %.2g ADU^2 (SD %.2f ADU), its correlation subtracted in the PIV",
+        var,
+        se,
+        np.sqrt(var),
+    )
     pattern = np.random.default_rng(0).standard_normal(data.actin.shape[1:]) * np.sqrt(var)
     out = np.empty(data.actin.shape, np.float32)  # frame by frame: no float64 stack
     for k, shift in enumerate(drift.frames_xy):
@@ -281,8 +340,9 @@ def _fixed_pattern_frames(data: SequenceData, objects: np.ndarray, drift, settin
     return out
 
 
-def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
-                     timer: Timer | None = None) -> SequenceAnalysis:
+def analyse_sequence(
+    data: SequenceData, acq: Acquisition, settings: Settings, timer: Timer | None = None
+) -> SequenceAnalysis:
     """Run every stage on the images of one sequence.
 
     Parameters
@@ -328,58 +388,105 @@ def analyse_sequence(data: SequenceData, acq: Acquisition, settings: Settings,
         # once, for both the registration's far field and the displacements
         located = beads_mod.locate_sequence(data.beads, data.rest, settings.beads)
     with timer("register"):
-        drift = registration.estimate_drift(data.beads, data.rest, exclude, pixel_size_um=px,
-                                            settings=settings.registration, located=located)
+        drift = registration.estimate_drift(
+            data.beads, data.rest, exclude, pixel_size_um=px, settings=settings.registration, located=located
+        )
         actin, blank, rest = _registered_images(data, drift)
     with timer("segment"):
         cells = _aligned_cells(_segment(actin, blank, acq, settings))
     with timer("beads"):
-        bead_table = beads_mod.bead_displacements(data.rest, data.beads, drift, pixel_size_um=px,
-                                                  settings=settings.beads, rest_beads=located.rest,
-                                                  frame_beads=list(located.frames))
+        bead_table = beads_mod.bead_displacements(
+            data.rest,
+            data.beads,
+            drift,
+            pixel_size_um=px,
+            settings=settings.beads,
+            rest_beads=located.rest,
+            frame_beads=list(located.frames),
+        )
     with timer("piv"):
         static = _fixed_pattern_frames(data, exclude, drift, settings.piv)
-        flow = piv_mod.actin_flow(actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px,
-                                  settings=settings.piv, static=static)
+        flow = piv_mod.actin_flow(
+            actin, cells, frame_interval_s=acq.frame_interval_s, pixel_size_um=px, settings=settings.piv, static=static
+        )
     motion = cell_motion(cells, acq.frame_interval_s, px, significance=settings.fit.translation_significance)
     with timer("project"):
         # a crawling cell moves between the two frames of a PIV pair: its vectors are
         # placed on the cell of the pair's mid-time (a static cell needs no such step)
         flow_cells = projection.midway_cells(cells, settings.piv.frame_separation) if motion.translating else cells
-        flow_proj, points, slope, profile, flow_support = _projected(flow, bead_table, cells, flow_cells, acq,
-                                                                     settings)
+        flow_proj, points, slope, profile, flow_support = _projected(flow, bead_table, cells, flow_cells, acq, settings)
     length_um = float(np.median([c.length_px for c in cells])) * px
     with timer("fit"):
         fit = _fit(points, flow, flow_proj, flow_support, slope, length_um, motion, acq, settings)
     row = _report_row(acq, length_um, slope, motion, fit, points, data.actin.shape[0], drift)
-    return SequenceAnalysis(row=row, cells=cells, drift=drift, beads=bead_table, piv=flow, flow=flow_proj,
-                            points=points, profile=profile, fit=fit, slope=slope, actin0=actin[0],
-                            rest=rest, timings=dict(timer.seconds))
+    return SequenceAnalysis(
+        row=row,
+        cells=cells,
+        drift=drift,
+        beads=bead_table,
+        piv=flow,
+        flow=flow_proj,
+        points=points,
+        profile=profile,
+        fit=fit,
+        slope=slope,
+        actin0=actin[0],
+        rest=rest,
+        timings=dict(timer.seconds),
+    )
 
 
-def _fit(points: pd.DataFrame, flow: pd.DataFrame, flow_proj: pd.DataFrame, flow_support: Any, slope: Any,
-         length_um: float, motion: CellMotion, acq: Acquisition, settings: Settings) -> Any:
+def _fit(
+    points: pd.DataFrame,
+    flow: pd.DataFrame,
+    flow_proj: pd.DataFrame,
+    flow_support: Any,
+    slope: Any,
+    length_um: float,
+    motion: CellMotion,
+    acq: Acquisition,
+    settings: Settings,
+) -> Any:
     """The fit of xi (:func:`pipeline.model.friction.fit_friction`) to the beads under the cell, in SI units."""
     from ..model import friction
 
     return friction.fit_friction(
-        points["x"].to_numpy(float), points["u_um"].to_numpy(float) * 1e-6, slope.v1 * 1e-6,
-        length_um * 1e-6, acq.track_width_um * 1e-6, acq.young_modulus_kpa * 1e3,
-        flow_x=flow_proj["x"].to_numpy(float), flow_v=flow_proj["v_um_per_s"].to_numpy(float) * 1e-6,
-        flow_groups=flow_proj["frame"].to_numpy(), y=points["y_um"].to_numpy(float) * 1e-6,
+        points["x"].to_numpy(float),
+        points["u_um"].to_numpy(float) * 1e-6,
+        slope.v1 * 1e-6,
+        length_um * 1e-6,
+        acq.track_width_um * 1e-6,
+        acq.young_modulus_kpa * 1e3,
+        flow_x=flow_proj["x"].to_numpy(float),
+        flow_v=flow_proj["v_um_per_s"].to_numpy(float) * 1e-6,
+        flow_groups=flow_proj["frame"].to_numpy(),
+        y=points["y_um"].to_numpy(float) * 1e-6,
         # the scene model must not be chosen on segmentation noise: only a translating cell moves
         cell_speed=motion.speed * 1e-6 if motion.translating else 0.0,
         # a bead's rest-image localisation error is shared by all its frames: resample beads
-        groups=points["bead"].to_numpy(), group_name="beads", settings=settings.fit,
+        groups=points["bead"].to_numpy(),
+        group_name="beads",
+        settings=settings.fit,
         gel_thickness_m=None if acq.gel_thickness_um is None else acq.gel_thickness_um * 1e-6,
-        flow_window_m=(float(np.median(flow["window_px"])) * acq.pixel_size_um * 1e-6
-                       if "window_px" in flow and len(flow) else None),
+        flow_window_m=(
+            float(np.median(flow["window_px"])) * acq.pixel_size_um * 1e-6
+            if "window_px" in flow and len(flow)
+            else None
+        ),
         flow_support=flow_support,
     )
 
 
-def _report_row(acq: Acquisition, length_um: float, slope: Any, motion: CellMotion, fit: Any, points: pd.DataFrame,
-                n_frames: int, drift: Any) -> dict[str, Any]:
+def _report_row(
+    acq: Acquisition,
+    length_um: float,
+    slope: Any,
+    motion: CellMotion,
+    fit: Any,
+    points: pd.DataFrame,
+    n_frames: int,
+    drift: Any,
+) -> dict[str, Any]:
     """The sequence's results, in the units their names say (the report row, less condition and status)."""
     return {
         "young_modulus_kpa": acq.young_modulus_kpa,
@@ -438,17 +545,32 @@ def write_sequence_outputs(analysis: SequenceAnalysis, acq: Acquisition, out: Pa
     write_csv(analysis.points, out / "beads_under_cell.csv")
     write_csv(analysis.flow, out / "flow.csv")
     drift = pd.DataFrame(analysis.drift.frames_xy, columns=["dx_px", "dy_px"]).assign(
-        frame=np.arange(len(analysis.drift.frames_xy)))
-    write_csv(pd.concat([drift, pd.DataFrame({"frame": ["rest"], "dx_px": [analysis.drift.rest_xy[0]],
-                                              "dy_px": [analysis.drift.rest_xy[1]]})]), out / "drift.csv")
+        frame=np.arange(len(analysis.drift.frames_xy))
+    )
+    write_csv(
+        pd.concat(
+            [
+                drift,
+                pd.DataFrame(
+                    {"frame": ["rest"], "dx_px": [analysis.drift.rest_xy[0]], "dy_px": [analysis.drift.rest_xy[1]]}
+                ),
+            ]
+        ),
+        out / "drift.csv",
+    )
     if draw:
         figures.write_sequence_figures(analysis, acq, out)
         write_thumbnails(out)
 
 
-def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
-                     inputs: dict[str, Any] | None = None,
-                     on_stage: Callable[[str], Any] | None = None) -> dict[str, Any]:
+def process_sequence(
+    info: SequenceInfo,
+    settings: Settings,
+    out_dir: Path,
+    *,
+    inputs: dict[str, Any] | None = None,
+    on_stage: Callable[[str], Any] | None = None,
+) -> dict[str, Any]:
     """Load, analyse and write one sequence; never raises for a failure of the analysis.
 
     The sequence's folder (:func:`sequence_dir`) is replaced whole and
@@ -477,9 +599,12 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
         an unexpected error, its ``traceback``.
     """
     timer = Timer(on_stage)
-    row: dict[str, Any] = {"condition": info.condition, "sequence": info.name,
-                           "young_modulus_kpa": info.declared["young_modulus_kpa"][0],
-                           "track_width_um": info.declared["track_width_um"][0]}
+    row: dict[str, Any] = {
+        "condition": info.condition,
+        "sequence": info.name,
+        "young_modulus_kpa": info.declared["young_modulus_kpa"][0],
+        "track_width_um": info.declared["track_width_um"][0],
+    }
     start = time.perf_counter()
     with atomic_dir(sequence_dir(out_dir, info)) as folder:
         with sequence_context(f"{info.condition}/{info.name}") as warnings:
@@ -491,8 +616,11 @@ def process_sequence(info: SequenceInfo, settings: Settings, out_dir: Path, *,
                 for message in data.warnings:
                     log.warning("%s", message)
                 # the values used and where each came from (TOML file or image metadata), for run.json
-                row["acquisition"] = {k: {"value": v, "source": data.sources[k]}
-                                      for k, v in dataclasses.asdict(data.acquisition).items() if k in data.sources}
+                row["acquisition"] = {
+                    k: {"value": v, "source": data.sources[k]}
+                    for k, v in dataclasses.asdict(data.acquisition).items()
+                    if k in data.sources
+                }
                 analysis = analyse_sequence(data, data.acquisition, settings, timer)
                 with timer("write"):
                     write_sequence_outputs(analysis, data.acquisition, folder, draw=settings.sequence.figures)

@@ -45,7 +45,6 @@ class Planned:
         return f"{self.out}/sequences/{info.condition}/{info.name}/row.json"
 
 
-
 def plan(config: Mapping[str, Any]) -> list[Planned]:
     """The experiments named by a workflow's config, with their output folders.
 
@@ -70,9 +69,12 @@ def plan(config: Mapping[str, Any]) -> list[Planned]:
         if isinstance(entries, str):
             entries = [entries]
         parent = config.get("out")
-        entries = [e if isinstance(e, Mapping) else
-                   {"experiment": e, "out": None if parent is None else f"{parent}/{Path(str(e)).name}"}
-                   for e in entries]
+        entries = [
+            e
+            if isinstance(e, Mapping)
+            else {"experiment": e, "out": None if parent is None else f"{parent}/{Path(str(e)).name}"}
+            for e in entries
+        ]
     planned, seen = [], {}
     for entry in entries:
         exp = str(entry["experiment"]).rstrip("/")

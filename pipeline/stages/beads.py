@@ -128,9 +128,7 @@ def render_spots(
     return out
 
 
-def localization_crlb(
-    amplitude: float, sigma: float, background: float, read_noise: float = 0.0
-) -> float:
+def localization_crlb(amplitude: float, sigma: float, background: float, read_noise: float = 0.0) -> float:
     """Cramer-Rao bound on the x (or y) position of an isolated Gaussian spot.
 
     Fisher information of the pixel-integrated Gaussian under Poisson noise
@@ -160,9 +158,9 @@ def localization_crlb(
     for x0 in np.linspace(-0.5, 0.5, 9)[:-1]:
         s = _SQRT2 * sigma
         ex = 0.5 * (special.erf((pix + 0.5 - x0) / s) - special.erf((pix - 0.5 - x0) / s))
-        dex = (np.exp(-((pix - 0.5 - x0) ** 2) / (2 * sigma**2)) - np.exp(-((pix + 0.5 - x0) ** 2) / (2 * sigma**2))) / (
-            np.sqrt(2 * np.pi) * sigma
-        )
+        dex = (
+            np.exp(-((pix - 0.5 - x0) ** 2) / (2 * sigma**2)) - np.exp(-((pix + 0.5 - x0) ** 2) / (2 * sigma**2))
+        ) / (np.sqrt(2 * np.pi) * sigma)
         ey = 0.5 * (special.erf((pix + 0.5) / s) - special.erf((pix - 0.5) / s))
         mu = background + amplitude * ey[:, None] * ex[None, :]
         dmu = amplitude * ey[:, None] * dex[None, :]
@@ -217,15 +215,21 @@ def estimate_psf_sigma(image: np.ndarray, max_lag: int = 8) -> float:
     lag = lags[1:].astype(float)
     y = prof[1:]
     if not np.isfinite(y).all() or y[0] - y[-1] < 0.05 * noise**2:
-        raise AnalysisError("bead image: no bead found (no spot-like structure to measure the PSF; is the bead channel empty?)")
+        raise AnalysisError(
+            "bead image: no bead found (no spot-like structure to measure the PSF; is the bead channel empty?)"
+        )
     model = lambda l, a, v, c: a * np.exp(-(l**2) / (2 * v)) + c  # noqa: E731
     try:
-        (a, v, c), _ = curve_fit(model, lag, y, p0=(y[0] - y[-1], 4.0, y[-1]), bounds=([0, 0.2, -np.inf], [np.inf, 50, np.inf]))
+        (a, v, c), _ = curve_fit(
+            model, lag, y, p0=(y[0] - y[-1], 4.0, y[-1]), bounds=([0, 0.2, -np.inf], [np.inf, 50, np.inf])
+        )
     except (RuntimeError, ValueError):
         raise AnalysisError("bead image: the PSF could not be measured; give BeadSettings.psf_sigma_px") from None
     sigma2 = v / 2.0 - 1.0 / 12.0
     if not sigma2 > 0.05:
-        raise AnalysisError(f"bead image: measured PSF too narrow (autocorrelation variance {v:.2f} px^2); give BeadSettings.psf_sigma_px")
+        raise AnalysisError(
+            f"bead image: measured PSF too narrow (autocorrelation variance {v:.2f} px^2); give BeadSettings.psf_sigma_px"
+        )
     return float(np.sqrt(sigma2))
 
 
@@ -393,8 +397,10 @@ def _other_spots(pt: _Patches, shape, amp, ex, ey) -> np.ndarray:
     ``ex, ey`` are the spots' pixel fractions (:func:`_edges_1d`) along the patch columns and rows."""
     spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
     inside = pt.inside
-    flat = (np.broadcast_to(pt.ri[:, :, None], spot.shape)[inside] * shape[1]
-            + np.broadcast_to(pt.ci[:, None, :], spot.shape)[inside])
+    flat = (
+        np.broadcast_to(pt.ri[:, :, None], spot.shape)[inside] * shape[1]
+        + np.broadcast_to(pt.ci[:, None, :], spot.shape)[inside]
+    )
     # bincount adds in the same order as np.add.at (the same sums), several times faster
     full = np.bincount(flat, weights=spot[inside], minlength=shape[0] * shape[1]).reshape(shape)
     return full[pt.ri[:, :, None], pt.ci[:, None, :]] - spot
@@ -420,8 +426,10 @@ def _spot_jacobian(pt: _Patches, px, py, amp, sg, ex, ey, mu, fit_sigma: bool) -
             b = c + 0.5 - p[:, None]
             return (a * np.exp(-(a**2) / (2 * s**2)) - b * np.exp(-(b**2) / (2 * s**2))) / (np.sqrt(2 * np.pi) * s**2)
 
-        jac.append(amp[:, None, None] * (dds(pt.rows, py)[:, :, None] * ex[:, None, :]
-                                         + ey[:, :, None] * dds(pt.cols, px)[:, None, :]))
+        jac.append(
+            amp[:, None, None]
+            * (dds(pt.rows, py)[:, :, None] * ex[:, None, :] + ey[:, :, None] * dds(pt.cols, px)[:, None, :])
+        )
     return np.stack([j * pt.w for j in jac], axis=-1).reshape(n, -1, len(jac))
 
 
@@ -499,8 +507,13 @@ def locate_beads(
             "is the bead channel empty or out of focus?"
         )
     if settings.refine == "gaussian":
-        f = _gaussian_refined(im, f, sigma, lambda residual: _trackpy_locate(
-            residual, d, minmass, separation, settings.max_iterations), settings)
+        f = _gaussian_refined(
+            im,
+            f,
+            sigma,
+            lambda residual: _trackpy_locate(residual, d, minmass, separation, settings.max_iterations),
+            settings,
+        )
     f.attrs.update(diameter=d, minmass=minmass, noise=noise, psf_sigma_px=float(sigma))
     return f
 
@@ -594,8 +607,13 @@ def drop_wide_beads(image: np.ndarray, found: pd.DataFrame, sigma: float, max_ra
     wide = ~ok | (width > max_ratio * np.median(width[ok]))
     kept = found[~wide].reset_index(drop=True)
     kept.attrs.update(found.attrs, wide_beads=int(wide.sum()))
-    logger.info("beads: %d of %d rest beads wider than %.2f x the median PSF SD (%.2f px) dropped",
-                int(wide.sum()), len(found), max_ratio, float(np.median(width[ok])))
+    logger.info(
+        "beads: %d of %d rest beads wider than %.2f x the median PSF SD (%.2f px) dropped",
+        int(wide.sum()),
+        len(found),
+        max_ratio,
+        float(np.median(width[ok])),
+    )
     return kept
 
 
@@ -620,8 +638,16 @@ def _trackpy_locate(im: np.ndarray, diameter: int, minmass: float, separation, m
         # threshold=0: trackpy's default clips the band-passed float image at
         # 1/255 in absolute units, which erases every bead of an image scaled
         # to [0, 1]; minmass (from the noise) does the rejecting instead.
-        f = trackpy.locate(im, diameter, minmass=minmass, separation=separation, max_iterations=max_iterations,
-                           characterize=False, engine="auto", threshold=0.0)
+        f = trackpy.locate(
+            im,
+            diameter,
+            minmass=minmass,
+            separation=separation,
+            max_iterations=max_iterations,
+            characterize=False,
+            engine="auto",
+            threshold=0.0,
+        )
     finally:
         tp_logger.setLevel(old)
     return f[["x", "y", "mass"]].reset_index(drop=True)
@@ -797,8 +823,9 @@ def predict_displacement_field(
         cx, cy = np.meshgrid(gx, gy)
         centres = np.column_stack([cx.ravel(), cy.ravel()])
         if warp:
-            d, last_residual = _deformed_pass(a, b, field, centres, (len(gy), len(gx)), w, step, last_residual,
-                                              (yy, xx))
+            d, last_residual = _deformed_pass(
+                a, b, field, centres, (len(gy), len(gx)), w, step, last_residual, (yy, xx)
+            )
         else:
             if field is None:
                 offsets = np.tile(base, (len(centres), 1))
@@ -840,8 +867,9 @@ def _deformed_pass(a, b, field, centres, grid_shape, w: int, step: int, last_res
     yy, xx = yyxx
     H, W = a.shape
     u = field(np.column_stack([xx.ravel(), yy.ravel()]))
-    bw = ndimage.map_coordinates(b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1,
-                                 mode="constant", cval=float(np.median(b))).reshape(H, W)
+    bw = ndimage.map_coordinates(
+        b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1, mode="constant", cval=float(np.median(b))
+    ).reshape(H, W)
     prior = field(centres)
     # Only where the field departs from uniform (under and around the
     # cell; the far field is a drift the coarse passes have): the
@@ -855,14 +883,13 @@ def _deformed_pass(a, b, field, centres, grid_shape, w: int, step: int, last_res
         active &= ndimage.binary_dilation(moved, iterations=max(1, w // step)).ravel()
     r = np.zeros_like(prior)
     if active.any():
-        r[active] = _window_displacements(a, bw, centres[active], np.zeros_like(centres[active]), w,
-                                          int(min(max(2, w // 4), w // 2 - 2)))
+        r[active] = _window_displacements(
+            a, bw, centres[active], np.zeros_like(centres[active]), w, int(min(max(2, w // 4), w // 2 - 2))
+        )
     return (prior + r).reshape(*grid_shape, 2), r
 
 
-def _local_field(
-    xy: np.ndarray, values: np.ndarray, query: np.ndarray, k: int = 10, order: int = 1
-) -> np.ndarray:
+def _local_field(xy: np.ndarray, values: np.ndarray, query: np.ndarray, k: int = 10, order: int = 1) -> np.ndarray:
     """Robust local polynomial estimate of a vector field at ``query`` points.
 
     For each query point, the ``k`` nearest points of ``xy`` (the query point
@@ -909,7 +936,7 @@ def _local_field(
         cols += [r[..., 0] ** 2, r[..., 0] * r[..., 1], r[..., 1] ** 2]
     out[:] = med[:, 0, :]
     done = np.zeros(nq, bool)
-    for npar in ([6, 3] if order >= 2 else [3]):
+    for npar in [6, 3] if order >= 2 else [3]:
         A = np.stack(cols[:npar], axis=2) * use[..., None]
         b = v * use[..., None]
         AtA = np.swapaxes(A, 1, 2) @ A
@@ -929,8 +956,9 @@ def _local_field(
     return out
 
 
-def _local_outliers(xy: np.ndarray, d: np.ndarray, r: np.ndarray, scale: float, settings: BeadSettings,
-                    cap_px: float, n_rounds: int = 2) -> np.ndarray:
+def _local_outliers(
+    xy: np.ndarray, d: np.ndarray, r: np.ndarray, scale: float, settings: BeadSettings, cap_px: float, n_rounds: int = 2
+) -> np.ndarray:
     """Outlier flags of linked displacements, with a threshold that follows
     the local misfit of the field model.
 
@@ -969,7 +997,9 @@ def _local_outliers(xy: np.ndarray, d: np.ndarray, r: np.ndarray, scale: float, 
         # Drop the bead itself (first neighbour when it is in the set).
         local = np.where(keep, np.median(nb_res[:, 1:], axis=1), np.median(nb_res[:, :-1], axis=1)) / 1.1774
         s_local = np.maximum(scale, local)
-        thr = np.clip(settings.outlier_sigma * s_local, settings.outlier_floor_px, max(cap_px, settings.outlier_floor_px))
+        thr = np.clip(
+            settings.outlier_sigma * s_local, settings.outlier_floor_px, max(cap_px, settings.outlier_floor_px)
+        )
         keep = ~(res > thr)
     return ~keep
 
@@ -1135,7 +1165,13 @@ def bead_displacements(
     table.attrs.update(counts)
     logger.info(
         "beads: %d rest beads, %d kept in >= %.0f%% of %d frames (unlinked %d, outliers %d, outside %d)",
-        n_rest, counts["kept_beads"], 100 * settings.min_track_fraction, T, counts["unlinked"], counts["outliers"], counts["outside"],
+        n_rest,
+        counts["kept_beads"],
+        100 * settings.min_track_fraction,
+        T,
+        counts["unlinked"],
+        counts["outliers"],
+        counts["outside"],
     )
     return table
 
@@ -1180,8 +1216,19 @@ class _Linker:
     each frame was linked on) so that frames without one borrow the nearest.
     """
 
-    def __init__(self, rest, beads, drift, rest_beads, rxy, frames_xy, inside, sigma: float, pixel_size_um: float,
-                 settings: BeadSettings) -> None:
+    def __init__(
+        self,
+        rest,
+        beads,
+        drift,
+        rest_beads,
+        rxy,
+        frames_xy,
+        inside,
+        sigma: float,
+        pixel_size_um: float,
+        settings: BeadSettings,
+    ) -> None:
         self.rest, self.beads, self.drift = rest, beads, drift
         self.rest_xy_raw = rest_beads[["x", "y"]].to_numpy()
         self.rxy, self.frames_xy, self.inside, self.settings = rxy, frames_xy, inside, settings
@@ -1198,8 +1245,9 @@ class _Linker:
         if t not in self.piv:
             # Drift of the frame relative to the rest image: frame(p + s) = rest(p).
             rel = np.asarray(self.drift.frames_xy[t], float) - np.asarray(self.drift.rest_xy, float)
-            field = predict_displacement_field(self.rest, self.beads[t], tuple(rel), window=self.window,
-                                               max_displacement_px=self.max_disp_px + 1)
+            field = predict_displacement_field(
+                self.rest, self.beads[t], tuple(rel), window=self.window, max_displacement_px=self.max_disp_px + 1
+            )
             self.piv[t] = field(self.rest_xy_raw) - rel
         return self.piv[t]
 
@@ -1217,9 +1265,17 @@ class _Linker:
         self.bases[t] = base
         pred0 = np.where(has[:, None], prior, base)
         st = self.settings
-        link, _ = link_to_rest(self.rxy, self.frames_xy[t], pred0, search_radius_px=self.search,
-                               n_neighbours=st.n_neighbours, n_iter=st.link_iterations, order=st.field_order,
-                               fixed=has, base=base)
+        link, _ = link_to_rest(
+            self.rxy,
+            self.frames_xy[t],
+            pred0,
+            search_radius_px=self.search,
+            n_neighbours=st.n_neighbours,
+            n_iter=st.link_iterations,
+            order=st.field_order,
+            fixed=has,
+            base=base,
+        )
         d = np.full((len(self.rxy), 2), np.nan)
         ok = (link >= 0) & self.inside[t]
         d[ok] = self.frames_xy[t][link[ok]] - self.rxy[ok]
@@ -1283,8 +1339,9 @@ def _reject_outliers(disp, bases, rxy, inside, sigma: float, settings: BeadSetti
                     f"BeadSettings.max_displacement_um = {settings.max_displacement_um} um?"
                 )
             if settings.outlier_rule == "local":
-                bad = _local_outliers(rxy[ok], d[ok] - b0, r, scale, settings,
-                                      cap_px=max(settings.outlier_floor_px, 2.0 * sigma))
+                bad = _local_outliers(
+                    rxy[ok], d[ok] - b0, r, scale, settings, cap_px=max(settings.outlier_floor_px, 2.0 * sigma)
+                )
             else:
                 # The floor keeps correct links where the field has more
                 # structure than the local fit; wrong links jump to another

@@ -206,8 +206,13 @@ def track_strip(
     return _sign_convention(axis), point, float(w[inside].sum())
 
 
-def _track_score(labels: np.ndarray, label: int, track_width_px: float | None, angle_deg: float | None,
-                 box: tuple[slice, slice] | None = None) -> float:
+def _track_score(
+    labels: np.ndarray,
+    label: int,
+    track_width_px: float | None,
+    angle_deg: float | None,
+    box: tuple[slice, slice] | None = None,
+) -> float:
     """How much a component looks like a cell on the track: its area inside
     the best strip of the track's width times the fraction of its area there
     (a round neighbour as long as the cell scores a third of it); its area
@@ -244,9 +249,7 @@ def _background_corrected(image: np.ndarray, blank: np.ndarray | None) -> np.nda
         return img - np.median(img)
     blank = np.asarray(blank, dtype=float)
     if blank.shape != img.shape:
-        raise InputError(
-            f"the actin blank image has shape {blank.shape}, the actin frame {img.shape}"
-        )
+        raise InputError(f"the actin blank image has shape {blank.shape}, the actin frame {img.shape}")
     # The blank (the field without the cell) carries the uneven background;
     # scale it to this frame's background level (exposure/bleaching may differ)
     # using the medians, which the cell does not move much.
@@ -295,8 +298,7 @@ def _refine_half_level(smooth, mask, sigma, threshold):
     # computed in the mask's box grown by that much (exactly the same values
     # there as on the whole frame, at a fraction of the cost).
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    box = _grown((slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)), int(np.ceil(3 * band)) + 2,
-                 mask.shape)
+    box = _grown((slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)), int(np.ceil(3 * band)) + 2, mask.shape)
     m = mask[box]
     d_in = ndi.distance_transform_edt(m)
     d_out = ndi.distance_transform_edt(~m)
@@ -490,8 +492,9 @@ def segment_cell(
     if settings.half_level:
         mask, threshold = _refine_half_level(smooth, mask, sigma, threshold)
     if settings.local_level:
-        mask = _local_half_level(corrected, mask, settings.edge_smoothing_um / pixel_size_um,
-                                 settings.local_level_radius_um / pixel_size_um)
+        mask = _local_half_level(
+            corrected, mask, settings.edge_smoothing_um / pixel_size_um, settings.local_level_radius_um / pixel_size_um
+        )
     others = np.isin(labels, candidates[candidates != chosen]) & ~mask if len(candidates) > 1 else None
     if mask[0, :].any() or mask[-1, :].any() or mask[:, 0].any() or mask[:, -1].any():
         raise AnalysisError("the cell is cut by the image border: its mask touches the edge of the frame")
@@ -505,9 +508,18 @@ def segment_cell(
                 f"several touching cells in the actin frame: the mask narrows to {ratio:.2f} of its "
                 f"width between two wide parts (below min_neck_ratio {settings.min_neck_ratio:g})"
             )
-    return CellMask(mask=mask, contour_xy=contour, centre_xy=centre, centroid_xy=centroid, axis_xy=axis,
-                    length_px=length, width_px=width, area_px=int(mask.sum()), threshold=threshold,
-                    distractors=others)
+    return CellMask(
+        mask=mask,
+        contour_xy=contour,
+        centre_xy=centre,
+        centroid_xy=centroid,
+        axis_xy=axis,
+        length_px=length,
+        width_px=width,
+        area_px=int(mask.sum()),
+        threshold=threshold,
+        distractors=others,
+    )
 
 
 def on_axis(cell: CellMask, axis: np.ndarray, point: np.ndarray | None = None) -> CellMask:
@@ -529,8 +541,11 @@ def on_axis(cell: CellMask, axis: np.ndarray, point: np.ndarray | None = None) -
     s = (cell.contour_xy - origin) @ axis
     t = (cell.contour_xy - origin) @ normal
     return dataclasses.replace(
-        cell, axis_xy=axis, centre_xy=origin + 0.5 * (s.max() + s.min()) * axis,
-        length_px=float(s.max() - s.min()), width_px=float(t.max() - t.min()),
+        cell,
+        axis_xy=axis,
+        centre_xy=origin + 0.5 * (s.max() + s.min()) * axis,
+        length_px=float(s.max() - s.min()),
+        width_px=float(t.max() - t.min()),
     )
 
 
@@ -544,15 +559,16 @@ def sequence_track(cells: list[CellMask], track_width_px: float, angle_deg: floa
     """
     count = np.sum([c.mask for c in cells], axis=0)
     yy, xx = np.nonzero(count)
-    axis, point, _ = track_strip(np.column_stack([xx, yy]), track_width_px, weights=count[yy, xx],
-                                 angle_deg=angle_deg)
+    axis, point, _ = track_strip(np.column_stack([xx, yy]), track_width_px, weights=count[yy, xx], angle_deg=angle_deg)
     return axis, point
 
 
 def _binned(image: np.ndarray, factor: int) -> np.ndarray:
     """Mean of ``factor`` x ``factor`` pixel blocks (the last partial rows and columns dropped)."""
     h, w = (np.asarray(image.shape) // factor) * factor
-    return np.asarray(image[:h, :w], dtype=np.float32).reshape(h // factor, factor, w // factor, factor).mean(axis=(1, 3))
+    return (
+        np.asarray(image[:h, :w], dtype=np.float32).reshape(h // factor, factor, w // factor, factor).mean(axis=(1, 3))
+    )
 
 
 def _unbinned(mask: np.ndarray, factor: int, shape) -> np.ndarray:
@@ -626,8 +642,16 @@ def segment_stack(
     cells = []
     for k, frame in enumerate(stack):
         try:
-            cells.append(segment_cell(frame, blank=blank, pixel_size_um=pixel_size_um, settings=settings,
-                                      track_width_um=track_width_um, track_angle_deg=track_angle_deg))
+            cells.append(
+                segment_cell(
+                    frame,
+                    blank=blank,
+                    pixel_size_um=pixel_size_um,
+                    settings=settings,
+                    track_width_um=track_width_um,
+                    track_angle_deg=track_angle_deg,
+                )
+            )
         except AnalysisError as exc:
             raise AnalysisError(f"actin frame {k}: {exc}") from exc
     if track_width_um and settings.sequence_axis:

@@ -180,8 +180,14 @@ def _openpiv_pair(a, b, windows, settings, mask, weight, static=None):
         v = np.reshape(dv, shape) + v_pre
         u, v, valid, inside, flags = _validated(u, v, np.reshape(s2n, shape), x, y, mask, a.shape, settings)
         x_old, y_old = x, y
-        log.debug("pass %d (window %d): %d/%d vectors inside, %d replaced", k, w,
-                  inside.sum(), inside.size, (flags & inside).sum())
+        log.debug(
+            "pass %d (window %d): %d/%d vectors inside, %d replaced",
+            k,
+            w,
+            inside.sum(),
+            inside.size,
+            (flags & inside).sum(),
+        )
     x, y = x - 0.5, y - 0.5
     cov = None
     if weight is not None:
@@ -221,8 +227,9 @@ def _window_correlation(fa, fb, w, ov, normalized):
 
     aa = pyprocess.sliding_window_array(fa, (w, w), (ov, ov), backend="auto")
     bb = pyprocess.sliding_window_array(fb, (w, w), (ov, ov), backend="auto")
-    return pyprocess.fft_correlate_images(aa, bb, correlation_method="circular",
-                                          normalized_correlation=normalized, backend="auto")
+    return pyprocess.fft_correlate_images(
+        aa, bb, correlation_method="circular", normalized_correlation=normalized, backend="auto"
+    )
 
 
 def _correlate(fa, fb, w, ov, settings, static=None):
@@ -255,8 +262,9 @@ def _correlate(fa, fb, w, ov, settings, static=None):
             # twice and, when the count reaches the number of windows
             # (many blank windows outside the tapered cell), returns an
             # array of the wrong shape; the scalar path is robust.
-            u, v = pyprocess.correlation_to_displacement(corr, n_rows, n_cols, subpixel_method="gaussian",
-                                                         backend="auto")
+            u, v = pyprocess.correlation_to_displacement(
+                corr, n_rows, n_cols, subpixel_method="gaussian", backend="auto"
+            )
             s2n = pyprocess.sig2noise_ratio(corr, sig2noise_method=method, width=2, backend="auto")
     return u, v, np.reshape(s2n, (n_rows, n_cols))
 
@@ -268,8 +276,10 @@ def _validated(u, v, s2n, x, y, mask, image_shape, settings):
     if mask is not None:
         # The centre (y - 0.5) is a half-integer for even windows: take
         # the pixel below/right of it, consistently (floor(y)).
-        inside = mask[np.clip(np.floor(y).astype(int), 0, image_shape[0] - 1),
-                      np.clip(np.floor(x).astype(int), 0, image_shape[1] - 1)]
+        inside = mask[
+            np.clip(np.floor(y).astype(int), 0, image_shape[0] - 1),
+            np.clip(np.floor(x).astype(int), 0, image_shape[1] - 1),
+        ]
     else:
         inside = np.ones(x.shape, bool)
     u_in = np.where(inside, u, np.nan)
@@ -282,17 +292,13 @@ def _validated(u, v, s2n, x, y, mask, image_shape, settings):
     flags |= normalized_median_outliers(u_in, v_in, settings.median_threshold) & inside
     with _quiet():
         invalid = flags | ~inside
-        uu, vv = filters.replace_outliers(
-            u_in, v_in, invalid, method="localmean", max_iter=10, kernel_size=2
-        )
+        uu, vv = filters.replace_outliers(u_in, v_in, invalid, method="localmean", max_iter=10, kernel_size=2)
     u = _fill_nearest(np.asarray(np.ma.getdata(uu), dtype=float))
     v = _fill_nearest(np.asarray(np.ma.getdata(vv), dtype=float))
     return u, v, ~flags & inside, inside, flags
 
 
-def normalized_median_outliers(
-    u: np.ndarray, v: np.ndarray, threshold: float, eps: float = 0.1
-) -> np.ndarray:
+def normalized_median_outliers(u: np.ndarray, v: np.ndarray, threshold: float, eps: float = 0.1) -> np.ndarray:
     """Universal outlier detection (Westerweel & Scarano 2005, eq. 2).
 
     ``r = |u0 - um| / (rm + eps)`` with ``um`` the median of the 8 neighbours
@@ -377,8 +383,16 @@ def _opencv_pair(a, b, settings, method, grid_step):
     fb = np.clip((b - lo) * scale, 0, 255).astype(np.float32)
     if method == "farneback":
         flow = cv2.calcOpticalFlowFarneback(
-            fa, fb, None, pyr_scale=0.5, levels=3, winsize=settings.farneback_window,
-            iterations=5, poly_n=7, poly_sigma=1.5, flags=cv2.OPTFLOW_FARNEBACK_GAUSSIAN,
+            fa,
+            fb,
+            None,
+            pyr_scale=0.5,
+            levels=3,
+            winsize=settings.farneback_window,
+            iterations=5,
+            poly_n=7,
+            poly_sigma=1.5,
+            flags=cv2.OPTFLOW_FARNEBACK_GAUSSIAN,
         )
         window = settings.farneback_window
     else:
@@ -421,8 +435,10 @@ def _crop_box(mask, shape, margin: int):
     """The rows and columns of the cell plus ``margin`` px, inside the frame: ``(slice, slice)``."""
     rows = np.flatnonzero(mask.any(axis=1))
     cols = np.flatnonzero(mask.any(axis=0))
-    return (slice(max(rows[0] - margin, 0), min(rows[-1] + margin + 1, shape[0])),
-            slice(max(cols[0] - margin, 0), min(cols[-1] + margin + 1, shape[1])))
+    return (
+        slice(max(rows[0] - margin, 0), min(rows[-1] + margin + 1, shape[0])),
+        slice(max(cols[0] - margin, 0), min(cols[-1] + margin + 1, shape[1])),
+    )
 
 
 def _filtered(images, settings: PIVSettings):
@@ -536,8 +552,15 @@ def piv_pair(
         else:
             inside = np.ones(x.shape, bool)
     return PIVField(
-        x=x + x0, y=y + y0, u=u, v=v, valid=valid, inside=inside,
-        windows=tuple(windows), method=settings.method, support_cov=cov,
+        x=x + x0,
+        y=y + y0,
+        u=u,
+        v=v,
+        valid=valid,
+        inside=inside,
+        windows=tuple(windows),
+        method=settings.method,
+        support_cov=cov,
     )
 
 
@@ -607,22 +630,39 @@ def actin_flow(
         if not m.any():
             raise AnalysisError(f"actin frames {k} and {k + 1}: the cell masks do not overlap")
         pattern = None if static is None else (static[k], static[k + gap])
-        field = piv_pair(stack[k], stack[k + gap], settings=settings, mask=m, max_displacement_px=gap * max_disp_px,
-                         static=pattern)
+        field = piv_pair(
+            stack[k], stack[k + gap], settings=settings, mask=m, max_displacement_px=gap * max_disp_px, static=pattern
+        )
         sel = field.inside
-        tables.append(pd.DataFrame({
-            "frame": k,
-            "x_px": field.x[sel],
-            "y_px": field.y[sel],
-            "vx_um_per_s": field.u[sel] * to_um_per_s,
-            "vy_um_per_s": field.v[sel] * to_um_per_s,
-            "valid": field.valid[sel],
-            "window_px": field.windows[-1],  # final window: the model flow is averaged over it
-            # the extent of the texture each vector averages (px^2): a crawling cell's
-            # model flow is averaged over the same support (pipeline.model.motile)
-            **({} if field.support_cov is None else
-               {f"support_{k}_px2": field.support_cov[..., i][sel] for i, k in enumerate(("sxx", "sxy", "syy"))}),
-        }))
-        log.info("actin frames %d-%d: %d vectors in the cell (%d replaced), windows %s", k, k + 1,
-                 sel.sum(), (~field.valid[sel]).sum(), field.windows)
+        tables.append(
+            pd.DataFrame(
+                {
+                    "frame": k,
+                    "x_px": field.x[sel],
+                    "y_px": field.y[sel],
+                    "vx_um_per_s": field.u[sel] * to_um_per_s,
+                    "vy_um_per_s": field.v[sel] * to_um_per_s,
+                    "valid": field.valid[sel],
+                    "window_px": field.windows[-1],  # final window: the model flow is averaged over it
+                    # the extent of the texture each vector averages (px^2): a crawling cell's
+                    # model flow is averaged over the same support (pipeline.model.motile)
+                    **(
+                        {}
+                        if field.support_cov is None
+                        else {
+                            f"support_{k}_px2": field.support_cov[..., i][sel]
+                            for i, k in enumerate(("sxx", "sxy", "syy"))
+                        }
+                    ),
+                }
+            )
+        )
+        log.info(
+            "actin frames %d-%d: %d vectors in the cell (%d replaced), windows %s",
+            k,
+            k + 1,
+            sel.sum(),
+            (~field.valid[sel]).sum(),
+            field.windows,
+        )
     return pd.concat(tables, ignore_index=True)

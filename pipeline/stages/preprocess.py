@@ -129,8 +129,10 @@ def _sharpness(images: Sequence[np.ndarray], rows: np.ndarray, cols: np.ndarray)
     return np.median(out, axis=0)
 
 
-def hot_pixel_map(channels: dict[str, tuple[Sequence[np.ndarray], np.ndarray | None]],
-                  settings: PreprocessSettings = PreprocessSettings()) -> HotPixelMap:
+def hot_pixel_map(
+    channels: dict[str, tuple[Sequence[np.ndarray], np.ndarray | None]],
+    settings: PreprocessSettings = PreprocessSettings(),
+) -> HotPixelMap:
     """Find the hot pixels from every image of every channel.
 
     Parameters
@@ -287,8 +289,9 @@ def repair_sequence(data, settings: PreprocessSettings = PreprocessSettings()):
     return repaired, hot
 
 
-def _stripes(sets: Sequence[Sequence[np.ndarray]], references: Sequence[np.ndarray],
-             settings: PreprocessSettings) -> np.ndarray | None:
+def _stripes(
+    sets: Sequence[Sequence[np.ndarray]], references: Sequence[np.ndarray], settings: PreprocessSettings
+) -> np.ndarray | None:
     """The stripe pattern (rows, cols) to subtract, or None.
 
     Estimated apart from each set of frames (the bead frames, the actin
@@ -307,16 +310,23 @@ def _stripes(sets: Sequence[Sequence[np.ndarray]], references: Sequence[np.ndarr
     estimates = [stripe_offsets(frames)[:2] for frames in sets if len(frames)]
     out, agreements = [], []
     for axis in (0, 1):
-        agree = [np.corrcoef(e[axis], ref[axis])[0, 1] if np.std(e[axis]) > 0 and np.std(ref[axis]) > 0 else 0.0
-                 for e in estimates]
+        agree = [
+            np.corrcoef(e[axis], ref[axis])[0, 1] if np.std(e[axis]) > 0 and np.std(ref[axis]) > 0 else 0.0
+            for e in estimates
+        ]
         agreeing = [e[axis] for e, a in zip(estimates, agree) if a > settings.stripe_agreement]
         agreements.append(max(agree) if agree else 0.0)
         out.append(np.median([ref[axis]] + agreeing, axis=0) if agreeing else np.zeros_like(ref[axis]))
     col, row = out
     if not col.any() and not row.any():
         return None
-    log.info("camera stripes: column offsets SD %.2f (agreement %.2f), row offsets SD %.2f (%.2f)",
-             np.std(col), agreements[0], np.std(row), agreements[1])
+    log.info(
+        "camera stripes: column offsets SD %.2f (agreement %.2f), row offsets SD %.2f (%.2f)",
+        np.std(col),
+        agreements[0],
+        np.std(row),
+        agreements[1],
+    )
     return (row[:, None] + col[None, :]).astype(np.float32)
 
 
@@ -413,6 +423,10 @@ def _lag_excess(r1: np.ndarray, r2: np.ndarray, keep: np.ndarray) -> float:
     k = keep[1:-1, 1:-1]
     c = r1[1:-1, 1:-1]
     lag0 = np.mean(c[k] * r2[1:-1, 1:-1][k])
-    lag1 = np.mean([np.mean(c[k] * r2[1 + dy: r2.shape[0] - 1 + dy, 1 + dx: r2.shape[1] - 1 + dx][k])
-                    for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0))])
+    lag1 = np.mean(
+        [
+            np.mean(c[k] * r2[1 + dy : r2.shape[0] - 1 + dy, 1 + dx : r2.shape[1] - 1 + dx][k])
+            for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0))
+        ]
+    )
     return float(lag0 - lag1)

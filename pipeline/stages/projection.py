@@ -21,14 +21,21 @@ from .mask import CellMask, axial_coordinate
 
 #: Columns of :func:`bin_profile`'s table.
 PROFILE_COLUMNS = (
-    "bin", "x_lo", "x_hi", "x_mid", "n", "q1", "median", "q3",
-    "whisker_lo", "whisker_hi", "mean",
+    "bin",
+    "x_lo",
+    "x_hi",
+    "x_mid",
+    "n",
+    "q1",
+    "median",
+    "q3",
+    "whisker_lo",
+    "whisker_hi",
+    "mean",
 )
 
 
-def project_on_axis(
-    points_xy: np.ndarray, vectors_xy: np.ndarray, cell: CellMask
-) -> tuple[np.ndarray, np.ndarray]:
+def project_on_axis(points_xy: np.ndarray, vectors_xy: np.ndarray, cell: CellMask) -> tuple[np.ndarray, np.ndarray]:
     """Normalised position and axial component of vectors.
 
     Parameters
@@ -111,8 +118,11 @@ def midway_cells(cells: Sequence[CellMask], gap: int = 1) -> list[CellMask]:
         a, b = cells[k], cells[k + gap]
         axis = np.asarray(a.axis_xy, float) + np.asarray(b.axis_xy, float) * np.sign(a.axis_xy @ b.axis_xy)
         out[k] = dataclasses.replace(
-            a, centre_xy=0.5 * (np.asarray(a.centre_xy, float) + np.asarray(b.centre_xy, float)),
-            axis_xy=axis / np.linalg.norm(axis), length_px=0.5 * (a.length_px + b.length_px))
+            a,
+            centre_xy=0.5 * (np.asarray(a.centre_xy, float) + np.asarray(b.centre_xy, float)),
+            axis_xy=axis / np.linalg.norm(axis),
+            length_px=0.5 * (a.length_px + b.length_px),
+        )
     return out
 
 
@@ -210,10 +220,18 @@ def bxp_stats(profile: pd.DataFrame) -> list[dict]:
     for row in profile.itertuples():
         if row.n == 0:
             continue
-        out.append({
-            "label": f"{row.x_mid:.3f}", "q1": row.q1, "med": row.median, "q3": row.q3,
-            "whislo": row.whisker_lo, "whishi": row.whisker_hi, "mean": row.mean, "fliers": [],
-        })
+        out.append(
+            {
+                "label": f"{row.x_mid:.3f}",
+                "q1": row.q1,
+                "med": row.median,
+                "q3": row.q3,
+                "whislo": row.whisker_lo,
+                "whishi": row.whisker_hi,
+                "mean": row.mean,
+                "fliers": [],
+            }
+        )
     return out
 
 

@@ -115,7 +115,11 @@ def symmetric_far_field(far: np.ndarray, centre_xy) -> np.ndarray:
 def _weights(far: np.ndarray, taper_px: float, border_px: float) -> np.ndarray:
     """Smooth weight: 0 in the excluded region, rising to 1 over ``taper_px``
     into the far field, and tapered over ``border_px`` at the image border."""
-    w = np.clip(ndimage.distance_transform_edt(far) / max(taper_px, 1e-9), 0, 1) if not far.all() else np.ones(far.shape)
+    w = (
+        np.clip(ndimage.distance_transform_edt(far) / max(taper_px, 1e-9), 0, 1)
+        if not far.all()
+        else np.ones(far.shape)
+    )
     w = 0.5 - 0.5 * np.cos(np.pi * w)  # smooth start and end of the taper
     for axis, n in enumerate(far.shape):
         b = int(min(border_px, n // 4))
@@ -216,8 +220,9 @@ def _prepared_shift(ref_fft: np.ndarray, mov: np.ndarray, upsample_factor: int) 
     """:func:`estimate_shift` of a prepared moving image against the FFT of the prepared reference."""
     # skimage returns the shift that registers moving onto reference, (row, col):
     # minus the content displacement.
-    s, _, _ = phase_cross_correlation(ref_fft, fftn(mov), upsample_factor=upsample_factor, normalization=None,
-                                      space="fourier")
+    s, _, _ = phase_cross_correlation(
+        ref_fft, fftn(mov), upsample_factor=upsample_factor, normalization=None, space="fourier"
+    )
     return np.array([-s[1], -s[0]], dtype=float)
 
 
@@ -303,9 +308,13 @@ def estimate_drift(
         located = locate_sequence(stack, rest, bead_settings) if located is None else located
         if len(located.frames) != T:
             raise InputError(f"{len(located.frames)} located bead frames for a stack of {T}")
-        far, ref_far_xy = _far_field_beads(located.frames[0], far, symmetric, settings,
-                                           asymmetric=settings.symmetric_far_field and exclude is not None
-                                           and np.any(exclude) and not whole)
+        far, ref_far_xy = _far_field_beads(
+            located.frames[0],
+            far,
+            symmetric,
+            settings,
+            asymmetric=settings.symmetric_far_field and exclude is not None and np.any(exclude) and not whole,
+        )
         found = [f[["x", "y"]].to_numpy() for f in (*located.frames, located.rest)]
         nff[0], sem[0] = len(ref_far_xy), 0.0
     elif symmetric:
@@ -316,15 +325,18 @@ def estimate_drift(
     shifts = np.zeros((T + 1, 2))
     images = [(stack[t], f"bead frame {t}") for t in range(1, T)] + [(rest, "the rest image (after trypsin)")]
     for k, (image, name) in enumerate(images, start=1):
-        shifts[k], nff[k], sem[k] = _register_image(ref_w, ref_fft, image, name, weights, settings, ref_far_xy,
-                                                    found[k])
+        shifts[k], nff[k], sem[k] = _register_image(
+            ref_w, ref_fft, image, name, weights, settings, ref_far_xy, found[k]
+        )
     frames, rest_xy = shifts[:T], shifts[T]
     logger.info(
-        "drift (%s): frames up to %.2f px, rest image (%.2f, %.2f) px", settings.method,
-        float(np.max(np.abs(frames))) if T else 0.0, rest_xy[0], rest_xy[1],
+        "drift (%s): frames up to %.2f px, rest image (%.2f, %.2f) px",
+        settings.method,
+        float(np.max(np.abs(frames))) if T else 0.0,
+        rest_xy[0],
+        rest_xy[1],
     )
-    return Drift(frames_xy=frames, rest_xy=rest_xy, n_far_field=nff, sem_px=sem, method=settings.method,
-                 far_field=far)
+    return Drift(frames_xy=frames, rest_xy=rest_xy, n_far_field=nff, sem_px=sem, method=settings.method, far_field=far)
 
 
 def _checked_images(beads, rest) -> tuple[np.ndarray, np.ndarray]:
@@ -377,8 +389,9 @@ def _far_field_regions(shape, exclude, pixel_size_um, settings: RegistrationSett
     return far, symmetric
 
 
-def _far_field_beads(ref_beads: pd.DataFrame, far: np.ndarray, symmetric: list, settings: RegistrationSettings,
-                     *, asymmetric: bool) -> tuple[np.ndarray, np.ndarray]:
+def _far_field_beads(
+    ref_beads: pd.DataFrame, far: np.ndarray, symmetric: list, settings: RegistrationSettings, *, asymmetric: bool
+) -> tuple[np.ndarray, np.ndarray]:
     """The far field to register on and the reference beads in it (x, y px).
 
     The largest margin whose symmetric far field holds enough beads (3x the
@@ -409,8 +422,9 @@ def _far_field_beads(ref_beads: pd.DataFrame, far: np.ndarray, symmetric: list, 
     return far, ref_far_xy
 
 
-def _register_image(ref_w, ref_fft, image, name: str, weights: _FarWeights, settings: RegistrationSettings,
-                    ref_far_xy, found_xy):
+def _register_image(
+    ref_w, ref_fft, image, name: str, weights: _FarWeights, settings: RegistrationSettings, ref_far_xy, found_xy
+):
     """Shift (dx, dy) px of one image onto the reference: ``(shift, n_beads, sem_px)``.
 
     ``ref_w`` is the prepared reference, ``ref_fft`` its FFT. Pass 1
@@ -475,5 +489,6 @@ def shift_image(image: np.ndarray, shift_xy, *, order: int = 3, mode: str = "nea
     image = np.asarray(image)
     out = np.float32 if image.dtype == np.float32 else float
     # ndimage.shift(in, s)(p) = in(p - s), hence the minus sign.
-    return ndimage.shift(image if image.dtype == np.float32 else image.astype(float), (-sy, -sx), order=order,
-                         mode=mode, output=out)
+    return ndimage.shift(
+        image if image.dtype == np.float32 else image.astype(float), (-sy, -sx), order=order, mode=mode, output=out
+    )
