@@ -266,6 +266,39 @@ def _experiment_arguments(parser: argparse.ArgumentParser, positional: bool = Tr
     )
 
 
+def _synth_parser(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    syn = sub.add_parser("synth", parents=[common], help="write a synthetic experiment with known xi (truth beside it)")
+    syn.add_argument("out", help="folder to create")
+    syn.add_argument("--seed", type=int, default=0)
+    syn.add_argument(
+        "--preset", default="default", choices=list(synth_presets()), help="scene preset (see docs/synthetic.md)"
+    )
+    syn.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="fix one scene parameter for every sequence, e.g. --set hot_pixel_fraction=0.001 "
+        "(repeatable; names in docs/synthetic.md)",
+    )
+    syn.add_argument(
+        "--force", action="store_true", help="write into an existing non-empty folder that pipeline did not make"
+    )
+    syn.add_argument(
+        "--format",
+        default="separate",
+        choices=list(synth_layouts()),
+        help="image layout: separate single-channel TIFFs, OME-TIFF or ImageJ hyperstacks "
+        "(see the README's input contract)",
+    )
+    syn.add_argument(
+        "--interleaved",
+        action="store_true",
+        help="with --format ome-tiff|imagej: the two channels alternate in time in the stack",
+    )
+    syn.set_defaults(func=_cmd_synth)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -315,36 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE", help="as for run")
     chk.set_defaults(func=_cmd_check)
 
-    syn = sub.add_parser("synth", parents=[common], help="write a synthetic experiment with known xi (truth beside it)")
-    syn.add_argument("out", help="folder to create")
-    syn.add_argument("--seed", type=int, default=0)
-    syn.add_argument(
-        "--preset", default="default", choices=list(synth_presets()), help="scene preset (see docs/synthetic.md)"
-    )
-    syn.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="fix one scene parameter for every sequence, e.g. --set hot_pixel_fraction=0.001 "
-        "(repeatable; names in docs/synthetic.md)",
-    )
-    syn.add_argument(
-        "--force", action="store_true", help="write into an existing non-empty folder that pipeline did not make"
-    )
-    syn.add_argument(
-        "--format",
-        default="separate",
-        choices=list(synth_layouts()),
-        help="image layout: separate single-channel TIFFs, OME-TIFF or ImageJ hyperstacks "
-        "(see the README's input contract)",
-    )
-    syn.add_argument(
-        "--interleaved",
-        action="store_true",
-        help="with --format ome-tiff|imagej: the two channels alternate in time in the stack",
-    )
-    syn.set_defaults(func=_cmd_synth)
+    _synth_parser(sub, common)
 
     pre = sub.add_parser(
         "predict", parents=[common], help="crawling speed and profiles of a motile cell (traveling waves)"

@@ -455,12 +455,23 @@ def _interval(samples, settings, what, n_groups, xi, flow=None):
     else:
         text += " (flow taken as exact)"
     text += f", {settings.n_bootstrap} resamples"
-    if settings.systematic_rel_sd > 0 and xi > 0 and lo > 0 and hi > 0:
-        z = stats.norm.ppf(0.5 + settings.confidence / 2) * settings.systematic_rel_sd
-        lo = xi * np.exp(-np.hypot(max(np.log(xi / lo), 0.0), z))
-        hi = xi * np.exp(np.hypot(max(np.log(hi / xi), 0.0), z))
-        text += f", plus a systematic {100 * settings.systematic_rel_sd:g}% (flow, mask, beads)"
-    return float(lo), float(hi), text
+    return _with_systematic(xi, float(lo), float(hi), text, settings)
+
+
+def _with_systematic(xi, lo, hi, text, settings):
+    """Add the calibrated systematic SD of xi to each bounded side of ``[lo, hi]``.
+
+    In log xi, in quadrature with the side's half-width; an unbounded side
+    (``lo <= 0`` or ``hi`` infinite) stays unbounded.
+    """
+    if not (settings.systematic_rel_sd > 0 and xi > 0):
+        return lo, hi, text
+    z = stats.norm.ppf(0.5 + settings.confidence / 2) * settings.systematic_rel_sd
+    if lo > 0:
+        lo = float(xi * np.exp(-np.hypot(max(np.log(xi / lo), 0.0), z)))
+    if np.isfinite(hi) and hi > 0:
+        hi = float(xi * np.exp(np.hypot(max(np.log(hi / xi), 0.0), z)))
+    return lo, hi, text + f", plus a systematic {100 * settings.systematic_rel_sd:g}% (flow, mask, beads)"
 
 
 def _static_ls(basis, u, gidx, settings):
@@ -819,6 +830,14 @@ def fit_static(u, gidx, what, static: StaticEstimates, flow_fit, common, setting
     )
 
 
+def _measured_bins(flow_x, flow_v, flow_groups, window, v1, settings):
+    """The binned measured flow profile; without PIV samples, ``v1 x`` taken as exact."""
+    if flow_x is not None and flow_v is not None:
+        return motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window)
+    grid = np.linspace(-1, 1, settings.n_bins)
+    return motile.FlowBins(grid, v1 * grid, np.zeros_like(grid), 0.0)
+
+
 def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=None):
     """The motile branch of :func:`fit_friction`: crawling model, else the measured flow.
 
@@ -826,13 +845,9 @@ def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=
     given to :func:`fit_friction`.
     """
     flow_x, flow_v, flow_groups, flow_window_m, flow_support = piv
-    length_m, v1 = common["length_m"], common["v1"]
-    if flow_x is not None and flow_v is not None:
-        window = 0.0 if flow_window_m is None else float(flow_window_m) / length_m
-        bins = motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window)
-    else:  # no PIV samples: the linear flow v1 x as the "measured" profile
-        grid = np.linspace(-1, 1, settings.n_bins)
-        bins = motile.FlowBins(grid, v1 * grid, np.zeros_like(grid), 0.0)  # taken as exact
+    length_m = common["length_m"]
+    window = 0.0 if flow_window_m is None else float(flow_window_m) / length_m
+    bins = _measured_bins(flow_x, flow_v, flow_groups, window, common["v1"], settings)
     prob = contact.MotileProblem.build(
         x,
         lambda t: 0.0 * t,
@@ -872,12 +887,7 @@ def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=
             reason = str(exc)
             log.warning("%s; using the measured flow profile", reason)
     r2, rms = _r2(u, result.model_u)
-    lo, hi, text = result.xi_low, result.xi_high, result.interval
-    if settings.systematic_rel_sd > 0:  # as _interval: the calibrated systematic part, bounded sides only
-        z = stats.norm.ppf(0.5 + settings.confidence / 2) * settings.systematic_rel_sd
-        lo = result.xi * np.exp(-np.hypot(np.log(result.xi / lo), z)) if lo > 0 else lo
-        hi = result.xi * np.exp(np.hypot(np.log(hi / result.xi), z)) if np.isfinite(hi) else hi
-        text += f", plus a systematic {100 * settings.systematic_rel_sd:g}% (flow, mask, beads)"
+    lo, hi, text = _with_systematic(result.xi, result.xi_low, result.xi_high, result.interval, settings)
     log.info(
         "motile fit (%s): xi = %.3g Pa*s/m [%.3g, %.3g] %s, w = %.3g, r2 = %.3f",
         result.model,

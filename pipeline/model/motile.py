@@ -587,32 +587,8 @@ def _profile_side(cost: _CrawlingCost, t0, a0, j0, direction, max_span, threshol
     return None
 
 
-def fit_crawling(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, xi0, settings) -> MotileFit:
-    """Fit the crawling model (xi, alpha, dV) jointly to the binned flow and the beads.
-
-    Parameters
-    ----------
-    prob : MotileProblem
-        The traveling-wave displacement at the bead positions, measured V.
-    u : ndarray
-        Bead displacements (m).
-    n_beads : int
-        Independent beads (the likelihood's count for the displacements).
-    bins : FlowBins
-        Binned PIV flow.
-    xi0 : float
-        Starting xi (Pa s/m), e.g. the fallback's.
-    settings : FitSettings
-
-    Raises
-    ------
-    MotileFitError
-        When the model cannot be fitted (then use :func:`fit_measured_flow`).
-    """
-    eps = prob.eps
-    flow = CrawlingFlow.on(prob, int(math.ceil(18.0 / math.asinh(eps))) + 8)  # ~1e-8: ample for a fit
-    nodes, weights = bins.averaging_rule()
-    cost = _CrawlingCost(flow, prob, np.asarray(u, float), int(n_beads), bins, nodes, weights)
+def _crawling_optimum(cost, xi0, settings):
+    """Best (log xi, log alpha): a scan over alpha and a few octaves of xi, then Nelder-Mead."""
     lo_a, hi_a = (math.log(a) for a in settings.crawling_alpha_range)
     ga = np.linspace(lo_a, hi_a, settings.crawling_alpha_scan)
     gx = math.log(xi0) + np.log([0.25, 0.5, 1.0, 2.0, 4.0])
@@ -642,6 +618,36 @@ def fit_crawling(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, xi0, s
             f"motile fit: the crawling model's alpha = {math.exp(a_best):.3g} leaves the range "
             f"{settings.crawling_alpha_range}"
         )
+    return t_best, a_best
+
+
+def fit_crawling(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, xi0, settings) -> MotileFit:
+    """Fit the crawling model (xi, alpha, dV) jointly to the binned flow and the beads.
+
+    Parameters
+    ----------
+    prob : MotileProblem
+        The traveling-wave displacement at the bead positions, measured V.
+    u : ndarray
+        Bead displacements (m).
+    n_beads : int
+        Independent beads (the likelihood's count for the displacements).
+    bins : FlowBins
+        Binned PIV flow.
+    xi0 : float
+        Starting xi (Pa s/m), e.g. the fallback's.
+    settings : FitSettings
+
+    Raises
+    ------
+    MotileFitError
+        When the model cannot be fitted (then use :func:`fit_measured_flow`).
+    """
+    eps = prob.eps
+    flow = CrawlingFlow.on(prob, int(math.ceil(18.0 / math.asinh(eps))) + 8)  # ~1e-8: ample for a fit
+    nodes, weights = bins.averaging_rule()
+    cost = _CrawlingCost(flow, prob, np.asarray(u, float), int(n_beads), bins, nodes, weights)
+    t_best, a_best = _crawling_optimum(cost, xi0, settings)
     j_min, (sol, dv) = cost(t_best, a_best, full=True)
     thr = _threshold(settings.confidence)
     span = settings.xi_search_decades * math.log(10.0)
