@@ -1,9 +1,13 @@
-"""Legacy collocation solver (Chebyshev collocation in the matched Jacobi basis).
+"""Legacy collocation solver (Chebyshev collocation in the matched Jacobi basis): the BASELINE.
 
-Kept for comparison (``workflows/benchmark_crawling.py`` runs it beside the
-Petrov-Galerkin solver, and ``weight="sqrt"`` reproduces the paper's fixed
-square-root weight). Its V converges about like N^-6 and its quadrature now
-uses the polished Gauss-Jacobi rules of :mod:`.quadrature`.
+Not used by the default solver. It stays in the package because the public
+option ``weight="sqrt"`` of :func:`.solver.solve_traveling_wave` and
+:func:`.solver.velocity_curve` (the paper's fixed square-root weight) runs it,
+and it is the "old method" baseline of ``workflows/benchmark_crawling.py``
+and of tests/test_crawling.py's convergence comparison (issue 13: the new
+method is measured beside the old one). Do not extend it; new work goes to
+:mod:`.galerkin` / :mod:`.solver`. Its V converges about like N^-6; its
+quadrature uses the polished Gauss-Jacobi rules of :mod:`.quadrature`.
 """
 
 from __future__ import annotations
