@@ -8,9 +8,11 @@ nearly the identity at small gamma (the fixed point ``d = -dV a/b`` is a
 contraction there). Secant steps on G; where they fail (poles of a/b) a
 bracket on the pole-free ``det [A with column 0 <- rhs]`` and Brent.
 
-Limit: ``a`` is O(gamma) while the solution is O(1/alpha^2); its round-off
-(~1e-16 of the solution) bounds the relative accuracy of V - Vm at tiny
-gamma (measured 5e-7 at gamma = 1e-8, alpha = 0.1; docs/crawling.md).
+Limit: ``a`` is O(gamma) while the solution is O(1/alpha^2). At tiny gamma
+and large alpha the parity of the interpolated matrices keeps it accurate
+(1e-15 at alpha = 1e3, gamma = 1e-8); at small alpha (1e-3) and tiny gamma the
+truncation of the f0 layer in the theta basis is not (5.7e-7 at gamma = 1e-8,
+measured against the independent reference; docs/crawling.md).
 
 The error estimate is the difference between the roots at two resolutions
 N < N' (the matrix at N is the leading block of the one at N', so both come
