@@ -687,3 +687,15 @@ def test_low_block_of_the_r2_matrix_matches_mpmath_near_the_strongest_singularit
     ref = np.array(_mp_low_block(th))
     # computed on the reflected side (singular end at x = -1): ~3e-14 of each entry (was 4e-13)
     np.testing.assert_allclose(K, ref, rtol=1e-13, atol=0)
+
+
+def test_low_block_interpolant_matches_the_direct_quadrature_for_both_signs_of_theta():
+    disc = galerkin.Discretisation(0.2, 0.1, 4)
+    for th in np.concatenate((np.linspace(-0.5, 0.5, 21), [1e-9, -1e-9, 0.4999999])):
+        t = -abs(th)
+        direct = galerkin._low_block_direct(t, {})
+        if th > 0:  # the reflection the solver applies
+            X = galerkin._rank_one_x
+            direct = np.array([[1.0, -1.0], [-1.0, 1.0]]) * (direct - X(2, t) / 2) + X(2, th) / 2
+        # the interpolation error (24 Chebyshev nodes, Bernstein ratio 5.8) is ~1e-18: rounding only
+        np.testing.assert_allclose(disc._r2_low(th), direct, rtol=0, atol=1e-14 * np.abs(direct).max())

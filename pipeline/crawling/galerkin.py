@@ -132,7 +132,6 @@ class Discretisation:
         # both sides: Gauss error ~ exp(-(2M - N) asinh(eps)) < 1e-16
         self.n_quad = int(math.ceil(self.n / 2 + 19.0 / math.asinh(self.eps))) + 4
         self._last_nodes: np.ndarray | None = None
-        self._warm: dict = {}
         self.composite = self.n_quad > self.max_tensor_nodes
         g, gw = leggauss(self.n + 3)
         self._gl = (g, gw * ((1 - g) * (1 + g)) ** 2)  # weight (1-x^2)^2 folded in
@@ -160,23 +159,21 @@ class Discretisation:
         return K
 
     def _r2_low(self, th: float) -> np.ndarray:
-        """The block m, n < 2 of K2: incomplete-beta antiderivatives on an end-weighted rule.
+        """The block m, n < 2 of K2 (depends on theta only): from the process-wide interpolant.
 
-        Computed at -|theta| and reflected for theta > 0 (K2 - X/2 is
-        reflection-symmetric): with the test weight singular at x = -1, where
-        the antiderivatives are small, the entries agree with mpmath to ~3e-14;
-        with the singularity at x = +1 (betainc near 1) they lost up to 4e-13
-        (theta = 0.49).
+        The block at -|theta| (:func:`_low_block_direct`) is interpolated in
+        theta on [-1/2, 0] (:func:`_low_block_table`) and reflected for
+        theta > 0 (K2 - X/2 is reflection-symmetric).
         """
         t = -abs(th)
-        x, wq, onep, _ = end_weighted_rule(-t, t, warm=self._warm)  # weights include w*
-        D = double_antiderivative_low(t, onep)
-        Pm2 = np.vstack((np.ones_like(x), x - t))  # P_0, P_1^(-t,t)
-        # the (x + 1)/2 * int t f part: <w* P_m, (x+1)/2> and int t w P_n (t = P_1 - th P_0)
-        h = jacobi_norms(2, t)
-        left = np.array([(1 + t) * h[0] / 2, h[1] / 2])
-        right = np.array([-t * h[0], h[1]])
-        low = (Pm2 * wq) @ D.T + np.outer(left, right)
+        nodes, bw, vals = _low_block_table()
+        diff = t - nodes
+        hit = np.flatnonzero(diff == 0.0)
+        if hit.size:
+            low = vals[hit[0]].copy()
+        else:
+            c = bw / diff
+            low = np.tensordot(c / c.sum(), vals, axes=1)
         if th > 0:
             low = np.array([[1.0, -1.0], [-1.0, 1.0]]) * (low - _rank_one_x(2, t) / 2) + _rank_one_x(2, th) / 2
         return low
@@ -322,6 +319,44 @@ class _ThetaTables:
     def __call__(self, th: float, n: int) -> tuple[np.ndarray, np.ndarray]:
         """K1 and K2s at theta, leading n x n blocks."""
         return self.combination(th, n, 1.0, 0.0), self.combination(th, n, 0.0, 1.0)
+
+
+#: Chebyshev nodes in theta on [-1/2, 0] of the low block of K2 (entries analytic, singular at
+#: theta = -1: Bernstein ratio 5.8, so 24 nodes reach ~1e-18 of the interpolation error)
+LOW_BLOCK_NODES = 24
+
+
+def _low_block_direct(t: float, warm: dict) -> np.ndarray:
+    """The block m, n < 2 of K2 at theta = t <= 0: incomplete-beta antiderivatives on an end-weighted rule.
+
+    On this side (test weight singular at x = -1, where the antiderivatives
+    are small) the entries agree with mpmath to ~3e-14; with the singularity
+    at x = +1 (betainc near 1) they lost up to 4e-13 (theta = 0.49).
+    """
+    x, wq, onep, _ = end_weighted_rule(-t, t, warm=warm)  # weights include w*
+    D = double_antiderivative_low(t, onep)
+    Pm2 = np.vstack((np.ones_like(x), x - t))  # P_0, P_1^(-t,t)
+    # the (x + 1)/2 * int t f part: <w* P_m, (x+1)/2> and int t w P_n (t = P_1 - th P_0)
+    h = jacobi_norms(2, t)
+    left = np.array([(1 + t) * h[0] / 2, h[1] / 2])
+    right = np.array([-t * h[0], h[1]])
+    return (Pm2 * wq) @ D.T + np.outer(left, right)
+
+
+@functools.lru_cache(maxsize=1)
+def _low_block_table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nodes, barycentric weights and low blocks (LOW_BLOCK_NODES, 2, 2) for the interpolant in theta.
+
+    Built once per process (~LOW_BLOCK_NODES direct evaluations, ~50 ms): the
+    block depends on nothing but theta, so every eps, alpha and N shares it;
+    the direct evaluation was half of each assembly (2 of 3.7 ms at N = 49).
+    """
+    j = np.arange(LOW_BLOCK_NODES)
+    angle = np.pi * (j + 0.5) / LOW_BLOCK_NODES
+    nodes = -0.25 + 0.25 * np.cos(angle)
+    warm: dict = {}
+    vals = np.array([_low_block_direct(float(t), warm) for t in nodes])
+    return nodes, (-1.0) ** j * np.sin(angle), vals
 
 
 @functools.lru_cache(maxsize=8)
