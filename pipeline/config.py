@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import types
 import typing
 from dataclasses import dataclass, field
@@ -419,6 +420,12 @@ class MaskSettings(_Section):
     #: whole sequence (fitted to the pooled masks of all frames, or the
     #: acquisition's track_angle_deg), not along each frame's own outline.
     sequence_axis: bool = True
+    #: A frame sampled finer than this (um per pixel) is segmented binned n x
+    #: n to at most it, and its mask scaled back: every length above is in um,
+    #: so on a 4x finer grid the filters span 4x more pixels of 16x more
+    #: pixels per frame, for nothing (the edge is cut at the half level of a
+    #: frame smoothed over >= 0.4 um). None: always at full resolution.
+    working_pixel_um: float | None = 0.15
 
 
 @dataclass(frozen=True)
@@ -574,6 +581,11 @@ class SequenceSettings(_Section):
     #: Off (``pipeline run --no-figures``): the tables and reports only, for
     #: a quick pass over many sequences; turning it back on analyses them again.
     figures: bool = True
+    #: The settings given in px (:data:`SAMPLED_PX_SETTINGS`) hold as they
+    #: are up to this PSF SD of the beads (px, measured on the images); on a
+    #: finer grid they are scaled by psf / this (:func:`sampled_settings`), so
+    #: that they keep their physical size. None: px are px at any sampling.
+    reference_psf_sigma_px: float | None = 2.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -633,6 +645,61 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "fit": {"n_bootstrap": 1000, "systematic_rel_sd": 0.054},
     },
 }
+
+
+#: The settings in px that follow the sampling (:func:`sampled_settings`), by section. Not the
+#: ones that already scale with the PSF (beads.max_residual_sd_px, with max_residual_sd_psf)
+#: or are about single pixels (preprocess: hot pixels).
+SAMPLED_PX_SETTINGS: dict[str, tuple[str, ...]] = {
+    "registration": ("match_radius_px",),
+    "beads": ("prediction_window_px", "outlier_floor_px"),
+    "piv": ("windows", "highpass_px", "lowpass_px", "edge_margin_px", "farneback_window"),
+}
+
+
+def sampling_factor(psf_sigma_px: float, reference_psf_sigma_px: float | None) -> float:
+    """How many times finer than the reference the images are sampled: ``max(1, psf / reference)``.
+
+    Examples
+    --------
+    >>> sampling_factor(1.3, 2.0), sampling_factor(5.3, 2.0), sampling_factor(5.3, None)
+    (1.0, 2.65, 1.0)
+    """
+    if reference_psf_sigma_px is None or not math.isfinite(psf_sigma_px):
+        return 1.0
+    return max(1.0, float(psf_sigma_px) / float(reference_psf_sigma_px))
+
+
+def scale_px(value: Any, factor: float) -> Any:
+    """A px setting times ``factor``: windows (a tuple) to multiples of 8 px (FFT sizes), other integers rounded."""
+    if value is None:
+        return None
+    if isinstance(value, tuple):
+        return tuple(int(8 * max(1, round(w * factor / 8))) for w in value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return value
+    return int(round(value * factor)) if isinstance(value, int) else float(value) * factor
+
+
+def sampled_settings(settings: Settings, factor: float) -> Settings:
+    """``settings`` with every setting of :data:`SAMPLED_PX_SETTINGS` multiplied by ``factor``
+    (:func:`sampling_factor`); the same settings at ``factor`` 1.
+
+    Examples
+    --------
+    >>> s = sampled_settings(Settings(), 2.5)
+    >>> s.piv.highpass_px, s.piv.edge_margin_px, s.beads.prediction_window_px, s.piv.windows
+    (5.0, 10.0, 40, None)
+    >>> sampled_settings(apply_overrides(Settings(), {"piv": {"windows": [64, 32]}}), 2.5).piv.windows
+    (160, 80)
+    """
+    if factor == 1.0:
+        return settings
+    sections = {}
+    for name, keys in SAMPLED_PX_SETTINGS.items():
+        section = getattr(settings, name)
+        sections[name] = dataclasses.replace(section, **{k: scale_px(getattr(section, k), factor) for k in keys})
+    return dataclasses.replace(settings, **sections)
 
 
 def _replace_section(section: Any, overrides: Mapping[str, Any], where: str) -> Any:

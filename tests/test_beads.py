@@ -388,3 +388,37 @@ def test_the_coherence_limit_follows_the_sampling(sigma_px):
     disp, bases, rxy, inside = _scattered_links(max(1.0, 0.6 * sigma_px))
     with pytest.raises(AnalysisError, match="incoherent"):
         _reject_outliers(disp, bases, rxy, inside, sigma_px, settings, _counts())
+
+
+def test_the_prediction_field_holds_a_few_frames_of_memory_whatever_the_number_of_windows(monkeypatch):
+    # The correlation windows of a pass overlap 2-16 fold: correlated all at once, a 2048^2 frame's
+    # windows held ~40 frame-sized float64 arrays (4.5 GB peak in the bead displacements of the
+    # scaling scene). In batches (a quarter of this 512^2 frame here; the default, 2^21 px, is an
+    # eighth of a 2048^2 one) the peak is the two images, their padded copies and the deformed
+    # frame: ~7 frames measured, 12 allowed (38 unbatched).
+    import tracemalloc
+
+    from pipeline import synth
+    from pipeline.stages import beads as beads_mod
+
+    rng = np.random.default_rng(3)
+    n = 512
+    xy = rng.uniform(0, n, (int(0.011 * n * n), 2))
+    bump = 6.0 * np.exp(-((xy - n / 2) ** 2).sum(axis=1) / (2 * (n / 6) ** 2))  # a cell's field, 6 px peak
+    rest = synth.render_spots((n, n), xy, 1000.0, sigma_px=1.3) + 30 + rng.normal(0, 3, (n, n))
+    moved = xy + [1.2, -0.7] + np.column_stack([bump, 0 * bump])
+    frame = synth.render_spots((n, n), moved, 1000.0, sigma_px=1.3) + 30 + rng.normal(0, 3, (n, n))
+
+    def predicted(batch):
+        monkeypatch.setattr(beads_mod, "_WINDOW_BATCH_PIXELS", batch)
+        tracemalloc.start()
+        try:
+            field = beads_mod.predict_displacement_field(rest, frame, (0.0, 0.0), window=24, max_displacement_px=34.0)
+            return field(xy), tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    batched, peak = predicted(1 << 16)
+    whole, _ = predicted(1 << 40)
+    assert np.array_equal(batched, whole)  # each window is correlated on its own
+    assert peak < 12 * rest.nbytes

@@ -286,3 +286,28 @@ def test_footprint_covers_the_cell_and_its_neighbour_in_every_frame_to_within_a_
     assert not (union & ~ndi.binary_dilation(coarse, iterations=2)).any()
     # ... and without binning it is the union itself
     assert np.array_equal(footprint(stack, pixel_size_um=PIXEL_UM, track_width_um=6.0, factor=1), union)
+
+
+def test_an_oversampled_frame_is_segmented_at_the_working_resolution_as_the_frame_itself():
+    # The same frame on a 4x finer grid (each pixel a 4 x 4 block, pixel size / 4): every length of the
+    # segmentation is in um, so at full resolution its filters would span 4x more pixels of a 16x larger
+    # frame (the 2048^2 scaling scene took ~60 s per frame). It is segmented binned back to the working
+    # pixel (MaskSettings.working_pixel_um) -- here exactly the original frame -- and its mask unbinned.
+    px = 0.15  # at most the working pixel: segmented as it is
+    centre, length, width = (131.3, 97.6), 150.0, 30.0
+    img = actin_image(capsule((200, 260), centre, 27.0, length, width))
+    coarse = segment_cell(img, pixel_size_um=px, track_width_um=8.0)
+    fine = segment_cell(np.kron(img, np.ones((4, 4))), pixel_size_um=px / 4, track_width_um=8.0)
+    assert np.array_equal(fine.mask, np.kron(coarse.mask, np.ones((4, 4), bool)))
+    # L and the centre in the fine grid's px: 4x the coarse ones, to within the contour's half-pixel
+    # steps (the contour of a 4 x 4 block mask runs 1.5 fine px outside the coarse pixel centres).
+    assert fine.length_px == pytest.approx(4 * coarse.length_px, abs=4.0)
+    assert np.allclose(fine.centre_xy, 4 * coarse.centre_xy + 1.5, atol=2.0)
+
+
+def test_the_working_binning_follows_the_pixel_size():
+    from pipeline.stages.mask import working_binning
+
+    assert working_binning(0.3) == working_binning(0.15) == 1  # the usual samplings: full resolution
+    assert working_binning(0.05) == 3 and working_binning(0.0375) == 4
+    assert working_binning(0.0375, MaskSettings(working_pixel_um=None)) == 1

@@ -162,6 +162,7 @@ def report_experiment(
                 "analysed_at": r.get("analysed_at"),
                 "warnings": r.get("warnings", ""),
                 **({"acquisition": r["acquisition"]} if "acquisition" in r else {}),
+                **({"sampling": r["sampling"]} if "sampling" in r else {}),
                 **({"traceback": r["traceback"]} if "traceback" in r else {}),
             }
             for r in rows

@@ -126,6 +126,8 @@ class SequenceAnalysis:
     actin0: np.ndarray
     rest: np.ndarray
     timings: dict[str, float] = field(default_factory=dict)
+    #: The images' sampling and the px settings scaled to it (:func:`_sampled`), for run.json.
+    sampling: dict[str, Any] = field(default_factory=dict)
 
 
 def _aligned_cells(cells: list) -> list:
@@ -308,6 +310,53 @@ def _projected(
     return flow_proj, points, slope, profile, flow_support
 
 
+def _sampled(settings: Settings, psf_sigma_px: float) -> tuple[Settings, dict[str, Any]]:
+    """The settings with their px lengths scaled to the images' sampling
+    (:func:`pipeline.config.sampled_settings`, by the beads' measured PSF SD), and what was done."""
+    from ..config import SAMPLED_PX_SETTINGS, sampled_settings, sampling_factor
+
+    reference = settings.sequence.reference_psf_sigma_px
+    factor = sampling_factor(psf_sigma_px, reference)
+    scaled = sampled_settings(settings, factor)
+    record: dict[str, Any] = {
+        "psf_sigma_px": float(psf_sigma_px),
+        "reference_psf_sigma_px": reference,
+        "factor": factor,
+    }
+    if factor > 1:
+        record["scaled"] = {
+            f"{name}.{key}": getattr(getattr(scaled, name), key)
+            for name, keys in SAMPLED_PX_SETTINGS.items()
+            for key in keys
+        }
+        log.info("beads' PSF SD %.2f px: the px settings are scaled by %.2f to that sampling", psf_sigma_px, factor)
+    return scaled, record
+
+
+def _sampled_windows(settings: Settings, sampling: dict[str, Any], cells: list, acq: Acquisition) -> Settings:
+    """With a sampling factor above 1 and no PIV windows set, the windows the PIV would choose
+    (:func:`pipeline.stages.piv.choose_windows`) at the reference sampling, scaled up to the images'."""
+    from scipy import ndimage
+
+    from ..config import scale_px
+    from ..stages import piv as piv_mod
+
+    factor, piv = sampling["factor"], settings.piv
+    if factor == 1 or piv.windows is not None:
+        return settings
+    # the cell's width as the PIV measures it: twice the largest distance to the mask's edge
+    mask = cells[0].mask
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    width = 2 * float(
+        ndimage.distance_transform_edt(np.pad(mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1], 1)).max()
+    )
+    max_displacement_px = piv.max_displacement_um / acq.pixel_size_um * piv.frame_separation
+    chosen = piv_mod.choose_windows(max_displacement_px / factor, width / factor, final_passes=piv.final_passes)
+    windows = scale_px(chosen, factor)
+    sampling.setdefault("scaled", {})["piv.windows"] = windows
+    return dataclasses.replace(settings, piv=dataclasses.replace(piv, windows=windows))
+
+
 def _fixed_pattern_frames(data: SequenceData, objects: np.ndarray, drift, settings) -> np.ndarray | None:
     """A model of the camera's static per-pixel pattern in every registered actin frame, or None.
 
@@ -387,6 +436,7 @@ def analyse_sequence(
     with timer("beads"):
         # once, for both the registration's far field and the displacements
         located = beads_mod.locate_sequence(data.beads, data.rest, settings.beads)
+        settings, sampling = _sampled(settings, located.settings.psf_sigma_px)
     with timer("register"):
         drift = registration.estimate_drift(
             data.beads, data.rest, exclude, pixel_size_um=px, settings=settings.registration, located=located
@@ -394,6 +444,7 @@ def analyse_sequence(
         actin, blank, rest = _registered_images(data, drift)
     with timer("segment"):
         cells = _aligned_cells(_segment(actin, blank, acq, settings))
+    settings = _sampled_windows(settings, sampling, cells, acq)
     with timer("beads"):
         bead_table = beads_mod.bead_displacements(
             data.rest,
@@ -433,6 +484,7 @@ def analyse_sequence(
         actin0=actin[0],
         rest=rest,
         timings=dict(timer.seconds),
+        sampling=sampling,
     )
 
 
@@ -624,7 +676,7 @@ def process_sequence(
                 analysis = analyse_sequence(data, data.acquisition, settings, timer)
                 with timer("write"):
                     write_sequence_outputs(analysis, data.acquisition, folder, draw=settings.sequence.figures)
-                row.update(analysis.row, status="ok")
+                row.update(analysis.row, status="ok", sampling=analysis.sampling)
             except (PipelineError, FitError) as exc:
                 row["status"] = f"failed: {exc}"
             except Exception as exc:  # a bug must not stop the other sequences; it is logged in full

@@ -695,16 +695,37 @@ def _gaussian_refined(im: np.ndarray, f: pd.DataFrame, sigma: float, locate, set
 # --------------------------------------------------------------------------
 # Linking against the rest image
 # --------------------------------------------------------------------------
+#: Largest number of window pixels correlated at once (about 16 MB per float64 array): the
+#: windows of a pass overlap 16-fold, so all at once would hold 16 copies of the frame per array.
+_WINDOW_BATCH_PIXELS = 1 << 21
+
+
 def _window_displacements(a, b, centres, offsets, window, lim):
     """Displacement (dx, dy) of the content of ``b`` relative to ``a`` in
     windows centred at ``centres`` (n, 2) int (x, y) of ``a``, the window of
     ``b`` being taken at ``centres + offsets``: zero-mean, Hann-tapered
     cross-correlation by FFT, integer peak within ``lim`` px of the offset,
-    parabolic sub-pixel fit. Returns (n, 2) floats (offset included)."""
+    parabolic sub-pixel fit. Returns (n, 2) floats (offset included).
+
+    The windows are correlated in batches of at most ``_WINDOW_BATCH_PIXELS``
+    pixels (each window on its own: the same numbers as all at once), so the
+    memory does not grow with the number of windows."""
     h = window // 2
     pad = h + int(np.max(np.abs(offsets))) + 1 if len(offsets) else h + 1
     ap = np.pad(a, pad, mode="constant", constant_values=float(np.median(a)))
     bp = np.pad(b, pad, mode="constant", constant_values=float(np.median(b)))
+    batch = max(1, _WINDOW_BATCH_PIXELS // (window * window))
+    out = np.empty((len(centres), 2))
+    for i in range(0, len(centres), batch):
+        out[i : i + batch] = _batch_displacements(
+            ap, bp, pad, centres[i : i + batch], offsets[i : i + batch], window, lim
+        )
+    return out
+
+
+def _batch_displacements(ap, bp, pad, centres, offsets, window, lim):
+    """:func:`_window_displacements` of one batch of windows, on the images padded by ``pad``."""
+    h = window // 2
     k = np.arange(window) - h
     ya = centres[:, 1, None] + pad + k
     xa = centres[:, 0, None] + pad + k
@@ -812,7 +833,6 @@ def predict_displacement_field(
     base = np.rint(np.asarray(shift_xy, float)).astype(int)
     field = None
     last_residual = None
-    yy, xx = np.mgrid[:H, :W].astype(float)
     for k, w in enumerate(sizes):
         warp = k >= n_offset_passes and field is not None
         # Deformed windows are sampled more densely (the field they follow
@@ -823,9 +843,7 @@ def predict_displacement_field(
         cx, cy = np.meshgrid(gx, gy)
         centres = np.column_stack([cx.ravel(), cy.ravel()])
         if warp:
-            d, last_residual = _deformed_pass(
-                a, b, field, centres, (len(gy), len(gx)), w, step, last_residual, (yy, xx)
-            )
+            d, last_residual = _deformed_pass(a, b, field, centres, (len(gy), len(gx)), w, step, last_residual)
         else:
             if field is None:
                 offsets = np.tile(base, (len(centres), 1))
@@ -854,7 +872,23 @@ def _pass_windows(window: int, max_displacement_px: float, smallest_side: int, f
     return sizes + [sizes[-1]] * final_passes
 
 
-def _deformed_pass(a, b, field, centres, grid_shape, w: int, step: int, last_residual, yyxx):
+def _deformed(b: np.ndarray, field, rows: int = 256) -> np.ndarray:
+    """``b`` resampled at p + field(p) (bilinear), in blocks of ``rows`` rows: the same values as
+    all pixels at once, without a dozen frame-sized coordinate arrays."""
+    H, W = b.shape
+    out = np.empty((H, W))
+    cval = float(np.median(b))
+    xx = np.arange(W, dtype=float)
+    for r0 in range(0, H, rows):
+        yy, xb = np.meshgrid(np.arange(r0, min(r0 + rows, H), dtype=float), xx, indexing="ij")
+        u = field(np.column_stack([xb.ravel(), yy.ravel()]))
+        out[r0 : r0 + len(yy)] = ndimage.map_coordinates(
+            b, [yy.ravel() + u[:, 1], xb.ravel() + u[:, 0]], order=1, mode="constant", cval=cval
+        ).reshape(yy.shape)
+    return out
+
+
+def _deformed_pass(a, b, field, centres, grid_shape, w: int, step: int, last_residual):
     """One window-deformation pass: the field on the grid and the residual it measured.
 
     Window deformation (Scarano 2002, Meas. Sci. Technol. 13:R1): the frame
@@ -864,12 +898,7 @@ def _deformed_pass(a, b, field, centres, grid_shape, w: int, step: int, last_res
     (the pattern inside the window is sheared by as much as the window is
     wide).
     """
-    yy, xx = yyxx
-    H, W = a.shape
-    u = field(np.column_stack([xx.ravel(), yy.ravel()]))
-    bw = ndimage.map_coordinates(
-        b, [yy.ravel() + u[:, 1], xx.ravel() + u[:, 0]], order=1, mode="constant", cval=float(np.median(b))
-    ).reshape(H, W)
+    bw = _deformed(b, field)
     prior = field(centres)
     # Only where the field departs from uniform (under and around the
     # cell; the far field is a drift the coarse passes have): the

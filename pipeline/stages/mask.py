@@ -441,6 +441,44 @@ def _outline(mask, track_angle_deg):
     return contour, centroid, axis, float(s.max() - s.min()), float(t.max() - t.min()), centre
 
 
+def working_binning(pixel_size_um: float, settings: MaskSettings = MaskSettings()) -> int:
+    """The binning (n x n pixels) at which a frame is segmented: 1, or the largest n that keeps the binned
+    pixel at most ``settings.working_pixel_um``.
+
+    Every length of the segmentation is in um (smoothing 0.4-1 um, the local
+    levels' 3 um), so on a finely sampled frame its filters span ever more
+    pixels: the cost per frame grows as 1 / pixel_size^3 while the mask, cut
+    at a half level of a smoothed image, gains nothing from pixels much finer
+    than its smoothing.
+
+    Examples
+    --------
+    >>> working_binning(0.2), working_binning(0.15), working_binning(0.075), working_binning(0.0375)
+    (1, 1, 2, 4)
+    """
+    if not settings.working_pixel_um:
+        return 1
+    return max(1, int(np.floor(settings.working_pixel_um / pixel_size_um + 1e-9)))
+
+
+def _cell_pixels(image, blank, pixel_size_um, settings: MaskSettings, track_width_um, track_angle_deg):
+    """The cell's pixels, the other candidate objects' (or None) and the threshold: ``(mask, others, threshold)``."""
+    sigma = settings.smoothing_um / pixel_size_um
+    corrected, smooth = _smoothed(image, blank, sigma)
+    labels, candidates, threshold = _bright_components(smooth, settings, pixel_size_um)
+    width_px = track_width_um / pixel_size_um if (track_width_um and settings.choose_by_track) else None
+    chosen = _choose_cell(labels, candidates, settings, pixel_size_um, width_px, track_angle_deg)
+    mask = _filled(labels == chosen, ndi.find_objects(labels)[chosen - 1])
+    if settings.half_level:
+        mask, threshold = _refine_half_level(smooth, mask, sigma, threshold)
+    if settings.local_level:
+        mask = _local_half_level(
+            corrected, mask, settings.edge_smoothing_um / pixel_size_um, settings.local_level_radius_um / pixel_size_um
+        )
+    others = np.isin(labels, candidates[candidates != chosen]) & ~mask if len(candidates) > 1 else None
+    return mask, others, threshold
+
+
 def segment_cell(
     image: np.ndarray,
     *,
@@ -483,19 +521,18 @@ def segment_cell(
         the cell touching the image border (cut cell).
     """
     image = check_ndim(image, 2, "an actin frame")
-    sigma = settings.smoothing_um / pixel_size_um
-    corrected, smooth = _smoothed(image, blank, sigma)
-    labels, candidates, threshold = _bright_components(smooth, settings, pixel_size_um)
-    width_px = track_width_um / pixel_size_um if (track_width_um and settings.choose_by_track) else None
-    chosen = _choose_cell(labels, candidates, settings, pixel_size_um, width_px, track_angle_deg)
-    mask = _filled(labels == chosen, ndi.find_objects(labels)[chosen - 1])
-    if settings.half_level:
-        mask, threshold = _refine_half_level(smooth, mask, sigma, threshold)
-    if settings.local_level:
-        mask = _local_half_level(
-            corrected, mask, settings.edge_smoothing_um / pixel_size_um, settings.local_level_radius_um / pixel_size_um
+    factor = working_binning(pixel_size_um, settings)
+    if factor > 1:  # oversampled: segmented binned (no precision lost, see working_binning), then unbinned
+        if blank is not None and np.shape(blank) != image.shape:
+            raise InputError(f"the actin blank image has shape {np.shape(blank)}, the actin frame {image.shape}")
+        coarse_blank = None if blank is None else _binned(blank, factor)
+        mask, others, threshold = _cell_pixels(
+            _binned(image, factor), coarse_blank, pixel_size_um * factor, settings, track_width_um, track_angle_deg
         )
-    others = np.isin(labels, candidates[candidates != chosen]) & ~mask if len(candidates) > 1 else None
+        mask = _unbinned(mask, factor, image.shape)
+        others = None if others is None else _unbinned(others, factor, image.shape)
+    else:
+        mask, others, threshold = _cell_pixels(image, blank, pixel_size_um, settings, track_width_um, track_angle_deg)
     if mask[0, :].any() or mask[-1, :].any() or mask[:, 0].any() or mask[:, -1].any():
         raise AnalysisError("the cell is cut by the image border: its mask touches the edge of the frame")
     contour, centroid, axis, length, width, centre = _outline(mask, track_angle_deg)
