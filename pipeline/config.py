@@ -449,6 +449,11 @@ class PIVSettings(_Section):
     #: Vectors whose signal-to-noise is below this are replaced (peak2peak on
     #: pure noise: median 1.05, 95th percentile 1.2; on actin texture ~3).
     sig2noise_threshold: float = 1.3
+    #: Half-width (px) of the first peak excluded from the search for the
+    #: second one ("peak2peak"; OpenPIV's ``width``, 2 by default). It follows
+    #: the sampling (:data:`SAMPLED_PX_SETTINGS`): on a finer grid the peak is
+    #: wider, and a fixed 2 px finds the first peak's own shoulder (s2n ~1).
+    sig2noise_width_px: float = 2.0
     #: Normalised median test threshold for outliers (Westerweel & Scarano).
     median_threshold: float = 3.0
     #: Expected largest actin displacement between frames (um), for the
@@ -653,7 +658,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 SAMPLED_PX_SETTINGS: dict[str, tuple[str, ...]] = {
     "registration": ("match_radius_px",),
     "beads": ("prediction_window_px", "outlier_floor_px"),
-    "piv": ("windows", "highpass_px", "lowpass_px", "edge_margin_px", "farneback_window"),
+    "piv": ("windows", "highpass_px", "lowpass_px", "edge_margin_px", "farneback_window", "sig2noise_width_px"),
 }
 
 

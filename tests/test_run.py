@@ -438,3 +438,53 @@ def test_the_fixed_pattern_model_follows_the_registration_and_only_when_the_patt
         back = shift_image(model[5], -shifts[5])
         np.testing.assert_allclose(back[10:-10, 10:-10], model[0][10:-10, 10:-10], atol=1e-5)
         assert _fixed_pattern_frames(data, cell, drift, PIVSettings(fixed_pattern=False)) is None
+
+
+def _resampled(exp: Path, dst: Path, n: int) -> Path:
+    """The experiment on an n times finer grid (pixel size / n, the same truth): each image interpolated
+    by cubic splines, as a finer camera behind the same optics would see it (pixel replication would add
+    the coarse pixels' edges, a static pattern the PIV correlates at zero displacement)."""
+    import tifffile
+    from scipy import ndimage
+
+    def finer(image):
+        # coarse pixel i covers fine pixels n i .. n i + n - 1: its centre is at n i + (n - 1) / 2
+        y, x = ((np.arange(k * n) - (n - 1) / 2) / n for k in image.shape)
+        return ndimage.map_coordinates(image.astype(float), np.meshgrid(y, x, indexing="ij"), order=3, mode="nearest")
+
+    shutil.copytree(exp, dst)
+    toml = (dst / "experiment.toml").read_text()
+    px = float(re.search(r"pixel_size_um = ([0-9.]+)", toml).group(1))
+    (dst / "experiment.toml").write_text(re.sub(r"pixel_size_um = [0-9.]+", f"pixel_size_um = {px / n!r}", toml))
+    for tif in dst.rglob("*.tif"):
+        images = tifffile.imread(tif)
+        fine = np.stack([finer(im) for im in images]) if images.ndim == 3 else finer(images)
+        tifffile.imwrite(tif, np.clip(np.rint(fine), 0, 65535).astype(np.uint16))
+    return dst
+
+
+@pytest.mark.slow
+def test_the_same_scene_on_a_4x_finer_grid_gives_the_same_xi(tmp_path):
+    # A 0.3 um/px scene and the same images on a 4x finer grid (0.075 um/px, bead PSF SD ~3.3 px). At
+    # that sampling the settings in px (PIV windows and high-pass, ...) used to shrink physically 4x
+    # (the 2048^2 scaling scene read xi = -1.7e10, its PIV high-pass of 2 px removed the texture) and
+    # the segmentation's um-sized filters cost 64x per frame. Now the px settings follow the beads'
+    # PSF (sampling factor ~1.7, in run.json) and the segmentation runs binned to 0.15 um/px.
+    exp = synth.write_experiment(tmp_path / "exp", seed=3, preset="tiny", conditions={"5kPa": 5.0})
+    fine = _resampled(exp, tmp_path / "fine", 4)
+    rows = {}
+    for name, path in (("coarse", exp), ("fine", fine)):
+        assert main(["run", str(path), "--out", str(tmp_path / f"{name}.out"), "-q", "--no-figures"]) == EXIT_OK
+        rows[name] = reports(tmp_path / f"{name}.out").iloc[0]
+        run = json.loads((tmp_path / f"{name}.out" / "run.json").read_text())
+        rows[name + "_sampling"] = run["sequences"][0]["sampling"]
+    assert rows["coarse_sampling"]["factor"] == 1.0
+    assert rows["fine_sampling"]["factor"] > 1.4 and "piv.windows" in rows["fine_sampling"]["scaled"]
+    coarse, fine_row = rows["coarse"], rows["fine"]
+    # The same data: the two analyses differ only by how the stages sample it (windows rounded to 8 px,
+    # the mask cut on a 2x finer working grid, beads located on blocky spots), far less than the noise
+    # of the data the coarse 95% interval reflects: within a quarter of its width.
+    half_width = 0.5 * (coarse["xi_high_pa_s_per_m"] - coarse["xi_low_pa_s_per_m"])
+    assert abs(fine_row["xi_pa_s_per_m"] - coarse["xi_pa_s_per_m"]) < 0.5 * half_width
+    assert fine_row["v1_um_per_s"] == pytest.approx(coarse["v1_um_per_s"], rel=0.03)
+    assert fine_row["cell_length_um"] == pytest.approx(coarse["cell_length_um"], rel=0.01)

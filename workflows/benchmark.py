@@ -582,51 +582,94 @@ sys.exit(code)
 """
 
 
-def _child_run(exp: Path, jobs: int, preset_name: str = "balanced") -> tuple[float, float]:
-    """Wall time and peak RSS (MB, the largest process) of one `pipeline run` in a child process."""
+def _child_run(exp: Path, jobs: int, preset_name: str = "balanced") -> dict:
+    """One `pipeline run` in a child process: wall and CPU time, peak RSS (MB, the largest process), and from its
+    run.json and report the status, seconds per stage, sampling factor and xi of the (first) sequence."""
+    import resource
+
+    out_dir = exp.parent / (exp.name + ".results")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     out = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            _CHILD,
-            "run",
-            str(exp),
-            "-q",
-            "--jobs",
-            str(jobs),
-            "--preset",
-            preset_name,
-            "--force",
-            "--out",
-            str(exp.parent / (exp.name + ".results")),
-        ],
+        [sys.executable, "-c", _CHILD, "run", str(exp), "-q", "--jobs", str(jobs), "--preset", preset_name]
+        + ["--force", "--out", str(out_dir)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
     )
     wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     hwm = [line.split()[1] for line in out.stderr.splitlines() if line.startswith("VmHWM_kB")]
-    return wall, float(hwm[0]) / 1024 if hwm else float("nan")
+    result = {
+        "wall_s": wall,
+        "cpu_s": (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime),
+        "peak_rss_mb": float(hwm[0]) / 1024 if hwm else float("nan"),
+    }
+    run_json = out_dir / "run.json"
+    if run_json.exists():
+        first = json.loads(run_json.read_text())["sequences"][0]
+        result["status"] = first["status"][:80]
+        result["sampling_factor"] = first.get("sampling", {}).get("factor", float("nan"))
+        result.update({f"{k}_s": v for k, v in first.get("timings", {}).items()})
+        report = pd.read_csv(next((out_dir / "reports").glob("*.csv")))
+        result["xi_pa_s_per_m"] = float(report["xi_pa_s_per_m"].iloc[0])
+    return result
+
+
+def _resampled(src: Path, dst: Path, n: int) -> None:
+    """The experiment ``src`` on an ``n`` times finer grid (the pixel size / n, the same truth): each image
+    interpolated by cubic splines, as a finer camera behind the same optics would see it (pixel replication
+    would add the coarse pixels' edges, a static pattern the PIV correlates at zero displacement)."""
+    import re
+    import shutil
+
+    import tifffile
+    from scipy import ndimage
+
+    def finer(image):
+        # coarse pixel i covers fine pixels n i .. n i + n - 1: its centre is at n i + (n - 1) / 2
+        y, x = ((np.arange(k * n) - (n - 1) / 2) / n for k in image.shape)
+        return ndimage.map_coordinates(image.astype(float), np.meshgrid(y, x, indexing="ij"), order=3, mode="nearest")
+
+    shutil.copytree(src, dst)
+    shutil.copytree(synth.truth_dir(src), synth.truth_dir(dst))
+    toml = (dst / "experiment.toml").read_text()
+    px = float(re.search(r"pixel_size_um = ([0-9.eE+-]+)", toml).group(1))
+    (dst / "experiment.toml").write_text(re.sub(r"pixel_size_um = [0-9.eE+-]+", f"pixel_size_um = {px / n!r}", toml))
+    for tif in dst.rglob("*.tif"):
+        images = tifffile.imread(tif)
+        fine = np.stack([finer(im) for im in images]) if images.ndim == 3 else finer(images)
+        tifffile.imwrite(tif, np.clip(np.rint(fine), 0, 65535).astype(np.uint16))
+
+
+def _scaling_cases(sizes, groups) -> list[tuple[str, dict, int, int]]:
+    """(group, scene overrides, sequences, jobs) of the scaling study; "resampled": the smallest frame-size
+    scene (``resample`` n: on an n times finer grid)."""
+    # the same 77 um field (a 50 um cell with room) sampled on more pixels
+    cases = [("frame size", dict(shape_yx=(n, n), pixel_size_um=round(76.8 / n, 5)), 1, 1) for n in sizes]
+    cases += [
+        ("resampled", dict(shape_yx=(sizes[0], sizes[0]), pixel_size_um=round(76.8 / sizes[0], 5), resample=k), 1, 1)
+        for k in (2, 4)
+    ]
+    cases += [("frames", dict(shape_yx=(320, 384), n_frames=t), 1, 1) for t in (5, 10, 15)]
+    cases += [("sequences", dict(shape_yx=(320, 384)), n, j) for n in (1, 2, 4) for j in (1, 2)]
+    return [c for c in cases if c[0] in groups]
 
 
 def scaling(
     folder: Path,
     sizes=(256, 512, 1024, 2048),
-    groups=("frame size", "frames", "sequences"),
+    groups=("frame size", "resampled", "frames", "sequences"),
     preset_name: str = "balanced",
 ) -> pd.DataFrame:
-    """One ``pipeline run`` per case in a child process: wall time, peak RSS, and the time per
-    million pixel-frames beyond the fixed cost (the intercept of a line through the frame-size cases)."""
+    """One ``pipeline run`` per case in a child process: wall and CPU time, seconds per stage, peak RSS, xi
+    against the truth, and the CPU time per million pixel-frames beyond the fixed cost (a line through the
+    frame-size and resampled cases: the time must grow linearly with pixels x frames)."""
     rows = []
-    # the same 77 um field (a 50 um cell with room) sampled on more pixels
-    cases = [("frame size", dict(shape_yx=(n, n), pixel_size_um=round(76.8 / n, 5)), 1, 1) for n in sizes]
-    cases += [("frames", dict(shape_yx=(320, 384), n_frames=t), 1, 1) for t in (5, 10, 15)]
-    cases += [("sequences", dict(shape_yx=(320, 384)), n, j) for n in (1, 2, 4) for j in (1, 2)]
-    cases = [c for c in cases if c[0] in groups]
-    for what, overrides, n_seq, jobs in cases:
-        name = f"{what.replace(' ', '_')}_" + "_".join(f"{k}{v}" for k, v in overrides.items()) + f"_n{n_seq}"
-        exp = folder / name.replace("(", "").replace(")", "").replace(", ", "x")
+    for what, overrides, n_seq, jobs in _scaling_cases(tuple(sizes), groups):
+        scene = {k: v for k, v in overrides.items() if k != "resample"}
+        base = "_".join(f"{k}{v}" for k, v in scene.items()).replace("(", "").replace(")", "").replace(", ", "x")
+        exp = folder / f"{'frame_size' if 'resample' in overrides else what.replace(' ', '_')}_{base}_n{n_seq}"
         if not (exp / "experiment.toml").exists():
             synth.write_experiment(
                 exp,
@@ -636,31 +679,45 @@ def scaling(
                 n_sequences=n_seq,
                 cell_length_um=50.0,
                 angle_deg=20.0,
-                **overrides,
+                **scene,
             )
-        wall, rss = _child_run(exp, jobs, preset_name)
-        shape = overrides.get("shape_yx", SCENE["shape_yx"])
-        mpx_frames = shape[0] * shape[1] * overrides.get("n_frames", SCENE["n_frames"]) * n_seq / 1e6
+        k = overrides.get("resample", 1)
+        if k > 1:
+            fine = exp.with_name(f"{exp.name}_x{k}")
+            if not (fine / "experiment.toml").exists():
+                _resampled(exp, fine, k)
+            exp = fine
+        result = _child_run(exp, jobs, preset_name)
+        shape = scene.get("shape_yx", SCENE["shape_yx"])
+        truth, _, _ = truth_of(exp)
         rows.append(
             {
                 "what": what,
-                **{k: str(v) for k, v in overrides.items()},
+                **{key: str(v) for key, v in overrides.items()},
                 "sequences": n_seq,
                 "jobs": jobs,
                 "preset": preset_name,
-                "mpx_frames": mpx_frames,
-                "wall_s": wall,
-                "peak_rss_mb": rss,
+                "mpx_frames": shape[0] * shape[1] * k * k * scene.get("n_frames", SCENE["n_frames"]) * n_seq / 1e6,
+                **result,
+                "xi_rel_err": result.get("xi_pa_s_per_m", float("nan")) / truth["xi_pa_s_per_m"] - 1,
                 "load_1min": os.getloadavg()[0],
             }
         )
-        log.info("%s: %.1f s, %.0f MB (load %.1f)", exp.name, wall, rss, os.getloadavg()[0])
+        log.info(
+            "%s: %.1f s (CPU %.1f s), %.0f MB (load %.1f)",
+            exp.name,
+            result["wall_s"],
+            result["cpu_s"],
+            result["peak_rss_mb"],
+            os.getloadavg()[0],
+        )
     table = pd.DataFrame(rows)
-    sized = table[table["what"] == "frame size"]
+    sized = table[table["what"].isin(["frame size", "resampled"])]
     if len(sized) >= 2:
-        slope, intercept = np.polyfit(sized["mpx_frames"], sized["wall_s"], 1)
-        table["fit_s"] = intercept + slope * table["mpx_frames"]
-        log.info("frame size: wall = %.1f s + %.2f s per million pixel-frames", intercept, slope)
+        for col in ("wall_s", "cpu_s"):
+            slope, intercept = np.polyfit(sized["mpx_frames"], sized[col], 1)
+            table[f"fit_{col}"] = intercept + slope * table["mpx_frames"]
+            log.info("frame size: %s = %.1f s + %.3f s per million pixel-frames", col, intercept, slope)
     return table
 
 
@@ -734,7 +791,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "workflows" / "benchmark")
     parser.add_argument("--scaling", action="store_true", help="run the scaling study instead")
     parser.add_argument("--sizes", default="256,512,1024,2048", help="scaling: frame sizes (px, square)")
-    parser.add_argument("--groups", default="frame size,frames,sequences", help="scaling: which groups of cases")
+    parser.add_argument(
+        "--groups", default="frame size,resampled,frames,sequences", help="scaling: which groups of cases"
+    )
     parser.add_argument("--scaling-preset", default="balanced", help="scaling: the preset run")
     parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
     parser.add_argument("--profile", action="store_true", help="profile one balanced run instead")

@@ -252,11 +252,11 @@ def _correlate(fa, fb, w, ov, settings, static=None):
     corr = _window_correlation(fa, fb, w, ov, normalized)
     if static is not None:
         corr = corr - _window_correlation(static[0], static[1], w, ov, normalized)
-    method = settings.sig2noise_method
+    method, width = settings.sig2noise_method, max(1, int(round(settings.sig2noise_width_px)))
     with _quiet():
         try:
             u, v = pyprocess.vectorized_correlation_to_displacements(corr, n_rows, n_cols, subpixel_method="gaussian")
-            s2n = pyprocess.vectorized_sig2noise_ratio(corr, sig2noise_method=method, width=2)
+            s2n = pyprocess.vectorized_sig2noise_ratio(corr, sig2noise_method=method, width=width)
         except ValueError:
             # OpenPIV 0.26's vectorised peak finder counts a corner peak
             # twice and, when the count reaches the number of windows
@@ -265,7 +265,7 @@ def _correlate(fa, fb, w, ov, settings, static=None):
             u, v = pyprocess.correlation_to_displacement(
                 corr, n_rows, n_cols, subpixel_method="gaussian", backend="auto"
             )
-            s2n = pyprocess.sig2noise_ratio(corr, sig2noise_method=method, width=2, backend="auto")
+            s2n = pyprocess.sig2noise_ratio(corr, sig2noise_method=method, width=width, backend="auto")
     return u, v, np.reshape(s2n, (n_rows, n_cols))
 
 
