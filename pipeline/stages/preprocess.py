@@ -376,8 +376,13 @@ def fixed_pattern_variance(
         ADU^2 (of the per-pixel pattern, before any filter). NaN when fewer
         than two pairs or no background pixels are available.
     """
-    frames = [np.asarray(f, dtype=float) for f in frames]
-    keep = np.ones(frames[0].shape, bool)
+
+    def residual(image):
+        image = np.asarray(image, dtype=float)
+        return image - ndi.gaussian_filter(image, sigma_px)
+
+    n = len(frames)
+    keep = np.ones(np.shape(frames[0]), bool)
     if exclude is not None:
         keep = ~ndi.binary_dilation(exclude, iterations=max(1, int(round(margin_px))))
     # keep off the border (the filter's edge handling)
@@ -385,26 +390,31 @@ def fixed_pattern_variance(
     keep[:b], keep[-b:], keep[:, :b], keep[:, -b:] = False, False, False, False
     if keep.sum() < 100:
         return float("nan"), float("nan")
-    res = [f - ndi.gaussian_filter(f, sigma_px) for f in frames]
+    # One residual at a time (15 float64 frames of 2048^2 px are 0.5 GB), recomputed where needed:
+    # the same sums, in the same order, as the mean of the stacked residuals.
+    mean_res = residual(frames[0])
+    for f in frames[1:]:
+        mean_res += residual(f)
+    mean_res /= n
     # static specks outside the excluded objects (debris) would dominate the
     # mean products: leave out pixels whose mean residual stands out
-    mean_res = np.mean(res, axis=0)
     keep &= ~ndi.binary_dilation(np.abs(mean_res) > 5 * _robust_sd(mean_res[keep]), iterations=2)
     # With a blank, only its pairs with the frames: whatever else is static in
     # the frames alone (debris, a neighbour's glow) is not in the blank.
     if reference is not None:
-        ref = np.asarray(reference, dtype=float)
-        first = [ref - ndi.gaussian_filter(ref, sigma_px)] * len(frames)
-        second = res
+        ref = residual(reference)
+        pairs = ((ref, f) for f in frames)
     else:
-        half = len(frames) // 2
-        first, second = res[: len(frames) - half], res[half:]
+        half = n // 2
+        pairs = zip(frames[: n - half], frames[half:])
     # the pixel-scale part: the excess of the products at lag 0 over those
     # at lag 1 px (a smooth static structure, e.g. out-of-focus glow, has
     # both alike), in units of the same for white noise through the filter
     h = _white_response(b, sigma_px)
     gain = float(np.sum(h * h) - np.mean([np.sum(h * np.roll(h, 1, axis=ax)) for ax in (0, 1)]))
-    products = [_lag_excess(r1, r2, keep) / gain for r1, r2 in zip(first, second)]
+    products = [
+        _lag_excess(r1 if reference is not None else residual(r1), residual(r2), keep) / gain for r1, r2 in pairs
+    ]
     if len(products) < 2:
         return float("nan"), float("nan")
     return float(np.mean(products)), float(np.std(products, ddof=1) / np.sqrt(len(products)))
