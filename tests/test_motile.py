@@ -133,13 +133,16 @@ def test_crawling_cell_is_fitted_by_the_crawling_model_with_all_its_parameters()
     # 20 nm bead noise on a ~1 um field: measured xi/true 0.99-1.02 over seeds
     assert fit.xi == pytest.approx(XI_C, rel=0.05)
     assert fit.xi_low <= XI_C * 1.01 and fit.xi_high >= XI_C * 0.99
-    assert fit.alpha == pytest.approx(ALPHA_C, rel=0.05) and fit.alpha_low < fit.alpha < fit.alpha_high
-    assert fit.eta_h == pytest.approx(fit.xi * fit.alpha**2 * L_C**2 / 4)
-    assert fit.delta_v == pytest.approx(DV_C, rel=0.05)
-    assert fit.vm == pytest.approx(cell["vm"], rel=0.05)
-    assert fit.gamma == pytest.approx(3e-3 / (np.pi * L_C * E_C))  # for the assumed h chi c0 = 1e-3 N/m
+    assert (
+        fit.crawling.alpha == pytest.approx(ALPHA_C, rel=0.05)
+        and fit.crawling.alpha_low < fit.crawling.alpha < fit.crawling.alpha_high
+    )
+    assert fit.crawling.eta_h == pytest.approx(fit.xi * fit.crawling.alpha**2 * L_C**2 / 4)
+    assert fit.crawling.delta_v == pytest.approx(DV_C, rel=0.05)
+    assert fit.crawling.vm == pytest.approx(cell["vm"], rel=0.05)
+    assert fit.crawling.gamma == pytest.approx(3e-3 / (np.pi * L_C * E_C))  # for the assumed h chi c0 = 1e-3 N/m
     # the crawling solver's own speed for the fitted parameters
-    assert fit.predicted_speed == pytest.approx(cell["speed"], rel=0.01)
+    assert fit.crawling.predicted_speed == pytest.approx(cell["speed"], rel=0.01)
     # the static closed form is biased on a crawling cell
     assert abs(fit.xi_static / XI_C - 1) > 0.05
 
@@ -154,7 +157,7 @@ def test_a_flow_without_tip_layers_falls_back_to_the_measured_flow_profile():
     fit = fit_friction(x, u, -0.05e-6, 40e-6, 8e-6, 5e3, flow_x=fx, flow_v=fv, cell_speed=0.3e-6)
     assert fit.motile_model == "measured flow" and "alpha" in fit.fallback_reason
     assert fit.xi == pytest.approx(2e10, rel=0.05) and fit.xi_low < 2e10 < fit.xi_high
-    assert np.isnan(fit.alpha) and np.isnan(fit.predicted_speed)
+    assert np.isnan(fit.crawling.alpha) and np.isnan(fit.crawling.predicted_speed)
     with pytest.raises(Exception, match="alpha"):
         fit_friction(
             x,
@@ -213,6 +216,39 @@ def test_fallback_interval_includes_the_flow_uncertainty():
     assert noisy.xi_low < 2e10 < noisy.xi_high
 
 
+def test_fallback_continues_the_flow_past_the_last_piv_vectors_as_a_straight_line():
+    """PIV sees texture only up to ~0.8 of the half-length, in pairs of close bins (a
+    vector grid coarser than the bins): the profile out to the tips is not a cubic
+    continued past its last interval (that read xi 100x low on such a cell)."""
+    rng = np.random.default_rng(7)
+    x = rng.uniform(-1, 1, 600)
+    flow = lambda t: -0.08e-6 * t  # noqa: E731
+    u = contact.motile_displacement(x, flow, 0.15e-6, 2e10, 42e-6, 6.5e-6, 5e3) + rng.normal(0, 5e-9, x.size)
+    grid = np.concatenate([c + np.array([-0.012, 0.012]) for c in np.linspace(-0.8, 0.8, 13)])
+    fx = np.repeat(grid, 8)
+    fv = flow(fx) + rng.normal(0, 2e-9, fx.size)
+    bins = motile.bin_flow(fx, fv, np.tile(np.arange(8), grid.size), 40, 0.15)
+    profile = motile._MeasuredProfile.of(bins)
+    # the noise on the end slope (bins 0.02 apart within a 0.3 window) over 0.2: ~1 %
+    assert profile(np.array([-1.0, 1.0])) == pytest.approx(flow(np.array([-1.0, 1.0])), rel=0.03)
+    fit = fit_friction(
+        x,
+        u,
+        -0.08e-6,
+        42e-6,
+        6.5e-6,
+        5e3,
+        flow_x=fx,
+        flow_v=fv,
+        cell_speed=0.15e-6,
+        groups=np.arange(x.size),
+        settings=FitSettings(motile_model="measured flow"),
+    )
+    assert fit.identifiability == "determined"
+    # 5 nm bead noise, ~1 % flow noise at the tips: measured within 1 %
+    assert fit.xi == pytest.approx(2e10, rel=0.03) and fit.xi_low < 2e10 < fit.xi_high
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(6))
 def test_crawling_fit_over_seeds_and_directions(seed):
@@ -223,7 +259,7 @@ def test_crawling_fit_over_seeds_and_directions(seed):
     fit = _fit(cell, e_pa=e_pa)
     assert fit.motile_model == "crawling"
     assert fit.xi == pytest.approx(XI_C, rel=0.05)
-    assert fit.predicted_speed == pytest.approx(speed, rel=0.01)
+    assert fit.crawling.predicted_speed == pytest.approx(speed, rel=0.01)
     if fit.identifiability == "determined":
         width = fit.xi_high - fit.xi_low
         assert fit.xi_low - width <= XI_C <= fit.xi_high + width
@@ -285,7 +321,7 @@ def test_crawling_fit_models_the_flow_where_the_piv_windows_saw_texture():
     window_rule = fit_friction(cell["x"], cell["u"], v1, L_C, D_C, E_C, **kw)
     assert with_support.motile_model == "crawling"
     assert with_support.xi == pytest.approx(XI_C, rel=0.05)  # as the full-support fit above
-    assert with_support.delta_v == pytest.approx(DV_C, rel=0.05)
+    assert with_support.crawling.delta_v == pytest.approx(DV_C, rel=0.05)
     # texture up to |x| = 0.95: the window rule reads xi 2.3-2.4 % higher than the
     # support over seeds 8-10 (xi/true 1.010-1.029 against 0.986-1.006)
     assert window_rule.xi / with_support.xi > 1.01

@@ -215,17 +215,17 @@ def array_rows(seed: int) -> list[dict]:
                     "true_speed_um_per_s": abs(c["speed_um_per_s"]),
                     "measured_speed_um_per_s": abs(cw.speed) * 1e6,
                     # same convention as the image benchmark: positive when it has the measured speed's sign
-                    "predicted_speed_um_per_s": math.copysign(1.0, cw.speed) * fit.predicted_speed * 1e6,
+                    "predicted_speed_um_per_s": math.copysign(1.0, cw.speed) * fit.crawling.predicted_speed * 1e6,
                     "true_alpha": c["alpha"],
-                    "alpha": fit.alpha,
+                    "alpha": fit.crawling.alpha,
                     "true_eta_h": c["eta_h_pa_s_m"],
-                    "eta_h": fit.eta_h,
+                    "eta_h": fit.crawling.eta_h,
                     "true_gamma": c["gamma"],
-                    "gamma": fit.gamma,
+                    "gamma": fit.crawling.gamma,
                     "true_delta_v_um_per_s": abs(c["delta_v_um_per_s"]),
-                    "delta_v_um_per_s": math.copysign(1.0, c["delta_v_um_per_s"]) * fit.delta_v * 1e6,
+                    "delta_v_um_per_s": math.copysign(1.0, c["delta_v_um_per_s"]) * fit.crawling.delta_v * 1e6,
                     "true_vm_um_per_s": abs(c["vm_um_per_s"]),
-                    "vm_um_per_s": math.copysign(1.0, c["vm_um_per_s"]) * fit.vm * 1e6,
+                    "vm_um_per_s": math.copysign(1.0, c["vm_um_per_s"]) * fit.crawling.vm * 1e6,
                     "seconds": time.perf_counter() - t0,
                 }
             )

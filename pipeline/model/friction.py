@@ -173,17 +173,9 @@ class FrictionFit:
     fallback_reason: str = ""
     #: Chebyshev series (m/s) of the flow that drives the motile displacement.
     motile_flow_series: tuple[float, ...] = field(default=())
-    #: Crawling model (NaN otherwise): alpha and its interval, eta h (Pa s m),
-    #: gamma (for the assumed contractile tension), dV and Vm (m/s), and the
-    #: crawling model's own speed for these parameters (m/s).
-    alpha: float = float("nan")
-    alpha_low: float = float("nan")
-    alpha_high: float = float("nan")
-    eta_h: float = float("nan")
-    gamma: float = float("nan")
-    delta_v: float = float("nan")
-    vm: float = float("nan")
-    predicted_speed: float = float("nan")
+    #: The crawling model's parameters and its own speed (NaN unless the
+    #: crawling model was fitted).
+    crawling: motile.CrawlingEstimate = motile.CrawlingEstimate()
     #: Substrate model used (half-space or bonded layer) and the thickness effect.
     substrate: SubstrateChoice = field(default_factory=SubstrateChoice)
 
@@ -830,10 +822,12 @@ def fit_static(u, gidx, what, static: StaticEstimates, flow_fit, common, setting
     )
 
 
-def _measured_bins(flow_x, flow_v, flow_groups, window, v1, settings):
-    """The binned measured flow profile; without PIV samples, ``v1 x`` taken as exact."""
+def _measured_bins(flow_x, flow_v, flow_groups, window, support, v1, settings):
+    """The binned measured flow profile (vectors whose window saw too little
+    texture left out, see :func:`pipeline.model.motile.bin_flow`); without PIV
+    samples, ``v1 x`` taken as exact."""
     if flow_x is not None and flow_v is not None:
-        return motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window)
+        return motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window, support=support)
     grid = np.linspace(-1, 1, settings.n_bins)
     return motile.FlowBins(grid, v1 * grid, np.zeros_like(grid), 0.0)
 
@@ -847,7 +841,7 @@ def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=
     flow_x, flow_v, flow_groups, flow_window_m, flow_support = piv
     length_m = common["length_m"]
     window = 0.0 if flow_window_m is None else float(flow_window_m) / length_m
-    bins = _measured_bins(flow_x, flow_v, flow_groups, window, common["v1"], settings)
+    bins = _measured_bins(flow_x, flow_v, flow_groups, window, flow_support, common["v1"], settings)
     prob = contact.MotileProblem.build(
         x,
         lambda t: 0.0 * t,
@@ -872,15 +866,7 @@ def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=
         reason = "no PIV samples"
     elif settings.motile_model != "measured flow":
         try:
-            # the crawling model averages its flow where each PIV window saw texture; the
-            # measured-flow profile keeps every vector (on those bins it read xi 140x low on
-            # a translating cell with a linear flow, tests/test_run.py; cause not found yet)
-            crawl_bins = (
-                bins
-                if flow_support is None
-                else motile.bin_flow(flow_x, flow_v, flow_groups, settings.n_bins, window, support=flow_support)
-            )
-            result = motile.fit_crawling(prob, u, n_groups, crawl_bins, fallback.xi, settings)
+            result = motile.fit_crawling(prob, u, n_groups, bins, fallback.xi, settings)
         except motile.MotileFitError as exc:
             if settings.motile_model == "crawling":
                 raise FitError(str(exc)) from None
@@ -911,13 +897,6 @@ def _fit_motile(x, u, n_groups, guess, piv, common, settings, kernel_correction=
         motile_model=result.model,
         fallback_reason=reason,
         motile_flow_series=tuple(float(c) for c in result.flow_series),
-        alpha=result.alpha,
-        alpha_low=result.alpha_low,
-        alpha_high=result.alpha_high,
-        eta_h=result.eta_h,
-        gamma=result.gamma,
-        delta_v=result.delta_v,
-        vm=result.vm,
-        predicted_speed=result.predicted_speed,
+        crawling=result.crawling,
         **common,
     )

@@ -46,6 +46,7 @@ __all__ = [
     "MotileFitError",
     "FlowBins",
     "bin_flow",
+    "CrawlingEstimate",
     "CrawlingFlow",
     "MotileFit",
     "fit_crawling",
@@ -342,6 +343,34 @@ class CrawlingFlow:
 
 
 @dataclass(frozen=True)
+class CrawlingEstimate:
+    """The crawling model's parameters of a motile fit (SI units; NaN when it was not used).
+
+    Attributes
+    ----------
+    alpha, alpha_low, alpha_high : float
+        ``alpha`` (tip-layer width over L/2) and its likelihood-ratio interval.
+    eta_h : float
+        ``eta h = xi alpha^2 L^2 / 4`` (Pa s m).
+    gamma : float
+        ``gamma`` for the assumed contractile tension.
+    delta_v, vm : float
+        ``dV = v+ - v-`` and the mean turnover ``Vm`` (m/s).
+    predicted_speed : float
+        Speed of the crawling model with these parameters (m/s).
+    """
+
+    alpha: float = float("nan")
+    alpha_low: float = float("nan")
+    alpha_high: float = float("nan")
+    eta_h: float = float("nan")
+    gamma: float = float("nan")
+    delta_v: float = float("nan")
+    vm: float = float("nan")
+    predicted_speed: float = float("nan")
+
+
+@dataclass(frozen=True)
 class MotileFit:
     """Result of a motile fit (SI units).
 
@@ -363,11 +392,8 @@ class MotileFit:
         ``w = 3 xi V / (2 pi E_s)`` at the best xi.
     flow_series : ndarray
         Chebyshev series of the model flow (m/s) that drives the displacement.
-    alpha, alpha_low, alpha_high, eta_h, delta_v, vm, gamma, predicted_speed : float
-        Crawling model only (NaN otherwise): ``alpha`` and its profile
-        interval, ``eta h = xi alpha^2 L^2 / 4`` (Pa s m), ``dV`` and ``Vm``
-        (m/s), ``gamma`` for the assumed contractile tension, and the speed
-        of the crawling model with these parameters (m/s).
+    crawling : CrawlingEstimate
+        The crawling model's parameters (NaN for the fallback).
     fallback_reason : str
         Why the crawling model was not used ("" when it was).
     """
@@ -381,14 +407,7 @@ class MotileFit:
     coupling: float
     model_u: np.ndarray
     flow_series: np.ndarray
-    alpha: float = float("nan")
-    alpha_low: float = float("nan")
-    alpha_high: float = float("nan")
-    eta_h: float = float("nan")
-    delta_v: float = float("nan")
-    vm: float = float("nan")
-    gamma: float = float("nan")
-    predicted_speed: float = float("nan")
+    crawling: CrawlingEstimate = CrawlingEstimate()
     fallback_reason: str = ""
 
 
@@ -430,11 +449,55 @@ def _profile_interval(log_grid, cost, confidence):
     return (math.exp(best), 0.0 if lo is None else math.exp(lo), math.inf if hi is None else math.exp(hi), flag)
 
 
-def _measured_profile(bins: FlowBins):
-    """The measured flow as a function: shape-preserving cubic through the bin
-    means (linear interpolation of a curved tip layer errs by h^2 v''/8,
-    ~0.3 % of the tip flow at 40 bins), extrapolated over the last half bin."""
-    return interpolate.PchipInterpolator(bins.x, bins.v, extrapolate=True)
+def _end_slopes(x, half_window):
+    """Weights (2, B) that give the flow's slope at each end from the bin values.
+
+    The slope of the line through the end bin fitted (least squares) to the
+    bins within one PIV window of it (at least 3): the vectors there average
+    overlapping windows, so a shorter run of bins has no independent slope.
+    """
+    out = np.zeros((2, x.size))
+    for side, e in ((0, 0), (1, x.size - 1)):
+        dist = np.abs(x - x[e])
+        near = np.flatnonzero(dist <= max(2.0 * half_window, np.sort(dist)[min(2, x.size - 1)]))
+        dx = x[near] - x[e]
+        den = float(dx @ dx)
+        if den > 0:
+            out[side, near] = dx / den
+            out[side, e] -= dx.sum() / den
+    return out
+
+
+@dataclass(frozen=True)
+class _MeasuredProfile:
+    """The measured flow as a function of normalised x.
+
+    Between the outermost bins a shape-preserving cubic through the bin means
+    (linear interpolation of a curved tip layer errs by h^2 v''/8, ~0.3 % of
+    the tip flow at 40 bins), or the linear one (``linear``: the profile is
+    then linear in the bin values).  Beyond them, out to the tips, where PIV
+    saw no texture, the straight line through the end bin with the slope of
+    the bins within a window of it: a cubic continued past its last interval
+    grows as the cube of the distance (it put 2.4 um/s at the tip of a cell
+    whose flow nowhere exceeds 0.07 um/s, and xi 100x low).
+    """
+
+    x: np.ndarray
+    v: np.ndarray
+    half_window: float
+    linear: bool = False
+
+    @classmethod
+    def of(cls, bins: FlowBins, values=None, linear=False):
+        return cls(bins.x, bins.v if values is None else np.asarray(values, float), bins.half_window, linear)
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        x, v = self.x, self.v
+        inner = np.interp(t, x, v) if self.linear else interpolate.PchipInterpolator(x, v)(np.clip(t, x[0], x[-1]))
+        slope = _end_slopes(x, self.half_window) @ v
+        out = np.where(t < x[0], v[0] + slope[0] * (t - x[0]), inner)
+        return np.where(t > x[-1], v[-1] + slope[1] * (t - x[-1]), out)
 
 
 def fit_measured_flow(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, xi0, settings) -> MotileFit:
@@ -446,7 +509,7 @@ def fit_measured_flow(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, x
     displacement is linear in the flow, so ``d log xi / d v_b`` follows from
     the displacements of the bins' hat functions).
     """
-    profile = _measured_profile(bins)
+    profile = _MeasuredProfile.of(bins)
     single = prob.with_flow(profile)
     span = settings.xi_search_decades * math.log(10.0)
     grid = math.log(xi0) + np.linspace(-span, span, settings.motile_scan)
@@ -478,7 +541,7 @@ def coarse_xi(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, decades=(
     decade whose traveling-wave displacement, driven by the measured flow,
     fits the beads as well as the best one (the start of the plateau when the
     displacement saturates at large xi)."""
-    single = prob.with_flow(_measured_profile(bins))
+    single = prob.with_flow(_MeasuredProfile.of(bins))
     grid = 10.0 ** np.arange(decades[0], decades[1] + 1, dtype=float)
     ss = np.array([np.sum((single.displacement(xi) - u) ** 2) for xi in grid])
     good = n_beads * np.log(ss / np.nanmin(ss)) < _threshold(0.95)
@@ -493,7 +556,7 @@ def _widen_by_flow(prob, u, bins, xi, lo, hi, confidence, h=0.02):
     hats = np.stack(
         [
             np.polynomial.chebyshev.Chebyshev.interpolate(
-                lambda t, e=e: np.interp(t, bins.x, e), _N_FLOW, domain=[-1, 1]
+                _MeasuredProfile.of(bins, e, linear=True), _N_FLOW, domain=[-1, 1]
             ).coef
             for e in eye
         ],
@@ -697,14 +760,16 @@ def fit_crawling(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, xi0, s
         float(sol.coupling),
         dv * sol.displacement(prob.points, prob),
         series,
-        alpha=alpha,
-        alpha_low=a_int[0],
-        alpha_high=a_int[1],
-        eta_h=eta_h,
-        delta_v=dv,
-        vm=vm,
-        gamma=gamma,
-        predicted_speed=predicted_speed(alpha, gamma, dv, vm, V, L, eps, eta_h, tension),
+        CrawlingEstimate(
+            alpha,
+            a_int[0],
+            a_int[1],
+            eta_h,
+            gamma,
+            dv,
+            vm,
+            predicted_speed(alpha, gamma, dv, vm, V, L, eps, eta_h, tension),
+        ),
     )
 
 
