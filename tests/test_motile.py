@@ -216,6 +216,29 @@ def test_fallback_interval_includes_the_flow_uncertainty():
     assert noisy.xi_low < 2e10 < noisy.xi_high
 
 
+def test_a_bin_with_few_frame_pairs_claims_no_more_precision_than_the_scatter_between_pairs():
+    rng = np.random.default_rng(8)
+    n_pairs = 7
+    pair_errors = rng.normal(0, 2e-9, (10, n_pairs))
+    fx, fv, fg = [], [], []
+    for c, errors in zip(np.linspace(-0.875, 0.925, 10), pair_errors):  # 10 bins with every pair
+        for j, e in enumerate(errors):  # a pair's error is shared by its vectors in the bin
+            fx += [c - 0.005, c + 0.005]
+            fv += [e, e]
+            fg += [j, j]
+    fx += [0.05, 0.06]  # one bin with a vector of each of 2 pairs that happen to agree
+    fv += [1e-9, 1.0001e-9]
+    fg += [0, 1]
+    bins = motile.bin_flow(np.array(fx), np.array(fv), np.array(fg), 40)
+    lone = np.argmin(np.abs(bins.x - 0.055))
+    scatter = np.median(pair_errors.std(axis=1, ddof=1))  # between pairs, typical bin
+    # 2 pairs: the typical between-pair scatter over sqrt(2), not the 1e-13 spread of its two vectors
+    assert bins.se[lone] == pytest.approx(scatter / math.sqrt(2), rel=1e-9)
+    # the full bins: their own between-pair scatter, never below the typical one
+    own = pair_errors.std(axis=1, ddof=1) / math.sqrt(n_pairs)
+    assert np.delete(bins.se, lone) == pytest.approx(np.maximum(own, scatter / math.sqrt(n_pairs)), rel=1e-9)
+
+
 def test_fallback_continues_the_flow_past_the_last_piv_vectors_as_a_straight_line():
     """PIV sees texture only up to ~0.8 of the half-length, in pairs of close bins (a
     vector grid coarser than the bins): the profile out to the tips is not a cubic

@@ -160,29 +160,44 @@ def bin_flow(flow_x, flow_v, flow_groups=None, n_bins=40, window=0.0, support=No
     fx, fv, g = fx[ok], fv[ok], g[ok]
     sup = None if sup is None else sup[ok]
     k = np.clip(((fx + 1.0) * 0.5 * n_bins).astype(int), 0, n_bins - 1)
-    xs, vs, ses, qs, hs = [], [], [], [], []
-    scale = float(np.sqrt(np.mean(fv * fv))) if fv.size else 0.0
+    xs, vs, qs, hs, means, vec_se = [], [], [], [], [], []
     for b in range(n_bins):
         sel = k == b
         if sel.sum() < 2:
             continue
-        means = np.array([fv[sel & (g == j)].mean() for j in np.unique(g[sel])])
-        if means.size > 2:
-            se = means.std(ddof=1) / math.sqrt(means.size)
-        else:
-            se = fv[sel].std(ddof=1) / math.sqrt(sel.sum())
+        means.append(np.array([fv[sel & (g == j)].mean() for j in np.unique(g[sel])]))
+        vec_se.append(fv[sel].std(ddof=1) / math.sqrt(sel.sum()))
         xs.append(fx[sel].mean())
         qs.append(np.quantile(fx[sel], (np.arange(_N_SPREAD) + 0.5) / _N_SPREAD))
         if sup is not None:  # the support of the vectors at those quantiles (it shrinks toward a tip)
             order = np.argsort(fx[sel])
             hs.append(np.interp(qs[-1], fx[sel][order], sup[sel][order]))
         vs.append(fv[sel].mean())
-        ses.append(max(se, 1e-3 * scale, 1e-15))
     if len(xs) < 4:
         raise MotileFitError(f"motile fit: PIV vectors in only {len(xs)} of {n_bins} bins along the cell")
-    return FlowBins(
-        np.array(xs), np.array(vs), np.array(ses), float(window), np.array(qs), None if sup is None else np.array(hs)
-    )
+    scale = float(np.sqrt(np.mean(fv * fv))) if fv.size else 0.0
+    ses = np.maximum(_bin_errors(means, np.array(vec_se)), max(1e-3 * scale, 1e-15))
+    return FlowBins(np.array(xs), np.array(vs), ses, float(window), np.array(qs), None if sup is None else np.array(hs))
+
+
+def _bin_errors(means, vector_se):
+    """Standard error of each bin's mean flow from the scatter of its per-pair means.
+
+    The vectors of one frame pair in a bin share that pair's error
+    (overlapping windows), so a bin's error comes from the scatter between
+    pairs.  That scatter, estimated from the few pairs of one bin, is itself
+    uncertain (and undefined under 3 pairs): no bin is given less than the
+    median between-pair scatter over the bins with at least 3 pairs (a bin
+    with the vectors of 2 pairs that happened to agree claimed 10x the
+    precision of its neighbours and pulled the crawling fit's xi 14 % low,
+    docs/contact_model.md).  Without 3 pairs anywhere: the scatter of the
+    vectors.
+    """
+    m = np.array([a.size for a in means])
+    sd = np.array([a.std(ddof=1) if a.size > 2 else np.nan for a in means])
+    if np.isfinite(sd).any():
+        return np.fmax(sd, float(np.nanmedian(sd))) / np.sqrt(m)
+    return vector_se
 
 
 # --------------------------------------------------------------------------
