@@ -1,5 +1,7 @@
 """Specification of the contact model: kernels, closed forms, static and motile displacement."""
 
+import dataclasses
+
 import mpmath as mp
 import numpy as np
 import pytest
@@ -458,6 +460,30 @@ def test_motile_displacement_on_a_thin_gel_is_the_layer_field_of_its_traction(w)
     # the 12 um gel under a 40 um cell matters: the half-space solve is 17-36 % off
     plain = MotileProblem.build(x, _cubic_flow, V if w else 0.0, L_M, D_M, E_M).displacement(xi)
     assert np.abs(plain - ref).max() > 0.1 * peak
+
+
+@pytest.mark.parametrize("thickness_ratio", [0.05, 0.3, 5.0])
+def test_the_motile_solve_interpolates_the_layer_correction_to_its_own_accuracy(thickness_ratio):
+    """The Chebyshev series of r and r' (what the collocation grid evaluates) against
+    the wavenumber sum, thin to thick gels, and the exact sum beyond its range."""
+    from pipeline.model import layer
+
+    exact = layer.LayerKernel.build(2 * D_M / L_M, thickness_ratio, x_range=3.0)
+    interp = contact.InterpolatedCorrection.of(exact)
+    X = np.random.default_rng(0).uniform(-3, 3, 2000)
+    for mine, ref in (
+        (interp.correction, exact.correction),
+        (interp.correction_derivative, exact.correction_derivative),
+    ):
+        # the sum itself is good to ~1e-13 of its peak (measured 1e-14 to 8e-14 apart)
+        np.testing.assert_allclose(mine(X), ref(X), rtol=0, atol=1e-12 * np.abs(ref(X)).max())
+    far = np.array([-4.0, 3.5])
+    assert np.array_equal(interp.correction(far), exact.correction(far))
+    x = np.linspace(-1.5, 1.5, 21)
+    u = MotileProblem.build(x, _cubic_flow, 0.3e-6, L_M, D_M, E_M, kernel_correction=exact).displacement(2e10)
+    ref = MotileProblem.build(x, _cubic_flow, 0.3e-6, L_M, D_M, E_M)
+    ref = dataclasses.replace(ref, kernel_correction=exact).displacement(2e10)  # the sum, not interpolated
+    np.testing.assert_allclose(u, ref, rtol=0, atol=1e-11 * np.abs(ref).max())
 
 
 @pytest.mark.parametrize("w", [0.0, 0.3, 3.0, 100.0, -100.0])

@@ -59,6 +59,7 @@ __all__ = [
     "edge_exponent",
     "MotileSolution",
     "MotileProblem",
+    "InterpolatedCorrection",
     "motile_displacement",
 ]
 
@@ -543,6 +544,61 @@ def _chebyshev_length(coef, tol=1e-13):
 
 
 @dataclass(frozen=True)
+class InterpolatedCorrection:
+    """A smooth kernel correction ``r`` and ``r'`` as Chebyshev series on ``|X| <= x_range``.
+
+    The layer's correction is a sum over ~1000 wavenumbers
+    (:class:`pipeline.model.layer.LayerKernel`): evaluated on the collocation
+    x quadrature grid of every operator it dominated the motile solve.  ``r``
+    is analytic (in ``|Im X| < 4 H/L``), so a Chebyshev series converges
+    geometrically; its degree is doubled until the last coefficients fall
+    below ``tol`` of the largest.  Outside ``|X| <= x_range`` and for
+    ``flow_integral`` the exact object answers.
+    """
+
+    exact: object
+    x_range: float
+    r_series: np.ndarray
+    dr_series: np.ndarray
+
+    @classmethod
+    def of(cls, correction, x_range=None, tol=1e-12, max_degree=2048):
+        """Interpolate ``correction`` (``.correction``, ``.correction_derivative``;
+        ``x_range`` default: its own ``x_range``)."""
+        x_range = float(correction.x_range if x_range is None else x_range)
+
+        def series(f):
+            deg = 32
+            while True:
+                c = np.polynomial.chebyshev.Chebyshev.interpolate(f, deg, domain=[-x_range, x_range]).coef
+                if np.abs(c[-8:]).max() <= tol * max(np.abs(c).max(), 1e-300) or deg >= max_degree:
+                    return c
+                deg *= 2
+
+        return cls(correction, x_range, series(correction.correction), series(correction.correction_derivative))
+
+    def _eval(self, coef, exact, X):
+        X = np.asarray(X, dtype=float)
+        out = np.polynomial.chebyshev.chebval(X / self.x_range, coef)
+        far = np.abs(X) > self.x_range
+        if far.any():
+            out = np.where(far, exact(np.where(far, X, 0.0)), out)
+        return out
+
+    def correction(self, X):
+        """``r(X)``."""
+        return self._eval(self.r_series, self.exact.correction, X)
+
+    def correction_derivative(self, X):
+        """``dr/dX``."""
+        return self._eval(self.dr_series, self.exact.correction_derivative, X)
+
+    def flow_integral(self, x, flow):
+        """``int r(x - x') v(x') dx'`` (the exact object's)."""
+        return self.exact.flow_integral(x, flow)
+
+
+@dataclass(frozen=True)
 class MotileSolution:
     """Traction of a steadily crawling cell, ``T = xi (v - v_substrate)`` (Pa).
 
@@ -656,6 +712,8 @@ class MotileProblem:
             potential as ``- int r T``); None: the half-space.
         """
         eps = float(_check_eps(2.0 * track_width_m / length_m))
+        if kernel_correction is not None and not isinstance(kernel_correction, InterpolatedCorrection):
+            kernel_correction = InterpolatedCorrection.of(kernel_correction)
         series = np.polynomial.chebyshev.Chebyshev.interpolate(flow, 128, domain=[-1, 1]).coef
         n = int(n_modes) if n_modes is not None else _auto_modes(eps, _chebyshev_length(series))
         m = int(n_quad) if n_quad is not None else int(n + np.ceil(10.0 / np.arcsinh(eps)) + 8)
