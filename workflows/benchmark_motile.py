@@ -63,6 +63,8 @@ def analyse(exp: Path) -> Path:
 
 def rows(exp: Path, out: Path, seed: int) -> list[dict]:
     truth = json.loads((synth.truth_dir(exp) / "truth.json").read_text())
+    # wall times of each sequence and of its fit (run.json; the report has none)
+    times = {(t["condition"], t["sequence"]): t for t in json.loads((out / "run.json").read_text())["sequences"]}
     result = []
     for report in sorted((out / "reports").glob("*.csv")):
         for _, r in pd.read_csv(report).iterrows():
@@ -105,7 +107,8 @@ def rows(exp: Path, out: Path, seed: int) -> list[dict]:
                     * r.get("delta_v_um_per_s", np.nan),
                     "true_vm_um_per_s": abs(c["vm_um_per_s"]),
                     "vm_um_per_s": sign * math.copysign(1.0, c["vm_um_per_s"]) * r.get("vm_um_per_s", np.nan),
-                    "seconds": r.get("seconds"),
+                    "seconds": times.get((report.stem, r["sequence"]), {}).get("seconds"),
+                    "fit_seconds": times.get((report.stem, r["sequence"]), {}).get("timings", {}).get("fit"),
                 }
             )
     return result
@@ -140,7 +143,8 @@ def summary(table: pd.DataFrame) -> str:
         f"| max (distance of the truth outside / width) | {(outside / width).max():.2f} | <= 1 |",
         f"| max abs (predicted speed / measured - 1) | {speed.max():.4f} | < 0.05 |",
         f"| median abs static closed-form xi error (for comparison) | {static.median():.3f} | |",
-        f"| median seconds per sequence | {ok['seconds'].median():.0f} | |",
+        f"| median seconds per sequence (of them the fit) | {ok['seconds'].median():.0f} "
+        f"({ok.get('fit_seconds', ok['seconds']).median():.0f}) | |",
         "",
     ]
     return "\n".join(lines)
