@@ -63,6 +63,8 @@ def analyse(exp: Path) -> Path:
 
 def rows(exp: Path, out: Path, seed: int) -> list[dict]:
     truth = json.loads((synth.truth_dir(exp) / "truth.json").read_text())
+    # wall times of each sequence and of its fit (run.json; the report has none)
+    times = {(t["condition"], t["sequence"]): t for t in json.loads((out / "run.json").read_text())["sequences"]}
     result = []
     for report in sorted((out / "reports").glob("*.csv")):
         for _, r in pd.read_csv(report).iterrows():
@@ -105,7 +107,8 @@ def rows(exp: Path, out: Path, seed: int) -> list[dict]:
                     * r.get("delta_v_um_per_s", np.nan),
                     "true_vm_um_per_s": abs(c["vm_um_per_s"]),
                     "vm_um_per_s": sign * math.copysign(1.0, c["vm_um_per_s"]) * r.get("vm_um_per_s", np.nan),
-                    "seconds": r.get("seconds"),
+                    "seconds": times.get((report.stem, r["sequence"]), {}).get("seconds"),
+                    "fit_seconds": times.get((report.stem, r["sequence"]), {}).get("timings", {}).get("fit"),
                 }
             )
     return result
@@ -140,7 +143,8 @@ def summary(table: pd.DataFrame) -> str:
         f"| max (distance of the truth outside / width) | {(outside / width).max():.2f} | <= 1 |",
         f"| max abs (predicted speed / measured - 1) | {speed.max():.4f} | < 0.05 |",
         f"| median abs static closed-form xi error (for comparison) | {static.median():.3f} | |",
-        f"| median seconds per sequence | {ok['seconds'].median():.0f} | |",
+        f"| median seconds per sequence (of them the fit) | {ok['seconds'].median():.0f} "
+        f"({ok.get('fit_seconds', ok['seconds']).median():.0f}) | |",
         "",
     ]
     return "\n".join(lines)
@@ -215,17 +219,17 @@ def array_rows(seed: int) -> list[dict]:
                     "true_speed_um_per_s": abs(c["speed_um_per_s"]),
                     "measured_speed_um_per_s": abs(cw.speed) * 1e6,
                     # same convention as the image benchmark: positive when it has the measured speed's sign
-                    "predicted_speed_um_per_s": math.copysign(1.0, cw.speed) * fit.predicted_speed * 1e6,
+                    "predicted_speed_um_per_s": math.copysign(1.0, cw.speed) * fit.crawling.predicted_speed * 1e6,
                     "true_alpha": c["alpha"],
-                    "alpha": fit.alpha,
+                    "alpha": fit.crawling.alpha,
                     "true_eta_h": c["eta_h_pa_s_m"],
-                    "eta_h": fit.eta_h,
+                    "eta_h": fit.crawling.eta_h,
                     "true_gamma": c["gamma"],
-                    "gamma": fit.gamma,
+                    "gamma": fit.crawling.gamma,
                     "true_delta_v_um_per_s": abs(c["delta_v_um_per_s"]),
-                    "delta_v_um_per_s": math.copysign(1.0, c["delta_v_um_per_s"]) * fit.delta_v * 1e6,
+                    "delta_v_um_per_s": math.copysign(1.0, c["delta_v_um_per_s"]) * fit.crawling.delta_v * 1e6,
                     "true_vm_um_per_s": abs(c["vm_um_per_s"]),
-                    "vm_um_per_s": math.copysign(1.0, c["vm_um_per_s"]) * fit.vm * 1e6,
+                    "vm_um_per_s": math.copysign(1.0, c["vm_um_per_s"]) * fit.crawling.vm * 1e6,
                     "seconds": time.perf_counter() - t0,
                 }
             )
