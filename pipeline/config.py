@@ -529,6 +529,12 @@ class FitSettings(_Section):
     #: Fit only the beads under the cell that lie inside the track strip
     #: (|lateral offset from the track's centre line| <= delta / 2).
     beads_in_strip: bool = True
+    #: Fit the flow (v1, its profile, the motile model) on the PIV vectors
+    #: that passed validation only. A replaced vector is the local mean of
+    #: its neighbours: at the cell ends, where the flow is fastest and the
+    #: neighbours are all nearer the centre, it is biased towards zero and
+    #: it weighs most in the slope (docs/actin.md).
+    flow_valid_only: bool = True
     #: Degree of the polynomial fitted to the PIV flow for the motile model.
     flow_degree: int = 1
     #: Jacobi modes of the motile (traveling-wave) traction; None: chosen from

@@ -366,6 +366,29 @@ def test_flow_and_beads_are_projected_on_the_cell_axis_and_binned():
     assert profile.groupby("quantity")["n"].sum().to_dict() == {"flow_um_per_s": len(xs), "displacement_um": 3}
 
 
+def test_replaced_flow_vectors_stay_out_of_the_fit_unless_asked():
+    from types import SimpleNamespace
+
+    from pipeline.run.sequence import _projected
+
+    cell = _bar_cell()
+    xs = np.arange(12.0, 88.0, 4.0)
+    x_norm = (xs - 49.5) / 40.0
+    v1 = -0.05
+    # the two end vectors failed validation and were replaced by a local mean nearer the centre's flow
+    valid = np.abs(x_norm) < 0.9
+    vx = np.where(valid, v1 * x_norm, 0.5 * v1 * x_norm)
+    flow = pd.DataFrame({"frame": 0, "x_px": xs, "y_px": 29.5, "vx_um_per_s": vx, "vy_um_per_s": 0.0, "valid": valid})
+    beads = pd.DataFrame({"bead": [0], "frame": 0, "x_px": [50.0], "y_px": [30.0], "dx_um": [0.0], "dy_um": 0.0})
+    acq = SimpleNamespace(pixel_size_um=0.5, track_width_um=10.0)
+    flow_proj, _, slope, profile, _ = _projected(flow, beads, [cell], [cell], acq, Settings())
+    assert len(flow_proj) == valid.sum() and slope.v1 == pytest.approx(v1, rel=1e-12)
+    assert profile[profile["quantity"] == "flow_um_per_s"]["n"].sum() == valid.sum()
+    every = Settings(fit=dataclasses.replace(Settings().fit, flow_valid_only=False))
+    _, _, slope_all, _, _ = _projected(flow, beads, [cell], [cell], acq, every)
+    assert slope_all.v1 > v1 * 0.99  # the replaced ends pull the slope towards zero
+
+
 #: Unit endings of the report columns (then _median/_q1/_q3 in the summary): um, um/s, kPa, Pa s/m, px, s.
 UNIT_SUFFIX = re.compile(r"_(um|um_per_s|kpa|pa_s_per_m|pa_s_m|px|s)(_(median|q1|q3))?$")
 #: Numbers without a unit: the paper's eps = 2 delta / L, R^2, the layer's thickness effect and the

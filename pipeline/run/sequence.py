@@ -272,7 +272,8 @@ def _projected(
     Returns
     -------
     flow_proj : DataFrame
-        The flow on the cell's axis (``x`` normalised, ``v_um_per_s``).
+        The flow on the cell's axis (``x`` normalised, ``v_um_per_s``); only
+        the vectors that passed the PIV's validation when ``fit.flow_valid_only``.
     points : DataFrame
         Beads under the cell (:func:`beads_under_cell`; only those in the
         track strip when ``fit.beads_in_strip``).
@@ -285,6 +286,8 @@ def _projected(
     """
     from ..stages import projection
 
+    if settings.fit.flow_valid_only and "valid" in flow:
+        flow = flow[flow["valid"].to_numpy(bool)]
     flow_proj = projection.project_table(flow, flow_cells).rename(columns={"axial": "v_um_per_s"})
     flow_support = projection.axial_support(flow, flow_cells)
     points = beads_under_cell(
