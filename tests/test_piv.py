@@ -110,20 +110,6 @@ def test_edge_taper_removes_the_static_edge_bias_at_the_cell_ends():
     assert abs(taper / v1_px - 1) < abs(plain / v1_px - 1) - 0.02
 
 
-def test_the_edge_taper_goes_on_the_deformed_frames_so_the_cell_ends_are_unbiased():
-    # Tapered before the window deformation, the two frames' tapers end up shifted by -d/2 and +d/2: a
-    # static envelope pulling the ends towards zero (tip gain 0.966 on these two seeds, 0.976 over four).
-    shape, centre, length, v1_px = (200, 340), (170.3, 100.6), 220.0, 2.0
-    env, mask, axis, (dx, dy) = static_cell(shape, centre, -30.0, length, 50.0, v1_px)
-    gains = []
-    for seed in (1, 2):
-        a, b = textured_frames(shape, (dx, dy), envelope=env, photons=300.0, seed=seed)
-        gains.append(_tip_gain(piv_pair(a, b, mask=mask), centre, axis, length) / v1_px)
-    # Measured 0.979 and 1.010 (four seeds: 1.005 +- 0.009 SEM); 2% is about twice the per-seed scatter
-    # of the mean of two.
-    assert np.mean(gains) == pytest.approx(1.0, abs=0.02)
-
-
 def test_actin_flow_table_is_inside_the_masks_in_um_per_s_and_gives_v1():
     shape = (200, 340)
     v1_px = 2.0

@@ -151,22 +151,13 @@ def _fill_nearest(a: np.ndarray) -> np.ndarray:
     return a[tuple(idx)]
 
 
-def _openpiv_pair(a, b, windows, settings, mask, weight, static=None, taper=None):
+def _openpiv_pair(a, b, windows, settings, mask, weight, static=None):
     """Multi-pass OpenPIV with window deformation: ``(x, y, u, v, valid, inside, support_cov)`` on the
     last grid (``support_cov`` as in :class:`PIVField`).
 
     ``static``: the camera's fixed pattern in frames a and b (see
     :func:`piv_pair`), deformed and correlated like them; its correlation is
     subtracted from theirs at every pass.
-
-    ``taper`` (:func:`_edge_taper`) multiplies the frames of every pass
-    *after* their deformation, the same weight on both: the texture of the
-    deformed frames is aligned (at the predictor), so a weight shared by
-    both is static relative to it, like the window itself. Tapering before
-    the deformation would shift the two tapers by -d/2 and +d/2, a static
-    envelope that correlates at the opposite of the predictor and pulls
-    the vectors where the taper varies along the flow (the cell ends)
-    towards zero displacement (docs/actin.md).
     """
     from openpiv import pyprocess
 
@@ -183,8 +174,6 @@ def _openpiv_pair(a, b, windows, settings, mask, weight, static=None, taper=None
         else:
             u_pre, v_pre, deformed = _deformed_pair(a, b, x, y, x_old, y_old, u, v, static)
             (fa, fb), fs = deformed[:2], (deformed[2:] or None)
-        if taper is not None:
-            fa, fb, fs = fa * taper, fb * taper, (None if fs is None else tuple(z * taper for z in fs))
         du, dv, s2n = _correlate(fa, fb, w, ov, settings, fs)
         shape = x.shape
         u = np.reshape(du, shape) + u_pre
@@ -479,13 +468,13 @@ def _edge_taper(mask_c, settings: PIVSettings):
 
 
 def _prepared_pair(a, b, mask, largest_window: int, settings: PIVSettings, static=None):
-    """The frames cropped and filtered for the PIV and their edge taper: ``(a, b, mask, taper, (y0, x0), static)``.
+    """The frames cropped, filtered and tapered for the PIV: ``(a, b, mask, weight, (y0, x0), static)``.
 
     Cropped to the cell plus one first window (the background far from the
     cell is never needed and costs most of the time); ``(y0, x0)`` is the
-    crop's origin in the frame, ``taper`` the edge taper (:func:`_edge_taper`,
-    or None), not yet applied. ``static`` (a pair or None) is processed
-    exactly like ``a, b``.
+    crop's origin in the frame, ``weight`` the edge taper (or the cropped
+    mask, or None). ``static`` (a pair or None) is processed exactly like
+    ``a, b``.
     """
     images = [a, b] + ([] if static is None else list(static))
     y0, x0, mask_c = 0, 0, None
@@ -494,7 +483,11 @@ def _prepared_pair(a, b, mask, largest_window: int, settings: PIVSettings, stati
         y0, x0 = box[0].start, box[1].start
         images, mask_c = [im[box] for im in images], mask[box]
     images = _filtered(images, settings)
-    return images[0], images[1], mask_c, _edge_taper(mask_c, settings), (y0, x0), (tuple(images[2:]) or None)
+    taper = _edge_taper(mask_c, settings)
+    weight = mask_c if taper is None else taper
+    if taper is not None:
+        images = [im * taper for im in images]
+    return images[0], images[1], mask_c, weight, (y0, x0), (tuple(images[2:]) or None)
 
 
 def piv_pair(
@@ -547,14 +540,11 @@ def piv_pair(
         if len(static) != 2 or any(z.shape != a.shape for z in static):
             raise InputError(f"the PIV's static pattern needs two frames of shape {a.shape}")
     windows = _pair_windows(a.shape, mask, settings, max_displacement_px)
-    a, b, mask_c, taper, (y0, x0), static = _prepared_pair(a, b, mask, max(windows), settings, static)
-    weight = mask_c if taper is None else taper
+    a, b, mask_c, weight, (y0, x0), static = _prepared_pair(a, b, mask, max(windows), settings, static)
     cov = None
     if settings.method == "openpiv":
-        x, y, u, v, valid, inside, cov = _openpiv_pair(a, b, windows, settings, mask_c, weight, static, taper)
+        x, y, u, v, valid, inside, cov = _openpiv_pair(a, b, windows, settings, mask_c, weight, static)
     else:
-        if taper is not None:  # no window deformation here: the taper goes on the frames
-            a, b = a * taper, b * taper
         step = max(1, int(round(windows[-1] * (1 - settings.overlap))))
         x, y, u, v, valid, windows = _opencv_pair(a, b, settings, settings.method, step)
         if mask_c is not None:
