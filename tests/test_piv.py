@@ -258,6 +258,45 @@ def test_correlation_pieces_give_openpivs_extended_search_area_piv_exactly():
         np.testing.assert_array_equal(np.reshape(got, want.shape), want)
 
 
+def test_correlating_only_the_selected_windows_gives_their_vectors_exactly():
+    from pipeline.stages.piv import _correlate
+
+    a, b = textured_frames((96, 160), (1.3, -0.7), seed=3)
+    a, b = a - ndi.gaussian_filter(a, 2.0), b - ndi.gaussian_filter(b, 2.0)
+    full = _correlate(a, b, 32, 16, PIVSettings())
+    selected = np.zeros(full[2].shape, bool)
+    selected[1:4, 2:6] = True
+    selected[0, 0] = True
+    part = _correlate(a, b, 32, 16, PIVSettings(), selected=selected)
+    for got, want in zip(part, full):
+        got, want = np.reshape(got, selected.shape), np.reshape(want, selected.shape)
+        np.testing.assert_array_equal(got[selected], want[selected])
+    # the others are "not measured": no displacement, signal-to-noise 0 (left to the in-painting)
+    assert np.isnan(np.reshape(part[0], selected.shape)[~selected]).all()
+    assert (part[2][~selected] == 0).all()
+
+
+def test_deformation_at_the_needed_pixels_is_map_coordinates_of_the_whole_frame():
+    from pipeline.stages.piv import _deformed_pair, _spline_coefficients
+
+    a, b = textured_frames((80, 112), (1.0, 0.5), seed=4)
+    yy, xx = np.mgrid[8:80:16, 8:112:16].astype(float)  # a 16 px grid
+    u, v = 0.3 * np.sin(xx / 30.0) + 1.0, 0.2 * np.cos(yy / 20.0)
+    need = np.zeros(a.shape, bool)
+    need[10:50, 20:70] = need[60:, 90:] = True
+    u_pre, v_pre, (da, db) = _deformed_pair(
+        [_spline_coefficients(a), _spline_coefficients(b)], need, xx, yy, xx, yy, u, v
+    )
+    from openpiv import windef
+
+    xd, yd, ut, vt = windef.create_deformation_field(a, xx, yy, u_pre, v_pre)
+    want_a = ndi.map_coordinates(a, (yd - vt / 2, xd - ut / 2), order=3, mode="nearest")
+    want_b = ndi.map_coordinates(b, (yd + vt / 2, xd + ut / 2), order=3, mode="nearest")
+    np.testing.assert_array_equal(da[need], want_a[need])
+    np.testing.assert_array_equal(db[need], want_b[need])
+    assert (da[~need] == 0).all()
+
+
 def _axial_gain(field, centre, axis, length):
     """Slope of the axial displacement against x = 2 s / L (px)."""
     i = field.inside

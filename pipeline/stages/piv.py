@@ -158,27 +158,34 @@ def _openpiv_pair(a, b, windows, settings, mask, weight, static=None):
     ``static``: the camera's fixed pattern in frames a and b (see
     :func:`piv_pair`), deformed and correlated like them; its correlation is
     subtracted from theirs at every pass.
+
+    Only the windows whose vector is kept (centre inside the mask) are
+    deformed and correlated: the others are set missing and in-painted from
+    these at every pass anyway, so computing them would change nothing.
     """
     from openpiv import pyprocess
 
     overlaps = [int(round(w * settings.overlap)) for w in windows]
+    images = [a, b] + ([] if static is None else list(static))
+    splines = None  # the images' spline coefficients, computed once for every deformation pass
     u = v = None
     x_old = y_old = None
     for k, (w, ov) in enumerate(zip(windows, overlaps)):
         if min(a.shape) < w:
             raise AnalysisError(f"the image ({a.shape[1]}x{a.shape[0]} px) is smaller than the {w} px PIV window")
         x, y = pyprocess.get_rect_coordinates(a.shape, w, ov)  # OpenPIV centres (start + w/2)
+        inside = _inside(mask, x, y, a.shape)
         if k == 0:
-            u_pre, v_pre = np.zeros(x.shape), np.zeros(x.shape)
-            fa, fb, fs = a, b, static
+            u_pre, v_pre, deformed = np.zeros(x.shape), np.zeros(x.shape), images
         else:
-            u_pre, v_pre, deformed = _deformed_pair(a, b, x, y, x_old, y_old, u, v, static)
-            (fa, fb), fs = deformed[:2], (deformed[2:] or None)
-        du, dv, s2n = _correlate(fa, fb, w, ov, settings, fs)
+            splines = splines or [_spline_coefficients(im) for im in images]
+            need = _covered(inside, w, w - ov, a.shape)
+            u_pre, v_pre, deformed = _deformed_pair(splines, need, x, y, x_old, y_old, u, v)
+        du, dv, s2n = _correlate(*deformed[:2], w, ov, settings, tuple(deformed[2:]) or None, selected=inside)
         shape = x.shape
         u = np.reshape(du, shape) + u_pre
         v = np.reshape(dv, shape) + v_pre
-        u, v, valid, inside, flags = _validated(u, v, np.reshape(s2n, shape), x, y, mask, a.shape, settings)
+        u, v, valid, flags = _validated(u, v, np.reshape(s2n, shape), inside, settings)
         x_old, y_old = x, y
         log.debug(
             "pass %d (window %d): %d/%d vectors inside, %d replaced",
@@ -195,44 +202,96 @@ def _openpiv_pair(a, b, windows, settings, mask, weight, static=None):
     return x, y, u, v, valid, inside, cov
 
 
-def _deformed_pair(a, b, x, y, x_old, y_old, u, v, static=None):
-    """The predictor of a pass on its grid and the frames deformed by it.
+#: Padding of scipy's ``map_coordinates(mode="nearest")`` before its spline prefilter (its
+#: ``_prepad_for_spline_filter``): the same padding here gives the same coefficients.
+_SPLINE_PAD = 12
 
-    Returns ``(u_pre, v_pre, [a', b'] + [static a', static b'])`` (the
-    static pair only when given).
+
+def _spline_coefficients(image):
+    """Cubic B-spline coefficients of an image, edge-padded as ``map_coordinates(mode="nearest")``
+    pads it: computed once and sampled at every pass (:func:`_sampled`) with identical values."""
+    padded = np.pad(np.asarray(image, dtype=float), _SPLINE_PAD, mode="edge")
+    return ndi.spline_filter(padded, order=3, output=np.float64, mode="nearest")
+
+
+def _sampled(coefficients, rows, cols):
+    """The image of :func:`_spline_coefficients` at (rows, cols) (px, unpadded frame)."""
+    at = np.stack([rows + _SPLINE_PAD, cols + _SPLINE_PAD])
+    return ndi.map_coordinates(coefficients, at, order=3, mode="nearest", prefilter=False)
+
+
+def _inside(mask, x, y, image_shape):
+    """The grid points whose vector is kept: centre (OpenPIV's, ``start + w/2``) in the mask."""
+    if mask is None:
+        return np.ones(x.shape, bool)
+    # The centre (y - 0.5) is a half-integer for even windows: take the pixel
+    # below/right of it, consistently (floor(y)).
+    return mask[
+        np.clip(np.floor(y).astype(int), 0, image_shape[0] - 1),
+        np.clip(np.floor(x).astype(int), 0, image_shape[1] - 1),
+    ]
+
+
+def _covered(selected, w, step, image_shape):
+    """The pixels of the w x w windows (grid ``step`` px, OpenPIV's layout) at the selected grid points."""
+    need = np.zeros(image_shape, bool)
+    for r, c in zip(*np.nonzero(selected)):
+        need[r * step : r * step + w, c * step : c * step + w] = True
+    return need
+
+
+def _deformed_pair(splines, need, x, y, x_old, y_old, u, v):
+    """The predictor of a pass on its grid and the images deformed by it at the ``need`` pixels.
+
+    ``splines``: the coefficients of frames a, b (and of the static pair, if
+    any) from :func:`_spline_coefficients`. Returns ``(u_pre, v_pre, [a', b']
+    + [static a', static b'])``; the deformed images are zero outside
+    ``need``.
     """
-    from openpiv import windef
-
     # Predictor interpolated from the previous grid (spline, as OpenPIV).
     u_pre = _grid_interp(y_old[:, 0], x_old[0, :], u, y[:, 0], x[0, :])
     v_pre = _grid_interp(y_old[:, 0], x_old[0, :], v, y[:, 0], x[0, :])
-    # Symmetric deformation: sample a at p - d/2 and b at p + d/2, with
-    # d the dense predictor (OpenPIV's own 'symmetric' scheme, its
-    # create_deformation_field, whose cubic spline needs 4 nodes a side).
-    if min(x.shape) >= 4:
-        xd, yd, ut, vt = windef.create_deformation_field(a, x, y, u_pre, v_pre)
-    else:
-        yd, xd = np.mgrid[: a.shape[0], : a.shape[1]].astype(float)
-        ut = _grid_interp(y[:, 0], x[0, :], u_pre, yd[:, 0], xd[0, :])
-        vt = _grid_interp(y[:, 0], x[0, :], v_pre, yd[:, 0], xd[0, :])
-    back, ahead = (yd - vt / 2, xd - ut / 2), (yd + vt / 2, xd + ut / 2)
-    pairs = [(a, back), (b, ahead)] + ([] if static is None else [(static[0], back), (static[1], ahead)])
-    return u_pre, v_pre, [ndi.map_coordinates(im, at, order=3, mode="nearest") for im, at in pairs]
+    # Symmetric deformation: sample a at p - d/2 and b at p + d/2, with d
+    # the dense predictor (OpenPIV's 'symmetric' scheme; the bicubic spline
+    # of its create_deformation_field, evaluated on the needed rows and
+    # columns only, with the degree dropping on grids of < 4 nodes).
+    rows, cols = np.nonzero(need)
+    r0, c0 = (rows.min(), cols.min()) if len(rows) else (0, 0)
+    r_axis = np.arange(r0, rows.max() + 1 if len(rows) else 0, dtype=float)
+    c_axis = np.arange(c0, cols.max() + 1 if len(cols) else 0, dtype=float)
+    ut = _grid_interp(y[:, 0], x[0, :], u_pre, r_axis, c_axis)[rows - r0, cols - c0]
+    vt = _grid_interp(y[:, 0], x[0, :], v_pre, r_axis, c_axis)[rows - r0, cols - c0]
+    back, ahead = (rows - vt / 2, cols - ut / 2), (rows + vt / 2, cols + ut / 2)
+    out = []
+    for i, coefficients in enumerate(splines):
+        image = np.zeros(need.shape)
+        image[rows, cols] = _sampled(coefficients, *(back if i % 2 == 0 else ahead))
+        out.append(image)
+    return u_pre, v_pre, out
 
 
-def _window_correlation(fa, fb, w, ov, normalized):
+def _window_correlation(fa, fb, w, ov, normalized, selected=None):
     """OpenPIV's FFT cross-correlation of every w x w window pair (circular), as in its
-    ``extended_search_area_piv`` with the search area equal to the window."""
+    ``extended_search_area_piv`` with the search area equal to the window; only the
+    ``selected`` windows (bool, the grid's shape) when given, in C order."""
     from openpiv import pyprocess
 
-    aa = pyprocess.sliding_window_array(fa, (w, w), (ov, ov), backend="auto")
-    bb = pyprocess.sliding_window_array(fb, (w, w), (ov, ov), backend="auto")
+    if selected is None:
+        aa = pyprocess.sliding_window_array(fa, (w, w), (ov, ov), backend="auto")
+        bb = pyprocess.sliding_window_array(fb, (w, w), (ov, ov), backend="auto")
+    else:
+        # OpenPIV's sliding_window_array at the selected windows only (the same pixels)
+        r, c = np.nonzero(selected)
+        step = w - ov
+        win_y = np.arange(w)[None, :, None] + (r * step)[:, None, None]
+        win_x = np.arange(w)[None, None, :] + (c * step)[:, None, None]
+        aa, bb = fa[win_y, win_x], fb[win_y, win_x]
     return pyprocess.fft_correlate_images(
         aa, bb, correlation_method="circular", normalized_correlation=normalized, backend="auto"
     )
 
 
-def _correlate(fa, fb, w, ov, settings, static=None):
+def _correlate(fa, fb, w, ov, settings, static=None, selected=None):
     """One pass's correlation peaks: displacements and signal-to-noise, flat.
 
     OpenPIV's pieces, in the order of its ``extended_search_area_piv``
@@ -241,7 +300,9 @@ def _correlate(fa, fb, w, ov, settings, static=None):
     subtracted from the frames' before the peak search: a static pattern
     correlates at its own (near-zero) displacement and pulls the texture's
     peak towards it; what is subtracted is its expected contribution, so the
-    texture's peak is left where it is.
+    texture's peak is left where it is. ``selected`` (bool, the grid's
+    shape): only those windows are correlated, the others get NaN
+    displacements and signal-to-noise 0.
     """
     from openpiv import pyprocess
 
@@ -249,45 +310,51 @@ def _correlate(fa, fb, w, ov, settings, static=None):
     # correlation swamps the texture's peak: normalise.
     normalized = settings.highpass_px is None
     n_rows, n_cols = pyprocess.get_field_shape(fa.shape, (w, w), (ov, ov))
-    corr = _window_correlation(fa, fb, w, ov, normalized)
+    if selected is not None and selected.all():
+        selected = None
+    u = np.full(n_rows * n_cols, np.nan)
+    v = np.full(n_rows * n_cols, np.nan)
+    s2n = np.zeros(n_rows * n_cols)
+    at = slice(None) if selected is None else np.flatnonzero(selected)
+    if selected is not None and not selected.any():
+        return u, v, np.reshape(s2n, (n_rows, n_cols))
+    corr = _window_correlation(fa, fb, w, ov, normalized, selected)
     if static is not None:
-        corr = corr - _window_correlation(static[0], static[1], w, ov, normalized)
-    method = settings.sig2noise_method
+        corr = corr - _window_correlation(static[0], static[1], w, ov, normalized, selected)
+    u[at], v[at], s2n[at] = _peaks(corr, settings.sig2noise_method)
+    return u, v, np.reshape(s2n, (n_rows, n_cols))
+
+
+def _peaks(corr, method):
+    """Displacements (px) and signal-to-noise of the correlation maps ``corr`` (n, w, w), flat."""
+    from openpiv import pyprocess
+
     with _quiet():
         try:
-            u, v = pyprocess.vectorized_correlation_to_displacements(corr, n_rows, n_cols, subpixel_method="gaussian")
+            u, v = pyprocess.vectorized_correlation_to_displacements(corr, None, None, subpixel_method="gaussian")
             s2n = pyprocess.vectorized_sig2noise_ratio(corr, sig2noise_method=method, width=2)
         except ValueError:
             # OpenPIV 0.26's vectorised peak finder counts a corner peak
             # twice and, when the count reaches the number of windows
             # (many blank windows outside the tapered cell), returns an
             # array of the wrong shape; the scalar path is robust.
-            u, v = pyprocess.correlation_to_displacement(
-                corr, n_rows, n_cols, subpixel_method="gaussian", backend="auto"
-            )
+            u, v = pyprocess.correlation_to_displacement(corr, 1, len(corr), subpixel_method="gaussian", backend="auto")
             s2n = pyprocess.sig2noise_ratio(corr, sig2noise_method=method, width=2, backend="auto")
-    return u, v, np.reshape(s2n, (n_rows, n_cols))
+    return np.ravel(u), np.ravel(v), np.ravel(s2n)
 
 
-def _validated(u, v, s2n, x, y, mask, image_shape, settings):
-    """Vectors of one pass validated and the rejected ones replaced: ``(u, v, valid, inside, flags)``."""
-    from openpiv import filters, validation
+def _validated(u, v, s2n, inside, settings):
+    """Vectors of one pass validated and the rejected ones replaced: ``(u, v, valid, flags)``
+    (``inside``: the kept grid points, :func:`_inside`)."""
+    from openpiv import filters
 
-    if mask is not None:
-        # The centre (y - 0.5) is a half-integer for even windows: take
-        # the pixel below/right of it, consistently (floor(y)).
-        inside = mask[
-            np.clip(np.floor(y).astype(int), 0, image_shape[0] - 1),
-            np.clip(np.floor(x).astype(int), 0, image_shape[1] - 1),
-        ]
-    else:
-        inside = np.ones(x.shape, bool)
     u_in = np.where(inside, u, np.nan)
     v_in = np.where(inside, v, np.nan)
     # OpenPIV returns s2n = 0 when the first or the *second* peak lies on
     # the correlation map's border, common for good vectors after the
-    # high-pass: 0 means "not measured", left to the median test.
-    flags = validation.sig2noise_val(s2n, threshold=settings.sig2noise_threshold) & (s2n > 0)
+    # high-pass: 0 means "not measured", left to the median test (OpenPIV's
+    # validation.sig2noise_val is s2n < threshold).
+    flags = (s2n < settings.sig2noise_threshold) & (s2n > 0)
     flags |= ~np.isfinite(u) | ~np.isfinite(v)
     flags |= normalized_median_outliers(u_in, v_in, settings.median_threshold) & inside
     with _quiet():
@@ -295,7 +362,7 @@ def _validated(u, v, s2n, x, y, mask, image_shape, settings):
         uu, vv = filters.replace_outliers(u_in, v_in, invalid, method="localmean", max_iter=10, kernel_size=2)
     u = _fill_nearest(np.asarray(np.ma.getdata(uu), dtype=float))
     v = _fill_nearest(np.asarray(np.ma.getdata(vv), dtype=float))
-    return u, v, ~flags & inside, inside, flags
+    return u, v, ~flags & inside, flags
 
 
 def normalized_median_outliers(u: np.ndarray, v: np.ndarray, threshold: float, eps: float = 0.1) -> np.ndarray:
