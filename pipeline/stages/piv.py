@@ -346,7 +346,7 @@ def _peaks(corr, method):
 def _validated(u, v, s2n, inside, settings):
     """Vectors of one pass validated and the rejected ones replaced: ``(u, v, valid, flags)``
     (``inside``: the kept grid points, :func:`_inside`)."""
-    from openpiv import filters
+    from openpiv.lib import replace_nans
 
     u_in = np.where(inside, u, np.nan)
     v_in = np.where(inside, v, np.nan)
@@ -356,13 +356,30 @@ def _validated(u, v, s2n, inside, settings):
     # validation.sig2noise_val is s2n < threshold).
     flags = (s2n < settings.sig2noise_threshold) & (s2n > 0)
     flags |= ~np.isfinite(u) | ~np.isfinite(v)
-    flags |= normalized_median_outliers(u_in, v_in, settings.median_threshold) & inside
-    with _quiet():
-        invalid = flags | ~inside
-        uu, vv = filters.replace_outliers(u_in, v_in, invalid, method="localmean", max_iter=10, kernel_size=2)
-    u = _fill_nearest(np.asarray(np.ma.getdata(uu), dtype=float))
-    v = _fill_nearest(np.asarray(np.ma.getdata(vv), dtype=float))
-    return u, v, ~flags & inside, flags
+    flags |= _median_outliers_inside(u_in, v_in, inside, settings.median_threshold)
+    invalid = flags | ~inside
+    filled = []
+    for c in (u_in, v_in):
+        # filters.replace_outliers(method="localmean", max_iter=10, kernel_size=2) without its
+        # masked-array round trip: the same call of OpenPIV's in-painting
+        c = np.where(invalid, np.nan, c)
+        with _quiet():
+            filled.append(_fill_nearest(replace_nans(c, max_iter=10, tol=1e-3, kernel_size=2, method="localmean")))
+    return filled[0], filled[1], ~flags & inside, flags
+
+
+def _median_outliers_inside(u_in, v_in, inside, threshold):
+    """:func:`normalized_median_outliers` at the ``inside`` points (False elsewhere), computed
+    on their bounding box plus one ring only: the neighbours beyond it are all missing."""
+    flags = np.zeros(inside.shape, bool)
+    rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
+    if len(rows):
+        box = (
+            slice(max(rows[0] - 1, 0), rows[-1] + 2),
+            slice(max(cols[0] - 1, 0), cols[-1] + 2),
+        )
+        flags[box] = normalized_median_outliers(u_in[box], v_in[box], threshold) & inside[box]
+    return flags
 
 
 def normalized_median_outliers(u: np.ndarray, v: np.ndarray, threshold: float, eps: float = 0.1) -> np.ndarray:
@@ -482,8 +499,10 @@ def _pair_windows(shape, mask, settings: PIVSettings, max_displacement_px) -> tu
         return tuple(int(w) for w in settings.windows)
     width = None
     if mask is not None:
-        # Cell width: twice the largest distance to the mask edge.
-        width = 2 * float(ndi.distance_transform_edt(mask).max())
+        # Cell width: twice the largest distance to the mask edge (on the mask's
+        # bounding box plus a one-pixel ring: the nearest edge pixel is in it).
+        box = _crop_box(mask, mask.shape, 1)
+        width = 2 * float(ndi.distance_transform_edt(mask[box]).max())
     windows = choose_windows(
         4.0 if max_displacement_px is None else max_displacement_px,
         width,
