@@ -21,12 +21,16 @@ What it does:
    ``front.png`` (time against xi error), and rewrites the table of the
    README's "Speed and accuracy" section between its markers.
 
-Time is the wall time of :func:`pipeline.run.analyse_sequence` (loading and
+Time is the wall time (``seconds``) and the CPU time of this process
+(``cpu_seconds``, ``time.process_time``: steadier than the wall time on a
+shared machine) of :func:`pipeline.run.analyse_sequence` (loading and
 figures excluded: they cost the same for every preset), median over repeats;
-``time_vs_library`` the median over repeats of each run's time over that of
-the plain libraries (:func:`library_baseline`) run just before it on the
-same frames in the same process;
-peak memory is the traced peak of numpy allocations (tracemalloc) of one run.
+``time_vs_library`` (wall) and ``cpu_vs_library`` (CPU) the median over
+repeats of each run's time over that of the plain libraries
+(:func:`library_baseline`) run just before it on the same frames in the same
+process;
+peak memory is the traced peak of numpy allocations (tracemalloc) of one
+more run, not timed (``--no-memory``: not measured).
 """
 
 from __future__ import annotations
@@ -170,8 +174,8 @@ def errors(analysis, truth: dict, true_beads: pd.DataFrame, profile: pd.DataFram
 LIBRARY = "library"
 
 
-def library_baseline(data, diameter: int) -> float:
-    """Seconds of the plain-library analysis of one sequence: the time reference.
+def library_baseline(data, diameter: int) -> tuple[float, float]:
+    """Wall and CPU seconds of the plain-library analysis of one sequence: the time reference.
 
     trackpy.locate on the rest image and on every bead frame, scikit-image's
     phase correlation of every bead frame and of the rest image with frame 0
@@ -186,7 +190,7 @@ def library_baseline(data, diameter: int) -> float:
     from skimage.registration import phase_cross_correlation
 
     logging.getLogger("trackpy").setLevel(logging.WARNING)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     trackpy.locate(data.rest, diameter)
     for frame in data.beads:
         trackpy.locate(frame, diameter)
@@ -194,7 +198,7 @@ def library_baseline(data, diameter: int) -> float:
         phase_cross_correlation(data.beads[0], frame, upsample_factor=10)
     for a, b in zip(data.actin[:-1], data.actin[1:]):
         pyprocess.extended_search_area_piv(a, b, window_size=32, overlap=16, search_area_size=32)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
 def _library_diameter(data) -> int:
@@ -210,9 +214,16 @@ def settings_for(name: str):
 
 
 def bench(
-    scenes: list[dict], presets: list[str], repeats: int, partial: Path | None = None, resume: bool = False
+    scenes: list[dict],
+    presets: list[str],
+    repeats: int,
+    partial: Path | None = None,
+    resume: bool = False,
+    memory: bool = True,
 ) -> pd.DataFrame:
     """Every scene with every preset; with ``partial``, the rows so far are written there after each scene.
+
+    ``memory``: the traced peak (tracemalloc) of one more, untimed, run of each preset on each scene.
 
     ``resume``: the scenes already in ``partial`` (every preset) are taken from it, not run again.
     """
@@ -238,40 +249,47 @@ def bench(
                     {
                         **{k: v for k, v in scene.items() if k != "path"},
                         "preset": name,
-                        "seconds": float(np.median(times)),
+                        "seconds": float(np.median([t[0] for t in times])),
+                        "cpu_seconds": float(np.median([t[1] for t in times])),
                         "load_1min": os.getloadavg()[0],
                     }
                 )
                 log.info("%s %s: %.2f s", scene["path"].name, name, rows[-1]["seconds"])
                 continue
             settings = settings_for(name)
-            times, ratios, analysis, failure = [], [], None, None
-            for rep in range(repeats):
+            times, cpus, ratios, cpu_ratios, analysis, failure = [], [], [], [], None, None
+            for _ in range(repeats):
                 # the plain libraries just before, for a ratio of two runs under the same load
-                library = library_baseline(data, diameter)
+                library, library_cpu = library_baseline(data, diameter)
                 timer = Timer()
-                if rep == 0:
-                    tracemalloc.start()
-                start = time.perf_counter()
+                start, cpu = time.perf_counter(), time.process_time()
                 try:
                     analysis = analyse_sequence(data, info.acquisition, settings, timer)
                 except PipelineError as exc:
                     failure = str(exc)
                 times.append(time.perf_counter() - start)
+                cpus.append(time.process_time() - cpu)
                 ratios.append(times[-1] / library)
-                if rep == 0:
-                    peak = tracemalloc.get_traced_memory()[1]
-                    tracemalloc.stop()
-                    stages = dict(timer.seconds)
+                cpu_ratios.append(cpus[-1] / library_cpu)
+                stages = dict(timer.seconds)
                 if failure:
                     break
+            # the memory in a run of its own, not timed: tracing every allocation slows a run down
+            peak = np.nan
+            if memory and not failure:
+                tracemalloc.start()
+                analyse_sequence(data, info.acquisition, settings, Timer())
+                peak = tracemalloc.get_traced_memory()[1]
+                tracemalloc.stop()
             row = {
                 **{k: v for k, v in scene.items() if k != "path"},
                 "preset": name,
                 "seconds": float(np.median(times)),
+                "cpu_seconds": float(np.median(cpus)),
                 "time_vs_library": float(np.median(ratios)),
+                "cpu_vs_library": float(np.median(cpu_ratios)),
                 "load_1min": os.getloadavg()[0],
-                "peak_mb": peak / 2**20,
+                "peak_mb": peak / 2**20,  # NaN when not measured
                 **{f"t_{k}": v for k, v in stages.items()},
             }
             if failure:
@@ -312,6 +330,16 @@ def rewiden(results: pd.DataFrame, run_sd: dict[str, float], confidence: float =
     return out
 
 
+def _ratio(runs: pd.DataFrame, library: pd.DataFrame, name: str, col: str, paired: str) -> float:
+    """Median time ratio of a preset's runs (indexed by scene) to the library's: the paired per-run
+    ratios when recorded, else the ratio of the medians per scene (NaN when ``col`` was not measured)."""
+    if col not in runs or col not in library:
+        return np.nan
+    if name == LIBRARY or paired not in runs:
+        return float((runs[col] / library[col].reindex(runs.index)).median())
+    return float(runs[paired].median())
+
+
 def summarise(results: pd.DataFrame) -> pd.DataFrame:
     """Per preset: medians over scenes and repeats, and ratios to the baseline."""
     df = results.copy()
@@ -323,15 +351,15 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
         gi = g.set_index("path_name")
         # per run, against the plain libraries run just before it on the same scene (paired: the load of a
         # shared machine changes by more than 2x within minutes); the library rows are the reference itself
-        if name == LIBRARY or "time_vs_library" not in gi:
-            ratio = (gi["seconds"] / base["seconds"].reindex(gi.index)).median()
-        else:
-            ratio = gi["time_vs_library"].median()
+        ratio = _ratio(gi, base, name, "seconds", "time_vs_library")
+        cpu_ratio = _ratio(gi, base, name, "cpu_seconds", "cpu_vs_library")
         out.append(
             {
                 "preset": name,
                 "seconds_per_sequence": g["seconds"].median(),
                 "time_vs_library": ratio,
+                "cpu_seconds_per_sequence": g["cpu_seconds"].median() if "cpu_seconds" in g else np.nan,
+                "cpu_vs_library": cpu_ratio,
                 "peak_mb": g["peak_mb"].median(),
                 "xi_abs_rel_err_median": g["abs_xi_rel_err"].median(),
                 "xi_abs_rel_err_p90": g["abs_xi_rel_err"].quantile(0.9),
@@ -674,18 +702,21 @@ def profile_one(scene: Path, out: Path) -> str:
     (info,) = exp.sequences
     data = load_sequence(info)
     analyse_sequence(data, info.acquisition, preset("balanced"), Timer())  # warm: imports, numba
-    library = library_baseline(data, _library_diameter(data))
+    library, library_cpu = library_baseline(data, _library_diameter(data))
     timer = Timer()
+    cpu = time.process_time()
     prof = cProfile.Profile()
     prof.enable()
     analyse_sequence(data, info.acquisition, preset("balanced"), timer)
     prof.disable()
+    cpu = time.process_time() - cpu
     text = io.StringIO()
     total = sum(timer.seconds.values())
     shape = "x".join(str(n) for n in data.actin.shape[::-1])
     text.write(
-        f"{scene.name} ({shape} px x frames), load {os.getloadavg()[0]:.1f}: balanced {total:.2f} s "
-        f"(under cProfile), plain libraries {library:.2f} s (same process)\n"
+        f"{scene.name} ({shape} px x frames), load {os.getloadavg()[0]:.1f}: balanced {total:.2f} s wall, "
+        f"{cpu:.2f} s CPU (under cProfile); plain libraries {library:.2f} s wall, {library_cpu:.2f} s CPU "
+        "(same process, just before)\n"
     )
     text.write(
         "stage seconds (balanced): "
@@ -737,6 +768,7 @@ def main() -> None:
     parser.add_argument("--groups", default="frame size,frames,sequences", help="scaling: which groups of cases")
     parser.add_argument("--scaling-preset", default="balanced", help="scaling: the preset run")
     parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
+    parser.add_argument("--no-memory", action="store_true", help="grid: no extra traced run for the peak memory")
     parser.add_argument("--profile", action="store_true", help="profile one balanced run instead")
     parser.add_argument(
         "--profile-scene",
@@ -804,7 +836,12 @@ def main() -> None:
     else:
         load_before = os.getloadavg()[0]
         results = bench(
-            scenes, args.presets.split(","), repeats, partial=args.data / "results.partial.csv", resume=args.resume
+            scenes,
+            args.presets.split(","),
+            repeats,
+            partial=args.data / "results.partial.csv",
+            resume=args.resume,
+            memory=not args.no_memory,
         )
         load = (load_before, os.getloadavg()[0])
     results.insert(0, "path_name", [f"{r.noise}_{r.displacement}_{r.eps}_{r.seed}" for r in results.itertuples()])
