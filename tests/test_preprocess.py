@@ -208,3 +208,16 @@ def test_stripes_found_from_the_actin_frames_when_the_bead_field_is_dense():
     # frames and one blank, pixel noise 6-16 ADU)
     for got, want in ((fixed.blank, clean.blank), (fixed.actin[2], clean.actin[2])):
         assert np.std(got - want) < 0.5 * np.std(pattern)
+
+
+@pytest.mark.parametrize("width", [1, 2, 3, 8, 9])
+def test_running_median_is_scipys_median_filter_value_for_value(width):
+    from pipeline.stages.preprocess import running_median
+
+    rng = np.random.default_rng(width)
+    # camera-like integers (many ties) and one extreme value near a border
+    image = rng.poisson(20.0, (37, 41)).astype(np.float32)
+    image[1, 2] = 1e9
+    for axis, size in ((1, (1, width)), (0, (width, 1))):
+        want = ndi.median_filter(image, size=size, mode="reflect")
+        np.testing.assert_array_equal(running_median(image, width, axis), want)

@@ -200,6 +200,34 @@ def repair_hot_pixels(image: np.ndarray, mask: np.ndarray, radius_px: float = 2.
     return cv2.inpaint(im, mask.astype(np.uint8), float(radius_px), cv2.INPAINT_TELEA)
 
 
+def running_median(image: np.ndarray, width: int, axis: int) -> np.ndarray:
+    """Running median of ``width`` pixels along ``axis``: scipy's ``median_filter`` with that
+    size along the axis (1 across it) and ``mode="reflect"``, value for value.
+
+    An odd-even transposition sort of the ``width`` shifted copies of the
+    image (element-wise min and max only, so every output is one of the
+    image's own values, rank ``width // 2`` as scipy's): a few times faster
+    than scipy's generic rank filter for a one-dimensional window.
+
+    Examples
+    --------
+    >>> running_median(np.array([[3.0, 1.0, 2.0, 9.0, 4.0]]), 3, axis=1)
+    array([[3., 2., 2., 4., 4.]])
+    """
+    h = width // 2
+    pad = [(0, 0)] * image.ndim
+    pad[axis] = (h, width - 1 - h)
+    padded = np.pad(image, pad, mode="symmetric")  # scipy's "reflect": d c b a | a b c d
+    n = image.shape[axis]
+    copies = [
+        padded[tuple(slice(i, i + n) if a == axis else slice(None) for a in range(image.ndim))] for i in range(width)
+    ]
+    for r in range(width):
+        for i in range(r % 2, width - 1, 2):
+            copies[i], copies[i + 1] = np.minimum(copies[i], copies[i + 1]), np.maximum(copies[i], copies[i + 1])
+    return copies[h]
+
+
 def stripe_offsets(images: Sequence[np.ndarray], width_px: int = 9) -> tuple[np.ndarray, np.ndarray]:
     """The camera's per-column and per-row offsets (the stripes of an sCMOS
     fixed pattern), from every image of both channels.
@@ -228,8 +256,8 @@ def stripe_offsets(images: Sequence[np.ndarray], width_px: int = 9) -> tuple[np.
         im = np.asarray(im, dtype=np.float32)
         # trimmed means, not medians: camera images are integers, and the
         # median of integers is quantised far above a sub-ADU stripe
-        cols.append(trim_mean(im - ndi.median_filter(im, size=(1, width_px), mode="reflect"), 0.25, axis=0))
-        rows.append(trim_mean(im - ndi.median_filter(im, size=(width_px, 1), mode="reflect"), 0.25, axis=1))
+        cols.append(trim_mean(im - running_median(im, width_px, axis=1), 0.25, axis=0))
+        rows.append(trim_mean(im - running_median(im, width_px, axis=0), 0.25, axis=1))
     cols, rows = np.array(cols), np.array(rows)
     col, row = trim_mean(cols, 0.25, axis=0), trim_mean(rows, 0.25, axis=0)
     # the running median is one-sided at the borders (a smooth gradient
