@@ -730,8 +730,8 @@ def profile_one(scene: Path, out: Path) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="smaller grid, 1 seed, 1 repeat")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="smaller grid, 1 seed, 1 repeat (unless --repeats)")
+    parser.add_argument("--repeats", type=int, default=None, help="timed runs per preset and scene (3; --quick: 1)")
     parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument(
         "--resume",
@@ -821,7 +821,7 @@ def main() -> None:
         return
     grid = QUICK_GRID if args.quick else GRID
     seeds = list(range(args.first_seed, args.first_seed + (1 if args.quick else args.seeds)))
-    repeats = 1 if args.quick else args.repeats
+    repeats = args.repeats or (1 if args.quick else 3)
     scenes = make_scenes(args.data / "grid", grid, seeds)
     if args.profile:
         scene = args.profile_scene or scenes[0]["path"]
