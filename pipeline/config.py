@@ -603,26 +603,29 @@ class Settings:
 #: benchmarks.
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     # A quick look at the microscope: the first 8 frames only (every stage
-    # costs per frame), OpenCV Farneback flow (v1 within ~1-2% at a fraction
-    # of the multi-pass PIV cost), fewer Gauss-Newton steps on the beads
-    # (trackpy's centroids alone merge close beads and lose most of them),
-    # coarser registration peak, a small bootstrap.
+    # costs per frame), fewer Gauss-Newton steps on the beads (trackpy's
+    # centroids alone merge close beads and lose most of them), coarser
+    # registration peak, a small bootstrap. The PIV is the default multi-pass
+    # OpenPIV: since it correlates only the windows in the cell it costs less
+    # than OpenCV's Farneback on the whole crop, and it read xi closer on
+    # every scene measured (workflows/benchmark/preset_variants.md).
     "fast": {
         "sequence": {"max_frames": 8},
         "registration": {"upsample_factor": 10},
         "beads": {"fit_iterations": 3},
-        "piv": {"method": "farneback"},
+        # (the SD was calibrated with Farneback's flow, whose xi errors were the larger)
         "fit": {"n_bootstrap": 50, "systematic_rel_sd": 0.038},
     },
     # The default: the stage defaults (multi-pass OpenPIV with window
-    # deformation, 64-32-32-32 at 50% overlap). Farneback (fast) read v1
-    # ~2% closer on the 0.2 um/px benchmark grid, but ~10% high on coarse
-    # 0.3 um/px oblique cells (tests/test_run.py), where OpenPIV stays within
-    # ~3%: the default keeps the field's standard method.
+    # deformation, 64-32-32-32 at 50% overlap; Farneback read v1 ~10% high on
+    # coarse 0.3 um/px oblique cells, tests/test_run.py). Two final passes
+    # instead of three save ~6% of the time and read v1 further from the
+    # truth on every scene measured (preset_variants.md).
     "balanced": {},
     # For the paper: multi-pass OpenPIV with window deformation on a dense
-    # grid (75% overlap: v1 within ~1%), finer registration peak, more
-    # Gauss-Newton steps, a larger bootstrap.
+    # grid (75% overlap: most of what this preset gains over balanced, at
+    # ~25% more time; workflows/benchmark/preset_variants.md), finer
+    # registration peak, more Gauss-Newton steps, a larger bootstrap.
     "accurate": {
         "registration": {"upsample_factor": 100},
         "beads": {"fit_iterations": 12},
