@@ -619,12 +619,12 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     # The default: the stage defaults (multi-pass OpenPIV with window
     # deformation, 64-32-32-32 at 50% overlap; Farneback read v1 ~10% high on
     # coarse 0.3 um/px oblique cells, tests/test_run.py). Two final passes
-    # instead of three save ~6% of the time and read v1 further from the
-    # truth on every scene measured (preset_variants.md).
+    # instead of three save ~8% of the time and read v1 further from the
+    # truth on 3 of the 4 scenes measured (preset_variants.md).
     "balanced": {},
     # For the paper: multi-pass OpenPIV with window deformation on a dense
-    # grid (75% overlap: most of what this preset gains over balanced, at
-    # ~25% more time; workflows/benchmark/preset_variants.md), finer
+    # grid (75% overlap: most of what this preset gains over balanced, closer
+    # on 3 of 4 scenes, at ~35% more time; preset_variants.md), finer
     # registration peak, more Gauss-Newton steps, a larger bootstrap.
     "accurate": {
         "registration": {"upsample_factor": 100},
