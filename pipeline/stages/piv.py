@@ -321,25 +321,26 @@ def _correlate(fa, fb, w, ov, settings, static=None, selected=None):
     corr = _window_correlation(fa, fb, w, ov, normalized, selected)
     if static is not None:
         corr = corr - _window_correlation(static[0], static[1], w, ov, normalized, selected)
-    u[at], v[at], s2n[at] = _peaks(corr, settings.sig2noise_method)
+    u[at], v[at], s2n[at] = _peaks(corr, settings.sig2noise_method, max(1, int(round(settings.sig2noise_width_px))))
     return u, v, np.reshape(s2n, (n_rows, n_cols))
 
 
-def _peaks(corr, method):
-    """Displacements (px) and signal-to-noise of the correlation maps ``corr`` (n, w, w), flat."""
+def _peaks(corr, method, width):
+    """Displacements (px) and signal-to-noise (second peak ``width`` px away) of the correlation maps
+    ``corr`` (n, w, w), flat."""
     from openpiv import pyprocess
 
     with _quiet():
         try:
             u, v = pyprocess.vectorized_correlation_to_displacements(corr, None, None, subpixel_method="gaussian")
-            s2n = pyprocess.vectorized_sig2noise_ratio(corr, sig2noise_method=method, width=2)
+            s2n = pyprocess.vectorized_sig2noise_ratio(corr, sig2noise_method=method, width=width)
         except ValueError:
             # OpenPIV 0.26's vectorised peak finder counts a corner peak
             # twice and, when the count reaches the number of windows
             # (many blank windows outside the tapered cell), returns an
             # array of the wrong shape; the scalar path is robust.
             u, v = pyprocess.correlation_to_displacement(corr, 1, len(corr), subpixel_method="gaussian", backend="auto")
-            s2n = pyprocess.sig2noise_ratio(corr, sig2noise_method=method, width=2, backend="auto")
+            s2n = pyprocess.sig2noise_ratio(corr, sig2noise_method=method, width=width, backend="auto")
     return np.ravel(u), np.ravel(v), np.ravel(s2n)
 
 
