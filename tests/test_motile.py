@@ -147,6 +147,14 @@ def test_crawling_cell_is_fitted_by_the_crawling_model_with_all_its_parameters()
     assert abs(fit.xi_static / XI_C - 1) > 0.05
 
 
+def test_on_a_gel_of_finite_thickness_the_predicted_speed_says_it_is_the_half_space_model_s(caplog):
+    cell = _crawling_cell(np.random.default_rng(3))
+    with caplog.at_level("WARNING", logger="pipeline.model.motile"):
+        fit = _fit(cell, gel_thickness_m=2 * L_C, settings=FitSettings(substrate="layer"))
+    assert fit.substrate.model == "layer" and fit.motile_model == "crawling"
+    assert "half-space crawling model" in caplog.text
+
+
 def test_a_flow_without_tip_layers_falls_back_to_the_measured_flow_profile():
     rng = np.random.default_rng(4)
     x = rng.uniform(-1, 1, 600)

@@ -765,6 +765,11 @@ def fit_crawling(prob: contact.MotileProblem, u, n_beads, bins: FlowBins, xi0, s
         f"{n_beads} beads, noise levels estimated)"
     )
     series = dv * np.polynomial.chebyshev.Chebyshev.interpolate(sol.flow, _N_FLOW, domain=[-1, 1]).coef
+    if prob.kernel_correction is not None:
+        log.warning(
+            "the predicted speed is the half-space crawling model's (the crawling solver has no "
+            "finite-thickness kernel); xi and the flow were fitted with the gel's layer kernel"
+        )
     return MotileFit(
         "crawling",
         xi,
