@@ -641,6 +641,7 @@ def _child_run(exp: Path, jobs: int, preset_name: str = "balanced") -> dict:
         result.update({f"{k}_s": v for k, v in first.get("timings", {}).items()})
         report = pd.read_csv(next((out_dir / "reports").glob("*.csv")))
         result["xi_pa_s_per_m"] = float(report["xi_pa_s_per_m"].iloc[0])
+        result["v1_um_per_s"] = float(report["v1_um_per_s"].iloc[0])
     return result
 
 
@@ -689,10 +690,12 @@ def scaling(
     sizes=(256, 512, 1024, 2048),
     groups=("frame size", "resampled", "frames", "sequences"),
     preset_name: str = "balanced",
+    partial: Path | None = None,
 ) -> pd.DataFrame:
     """One ``pipeline run`` per case in a child process: wall and CPU time, seconds per stage, peak RSS, xi
-    against the truth, and the CPU time per million pixel-frames beyond the fixed cost (a line through the
-    frame-size and resampled cases: the time must grow linearly with pixels x frames)."""
+    and v1 against the truth, and the CPU time per million pixel-frames beyond the fixed cost (a line through
+    the frame-size and resampled cases: the time must grow linearly with pixels x frames). ``partial``: the
+    rows so far are written there after every case (a run cut short keeps its finished cases)."""
     rows = []
     for what, overrides, n_seq, jobs in _scaling_cases(tuple(sizes), groups):
         scene = {k: v for k, v in overrides.items() if k != "resample"}
@@ -728,9 +731,12 @@ def scaling(
                 "mpx_frames": shape[0] * shape[1] * k * k * scene.get("n_frames", SCENE["n_frames"]) * n_seq / 1e6,
                 **result,
                 "xi_rel_err": result.get("xi_pa_s_per_m", float("nan")) / truth["xi_pa_s_per_m"] - 1,
+                "v1_rel_err": result.get("v1_um_per_s", float("nan")) / truth["v1_fit_um_per_s"] - 1,
                 "load_1min": os.getloadavg()[0],
             }
         )
+        if partial is not None:
+            pd.DataFrame(rows).to_csv(partial, index=False)
         log.info(
             "%s: %.1f s (CPU %.1f s), %.0f MB (load %.1f)",
             exp.name,
@@ -874,7 +880,13 @@ def main() -> None:
         return
     if args.scaling:
         sizes = tuple(int(n) for n in args.sizes.split(","))
-        table = scaling(args.data / "scaling", sizes, tuple(args.groups.split(",")), args.scaling_preset)
+        table = scaling(
+            args.data / "scaling",
+            sizes,
+            tuple(args.groups.split(",")),
+            args.scaling_preset,
+            partial=args.data / "scaling.partial.csv",
+        )
         table.to_csv(args.out / "scaling.csv", index=False)
         print(markdown(table))
         return
