@@ -6,6 +6,8 @@
   correlation that predicts bead displacements;
 - :func:`mutual_nearest`: mutual nearest-neighbour matching of two point
   sets, used to link beads and to refine the registration;
+- :func:`gaussian_filter`: scipy's ``ndimage.gaussian_filter`` (reflect
+  mode, truncate 4) on 2-D images, computed by OpenCV;
 - :func:`gauss_legendre`: Gauss-Legendre nodes and weights on an interval;
 - :func:`gauss_jacobi`: Gauss-Jacobi rules accurate to a few ulps (tested
   against mpmath), :func:`jacobi_table` (Jacobi polynomials by recurrence);
@@ -27,6 +29,7 @@ __all__ = [
     "MAD_TO_SD",
     "gauss_jacobi",
     "gauss_legendre",
+    "gaussian_filter",
     "graded_rule",
     "graded_rule_offsets",
     "jacobi_table",
@@ -62,6 +65,47 @@ def robust_sd(values, axis=None):
     x = np.asarray(values, dtype=float)
     med = np.median(x, axis=axis, keepdims=axis is not None)
     return MAD_TO_SD * np.median(np.abs(x - med), axis=axis)
+
+
+def gaussian_filter(image: np.ndarray, sigma: float) -> np.ndarray:
+    """``scipy.ndimage.gaussian_filter(image, sigma)`` of a 2-D image, in float64, computed by OpenCV.
+
+    The same kernel (scipy's: the Gaussian sampled at integer offsets up to
+    ``int(4 sigma + 0.5)`` px, normalised to sum 1) and the same border
+    (scipy's ``reflect`` is OpenCV's ``BORDER_REFLECT``), so the values agree
+    with scipy's to rounding (~1e-16 relative); OpenCV's separable filter is
+    vectorised and about twice as fast on the wide kernels of the
+    segmentation's local means.
+
+    Parameters
+    ----------
+    image : ndarray, shape (Y, X)
+    sigma : float
+        Standard deviation (px); 0 returns a float64 copy.
+
+    Returns
+    -------
+    ndarray, shape (Y, X), float64
+
+    Examples
+    --------
+    >>> from scipy import ndimage
+    >>> im = np.random.default_rng(0).normal(size=(20, 30))
+    >>> bool(np.allclose(gaussian_filter(im, 3.0), ndimage.gaussian_filter(im, 3.0), rtol=0, atol=1e-14))
+    True
+    """
+    import cv2
+
+    image = np.ascontiguousarray(image, dtype=np.float64)
+    if image.ndim != 2:
+        raise ValueError(f"gaussian_filter takes a 2-D image, not shape {image.shape}")
+    if sigma <= 0:
+        return image.copy()
+    radius = int(4.0 * float(sigma) + 0.5)
+    x = np.arange(-radius, radius + 1)
+    kernel = np.exp(-0.5 / (float(sigma) * float(sigma)) * x**2)  # as scipy's _gaussian_kernel1d
+    kernel /= kernel.sum()
+    return cv2.sepFilter2D(image, cv2.CV_64F, kernel, kernel, borderType=cv2.BORDER_REFLECT)
 
 
 def normalised_median_residuals(field: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:

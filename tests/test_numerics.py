@@ -1,9 +1,10 @@
-"""Shared numerics: robust SD, the normalised median test, mutual nearest neighbours, Gauss-Legendre."""
+"""Shared numerics: robust SD, the normalised median test, mutual nearest neighbours, Gauss-Legendre,
+the Gaussian filter."""
 
 import numpy as np
 import pytest
 
-from pipeline.numerics import gauss_legendre, mutual_nearest, normalised_median_residuals, robust_sd
+from pipeline.numerics import gauss_legendre, gaussian_filter, mutual_nearest, normalised_median_residuals, robust_sd
 
 
 def test_robust_sd_is_the_sd_of_a_normal_sample_and_ignores_a_few_outliers():
@@ -34,6 +35,20 @@ def test_the_median_test_ignores_missing_neighbours():
     field[0, :] = np.nan
     r, um = normalised_median_residuals(field, eps=0.1)
     assert np.isnan(r[0]).all() and np.all(r[1:] == 0)
+
+
+@pytest.mark.parametrize("shape", [(5, 7), (1, 40), (64, 48), (33, 200)])
+@pytest.mark.parametrize("sigma", [0.4, 1.0, 3.5, 15.0, 40.0])
+def test_gaussian_filter_is_scipys_reflect_mode_filter(shape, sigma):
+    from scipy import ndimage
+
+    image = np.random.default_rng(3).normal(10.0, 3.0, shape)
+    # Same kernel taps and border, another summation order: rounding only. 1e-13 absolute on values of
+    # ~10 is ~1000 ulps, far below any difference of kernel or border (>= 1e-4 here, images smaller
+    # than the kernel included: those reflect several times).
+    assert np.abs(gaussian_filter(image, sigma) - ndimage.gaussian_filter(image, sigma)).max() < 1e-13
+    assert gaussian_filter(image.astype(np.float32), sigma).dtype == np.float64
+    assert np.array_equal(gaussian_filter(image, 0.0), image)
 
 
 def test_mutual_nearest_pairs_only_points_that_choose_each_other():

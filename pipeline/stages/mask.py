@@ -28,6 +28,7 @@ from skimage import filters, measure
 
 from ..config import MaskSettings
 from ..errors import AnalysisError, InputError, check_ndim
+from ..numerics import gaussian_filter
 
 log = logging.getLogger(__name__)
 
@@ -362,11 +363,11 @@ def _gaussian_reach(sigma_px: float) -> int:
 
 def _local_recut(corrected, mask, sigma_px, radius_px, band, iterations):
     """The re-cuts of :func:`_local_half_level` on a crop around the cell."""
-    smooth = ndi.gaussian_filter(corrected, sigma_px) if sigma_px > 0 else corrected
+    smooth = gaussian_filter(corrected, sigma_px) if sigma_px > 0 else corrected
 
     def local_mean(where):
-        weight = ndi.gaussian_filter(where.astype(float), radius_px)
-        return ndi.gaussian_filter(smooth * where, radius_px) / np.maximum(weight, 1e-12), weight > 1e-3
+        weight = gaussian_filter(where.astype(float), radius_px)
+        return gaussian_filter(smooth * where, radius_px) / np.maximum(weight, 1e-12), weight > 1e-3
 
     for _ in range(iterations):
         d_in = ndi.distance_transform_edt(mask)
@@ -385,7 +386,7 @@ def _local_recut(corrected, mask, sigma_px, radius_px, band, iterations):
 def _smoothed(image, blank, sigma_px):
     """The background-corrected frame and its smoothed copy: ``(corrected, smooth)``."""
     corrected = _background_corrected(image, blank)
-    smooth = ndi.gaussian_filter(corrected, sigma_px) if sigma_px > 0 else corrected
+    smooth = gaussian_filter(corrected, sigma_px) if sigma_px > 0 else corrected
     if np.ptp(smooth) <= 0:
         raise AnalysisError("no cell in the actin frame: the image is uniform")
     return corrected, smooth
