@@ -311,3 +311,47 @@ def test_the_working_binning_follows_the_pixel_size():
     assert working_binning(0.3) == working_binning(0.15) == 1  # the usual samplings: full resolution
     assert working_binning(0.05) == 3 and working_binning(0.0375) == 4
     assert working_binning(0.0375, MaskSettings(working_pixel_um=None)) == 1
+
+
+def _random_masks(n=60, seed=4):
+    """Blobs of every scale, from speckle to one smooth region, on frames of various shapes."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        shape = tuple(int(v) for v in rng.integers(3, 300, 2))
+        field = ndimage.gaussian_filter(rng.normal(size=shape), rng.uniform(0.5, 25.0))
+        yield field > np.quantile(field, rng.uniform(0.05, 0.95))
+
+
+def test_the_fast_distance_and_hole_filling_are_scipys_exactly():
+    from scipy import ndimage
+
+    from pipeline.stages.mask import _distance, _fill_holes
+
+    # exact equality: the segmentation thresholds these distances and masks, so any difference
+    # could move an edge pixel
+    for mask in _random_masks():
+        for m in (mask, ~mask):
+            assert np.array_equal(_distance(m), ndimage.distance_transform_edt(m))
+            assert np.array_equal(_fill_holes(m), ndimage.binary_fill_holes(m))
+    square = np.zeros((9, 9), bool)
+    square[2:7, 2:7] = True
+    ring = square.copy()
+    ring[4, 4] = False  # a one-pixel hole is filled, the background around it is not
+    assert np.array_equal(_fill_holes(ring), square)
+    full = np.ones((4, 5), bool)  # no background: OpenCV would measure to its own constant
+    assert np.array_equal(_distance(full), ndimage.distance_transform_edt(full))
+
+
+def test_the_midline_is_the_median_of_every_slice():
+    from pipeline.stages.mask import _midline
+
+    rng = np.random.default_rng(5)
+    s, t = rng.uniform(0, 40, 500), rng.normal(0, 3, 500)
+    sm, tm = _midline(s, t)
+    k = np.floor((s - s.min()) / 2.0).astype(int)
+    want = [(np.mean(s[k == j]), np.median(t[k == j])) for j in np.unique(k)]
+    # the medians are picked, so exact; the means are sums in another order: rounding (1e-12 px)
+    assert np.array_equal(tm, [w[1] for w in want])
+    assert np.allclose(sm, [w[0] for w in want], rtol=0, atol=1e-12)

@@ -127,11 +127,14 @@ def _sign_convention(axis: np.ndarray) -> np.ndarray:
 def _midline(s: np.ndarray, t: np.ndarray, slice_px: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
     """Median lateral position ``t`` of the pixels in slices along ``s``."""
     k = np.floor((s - s.min()) / slice_px).astype(int)
-    order = np.argsort(k, kind="stable")
+    # by slice, and by t within a slice: every slice's median is then read off its middle
+    order = np.lexsort((t, k))
     k, s, t = k[order], s[order], t[order]
     starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
-    sm = np.array([np.mean(part) for part in np.split(s, starts[1:])])
-    tm = np.array([np.median(part) for part in np.split(t, starts[1:])])
+    counts = np.diff(np.r_[starts, len(k)])
+    sm = np.add.reduceat(s, starts) / counts
+    lo, hi = starts + (counts - 1) // 2, starts + counts // 2
+    tm = np.where(lo == hi, t[lo], 0.5 * (t[lo] + t[hi]))
     return sm, tm
 
 
@@ -239,8 +242,37 @@ def _filled(component: np.ndarray, box: tuple[slice, slice]) -> np.ndarray:
     box is connected to the image border) at the cost of the box."""
     out = np.zeros(component.shape, bool)
     box = _grown(box, 1, component.shape)
-    out[box] = ndi.binary_fill_holes(component[box])
+    out[box] = _fill_holes(component[box])
     return out
+
+
+def _fill_holes(mask: np.ndarray) -> np.ndarray:
+    """``ndimage.binary_fill_holes(mask)``: the background components (4-connected, its default
+    structure) that do not touch the image border are filled. One labelling instead of scipy's
+    dilation from the border repeated until it stops (once per pixel of the longest path)."""
+    labels, n = ndi.label(~mask)
+    if n == 0:
+        return mask.copy()
+    edge = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    hole = np.ones(n + 1, bool)
+    hole[edge] = False
+    hole[0] = False
+    return mask | hole[labels]
+
+
+def _distance(mask: np.ndarray) -> np.ndarray:
+    """``ndimage.distance_transform_edt(mask)`` (px, float64) by OpenCV's exact Euclidean transform.
+
+    OpenCV returns float32 square roots of the integer squared distances; those integers are
+    recovered by rounding the squares (exact below ~2000 px) and their float64 square roots are
+    scipy's values bit for bit. scipy's when ``mask`` has no background pixel (OpenCV then
+    measures to its own large constant)."""
+    import cv2
+
+    if mask.all():
+        return ndi.distance_transform_edt(mask)
+    d = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return np.sqrt(np.rint(np.square(d, dtype=np.float64)))
 
 
 def _background_corrected(image: np.ndarray, blank: np.ndarray | None) -> np.ndarray:
@@ -301,8 +333,8 @@ def _refine_half_level(smooth, mask, sigma, threshold):
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     box = _grown((slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)), int(np.ceil(3 * band)) + 2, mask.shape)
     m = mask[box]
-    d_in = ndi.distance_transform_edt(m)
-    d_out = ndi.distance_transform_edt(~m)
+    d_in = _distance(m)
+    d_out = _distance(~m)
     inner = d_in > band
     ring = (d_out > band) & (d_out <= 3 * band)
     if not inner.any() or not ring.any():
@@ -370,8 +402,8 @@ def _local_recut(corrected, mask, sigma_px, radius_px, band, iterations):
         return gaussian_filter(smooth * where, radius_px) / np.maximum(weight, 1e-12), weight > 1e-3
 
     for _ in range(iterations):
-        d_in = ndi.distance_transform_edt(mask)
-        d_out = ndi.distance_transform_edt(~mask)
+        d_in = _distance(mask)
+        d_out = _distance(~mask)
         (inside, ok_in), (outside, ok_out) = local_mean(d_in > band), local_mean((d_out > band) & (d_out <= 3 * band))
         candidate = (smooth > 0.5 * (inside + outside)) & ok_in & ok_out & (d_out <= 3 * band)
         labels, _ = ndi.label(candidate)
@@ -379,7 +411,7 @@ def _local_recut(corrected, mask, sigma_px, radius_px, band, iterations):
         if not ids.size:
             log.debug("local half-level refinement lost the cell; keeping the global level")
             return mask
-        mask = ndi.binary_fill_holes(labels == np.bincount(ids).argmax())
+        mask = _fill_holes(labels == np.bincount(ids).argmax())
     return mask
 
 
