@@ -342,10 +342,11 @@ def fit_gaussians(
     npar = 5 if fit_sigma else 4
     lam = np.full(n, 1e-3)
     for it in range(n_iter):
-        ex = _edges_1d(pt.cols, px[:, None], sg[:, None])
-        ey = _edges_1d(pt.rows, py[:, None], sg[:, None])
-        target = data - _other_spots(pt, im.shape, amp, ex, ey) if (deblend and n > 1) else data
-        mu = bg[:, None, None] + amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
+        ex = _pixel_fractions(pt.col_edges, px, sg)
+        ey = _pixel_fractions(pt.row_edges, py, sg)
+        spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
+        target = data - _other_spots(pt, im.shape, spot) if (deblend and n > 1) else data
+        mu = bg[:, None, None] + spot
         res = (target - mu) * pt.w
         J = _spot_jacobian(pt, px, py, amp, sg, ex, ey, mu, fit_sigma)
         step = _damped_step(J, res, lam, npar)
@@ -377,6 +378,9 @@ class _Patches:
     data: np.ndarray  # (N, W, W)
     inside: np.ndarray  # (N, W, W) bool: pixel inside the image
     w: np.ndarray  # inside as float
+    col_edges: np.ndarray  # (N, W + 1) float: pixel edges, cols - 0.5 and the last + 0.5
+    row_edges: np.ndarray
+    flat: np.ndarray  # (N, W, W) int: the clipped pixels' index in the raveled image
 
 
 def _patches(im: np.ndarray, xy0: np.ndarray, r: int) -> _Patches:
@@ -389,21 +393,25 @@ def _patches(im: np.ndarray, xy0: np.ndarray, r: int) -> _Patches:
     ci = np.clip(cols.astype(int), 0, im.shape[1] - 1)
     data = im[ri[:, :, None], ci[:, None, :]]  # (N, W, W)
     inside = ((rows >= 0) & (rows < im.shape[0]))[:, :, None] & ((cols >= 0) & (cols < im.shape[1]))[:, None, :]
-    return _Patches(cx, cy, cols, rows, ci, ri, data, inside, inside.astype(float))
+    # (c + 0.5 and (c + 1) - 0.5 are the same float: one erf per edge gives the pixel fractions exactly)
+    col_edges = np.concatenate([cols - 0.5, cols[:, -1:] + 0.5], axis=1)
+    row_edges = np.concatenate([rows - 0.5, rows[:, -1:] + 0.5], axis=1)
+    flat = ri[:, :, None] * im.shape[1] + ci[:, None, :]
+    return _Patches(cx, cy, cols, rows, ci, ri, data, inside, inside.astype(float), col_edges, row_edges, flat)
 
 
-def _other_spots(pt: _Patches, shape, amp, ex, ey) -> np.ndarray:
+def _pixel_fractions(edges: np.ndarray, centre: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """:func:`_edges_1d` of the patch pixels from their edges (N, W + 1): the same values, half the erfs."""
+    e = special.erf((edges - centre[:, None]) / (_SQRT2 * sigma[:, None]))
+    return 0.5 * (e[:, 1:] - e[:, :-1])
+
+
+def _other_spots(pt: _Patches, shape, spot) -> np.ndarray:
     """In each patch, the model of every *other* spot (rendered into the frame, then read back);
-    ``ex, ey`` are the spots' pixel fractions (:func:`_edges_1d`) along the patch columns and rows."""
-    spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
-    inside = pt.inside
-    flat = (
-        np.broadcast_to(pt.ri[:, :, None], spot.shape)[inside] * shape[1]
-        + np.broadcast_to(pt.ci[:, None, :], spot.shape)[inside]
-    )
+    ``spot`` (N, W, W) is every spot's model on its own patch."""
     # bincount adds in the same order as np.add.at (the same sums), several times faster
-    full = np.bincount(flat, weights=spot[inside], minlength=shape[0] * shape[1]).reshape(shape)
-    return full[pt.ri[:, :, None], pt.ci[:, None, :]] - spot
+    full = np.bincount(pt.flat[pt.inside], weights=spot[pt.inside], minlength=shape[0] * shape[1])
+    return full[pt.flat] - spot
 
 
 def _spot_jacobian(pt: _Patches, px, py, amp, sg, ex, ey, mu, fit_sigma: bool) -> np.ndarray:
@@ -411,8 +419,9 @@ def _spot_jacobian(pt: _Patches, px, py, amp, sg, ex, ey, mu, fit_sigma: bool) -
     n = len(px)
     s = sg[:, None]
     g = lambda c, p: np.exp(-((c - p[:, None]) ** 2) / (2 * s**2)) / (np.sqrt(2 * np.pi) * s)  # noqa: E731
-    dex = g(pt.cols - 0.5, px) - g(pt.cols + 0.5, px)  # d ex / d x0
-    dey = g(pt.rows - 0.5, py) - g(pt.rows + 0.5, py)
+    gx, gy = g(pt.col_edges, px), g(pt.row_edges, py)  # at the pixel edges (as cols -+ 0.5)
+    dex = gx[:, :-1] - gx[:, 1:]  # d ex / d x0
+    dey = gy[:, :-1] - gy[:, 1:]
     jac = [
         amp[:, None, None] * ey[:, :, None] * dex[:, None, :],
         amp[:, None, None] * dey[:, :, None] * ex[:, None, :],
@@ -430,7 +439,10 @@ def _spot_jacobian(pt: _Patches, px, py, amp, sg, ex, ey, mu, fit_sigma: bool) -
             amp[:, None, None]
             * (dds(pt.rows, py)[:, :, None] * ex[:, None, :] + ey[:, :, None] * dds(pt.cols, px)[:, None, :])
         )
-    return np.stack([j * pt.w for j in jac], axis=-1).reshape(n, -1, len(jac))
+    out = np.empty((*mu.shape, len(jac)))  # filled in place: no stacked copy
+    for k, j in enumerate(jac):
+        np.multiply(j, pt.w, out=out[..., k])
+    return out.reshape(n, -1, len(jac))
 
 
 def _damped_step(J: np.ndarray, res: np.ndarray, lam: np.ndarray, npar: int) -> np.ndarray:
