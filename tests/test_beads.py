@@ -91,6 +91,42 @@ def test_gaussian_refinement_reaches_the_cramer_rao_bound(amplitude):
     assert detected >= (1.0 if amplitude > 1000 else 0.97)
 
 
+@pytest.mark.parametrize("fit_sigma", [False, True])
+def test_the_fits_normal_equations_are_those_of_the_finite_difference_jacobian(fit_sigma):
+    from pipeline.stages.beads import _normal_equations, _patches, _pixel_fractions
+
+    rng = np.random.default_rng(7)
+    im = rng.normal(100.0, 5.0, (20, 24))
+    xy = np.array([[7.3, 8.6], [0.4, 18.8], [22.9, 1.2]])  # the last two: patches cut by the border
+    pt = _patches(im, xy, 4)
+    px, py = xy[:, 0] + 0.2, xy[:, 1] - 0.1
+    amp, bg, sg = np.array([900.0, 500.0, 700.0]), np.array([98.0, 101.0, 99.0]), np.array([1.3, 1.1, 1.6])
+
+    def model(p):  # the patch model of every spot (N, W*W), masked by the pixels inside
+        ex, ey = _pixel_fractions(pt.col_edges, p[0], p[4]), _pixel_fractions(pt.row_edges, p[1], p[4])
+        return ((p[3][:, None, None] + p[2][:, None, None] * ey[:, :, None] * ex[:, None, :]) * pt.w).reshape(3, -1)
+
+    params = [px, py, amp, bg, sg]
+    npar = 5 if fit_sigma else 4
+    jac = []
+    for k in range(npar):
+        h = 1e-5 * max(1.0, float(np.abs(params[k]).max()))
+        up = [q + h * (i == k) for i, q in enumerate(params)]
+        down = [q - h * (i == k) for i, q in enumerate(params)]
+        jac.append((model(up) - model(down)) / (2 * h))
+    J = np.stack(jac, axis=-1)  # (N, W*W, npar)
+    res = (pt.data - model(params).reshape(pt.data.shape)) * pt.w
+    ex, ey = _pixel_fractions(pt.col_edges, px, sg), _pixel_fractions(pt.row_edges, py, sg)
+    A, b = _normal_equations(pt, px, py, amp, sg, ex, ey, res, fit_sigma)
+    want_A = np.swapaxes(J, 1, 2) @ J
+    want_b = (np.swapaxes(J, 1, 2) @ res.reshape(3, -1, 1))[..., 0]
+    # central differences at h ~1e-5 of the parameter: truncation ~h^2 and rounding ~1e-16 / h,
+    # ~1e-7 relative on the largest entries; 1e-5 of each matrix's largest entry is well above
+    # that and far below any wrong factor or term (those change entries by O(1) relative)
+    assert np.abs(A - want_A).max() <= 1e-5 * np.abs(want_A).max()
+    assert np.abs(b - want_b).max() <= 1e-5 * np.abs(want_b).max()
+
+
 @pytest.mark.parametrize("amplitude", [3000.0, 600.0], ids=["realistic", "poor"])
 def test_trackpy_centroid_is_close_to_the_bound_on_isolated_beads(amplitude):
     img, xy = _isolated_field(amplitude, 100.0, seed=11)

@@ -339,17 +339,14 @@ def fit_gaussians(
     px = xy0[:, 0].copy()
     py = xy0[:, 1].copy()
     sg = np.full(n, float(sigma))
-    npar = 5 if fit_sigma else 4
     lam = np.full(n, 1e-3)
     for it in range(n_iter):
         ex = _pixel_fractions(pt.col_edges, px, sg)
         ey = _pixel_fractions(pt.row_edges, py, sg)
         spot = amp[:, None, None] * ey[:, :, None] * ex[:, None, :]
         target = data - _other_spots(pt, im.shape, spot) if (deblend and n > 1) else data
-        mu = bg[:, None, None] + spot
-        res = (target - mu) * pt.w
-        J = _spot_jacobian(pt, px, py, amp, sg, ex, ey, mu, fit_sigma)
-        step = _damped_step(J, res, lam, npar)
+        res = (target - bg[:, None, None] - spot) * pt.w
+        step = _damped_step(*_normal_equations(pt, px, py, amp, sg, ex, ey, res, fit_sigma), lam)
         # Gauss-Newton steps larger than 1 px are clipped (start is within 1 px).
         step[:, :2] = np.clip(step[:, :2], -1.0, 1.0)
         px, py = px + step[:, 0], py + step[:, 1]
@@ -378,6 +375,8 @@ class _Patches:
     data: np.ndarray  # (N, W, W)
     inside: np.ndarray  # (N, W, W) bool: pixel inside the image
     w: np.ndarray  # inside as float
+    w_rows: np.ndarray  # (N, W) float: row inside the image (w is w_rows x w_cols)
+    w_cols: np.ndarray
     col_edges: np.ndarray  # (N, W + 1) float: pixel edges, cols - 0.5 and the last + 0.5
     row_edges: np.ndarray
     flat: np.ndarray  # (N, W, W) int: the clipped pixels' index in the raveled image
@@ -392,12 +391,28 @@ def _patches(im: np.ndarray, xy0: np.ndarray, r: int) -> _Patches:
     ri = np.clip(rows.astype(int), 0, im.shape[0] - 1)
     ci = np.clip(cols.astype(int), 0, im.shape[1] - 1)
     data = im[ri[:, :, None], ci[:, None, :]]  # (N, W, W)
-    inside = ((rows >= 0) & (rows < im.shape[0]))[:, :, None] & ((cols >= 0) & (cols < im.shape[1]))[:, None, :]
+    row_in, col_in = (rows >= 0) & (rows < im.shape[0]), (cols >= 0) & (cols < im.shape[1])
+    inside = row_in[:, :, None] & col_in[:, None, :]
     # (c + 0.5 and (c + 1) - 0.5 are the same float: one erf per edge gives the pixel fractions exactly)
     col_edges = np.concatenate([cols - 0.5, cols[:, -1:] + 0.5], axis=1)
     row_edges = np.concatenate([rows - 0.5, rows[:, -1:] + 0.5], axis=1)
     flat = ri[:, :, None] * im.shape[1] + ci[:, None, :]
-    return _Patches(cx, cy, cols, rows, ci, ri, data, inside, inside.astype(float), col_edges, row_edges, flat)
+    return _Patches(
+        cx,
+        cy,
+        cols,
+        rows,
+        ci,
+        ri,
+        data,
+        inside,
+        inside.astype(float),
+        row_in * 1.0,
+        col_in * 1.0,
+        col_edges,
+        row_edges,
+        flat,
+    )
 
 
 def _pixel_fractions(edges: np.ndarray, centre: np.ndarray, sigma: np.ndarray) -> np.ndarray:
@@ -414,43 +429,50 @@ def _other_spots(pt: _Patches, shape, spot) -> np.ndarray:
     return full[pt.flat] - spot
 
 
-def _spot_jacobian(pt: _Patches, px, py, amp, sg, ex, ey, mu, fit_sigma: bool) -> np.ndarray:
-    """(N, W*W, npar) derivatives of the patch model by x0, y0, amplitude, background (and sigma)."""
-    n = len(px)
+def _normal_equations(pt: _Patches, px, py, amp, sg, ex, ey, res, fit_sigma: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``J^T J`` (N, npar, npar) and ``J^T res`` (N, npar) of every spot's patch model, by x0, y0,
+    amplitude, background (and sigma), from the model's separable factors.
+
+    Every column of ``J`` is a sum of outer products (row factor x column factor: ey x dex for x0, ...)
+    and the pixel weights are too (rows inside x columns inside), so every entry of ``J^T J`` is a
+    product of a row sum and a column sum and ``J^T res`` needs (N, 4, W) x (N, W, W) products only:
+    the (N, W^2, npar) Jacobian is never formed.
+    """
     s = sg[:, None]
     g = lambda c, p: np.exp(-((c - p[:, None]) ** 2) / (2 * s**2)) / (np.sqrt(2 * np.pi) * s)  # noqa: E731
     gx, gy = g(pt.col_edges, px), g(pt.row_edges, py)  # at the pixel edges (as cols -+ 0.5)
-    dex = gx[:, :-1] - gx[:, 1:]  # d ex / d x0
-    dey = gy[:, :-1] - gy[:, 1:]
-    jac = [
-        amp[:, None, None] * ey[:, :, None] * dex[:, None, :],
-        amp[:, None, None] * dey[:, :, None] * ex[:, None, :],
-        ey[:, :, None] * ex[:, None, :],
-        np.ones_like(mu),
-    ]
+    rows = [ey, gy[:, :-1] - gy[:, 1:], np.ones_like(ey)]  # ey, d ey / d y0, 1
+    cols = [ex, gx[:, :-1] - gx[:, 1:], np.ones_like(ex)]  # ex, d ex / d x0, 1
+    one = np.ones_like(amp)
+    # per parameter: (scale, row factor, column factor) terms
+    terms = [[(amp, 0, 1)], [(amp, 1, 0)], [(one, 0, 0)], [(one, 2, 2)]]
     if fit_sigma:
         # d/ds of the pixel integral: -(u g(u)) evaluated at both pixel edges.
-        def dds(c, p):
-            a = c - 0.5 - p[:, None]
-            b = c + 0.5 - p[:, None]
-            return (a * np.exp(-(a**2) / (2 * s**2)) - b * np.exp(-(b**2) / (2 * s**2))) / (np.sqrt(2 * np.pi) * s**2)
+        h = lambda e, p: (e - p[:, None]) * np.exp(-((e - p[:, None]) ** 2) / (2 * s**2))  # noqa: E731
+        hx, hy = h(pt.col_edges, px), h(pt.row_edges, py)
+        rows.append((hy[:, :-1] - hy[:, 1:]) / (np.sqrt(2 * np.pi) * s**2))
+        cols.append((hx[:, :-1] - hx[:, 1:]) / (np.sqrt(2 * np.pi) * s**2))
+        terms.append([(amp, 3, 0), (amp, 0, 3)])
+    R, C = np.stack(rows, axis=1), np.stack(cols, axis=1)  # (N, m, W)
+    gram_r = (R * pt.w_rows[:, None, :]) @ np.swapaxes(R, 1, 2)  # (N, m, m): sums over the rows inside
+    gram_c = (C * pt.w_cols[:, None, :]) @ np.swapaxes(C, 1, 2)
+    proj = (R @ res) @ np.swapaxes(C, 1, 2)  # (N, m, m): row factor . res . column factor
+    npar = len(terms)
+    A = np.zeros((len(amp), npar, npar))
+    b = np.zeros((len(amp), npar))
+    for i, ti in enumerate(terms):
+        for si, ri, ci in ti:
+            b[:, i] += si * proj[:, ri, ci]
+            for j, tj in enumerate(terms):
+                for sj, rj, cj in tj:
+                    A[:, i, j] += si * sj * gram_r[:, ri, rj] * gram_c[:, ci, cj]
+    return A, b
 
-        jac.append(
-            amp[:, None, None]
-            * (dds(pt.rows, py)[:, :, None] * ex[:, None, :] + ey[:, :, None] * dds(pt.cols, px)[:, None, :])
-        )
-    out = np.empty((*mu.shape, len(jac)))  # filled in place: no stacked copy
-    for k, j in enumerate(jac):
-        np.multiply(j, pt.w, out=out[..., k])
-    return out.reshape(n, -1, len(jac))
 
-
-def _damped_step(J: np.ndarray, res: np.ndarray, lam: np.ndarray, npar: int) -> np.ndarray:
-    """Levenberg-Marquardt step of every spot, ``(J^T J + lam diag) step = J^T res``."""
-    n = len(J)
-    JT = np.swapaxes(J, 1, 2)
-    A = JT @ J
-    b = (JT @ res.reshape(n, -1, 1))[..., 0]
+def _damped_step(A: np.ndarray, b: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """Levenberg-Marquardt step of every spot, ``(J^T J + lam diag) step = J^T res`` (``A = J^T J``,
+    ``b = J^T res``)."""
+    n, npar = b.shape
     A = A + lam[:, None, None] * np.eye(npar) * np.diagonal(A, axis1=1, axis2=2)[:, :, None]
     try:
         return np.linalg.solve(A, b[..., None])[..., 0]
