@@ -263,37 +263,65 @@ def _jacobi_derivative(n: int, a: float, b: float, x: np.ndarray) -> tuple[np.nd
 def gauss_jacobi(n: int, a: float, b: float, x0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """n-point Gauss rule for int (1-x)^a (1+x)^b g(x) dx (a, b > -1).
 
-    Nodes from ``scipy.special.roots_jacobi`` (or from ``x0``, the nodes of a
-    nearby rule, e.g. the previous iterate's theta) polished by Newton steps;
-    weights proportional to 1 / ((1 - x_i^2) P_n'(x_i)^2), scaled to the
-    exact zeroth moment 2^(a+b+1) B(a+1, b+1).
+    Nodes from ``x0`` (the nodes of a nearby rule, e.g. the previous
+    iterate's theta), else from the Gatteschi-Pittaluga asymptotic formula
+    (|a|, |b| <= 1/2), else from ``scipy.special.roots_jacobi``, polished by
+    Newton steps; weights proportional to 1 / ((1 - x_i^2) P_n'(x_i)^2),
+    scaled to the exact zeroth moment 2^(a+b+1) B(a+1, b+1).
     Returns nodes in increasing order and weights.
     """
     if n < 1:
         raise ValueError(f"a Gauss rule needs n >= 1 nodes, got {n}")
-    steps = 1
-    if x0 is None or len(x0) != n:
-        x = np.sort(np.asarray(special.roots_jacobi(n, a, b)[0], dtype=float))
-    else:
-        x, steps = np.array(x0, dtype=float), 3
-    for _ in range(steps + 1):
-        pn, dp = _jacobi_derivative(n, a, b, x)
-        step = pn / dp
-        if np.max(np.abs(step)) < 4e-16:
-            break
-        x = x - step
-    else:
-        pn, dp = _jacobi_derivative(n, a, b, x)
-        if np.max(np.abs(pn / dp)) > 1e-14 or np.any(np.diff(x) <= 0) or x[0] <= -1 or x[-1] >= 1:
-            if x0 is None:
-                raise ArithmeticError(f"Gauss-Jacobi nodes did not converge (n={n}, a={a}, b={b})")
-            return gauss_jacobi(n, a, b)
+    polished = None
+    if x0 is not None and len(x0) == n:
+        polished = _newton_polish(n, a, b, np.array(x0, dtype=float), 4)
+    if polished is None and max(abs(a), abs(b)) <= 0.5:
+        # the asymptotic nodes are within ~1.3e-3 of the local spacing: Newton converges
+        # in 3-4 steps, ~15x cheaper than roots_jacobi's banded eigenproblem at 125 nodes
+        polished = _newton_polish(n, a, b, _gatteschi_pittaluga(n, a, b), 6)
+    if polished is None:
+        polished = _newton_polish(n, a, b, np.sort(np.asarray(special.roots_jacobi(n, a, b)[0], dtype=float)), 2)
+    if polished is None:
+        raise ArithmeticError(f"Gauss-Jacobi nodes did not converge (n={n}, a={a}, b={b})")
+    x, dp = polished
     w = 1.0 / ((1 - x) * (1 + x) * dp**2)
     # the classical constant from log-gammas of size ~n log n carries their
     # rounding (4e-13 at n = 400); the weights are positive, so scaling them
     # to the exact zeroth moment fixes it to a few ulps
     mu0 = 2.0 ** (a + b + 1) * math.exp(special.gammaln(a + 1) + special.gammaln(b + 1) - special.gammaln(a + b + 2))
     return x, w * (mu0 / math.fsum(w))
+
+
+def _gatteschi_pittaluga(n: int, a: float, b: float) -> np.ndarray:
+    """Approximate zeros of P_n^(a,b), |a|, |b| <= 1/2, increasing (Gatteschi and Pittaluga's formula,
+    as used by Hale and Townsend, SIAM J. Sci. Comput. 35, 2013; within 1.3e-3 of the local node
+    spacing for n = 2..640, |a| = |b| < 1/2)."""
+    k = np.arange(1, n + 1)
+    rho = n + (a + b + 1) / 2
+    phi = (k + a / 2 - 0.25) * np.pi / rho
+    t = phi + ((0.25 - a * a) / np.tan(phi / 2) - (0.25 - b * b) * np.tan(phi / 2)) / (4 * rho * rho)
+    return np.cos(t)[::-1]
+
+
+def _newton_polish(n: int, a: float, b: float, x: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Newton steps on P_n^(a,b) from x: (nodes, P_n' there), or None if they do not converge to ordered zeros."""
+    for _ in range(steps + 1):
+        pn, dp = _jacobi_derivative(n, a, b, x)
+        step = pn / dp
+        if np.max(np.abs(step)) < 4e-16:
+            # the last sub-ulp step still matters next to the ends (the weight moves by ~n^2
+            # ulps per ulp of a node there): applied, and P_n' evaluated at the final nodes
+            x = x - step
+            pn, dp = _jacobi_derivative(n, a, b, x)
+            break
+        x = x - step
+    else:
+        pn, dp = _jacobi_derivative(n, a, b, x)
+        if not np.max(np.abs(pn / dp)) <= 1e-14:
+            return None
+    if np.any(np.diff(x) <= 0) or x[0] <= -1 or x[-1] >= 1:
+        return None
+    return x, dp
 
 
 def graded_rule(

@@ -625,8 +625,8 @@ def test_interpolated_and_direct_matrices_give_the_same_speed():
     galerkin._shared_tables.cache_clear()
     direct = solver._solve_at(p, 40, 0.0, None, 1e-14)[0]
     assert galerkin._shared_tables(p.epsilon)["tables"] is None
-    for _ in range(galerkin.THETA_NODES):  # pay for the interpolant
-        galerkin.discretisation(p.epsilon, p.alpha, 40).system(p.vm + direct, p.gamma)
+    for k in range(galerkin.THETA_NODES):  # pay for the interpolant (distinct V: each one an assembly)
+        galerkin.discretisation(p.epsilon, p.alpha, 40).system(p.vm + direct * (1 + 0.1 * k), p.gamma)
     interp = solver._solve_at(p, 40, 0.0, None, 1e-14)[0]
     assert galerkin._shared_tables(p.epsilon)["tables"] is not None
     # matrix entries agree to ~2e-15; V - Vm amplifies that by the conditioning (~1e3)
@@ -699,3 +699,22 @@ def test_low_block_interpolant_matches_the_direct_quadrature_for_both_signs_of_t
             direct = np.array([[1.0, -1.0], [-1.0, 1.0]]) * (direct - X(2, t) / 2) + X(2, th) / 2
         # the interpolation error (24 Chebyshev nodes, Bernstein ratio 5.8) is ~1e-18: rounding only
         np.testing.assert_allclose(disc._r2_low(th), direct, rtol=0, atol=1e-14 * np.abs(direct).max())
+
+
+def test_the_last_assemblies_stand_in_for_a_new_one_only_where_they_match_it_to_rounding():
+    # a root search's thetas (paper's point): steps 4e-5, 1e-7, 5e-13, then the same theta again
+    disc = galerkin.Discretisation(0.31, 0.1, 40)  # not the shared cache: its own history
+    shared = galerkin._shared_tables(0.31)
+    thetas = [0.46635216, 0.46639346, 0.46639335, 0.46639335 - 5.4e-13, 0.46639335 - 5.4e-13, 0.3]
+    counts = []
+    for th in thetas:
+        before = shared["assemblies"]
+        got = disc._recent_or_direct(th, True, True)
+        counts.append(shared["assemblies"] - before)
+        for a, b in zip(got, disc._direct(th, True, True)):
+            # direct assemblies themselves differ by up to ~1e-15 of the largest entry with the
+            # Newton start of their rule (the nodes' last bits); the theta interpolant: 2e-15
+            assert np.abs(a - b).max() <= 4e-15 * np.abs(b).max()
+    # three assemblies, then the quadratic through them (its last term ~1e-20), then the same
+    # theta reused; a far theta (0.3) is assembled again
+    assert counts == [1, 1, 1, 0, 0, 1]

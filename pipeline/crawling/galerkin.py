@@ -136,6 +136,7 @@ class Discretisation:
         g, gw = leggauss(self.n + 3)
         self._gl = (g, gw * ((1 - g) * (1 + g)) ** 2)  # weight (1-x^2)^2 folded in
         self._composite_cache: dict = {}
+        self._recent: dict = {}  # (need_r1, need_r2) -> the last three (theta, (K1, K2)) assembled
         # shared by every alpha and N (K1 and K2 do not depend on alpha; N: leading blocks)
         self._shared = _shared_tables(self.eps)
 
@@ -173,7 +174,7 @@ class Discretisation:
             low = vals[hit[0]].copy()
         else:
             c = bw / diff
-            low = np.tensordot(c / c.sum(), vals, axes=1)
+            low = ((c / c.sum()) @ vals.reshape(len(c), 4)).reshape(2, 2)
         if th > 0:
             low = np.array([[1.0, -1.0], [-1.0, 1.0]]) * (low - _rank_one_x(2, t) / 2) + _rank_one_x(2, th) / 2
         return low
@@ -218,6 +219,41 @@ class Discretisation:
         K1 = (self._r1_composite(th) if self.composite else self._r1_tensor(th)) if need_r1 else None
         return K1, (self._r2_matrix(th) if need_r2 else None)
 
+    def _recent_or_direct(self, th: float, need_r1: bool, need_r2: bool) -> tuple:
+        """K1, K2 at theta, from the last three assemblies where they determine them to rounding.
+
+        A root search ends with steps in theta far below its earlier ones: the
+        quadratic through the last three assemblies is used where its last
+        (Newton) term, the error estimate of the linear part, is below 1e-16 of
+        the entries and theta is no farther from the nearest node than that
+        node from the next (no extrapolation to amplify rounding); an
+        identical theta reuses its matrices as they are.
+        """
+        recent = self._recent.setdefault((need_r1, need_r2), [])
+        for t, K in recent:
+            if t == th:
+                return K
+        if len(recent) == 3:
+            (t1, k1), (t2, k2), (t3, k3) = sorted(recent, key=lambda r: abs(th - r[0]))
+            if abs(th - t1) <= abs(t1 - t2):
+                out = []
+                for a, b, c in zip(k1, k2, k3):
+                    if a is None:
+                        out.append(None)
+                        continue
+                    ab, bc = (a - b) / (t1 - t2), (b - c) / (t2 - t3)
+                    quad = ((th - t1) * (th - t2) / (t1 - t3)) * (ab - bc)
+                    if np.max(np.abs(quad)) > 1e-16 * np.max(np.abs(a)):
+                        break
+                    out.append(a + (th - t1) * ab + quad)
+                else:
+                    return tuple(out)
+        K = self._direct(th, need_r1, need_r2)
+        if self.n <= MAX_INTERPOLATED_MODES:
+            recent.append((th, K))
+            del recent[:-3]
+        return K
+
     def _tables(self, th: float) -> _ThetaTables | None:
         """The interpolant covering N modes, built here once it pays for itself; None: assemble directly."""
         shared = self._shared
@@ -251,7 +287,7 @@ class Discretisation:
             if not inf:
                 A[:2, 0] -= _rank_one_x(2, th, h)[:, 0] / 2
         else:
-            K1, K2 = self._direct(th, g_v != 0.0, not inf)
+            K1, K2 = self._recent_or_direct(th, g_v != 0.0, not inf)
             if K1 is not None:
                 A -= g_v * K1
             if K2 is not None:

@@ -9,9 +9,9 @@ re-exported here; ``scipy.special.roots_jacobi`` alone is not accurate enough
 
 from __future__ import annotations
 
+import math
 
 import numpy as np
-from scipy import special
 
 from ..numerics import gauss_jacobi, gauss_legendre, graded_rule, graded_rule_offsets, jacobi_table
 
@@ -40,9 +40,12 @@ def jacobi_norms(n: int, theta: float) -> np.ndarray:
 
     Also the norms of P_k^(-theta,theta) with the mirrored weight.
     """
+    # Gamma(k+1+theta) Gamma(k+1-theta) / k!^2 = (pi theta / sin(pi theta)) prod_{j<=k} (1 - theta^2/j^2):
+    # a few ulps (the log-gamma form carried ~k log k ulps), and ~10x cheaper at small n
     k = np.arange(n, dtype=float)
-    lg = special.gammaln(k + 1 + theta) + special.gammaln(k + 1 - theta) - 2 * special.gammaln(k + 1)
-    return 2.0 / (2 * k + 1) * np.exp(lg)
+    c = math.pi * theta / math.sin(math.pi * theta) if theta != 0.0 else 1.0
+    prod = np.cumprod(np.concatenate(([c], 1.0 - (theta / k[1:]) ** 2)))
+    return 2.0 / (2 * k + 1) * prod
 
 
 def end_weighted_rule(
