@@ -213,6 +213,23 @@ def test_bootstrap_includes_the_flow_uncertainty_when_piv_samples_are_given():
     assert both.xi_low < XI < both.xi_high
 
 
+def test_a_static_fit_whose_flow_slope_is_not_resolved_is_flagged_undetermined():
+    rng = np.random.default_rng(9)
+    x, u, g = _static_scene(rng, noise_frac=0.02)
+    fx = rng.uniform(-1, 1, 300)
+    fg = np.repeat(np.arange(15), 20)
+    resolved = V1 * fx + rng.normal(0, 0.5 * abs(V1), fx.shape)  # slope known to ~5 %
+    # the per-pair slopes' standard error ~ |v1|: about 1 resample in 6 has the other sign
+    unresolved = V1 * fx + rng.normal(0, 10 * abs(V1), fx.shape)
+    fits = [
+        fit_friction(x, u, V1, L, DELTA, E, groups=g, flow_x=fx, flow_v=fv, flow_groups=fg, settings=BOOTSTRAP_ONLY)
+        for fv in (resolved, unresolved)
+    ]
+    assert fits[0].identifiability == "determined" and 0 < fits[0].xi_low < fits[0].xi_high
+    assert fits[1].xi_low <= 0  # resamples of the other sign reach into the interval
+    assert fits[1].identifiability == "undetermined"
+
+
 def test_beads_at_known_transverse_positions_are_fitted_without_bias():
     from pipeline.model.contact import static_displacement_at
 

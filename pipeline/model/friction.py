@@ -818,6 +818,9 @@ def fit_static(u, gidx, what, static: StaticEstimates, flow_fit, common, setting
         rms_residual=rms,
         model="static",
         coupling=0.0,
+        # xi ~ 1/v1: a resampled flow slope of the other sign (or beads anti-correlated with the
+        # model) gives a resample xi <= 0; an interval that reaches them does not bound xi
+        identifiability="determined" if lo > 0 and np.isfinite(hi) else "undetermined",
         **common,
     )
 
