@@ -118,10 +118,12 @@ def make_scenes(folder: Path, grid: dict, seeds: list[int]) -> list[dict]:
     return scenes
 
 
-def truth_of(exp: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
+def truth_of(exp: Path, first: bool = False) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
+    """The truth of the experiment's one sequence (``first``: of its first sequence, of several)."""
     truth = json.loads((synth.truth_dir(exp) / "truth.json").read_text())
     (cond,) = truth["conditions"]
-    (seq,) = truth["conditions"][cond]["sequences"]
+    names = sorted(truth["conditions"][cond]["sequences"])
+    (seq,) = names[:1] if first else names
     t = truth["conditions"][cond]["sequences"][seq]
     folder = synth.truth_dir(exp) / cond / seq
     return t, pd.read_csv(folder / "beads.csv"), pd.read_csv(folder / "profiles.csv")
@@ -671,6 +673,15 @@ def _resampled(src: Path, dst: Path, n: int) -> None:
         tifffile.imwrite(tif, np.clip(np.rint(fine), 0, 65535).astype(np.uint16))
 
 
+def _same_exposure(pixel_size_um: float, reference_um: float = 76.8 / 512) -> dict[str, float]:
+    """The generator's per-pixel photon counts (diffuse actin, actin and bead backgrounds) at ``pixel_size_um``
+    for the photons per um^2 they have at ``reference_um``; the speckles' and beads' own photons are per spot."""
+    defaults = synth.SceneParams()
+    area = (pixel_size_um / reference_um) ** 2
+    names = ("actin_diffuse_photons", "actin_background_photons", "bead_background_photons")
+    return {name: round(getattr(defaults, name) * area, 4) for name in names}
+
+
 def _scaling_cases(sizes, groups) -> list[tuple[str, dict, int, int]]:
     """(group, scene overrides, sequences, jobs) of the scaling study; "resampled": the smallest frame-size
     scene (``resample`` n: on an n times finer grid)."""
@@ -679,6 +690,14 @@ def _scaling_cases(sizes, groups) -> list[tuple[str, dict, int, int]]:
     cases += [
         ("resampled", dict(shape_yx=(sizes[0], sizes[0]), pixel_size_um=round(76.8 / sizes[0], 5), resample=k), 1, 1)
         for k in (2, 4)
+    ]
+    # "same exposure": the same field on a finer (or coarser) camera behind the same optics and exposure, the
+    # photons per um^2 of the diffuse actin and of both backgrounds those of the 512^2 case (the "frame size"
+    # cases keep them per PIXEL, so their speckles and beads stand out ever less on a finer grid)
+    cases += [
+        ("same exposure", dict(shape_yx=(n, n), pixel_size_um=round(76.8 / n, 5), **_same_exposure(76.8 / n)), 1, 1)
+        for n in sizes
+        if n != 512
     ]
     cases += [("frames", dict(shape_yx=(320, 384), n_frames=t), 1, 1) for t in (5, 10, 15)]
     cases += [("sequences", dict(shape_yx=(320, 384)), n, j) for n in (1, 2, 4) for j in (1, 2)]
@@ -720,7 +739,7 @@ def scaling(
             exp = fine
         result = _child_run(exp, jobs, preset_name)
         shape = scene.get("shape_yx", SCENE["shape_yx"])
-        truth, _, _ = truth_of(exp)
+        truth, _, _ = truth_of(exp, first=True)  # xi and v1 are the first sequence's (_child_run)
         rows.append(
             {
                 "what": what,
@@ -829,7 +848,9 @@ def main() -> None:
     parser.add_argument("--scaling", action="store_true", help="run the scaling study instead")
     parser.add_argument("--sizes", default="256,512,1024,2048", help="scaling: frame sizes (px, square)")
     parser.add_argument(
-        "--groups", default="frame size,resampled,frames,sequences", help="scaling: which groups of cases"
+        "--groups",
+        default="frame size,resampled,same exposure,frames,sequences",
+        help="scaling: which groups of cases",
     )
     parser.add_argument("--scaling-preset", default="balanced", help="scaling: the preset run")
     parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
