@@ -110,6 +110,32 @@ def test_edge_taper_removes_the_static_edge_bias_at_the_cell_ends():
     assert abs(taper / v1_px - 1) < abs(plain / v1_px - 1) - 0.02
 
 
+def test_windows_straddling_the_cell_edge_report_the_flow_where_they_are_placed():
+    # Noise-free (1e6 photons/px) texture in a narrow static cell (34 px: nearly every 32 px window
+    # holds some edge) under a linear stretch: a window partly outside reads the mean of the flow over
+    # the tapered texture it holds, reported at that texture's centroid; here the flow is linear, so
+    # the value there is the true one.
+    shape, centre, length = (160, 340), (170.3, 80.6), 240.0
+    env, mask, axis, (dx, dy) = static_cell(shape, centre, -20.0, length, 34.0, 2.0)
+    a, b = textured_frames(shape, (dx, dy), envelope=env, photons=1e6, seed=1)
+    field = piv_pair(a, b, mask=mask)
+    sel = field.inside & field.valid
+    x, y = field.x[sel], field.y[sel]
+    true = ndi.map_coordinates(dx, (y, x), order=1) * axis[0] + ndi.map_coordinates(dy, (y, x), order=1) * axis[1]
+    meas = field.u[sel] * axis[0] + field.v[sel] * axis[1]
+    s = 2 * ((x - centre[0]) * axis[0] + (y - centre[1]) * axis[1]) / length
+    edge = (ndi.distance_transform_edt(mask)[np.round(y).astype(int), np.round(x).astype(int)] < 12) & (abs(s) < 0.75)
+    assert edge.sum() > 10
+    # Measured over 3 seeds: edge-window gain 0.997-1.003, tip gain (|x| > 0.75) 0.992-0.999, RMS
+    # 0.006-0.009 px; with the vector at the node's predictor and the frames tapered before the
+    # deformation (the code before) 0.954-0.964, 0.969-0.984 and 0.05-0.06 px. Bounds: a few
+    # times the seed scatter, well clear of the old values.
+    assert np.dot(meas[edge], true[edge]) / np.dot(true[edge], true[edge]) == pytest.approx(1.0, abs=0.01)
+    tip = abs(s) > 0.75
+    assert np.dot(meas[tip], true[tip]) / np.dot(true[tip], true[tip]) == pytest.approx(1.0, abs=0.015)
+    assert np.sqrt(np.mean((meas - true) ** 2)) < 0.02
+
+
 def test_actin_flow_table_is_inside_the_masks_in_um_per_s_and_gives_v1():
     shape = (200, 340)
     v1_px = 2.0
@@ -284,7 +310,7 @@ def test_deformation_at_the_needed_pixels_is_map_coordinates_of_the_whole_frame(
     u, v = 0.3 * np.sin(xx / 30.0) + 1.0, 0.2 * np.cos(yy / 20.0)
     need = np.zeros(a.shape, bool)
     need[10:50, 20:70] = need[60:, 90:] = True
-    u_pre, v_pre, (da, db) = _deformed_pair(
+    u_pre, v_pre, (da, db), (dense_u, dense_v) = _deformed_pair(
         [_spline_coefficients(a), _spline_coefficients(b)], need, xx, yy, xx, yy, u, v
     )
     from openpiv import windef
@@ -295,6 +321,9 @@ def test_deformation_at_the_needed_pixels_is_map_coordinates_of_the_whole_frame(
     np.testing.assert_array_equal(da[need], want_a[need])
     np.testing.assert_array_equal(db[need], want_b[need])
     assert (da[~need] == 0).all()
+    # the dense predictor it returns is the one it deformed with
+    np.testing.assert_array_equal(dense_u[need], ut[need])
+    np.testing.assert_array_equal(dense_v[need], vt[need])
 
 
 def _axial_gain(field, centre, axis, length):

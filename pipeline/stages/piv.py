@@ -151,13 +151,23 @@ def _fill_nearest(a: np.ndarray) -> np.ndarray:
     return a[tuple(idx)]
 
 
-def _openpiv_pair(a, b, windows, settings, mask, weight, static=None):
+def _openpiv_pair(a, b, windows, settings, mask, weight, static=None, taper=None):
     """Multi-pass OpenPIV with window deformation: ``(x, y, u, v, valid, inside, support_cov)`` on the
     last grid (``support_cov`` as in :class:`PIVField`).
 
     ``static``: the camera's fixed pattern in frames a and b (see
     :func:`piv_pair`), deformed and correlated like them; its correlation is
     subtracted from theirs at every pass.
+
+    ``taper`` (:func:`_edge_taper`) multiplies the frames of every pass
+    *after* their deformation, the same weight on both (tapers applied
+    before it would be shifted by -d/2 and +d/2: a static envelope pulling
+    the cell ends towards zero). The correlation then weighs each pixel by
+    ``weight**2`` (the product of the two tapered frames), and at
+    convergence a window's displacement is the ``weight**2``-mean of the
+    true flow over the window, not its value at the node: the last pass
+    reports that mean (residual plus the mean of the dense predictor over
+    the window) at the ``weight**2`` centroid (:func:`_alignment_means`).
 
     Only the windows whose vector is kept (centre inside the mask) are
     deformed and correlated: the others are set missing and in-painted from
@@ -176,11 +186,15 @@ def _openpiv_pair(a, b, windows, settings, mask, weight, static=None):
         x, y = pyprocess.get_rect_coordinates(a.shape, w, ov)  # OpenPIV centres (start + w/2)
         inside = _inside(mask, x, y, a.shape)
         if k == 0:
-            u_pre, v_pre, deformed = np.zeros(x.shape), np.zeros(x.shape), images
+            u_pre, v_pre, deformed, dense = np.zeros(x.shape), np.zeros(x.shape), images, None
         else:
             splines = splines or [_spline_coefficients(im) for im in images]
             need = _covered(inside, w, w - ov, a.shape)
-            u_pre, v_pre, deformed = _deformed_pair(splines, need, x, y, x_old, y_old, u, v)
+            u_pre, v_pre, deformed, dense = _deformed_pair(splines, need, x, y, x_old, y_old, u, v)
+        if taper is not None:
+            deformed = [im * taper for im in deformed]
+        if k == len(windows) - 1 and dense is not None and weight is not None:
+            u_pre, v_pre = _alignment_means(weight**2, dense, inside, u_pre, v_pre, w, w - ov)
         du, dv, s2n = _correlate(*deformed[:2], w, ov, settings, tuple(deformed[2:]) or None, selected=inside)
         shape = x.shape
         u = np.reshape(du, shape) + u_pre
@@ -198,8 +212,35 @@ def _openpiv_pair(a, b, windows, settings, mask, weight, static=None):
     x, y = x - 0.5, y - 0.5
     cov = None
     if weight is not None:
-        x, y, cov = _mask_centroids(weight, x, y, windows[-1])
+        x, y, cov = _mask_centroids(weight**2, x, y, windows[-1])
     return x, y, u, v, valid, inside, cov
+
+
+def _alignment_means(w2, dense, inside, u_pre, v_pre, w, step):
+    """The ``w2``-weighted mean of the dense predictor ``dense = (u, v)`` (px, on the frame) over each
+    kept w x w window (grid ``step`` px, OpenPIV's layout): what the last pass's residual is added to.
+
+    A window partly outside the cell sees the flow only where ``w2`` is not
+    zero; at convergence the correlation aligns the frames there, so the
+    measured displacement is the ``w2``-mean of the true flow, which the
+    residual plus this mean estimates, whatever the predictor does outside
+    (in-painted vectors, a flat extrapolation beyond the cell ends).
+    Windows with no weight keep the node's predictor.
+    """
+    # integral images: exact window sums at OpenPIV's window starts
+    sums = [np.pad(np.cumsum(np.cumsum(f, 0), 1), ((1, 0), (1, 0))) for f in (w2, w2 * dense[0], w2 * dense[1])]
+    r, c = np.nonzero(inside)
+    r0, c0 = r * step, c * step
+
+    def box(S):
+        return S[r0 + w, c0 + w] - S[r0, c0 + w] - S[r0 + w, c0] + S[r0, c0]
+
+    total, su, sv = (box(S) for S in sums)
+    ok = total > 1e-9
+    u, v = u_pre.copy(), v_pre.copy()
+    u[r[ok], c[ok]] = su[ok] / total[ok]
+    v[r[ok], c[ok]] = sv[ok] / total[ok]
+    return u, v
 
 
 #: Padding of scipy's ``map_coordinates(mode="nearest")`` before its spline prefilter (its
@@ -246,7 +287,8 @@ def _deformed_pair(splines, need, x, y, x_old, y_old, u, v):
     ``splines``: the coefficients of frames a, b (and of the static pair, if
     any) from :func:`_spline_coefficients`. Returns ``(u_pre, v_pre, [a', b']
     + [static a', static b'])``; the deformed images are zero outside
-    ``need``.
+    ``need``, and ``dense = (u, v)``: the predictor at every ``need`` pixel
+    (zero elsewhere).
     """
     # Predictor interpolated from the previous grid (spline, as OpenPIV).
     u_pre = _grid_interp(y_old[:, 0], x_old[0, :], u, y[:, 0], x[0, :])
@@ -267,7 +309,9 @@ def _deformed_pair(splines, need, x, y, x_old, y_old, u, v):
         image = np.zeros(need.shape)
         image[rows, cols] = _sampled(coefficients, *(back if i % 2 == 0 else ahead))
         out.append(image)
-    return u_pre, v_pre, out
+    dense = (np.zeros(need.shape), np.zeros(need.shape))
+    dense[0][rows, cols], dense[1][rows, cols] = ut, vt
+    return u_pre, v_pre, out, dense
 
 
 def _window_correlation(fa, fb, w, ov, normalized, selected=None):
@@ -555,13 +599,13 @@ def _edge_taper(mask_c, settings: PIVSettings):
 
 
 def _prepared_pair(a, b, mask, largest_window: int, settings: PIVSettings, static=None):
-    """The frames cropped, filtered and tapered for the PIV: ``(a, b, mask, weight, (y0, x0), static)``.
+    """The frames cropped and filtered for the PIV, and their edge taper: ``(a, b, mask, taper, (y0, x0), static)``.
 
     Cropped to the cell plus one first window (the background far from the
     cell is never needed and costs most of the time); ``(y0, x0)`` is the
-    crop's origin in the frame, ``weight`` the edge taper (or the cropped
-    mask, or None). ``static`` (a pair or None) is processed exactly like
-    ``a, b``.
+    crop's origin in the frame, ``taper`` the edge taper (:func:`_edge_taper`,
+    or None), not yet applied. ``static`` (a pair or None) is processed
+    exactly like ``a, b``.
     """
     images = [a, b] + ([] if static is None else list(static))
     y0, x0, mask_c = 0, 0, None
@@ -570,11 +614,7 @@ def _prepared_pair(a, b, mask, largest_window: int, settings: PIVSettings, stati
         y0, x0 = box[0].start, box[1].start
         images, mask_c = [im[box] for im in images], mask[box]
     images = _filtered(images, settings)
-    taper = _edge_taper(mask_c, settings)
-    weight = mask_c if taper is None else taper
-    if taper is not None:
-        images = [im * taper for im in images]
-    return images[0], images[1], mask_c, weight, (y0, x0), (tuple(images[2:]) or None)
+    return images[0], images[1], mask_c, _edge_taper(mask_c, settings), (y0, x0), (tuple(images[2:]) or None)
 
 
 def piv_pair(
@@ -627,11 +667,14 @@ def piv_pair(
         if len(static) != 2 or any(z.shape != a.shape for z in static):
             raise InputError(f"the PIV's static pattern needs two frames of shape {a.shape}")
     windows = _pair_windows(a.shape, mask, settings, max_displacement_px)
-    a, b, mask_c, weight, (y0, x0), static = _prepared_pair(a, b, mask, max(windows), settings, static)
+    a, b, mask_c, taper, (y0, x0), static = _prepared_pair(a, b, mask, max(windows), settings, static)
+    weight = mask_c if taper is None else taper
     cov = None
     if settings.method == "openpiv":
-        x, y, u, v, valid, inside, cov = _openpiv_pair(a, b, windows, settings, mask_c, weight, static)
+        x, y, u, v, valid, inside, cov = _openpiv_pair(a, b, windows, settings, mask_c, weight, static, taper)
     else:
+        if taper is not None:  # no window deformation here: the taper goes on the frames
+            a, b = a * taper, b * taper
         step = max(1, int(round(windows[-1] * (1 - settings.overlap))))
         x, y, u, v, valid, windows = _opencv_pair(a, b, settings, settings.method, step)
         if mask_c is not None:
