@@ -363,13 +363,15 @@ class BeadSettings(_Section):
     #: Keep beads linked in at least this fraction of the frames.
     min_track_fraction: float = 1.0
     #: Drop rest beads whose fitted PSF SD exceeds this multiple of the
-    #: median over the beads (e.g. 1.3): defocused beads below the surface
-    #: (displaced less) and unresolved pairs (measured on a test gel of 0.018
-    #: beads/px^2, PSF SD 1 px: 13 % of the rest beads dropped, 1.3 % of the
-    #: isolated in-focus ones, 43 % of the pairs closer than 2 px). None
-    #: (default): keep all; on the crowded sample gels (0.03 beads/px^2) 1.3
-    #: drops 20-30 % of the beads under the cell, mostly pairs.
-    max_width_ratio: float | None = None
+    #: median over the beads: defocused beads below the surface (displaced
+    #: less) and unresolved pairs. Criterion on the width alone, relative to
+    #: the gel's own in-focus width, so it holds for any defocus law in which
+    #: a bead widens with depth. Measured on realistic scenes (docs/substrate.md):
+    #: 61 % of the located beads 0.6-1 um deep dropped, 96 % of those 1-1.5 um
+    #: deep, 7 % of the surface ones (mostly pairs closer than 4 px); on the
+    #: crowded sample gels (0.03 beads/px^2) 13-28 % of the beads under the
+    #: cell go, mostly pairs. None: keep all.
+    max_width_ratio: float | None = 1.3
 
 
 @dataclass(frozen=True)
