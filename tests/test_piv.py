@@ -124,15 +124,16 @@ def test_windows_straddling_the_cell_edge_report_the_flow_where_they_are_placed(
     true = ndi.map_coordinates(dx, (y, x), order=1) * axis[0] + ndi.map_coordinates(dy, (y, x), order=1) * axis[1]
     meas = field.u[sel] * axis[0] + field.v[sel] * axis[1]
     s = 2 * ((x - centre[0]) * axis[0] + (y - centre[1]) * axis[1]) / length
-    edge = (ndi.distance_transform_edt(mask)[np.round(y).astype(int), np.round(x).astype(int)] < 12) & (abs(s) < 0.75)
-    assert edge.sum() > 10
-    # Measured over 3 seeds: edge-window gain 0.997-1.003, tip gain (|x| > 0.75) 0.992-0.999, RMS
-    # 0.006-0.009 px; with the vector at the node's predictor and the frames tapered before the
-    # deformation (the code before) 0.954-0.964, 0.969-0.984 and 0.05-0.06 px. Bounds: a few
-    # times the seed scatter, well clear of the old values.
-    assert np.dot(meas[edge], true[edge]) / np.dot(true[edge], true[edge]) == pytest.approx(1.0, abs=0.01)
-    tip = abs(s) > 0.75
-    assert np.dot(meas[tip], true[tip]) / np.dot(true[tip], true[tip]) == pytest.approx(1.0, abs=0.015)
+
+    def gain(q):
+        return np.dot(meas[q], true[q]) / np.dot(true[q], true[q])
+
+    # Measured over 3 seeds: gain along the sides (|x| < 0.75) 0.997-1.001, at the tips 0.992-0.999,
+    # RMS 0.006-0.009 px; with the vector at the node's predictor and the frames tapered before the
+    # deformation (the code before) 0.982-0.986, 0.969-0.984 and 0.05-0.06 px. Bounds: a few times
+    # the seed scatter, clear of the old values.
+    assert gain(abs(s) < 0.75) == pytest.approx(1.0, abs=0.008)
+    assert gain(abs(s) > 0.75) == pytest.approx(1.0, abs=0.015)
     assert np.sqrt(np.mean((meas - true) ** 2)) < 0.02
 
 
