@@ -49,9 +49,10 @@ class PIVField:
     x, y : ndarray, shape (ny, nx)
         Vector positions (px, image axes, pixel centres at integers): the
         window centres on a regular grid, except that with a mask the position
-        of a window partly outside it is the centroid of its mask pixels (the
-        part of the window that carries the moving texture), which removes
-        most of the apparent under-estimate of the flow near the cell ends.
+        of a window partly outside it is the centroid of its squared weight
+        (the mask or the edge taper: the part of the window that carries the
+        moving texture, as the correlation weighs it), where its displacement,
+        the weighted mean of the flow over the window, belongs.
     u, v : ndarray, shape (ny, nx)
         Displacement from the first to the second frame (px per frame interval)
         along +x (column) and +y (row, down).
@@ -63,8 +64,8 @@ class PIVField:
         Window sizes of the passes (px) (OpenCV methods: the averaging window).
     method : str
     support_cov : ndarray, shape (ny, nx, 3), or None
-        Second central moments ``(sxx, sxy, syy)`` (px^2) of the weight (the
-        mask or the edge taper) inside each final window, about the vector's
+        Second central moments ``(sxx, sxy, syy)`` (px^2) of the squared weight
+        (the mask or the edge taper) inside each final window, about the vector's
         position: the extent of the texture the vector averages (``w^2/12``
         on the diagonal for a window wholly inside).  None without a mask or
         for the OpenCV methods.
