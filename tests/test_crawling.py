@@ -718,3 +718,11 @@ def test_the_last_assemblies_stand_in_for_a_new_one_only_where_they_match_it_to_
     # three assemblies, then the quadratic through them (its last term ~1e-20), then the same
     # theta reused; a far theta (0.3) is assembled again
     assert counts == [1, 1, 1, 0, 0, 1]
+
+
+def test_error_estimate_stays_below_tol_where_the_reference_says_the_solver_meets_it():
+    # gamma 1e-3..1e1 at the paper's eps and alpha: the solver meets 1e-10 there (the Nystrom
+    # reference at gamma 1e-2; the convergence table), so neither part of the estimate (two
+    # resolutions, the matrices' accuracy) may flag it
+    c = cr.velocity_curve(PAPER, "gamma", np.logspace(-3, 1, 12))
+    assert np.all(c.error <= 1e-10 * np.abs(c.V - PAPER.vm))

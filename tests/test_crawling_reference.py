@@ -11,7 +11,8 @@ eps 1e-3, 0.2, 1e3 (the issue's box, corners included).
 Points where the solver does not meet 1e-10 (``KNOWN_MISSES``, the open part
 of issue 13; docs/crawling.md, Known limits) are held to a regression bound a
 few times their measured error instead (a strict xfail flipped at two of
-them: their error moves with the solve's history, see ``_HIST``).
+them: their error moves with the solve's history, see ``_HIST``), and the
+solver's error estimate must flag each of them (above 1e-10 of V - Vm).
 """
 
 import json
@@ -71,6 +72,9 @@ def test_departure_matches_the_independent_reference_at_the_default_tolerance(pt
     rel = abs(s.departure - ref) / abs(ref)
     if _key(pt) in KNOWN_MISSES:  # the issue's 1e-10 is not met here (docs/crawling.md): no regression
         bound, why = KNOWN_MISSES[_key(pt)]
+        # the error estimate flags the miss (a first-order figure, not a bound: measured 9x below the
+        # error at eps 1e-3, alpha 0.1, gamma 1e-8, up to 3e3x above it at alpha 1e-3, gamma 1e-8)
+        assert s.error > 1e-10 * abs(s.departure), "the estimate must flag the miss: " + why
         if bound is None:
             assert s.error > abs(ref), why
         else:

@@ -7,8 +7,8 @@ Methods: the Petrov-Galerkin solver as shipped (matrices interpolated in
 theta once they pay, coarse resolution from the leading block), the same
 with the reuse switched off (every matrix assembled directly, as in the
 previous version), and the collocation (the original method). The reference V - Vm at the paper's point
-(eps 0.2, alpha 0.1, gamma 0.02, dV 1, Vm 1.5) is the Galerkin solution at
-96 modes (its own convergence is shown in the table: 2.5e-12 at 48 modes).
+(eps 0.2, alpha 0.1, gamma 0.02, dV 1, Vm 1.5) is the independent Nystrom
+solution (``NYSTROM_REF``).
 PLOT gets the convergence plot (error of V - Vm against N, both methods).
 """
 
@@ -35,6 +35,9 @@ from pipeline import crawling as cr  # noqa: E402
 from pipeline.crawling import collocation, galerkin, solver  # noqa: E402
 
 P = cr.CrawlingParameters()
+#: V - Vm at the paper's point by the graded-mesh Nystrom reference (workflows/crawling_nystrom.py,
+#: meshes graded to 1e-14 and 1e-20 from the edges: 4e-16 apart; docs/crawling.md)
+NYSTROM_REF = 1.85205827394835e-3
 
 
 def timed(fn, repeats: int) -> tuple[float, object]:
@@ -87,11 +90,13 @@ def load() -> str:
 def main(argv: list[str]) -> int:
     logging.basicConfig(level=logging.ERROR)
     cr.crawling_speed(P)  # compile (numba) and warm the caches
-    ref = solver._solve_at(P, 96, 0.0, None, 1e-14)[0]
+    ref = NYSTROM_REF
+    g96 = solver._solve_at(P, 96, 0.0, None, 1e-14)[0]
     lines = [
         "# Crawling solver benchmark: Petrov-Galerkin (new) and collocation (old)",
         "",
-        f"Reference V - Vm = {ref:.15e} (Galerkin, 96 modes).",
+        f"Reference V - Vm = {ref:.15e} (independent Nystrom solution, workflows/crawling_nystrom.py; "
+        f"the Galerkin solution at 96 modes: {g96:.15e}, {abs(g96 - ref) / ref:.1e} from it).",
         "",
         "## Error of V - Vm against the number of modes (paper's point)",
         "",
@@ -115,8 +120,12 @@ def main(argv: list[str]) -> int:
         "|---|---|---|---|",
     ]
     t_cold, c_cold, s = timed_both(cold(lambda: cr.crawling_speed(P)), 5)
-    cr.crawling_speed(P), cr.crawling_speed(P), cr.crawling_speed(P)  # a fit's repeated calls: interpolant built
-    t_warm, c_warm, s = timed_both(lambda: cr.crawling_speed(P), 9)
+    # a fit's calls: nearby but distinct parameters (an identical repeat would reuse its last matrices)
+    for k in range(1, 4):
+        cr.crawling_speed(P.replace(gamma=P.gamma * (1 + 0.01 * k)))  # pays for the interpolant
+    nearby = iter(P.replace(gamma=P.gamma * (1 - 1e-3 * k)) for k in range(1, 10))
+    t_warm, c_warm, _ = timed_both(lambda: cr.crawling_speed(next(nearby)), 9)
+    s = cr.crawling_speed(P)
     with no_reuse():
         t_direct, c_direct, sd = timed_both(lambda: cr.crawling_speed(P), 5)
     t_old, c_old, w = timed_both(lambda: collocation.solve_traveling_wave(P, profiles=False), 5)

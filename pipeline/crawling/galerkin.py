@@ -41,6 +41,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy import special
@@ -49,6 +50,9 @@ from .quadrature import end_weighted_rule, gauss_jacobi, leggauss, jacobi_norms,
 
 __all__ = ["Discretisation", "PGSystem", "discretisation", "edge_exponent", "r1_kernel", "THETA_NODES"]
 
+#: accuracy of the R1 and R2 matrix entries, relative to the largest entry of their parity class:
+#: direct assemblies from different Newton starts agree to ~1.4e-15 of it, the interpolant to ~2e-15
+ENTRY_ACCURACY = 1e-15
 #: Chebyshev nodes in theta^2 of the interpolated R1 and R2 matrices (14 give ~2e-14, 16 ~2e-15)
 THETA_NODES = 16
 #: largest mode count whose matrices are interpolated (memory: 2 THETA_NODES N^2 doubles)
@@ -108,6 +112,24 @@ class PGSystem:
     A: np.ndarray
     rhs_x: np.ndarray
     h0: float
+    #: largest entries of gamma V K1 and K2 - X/2 by parity class (m + n odd, m + n even), each
+    #: class of O(theta) entries times |theta| (see :meth:`entry_scale`); or a callable giving them
+    class_max: tuple[float, float, float, float] | Callable[[], tuple] = (0.0, 0.0, 0.0, 0.0)
+
+    def entry_scale(self) -> np.ndarray:
+        """Size of the entries' quadrature error per entry, up to the relative accuracy of the rules.
+
+        The R1 and R2 matrices are accurate to a fraction of the largest entry
+        of their parity class under theta -> -theta (the class of O(theta)
+        entries relative to its own, O(theta), size: the interpolant carries
+        it as theta times a smooth function); the diagonal rho h to its own
+        rounding.
+        """
+        n = self.A.shape[0]
+        even = ((np.arange(n)[:, None] + np.arange(n)[None, :]) % 2) == 0
+        cmax = self.class_max() if callable(self.class_max) else self.class_max
+        _, k1_even, k2_odd, _ = cmax
+        return np.where(even, k1_even, k2_odd) + 4 * np.finfo(float).eps / ENTRY_ACCURACY * np.abs(self.A)
 
 
 class Discretisation:
@@ -286,15 +308,32 @@ class Discretisation:
             A -= tables.combination(th, n, g_v, 0.0 if inf else 1.0)
             if not inf:
                 A[:2, 0] -= _rank_one_x(2, th, h)[:, 0] / 2
+            k1o, k1e, k2o, k2e = tables.class_max
+            cmax = (abs(g_v) * k1o, abs(g_v * th) * k1e, 0.0 if inf else abs(th) * k2o, 0.0 if inf else k2e)
         else:
             K1, K2 = self._recent_or_direct(th, g_v != 0.0, not inf)
             if K1 is not None:
                 A -= g_v * K1
             if K2 is not None:
                 A -= K2
+            cmax = functools.partial(_class_max, K1, K2, th, abs(g_v))  # needed at the root only
         rhs = np.zeros(n)
         rhs[0], rhs[1] = -th * h[0] / 2, -h[1] / 2  # <w* P_m, -x/2>, x = P_1 + th P_0
-        return PGSystem(V, th, A, rhs, float(h[0]))
+        return PGSystem(V, th, A, rhs, float(h[0]), cmax)
+
+
+def _class_max(K1: np.ndarray | None, K2: np.ndarray | None, th: float, g_v: float) -> tuple[float, ...]:
+    """Largest |entry| of g_v K1 and of K2s = K2 - X/2 by parity class (m + n odd, m + n even)."""
+    out = []
+    K2s = None if K2 is None else K2 - _rank_one_x(K2.shape[0], th) / 2
+    for K, scale in ((K1, g_v), (K2s, 1.0)):
+        if K is None:
+            out += [0.0, 0.0]
+            continue
+        odd = max(np.abs(K[::2, 1::2]).max(initial=0.0), np.abs(K[1::2, ::2]).max(initial=0.0))
+        even = max(np.abs(K[::2, ::2]).max(), np.abs(K[1::2, 1::2]).max(initial=0.0))
+        out += [scale * float(odd), scale * float(even)]
+    return tuple(out)
 
 
 def _rank_one_x(n: int, th: float, h: np.ndarray | None = None) -> np.ndarray:
@@ -329,6 +368,10 @@ class _ThetaTables:
             F[i, 1] = np.where(self._odd, K2s, K2s / th)
         self._F = F
         self._flat: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # largest stored entry per parity class (K1: m + n odd, even; K2s: odd, even), over all nodes;
+        # the O(theta) classes (K1 even, K2s odd) are stored divided by theta
+        o = self._odd
+        self.class_max = tuple(float(np.abs(F[:, j][:, mask]).max()) for j, mask in ((0, ~o), (0, o), (1, ~o), (1, o)))
 
     def _stack(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Leading n x n blocks as one contiguous (THETA_NODES, 2 n^2) array, and the parity mask (cached)."""

@@ -32,7 +32,7 @@ import numpy as np
 from scipy import optimize
 
 from .errors import NoTravelingWave
-from .galerkin import Discretisation, discretisation
+from .galerkin import ENTRY_ACCURACY, Discretisation, discretisation
 from .parameters import CrawlingParameters
 from .profiles import TravelingWave, VelocityCurve, _abs_integral, _build_wave, _work_auto
 
@@ -66,8 +66,11 @@ class SpeedSolution:
     departure : float
         V - Vm, solved for directly.
     error : float
-        Estimated absolute error of V (and of V - Vm); never below 4 ulp of
-        V - Vm (its own rounding), even where two resolutions agree to the bit.
+        Estimated absolute error of V (and of V - Vm): the larger of the
+        distance between the roots at two resolutions and what the accuracy
+        of the matrix entries leaves of the root (first order; where V - Vm
+        is a small difference of large terms, e.g. small alpha at tiny gamma,
+        two resolutions share that error); never below 4 ulp of V - Vm.
     theta : float
         Edge exponent of the basis.
     n_modes : int
@@ -134,14 +137,14 @@ class _Root:
         coef = sol[:, 0] + dep * sol[:, 1]
         if not np.isfinite(G):
             raise NoTravelingWave(f"singular Galerkin system at V = {V:.6g}")
-        self.last = (dep, float(G), s.A, rhs)
+        self.last = (dep, float(G), s.A, rhs, s)
         return float(G), coef, s.theta
 
     def coarse_residual(self, dep: float) -> tuple[float, float]:
         """G at N and at the leading n_coarse block, at dep (reusing the last system when it is there)."""
         if self.last is None or self.last[0] != dep:
             self.residual(dep)
-        _, G, A, rhs = self.last
+        _, G, A, rhs, _ = self.last
         m = self.n_coarse
         sc = np.linalg.solve(A[:m, :m], rhs[:m])
         return G, float(dep + sc[0, 0] / sc[0, 1])
@@ -223,10 +226,12 @@ def _scale(p: CrawlingParameters) -> float:
 def _solve_at(
     p: CrawlingParameters, n: int, d0: float, slope: float | None, tol: float, n_coarse: int = 0
 ) -> tuple[float, np.ndarray, float, float, int, float]:
-    """Root at N modes: (dep, coef, theta, slope, evaluations, error estimate).
+    """Root at N modes: (dep, coef, theta, slope, evaluations, error estimate, floor).
 
     The estimate is the distance to the root of the leading ``n_coarse``
-    block (``nan`` without it).
+    block (``nan`` without it); the floor what the accuracy of the matrix
+    entries leaves of the root (:func:`_matrix_floor`; ``nan`` without
+    ``n_coarse``).
     """
     disc = discretisation(p.epsilon, p.alpha, n)
     root = _Root(p, disc, n_coarse)
@@ -243,7 +248,29 @@ def _solve_at(
         err = abs(G_coarse - G) / abs(sl) if sl else float("inf")
         # both resolutions may agree to the bit: the departure's own rounding is the floor
         err = max(err, 4 * np.finfo(float).eps * abs(dep))
-    return dep, coef, th, sl, root.evaluations, err
+    return dep, coef, th, sl, root.evaluations, err, (_matrix_floor(root.last, sl) if n_coarse else float("nan"))
+
+
+def _matrix_floor(last: tuple, slope: float) -> float:
+    """Error of the root left by the accuracy of the matrix entries (first order, random signs).
+
+    G = d + (A^-1 r)_0 / (A^-1 e)_0 (r: dV times the projection of -x/2, e:
+    h0 e_0); an entry error dA moves (A^-1 v)_0 by -y^T dA A^-1 v with
+    y = A^-T e_0. With independent errors of the sizes of
+    :meth:`~.galerkin.PGSystem.entry_scale` times ``ENTRY_ACCURACY`` the
+    root moves by the RMS of that sum over the entries, divided by dG/dd.
+    Where V - Vm is a small difference of large terms (small alpha at tiny
+    gamma) this is what limits it, and two resolutions do not see it.
+    """
+    _, _, A, rhs, s = last
+    sol = np.linalg.solve(A, rhs)
+    e0 = np.zeros(A.shape[0])
+    e0[0] = 1.0
+    y = np.linalg.solve(A.T, e0)
+    S2 = (ENTRY_ACCURACY * s.entry_scale()) ** 2
+    d_num, d_den = np.sqrt((y**2) @ S2 @ (sol**2))
+    a, b = sol[0]
+    return float((d_num / abs(b) + abs(a) * d_den / b**2) / abs(slope)) if slope else float("inf")
 
 
 def crawling_speed(
@@ -306,18 +333,21 @@ def crawling_speed(
         n2 = n1 + max(8, n1 // 3)
         if n_modes is None:
             n2 = min(n2, _max_modes(p))
-        d2, c2, th2, sl, e, err = _solve_at(p, n2, d0, slope, tol, n_coarse=n1)
+        d2, c2, th2, sl, e, err, floor = _solve_at(p, n2, d0, slope, tol, n_coarse=n1)
         evals += e
+        # more modes shrink the truncation part only, not what the matrices' accuracy leaves
         if err <= tol * abs(d2) or n_modes is not None or n2 >= _max_modes(p):
             break
         n1, d0, slope = n2, d2, sl
+    err = max(err, floor)
     if err > tol * abs(d2) and n_modes is None:
         logger.warning(
-            "crawling solver: estimated relative error %.1e of V - Vm above tol %.0e at %d modes for %s",
+            "crawling solver: estimated relative error %.1e of V - Vm above tol %.0e at %d modes for %s%s",
             err / abs(d2),
             tol,
             n2,
             p,
+            " (limited by the accuracy of the matrix entries)" if floor >= err else "",
         )
     return SpeedSolution(
         V=p.vm + d2,
