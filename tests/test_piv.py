@@ -357,3 +357,20 @@ def test_window_support_moments_are_those_of_the_weight_in_each_window():
         if m.min() > 1 - 1e-6:
             ref = [(w * w - 1) / 12, 0.0, (w * w - 1) / 12]  # a whole window: the box
         np.testing.assert_allclose(cov[i, j], ref, rtol=1e-9, atol=1e-9)
+
+
+def test_the_in_painting_is_openpivs_localmean_replace_nans_value_for_value():
+    from openpiv.lib import replace_nans
+
+    from pipeline.stages.piv import _local_mean_inpainted
+
+    rng = np.random.default_rng(8)
+    for _ in range(60):
+        field = 3.0 * rng.normal(size=tuple(int(n) for n in rng.integers(2, 50, 2)))
+        field[rng.random(field.shape) < rng.uniform(0.02, 0.95)] = np.nan  # up to fields almost all missing
+        want = replace_nans(field, max_iter=10, tol=1e-3, kernel_size=2, method="localmean")
+        # exact: the PIV's predictor is built from these values, and the same floats keep every
+        # later pass (and the golden reports) the same
+        assert np.array_equal(_local_mean_inpainted(field), want, equal_nan=True)
+    complete = rng.normal(size=(4, 5))
+    assert np.array_equal(_local_mean_inpainted(complete), complete)

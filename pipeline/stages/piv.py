@@ -347,8 +347,6 @@ def _peaks(corr, method, width):
 def _validated(u, v, s2n, inside, settings):
     """Vectors of one pass validated and the rejected ones replaced: ``(u, v, valid, flags)``
     (``inside``: the kept grid points, :func:`_inside`)."""
-    from openpiv.lib import replace_nans
-
     u_in = np.where(inside, u, np.nan)
     v_in = np.where(inside, v, np.nan)
     # OpenPIV returns s2n = 0 when the first or the *second* peak lies on
@@ -359,14 +357,47 @@ def _validated(u, v, s2n, inside, settings):
     flags |= ~np.isfinite(u) | ~np.isfinite(v)
     flags |= _median_outliers_inside(u_in, v_in, inside, settings.median_threshold)
     invalid = flags | ~inside
-    filled = []
-    for c in (u_in, v_in):
-        # filters.replace_outliers(method="localmean", max_iter=10, kernel_size=2) without its
-        # masked-array round trip: the same call of OpenPIV's in-painting
-        c = np.where(invalid, np.nan, c)
-        with _quiet():
-            filled.append(_fill_nearest(replace_nans(c, max_iter=10, tol=1e-3, kernel_size=2, method="localmean")))
+    # filters.replace_outliers(method="localmean", max_iter=10, kernel_size=2) without its
+    # masked-array round trip: OpenPIV's in-painting (computed as :func:`_local_mean_inpainted`)
+    filled = [_fill_nearest(_local_mean_inpainted(np.where(invalid, np.nan, c))) for c in (u_in, v_in)]
     return filled[0], filled[1], ~flags & inside, flags
+
+
+def _local_mean_inpainted(array: np.ndarray, max_iter: int = 10, tol: float = 1e-3, k: int = 2) -> np.ndarray:
+    """``openpiv.lib.replace_nans(array, max_iter, tol, kernel_size=k, method="localmean")`` of a 2-D
+    field, value for value: every NaN replaced by the mean of the finite values in its
+    (2k + 1)^2 neighbourhood, all at once, repeated until the mean square change of the
+    replaced values is below ``tol``.
+
+    OpenPIV forms the (rows, cols, 2k + 1, 2k + 1) window array of the whole field at every
+    iteration; here the window sums are 25 shifted adds, each kernel row summed first as numpy
+    sums OpenPIV's windows (the same order, so the same floats: tested against OpenPIV), 4-5
+    times faster.
+    """
+    nan = np.isnan(array)
+    if not nan.any():
+        return array.copy()
+    filled = array.copy()
+    rows, cols = array.shape
+    old = np.zeros(int(nan.sum()))
+    for _ in range(max_iter):
+        padded = np.pad(filled, k, mode="constant", constant_values=np.nan)
+        ok = ~np.isnan(padded)
+        values = np.where(ok, padded, 0.0)
+        total = np.zeros((rows, cols))
+        count = np.zeros((rows, cols), np.int64)
+        for i in range(2 * k + 1):
+            row = np.zeros((rows, cols))
+            for j in range(2 * k + 1):
+                row += values[i : i + rows, j : j + cols]
+                count += ok[i : i + rows, j : j + cols]
+            total += row
+        new = np.divide(total, count, out=np.full((rows, cols), np.nan), where=count > 0)[nan]
+        filled[nan] = new
+        if np.mean((new - old) ** 2) < tol:
+            break
+        old = new
+    return filled
 
 
 def _median_outliers_inside(u_in, v_in, inside, threshold):
