@@ -625,7 +625,7 @@ class Settings:
 #: workflows/benchmark.py (README, "Speed and accuracy") and of the per-stage
 #: benchmarks.
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    # A quick look at the microscope: the first 8 frames only (every stage
+    # A quick look at the microscope: the first 6 frames only (every stage
     # costs per frame), fewer Gauss-Newton steps on the beads (trackpy's
     # centroids alone merge close beads and lose most of them), coarser
     # registration peak, a small bootstrap. The PIV is the default multi-pass
@@ -633,7 +633,9 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     # than OpenCV's Farneback on the whole crop, and it read xi closer on
     # every scene measured (workflows/benchmark/preset_variants.md).
     "fast": {
-        "sequence": {"max_frames": 8},
+        # (6 frames rather than 8: not further from the truth on 5 grid scenes, median |xi err|
+        # 0.78 % against 1.25 %, for 20 % less CPU; preset_variants-s5.md)
+        "sequence": {"max_frames": 6},
         "registration": {"upsample_factor": 10},
         "beads": {"fit_iterations": 3},
         # (the SD was calibrated with Farneback's flow, whose xi errors were the larger)
@@ -643,8 +645,12 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     # deformation, 64-32-32-32 at 50% overlap; Farneback read v1 ~10% high on
     # coarse 0.3 um/px oblique cells, tests/test_run.py). Two final passes
     # instead of three save ~8% of the time and read v1 further from the
-    # truth on 3 of the 4 scenes measured (preset_variants.md).
-    "balanced": {},
+    # truth on 3 of the 4 scenes measured (preset_variants.md). One change:
+    # the registration peak at 1/10 px, not 1/50, as the far-field beads then
+    # set the drift (the peak only seeds their matching): xi and v1 identical
+    # on the 5 grid scenes measured (preset_variants-s5.md); skimage's phase
+    # correlation 83 -> 42 ms per frame on 320x384 px.
+    "balanced": {"registration": {"upsample_factor": 10}},
     # For the paper: multi-pass OpenPIV with window deformation on a dense
     # grid (75% overlap: most of what this preset gains over balanced, closer
     # on 3 of 4 scenes, at ~35% more time; preset_variants.md), finer
