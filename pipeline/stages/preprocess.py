@@ -52,6 +52,7 @@ from scipy import ndimage as ndi
 
 from ..config import PreprocessSettings
 from ..errors import InputError
+from ..numerics import gaussian_filter
 
 log = logging.getLogger(__name__)
 
@@ -407,7 +408,7 @@ def fixed_pattern_variance(
 
     def residual(image):
         image = np.asarray(image, dtype=float)
-        return image - ndi.gaussian_filter(image, sigma_px)
+        return image - gaussian_filter(image, sigma_px)
 
     n = len(frames)
     keep = np.ones(np.shape(frames[0]), bool)

@@ -43,7 +43,7 @@ from scipy.fft import fftn
 from .beads import LocatedBeads, locate_sequence
 from ..config import BeadSettings, RegistrationSettings
 from ..errors import AnalysisError, InputError, check_ndim
-from ..numerics import mutual_nearest, robust_sd
+from ..numerics import gaussian_filter, mutual_nearest, robust_sd
 
 logger = logging.getLogger(__name__)
 
@@ -184,8 +184,8 @@ def _correlation_quality(ref: np.ndarray, mov: np.ndarray, shift_xy) -> tuple[fl
     a = ref[max(0, -sy) : H - max(0, sy), max(0, -sx) : W - max(0, sx)]
     b = mov[max(0, sy) : H - max(0, -sy), max(0, sx) : W - max(0, -sx)]
     # Smoothing by the PSF scale makes the score insensitive to pixel noise.
-    a = ndimage.gaussian_filter(a, 1.0)
-    b = ndimage.gaussian_filter(b, 1.0)
+    a = gaussian_filter(a, 1.0)
+    b = gaussian_filter(b, 1.0)
     a = a - a.mean()
     b = b - b.mean()
     den = np.sqrt(np.sum(a * a) * np.sum(b * b))
