@@ -638,8 +638,10 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "sequence": {"max_frames": 6},
         "registration": {"upsample_factor": 10},
         "beads": {"fit_iterations": 3},
-        # (the SD was calibrated with Farneback's flow, whose xi errors were the larger)
-        "fit": {"n_bootstrap": 50, "systematic_rel_sd": 0.038},
+        # its systematic SD re-calibrated for this preset (OpenPIV, 6 frames): rms log error of xi over
+        # seeds 0 and 1 of the benchmark grid, 0.06 (Farneback on 8 frames had 0.038); held-out seed 2:
+        # 8 of 8 covered (workflows/benchmark/interval_calibration-fast-s5.md)
+        "fit": {"n_bootstrap": 50, "systematic_rel_sd": 0.06},
     },
     # The default: the stage defaults (multi-pass OpenPIV with window
     # deformation, 64-32-32-32 at 50% overlap; Farneback read v1 ~10% high on
