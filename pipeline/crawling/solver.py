@@ -32,7 +32,7 @@ import numpy as np
 from scipy import optimize
 
 from .errors import NoTravelingWave
-from .galerkin import ENTRY_ACCURACY, Discretisation, discretisation
+from .galerkin import ENTRY_ACCURACY, SMALL_THETA, Discretisation, discretisation
 from .parameters import CrawlingParameters
 from .profiles import TravelingWave, VelocityCurve, _abs_integral, _build_wave, _work_auto
 
@@ -230,8 +230,8 @@ def _solve_at(
 
     The estimate is the distance to the root of the leading ``n_coarse``
     block (``nan`` without it); the floor what the accuracy of the matrix
-    entries leaves of the root (:func:`_matrix_floor`; ``nan`` without
-    ``n_coarse``).
+    entries leaves of the root (:func:`_matrix_floor`; at |theta| <
+    ``SMALL_THETA`` with ``n_coarse``, else 0).
     """
     disc = discretisation(p.epsilon, p.alpha, n)
     root = _Root(p, disc, n_coarse)
@@ -248,7 +248,11 @@ def _solve_at(
         err = abs(G_coarse - G) / abs(sl) if sl else float("inf")
         # both resolutions may agree to the bit: the departure's own rounding is the floor
         err = max(err, 4 * np.finfo(float).eps * abs(dep))
-    return dep, coef, th, sl, root.evaluations, err, (_matrix_floor(root.last, sl) if n_coarse else float("nan"))
+    # the floor's model (parity-breaking entry errors) is the regime of small theta, where V - Vm is
+    # a small difference of large terms; at larger theta two resolutions see the matrices' errors
+    # (checked against the reference) and the model, blind to the entries' decay, is pessimistic
+    floor = _matrix_floor(root.last, sl) if n_coarse and abs(th) < SMALL_THETA else 0.0
+    return dep, coef, th, sl, root.evaluations, err, floor
 
 
 def _matrix_floor(last: tuple, slope: float) -> float:
