@@ -99,3 +99,24 @@ def test_jacobi_table_matches_scipy():
     P = numerics.jacobi_table(30, 0.3, -0.3, x)
     for k in (0, 1, 7, 29):
         np.testing.assert_allclose(P[k], special.eval_jacobi(k, 0.3, -0.3, x), rtol=1e-12, atol=1e-13)
+
+
+@pytest.mark.parametrize("n", [2, 10, 125, 640])
+@pytest.mark.parametrize("theta", [-0.499, 0.0, 0.3, 0.499])
+def test_asymptotic_start_of_gauss_jacobi_lies_well_inside_newtons_basin(n, theta):
+    # Newton converges quadratically from within a fraction of the node spacing; the
+    # Gatteschi-Pittaluga start is measured within 1.3e-3 of it (n = 2..640): bound 1e-2
+    x, _ = numerics.gauss_jacobi(n, theta, -theta)
+    start = numerics._gatteschi_pittaluga(n, theta, -theta)
+    spacing = np.diff(np.concatenate(([-1.0], x, [1.0])))
+    assert np.all(np.abs(start - x) <= 1e-2 * np.minimum(spacing[:-1], spacing[1:]))
+
+
+def test_gauss_jacobi_outside_the_asymptotic_range_still_integrates_exactly():
+    # |a|, |b| > 1/2: scipy's roots then Newton; degree 2n - 1 exactly, against the Beta-function moments
+    n, a, b = 12, 1.5, 2.0
+    x, w = numerics.gauss_jacobi(n, a, b)
+    for k in (0, 5, 2 * n - 1):
+        # int (1-x)^a (1+x)^b ((1+x)/2)^k dx = 2^(a+b+1) B(a+1, b+k+1)
+        exact = 2 ** (a + b + 1) * float(mp.beta(a + 1, b + k + 1))
+        assert np.sum(w * ((1 + x) / 2) ** k) == pytest.approx(exact, rel=1e-13)  # a few ulps x n
