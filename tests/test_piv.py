@@ -110,6 +110,33 @@ def test_edge_taper_removes_the_static_edge_bias_at_the_cell_ends():
     assert abs(taper / v1_px - 1) < abs(plain / v1_px - 1) - 0.02
 
 
+def test_windows_straddling_the_cell_edge_report_the_flow_where_they_are_placed():
+    # Noise-free (1e6 photons/px) texture in a narrow static cell (34 px: nearly every 32 px window
+    # holds some edge) under a linear stretch: a window partly outside reads the mean of the flow over
+    # the tapered texture it holds, reported at that texture's centroid; here the flow is linear, so
+    # the value there is the true one.
+    shape, centre, length = (160, 340), (170.3, 80.6), 240.0
+    env, mask, axis, (dx, dy) = static_cell(shape, centre, -20.0, length, 34.0, 2.0)
+    a, b = textured_frames(shape, (dx, dy), envelope=env, photons=1e6, seed=1)
+    field = piv_pair(a, b, mask=mask)
+    sel = field.inside & field.valid
+    x, y = field.x[sel], field.y[sel]
+    true = ndi.map_coordinates(dx, (y, x), order=1) * axis[0] + ndi.map_coordinates(dy, (y, x), order=1) * axis[1]
+    meas = field.u[sel] * axis[0] + field.v[sel] * axis[1]
+    s = 2 * ((x - centre[0]) * axis[0] + (y - centre[1]) * axis[1]) / length
+
+    def gain(q):
+        return np.dot(meas[q], true[q]) / np.dot(true[q], true[q])
+
+    # Measured over 3 seeds: gain along the sides (|x| < 0.75) 0.997-1.001, at the tips 0.992-0.999,
+    # RMS 0.006-0.009 px; with the vector at the node's predictor and the frames tapered before the
+    # deformation (the code before) 0.982-0.986, 0.969-0.984 and 0.05-0.06 px. Bounds: a few times
+    # the seed scatter, clear of the old values.
+    assert gain(abs(s) < 0.75) == pytest.approx(1.0, abs=0.008)
+    assert gain(abs(s) > 0.75) == pytest.approx(1.0, abs=0.015)
+    assert np.sqrt(np.mean((meas - true) ** 2)) < 0.02
+
+
 def test_actin_flow_table_is_inside_the_masks_in_um_per_s_and_gives_v1():
     shape = (200, 340)
     v1_px = 2.0
@@ -284,7 +311,7 @@ def test_deformation_at_the_needed_pixels_is_map_coordinates_of_the_whole_frame(
     u, v = 0.3 * np.sin(xx / 30.0) + 1.0, 0.2 * np.cos(yy / 20.0)
     need = np.zeros(a.shape, bool)
     need[10:50, 20:70] = need[60:, 90:] = True
-    u_pre, v_pre, (da, db) = _deformed_pair(
+    u_pre, v_pre, (da, db), (dense_u, dense_v) = _deformed_pair(
         [_spline_coefficients(a), _spline_coefficients(b)], need, xx, yy, xx, yy, u, v
     )
     from openpiv import windef
@@ -295,6 +322,9 @@ def test_deformation_at_the_needed_pixels_is_map_coordinates_of_the_whole_frame(
     np.testing.assert_array_equal(da[need], want_a[need])
     np.testing.assert_array_equal(db[need], want_b[need])
     assert (da[~need] == 0).all()
+    # the dense predictor it returns is the one it deformed with
+    np.testing.assert_array_equal(dense_u[need], ut[need])
+    np.testing.assert_array_equal(dense_v[need], vt[need])
 
 
 def _axial_gain(field, centre, axis, length):
