@@ -118,10 +118,12 @@ def make_scenes(folder: Path, grid: dict, seeds: list[int]) -> list[dict]:
     return scenes
 
 
-def truth_of(exp: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
+def truth_of(exp: Path, first: bool = False) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
+    """The truth of the experiment's one sequence (``first``: of its first sequence, of several)."""
     truth = json.loads((synth.truth_dir(exp) / "truth.json").read_text())
     (cond,) = truth["conditions"]
-    (seq,) = truth["conditions"][cond]["sequences"]
+    names = sorted(truth["conditions"][cond]["sequences"])
+    (seq,) = names[:1] if first else names
     t = truth["conditions"][cond]["sequences"][seq]
     folder = synth.truth_dir(exp) / cond / seq
     return t, pd.read_csv(folder / "beads.csv"), pd.read_csv(folder / "profiles.csv")
@@ -641,6 +643,7 @@ def _child_run(exp: Path, jobs: int, preset_name: str = "balanced") -> dict:
         result.update({f"{k}_s": v for k, v in first.get("timings", {}).items()})
         report = pd.read_csv(next((out_dir / "reports").glob("*.csv")))
         result["xi_pa_s_per_m"] = float(report["xi_pa_s_per_m"].iloc[0])
+        result["v1_um_per_s"] = float(report["v1_um_per_s"].iloc[0])
     return result
 
 
@@ -670,6 +673,15 @@ def _resampled(src: Path, dst: Path, n: int) -> None:
         tifffile.imwrite(tif, np.clip(np.rint(fine), 0, 65535).astype(np.uint16))
 
 
+def _same_exposure(pixel_size_um: float, reference_um: float = 76.8 / 512) -> dict[str, float]:
+    """The generator's per-pixel photon counts (diffuse actin, actin and bead backgrounds) at ``pixel_size_um``
+    for the photons per um^2 they have at ``reference_um``; the speckles' and beads' own photons are per spot."""
+    defaults = synth.SceneParams()
+    area = (pixel_size_um / reference_um) ** 2
+    names = ("actin_diffuse_photons", "actin_background_photons", "bead_background_photons")
+    return {name: round(getattr(defaults, name) * area, 4) for name in names}
+
+
 def _scaling_cases(sizes, groups) -> list[tuple[str, dict, int, int]]:
     """(group, scene overrides, sequences, jobs) of the scaling study; "resampled": the smallest frame-size
     scene (``resample`` n: on an n times finer grid)."""
@@ -678,6 +690,14 @@ def _scaling_cases(sizes, groups) -> list[tuple[str, dict, int, int]]:
     cases += [
         ("resampled", dict(shape_yx=(sizes[0], sizes[0]), pixel_size_um=round(76.8 / sizes[0], 5), resample=k), 1, 1)
         for k in (2, 4)
+    ]
+    # "same exposure": the same field on a finer (or coarser) camera behind the same optics and exposure, the
+    # photons per um^2 of the diffuse actin and of both backgrounds those of the 512^2 case (the "frame size"
+    # cases keep them per PIXEL, so their speckles and beads stand out ever less on a finer grid)
+    cases += [
+        ("same exposure", dict(shape_yx=(n, n), pixel_size_um=round(76.8 / n, 5), **_same_exposure(76.8 / n)), 1, 1)
+        for n in sizes
+        if n != 512
     ]
     cases += [("frames", dict(shape_yx=(320, 384), n_frames=t), 1, 1) for t in (5, 10, 15)]
     cases += [("sequences", dict(shape_yx=(320, 384)), n, j) for n in (1, 2, 4) for j in (1, 2)]
@@ -689,10 +709,12 @@ def scaling(
     sizes=(256, 512, 1024, 2048),
     groups=("frame size", "resampled", "frames", "sequences"),
     preset_name: str = "balanced",
+    partial: Path | None = None,
 ) -> pd.DataFrame:
     """One ``pipeline run`` per case in a child process: wall and CPU time, seconds per stage, peak RSS, xi
-    against the truth, and the CPU time per million pixel-frames beyond the fixed cost (a line through the
-    frame-size and resampled cases: the time must grow linearly with pixels x frames)."""
+    and v1 against the truth, and the CPU time per million pixel-frames beyond the fixed cost (a line through
+    the frame-size and resampled cases: the time must grow linearly with pixels x frames). ``partial``: the
+    rows so far are written there after every case (a run cut short keeps its finished cases)."""
     rows = []
     for what, overrides, n_seq, jobs in _scaling_cases(tuple(sizes), groups):
         scene = {k: v for k, v in overrides.items() if k != "resample"}
@@ -717,7 +739,7 @@ def scaling(
             exp = fine
         result = _child_run(exp, jobs, preset_name)
         shape = scene.get("shape_yx", SCENE["shape_yx"])
-        truth, _, _ = truth_of(exp)
+        truth, _, _ = truth_of(exp, first=True)  # xi and v1 are the first sequence's (_child_run)
         rows.append(
             {
                 "what": what,
@@ -728,9 +750,12 @@ def scaling(
                 "mpx_frames": shape[0] * shape[1] * k * k * scene.get("n_frames", SCENE["n_frames"]) * n_seq / 1e6,
                 **result,
                 "xi_rel_err": result.get("xi_pa_s_per_m", float("nan")) / truth["xi_pa_s_per_m"] - 1,
+                "v1_rel_err": result.get("v1_um_per_s", float("nan")) / truth["v1_fit_um_per_s"] - 1,
                 "load_1min": os.getloadavg()[0],
             }
         )
+        if partial is not None:
+            pd.DataFrame(rows).to_csv(partial, index=False)
         log.info(
             "%s: %.1f s (CPU %.1f s), %.0f MB (load %.1f)",
             exp.name,
@@ -823,7 +848,9 @@ def main() -> None:
     parser.add_argument("--scaling", action="store_true", help="run the scaling study instead")
     parser.add_argument("--sizes", default="256,512,1024,2048", help="scaling: frame sizes (px, square)")
     parser.add_argument(
-        "--groups", default="frame size,resampled,frames,sequences", help="scaling: which groups of cases"
+        "--groups",
+        default="frame size,resampled,same exposure,frames,sequences",
+        help="scaling: which groups of cases",
     )
     parser.add_argument("--scaling-preset", default="balanced", help="scaling: the preset run")
     parser.add_argument("--no-readme", action="store_true", help="do not rewrite the README table")
@@ -874,7 +901,13 @@ def main() -> None:
         return
     if args.scaling:
         sizes = tuple(int(n) for n in args.sizes.split(","))
-        table = scaling(args.data / "scaling", sizes, tuple(args.groups.split(",")), args.scaling_preset)
+        table = scaling(
+            args.data / "scaling",
+            sizes,
+            tuple(args.groups.split(",")),
+            args.scaling_preset,
+            partial=args.data / "scaling.partial.csv",
+        )
         table.to_csv(args.out / "scaling.csv", index=False)
         print(markdown(table))
         return
