@@ -404,3 +404,14 @@ def test_the_in_painting_is_openpivs_localmean_replace_nans_value_for_value():
         assert np.array_equal(_local_mean_inpainted(field), want, equal_nan=True)
     complete = rng.normal(size=(4, 5))
     assert np.array_equal(_local_mean_inpainted(complete), complete)
+
+
+@pytest.mark.parametrize("offset", [0, 7])
+def test_the_cell_width_is_twice_the_largest_distance_to_the_mask_edge_on_the_whole_frame(offset):
+    # computed on the mask's box plus a ring; the same value as the whole frame's distance
+    # transform, also for a cell touching the frame's border (offset 0)
+    from pipeline.stages.piv import cell_width_px
+
+    mask = np.zeros((60, 90), bool)
+    mask[offset : offset + 21, 10:70] = True
+    assert cell_width_px(mask) == 2 * float(ndi.distance_transform_edt(mask).max())

@@ -339,20 +339,13 @@ def _sampled(settings: Settings, psf_sigma_px: float) -> tuple[Settings, dict[st
 def _sampled_windows(settings: Settings, sampling: dict[str, Any], cells: list, acq: Acquisition) -> Settings:
     """With a sampling factor above 1 and no PIV windows set, the windows the PIV would choose
     (:func:`pipeline.stages.piv.choose_windows`) at the reference sampling, scaled up to the images'."""
-    from scipy import ndimage
-
     from ..config import scale_px
     from ..stages import piv as piv_mod
 
     factor, piv = sampling["factor"], settings.piv
     if factor == 1 or piv.windows is not None:
         return settings
-    # the cell's width as the PIV measures it: twice the largest distance to the mask's edge
-    mask = cells[0].mask
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    width = 2 * float(
-        ndimage.distance_transform_edt(np.pad(mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1], 1)).max()
-    )
+    width = piv_mod.cell_width_px(cells[0].mask)
     max_displacement_px = piv.max_displacement_um / acq.pixel_size_um * piv.frame_separation
     chosen = piv_mod.choose_windows(max_displacement_px / factor, width / factor, final_passes=piv.final_passes)
     windows = scale_px(chosen, factor)

@@ -574,12 +574,7 @@ def _pair_windows(shape, mask, settings: PIVSettings, max_displacement_px) -> tu
     """The interrogation windows of the passes (px): the settings' or :func:`choose_windows`'."""
     if settings.windows is not None:
         return tuple(int(w) for w in settings.windows)
-    width = None
-    if mask is not None:
-        # Cell width: twice the largest distance to the mask edge (on the mask's
-        # bounding box plus a one-pixel ring: the nearest edge pixel is in it).
-        box = _crop_box(mask, mask.shape, 1)
-        width = 2 * float(ndi.distance_transform_edt(mask[box]).max())
+    width = None if mask is None else cell_width_px(mask)
     windows = choose_windows(
         4.0 if max_displacement_px is None else max_displacement_px,
         width,
@@ -592,6 +587,17 @@ def _pair_windows(shape, mask, settings: PIVSettings, max_displacement_px) -> tu
         log.warning("frames of %dx%d px: PIV windows %s reduced to %s", shape[1], shape[0], windows, fitting)
         windows = fitting
     return windows
+
+
+def cell_width_px(mask: np.ndarray) -> float:
+    """The cell's width as the window choice (:func:`choose_windows`) takes it: twice the largest
+    distance (px) from a mask pixel to the mask's edge.
+
+    Computed on the mask's bounding box plus a one-pixel ring (the nearest
+    edge pixel is in it): the same value as on the whole frame.
+    """
+    box = _crop_box(mask, mask.shape, 1)
+    return 2 * float(ndi.distance_transform_edt(mask[box]).max())
 
 
 def _crop_box(mask, shape, margin: int):
