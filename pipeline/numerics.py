@@ -7,7 +7,8 @@
 - :func:`mutual_nearest`: mutual nearest-neighbour matching of two point
   sets, used to link beads and to refine the registration;
 - :func:`gaussian_filter`: scipy's ``ndimage.gaussian_filter`` (reflect
-  mode, truncate 4) on 2-D images, computed by OpenCV;
+  mode, truncate 4) on 2-D images, computed by OpenCV, and
+  :func:`gaussian_reach`, the pixels it reads on either side;
 - :func:`gauss_legendre`: Gauss-Legendre nodes and weights on an interval;
 - :func:`gauss_jacobi`: Gauss-Jacobi rules accurate to a few ulps (tested
   against mpmath), :func:`jacobi_table` (Jacobi polynomials by recurrence);
@@ -30,6 +31,7 @@ __all__ = [
     "gauss_jacobi",
     "gauss_legendre",
     "gaussian_filter",
+    "gaussian_reach",
     "graded_rule",
     "graded_rule_offsets",
     "jacobi_table",
@@ -101,11 +103,22 @@ def gaussian_filter(image: np.ndarray, sigma: float) -> np.ndarray:
         raise ValueError(f"gaussian_filter takes a 2-D image, not shape {image.shape}")
     if sigma <= 0:
         return image.copy()
-    radius = int(4.0 * float(sigma) + 0.5)
+    radius = gaussian_reach(sigma)
     x = np.arange(-radius, radius + 1)
     kernel = np.exp(-0.5 / (float(sigma) * float(sigma)) * x**2)  # as scipy's _gaussian_kernel1d
     kernel /= kernel.sum()
     return cv2.sepFilter2D(image, cv2.CV_64F, kernel, kernel, borderType=cv2.BORDER_REFLECT)
+
+
+def gaussian_reach(sigma: float) -> int:
+    """Pixels on either side of a pixel that :func:`gaussian_filter` (scipy's truncate 4) reads; 0 for sigma <= 0.
+
+    Examples
+    --------
+    >>> gaussian_reach(3.0), gaussian_reach(0.0)
+    (12, 0)
+    """
+    return int(4.0 * float(sigma) + 0.5) if sigma > 0 else 0
 
 
 def normalised_median_residuals(field: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:

@@ -28,7 +28,7 @@ from skimage import filters, measure
 
 from ..config import MaskSettings
 from ..errors import AnalysisError, InputError, check_ndim
-from ..numerics import gaussian_filter
+from ..numerics import gaussian_filter, gaussian_reach
 
 log = logging.getLogger(__name__)
 
@@ -380,17 +380,12 @@ def _local_half_level(corrected, mask, sigma_px, radius_px, iterations=2):
     # bands each) plus the reach of the two Gaussian filters is used: all is
     # computed in the mask's box grown by that much (exactly the same values
     # there as on the whole frame, at a fraction of the cost).
-    reach = iterations * int(np.ceil(3 * band)) + _gaussian_reach(radius_px) + _gaussian_reach(sigma_px) + 2
+    reach = iterations * int(np.ceil(3 * band)) + gaussian_reach(radius_px) + gaussian_reach(sigma_px) + 2
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     box = _grown((slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)), reach, mask.shape)
     out = np.zeros_like(mask)
     out[box] = _local_recut(corrected[box], mask[box], sigma_px, radius_px, band, iterations)
     return out
-
-
-def _gaussian_reach(sigma_px: float) -> int:
-    """Pixels on either side that scipy's ``gaussian_filter`` (truncate 4) reads."""
-    return int(4.0 * sigma_px + 0.5) if sigma_px > 0 else 0
 
 
 def _local_recut(corrected, mask, sigma_px, radius_px, band, iterations):
