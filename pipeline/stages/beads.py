@@ -364,14 +364,10 @@ def fit_gaussians(
 
 @dataclass(frozen=True)
 class _Patches:
-    """The (2r + 1)^2 pixel patches of N spots: pixel centres, clipped indices, data and weights."""
+    """The (2r + 1)^2 pixel patches of N spots: centres, data, weights, pixel edges and indices."""
 
     cx: np.ndarray  # (N,) int: patch centre column
     cy: np.ndarray  # (N,) int: patch centre row
-    cols: np.ndarray  # (N, W) float: pixel centre columns
-    rows: np.ndarray  # (N, W) float
-    ci: np.ndarray  # (N, W) int: clipped into the image
-    ri: np.ndarray
     data: np.ndarray  # (N, W, W)
     inside: np.ndarray  # (N, W, W) bool: pixel inside the image
     w: np.ndarray  # inside as float
@@ -398,20 +394,16 @@ def _patches(im: np.ndarray, xy0: np.ndarray, r: int) -> _Patches:
     row_edges = np.concatenate([rows - 0.5, rows[:, -1:] + 0.5], axis=1)
     flat = ri[:, :, None] * im.shape[1] + ci[:, None, :]
     return _Patches(
-        cx,
-        cy,
-        cols,
-        rows,
-        ci,
-        ri,
-        data,
-        inside,
-        inside.astype(float),
-        row_in * 1.0,
-        col_in * 1.0,
-        col_edges,
-        row_edges,
-        flat,
+        cx=cx,
+        cy=cy,
+        data=data,
+        inside=inside,
+        w=inside.astype(float),
+        w_rows=row_in * 1.0,
+        w_cols=col_in * 1.0,
+        col_edges=col_edges,
+        row_edges=row_edges,
+        flat=flat,
     )
 
 
