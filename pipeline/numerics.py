@@ -237,7 +237,15 @@ def gauss_legendre(n: int, a: float = -1.0, b: float = 1.0) -> tuple[np.ndarray,
 # -- Jacobi polynomials and Gauss-Jacobi rules ----------------------------------
 
 
-def _jacobi_table_py(n, a, b, x):
+def _jacobi_coefficients(n: int, a: float, b: float) -> tuple:
+    """Constants of the three-term recurrence for k < n, in the operations the per-point loop used
+    (so the values of the polynomials are unchanged to the bit): computed once per call, not per point."""
+    k = np.arange(max(n, 2), dtype=float)
+    c = 2 * k + a + b
+    return c - 1, c * (c - 2), a * a, b * b, 2 * (k + a - 1) * (k + b - 1) * c, 2 * k * (k + a + b) * (c - 2)
+
+
+def _jacobi_table_py(n, a, b, x, c1, c2, aa, bb, c3, den):
     m = x.size
     P = np.empty((n, m))
     for j in range(m):
@@ -248,13 +256,44 @@ def _jacobi_table_py(n, a, b, x):
         if n > 1:
             P[1, j] = p1
         for k in range(2, n):
-            c = 2 * k + a + b
-            p2 = ((c - 1) * (c * (c - 2) * x[j] + a * a - b * b) * p1 - 2 * (k + a - 1) * (k + b - 1) * c * p0) / (
-                2 * k * (k + a + b) * (c - 2)
-            )
+            p2 = (c1[k] * (c2[k] * x[j] + aa - bb) * p1 - c3[k] * p0) / den[k]
             P[k, j] = p2
             p0, p1 = p1, p2
     return P
+
+
+def _jacobi_moments_py(n, a, b, x, v, ca, cb, cc):
+    # out[i, k] = sum_j v[i, j] P_k(x[i, j]), the recurrence run over a whole row at once (the
+    # inner loop over points vectorises): the table is never stored (the composite R1 rule of the
+    # crawling solver has ~1e6 points per assembly; storing P and contracting it was 4/5 of the time)
+    rows, cols = x.shape
+    out = np.zeros((rows, n))
+    p0 = np.empty(cols)
+    p1 = np.empty(cols)
+    for i in range(rows):
+        xi = x[i]
+        vi = v[i]
+        s0 = 0.0
+        s1 = 0.0
+        for j in range(cols):
+            p0[j] = 1.0
+            p1[j] = (a + 1) + (a + b + 2) * (xi[j] - 1) / 2
+            s0 += vi[j]
+            s1 += vi[j] * p1[j]
+        if n > 0:
+            out[i, 0] = s0
+        if n > 1:
+            out[i, 1] = s1
+        for k in range(2, n):
+            s = 0.0
+            ak, bk, ck = ca[k], cb[k], cc[k]
+            for j in range(cols):
+                q = (ak * xi[j] + bk) * p1[j] - ck * p0[j]
+                p0[j] = p1[j]
+                p1[j] = q
+                s += vi[j] * q
+            out[i, k] = s
+    return out
 
 
 def _jacobi_pair_py(n, a, b, x):
@@ -290,7 +329,9 @@ def _compiled(name: str):
     """The numba-compiled recurrence ``name`` (numba is imported on first use: it costs ~1 s)."""
     import numba
 
-    return numba.njit(cache=True)({"table": _jacobi_table_py, "pair": _jacobi_pair_py}[name])
+    return numba.njit(cache=True)(
+        {"table": _jacobi_table_py, "pair": _jacobi_pair_py, "moments": _jacobi_moments_py}[name]
+    )
 
 
 def jacobi_table(n: int, a: float, b: float, x: np.ndarray) -> np.ndarray:
@@ -300,7 +341,31 @@ def jacobi_table(n: int, a: float, b: float, x: np.ndarray) -> np.ndarray:
     numpy's per-call overhead dominated the crawling solver's assembly.
     """
     x = np.ascontiguousarray(np.asarray(x, dtype=float).ravel())
-    return _compiled("table")(int(n), float(a), float(b), x)
+    n, a, b = int(n), float(a), float(b)
+    return _compiled("table")(n, a, b, x, *_jacobi_coefficients(n, a, b))
+
+
+def jacobi_moments(n: int, a: float, b: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row sums ``out[i, k] = sum_j v[i, j] P_k^(a, b)(x[i, j])`` for k < n, shape (rows, n).
+
+    The same as contracting :func:`jacobi_table` with ``v`` row by row, with
+    the table never stored (compiled).
+
+    Examples
+    --------
+    >>> x = np.array([[0.5, -0.25]]); v = np.array([[2.0, 1.0]])
+    >>> np.allclose(jacobi_moments(3, 0.3, -0.3, x, v), jacobi_table(3, 0.3, -0.3, x.ravel()) @ v.ravel())
+    True
+    """
+    x = np.ascontiguousarray(np.asarray(x, dtype=float))
+    v = np.ascontiguousarray(np.asarray(v, dtype=float))
+    if x.ndim != 2 or x.shape != v.shape:
+        raise ValueError(f"x and v must be 2-D arrays of one shape, got {x.shape} and {v.shape}")
+    n, a, b = int(n), float(a), float(b)
+    c1, c2, aa, bb, c3, den = _jacobi_coefficients(n, a, b)
+    den[:2] = 1.0  # k < 2 does not use the recurrence
+    # divisions out of the inner loop (as in _jacobi_pair_py): rounding differs from the table's by ulps
+    return _compiled("moments")(n, a, b, x, v, c1 * c2 / den, c1 * (aa - bb) / den, c3 / den)
 
 
 def _jacobi_pair(n: int, a: float, b: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -120,3 +120,20 @@ def test_gauss_jacobi_outside_the_asymptotic_range_still_integrates_exactly():
         # int (1-x)^a (1+x)^b ((1+x)/2)^k dx = 2^(a+b+1) B(a+1, b+k+1)
         exact = 2 ** (a + b + 1) * float(mp.beta(a + 1, b + k + 1))
         assert np.sum(w * ((1 + x) / 2) ** k) == pytest.approx(exact, rel=1e-13)  # a few ulps x n
+
+
+@pytest.mark.parametrize("a, b", [(0.4663, -0.4663), (-0.3, 0.3), (2.5, 1.5)])
+def test_jacobi_moments_are_the_row_sums_of_the_table_and_match_mpmath(a, b):
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-1, 1, (3, 40))
+    v = rng.normal(size=x.shape)
+    n = 400  # the largest mode count (MAX_MODES), the composite R1 rule's included
+    out = numerics.jacobi_moments(n, a, b, x, v)
+    table = np.einsum("kij,ij->ik", numerics.jacobi_table(n, a, b, x.ravel()).reshape(n, *x.shape), v)
+    # the two recurrences differ in where they divide (a few ulps per step, growing ~k at degree k)
+    scale = np.max(np.abs(table), axis=1, keepdims=True)
+    assert np.max(np.abs(out - table) / scale) < 1e-13
+    with mp.workdps(30):
+        for k in (0, 1, 37, n - 1):
+            ref = sum(float(vj) * mp.jacobi(k, a, b, float(xj)) for xj, vj in zip(x[1], v[1]))
+            assert abs(out[1, k] - float(ref)) < 1e-13 * scale[1, 0]

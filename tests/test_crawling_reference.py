@@ -27,21 +27,16 @@ _DATA = json.loads((Path(__file__).parent / "data" / "crawling_reference.json").
 POINTS = _DATA["points"]
 
 _TINY = "small alpha at tiny gamma: the f0 layer (width alpha) is not resolved in the theta basis"
-_EPS = "eps = 1e-3: the trial space does not resolve the edge structure of width eps (96 modes max)"
+_EPS = "eps = 1e-3 at tiny gamma: the edge structure of width eps on top of the tiny-gamma cancellation"
 _HIST = "; the value depends at this level on whether the matrices came from the theta interpolant"
 #: (eps, alpha, gamma) -> (regression bound on the relative error, why the issue's 1e-10 is missed there,
-#: with the measured error); bound None: the solver's own error estimate must flag the failure
+#: with the measured error)
 KNOWN_MISSES = {
     (0.2, 1e-3, 1e-8): (2e-6, _TINY + " (2.6e-7..5.7e-7" + _HIST + "; reference spread 6.3e-8)"),
     (1e3, 1e-3, 1e-8): (1e-7, _TINY + " (2.4e-8..2.7e-8; spread 1.1e-8)"),
-    (1e-3, 1e-3, 1e-8): (None, _TINY + " and " + _EPS + " (wrong sign; the error estimate is 7e3 x V - Vm)"),
-    (1e-3, 0.1, 1e-8): (5e-8, _EPS + " (5e-9..1.1e-8" + _HIST + "; spread 5.5e-9)"),
-    (1e-3, 1e-3, 1e-2): (2e-5, _EPS + " (4.9e-6)"),
-    (1e-3, 0.1, 1e-2): (1e-5, _EPS + " (2.3e-6)"),
-    (1e-3, 1e-3, 1e4): (1e-8, _EPS + " (1.3e-9)"),
-    (1e-3, 0.1, 1e4): (1e-8, _EPS + " (1.3e-9)"),
-    (1e-3, 1e3, 1e4): (1e-8, _EPS + " (2.6e-9)"),
-    (1e-3, 1.0, "inf"): (1e-8, _EPS + " (1.3e-9)"),
+    # before session 6 (96 modes): the wrong sign
+    (1e-3, 1e-3, 1e-8): (1e-4, _TINY + " and " + _EPS + " (1.7e-5 at 400 modes, spread 8e-6; estimate 2.5e-2)"),
+    (1e-3, 0.1, 1e-8): (5e-8, _EPS + " (5e-9..2e-8" + _HIST + "; spread 5.5e-9)"),
 }
 
 
@@ -61,7 +56,7 @@ def _params(pt):
 def _marks(pt):
     marks = []
     if pt["alpha"] < 0.01 or pt["epsilon"] < 0.01:
-        marks.append(pytest.mark.slow)  # ~100-400 modes or the composite R1 rule: seconds per solve
+        marks.append(pytest.mark.slow)  # ~100-400 modes or the composite R1 rule: 1-12 s per solve
     return marks
 
 
@@ -75,11 +70,9 @@ def test_departure_matches_the_independent_reference_at_the_default_tolerance(pt
         # the error estimate flags the miss (a first-order figure, not a bound: measured 9x below the
         # error at eps 1e-3, alpha 0.1, gamma 1e-8, up to 3e3x above it at alpha 1e-3, gamma 1e-8)
         assert s.error > 1e-10 * abs(s.departure), "the estimate must flag the miss: " + why
-        if bound is None:
-            assert s.error > abs(ref), why
-        else:
-            assert rel < bound, why
+        assert rel < bound, why
         return
     # the issue's 1e-10 relative, plus the reference's own uncertainty (its two meshes' difference:
-    # <= 4e-11 relative at eps >= 0.2 except the alpha = 1e-3, gamma = 1e-8 corners; up to 1.7e-9 at eps = 1e-3)
+    # <= 4e-11 relative at eps >= 0.2 except the alpha = 1e-3, gamma = 1e-8 corners; up to 1.7e-9 at eps = 1e-3,
+    # where alpha = 1e-3, gamma = 1e-2 is checked only to that level: 1.9e-9, the estimate 1.2e-9 flags it)
     assert rel < 1e-10 + 2 * spread / abs(ref)

@@ -46,7 +46,7 @@ from typing import Callable
 import numpy as np
 from scipy import special
 
-from .quadrature import end_weighted_rule, gauss_jacobi, leggauss, jacobi_norms, jacobi_table
+from .quadrature import end_weighted_rule, gauss_jacobi, leggauss, jacobi_moments, jacobi_norms, jacobi_table
 
 __all__ = ["Discretisation", "PGSystem", "discretisation", "edge_exponent", "r1_kernel", "THETA_NODES"]
 
@@ -230,9 +230,7 @@ class Discretisation:
             sl = slice(i0, min(i0 + 16, m_out))
             s, ws, onep = _inner_rules(onep_x[sl], onem_x[sl], self.eps, th, self.n, rules)
             # ws includes the trial weight w(t); s = x_i - t from the rule itself
-            vals = ws * r1_kernel(s, self.eps)
-            P = jacobi_table(self.n, th, -th, (onep - 1).ravel()).reshape(self.n, *s.shape)
-            inner[sl] = np.einsum("nij,ij->in", P, vals)
+            inner[sl] = jacobi_moments(self.n, th, -th, onep - 1, ws * r1_kernel(s, self.eps))
         Pm = jacobi_table(self.n, -th, th, x) * wx
         return Pm @ inner
 

@@ -13,9 +13,17 @@ import math
 
 import numpy as np
 
-from ..numerics import gauss_jacobi, gauss_legendre, graded_rule, graded_rule_offsets, jacobi_table
+from ..numerics import gauss_jacobi, gauss_legendre, graded_rule, graded_rule_offsets, jacobi_moments, jacobi_table
 
-__all__ = ["gauss_jacobi", "graded_rule", "graded_rule_offsets", "jacobi_table", "jacobi_sum", "jacobi_norms"]
+__all__ = [
+    "gauss_jacobi",
+    "graded_rule",
+    "graded_rule_offsets",
+    "jacobi_moments",
+    "jacobi_table",
+    "jacobi_sum",
+    "jacobi_norms",
+]
 
 
 def leggauss(order: int) -> tuple[np.ndarray, np.ndarray]:

@@ -49,10 +49,9 @@ __all__ = [
 ]
 
 DEFAULT_TOL = 1e-10
-#: largest mode count the automatic resolution may use (memory ~ N * quadrature nodes)
+#: largest mode count the automatic resolution may use (memory ~ N * quadrature nodes); also where
+#: R1 needs the composite rule (eps below ~0.05: an assembly at N = 400, eps = 1e-3 takes ~1.5 s)
 MAX_MODES = 400
-#: the same where R1 needs the composite rule (eps below ~0.05: each assembly costs ~N x 2e5 node evaluations)
-MAX_MODES_COMPOSITE = 96
 
 
 @dataclass(frozen=True)
@@ -96,10 +95,6 @@ class SpeedSolution:
     n_coarse: int = 0
 
 
-def _max_modes(p: CrawlingParameters) -> int:
-    return MAX_MODES_COMPOSITE if discretisation(p.epsilon, p.alpha, 8).composite else MAX_MODES
-
-
 def _initial_modes(p: CrawlingParameters, tol: float) -> int:
     # boundary layers of the flow exp(-(1-|x|)/alpha) and the edge layers of
     # width eps of the traction both need ~1/sqrt(scale) modes; more digits
@@ -108,7 +103,7 @@ def _initial_modes(p: CrawlingParameters, tol: float) -> int:
     # (1.2 per digit left the paper's point at the threshold: escalations)
     digits = max(-math.log10(tol), 4.0)
     n = 8 + digits * (1.6 + 0.25 / math.sqrt(p.alpha) + 0.25 / math.sqrt(p.epsilon))
-    return int(min(max(n, 12), _max_modes(p) * 3 // 4))
+    return int(min(max(n, 12), MAX_MODES * 3 // 4))
 
 
 class _Root:
@@ -331,16 +326,16 @@ def crawling_speed(
         d0 = p.delta_v / 4 if math.isinf(p.gamma) else 0.0
     n1 = _initial_modes(p, tol) if n_modes is None else int(n_modes)
     if n_modes is None and start_modes is not None:
-        n1 = min(max(n1, int(start_modes)), _max_modes(p) * 3 // 4)
+        n1 = min(max(n1, int(start_modes)), MAX_MODES * 3 // 4)
     evals = 0
     while True:
         n2 = n1 + max(8, n1 // 3)
         if n_modes is None:
-            n2 = min(n2, _max_modes(p))
+            n2 = min(n2, MAX_MODES)
         d2, c2, th2, sl, e, err, floor = _solve_at(p, n2, d0, slope, tol, n_coarse=n1)
         evals += e
         # more modes shrink the truncation part only, not what the matrices' accuracy leaves
-        if err <= tol * abs(d2) or n_modes is not None or n2 >= _max_modes(p):
+        if err <= tol * abs(d2) or n_modes is not None or n2 >= MAX_MODES:
             break
         n1, d0, slope = n2, d2, sl
     err = max(err, floor)
