@@ -9,6 +9,8 @@
 - :func:`gaussian_filter`: scipy's ``ndimage.gaussian_filter`` (reflect
   mode, truncate 4) on 2-D images, computed by OpenCV, and
   :func:`gaussian_reach`, the pixels it reads on either side;
+- :func:`bounding_box`, :func:`grown_box`: a mask's bounding box grown by a
+  margin, clipped to the image (the stages compute on such crops);
 - :func:`gauss_legendre`: Gauss-Legendre nodes and weights on an interval;
 - :func:`gauss_jacobi`: Gauss-Jacobi rules accurate to a few ulps (tested
   against mpmath), :func:`jacobi_table` (Jacobi polynomials by recurrence);
@@ -28,12 +30,14 @@ from scipy.spatial import cKDTree
 
 __all__ = [
     "MAD_TO_SD",
+    "bounding_box",
     "gauss_jacobi",
     "gauss_legendre",
     "gaussian_filter",
     "gaussian_reach",
     "graded_rule",
     "graded_rule_offsets",
+    "grown_box",
     "jacobi_table",
     "mutual_nearest",
     "normalised_median_residuals",
@@ -119,6 +123,36 @@ def gaussian_reach(sigma: float) -> int:
     (12, 0)
     """
     return int(4.0 * float(sigma) + 0.5) if sigma > 0 else 0
+
+
+def grown_box(box: tuple[slice, slice], margin: int, shape: tuple[int, int]) -> tuple[slice, slice]:
+    """A box (two slices with explicit starts and stops, in px) grown by ``margin`` px on every side, clipped to ``shape``.
+
+    Examples
+    --------
+    >>> grown_box((slice(2, 5), slice(0, 3)), 2, (6, 10))
+    (slice(0, 6, None), slice(0, 5, None))
+    """
+    return tuple(slice(max(b.start - margin, 0), min(b.stop + margin, n)) for b, n in zip(box, shape))
+
+
+def bounding_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice] | None:
+    """The rows and columns of a 2-D mask's True pixels, grown by ``margin`` px and clipped to the mask; None if it is empty.
+
+    Examples
+    --------
+    >>> m = np.zeros((5, 6), bool)
+    >>> m[1:3, 2] = True
+    >>> bounding_box(m, 1)
+    (slice(0, 4, None), slice(1, 4, None))
+    >>> bounding_box(np.zeros((3, 3), bool)) is None
+    True
+    """
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if not len(rows):
+        return None
+    box = (slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1))
+    return grown_box(box, margin, mask.shape)
 
 
 def normalised_median_residuals(field: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:

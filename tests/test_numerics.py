@@ -4,7 +4,14 @@ the Gaussian filter."""
 import numpy as np
 import pytest
 
-from pipeline.numerics import gauss_legendre, gaussian_filter, mutual_nearest, normalised_median_residuals, robust_sd
+from pipeline.numerics import (
+    bounding_box,
+    gauss_legendre,
+    gaussian_filter,
+    mutual_nearest,
+    normalised_median_residuals,
+    robust_sd,
+)
 
 
 def test_robust_sd_is_the_sd_of_a_normal_sample_and_ignores_a_few_outliers():
@@ -49,6 +56,24 @@ def test_gaussian_filter_is_scipys_reflect_mode_filter(shape, sigma):
     assert np.abs(gaussian_filter(image, sigma) - ndimage.gaussian_filter(image, sigma)).max() < 1e-13
     assert gaussian_filter(image.astype(np.float32), sigma).dtype == np.float64
     assert np.array_equal(gaussian_filter(image, 0.0), image)
+
+
+@pytest.mark.parametrize("margin", [0, 1, 3, 50])
+def test_bounding_box_is_the_crop_of_every_true_pixel_grown_by_the_margin_inside_the_image(margin):
+    rng = np.random.default_rng(margin)
+    mask = np.zeros((40, 30), bool)
+    mask[rng.integers(0, 40, 12), rng.integers(0, 30, 12)] = True
+    box = bounding_box(mask, margin)
+    # the crop keeps every True pixel
+    assert mask[box].sum() == mask.sum()
+    # and reaches exactly `margin` beyond the outermost ones, unless the image ends first
+    yy, xx = np.nonzero(mask)
+    assert (box[0].start, box[0].stop) == (max(yy.min() - margin, 0), min(yy.max() + 1 + margin, 40))
+    assert (box[1].start, box[1].stop) == (max(xx.min() - margin, 0), min(xx.max() + 1 + margin, 30))
+
+
+def test_bounding_box_of_an_empty_mask_is_none():
+    assert bounding_box(np.zeros((4, 4), bool), 2) is None
 
 
 def test_mutual_nearest_pairs_only_points_that_choose_each_other():

@@ -28,7 +28,7 @@ from skimage import filters, measure
 
 from ..config import MaskSettings
 from ..errors import AnalysisError, InputError, check_ndim
-from ..numerics import gaussian_filter, gaussian_reach
+from ..numerics import bounding_box, gaussian_filter, gaussian_reach, grown_box
 
 log = logging.getLogger(__name__)
 
@@ -231,17 +231,12 @@ def _track_score(
     return inside * inside / len(yy)
 
 
-def _grown(box: tuple[slice, slice], margin: int, shape) -> tuple[slice, slice]:
-    """A bounding box grown by ``margin`` px on every side, clipped to the image."""
-    return tuple(slice(max(b.start - margin, 0), min(b.stop + margin, n)) for b, n in zip(box, shape))
-
-
 def _filled(component: np.ndarray, box: tuple[slice, slice]) -> np.ndarray:
     """``ndimage.binary_fill_holes`` of a component lying in ``box``, computed
     in the box grown by one pixel (the same result: the background outside a
     box is connected to the image border) at the cost of the box."""
     out = np.zeros(component.shape, bool)
-    box = _grown(box, 1, component.shape)
+    box = grown_box(box, 1, component.shape)
     out[box] = _fill_holes(component[box])
     return out
 
@@ -330,8 +325,7 @@ def _refine_half_level(smooth, mask, sigma, threshold):
     # Nothing farther than 3 bands from the cell is used: the distances are
     # computed in the mask's box grown by that much (exactly the same values
     # there as on the whole frame, at a fraction of the cost).
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    box = _grown((slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)), int(np.ceil(3 * band)) + 2, mask.shape)
+    box = bounding_box(mask, int(np.ceil(3 * band)) + 2)
     m = mask[box]
     d_in = _distance(m)
     d_out = _distance(~m)
@@ -381,8 +375,7 @@ def _local_half_level(corrected, mask, sigma_px, radius_px, iterations=2):
     # computed in the mask's box grown by that much (exactly the same values
     # there as on the whole frame, at a fraction of the cost).
     reach = iterations * int(np.ceil(3 * band)) + gaussian_reach(radius_px) + gaussian_reach(sigma_px) + 2
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    box = _grown((slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)), reach, mask.shape)
+    box = bounding_box(mask, reach)
     out = np.zeros_like(mask)
     out[box] = _local_recut(corrected[box], mask[box], sigma_px, radius_px, band, iterations)
     return out

@@ -35,7 +35,7 @@ from scipy import ndimage as ndi
 
 from ..config import PIVSettings
 from ..errors import AnalysisError, InputError
-from ..numerics import normalised_median_residuals
+from ..numerics import bounding_box, normalised_median_residuals
 
 log = logging.getLogger(__name__)
 
@@ -449,12 +449,8 @@ def _median_outliers_inside(u_in, v_in, inside, threshold):
     """:func:`normalized_median_outliers` at the ``inside`` points (False elsewhere), computed
     on their bounding box plus one ring only: the neighbours beyond it are all missing."""
     flags = np.zeros(inside.shape, bool)
-    rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
-    if len(rows):
-        box = (
-            slice(max(rows[0] - 1, 0), rows[-1] + 2),
-            slice(max(cols[0] - 1, 0), cols[-1] + 2),
-        )
+    box = bounding_box(inside, 1)
+    if box is not None:
         flags[box] = normalized_median_outliers(u_in[box], v_in[box], threshold) & inside[box]
     return flags
 
@@ -594,20 +590,12 @@ def cell_width_px(mask: np.ndarray) -> float:
     distance (px) from a mask pixel to the mask's edge.
 
     Computed on the mask's bounding box plus a one-pixel ring (the nearest
-    edge pixel is in it): the same value as on the whole frame.
+    edge pixel is in it): the same value as on the whole frame. 0 for an empty mask.
     """
-    box = _crop_box(mask, mask.shape, 1)
+    box = bounding_box(mask, 1)
+    if box is None:
+        return 0.0
     return 2 * float(ndi.distance_transform_edt(mask[box]).max())
-
-
-def _crop_box(mask, shape, margin: int):
-    """The rows and columns of the cell plus ``margin`` px, inside the frame: ``(slice, slice)``."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
-    return (
-        slice(max(rows[0] - margin, 0), min(rows[-1] + margin + 1, shape[0])),
-        slice(max(cols[0] - margin, 0), min(cols[-1] + margin + 1, shape[1])),
-    )
 
 
 def _filtered(images, settings: PIVSettings):
@@ -648,7 +636,7 @@ def _prepared_pair(a, b, mask, largest_window: int, settings: PIVSettings, stati
     images = [a, b] + ([] if static is None else list(static))
     y0, x0, mask_c = 0, 0, None
     if mask is not None:
-        box = _crop_box(mask, a.shape, largest_window)
+        box = bounding_box(mask, largest_window)
         y0, x0 = box[0].start, box[1].start
         images, mask_c = [im[box] for im in images], mask[box]
     images = _filtered(images, settings)
