@@ -415,3 +415,9 @@ def test_the_cell_width_is_twice_the_largest_distance_to_the_mask_edge_on_the_wh
     mask = np.zeros((60, 90), bool)
     mask[offset : offset + 21, 10:70] = True
     assert cell_width_px(mask) == 2 * float(ndi.distance_transform_edt(mask).max())
+
+
+def test_an_empty_mask_has_no_width():
+    from pipeline.stages.piv import cell_width_px
+
+    assert cell_width_px(np.zeros((8, 8), bool)) == 0.0
