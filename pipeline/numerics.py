@@ -8,7 +8,9 @@
   sets, used to link beads and to refine the registration;
 - :func:`gaussian_filter`: scipy's ``ndimage.gaussian_filter`` (reflect
   mode, truncate 4) on 2-D images, computed by OpenCV, and
-  :func:`gaussian_reach`, the pixels it reads on either side;
+  :func:`gaussian_reach`, the pixels it reads on either side, and
+  :func:`coarse_gaussian_filter`, a wide Gaussian smoothing computed on a
+  binned image;
 - :func:`gauss_legendre`: Gauss-Legendre nodes and weights on an interval;
 - :func:`gauss_jacobi`: Gauss-Jacobi rules accurate to a few ulps (tested
   against mpmath), :func:`jacobi_table` (Jacobi polynomials by recurrence);
@@ -28,6 +30,7 @@ from scipy.spatial import cKDTree
 
 __all__ = [
     "MAD_TO_SD",
+    "coarse_gaussian_filter",
     "gauss_jacobi",
     "gauss_legendre",
     "gaussian_filter",
@@ -108,6 +111,58 @@ def gaussian_filter(image: np.ndarray, sigma: float) -> np.ndarray:
     kernel = np.exp(-0.5 / (float(sigma) * float(sigma)) * x**2)  # as scipy's _gaussian_kernel1d
     kernel /= kernel.sum()
     return cv2.sepFilter2D(image, cv2.CV_64F, kernel, kernel, borderType=cv2.BORDER_REFLECT)
+
+
+def coarse_gaussian_filter(image: np.ndarray, sigma: float, factor: int) -> np.ndarray:
+    """A Gaussian smoothing of SD ``sigma`` (px) computed on the image binned ``factor`` x ``factor``.
+
+    The block means, then :func:`gaussian_filter` at the SD that, with the
+    binning's and the bilinear upsampling's own spread ((factor^2 - 1) / 12
+    and (factor^2 - 1) / 6 px^2 per axis), makes ``sigma``, then OpenCV's
+    bilinear resize back onto the pixel grid (the block centres stay in
+    place). For a smoothing several blocks wide this is the smoothing of
+    :func:`gaussian_filter` to a small fraction of the image's range (sharp
+    edges deviate most) at a fraction of its cost. The border is scipy's
+    ``reflect`` where the image ends on a whole block (always at the first
+    row and column); where it does not, the image is reflected about the
+    last block's edge, up to ``factor - 1`` px beyond its own, and values
+    within the filter's reach (4 sigma) of that border differ more.
+
+    Parameters
+    ----------
+    image : ndarray, shape (Y, X)
+    sigma : float
+        Standard deviation (px); at least ``factor`` (else the binning alone blurs more).
+    factor : int
+        Binning (px); 1 is :func:`gaussian_filter` itself.
+
+    Returns
+    -------
+    ndarray, shape (Y, X), float64
+
+    Examples
+    --------
+    >>> im = np.zeros((60, 70)); im[20:40, 25:50] = 1.0
+    >>> bool(np.abs(coarse_gaussian_filter(im, 9.0, 3) - gaussian_filter(im, 9.0)).max() < 0.01)
+    True
+    """
+    import cv2
+
+    factor = int(factor)
+    if factor <= 1:
+        return gaussian_filter(image, sigma)
+    if sigma < factor:
+        raise ValueError(f"coarse_gaussian_filter: sigma {sigma} px is below the binning {factor} px")
+    image = np.asarray(image, dtype=np.float64)
+    ny, nx = image.shape
+    # to whole blocks by reflection at the far edges; the smoothed blocks get one more reflected
+    # block on each side so that the resize's flat edge half-blocks fall outside the image
+    padded = np.pad(image, ((0, -ny % factor), (0, -nx % factor)), mode="symmetric")
+    blocks = padded.reshape(padded.shape[0] // factor, factor, padded.shape[1] // factor, factor).mean(axis=(1, 3))
+    coarse_sd = math.sqrt(float(sigma) ** 2 - (factor**2 - 1) / 4.0) / factor
+    smooth = np.pad(gaussian_filter(blocks, coarse_sd), 1, mode="symmetric")
+    fine = cv2.resize(smooth, (smooth.shape[1] * factor, smooth.shape[0] * factor), interpolation=cv2.INTER_LINEAR)
+    return fine[factor : factor + ny, factor : factor + nx]
 
 
 def gaussian_reach(sigma: float) -> int:

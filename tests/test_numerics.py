@@ -4,7 +4,15 @@ the Gaussian filter."""
 import numpy as np
 import pytest
 
-from pipeline.numerics import gauss_legendre, gaussian_filter, mutual_nearest, normalised_median_residuals, robust_sd
+from pipeline.numerics import (
+    coarse_gaussian_filter,
+    gauss_legendre,
+    gaussian_filter,
+    gaussian_reach,
+    mutual_nearest,
+    normalised_median_residuals,
+    robust_sd,
+)
 
 
 def test_robust_sd_is_the_sd_of_a_normal_sample_and_ignores_a_few_outliers():
@@ -49,6 +57,30 @@ def test_gaussian_filter_is_scipys_reflect_mode_filter(shape, sigma):
     assert np.abs(gaussian_filter(image, sigma) - ndimage.gaussian_filter(image, sigma)).max() < 1e-13
     assert gaussian_filter(image.astype(np.float32), sigma).dtype == np.float64
     assert np.array_equal(gaussian_filter(image, 0.0), image)
+
+
+@pytest.mark.parametrize("shape", [(121, 200), (120, 198), (150, 301)])
+@pytest.mark.parametrize(("sigma", "factor"), [(15.0, 3), (10.0, 2), (20.0, 4)])
+def test_coarse_gaussian_filter_is_the_full_resolution_filter_on_a_cell_shaped_step(shape, sigma, factor):
+    yy, xx = np.mgrid[: shape[0], : shape[1]]
+    step = ((yy - shape[0] / 2) ** 2 / 0.3**2 + (xx - shape[1] / 3) ** 2 < (shape[0] / 2) ** 2).astype(float)
+    step[:5] = step[:, -7:] = 1.0  # bright at two borders too
+    coarse = coarse_gaussian_filter(step, sigma, factor)
+    assert coarse.shape == shape and coarse.dtype == np.float64
+    # The bilinear upsampling of a smoothed unit step errs by at most factor^2 / 8 times its largest
+    # curvature, 0.24 / sigma^2: 0.0012 at sigma = 5 blocks; the binning's approximation of the
+    # Gaussian is of the same order: twice that. Within the filter's reach of a border that does not
+    # end on a whole block the border is reflected elsewhere (docstring): not compared.
+    reach = gaussian_reach(sigma)
+    ny = shape[0] if shape[0] % factor == 0 else shape[0] - reach
+    nx = shape[1] if shape[1] % factor == 0 else shape[1] - reach
+    assert np.abs(coarse - gaussian_filter(step, sigma))[:ny, :nx].max() < 0.0025
+    assert np.array_equal(coarse_gaussian_filter(step, sigma, 1), gaussian_filter(step, sigma))
+
+
+def test_coarse_gaussian_filter_refuses_a_smoothing_narrower_than_its_blocks():
+    with pytest.raises(ValueError, match="below the binning"):
+        coarse_gaussian_filter(np.zeros((30, 30)), 2.0, 3)
 
 
 def test_mutual_nearest_pairs_only_points_that_choose_each_other():

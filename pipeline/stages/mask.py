@@ -28,7 +28,7 @@ from skimage import filters, measure
 
 from ..config import MaskSettings
 from ..errors import AnalysisError, InputError, check_ndim
-from ..numerics import gaussian_filter, gaussian_reach
+from ..numerics import coarse_gaussian_filter, gaussian_filter, gaussian_reach
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +37,9 @@ _THRESHOLDS = {
     "li": filters.threshold_li,
     "triangle": filters.threshold_triangle,
 }
+#: The local means of the half-level re-cut are computed on blocks of radius / this many px
+#: (:func:`pipeline.numerics.coarse_gaussian_filter`): 15 px means on 3 x 3 blocks.
+_LOCAL_MEAN_BLOCKS = 5
 
 
 @dataclass(frozen=True)
@@ -391,10 +394,13 @@ def _local_half_level(corrected, mask, sigma_px, radius_px, iterations=2):
 def _local_recut(corrected, mask, sigma_px, radius_px, band, iterations):
     """The re-cuts of :func:`_local_half_level` on a crop around the cell."""
     smooth = gaussian_filter(corrected, sigma_px) if sigma_px > 0 else corrected
+    # the local means are wide (radius_px, ~15 px): computed on blocks a fifth of it, they move
+    # an edge by a pixel here and there, at a ninth of the cost of the full-resolution filter
+    factor = max(1, int(radius_px // _LOCAL_MEAN_BLOCKS))
 
     def local_mean(where):
-        weight = gaussian_filter(where.astype(float), radius_px)
-        return gaussian_filter(smooth * where, radius_px) / np.maximum(weight, 1e-12), weight > 1e-3
+        weight = coarse_gaussian_filter(where.astype(float), radius_px, factor)
+        return coarse_gaussian_filter(smooth * where, radius_px, factor) / np.maximum(weight, 1e-12), weight > 1e-3
 
     for _ in range(iterations):
         d_in = _distance(mask)
