@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from pipeline.numerics import (
+    bounding_box,
     coarse_gaussian_filter,
     gauss_legendre,
     gaussian_filter,
@@ -81,6 +82,24 @@ def test_coarse_gaussian_filter_is_the_full_resolution_filter_on_a_cell_shaped_s
 def test_coarse_gaussian_filter_refuses_a_smoothing_narrower_than_its_blocks():
     with pytest.raises(ValueError, match="below the binning"):
         coarse_gaussian_filter(np.zeros((30, 30)), 2.0, 3)
+
+
+@pytest.mark.parametrize("margin", [0, 1, 3, 50])
+def test_bounding_box_is_the_crop_of_every_true_pixel_grown_by_the_margin_inside_the_image(margin):
+    rng = np.random.default_rng(margin)
+    mask = np.zeros((40, 30), bool)
+    mask[rng.integers(0, 40, 12), rng.integers(0, 30, 12)] = True
+    box = bounding_box(mask, margin)
+    # the crop keeps every True pixel
+    assert mask[box].sum() == mask.sum()
+    # and reaches exactly `margin` beyond the outermost ones, unless the image ends first
+    yy, xx = np.nonzero(mask)
+    assert (box[0].start, box[0].stop) == (max(yy.min() - margin, 0), min(yy.max() + 1 + margin, 40))
+    assert (box[1].start, box[1].stop) == (max(xx.min() - margin, 0), min(xx.max() + 1 + margin, 30))
+
+
+def test_bounding_box_of_an_empty_mask_is_none():
+    assert bounding_box(np.zeros((4, 4), bool), 2) is None
 
 
 def test_mutual_nearest_pairs_only_points_that_choose_each_other():
