@@ -144,6 +144,12 @@ class Acquisition:
         image y down), if known; None: estimated from the cell's masks.
     gel_thickness_um : float or None
         Thickness H of the gel bonded to the glass (um); None: semi-infinite.
+    bead_layer_um : float or None
+        Thickness of the gel's top layer the beads are spread through (um,
+        uniformly in depth 0..bead_layer_um), as the gel's protocol makes it;
+        the static fit compares the beads with the Cerruti field averaged
+        over that layer (:func:`pipeline.model.contact.bead_layer_displacement`).
+        None or 0: every bead on the surface (the paper's model).
     """
 
     pixel_size_um: float
@@ -152,6 +158,7 @@ class Acquisition:
     young_modulus_kpa: float
     gel_thickness_um: float | None = None
     track_angle_deg: float | None = None
+    bead_layer_um: float | None = None
 
 
 @dataclass(frozen=True)
@@ -199,6 +206,8 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
     "young_modulus_kpa": (0.1, 1000.0),
     #: optional: bonded gels from thin films to a few millimetres
     "gel_thickness_um": (2.0, 5000.0),
+    #: optional: beads on the surface (0) to spread through the top few um
+    "bead_layer_um": (0.0, 5.0),
 }
 IMPLAUSIBLE_FACTOR = 100.0
 _UNIT_NAMES = {"um": "micrometres (um)", "s": "seconds (s)", "kpa": "kilopascals (kPa)"}

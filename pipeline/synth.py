@@ -1322,6 +1322,7 @@ def _nuisance_truth(
     if on["depth"]:
         deep = depth_um > params.bead_surface_layer_um
         out["beads_at_depth"] = {
+            "surface_layer_um": params.bead_surface_layer_um,
             "n_below_surface_layer": int(deep.sum()),
             "fraction_below": float(deep.mean()),
             "max_depth_um": float(depth_um.max()) if len(depth_um) else 0.0,
@@ -2513,7 +2514,14 @@ def _experiment_keys(plan: dict[str, dict[str, SceneParams]], preset: str, overr
     }
     if first.gel_thickness_um is not None:
         keys["gel_thickness_um"] = first.gel_thickness_um
+    keys.update(_bead_layer_key(first))
     return keys
+
+
+def _bead_layer_key(params: SceneParams) -> dict[str, float]:
+    """``bead_layer_um`` for the metadata: the surface layer the beads are spread through, as the gel's
+    protocol states it (the beads below it are the nuisance no protocol states); {} for surface beads."""
+    return {"bead_layer_um": params.bead_surface_layer_um} if params.bead_surface_layer_um > 0 else {}
 
 
 def _keys_in_files(layout: str) -> tuple[str, ...]:
@@ -2537,6 +2545,7 @@ def _write_sequence_inputs(
     }
     if params.gel_thickness_um is not None:
         own["gel_thickness_um"] = params.gel_thickness_um
+    own.update(_bead_layer_key(params))
     diff = {
         k: v for k, v in own.items() if k not in in_files and (k not in exp_keys or not math.isclose(v, exp_keys[k]))
     }

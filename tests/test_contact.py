@@ -528,3 +528,117 @@ def test_motile_solve_stays_finite_for_extreme_friction(xi):
     assert np.all(np.isfinite(u))
     # the gel can at most follow the actin (no slip): |u'| <= L |v| / (2 |V|) roughly
     assert np.abs(u).max() < 10 * L_M * 0.15e-6 / 0.3e-6
+
+
+# --- beads below the surface (the bead layer) ---------------------------------------------------
+
+
+def _mp_strip_primitive(X, eta, zeta):
+    """The y'-antiderivative of the incompressible Cerruti G_xx at depth, in mpmath."""
+    a2 = X * X + zeta * zeta
+    return mp.asinh(eta / mp.sqrt(a2)) + X * X / a2 * eta / mp.sqrt(a2 + eta * eta)
+
+
+def test_the_strip_primitive_at_depth_is_the_y_integral_of_the_cerruti_kernel():
+    """The closed form the depth field rests on, against mpmath quadrature of G_xx = (2X^2+Y^2+z^2)/R^3."""
+    mp.mp.dps = 30
+    cases = [(0.01, -0.1, 0.1, 0.004), (0.3, -0.2, 0.05, 0.02), (1e-6, -0.1, 0.1, 1e-3), (0.5, 0.0, 0.1, 2.0)]
+    for X, lo, hi, z in ([mp.mpf(v) for v in case] for case in cases):
+        f = lambda y: (2 * X * X + y * y + z * z) / (X * X + y * y + z * z) ** mp.mpf(1.5)  # noqa: E731
+        ref = mp.quad(f, [lo, 0, hi] if lo < 0 < hi else [lo, hi])
+        got = _mp_strip_primitive(X, hi, z) - _mp_strip_primitive(X, lo, z)
+        assert abs(got / ref - 1) < 1e-25  # both at 30 digits
+    mp.mp.dps = 15
+
+
+def _mp_depth_moment(x0, y0, z, L, delta):
+    """int x' [F(x - x', tau+) - F(x - x', tau-)] dx' by mpmath, split at x and at distances zeta 4^k."""
+    mp.mp.dps = 20
+    x0, zeta = mp.mpf(x0), mp.mpf(2 * z / L)
+    tp, tm = mp.mpf((2 * y0 + delta) / L), mp.mpf((2 * y0 - delta) / L)
+    f = lambda xp: xp * (_mp_strip_primitive(x0 - xp, tp, zeta) - _mp_strip_primitive(x0 - xp, tm, zeta))  # noqa: E731
+    pts = [-1, 1]
+    if abs(x0) < 1:
+        pts += [x0] + [x0 + s * zeta * 4**k for k in range(12) for s in (-1, 1) if abs(x0 + s * zeta * 4**k) < 1]
+    out = float(mp.quad(f, sorted(set(pts))))
+    mp.mp.dps = 15
+    return out
+
+
+@pytest.mark.parametrize(
+    "x0, y0, z",
+    [
+        (0.3, 0.0, 0.15e-6),  # mid-cell, a typical surface-layer bead
+        (0.97, -3.9e-6, 0.05e-6),  # near a tip and a track edge, shallow
+        (0.6, 3.99e-6, 0.1e-6),  # 10 nm inside the track edge
+        (1.2, 0.5e-6, 0.2e-6),  # beyond the tip
+        (0.2, 1e-6, 20e-6),  # z = 2.5 delta: the smooth kernel's own integral
+        (0.2, 0.0, 80e-6),  # z = 10 delta = 2 L: the field has nearly vanished
+    ],
+)
+def test_displacement_at_depth_is_the_cerruti_field_of_the_strip_at_that_depth(x0, y0, z):
+    L, delta = 40e-6, 8e-6
+    ref = _mp_depth_moment(x0, y0, z, L, delta)
+    got = contact.depth_moment(np.array([x0]), 2 * z / L, 2 * delta / L, ((2 * y0 + delta) / L, (2 * y0 - delta) / L))
+    # the graded panels converge algebraically (~n^-6, the deficit's log singularity at x' = x):
+    # measured <= 5e-9 at the default 16 nodes per panel
+    assert got[0] == pytest.approx(ref, rel=2e-8, abs=1e-13)
+
+
+def test_just_below_the_surface_the_displacement_falls_by_the_traction_over_the_shear_modulus():
+    """u(z) = u(0) - T z / mu + O(z^2 log z) inside the loaded strip: the incompressible surface stays
+    flat (du_z/dx = 0), so the shear stress T = mu du_x/dz there (mu = E/3)."""
+    L, delta, xi, v1 = 40e-6, 8e-6, 1e10, -0.05e-6
+    x = np.array([-0.9, -0.4, 0.3, 0.7])
+    y = np.array([0.0, 3.0e-6, -2e-6, 1e-6])
+    surface = static_displacement_at(x, y, v1, xi, L, delta, E)
+    k = 3 * L * xi * v1 / (8 * np.pi * E)
+    tau = ((2 * y + delta) / L, (2 * y - delta) / L)
+    traction = xi * v1 * x
+    for z in (1e-11, 1e-10):
+        slope = (k * contact.depth_moment(x, 2 * z / L, 2 * delta / L, tau) - surface) / z
+        # the O(z log z) remainder relative to the slope: ~(z / delta) log(delta / z) < 1e-4 here
+        assert slope == pytest.approx(-3 * traction / E, rel=1e-3)
+    assert contact.bead_layer_displacement(x, y, v1, xi, L, delta, E, 0.0) == pytest.approx(surface, rel=1e-15)
+    # and the deeper the bead layer, the less its beads move (0 to 2 um under a 40 um cell)
+    u = np.abs([contact.bead_layer_displacement(x, y, v1, xi, L, delta, E, h) for h in (0.0, 0.3e-6, 1e-6, 2e-6)])
+    assert np.all(np.diff(u, axis=0) < 0)
+
+
+def test_width_average_at_depth_is_the_average_of_the_pointwise_field():
+    L, delta = 40e-6, 8e-6
+    eps = 2 * delta / L
+    for x0, z in [(0.3, 0.15e-6), (0.9, 0.3e-6), (0.5, 20e-6)]:
+        zeta = 2 * z / L
+        f = lambda y: contact.depth_moment(np.array([x0]), zeta, eps, ((2 * y + delta) / L, (2 * y - delta) / L))[0]  # noqa: E731
+        avg = quad(f, -delta / 2, delta / 2, epsabs=0, epsrel=1e-11, limit=200)[0] / delta
+        # the point-wise moment carries 3L/(8 pi E), the width-averaged one 3L/(4 pi E)
+        assert avg / 2 == pytest.approx(contact.depth_moment(np.array([x0]), zeta, eps)[0], rel=1e-10)
+
+
+def test_bead_layer_displacement_is_the_depth_average_over_the_layer():
+    """The layer's Gauss rule in sqrt(z) against tanh-sinh quadrature of the depth field over 0..h."""
+    L, delta, E_pa, v1, h = 40e-6, 8e-6, 8e3, -1e-8, 0.3e-6
+    k = 3 * L * v1 / (8 * np.pi * E_pa)
+    for x0, y0 in [(0.3, 0.0), (0.95, 3.5e-6), (-0.6, -2e-6)]:
+        tau = ((2 * y0 + delta) / L, (2 * y0 - delta) / L)
+        f = lambda z: contact.depth_moment(np.array([x0]), 2 * float(z) / L, 2 * delta / L, tau)[0]  # noqa: E731
+        ref = k * float(mp.quad(f, [0, h / 100, h / 10, h])) / h
+        got = contact.bead_layer_displacement(np.array([x0]), y0, v1, 1.0, L, delta, E_pa, h)[0]
+        assert got == pytest.approx(ref, rel=1e-10)  # 8 nodes in sqrt(z): measured 1e-13
+    # the width-averaged layer field is the average of the point-wise one
+    x = np.array([0.3, 0.8])
+    w = contact.bead_layer_displacement(x, None, v1, 1.0, L, delta, E_pa, h)
+    avg = [
+        quad(
+            lambda y: contact.bead_layer_displacement(np.array([x0]), y, v1, 1.0, L, delta, E_pa, h)[0],
+            -delta / 2,
+            delta / 2,
+            epsrel=1e-11,
+        )[0]
+        / delta
+        for x0 in x
+    ]
+    assert w == pytest.approx(avg, rel=1e-9)
+    with pytest.raises(ValueError, match="bead layer"):
+        contact.bead_layer_displacement(x, None, v1, 1.0, L, delta, E_pa, -1e-7)

@@ -400,3 +400,25 @@ def test_static_estimates_need_a_flow_when_v1_is_zero():
         friction.static_estimates(x, 0 * x, None, np.arange(20), 0.0, L, DELTA, E)
     est = friction.static_estimates(x, 0 * x, None, np.arange(20), 0.0, L, DELTA, E, has_flow=True)
     assert np.isnan(est.xi) and np.isnan(est.xi_m0)
+
+
+def test_beads_spread_through_a_surface_layer_are_fitted_without_bias_when_the_layer_is_given():
+    """Beads uniformly 0-0.5 um deep, displaced by the generator's own Cerruti field at their depth
+    (pipeline.synth.strip_displacement): the surface model reads xi low, the stated layer does not."""
+    from pipeline import synth
+
+    rng = np.random.default_rng(3)
+    n, layer = 400, 0.5e-6
+    x = rng.uniform(-0.95, 0.95, n)
+    y = rng.uniform(-0.5, 0.5, n) * DELTA
+    z = rng.uniform(0.0, layer, n)
+    u, _ = synth.strip_displacement(x * L / 2, y, lambda s: XI * V1 * 2 * s / L, L, DELTA, E, depth=z)
+    surface = fit_friction(x, u, V1, L, DELTA, E, y=y)
+    stated = fit_friction(x, u, V1, L, DELTA, E, y=y, bead_layer_m=layer)
+    assert surface.xi / XI < 0.97 and surface.bead_layer_m == 0.0  # surface-layer beads move less
+    # the depths are a sample of the uniform layer: their mean scatters by layer / sqrt(12 n), 2.9 % of
+    # the mean depth, so the ~7.5 % deficit by ~0.2 % of xi (1 SD); 4000 beads, 2 seeds: +0.07, -0.04 %
+    assert stated.xi == pytest.approx(XI, rel=0.005)
+    assert stated.bead_layer_m == layer
+    with pytest.raises(ValueError, match="bead layer"):
+        fit_friction(x, u, V1, L, DELTA, E, y=y, bead_layer_m=-1e-7)

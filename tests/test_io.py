@@ -59,6 +59,25 @@ def test_bad_gel_thickness_is_named_in_the_message(tmp_path, value, message):
         load_experiment(root)
 
 
+def test_bead_layer_is_optional_may_be_zero_and_is_checked(tmp_path):
+    root = make_experiment(tmp_path / "exp")
+    assert load_experiment(root).sequences[0].acquisition.bead_layer_um is None  # absent: beads on the surface
+    root = make_experiment(tmp_path / "zero", toml="bead_layer_um = 0\n" + TOML)
+    assert load_experiment(root).sequences[0].acquisition.bead_layer_um == 0.0
+    root = make_experiment(tmp_path / "top", toml="bead_layer_um = 0.3\n" + TOML)
+    (root / "soft" / "cell1" / "sequence.toml").write_text("bead_layer_um = 0.5\n")
+    assert load_experiment(root).sequences[0].acquisition.bead_layer_um == 0.5
+    for value, message in [("-0.1", "'bead_layer_um' must be 0 or positive"), ('"top"', "must be a number")]:
+        bad = make_experiment(tmp_path / f"bad{len(value)}", toml=f"bead_layer_um = {value}\n" + TOML)
+        with pytest.raises(InputError, match=message):
+            load_experiment(bad)
+    # 800 um is a unit slip (nm typed as um?), 8 um only implausible (a warning on the sequence)
+    with pytest.raises(InputError, match="bead_layer_um = 800 is not plausible"):
+        load_experiment(make_experiment(tmp_path / "slip", toml="bead_layer_um = 800\n" + TOML))
+    (seq,) = load_experiment(make_experiment(tmp_path / "deep", toml="bead_layer_um = 8\n" + TOML)).sequences
+    assert any("bead_layer_um = 8 is outside the plausible range" in w for w in seq.warnings)
+
+
 def test_results_folder_is_not_a_condition(tmp_path):
     root = make_experiment(tmp_path / "exp")
     (root / "results").mkdir()

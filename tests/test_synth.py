@@ -889,6 +889,13 @@ def test_realistic_experiment_writes_every_nuisance_into_the_truth(tmp_path):
     assert {"z_um", "psf_sigma_um"} <= set(header)
     blank = tifffile.imread(out / "5kPa" / "seq01" / "actin_blank.tif")
     assert blank.shape == (128, 224)
+    # the surface layer the beads are spread through is in the truth and, as a lab's protocol would
+    # state it, in the metadata; the beads below it are not
+    layer = nz["knobs"]["bead_surface_layer_um"]
+    assert layer > 0 and nz["beads_at_depth"]["surface_layer_um"] == layer
+    from pipeline.io import load_experiment
+
+    assert load_experiment(out).sequences[0].acquisition.bead_layer_um == layer
 
 
 def test_cli_synth_sets_a_knob(tmp_path):
@@ -958,6 +965,7 @@ def test_experiment_with_a_gel_thickness_records_it_and_moves_beads_less(tmp_pat
     (seq,) = load_experiment(thin).sequences
     assert seq.acquisition.gel_thickness_um == 12.0
     assert load_experiment(half).sequences[0].acquisition.gel_thickness_um is None
+    assert seq.acquisition.bead_layer_um is None  # clean scenes: every bead on the surface, none stated
     t_thin = json.loads((synth.truth_dir(thin) / "truth.json").read_text())["conditions"]["5kPa"]["sequences"]["seq01"]
     t_half = json.loads((synth.truth_dir(half) / "truth.json").read_text())["conditions"]["5kPa"]["sequences"]["seq01"]
     assert t_thin["gel_thickness_um"] == 12.0 and "gel_thickness_um" not in t_half

@@ -36,6 +36,7 @@ more run, not timed (``--no-memory``: not measured).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import logging
@@ -498,15 +499,21 @@ def _sequence_truth(exp: Path, cond: str, seq: str) -> tuple[dict, pd.DataFrame,
     )
 
 
-def bench_realistic(scenes: list[dict], presets: list[str]) -> pd.DataFrame:
-    """Errors of every preset on every realistic sequence (one run each: accuracy, not timing)."""
+def bench_realistic(scenes: list[dict], presets: list[str], bead_layer: str = "stated") -> pd.DataFrame:
+    """Errors of every preset on every realistic sequence (one run each: accuracy, not timing).
+
+    ``bead_layer``: "stated" analyses with the ``bead_layer_um`` the experiment's metadata gives (the
+    generator states its surface layer, as a lab's protocol would); "surface": without it (the default of
+    an experiment that states none: every bead on the surface)."""
     rows = []
     for scene in scenes:
         info = scene["info"]
         data = load_sequence(info)
+        acq = info.acquisition if bead_layer == "stated" else dataclasses.replace(info.acquisition, bead_layer_um=None)
         truth, true_beads, profile = _sequence_truth(scene["path"], info.condition, info.name)
         for name in presets:
             row = {k: v for k, v in scene.items() if k not in ("path", "info")} | {"preset": name}
+            row["bead_layer_um"] = acq.bead_layer_um or 0.0
             row |= {
                 "true_xi": truth["xi_pa_s_per_m"],
                 "true_L_um": truth["cell_length_um"],
@@ -515,7 +522,7 @@ def bench_realistic(scenes: list[dict], presets: list[str]) -> pd.DataFrame:
             }
             start = time.perf_counter()
             try:
-                analysis = analyse_sequence(data, info.acquisition, settings_for(name), Timer())
+                analysis = analyse_sequence(data, acq, settings_for(name), Timer())
                 row |= errors(analysis, truth, true_beads, profile)
                 row["n_beads_used"] = int(analysis.points["bead"].nunique())
             except PipelineError as exc:
@@ -571,7 +578,7 @@ def realistic_main(args) -> None:
     only = set(args.sequences.split(",")) if args.sequences else None
     scenes = make_realistic(args.data / "realistic", families, seeds, all_seeds, only)
     presets = args.presets.split(",")
-    results = bench_realistic(scenes, presets)
+    results = bench_realistic(scenes, presets, args.bead_layer)
     path = args.out / (args.tag + ".csv")
     if path.exists() and args.append:
         old = pd.read_csv(path)
@@ -879,6 +886,12 @@ def main() -> None:
         "--combine", default="", help="realistic: summarise OUT/<tag>.csv of these comma-separated tags into OUT/TAG.md"
     )
     parser.add_argument("--append", action="store_true", help="realistic: replace matching rows of OUT/TAG.csv")
+    parser.add_argument(
+        "--bead-layer",
+        choices=("stated", "surface"),
+        default="stated",
+        help="realistic: analyse with the bead layer the metadata states, or as if it stated none",
+    )
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     logging.getLogger("pipeline").setLevel(logging.WARNING)

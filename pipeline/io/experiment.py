@@ -53,8 +53,11 @@ ACQUISITION_KEYS = ("pixel_size_um", "frame_interval_s", "track_width_um", "youn
 #: Optional metadata (top level, per condition or per sequence); absent: None.
 #: gel_thickness_um absent means a semi-infinite gel.
 OPTIONAL_KEYS = ("gel_thickness_um",)
-#: The positive acquisition keys (checked against their plausible ranges).
-METADATA_KEYS = ACQUISITION_KEYS + OPTIONAL_KEYS
+#: Optional metadata that may be 0: bead_layer_um absent or 0 means every
+#: bead on the gel's surface.
+NON_NEGATIVE_KEYS = ("bead_layer_um",)
+#: The acquisition keys checked against their plausible ranges.
+METADATA_KEYS = ACQUISITION_KEYS + OPTIONAL_KEYS + NON_NEGATIVE_KEYS
 #: Optional signed acquisition keys (any finite number).
 OPTIONAL_ACQUISITION_KEYS = ("track_angle_deg",)
 #: Every acquisition key a TOML file (top level, condition table, sequence.toml) may set.
@@ -152,6 +155,14 @@ def _positive(value: Any, key: str, where: Path) -> float:
     return float(value)
 
 
+def _non_negative(value: Any, key: str, where: Path) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{where}: '{key}' must be a number, got {value!r}")
+    if not math.isfinite(value) or value < 0:
+        raise InputError(f"{where}: '{key}' must be 0 or positive, got {value!r}")
+    return float(value)
+
+
 def _finite(value: Any, key: str, where: Path) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise InputError(f"{where}: '{key}' must be a finite number, got {value!r}")
@@ -170,10 +181,8 @@ def _declared(
     missing = [k for k in ACQUISITION_KEYS if k not in values and k not in optional]
     if missing:
         raise InputError(f"{where}: missing required key(s) {', '.join(missing)}")
-    checked = {
-        k: (_finite(v, k, src) if k in OPTIONAL_ACQUISITION_KEYS else _positive(v, k, src), src)
-        for k, (v, src) in values.items()
-    }
+    check = {k: _finite for k in OPTIONAL_ACQUISITION_KEYS} | {k: _non_negative for k in NON_NEGATIVE_KEYS}
+    checked = {k: (check.get(k, _positive)(v, k, src), src) for k, (v, src) in values.items()}
     warnings = (check_plausible(k, v, str(src)) for k, (v, src) in checked.items() if k in METADATA_KEYS)
     return checked, tuple(w for w in warnings if w)
 

@@ -54,6 +54,8 @@ __all__ = [
     "prefactor",
     "static_displacement",
     "static_displacement_at",
+    "depth_moment",
+    "bead_layer_displacement",
     "flow_integral",
     "flow_displacement",
     "edge_exponent",
@@ -387,6 +389,174 @@ def static_displacement_at(x, y_m, v1, xi, length_m, track_width_m, young_modulu
     tau_m = (2.0 * np.asarray(y_m, dtype=float) - track_width_m) / length_m
     k = 3.0 * length_m * xi * v1 / (8.0 * np.pi * young_modulus_pa)
     return k * (_lateral_moment(x, tau_p) - _lateral_moment(x, tau_m))
+
+
+def _depth_deficit(dist, eta, zeta):
+    """``F_zeta(X, eta) - F_0(X, eta)`` without cancellation, ``X = dist > 0``.
+
+    ``F_zeta(X, eta) = arcsinh(eta / a) + (X^2 / a^2) eta / sqrt(a^2 + eta^2)``,
+    ``a^2 = X^2 + zeta^2``, is the ``y'``-antiderivative of the incompressible
+    Cerruti ``G_xx = (2 X^2 + Y^2 + zeta^2) / R^3`` at depth ``zeta``
+    (``F_0`` is the surface one, :func:`_lateral_moment`'s ``A``).  With
+    ``r_0 = sqrt(X^2 + eta^2)``, ``r_z = sqrt(a^2 + eta^2)``::
+
+        F_zeta - F_0 = -sign(eta) arcsinh(|eta| zeta^2 / (a X (r_0 + r_z)))
+                       - eta zeta^2 (X^2 / (r_0 + r_z) + r_z) / (a^2 r_0 r_z)
+
+    (docs/contact_model.md, "Beads below the surface"); odd in ``eta``, <= 0
+    for ``eta > 0``.
+    """
+    z2 = zeta * zeta
+    a = np.sqrt(dist * dist + z2)
+    r0, rz = np.hypot(dist, eta), np.hypot(a, eta)
+    first = np.sign(eta) * _asinh_ratio(np.abs(eta) * z2, a * dist * (r0 + rz))
+    return -first - eta * z2 * (dist * dist / (r0 + rz) + rz) / (a * a * r0 * rz)
+
+
+def _width_depth_deficit(dist, eps, zeta):
+    """Width average over the track of the depth deficit: ``g_zeta(X) - arcsch(X / eps)``.
+
+    The width-averaged kernel at depth (paper eq. boussinesqtrack_1, the
+    ``y`` and ``y'`` integrals in closed form) is
+    ``g_zeta(X) = arcsinh(eps / a) - zeta^2 eps / (a^2 (a + r_z))``,
+    ``a = sqrt(X^2 + zeta^2)``, ``r_z = sqrt(a^2 + eps^2)``; ``zeta = 0`` gives
+    the paper's ``arcsch(|X| / eps)``.
+    """
+    z2 = zeta * zeta
+    a = np.sqrt(dist * dist + z2)
+    r0, rz = np.hypot(dist, eps), np.hypot(a, eps)
+    return -_asinh_ratio(eps * z2, a * dist * (r0 + rz)) - z2 * eps / (a * a * (a + rz))
+
+
+def _linear_flow_integral(x, kernel, e0, n_quad=20):
+    """``int_{-1}^{1} x' k(|x' - x|) dx'`` for a kernel ``k(dist)`` that may be
+    log-singular at 0 and varies on the scale ``e0`` (one per point).
+
+    Graded Gauss-Legendre panels (:func:`_panels`) from the point of the cell
+    nearest to ``x`` towards both tips; ``kernel(dist, rows)`` gets the
+    distances (points x nodes) and the rows of the points they belong to.
+    """
+    xc = np.clip(x, -1.0, 1.0)
+    dist0 = np.abs(x - xc)
+    e0 = np.clip(np.where(dist0 > 0, np.minimum(e0, dist0), e0), 1e-12, None)
+    total = np.zeros(x.shape)
+    rows = np.arange(x.size)
+    for side, ell in ((-1.0, xc + 1.0), (1.0, 1.0 - xc)):
+        s, ws = _panels(ell, e0, n_quad)
+        with np.errstate(invalid="ignore", divide="ignore"):  # empty panels (x at a tip): dist 0, weight 0
+            vals = (xc[:, None] + side * s) * kernel(dist0[:, None] + s, rows)
+            total = total + np.sum(np.where(ws > 0, vals * ws, 0.0), axis=1)
+    return total
+
+
+def _depth_kernel(dist, eta, zeta):
+    """``F_zeta(X, eta)`` itself (see :func:`_depth_deficit`), for ``zeta > 0``."""
+    a2 = dist * dist + zeta * zeta
+    return _asinh_ratio(np.abs(eta), np.sqrt(a2)) * np.sign(eta) + dist * dist * eta / (a2 * np.sqrt(a2 + eta * eta))
+
+
+def _width_depth_kernel(dist, eps, zeta):
+    """``g_zeta(X)`` itself (see :func:`_width_depth_deficit`), for ``zeta > 0``."""
+    a = np.hypot(dist, zeta)
+    return _asinh_ratio(eps, a) - zeta * zeta * eps / (a * a * (a + np.hypot(a, eps)))
+
+
+def depth_moment(x, zeta, eps, tau=None, n_quad=16):
+    """``int_{-1}^{1} x' k_zeta(x - x') dx'``: the static displacement of ``v = v1 x`` at depth, per unit.
+
+    Times ``3 L xi v1 / (8 pi E_s)`` (point-wise kernel, ``tau`` given) or
+    ``3 L xi v1 / (4 pi E_s)`` (width average, ``tau`` None) it is the axial
+    displacement (m) at the normalised depth ``zeta = 2 z / L``; ``zeta = 0``
+    gives :func:`static_displacement_at` and :func:`static_displacement`.
+    Shallower than the track width (``zeta < eps``) it is the surface closed
+    form plus the integral of the depth deficit (:func:`_depth_deficit`,
+    concentrated within ~``zeta`` of ``x``, log-singular there); deeper, the
+    integral of the smooth kernel itself (the deficit would cancel the
+    surface value).  Graded Gauss-Legendre panels, relative error < 1e-8
+    (tests/test_contact.py).
+
+    Parameters
+    ----------
+    x : array_like
+        Normalised axial positions (1-D).
+    zeta : array_like
+        Normalised depth ``2 z / L`` (>= 0) of each point (or one for all).
+    eps : float
+        Aspect ratio ``2 delta / L``.
+    tau : (array_like, array_like), optional
+        ``((2 y + delta) / L, (2 y - delta) / L)`` of each point: the
+        point-wise field; None: its width average.
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    zeta = np.broadcast_to(np.asarray(zeta, dtype=float), x.shape)
+    tp, tm = (None, None) if tau is None else (np.broadcast_to(np.asarray(t, dtype=float), x.shape) for t in tau)
+    out = first_moment(x, eps) if tau is None else _lateral_moment(x, tp) - _lateral_moment(x, tm)
+    for rows in (np.nonzero((zeta > 0) & (zeta < eps))[0], np.nonzero(zeta >= eps)[0]):
+        shallow = bool(rows.size) and zeta[rows[0]] < eps
+        for sub in np.array_split(rows, max(1, int(np.ceil(rows.size / _CHUNK)))):
+            if not sub.size:
+                continue
+            z = zeta[sub]
+            if tau is None:
+                k = _width_depth_deficit if shallow else _width_depth_kernel
+                kernel = lambda d, r, k=k, z=z: k(d, eps, z[r, None])  # noqa: E731
+            else:
+                k = _depth_deficit if shallow else _depth_kernel
+                p, m = tp[sub], tm[sub]
+                kernel = lambda d, r, k=k, z=z, p=p, m=m: k(d, p[r, None], z[r, None]) - k(d, m[r, None], z[r, None])  # noqa: E731
+            part = _linear_flow_integral(x[sub], kernel, np.minimum(z, eps), n_quad)
+            out[sub] = out[sub] + part if shallow else part
+    return out
+
+
+#: Gauss-Legendre nodes of the average over the bead layer's depth (in
+#: ``sqrt(z)``, which makes the ``z log z`` terms near the surface smooth):
+#: relative error of the layer's displacement below 1e-9 at eps 0.05-1
+#: (tests/test_contact.py).
+_N_LAYER = 8
+
+
+def bead_layer_displacement(x, y_m, v1, xi, length_m, track_width_m, young_modulus_pa, layer_m, n_depth=_N_LAYER):
+    """Static displacement (m) of ``v = v1 x`` averaged over beads spread uniformly in depth ``0 <= z <= layer_m``.
+
+    The gel's beads do not all sit on the surface: in a gel made with beads
+    in its top layer they are spread through a layer a fraction of a um
+    thick, and a bead at depth ``z`` moves with the Cerruti field at ``z``
+    (paper eq. boussinesq), less than the surface.  This is that field,
+    point-wise in ``(x, y)`` (``y_m`` given, as :func:`static_displacement_at`)
+    or width-averaged (``y_m`` None, as :func:`static_displacement`),
+    averaged over the layer; ``layer_m = 0`` gives the surface field.
+
+    Parameters
+    ----------
+    x : array_like
+        Normalised axial positions.
+    y_m : array_like or None
+        Transverse offsets from the track axis (m); None: width average.
+    v1, xi, length_m, track_width_m, young_modulus_pa : float
+        As in :func:`static_displacement`.
+    layer_m : float
+        Thickness of the bead layer (m, >= 0).
+    n_depth : int
+        Gauss nodes of the depth average.
+    """
+    if not layer_m >= 0:
+        raise ValueError(f"the bead layer must be >= 0 m thick, got {layer_m}")
+    x = np.asarray(x, dtype=float)
+    eps = 2.0 * track_width_m / length_m
+    if y_m is None:
+        k, tau = xi * v1 * prefactor(length_m, young_modulus_pa), None
+    else:
+        y = np.broadcast_to(np.asarray(y_m, dtype=float), x.shape).ravel()
+        k = 3.0 * length_m * xi * v1 / (8.0 * np.pi * young_modulus_pa)
+        tau = ((2.0 * y + track_width_m) / length_m, (2.0 * y - track_width_m) / length_m)
+    if layer_m == 0:
+        return k * depth_moment(x.ravel(), 0.0, eps, tau).reshape(x.shape)
+    t, w = gauss_legendre(int(n_depth), 0.0, 1.0)
+    mean = np.zeros(x.size)
+    for tk, wk in zip(t, w):  # z = layer t^2, dz / layer = 2 t dt
+        mean += 2.0 * tk * wk * depth_moment(x.ravel(), 2.0 * layer_m * tk * tk / length_m, eps, tau)
+    return k * mean.reshape(x.shape)
 
 
 def _panels(ell, e0, n):

@@ -178,6 +178,9 @@ class FrictionFit:
     crawling: motile.CrawlingEstimate = motile.CrawlingEstimate()
     #: Substrate model used (half-space or bonded layer) and the thickness effect.
     substrate: SubstrateChoice = field(default_factory=SubstrateChoice)
+    #: Thickness (m) of the bead layer the model averaged the field over
+    #: (:func:`pipeline.model.contact.bead_layer_displacement`); 0: the surface.
+    bead_layer_m: float = 0.0
 
     def _layer(self):
         if self.substrate.model != "layer":
@@ -195,12 +198,18 @@ class FrictionFit:
         """
         form = form or ("motile" if self.model == "motile" else "exact")
         args = (self.length_m, self.track_width_m, self.young_modulus_pa)
-        if form == "exact" and self.substrate.model == "layer":
-            from . import layer
-
-            return layer.static_displacement(x, self.v1, self.xi_static, *args, self.substrate.thickness_m)
         if form == "exact":
-            return contact.static_displacement(x, self.v1, self.xi_static, *args)
+            depth = 0.0
+            if self.bead_layer_m > 0:  # what the beads' depth takes off the surface field
+                x = np.asarray(x, dtype=float)
+                depth = contact.bead_layer_displacement(x, None, self.v1, self.xi_static, *args, self.bead_layer_m)
+                depth = depth - contact.static_displacement(x, self.v1, self.xi_static, *args)
+            if self.substrate.model == "layer":
+                from . import layer
+
+                h = self.substrate.thickness_m
+                return layer.static_displacement(x, self.v1, self.xi_static, *args, h) + depth
+            return contact.static_displacement(x, self.v1, self.xi_static, *args) + depth
         if form == "m0":
             return contact.static_displacement(x, self.v1, self.xi_m0, *args, form="m0")
         if form == "motile":
@@ -534,6 +543,7 @@ def fit_friction(
     gel_thickness_m=None,
     flow_window_m=None,
     flow_support=None,
+    bead_layer_m=0.0,
     settings: FitSettings = FitSettings(),
 ) -> FrictionFit:
     """Fit the friction coefficient xi of one sequence.
@@ -589,6 +599,12 @@ def fit_friction(
         texture its window averaged along the axis
         (:func:`pipeline.stages.projection.axial_support`); where given and
         finite it replaces ``flow_window_m`` for the crawling model.
+    bead_layer_m : float
+        Thickness (m) of the gel's top layer the beads are spread through,
+        uniformly in depth: the static model is the field averaged over it
+        (:func:`pipeline.model.contact.bead_layer_displacement`); 0: every
+        bead on the surface.  The motile model stays the surface one (a
+        warning says so when a layer is given).
     settings : FitSettings
         Model choice, bootstrap and discretisation settings.
 
@@ -610,7 +626,9 @@ def fit_friction(
     x, u, y, gidx, what = _bead_data(x, u, y, groups, group_name, *geometry, settings)
     n_groups = int(gidx.max()) + 1
     v1 = float(v1)
-    static = static_estimates(x, u, y, gidx, v1, *geometry, gel_thickness_m, flow_x is not None, settings)
+    static = static_estimates(
+        x, u, y, gidx, v1, *geometry, gel_thickness_m, flow_x is not None, settings, bead_layer_m=bead_layer_m
+    )
     if flow_x is not None and flow_v is not None:
         flow_fit = _fit_flow(flow_x, flow_v, flow_groups, settings.flow_degree)
         flow_c = flow_fit.coefficients
@@ -640,9 +658,16 @@ def fit_friction(
         flow_coefficients=flow_c,
         motile_modes=settings.motile_modes,
         substrate=static.substrate,
+        bead_layer_m=float(bead_layer_m) if choice.model == "static" else 0.0,
     )
     if choice.model == "static":
         return fit_static(u, gidx, what, static, flow_fit, common, settings)
+    if bead_layer_m > 0:
+        log.warning(
+            "the bead layer (%.3g um) is modelled by the static fit only: the motile fit compares "
+            "the beads with the surface field",
+            bead_layer_m * 1e6,
+        )
     return _fit_motile(
         x,
         u,
@@ -708,6 +733,7 @@ def static_estimates(
     gel_thickness_m=None,
     has_flow=False,
     settings: FitSettings = FitSettings(),
+    bead_layer_m=0.0,
 ) -> StaticEstimates:
     """Static exact-form and paper's-form xi, and the substrate the scene needs.
 
@@ -726,13 +752,16 @@ def static_estimates(
         ``L``, ``delta`` (m), ``E_s`` (Pa).
     gel_thickness_m : float, optional
         Gel thickness ``H`` (m); None: semi-infinite.
+    bead_layer_m : float
+        Thickness of the bead layer (m): the basis is the field averaged
+        over it (the finite-thickness correction, if any, stays the
+        surface's: an error of order layer / H of that correction).
     """
     eps = 2.0 * track_width_m / length_m
     pref = contact.prefactor(length_m, young_modulus_pa)
-    if y is None:
-        basis = pref * v1 * contact.first_moment(x, eps)
-    else:
-        basis = contact.static_displacement_at(x, y, v1, 1.0, length_m, track_width_m, young_modulus_pa)
+    if not (np.isfinite(bead_layer_m) and bead_layer_m >= 0):
+        raise ValueError(f"fit of xi: the bead layer must be >= 0 m thick, got {bead_layer_m}")
+    basis = contact.bead_layer_displacement(x, y, v1, 1.0, length_m, track_width_m, young_modulus_pa, bead_layer_m)
     if v1 != 0:
         xi_static = _static_ls(basis, u, gidx, settings)
         xi_m0 = _static_ls(pref * v1 * x * contact.m0(x, eps), u, gidx, settings)

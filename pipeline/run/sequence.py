@@ -75,6 +75,7 @@ REPORT_COLUMNS = [
     "substrate",
     "thickness_effect",
     "substrate_reason",
+    "bead_layer_um",
     "warnings",
 ]
 #: The report row of a sequence, written last into its output folder.
@@ -522,6 +523,8 @@ def _fit(
             else None
         ),
         flow_support=flow_support,
+        # beads spread through the gel's top layer move less than its surface (absent: on the surface)
+        bead_layer_m=(acq.bead_layer_um or 0.0) * 1e-6,
     )
 
 
@@ -575,6 +578,7 @@ def _report_row(
         "substrate": fit.substrate.model,
         "thickness_effect": fit.substrate.thickness_effect,
         "substrate_reason": fit.substrate.reason,
+        "bead_layer_um": fit.bead_layer_m * 1e6,
     }
 
 
