@@ -327,16 +327,22 @@ def gauss_legendre(n: int, a: float = -1.0, b: float = 1.0) -> tuple[np.ndarray,
 
 
 def _jacobi_coefficients(n: int, a: float, b: float) -> tuple:
-    """Constants of the three-term recurrence for k < n, in the operations the per-point loop used
-    (so the values of the polynomials are unchanged to the bit): computed once per call, not per point."""
+    """Constants of the three-term recurrence for k < n (those of :func:`jacobi_moments`)."""
     k = np.arange(max(n, 2), dtype=float)
     c = 2 * k + a + b
     return c - 1, c * (c - 2), a * a, b * b, 2 * (k + a - 1) * (k + b - 1) * c, 2 * k * (k + a + b) * (c - 2)
 
 
-def _jacobi_table_py(n, a, b, x, c1, c2, aa, bb, c3, den):
+def _jacobi_table_py(n, a, b, x):
     m = x.size
     P = np.empty((n, m))
+    # the constants depend on k only: once per call, not per point, in the operations the per-point
+    # loop used (the values are unchanged to the bit; computed here: a numpy helper cost ~10 us a call)
+    c1, c2, c3, den = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for k in range(2, n):
+        c = 2 * k + a + b
+        c1[k], c2[k] = c - 1, c * (c - 2)
+        c3[k], den[k] = 2 * (k + a - 1) * (k + b - 1) * c, 2 * k * (k + a + b) * (c - 2)
     for j in range(m):
         p0 = 1.0
         p1 = (a + 1) + (a + b + 2) * (x[j] - 1) / 2
@@ -345,7 +351,7 @@ def _jacobi_table_py(n, a, b, x, c1, c2, aa, bb, c3, den):
         if n > 1:
             P[1, j] = p1
         for k in range(2, n):
-            p2 = (c1[k] * (c2[k] * x[j] + aa - bb) * p1 - c3[k] * p0) / den[k]
+            p2 = (c1[k] * (c2[k] * x[j] + a * a - b * b) * p1 - c3[k] * p0) / den[k]
             P[k, j] = p2
             p0, p1 = p1, p2
     return P
@@ -430,8 +436,7 @@ def jacobi_table(n: int, a: float, b: float, x: np.ndarray) -> np.ndarray:
     numpy's per-call overhead dominated the crawling solver's assembly.
     """
     x = np.ascontiguousarray(np.asarray(x, dtype=float).ravel())
-    n, a, b = int(n), float(a), float(b)
-    return _compiled("table")(n, a, b, x, *_jacobi_coefficients(n, a, b))
+    return _compiled("table")(int(n), float(a), float(b), x)
 
 
 def jacobi_moments(n: int, a: float, b: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:

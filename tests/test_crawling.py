@@ -643,12 +643,21 @@ def test_tiny_gamma_departure_is_the_paper_linear_theory_to_1e_10(eps):
     assert cr.crawling_speed(p).departure == pytest.approx(linear, rel=1e-10)
 
 
-def test_tiny_gamma_departure_at_moderate_alpha_has_no_round_off_plateau():
-    # alpha = 0.1: V - Vm = gamma Vm V1 (1 + c gamma), c ~ 0.3 (measured between gamma = 1e-6 and 1e-5),
-    # so at gamma = 1e-8 the linear theory holds to ~3e-9; direct quadrature had left 2e-7 of round-off
+def test_tiny_gamma_departure_at_moderate_alpha_is_the_linear_theory_to_a_few_1e_10():
+    # alpha = 0.1: V - Vm = gamma Vm V1 (1 + c(gamma) gamma), c(gamma) = c0 + c1 gamma ~ 0.3. V1 by the
+    # paper's integral formula (quad; 2e-14 from mpmath at this point): an independent reference. c at
+    # gamma = 1e-8 by linear extrapolation of the solver's own c at 1e-7 and 2e-7 (V - Vm there is 10-20x
+    # larger against the same rounding; the extrapolation's error, ~c1^2 gamma^2 / c0 ~ 1e-4 of c, is
+    # ~1e-12 of V - Vm at 1e-8). Measured: 8.5e-11 (3.9e-11..8.5e-11 with 12-24 theta nodes of the
+    # interpolant: the accuracy of its O(theta) entries, ~1e-15 / theta_0 of the largest, is the limit),
+    # so the 1e-10 holds here only just; the bound is 3e-10. Direct quadrature had left 2e-7.
     p = PAPER.replace(gamma=1e-8)
-    linear = p.gamma * p.vm * cr.small_gamma_slope(p.epsilon, p.alpha, p.delta_v)
-    assert cr.crawling_speed(p).departure == pytest.approx(linear, rel=1e-8)
+    linear = p.vm * cr.small_gamma_slope(p.epsilon, p.alpha, p.delta_v)
+    c = {g: (cr.crawling_speed(p.replace(gamma=g)).departure / (g * linear) - 1) / g for g in (1e-7, 2e-7)}
+    c8 = c[1e-7] - 0.9 * (c[2e-7] - c[1e-7])
+    assert 0.25 < c8 < 0.4  # the O(gamma) correction itself (c ~ 0.315): the extrapolation is sane
+    dep = cr.crawling_speed(p).departure
+    assert dep == pytest.approx(p.gamma * linear * (1 + c8 * p.gamma), rel=3e-10)
 
 
 def _mp_low_block(th: float, dps: int = 25) -> list[list[float]]:

@@ -36,7 +36,8 @@ KNOWN_MISSES = {
     (1e3, 1e-3, 1e-8): (1e-7, _TINY + " (2.4e-8..2.7e-8; spread 1.1e-8)"),
     # before session 6 (96 modes): the wrong sign
     (1e-3, 1e-3, 1e-8): (1e-4, _TINY + " and " + _EPS + " (1.7e-5 at 400 modes, spread 8e-6; estimate 2.5e-2)"),
-    (1e-3, 0.1, 1e-8): (5e-8, _EPS + " (5e-9..2e-8" + _HIST + "; spread 5.5e-9)"),
+    # the paper's linear theory (V1 by quad) confirms the solver's error there: 1.5e-8 as gamma -> 0
+    (1e-3, 0.1, 1e-8): (5e-8, _EPS + " (2e-8, the O(theta) entries of the composite rule; spread 5.5e-9)"),
 }
 
 

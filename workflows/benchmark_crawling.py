@@ -21,17 +21,21 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import contextlib  # noqa: E402
+import json  # noqa: E402
 import logging  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+from unittest import mock  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
 from pipeline import crawling as cr  # noqa: E402
+from pipeline import numerics  # noqa: E402
 from pipeline.crawling import collocation, galerkin, solver  # noqa: E402
 
 P = cr.CrawlingParameters()
@@ -81,6 +85,41 @@ def cold(fn):
         return fn()
 
     return run
+
+
+def moments_by_table(n: int, a: float, b: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The composite R1 rule's inner sums as before session 6: the Jacobi table stored, then contracted."""
+    P = numerics.jacobi_table(n, a, b, x.ravel()).reshape(n, *x.shape)
+    return np.einsum("kij,ij->ik", P, v)
+
+
+def small_eps_rows() -> list[str]:
+    """eps = 1e-3: one composite R1 assembly (inner sums by jacobi_moments and by the stored table), and
+    one solve at the default tol against the Nystrom reference (tests/data/crawling_reference.json)."""
+    rows = []
+    galerkin.Discretisation(1e-3, 0.1, 8)._r1_composite(0.3)  # compile jacobi_moments (numba)
+    for n in (128, 266):
+        disc = galerkin.Discretisation(1e-3, 0.1, n)
+        t_new, c_new, k_new = timed_both(lambda: disc._r1_composite(0.3), 1)
+        with mock.patch.object(galerkin, "jacobi_moments", moments_by_table):
+            t_old, c_old, k_old = timed_both(lambda: disc._r1_composite(0.3), 1)
+        diff = float(np.max(np.abs(k_new - k_old)) / np.max(np.abs(k_old)))
+        rows.append(
+            f"| one R1 assembly, eps = 1e-3, N = {n}, wall (CPU) | {t_new:.2f} ({c_new:.2f}) s | | "
+            f"{t_old:.2f} ({c_old:.2f}) s (inner sums by the stored table, as before; entries "
+            f"{diff:.0e} apart) |"
+        )
+    ref = json.loads((ROOT / "tests" / "data" / "crawling_reference.json").read_text())["points"]
+    pt = next(p for p in ref if (p["epsilon"], p["alpha"], p["gamma"]) == (1e-3, 0.1, 1e-2))
+    q = P.replace(epsilon=1e-3, gamma=1e-2)
+    t_s, c_s, s = timed_both(lambda: cr.crawling_speed(q), 1)
+    rel = abs(s.departure - pt["departure"]) / abs(pt["departure"])
+    rows.append(
+        f"| one solve at eps = 1e-3, alpha = 0.1, gamma = 1e-2 (tol 1e-10), wall (CPU) | {t_s:.1f} ({c_s:.1f}) s, "
+        f"N = {s.n_modes}, estimate {s.error / abs(s.departure):.1e}, {rel:.1e} from the reference (its spread "
+        f"{pt['spread'] / abs(pt['departure']):.1e}) | | session 5: at most 96 modes, 2.3e-6 |"
+    )
+    return rows
 
 
 def load() -> str:
@@ -158,6 +197,7 @@ def main(argv: list[str]) -> int:
         f"| ratio to the new, wall (CPU) | 1 | {t_cd / t_c:.1f} ({c_cd / c_c:.1f}) | "
         f"{t_co / t_c:.1f} ({c_co / c_c:.1f}) |"
     )
+    lines += small_eps_rows()
     lines.append(f"| | | | {load()} at the end |")
     t_e, _ = timed(lambda: cr.exponential_velocity_curve(P.replace(alpha=0.03), "gamma", np.logspace(-3, 2, 50)), 1)
     lines.append(
