@@ -37,7 +37,7 @@ KNOWN_MISSES = {
     # before session 6 (96 modes): the wrong sign
     (1e-3, 1e-3, 1e-8): (1e-4, _TINY + " and " + _EPS + " (1.7e-5 at 400 modes, spread 8e-6; estimate 2.5e-2)"),
     # the paper's linear theory (V1 by quad) confirms the solver's error there: 1.5e-8 as gamma -> 0
-    (1e-3, 0.1, 1e-8): (5e-8, _EPS + " (2e-8, the O(theta) entries of the composite rule; spread 5.5e-9)"),
+    (1e-3, 0.1, 1e-8): (5e-8, _EPS + " (2e-8: the theta interpolant at this eps; spread 5.5e-9)"),
 }
 
 
