@@ -483,6 +483,16 @@ class PIVSettings(_Section):
     highpass_px: float | None = 2.0
     #: Low-pass after it: a Gaussian blur of this sigma (px); None: none.
     lowpass_px: float | None = None
+    #: On a grid finer than the reference sampling (sampling factor f > 1,
+    #: :func:`sampled_settings`) the frames are low-passed by a Gaussian of
+    #: sigma sqrt(f^2 - 1) x this (px; combined with ``lowpass_px``): the
+    #: camera's pixel noise then has the reference grid's finest scale, which
+    #: the texture (a PSF of f x 1.3-2 px) does not reach. Unfiltered, a finer
+    #: camera at the same photons per um^2 correlates its own pixel noise: at
+    #: 0.0375 um/px (f 2.7) 20 % of the vectors pass and v1 reads -6 %
+    #: (docs/actin.md). 0 at f = 1: nothing changes up to the reference.
+    #: None: no filter.
+    fine_grid_lowpass_px: float | None = 1.0
     #: With a mask and the high-pass, taper the images to zero over this band
     #: inside the cell edge (px), so the static edge does not correlate (it
     #: pulls the flow at the cell ends ~6% towards zero); 0: no taper.
@@ -707,13 +717,16 @@ def scale_px(value: Any, factor: float) -> Any:
 
 def sampled_settings(settings: Settings, factor: float) -> Settings:
     """``settings`` with every setting of :data:`SAMPLED_PX_SETTINGS` multiplied by ``factor``
-    (:func:`sampling_factor`); the same settings at ``factor`` 1.
+    (:func:`sampling_factor`), and the PIV's low-pass widened by its ``fine_grid_lowpass_px``
+    (sigmas added in quadrature); the same settings at ``factor`` 1.
 
     Examples
     --------
     >>> s = sampled_settings(Settings(), 2.5)
     >>> s.piv.highpass_px, s.piv.edge_margin_px, s.beads.prediction_window_px, s.piv.windows
     (5.0, 10.0, 40, None)
+    >>> round(s.piv.lowpass_px, 3)  # sqrt(2.5**2 - 1) x 1 px
+    2.291
     >>> sampled_settings(apply_overrides(Settings(), {"piv": {"windows": [64, 32]}}), 2.5).piv.windows
     (160, 80)
     """
@@ -723,6 +736,10 @@ def sampled_settings(settings: Settings, factor: float) -> Settings:
     for name, keys in SAMPLED_PX_SETTINGS.items():
         section = getattr(settings, name)
         sections[name] = dataclasses.replace(section, **{k: scale_px(getattr(section, k), factor) for k in keys})
+    piv = sections["piv"]
+    if piv.fine_grid_lowpass_px and factor > 1:
+        noise = piv.fine_grid_lowpass_px * math.sqrt(factor**2 - 1)
+        sections["piv"] = dataclasses.replace(piv, lowpass_px=math.hypot(piv.lowpass_px or 0.0, noise))
     return dataclasses.replace(settings, **sections)
 
 

@@ -1,13 +1,14 @@
 """Actin PIV: sign and axis order, accuracy against a known flow, the table."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 from scipy import ndimage as ndi
 from scipy.special import erfc
 
-from pipeline.config import PIVSettings
+from pipeline.config import PIVSettings, Settings, sampled_settings
 from pipeline.errors import AnalysisError, InputError
 from pipeline.stages.piv import actin_flow, choose_windows, normalized_median_outliers, piv_pair
 from pipeline.stages.projection import flow_slope
@@ -182,6 +183,37 @@ def test_choose_windows_follows_the_displacement_and_the_cell_width():
     assert choose_windows(30.0, 60.0)[0] >= 120
     # A thin cell gets a smaller final window, repeated.
     assert choose_windows(2.0, 24.0, final_passes=2)[-2:] == (16, 16)
+
+
+def _sheared_flow_error(f, seed, fine_grid_lowpass_px):
+    """RMS vector error (px of the reference grid) of the sampled settings (factor ``f``, windows 64-32 there)
+    on a texture of PSF 1.5 x f px under a sheared flow, 40 photons per reference pixel (40 / f^2 per pixel)."""
+    n = int(160 * f)
+    yy, xx = np.mgrid[:n, :n].astype(float)
+
+    def flow(x, y):
+        return 0.004 * (x - n / 2) + 1.1 * f, -0.003 * (y - n / 2) + 0.4 * f
+
+    a, b = textured_frames((n, n), flow(xx, yy), photons=40.0 / f**2, sigma=1.5 * f, seed=seed)
+    base = dataclasses.replace(PIVSettings(), windows=(64, 32, 32, 32), fine_grid_lowpass_px=fine_grid_lowpass_px)
+    field = piv_pair(a, b, settings=sampled_settings(Settings(piv=base), f).piv)
+    u, v = flow(field.x, field.y)
+    return float(np.sqrt(np.mean((field.u - u) ** 2 + (field.v - v) ** 2))) / f
+
+
+def test_a_finer_camera_at_the_same_exposure_reads_the_flow_as_well_as_the_reference_grid():
+    # The same texture and photons per um^2 on a grid 2.7x finer than the reference (a 0.0375 um/px sCMOS
+    # against 0.1 um/px): each pixel holds 7.3x fewer photons, and unfiltered the PIV correlates that
+    # pixel noise. The sampled settings low-pass it to the reference grid's scale (sigma sqrt(f^2 - 1) px).
+    # Measured over seeds 0-3: reference grid 0.11-0.12 px, finer grid 0.080-0.081 px with the low-pass,
+    # 0.22-0.26 px without it. Bounds: no worse than the reference grid's best seed; the unfiltered error
+    # at least twice the filtered one.
+    filtered = _sheared_flow_error(2.7, 0, 1.0)
+    assert filtered < 0.11
+    assert _sheared_flow_error(2.7, 0, None) > 2 * filtered
+    # at the reference sampling nothing is filtered (and nothing changes up to it)
+    assert sampled_settings(Settings(), 1.0).piv.lowpass_px is None
+    assert sampled_settings(Settings(), 1.05).piv.lowpass_px == pytest.approx(math.sqrt(1.05**2 - 1))
 
 
 def test_small_frames_drop_the_windows_they_cannot_hold():

@@ -40,6 +40,7 @@ import itertools
 import json
 import logging
 import os
+import re
 import subprocess
 import sys
 import time
@@ -601,20 +602,24 @@ def write_realistic_summary(results: pd.DataFrame, path: Path) -> str:
 # --- scaling ------------------------------------------------------------------------------------------
 
 _CHILD = """
-import sys
+import resource, sys
 from pipeline.cli import main
 code = main(sys.argv[1:])
 # VmHWM is the peak RSS of this process's own address space (ru_maxrss would
 # inherit the parent's high-water mark across fork and exec)
 hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]
 print('VmHWM_kB', hwm, file=sys.stderr)
+# --jobs > 1: the largest peak RSS of the worker processes, all waited for by now (Linux: kB; a forked
+# worker's count starts with the pages it shares with this process)
+print('workers_maxrss_kB', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr)
 sys.exit(code)
 """
 
 
 def _child_run(exp: Path, jobs: int, preset_name: str = "balanced") -> dict:
-    """One `pipeline run` in a child process: wall and CPU time, peak RSS (MB, the largest process), and from its
-    run.json and report the status, seconds per stage, sampling factor and xi of the (first) sequence."""
+    """One `pipeline run` in a child process: wall and CPU time, peak RSS (MB) of that process and of its largest
+    worker process (``--jobs`` > 1; 0 without workers), and from its run.json and report the status, seconds per
+    stage, sampling factor and xi of the (first) sequence."""
     import resource
 
     out_dir = exp.parent / (exp.name + ".results")
@@ -629,11 +634,16 @@ def _child_run(exp: Path, jobs: int, preset_name: str = "balanced") -> dict:
     )
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    hwm = [line.split()[1] for line in out.stderr.splitlines() if line.startswith("VmHWM_kB")]
+
+    def reported_mb(key):
+        kb = [line.split()[1] for line in out.stderr.splitlines() if line.startswith(key)]
+        return float(kb[0]) / 1024 if kb else float("nan")
+
     result = {
         "wall_s": wall,
         "cpu_s": (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime),
-        "peak_rss_mb": float(hwm[0]) / 1024 if hwm else float("nan"),
+        "peak_rss_mb": reported_mb("VmHWM_kB"),
+        "workers_peak_rss_mb": reported_mb("workers_maxrss_kB") if jobs > 1 else 0.0,
     }
     run_json = out_dir / "run.json"
     if run_json.exists():
@@ -774,6 +784,60 @@ def scaling(
     return table
 
 
+def _scaling_case(row) -> str:
+    """A scaling row's case, as the README's table names it (its overrides are strings, absent ones NaN)."""
+
+    def given(key, default):
+        value = row.get(key)
+        return default if value is None or (isinstance(value, float) and np.isnan(value)) else value
+
+    shape = "×".join(re.findall(r"\d+", str(given("shape_yx", SCENE["shape_yx"]))))
+    frames = int(float(given("n_frames", SCENE["n_frames"])))
+    if row["what"] == "resampled":
+        k = int(float(row["resample"]))
+        return f"{shape} resampled {k}× to {int(shape.split('×')[0]) * k}²"
+    if row["what"] == "sequences":
+        many = "s" * (row["sequences"] > 1)
+        return f"{int(row['sequences'])} sequence{many} of 320×384×15, `--jobs {int(row['jobs'])}`"
+    return f"{shape} px, {frames} frames" + (", same exposure" if row["what"] == "same exposure" else "")
+
+
+def scaling_markdown(table: pd.DataFrame) -> str:
+    """The README's scaling table (one row per case of one ``--scaling`` run) and the lines fitted through its
+    frame-size and resampled cases (CPU time and peak RSS against million pixel-frames)."""
+
+    def pct(x):
+        return "—" if not np.isfinite(x) else f"{100 * x:+.1f}%".replace("-", "−")
+
+    def gb(mb):
+        return "—" if not (np.isfinite(mb) and mb > 0) else f"{mb / 1024:.2f} GB"
+
+    lines = [
+        "| case | Mpx·frames | wall | CPU | peak RSS | workers' peak RSS | sampling factor "
+        "| ξ / true − 1 | v1 / true − 1 | load |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in table.to_dict("records"):
+        lines.append(
+            f"| {_scaling_case(row)} | {row['mpx_frames']:.1f} | {row['wall_s']:.0f} s | {row['cpu_s']:.0f} s "
+            f"| {gb(row['peak_rss_mb'])} | {gb(row.get('workers_peak_rss_mb', np.nan))} "
+            f"| {row.get('sampling_factor', np.nan):.2f} "
+            f"| {pct(row['xi_rel_err'])} | {pct(row['v1_rel_err'])} | {row['load_1min']:.1f} |"
+        )
+    sized = table[table["what"].isin(["frame size", "resampled"])]
+    if len(sized) >= 2:
+        lines.append("")
+        for col, what, unit in (("cpu_s", "CPU time", "s"), ("peak_rss_mb", "peak RSS", "MB")):
+            slope, intercept = np.polyfit(sized["mpx_frames"], sized[col], 1)
+            res = sized[col] - (intercept + slope * sized["mpx_frames"])
+            lo, hi = (f"{v:+.1f}".replace("-", "−") for v in (res.min(), res.max()))
+            lines.append(
+                f"*{what}* = {intercept:.1f} {unit} + {slope:.2f} {unit} per million pixel-frames (frame-size and "
+                f"resampled cases; residuals {lo} to {hi} {unit})."
+            )
+    return "\n".join(lines)
+
+
 def profile_one(scene: Path, out: Path) -> str:
     """cProfile of one balanced analysis: where the time goes."""
     import cProfile
@@ -909,7 +973,10 @@ def main() -> None:
             partial=args.data / "scaling.partial.csv",
         )
         table.to_csv(args.out / "scaling.csv", index=False)
-        print(markdown(table))
+        text = scaling_markdown(table)
+        print(text)
+        if not args.no_readme:
+            rewrite_readme(text, marker="scaling-table")
         return
     grid = QUICK_GRID if args.quick else GRID
     seeds = list(range(args.first_seed, args.first_seed + (1 if args.quick else args.seeds)))
