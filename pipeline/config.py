@@ -427,6 +427,10 @@ class MaskSettings(_Section):
     #: a realistic scene's track scores ~0.5; two cells on parallel tracks
     #: 0.85-1).
     max_second_score: float = 0.8
+    #: A cell dimmer than a neighbour falls below a global threshold that
+    #: splits the neighbour from the rest: look for it again below that
+    #: threshold (:func:`pipeline.stages.mask._dimmer_cell`).
+    dim_cells: bool = True
     #: Measure every frame along one track axis and centre line for the
     #: whole sequence (fitted to the pooled masks of all frames, or the
     #: acquisition's track_angle_deg), not along each frame's own outline.

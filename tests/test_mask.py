@@ -211,6 +211,34 @@ def test_the_cell_on_the_track_is_chosen_over_a_larger_round_neighbour():
     assert cell.distractors is not None and cell.distractors[170, 180] and not cell.distractors[60, 180]
 
 
+@pytest.mark.parametrize("brightness", [3.0, 8.0])
+def test_a_cell_dimmer_than_a_neighbour_off_the_track_is_still_the_cell(brightness):
+    # Otsu's threshold on the whole frame then splits the bright neighbour from
+    # the rest and the cell falls below it: the cell is looked for again below
+    shape = (240, 360)
+    cell_env = capsule(shape, (180.0, 60.0), 5.0, 150.0, 30.0)
+    img = actin_image(np.clip(cell_env + brightness * _disc(shape, (180.0, 175.0), 40.0), 0, None))
+    # without the second look: the neighbour, or a part of the cell
+    first = segment_cell(img, pixel_size_um=PIXEL_UM, track_width_um=6.0, settings=MaskSettings(dim_cells=False))
+    assert abs(first.length_px / 150.0 - 1) > 0.03 or np.hypot(*(first.centre_xy - (180.0, 60.0))) > 2.0
+    cell = segment_cell(img, pixel_size_um=PIXEL_UM, track_width_um=6.0)
+    # L within 3 %, centre within 2 px: as for a cell alone
+    assert cell.length_px == pytest.approx(150.0, rel=0.03)
+    assert np.hypot(*(cell.centre_xy - (180.0, 60.0))) < 2.0
+    assert cell.distractors is not None and cell.distractors[175, 180]
+
+
+def test_a_cell_half_above_the_threshold_is_taken_whole():
+    # its front half as bright as a neighbour, its rear half a third of it:
+    # the first threshold cuts the cell in two parts of different brightness
+    shape = (240, 360)
+    yy, xx = np.mgrid[: shape[0], : shape[1]]
+    front = 1 + 2 * (xx > 180)
+    env = capsule(shape, (180.0, 60.0), 0.0, 150.0, 30.0) * front + 3 * _disc(shape, (180.0, 175.0), 40.0)
+    cell = segment_cell(actin_image(env), pixel_size_um=PIXEL_UM, track_width_um=6.0)
+    assert cell.length_px == pytest.approx(150.0, rel=0.03)
+
+
 def test_two_cells_on_parallel_tracks_stay_ambiguous():
     shape = (200, 300)
     env = capsule(shape, (150.0, 50.0), 0.0, 150.0, 30.0) + capsule(shape, (150.0, 150.0), 0.0, 130.0, 30.0)

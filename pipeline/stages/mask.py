@@ -351,6 +351,11 @@ def _refine_half_level(smooth, mask, sigma, threshold):
     if (refined[box] & (d_out > 2 * band)).any():
         log.debug("half-level refinement merged a neighbour; keeping the %s threshold", "first")
         return mask, threshold
+    # One level for a cell of uneven brightness (a rear a third of its front)
+    # can cut the cell itself: the re-cut may move the edge within its blur only.
+    if (m & ~refined[box] & inner).any():
+        log.debug("half-level refinement cut into the cell; keeping the first threshold")
+        return mask, threshold
     return refined, float(level)
 
 
@@ -412,33 +417,44 @@ def _smoothed(image, blank, sigma_px):
     return corrected, smooth
 
 
+def _split_contrast(values: np.ndarray, threshold: float) -> float:
+    """How far the pixels above a threshold lie above those below it, in SDs of the latter."""
+    above = values > threshold
+    bg = values[~above]
+    return float((values[above].mean() - bg.mean()) / max(bg.std(), 1e-12 * np.ptp(values)))
+
+
+def _components(smooth, threshold, min_area_px):
+    """The components above a threshold and the labels of those at least the minimum area."""
+    labels, n = ndi.label(smooth > threshold)
+    areas = np.bincount(labels.ravel())[1:] if n else np.zeros(0, int)
+    return labels, np.flatnonzero(areas >= min_area_px) + 1, areas
+
+
 def _bright_components(smooth, settings: MaskSettings, pixel_size_um: float):
     """Threshold, contrast test and the components at least the minimum area: ``(labels, candidates, threshold)``."""
     threshold = float(_THRESHOLDS[settings.threshold](smooth))
-    above = smooth > threshold
     # A threshold always splits the image; a cell is a bright region well
     # separated from the background (smoothed pure noise splits at ~3 SDs).
-    bg = smooth[~above]
-    contrast = (smooth[above].mean() - bg.mean()) / max(bg.std(), 1e-12 * np.ptp(smooth))
+    contrast = _split_contrast(smooth, threshold)
     if contrast < settings.min_contrast:
         raise AnalysisError(
             f"no cell in the actin frame: the bright region is only {contrast:.1f} background SDs "
             f"above the background (min_contrast {settings.min_contrast:g})"
         )
-    labels, n = ndi.label(above)
-    min_area_px = settings.min_area_um2 / pixel_size_um**2
-    areas = np.bincount(labels.ravel())[1:] if n else np.zeros(0, int)
-    if n == 0 or areas.max() < min_area_px:
-        largest = 0.0 if n == 0 else areas.max() * pixel_size_um**2
+    labels, candidates, areas = _components(smooth, threshold, settings.min_area_um2 / pixel_size_um**2)
+    if not len(candidates):
+        largest = areas.max() * pixel_size_um**2 if len(areas) else 0.0
         raise AnalysisError(
             f"no cell in the actin frame: the largest bright component is {largest:.0f} um^2, "
             f"below the minimum cell area {settings.min_area_um2:g} um^2"
         )
-    return labels, np.flatnonzero(areas >= min_area_px) + 1, threshold
+    return labels, candidates, threshold
 
 
-def _choose_cell(labels, candidates, settings: MaskSettings, pixel_size_um, width_px, angle_deg) -> int:
-    """The label of the cell among the candidate components (:func:`_track_score`); ambiguity is an error."""
+def _choose_cell(labels, candidates, settings: MaskSettings, pixel_size_um, width_px, angle_deg) -> tuple[int, float]:
+    """The label of the cell among the candidate components and its score (:func:`_track_score`, px^2);
+    ambiguity is an error."""
     boxes = ndi.find_objects(labels)
     scores = np.array([_track_score(labels, k, width_px, angle_deg, boxes[k - 1]) for k in candidates])
     order = np.argsort(scores)[::-1]
@@ -453,7 +469,42 @@ def _choose_cell(labels, candidates, settings: MaskSettings, pixel_size_um, widt
                 f"more than {limit:g} of the first); crop the images around one cell"
             )
         log.debug("ignoring %d other bright components", len(candidates) - 1)
-    return int(candidates[order[0]])
+    return int(candidates[order[0]]), float(scores[order[0]])
+
+
+def _dimmer_cell(smooth, threshold, labels, chosen, settings: MaskSettings, pixel_size_um, width_px, angle_deg):
+    """The cell looked for again below the threshold: ``(labels, candidates, threshold, label)`` or None.
+
+    A neighbour brighter than the cell (expression levels differ from cell
+    to cell) makes a global threshold split that neighbour from everything
+    else, and the cell falls below it, whole or in part. Below the threshold
+    the same method splits again; if that split is a real one (its contrast
+    test passes among the pixels below), the components above the lower
+    threshold are scored as before. The lower threshold is kept when the
+    best of them is another object than the first choice, or the first
+    choice grown beyond the blur of its edge (more than the rim that a lower
+    cut of the same edge adds); an ambiguous choice there keeps the first.
+    """
+    below = smooth[smooth <= threshold]
+    if not settings.dim_cells or below.size < 2 or np.ptp(below) <= 0:
+        return None
+    lower = float(_THRESHOLDS[settings.threshold](below))
+    if _split_contrast(below, lower) < settings.min_contrast:
+        return None
+    low_labels, candidates, _ = _components(smooth, lower, settings.min_area_um2 / pixel_size_um**2)
+    try:
+        best, _ = _choose_cell(low_labels, candidates, settings, pixel_size_um, width_px, angle_deg)
+    except AnalysisError:
+        return None
+    first = labels == chosen
+    grown = low_labels == best
+    if (grown & first).any():
+        band = 2 * max(2.0, 2.0 * settings.smoothing_um / pixel_size_um)  # twice _refine_half_level's band
+        box = bounding_box(grown, 1)
+        if not (_distance(~first[box]) > band)[grown[box]].any():
+            return None
+    log.debug("a brighter object hid the cell: threshold %.4g -> %.4g", threshold, lower)
+    return low_labels, candidates, lower, best
 
 
 def _outline(mask, track_angle_deg):
@@ -507,7 +558,10 @@ def _cell_pixels(image, blank, pixel_size_um, settings: MaskSettings, track_widt
     corrected, smooth = _smoothed(image, blank, sigma)
     labels, candidates, threshold = _bright_components(smooth, settings, pixel_size_um)
     width_px = track_width_um / pixel_size_um if (track_width_um and settings.choose_by_track) else None
-    chosen = _choose_cell(labels, candidates, settings, pixel_size_um, width_px, track_angle_deg)
+    chosen, _ = _choose_cell(labels, candidates, settings, pixel_size_um, width_px, track_angle_deg)
+    dimmer = _dimmer_cell(smooth, threshold, labels, chosen, settings, pixel_size_um, width_px, track_angle_deg)
+    if dimmer is not None:
+        labels, candidates, threshold, chosen = dimmer
     mask = _filled(labels == chosen, ndi.find_objects(labels)[chosen - 1])
     if settings.half_level:
         mask, threshold = _refine_half_level(smooth, mask, sigma, threshold)
