@@ -7,8 +7,10 @@
 - :func:`mutual_nearest`: mutual nearest-neighbour matching of two point
   sets, used to link beads and to refine the registration;
 - :func:`gaussian_filter`: scipy's ``ndimage.gaussian_filter`` (reflect
-  mode, truncate 4) on 2-D images, computed by OpenCV, and
-  :func:`gaussian_reach`, the pixels it reads on either side;
+  mode, truncate 4) on 2-D images, computed by OpenCV,
+  :func:`gaussian_reach`, the pixels it reads on either side, and
+  :func:`coarse_gaussian_filter`, a wide Gaussian smoothing computed on a
+  binned image;
 - :func:`bounding_box`, :func:`grown_box`: a mask's bounding box grown by a
   margin, clipped to the image (the stages compute on such crops);
 - :func:`gauss_legendre`: Gauss-Legendre nodes and weights on an interval;
@@ -31,6 +33,7 @@ from scipy.spatial import cKDTree
 __all__ = [
     "MAD_TO_SD",
     "bounding_box",
+    "coarse_gaussian_filter",
     "gauss_jacobi",
     "gauss_legendre",
     "gaussian_filter",
@@ -112,6 +115,58 @@ def gaussian_filter(image: np.ndarray, sigma: float) -> np.ndarray:
     kernel = np.exp(-0.5 / (float(sigma) * float(sigma)) * x**2)  # as scipy's _gaussian_kernel1d
     kernel /= kernel.sum()
     return cv2.sepFilter2D(image, cv2.CV_64F, kernel, kernel, borderType=cv2.BORDER_REFLECT)
+
+
+def coarse_gaussian_filter(image: np.ndarray, sigma: float, factor: int) -> np.ndarray:
+    """A Gaussian smoothing of SD ``sigma`` (px) computed on the image binned ``factor`` x ``factor``.
+
+    The block means, then :func:`gaussian_filter` at the SD that, with the
+    binning's and the bilinear upsampling's own spread ((factor^2 - 1) / 12
+    and (factor^2 - 1) / 6 px^2 per axis), makes ``sigma``, then OpenCV's
+    bilinear resize back onto the pixel grid (the block centres stay in
+    place). For a smoothing several blocks wide this is the smoothing of
+    :func:`gaussian_filter` to a small fraction of the image's range (sharp
+    edges deviate most) at a fraction of its cost. The border is scipy's
+    ``reflect`` where the image ends on a whole block (always at the first
+    row and column); where it does not, the image is reflected about the
+    last block's edge, up to ``factor - 1`` px beyond its own, and values
+    within the filter's reach (4 sigma) of that border differ more.
+
+    Parameters
+    ----------
+    image : ndarray, shape (Y, X)
+    sigma : float
+        Standard deviation (px); at least ``factor`` (else the binning alone blurs more).
+    factor : int
+        Binning (px); 1 is :func:`gaussian_filter` itself.
+
+    Returns
+    -------
+    ndarray, shape (Y, X), float64
+
+    Examples
+    --------
+    >>> im = np.zeros((60, 70)); im[20:40, 25:50] = 1.0
+    >>> bool(np.abs(coarse_gaussian_filter(im, 9.0, 3) - gaussian_filter(im, 9.0)).max() < 0.01)
+    True
+    """
+    import cv2
+
+    factor = int(factor)
+    if factor <= 1:
+        return gaussian_filter(image, sigma)
+    if sigma < factor:
+        raise ValueError(f"coarse_gaussian_filter: sigma {sigma} px is below the binning {factor} px")
+    image = np.asarray(image, dtype=np.float64)
+    ny, nx = image.shape
+    # to whole blocks by reflection at the far edges; the smoothed blocks get one more reflected
+    # block on each side so that the resize's flat edge half-blocks fall outside the image
+    padded = np.pad(image, ((0, -ny % factor), (0, -nx % factor)), mode="symmetric")
+    blocks = padded.reshape(padded.shape[0] // factor, factor, padded.shape[1] // factor, factor).mean(axis=(1, 3))
+    coarse_sd = math.sqrt(float(sigma) ** 2 - (factor**2 - 1) / 4.0) / factor
+    smooth = np.pad(gaussian_filter(blocks, coarse_sd), 1, mode="symmetric")
+    fine = cv2.resize(smooth, (smooth.shape[1] * factor, smooth.shape[0] * factor), interpolation=cv2.INTER_LINEAR)
+    return fine[factor : factor + ny, factor : factor + nx]
 
 
 def gaussian_reach(sigma: float) -> int:
@@ -271,7 +326,15 @@ def gauss_legendre(n: int, a: float = -1.0, b: float = 1.0) -> tuple[np.ndarray,
 # -- Jacobi polynomials and Gauss-Jacobi rules ----------------------------------
 
 
-def _jacobi_table_py(n, a, b, x):
+def _jacobi_coefficients(n: int, a: float, b: float) -> tuple:
+    """Constants of the three-term recurrence for k < n, in the operations the per-point loop used
+    (so the values of the polynomials are unchanged to the bit): computed once per call, not per point."""
+    k = np.arange(max(n, 2), dtype=float)
+    c = 2 * k + a + b
+    return c - 1, c * (c - 2), a * a, b * b, 2 * (k + a - 1) * (k + b - 1) * c, 2 * k * (k + a + b) * (c - 2)
+
+
+def _jacobi_table_py(n, a, b, x, c1, c2, aa, bb, c3, den):
     m = x.size
     P = np.empty((n, m))
     for j in range(m):
@@ -282,13 +345,44 @@ def _jacobi_table_py(n, a, b, x):
         if n > 1:
             P[1, j] = p1
         for k in range(2, n):
-            c = 2 * k + a + b
-            p2 = ((c - 1) * (c * (c - 2) * x[j] + a * a - b * b) * p1 - 2 * (k + a - 1) * (k + b - 1) * c * p0) / (
-                2 * k * (k + a + b) * (c - 2)
-            )
+            p2 = (c1[k] * (c2[k] * x[j] + aa - bb) * p1 - c3[k] * p0) / den[k]
             P[k, j] = p2
             p0, p1 = p1, p2
     return P
+
+
+def _jacobi_moments_py(n, a, b, x, v, ca, cb, cc):
+    # out[i, k] = sum_j v[i, j] P_k(x[i, j]), the recurrence run over a whole row at once (the
+    # inner loop over points vectorises): the table is never stored (the composite R1 rule of the
+    # crawling solver has ~1e6 points per assembly; storing P and contracting it was 4/5 of the time)
+    rows, cols = x.shape
+    out = np.zeros((rows, n))
+    p0 = np.empty(cols)
+    p1 = np.empty(cols)
+    for i in range(rows):
+        xi = x[i]
+        vi = v[i]
+        s0 = 0.0
+        s1 = 0.0
+        for j in range(cols):
+            p0[j] = 1.0
+            p1[j] = (a + 1) + (a + b + 2) * (xi[j] - 1) / 2
+            s0 += vi[j]
+            s1 += vi[j] * p1[j]
+        if n > 0:
+            out[i, 0] = s0
+        if n > 1:
+            out[i, 1] = s1
+        for k in range(2, n):
+            s = 0.0
+            ak, bk, ck = ca[k], cb[k], cc[k]
+            for j in range(cols):
+                q = (ak * xi[j] + bk) * p1[j] - ck * p0[j]
+                p0[j] = p1[j]
+                p1[j] = q
+                s += vi[j] * q
+            out[i, k] = s
+    return out
 
 
 def _jacobi_pair_py(n, a, b, x):
@@ -324,7 +418,9 @@ def _compiled(name: str):
     """The numba-compiled recurrence ``name`` (numba is imported on first use: it costs ~1 s)."""
     import numba
 
-    return numba.njit(cache=True)({"table": _jacobi_table_py, "pair": _jacobi_pair_py}[name])
+    return numba.njit(cache=True)(
+        {"table": _jacobi_table_py, "pair": _jacobi_pair_py, "moments": _jacobi_moments_py}[name]
+    )
 
 
 def jacobi_table(n: int, a: float, b: float, x: np.ndarray) -> np.ndarray:
@@ -334,7 +430,31 @@ def jacobi_table(n: int, a: float, b: float, x: np.ndarray) -> np.ndarray:
     numpy's per-call overhead dominated the crawling solver's assembly.
     """
     x = np.ascontiguousarray(np.asarray(x, dtype=float).ravel())
-    return _compiled("table")(int(n), float(a), float(b), x)
+    n, a, b = int(n), float(a), float(b)
+    return _compiled("table")(n, a, b, x, *_jacobi_coefficients(n, a, b))
+
+
+def jacobi_moments(n: int, a: float, b: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row sums ``out[i, k] = sum_j v[i, j] P_k^(a, b)(x[i, j])`` for k < n, shape (rows, n).
+
+    The same as contracting :func:`jacobi_table` with ``v`` row by row, with
+    the table never stored (compiled).
+
+    Examples
+    --------
+    >>> x = np.array([[0.5, -0.25]]); v = np.array([[2.0, 1.0]])
+    >>> np.allclose(jacobi_moments(3, 0.3, -0.3, x, v), jacobi_table(3, 0.3, -0.3, x.ravel()) @ v.ravel())
+    True
+    """
+    x = np.ascontiguousarray(np.asarray(x, dtype=float))
+    v = np.ascontiguousarray(np.asarray(v, dtype=float))
+    if x.ndim != 2 or x.shape != v.shape:
+        raise ValueError(f"x and v must be 2-D arrays of one shape, got {x.shape} and {v.shape}")
+    n, a, b = int(n), float(a), float(b)
+    c1, c2, aa, bb, c3, den = _jacobi_coefficients(n, a, b)
+    den[:2] = 1.0  # k < 2 does not use the recurrence
+    # divisions out of the inner loop (as in _jacobi_pair_py): rounding differs from the table's by ulps
+    return _compiled("moments")(n, a, b, x, v, c1 * c2 / den, c1 * (aa - bb) / den, c3 / den)
 
 
 def _jacobi_pair(n: int, a: float, b: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
