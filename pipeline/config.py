@@ -638,8 +638,10 @@ class Settings:
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     # A quick look at the microscope: the first 6 frames only (every stage
     # costs per frame), fewer Gauss-Newton steps on the beads (trackpy's
-    # centroids alone merge close beads and lose most of them), coarser
-    # registration peak, a small bootstrap. The PIV is the default multi-pass
+    # centroids alone merge close beads and lose most of them), the
+    # registration's correlation peak to the whole pixel (the far-field beads
+    # set the drift; xi and v1 identical to 1/10 px on 5 grid scenes,
+    # preset_variants-s6.md), a small bootstrap. The PIV is the default multi-pass
     # OpenPIV: since it correlates only the windows in the cell it costs less
     # than OpenCV's Farneback on the whole crop, and it read xi closer on
     # every scene measured (workflows/benchmark/preset_variants.md).
@@ -647,7 +649,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         # (6 frames rather than 8: not further from the truth on 5 grid scenes, median |xi err|
         # 0.78 % against 1.25 %, for 20 % less CPU; preset_variants-s5.md)
         "sequence": {"max_frames": 6},
-        "registration": {"upsample_factor": 10},
+        "registration": {"upsample_factor": 1},
         "beads": {"fit_iterations": 3},
         # its systematic SD re-calibrated for this preset (OpenPIV, 6 frames): rms log error of xi over
         # seeds 0 and 1 of the benchmark grid, 0.06 (Farneback on 8 frames had 0.038); held-out seed 2:
@@ -662,7 +664,8 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     # the registration peak at 1/10 px, not 1/50, as the far-field beads then
     # set the drift (the peak only seeds their matching): xi and v1 identical
     # on the 5 grid scenes measured (preset_variants-s5.md); skimage's phase
-    # correlation 83 -> 42 ms per frame on 320x384 px.
+    # correlation 83 -> 42 ms per frame on 320x384 px. The whole pixel (1)
+    # moved xi on 1 of 5 scenes, +3.6 -> +5.2 % (preset_variants-s6.md).
     "balanced": {"registration": {"upsample_factor": 10}},
     # For the paper: multi-pass OpenPIV with window deformation on a dense
     # grid (75% overlap: most of what this preset gains over balanced, closer
