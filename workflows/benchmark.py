@@ -36,6 +36,7 @@ more run, not timed (``--no-memory``: not measured).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import itertools
 import json
@@ -781,8 +782,21 @@ def scaling(
     return table
 
 
+class _CpuTimer(Timer):
+    """:class:`pipeline.run.Timer` in CPU seconds of the process (``time.process_time``), not wall seconds."""
+
+    @contextlib.contextmanager
+    def __call__(self, stage: str):
+        start = time.process_time()
+        try:
+            yield
+        finally:
+            self.seconds[stage] = self.seconds.get(stage, 0.0) + time.process_time() - start
+
+
 def profile_one(scene: Path, out: Path) -> str:
-    """cProfile of one balanced analysis: where the time goes."""
+    """cProfile of one balanced analysis: where the CPU time goes (the profiler's clock and the
+    stage split in ``time.process_time``: on a shared machine the wall time is mostly the others' load)."""
     import cProfile
     import io
     import pstats
@@ -792,9 +806,9 @@ def profile_one(scene: Path, out: Path) -> str:
     data = load_sequence(info)
     analyse_sequence(data, info.acquisition, preset("balanced"), Timer())  # warm: imports, numba
     library, library_cpu = library_baseline(data, _library_diameter(data))
-    timer = Timer()
+    timer = _CpuTimer()
     cpu = time.process_time()
-    prof = cProfile.Profile()
+    prof = cProfile.Profile(time.process_time)
     prof.enable()
     analyse_sequence(data, info.acquisition, preset("balanced"), timer)
     prof.disable()
@@ -803,12 +817,12 @@ def profile_one(scene: Path, out: Path) -> str:
     total = sum(timer.seconds.values())
     shape = "x".join(str(n) for n in data.actin.shape[::-1])
     text.write(
-        f"{scene.name} ({shape} px x frames), load {os.getloadavg()[0]:.1f}: balanced {total:.2f} s wall, "
-        f"{cpu:.2f} s CPU (under cProfile); plain libraries {library:.2f} s wall, {library_cpu:.2f} s CPU "
+        f"{scene.name} ({shape} px x frames), load {os.getloadavg()[0]:.1f}: balanced {cpu:.2f} s CPU "
+        f"(under cProfile, its clock the CPU time); plain libraries {library:.2f} s wall, {library_cpu:.2f} s CPU "
         "(same process, just before)\n"
     )
     text.write(
-        "stage seconds (balanced): "
+        "stage CPU seconds (balanced): "
         + ", ".join(f"{k} {v:.2f} ({100 * v / total:.0f}%)" for k, v in timer.seconds.items())
         + "\n\n"
     )
