@@ -810,8 +810,9 @@ def _scaling_case(row) -> str:
 
 
 def scaling_markdown(table: pd.DataFrame) -> str:
-    """The README's scaling table (one row per case of one ``--scaling`` run) and the lines fitted through its
-    frame-size and resampled cases (CPU time and peak RSS against million pixel-frames)."""
+    """The README's scaling table (one row per case of a ``--scaling`` run) and the lines fitted through its cases
+    of one field on more pixels (frame size, resampled, same exposure: CPU time and peak RSS against million
+    pixel-frames)."""
 
     def pct(x):
         return "—" if not np.isfinite(x) else f"{100 * x:+.1f}%".replace("-", "−")
@@ -831,7 +832,7 @@ def scaling_markdown(table: pd.DataFrame) -> str:
             f"| {row.get('sampling_factor', np.nan):.2f} "
             f"| {pct(row['xi_rel_err'])} | {pct(row['v1_rel_err'])} | {row['load_1min']:.1f} |"
         )
-    sized = table[table["what"].isin(["frame size", "resampled"])]
+    sized = table[table["what"].isin(["frame size", "resampled", "same exposure"])]
     if len(sized) >= 2:
         lines.append("")
         for col, what, unit in (("cpu_s", "CPU time", "s"), ("peak_rss_mb", "peak RSS", "MB")):
@@ -839,8 +840,8 @@ def scaling_markdown(table: pd.DataFrame) -> str:
             res = sized[col] - (intercept + slope * sized["mpx_frames"])
             lo, hi = (f"{v:+.1f}".replace("-", "−") for v in (res.min(), res.max()))
             lines.append(
-                f"*{what}* = {intercept:.1f} {unit} + {slope:.2f} {unit} per million pixel-frames (frame-size and "
-                f"resampled cases; residuals {lo} to {hi} {unit})."
+                f"*{what}* = {intercept:.1f} {unit} + {slope:.2f} {unit} per million pixel-frames (one field on "
+                f"more pixels; residuals {lo} to {hi} {unit})."
             )
     return "\n".join(lines)
 
