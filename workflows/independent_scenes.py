@@ -208,7 +208,8 @@ def actin_frame(scene, phases, speck, t, shift_px, neighbour_img, with_cell=True
         # a speckle of 4000 photons peaks ~170 photons above the cytoplasm (SD 0.35 um)
         dense = ndimage.gaussian_filter(_splat(xy_px, 4000.0 * bright[alive], shape), 0.35 / PIXEL_UM * over)
         speckle = dense.reshape(FRAME_YX[0], over, FRAME_YX[1], over).sum(axis=(1, 3))
-        body = ndimage.gaussian_filter(cell_inside(grid, scene, phases).astype(float), 1.0 / PIXEL_UM)
+        # the cytoplasm's edge blurred by the objective's PSF (SD ~0.25 um)
+        body = ndimage.gaussian_filter(cell_inside(grid, scene, phases).astype(float), 0.25 / PIXEL_UM)
         out = out + 120.0 * body + speckle
     if neighbour_img is not None:
         out = out + ndimage.shift(neighbour_img, shift_px[::-1], order=1, mode="nearest")
@@ -224,7 +225,7 @@ def neighbour_image(scene: Scene, rng: np.random.Generator) -> np.ndarray | None
     c = np.asarray(scene.centre_xy_um) + rng.uniform(-0.3, 0.3) * scene.half_length_um * e + side * 24.0 * n
     grid = _grid_um(FRAME_YX, PIXEL_UM)
     r = np.hypot(*(grid - c).transpose(2, 0, 1))
-    body = ndimage.gaussian_filter((r < 9.0).astype(float), 1.0 / PIXEL_UM)
+    body = ndimage.gaussian_filter((r < 9.0).astype(float), 0.25 / PIXEL_UM)
     texture = ndimage.gaussian_filter(rng.exponential(1.0, FRAME_YX), 0.35 / PIXEL_UM)
     texture = (texture - texture.mean()) / texture.std()
     # as bright as the cell on the track times its gain (expression levels differ from cell to cell)
@@ -424,6 +425,7 @@ def main(argv=None) -> int:
     cmd = [sys.executable, "-m", "pipeline", "run", str(args.out), "--out", str(results), "--preset", args.preset]
     subprocess.run(cmd, check=True, cwd=ROOT)
     table = compare(args.out, results, truth)
+    table.to_csv(Path(str(args.out) + f".comparison-{args.preset}.csv"), index=False)
     print(table.to_string(index=False, float_format=lambda v: f"{v:+.2f}"))
     ok = table[table["status"] == "ok"]
     if len(ok):
