@@ -20,13 +20,13 @@ from ..io import ACTIN, SequenceInfo, load_experiment, prepare_output_dir
 from .resume import sequence_files
 
 #: Peak memory of one sequence against its size, fitted to the scaling benchmark (workflows/benchmark/scaling.csv,
-#: 2026-12-15 22:14-22:43, code 85f512d: peak RSS of `pipeline run` 0.39 GB at 256^2 x 15 frames to 1.49 GB at
-#: 2048^2 x 15, balanced preset; residuals of the line <= 10 MB): 386 MB of fixed cost (imports, numba, figures)
+#: 2026-12-15 22:14-22:58, code 85f512d: peak RSS of `pipeline run` 0.39 GB at 256^2 x 15 frames to 1.49 GB at
+#: 2048^2 x 15, balanced preset; residuals of the line <= 9 MB): 388 MB of fixed cost (imports, numba, figures)
 #: plus 18.1 MB per million pixel-frames (~18 bytes per pixel-frame: the stacks and their copies).
-BASE_MB, MB_PER_MPIXEL_FRAME = 386.0, 18.1
-#: CPU time in the same benchmark (a job has its core to itself): 18 s of fixed cost plus 4.1 s per million
+BASE_MB, MB_PER_MPIXEL_FRAME = 388.0, 18.1
+#: CPU time in the same benchmark (a job has its core to itself): 17 s of fixed cost plus 4.1 s per million
 #: pixel-frames (residuals <= 3 s).
-BASE_S, S_PER_MPIXEL_FRAME = 18.0, 4.1
+BASE_S, S_PER_MPIXEL_FRAME = 17.0, 4.1
 #: Memory requested: the measured peak times this (other presets and other data were not measured:
 #: the line is the balanced preset's on synthetic scenes).
 MARGIN = 1.5
