@@ -36,6 +36,7 @@ more run, not timed (``--no-memory``: not measured).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import itertools
 import json
@@ -810,8 +811,9 @@ def _scaling_case(row) -> str:
 
 
 def scaling_markdown(table: pd.DataFrame) -> str:
-    """The README's scaling table (one row per case of one ``--scaling`` run) and the lines fitted through its
-    frame-size and resampled cases (CPU time and peak RSS against million pixel-frames)."""
+    """The README's scaling table (one row per case of a ``--scaling`` run) and the lines fitted through its cases
+    of one field on more pixels (frame size, resampled, same exposure: CPU time and peak RSS against million
+    pixel-frames)."""
 
     def pct(x):
         return "—" if not np.isfinite(x) else f"{100 * x:+.1f}%".replace("-", "−")
@@ -831,7 +833,7 @@ def scaling_markdown(table: pd.DataFrame) -> str:
             f"| {row.get('sampling_factor', np.nan):.2f} "
             f"| {pct(row['xi_rel_err'])} | {pct(row['v1_rel_err'])} | {row['load_1min']:.1f} |"
         )
-    sized = table[table["what"].isin(["frame size", "resampled"])]
+    sized = table[table["what"].isin(["frame size", "resampled", "same exposure"])]
     if len(sized) >= 2:
         lines.append("")
         for col, what, unit in (("cpu_s", "CPU time", "s"), ("peak_rss_mb", "peak RSS", "MB")):
@@ -839,14 +841,27 @@ def scaling_markdown(table: pd.DataFrame) -> str:
             res = sized[col] - (intercept + slope * sized["mpx_frames"])
             lo, hi = (f"{v:+.1f}".replace("-", "−") for v in (res.min(), res.max()))
             lines.append(
-                f"*{what}* = {intercept:.1f} {unit} + {slope:.2f} {unit} per million pixel-frames (frame-size and "
-                f"resampled cases; residuals {lo} to {hi} {unit})."
+                f"*{what}* = {intercept:.1f} {unit} + {slope:.2f} {unit} per million pixel-frames (one field on "
+                f"more pixels; residuals {lo} to {hi} {unit})."
             )
     return "\n".join(lines)
 
 
+class _CpuTimer(Timer):
+    """:class:`pipeline.run.Timer` in CPU seconds of the process (``time.process_time``), not wall seconds."""
+
+    @contextlib.contextmanager
+    def __call__(self, stage: str):
+        start = time.process_time()
+        try:
+            yield
+        finally:
+            self.seconds[stage] = self.seconds.get(stage, 0.0) + time.process_time() - start
+
+
 def profile_one(scene: Path, out: Path) -> str:
-    """cProfile of one balanced analysis: where the time goes."""
+    """cProfile of one balanced analysis: where the CPU time goes (the profiler's clock and the
+    stage split in ``time.process_time``: on a shared machine the wall time is mostly the others' load)."""
     import cProfile
     import io
     import pstats
@@ -856,9 +871,9 @@ def profile_one(scene: Path, out: Path) -> str:
     data = load_sequence(info)
     analyse_sequence(data, info.acquisition, preset("balanced"), Timer())  # warm: imports, numba
     library, library_cpu = library_baseline(data, _library_diameter(data))
-    timer = Timer()
+    timer = _CpuTimer()
     cpu = time.process_time()
-    prof = cProfile.Profile()
+    prof = cProfile.Profile(time.process_time)
     prof.enable()
     analyse_sequence(data, info.acquisition, preset("balanced"), timer)
     prof.disable()
@@ -867,12 +882,12 @@ def profile_one(scene: Path, out: Path) -> str:
     total = sum(timer.seconds.values())
     shape = "x".join(str(n) for n in data.actin.shape[::-1])
     text.write(
-        f"{scene.name} ({shape} px x frames), load {os.getloadavg()[0]:.1f}: balanced {total:.2f} s wall, "
-        f"{cpu:.2f} s CPU (under cProfile); plain libraries {library:.2f} s wall, {library_cpu:.2f} s CPU "
+        f"{scene.name} ({shape} px x frames), load {os.getloadavg()[0]:.1f}: balanced {cpu:.2f} s CPU "
+        f"(under cProfile, its clock the CPU time); plain libraries {library:.2f} s wall, {library_cpu:.2f} s CPU "
         "(same process, just before)\n"
     )
     text.write(
-        "stage seconds (balanced): "
+        "stage CPU seconds (balanced): "
         + ", ".join(f"{k} {v:.2f} ({100 * v / total:.0f}%)" for k, v in timer.seconds.items())
         + "\n\n"
     )
