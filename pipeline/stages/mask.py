@@ -315,6 +315,11 @@ def _min_neck_ratio(width: np.ndarray, smooth_px: float) -> float:
     return float(np.min(w[ok] / ref[ok]))
 
 
+def _edge_band(sigma_px: float) -> float:
+    """Width (px) beyond the blur of an edge smoothed by a Gaussian of ``sigma_px``."""
+    return max(2.0, 2.0 * sigma_px)
+
+
 def _refine_half_level(smooth, mask, sigma, threshold):
     """Re-cut the cell at the half level between its interior and the
     surrounding background.
@@ -324,7 +329,7 @@ def _refine_half_level(smooth, mask, sigma, threshold):
     width per end (+1-2% of L measured); the half level is where a symmetric
     blur leaves a straight edge, i.e. the boundary ``l-, l+`` itself.
     """
-    band = max(2.0, 2.0 * sigma)  # beyond the blur of the edge
+    band = _edge_band(sigma)
     # Nothing farther than 3 bands from the cell is used: the distances are
     # computed in the mask's box grown by that much (exactly the same values
     # there as on the whole frame, at a fraction of the cost).
@@ -377,7 +382,7 @@ def _local_half_level(corrected, mask, sigma_px, radius_px, iterations=2):
     the previous edge (it cannot grow into a neighbour farther away), twice.
     Returns the new mask (the input's when a re-cut loses the cell).
     """
-    band = max(2.0, 2.0 * sigma_px)
+    band = _edge_band(sigma_px)
     # Nothing farther from the cell than the re-cuts can move its edge (3
     # bands each) plus the reach of the two Gaussian filters is used: all is
     # computed in the mask's box grown by that much (exactly the same values
@@ -458,9 +463,8 @@ def _bright_components(smooth, settings: MaskSettings, pixel_size_um: float):
     return labels, candidates, threshold
 
 
-def _choose_cell(labels, candidates, settings: MaskSettings, pixel_size_um, width_px, angle_deg) -> tuple[int, float]:
-    """The label of the cell among the candidate components and its score (:func:`_track_score`, px^2);
-    ambiguity is an error."""
+def _choose_cell(labels, candidates, settings: MaskSettings, pixel_size_um, width_px, angle_deg) -> int:
+    """The label of the cell among the candidate components (:func:`_track_score`); ambiguity is an error."""
     boxes = ndi.find_objects(labels)
     scores = np.array([_track_score(labels, k, width_px, angle_deg, boxes[k - 1]) for k in candidates])
     order = np.argsort(scores)[::-1]
@@ -475,7 +479,7 @@ def _choose_cell(labels, candidates, settings: MaskSettings, pixel_size_um, widt
                 f"more than {limit:g} of the first); crop the images around one cell"
             )
         log.debug("ignoring %d other bright components", len(candidates) - 1)
-    return int(candidates[order[0]]), float(scores[order[0]])
+    return int(candidates[order[0]])
 
 
 def _dimmer_cell(smooth, threshold, labels, chosen, settings: MaskSettings, pixel_size_um, width_px, angle_deg):
@@ -499,13 +503,13 @@ def _dimmer_cell(smooth, threshold, labels, chosen, settings: MaskSettings, pixe
         return None
     low_labels, candidates, _ = _components(smooth, lower, settings.min_area_um2 / pixel_size_um**2)
     try:
-        best, _ = _choose_cell(low_labels, candidates, settings, pixel_size_um, width_px, angle_deg)
+        best = _choose_cell(low_labels, candidates, settings, pixel_size_um, width_px, angle_deg)
     except AnalysisError:
         return None
     first = labels == chosen
     grown = low_labels == best
     if (grown & first).any():
-        band = 2 * max(2.0, 2.0 * settings.smoothing_um / pixel_size_um)  # twice _refine_half_level's band
+        band = 2 * _edge_band(settings.smoothing_um / pixel_size_um)  # as _refine_half_level's neighbour test
         box = bounding_box(grown, 1)
         if not (_distance(~first[box]) > band)[grown[box]].any():
             return None
@@ -564,7 +568,7 @@ def _cell_pixels(image, blank, pixel_size_um, settings: MaskSettings, track_widt
     corrected, smooth = _smoothed(image, blank, sigma)
     labels, candidates, threshold = _bright_components(smooth, settings, pixel_size_um)
     width_px = track_width_um / pixel_size_um if (track_width_um and settings.choose_by_track) else None
-    chosen, _ = _choose_cell(labels, candidates, settings, pixel_size_um, width_px, track_angle_deg)
+    chosen = _choose_cell(labels, candidates, settings, pixel_size_um, width_px, track_angle_deg)
     dimmer = _dimmer_cell(smooth, threshold, labels, chosen, settings, pixel_size_um, width_px, track_angle_deg)
     if dimmer is not None:
         labels, candidates, threshold, chosen = dimmer
